@@ -1,0 +1,53 @@
+# thermokit — the two commands: `make demo` and `make test`.
+PY      ?= python3
+VENV    ?= .venv
+BIN     := $(VENV)/bin
+EXTRAS  ?= dev,mapping,node,onnx
+STAMP   := $(VENV)/.thermokit-installed
+
+.PHONY: demo test test-slow lint format bench clean system-deps
+
+$(BIN)/python:
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+
+# Debian libraries the extras need (Open3D links libusb-1.0); installed only when missing.
+system-deps:
+	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing libusb-1.0-0 (needed by open3d)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
+	  else \
+	    echo "libusb-1.0-0 is missing: run 'sudo apt-get install libusb-1.0-0' (needed by open3d)"; exit 1; \
+	  fi; \
+	fi
+
+$(STAMP): pyproject.toml requirements/no-deps.txt | $(BIN)/python
+	$(MAKE) --no-print-directory system-deps
+	$(BIN)/python -m pip install --quiet -e ".[$(EXTRAS)]"
+	$(BIN)/python -m pip install --quiet --no-deps -r requirements/no-deps.txt
+	@touch $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/thermokit demo --out demo_out
+
+test: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/python -m pytest -n 2
+
+test-slow: $(STAMP)
+	$(BIN)/python -m pytest -n 2 -m slow
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+format: $(STAMP)
+	$(BIN)/ruff format src tests benchmarks
+	$(BIN)/ruff check --fix src tests benchmarks
+
+bench: $(STAMP)
+	@for b in benchmarks/bench_*.py; do m=$$(basename $$b .py); echo "== $$m"; $(BIN)/python -m benchmarks.$$m || exit 1; done
+
+clean:
+	rm -rf $(VENV) demo_out .pytest_cache

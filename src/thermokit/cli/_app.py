@@ -1,0 +1,53 @@
+"""The typer application. Each command lives in its own ``_<command>.py`` with ``register(app)``."""
+
+from __future__ import annotations
+
+import importlib
+import sys
+
+import typer
+from rich.console import Console
+
+import thermokit
+from thermokit import ThermokitError
+
+app = typer.Typer(
+    name="thermokit",
+    help="Geometric thermal imaging: calibrate, stitch, localise, map.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+)
+
+# One entry per command module; each defines ``register(app: typer.Typer) -> None``.
+_COMMAND_MODULES = [
+    "thermokit.cli._info",
+    "thermokit.cli._palette",
+]
+
+for _name in _COMMAND_MODULES:
+    importlib.import_module(_name).register(app)
+
+
+@app.command()
+def version() -> None:
+    """Print the thermokit version and the versions of the libraries it runs on."""
+    import cv2
+    import numpy
+    import scipy
+
+    console = Console()
+    console.print(f"thermokit {thermokit.__version__}")
+    console.print(
+        f"python {sys.version.split()[0]}, numpy {numpy.__version__}, "
+        f"scipy {scipy.__version__}, opencv {cv2.__version__}"
+    )
+
+
+def main() -> None:
+    """Entry point: turn a :class:`ThermokitError` into a one-line message and exit code 2."""
+    try:
+        app()
+    except ThermokitError as exc:
+        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False)
+        raise SystemExit(2) from None
