@@ -72,12 +72,12 @@ class CylindricalCamera:
     def u_from_azimuth(self, azimuth_rad: np.ndarray) -> np.ndarray:
         """Column in [0, W) for an azimuth (radians, any range)."""
         az = np.asarray(azimuth_rad, dtype=np.float64)
-        u = (self.azimuth_origin_rad - az) * self.width / (2 * np.pi)
-        return np.mod(u, self.width)
+        return self.wrap_u((self.azimuth_origin_rad - az) * self.width / (2 * np.pi))
 
     def wrap_u(self, u: np.ndarray) -> np.ndarray:
-        """Columns wrapped to [0, W)."""
-        return np.mod(np.asarray(u, dtype=np.float64), self.width)
+        """Columns wrapped to [0, W) (``np.mod`` alone can return W for tiny negatives)."""
+        out = np.mod(np.asarray(u, dtype=np.float64), self.width)
+        return np.where(out >= self.width, out - self.width, out)
 
     def project(
         self, points_rig: object, *, return_valid: bool = False
