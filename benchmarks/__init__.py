@@ -1,0 +1,1 @@
+"""Benchmarks: one script per claim, `python -m benchmarks.NAME`."""
