@@ -18,3 +18,8 @@ CALIB_FILE_ATOL = 1e-12  # K / distortion written and read back (YAML keeps 17 s
 
 # radiometry
 RADIOMETRY_ROUND_TRIP_C = 1e-3  # celsius -> counts (float) -> celsius
+
+# thermal: radiometry, AGC, palettes (tests/thermal, tests/io, tests/cli/test_palette.py)
+# °C outputs are float32 (~1e-5 °C resolution at 300 °C); a count is 1, so these are far below it.
+RADIOMETRY_ROUND_TRIP_COUNTS = 0.02  # counts -> celsius (float32) -> counts (float)
+RADIOMETRY_KNOWN_VALUE_C = 1e-4  # model vs the formula evaluated by hand in float64

@@ -1,0 +1,46 @@
+"""Thermal images: frames and frame sets, radiometry (counts <-> °C), AGC and palettes.
+
+Currencies: :class:`ThermalFrame` ((H, W) float32 °C or uint16 raw counts + metadata) and
+:class:`FrameSet` (one frame or None per rig camera). Radiometric models share one
+interface (:class:`Radiometry`) and each has its exact inverse. Display: :func:`agc` /
+:class:`Agc` map to 8 bit, :func:`palette_lut` / :func:`apply_palette` / :func:`colorize`
+give RGB, :func:`colorbar` / :func:`with_colorbar` add a labelled scale.
+"""
+
+from thermokit.thermal._agc import METHODS, Agc, agc, auto_range
+from thermokit.thermal._frame import FrameSet, ThermalFrame
+from thermokit.thermal._palette import (
+    PALETTES,
+    apply_palette,
+    colorbar,
+    colorize,
+    palette_lut,
+    with_colorbar,
+)
+from thermokit.thermal._radiometry import (
+    LeptonRadiometry,
+    LinearRadiometry,
+    PlanckRadiometry,
+    Radiometry,
+    radiometry_from_dict,
+)
+
+__all__ = [
+    "METHODS",
+    "PALETTES",
+    "Agc",
+    "FrameSet",
+    "LeptonRadiometry",
+    "LinearRadiometry",
+    "PlanckRadiometry",
+    "Radiometry",
+    "ThermalFrame",
+    "agc",
+    "apply_palette",
+    "auto_range",
+    "colorbar",
+    "colorize",
+    "palette_lut",
+    "radiometry_from_dict",
+    "with_colorbar",
+]
