@@ -23,3 +23,41 @@ RADIOMETRY_ROUND_TRIP_C = 1e-3  # celsius -> counts (float) -> celsius
 # °C outputs are float32 (~1e-5 °C resolution at 300 °C); a count is 1, so these are far below it.
 RADIOMETRY_ROUND_TRIP_COUNTS = 0.02  # counts -> celsius (float32) -> counts (float)
 RADIOMETRY_KNOWN_VALUE_C = 1e-4  # model vs the formula evaluated by hand in float64
+
+# --- detection / tracking (thermokit.detect, thermokit.track) ---------------------------------
+MOT_ROUND_TRIP_PX = 1e-3  # write_mot (3 decimals, <= 5e-4) -> read_mot, float32 boxes < 1e4 px
+MOT_ROUND_TRIP_CONF = 1e-6  # confidence written with 6 decimals
+KALMAN_ATOL = 1e-9  # hand-computed Kalman mean / covariance entries (float64)
+IOU_ATOL = 1e-12  # hand-computed IoU (float64 boxes)
+ONNX_BOX_PX = 1e-3  # boxes decoded from a float32 model output and un-letterboxed
+BOX_IOU_FOUND = 0.7  # a detected person's box vs the true silhouette box (synthetic scene)
+GROUND_POSITION_M = 0.2  # GroundTracker position vs truth, 0.1 m noise, after 30 updates
+GROUND_VELOCITY_MPS = 0.15  # GroundTracker velocity vs truth, same run
+MOT_PARITY = 1e-6  # evaluate_mot vs trackeval's own MOT15 pipeline (same boxes)
+
+# --- PanoTherm app and views (tests/apps/panotherm, tests/viz) --------------------------------
+RADAR_DOT_PX = 1.0  # centroid of a drawn track dot vs its documented pixel (integer centres, AA)
+VIDEO_CODEC_LEVELS = 12  # a flat colour through mp4v (lossy, 8-bit) and back, per channel
+
+# ----------------------------------------------------------------------------- simulator
+# (thermokit.sim: renderer, sensor model, ground truth; tests/sim, tests/io/test_recording.py)
+SIM_CORNER_PX = 0.3  # ground-truth corners / centres vs what is measured on noise-free renders
+SIM_SILHOUETTE_PX = 0.05  # anti-aliased sphere silhouette radius vs the analytic one
+SIM_DEPTH_REL = 1e-5  # rendered ray length vs analytic (float32 renderer)
+SIM_BACKEND_DEPTH_REL = 1e-4  # numba vs numpy backends (float32 vs float64 intermediate maths)
+SIM_NETD_REL = 0.05  # measured temporal noise std vs the NETD set
+SIM_BOX_PX = 1.0  # ground-truth MOT box sides vs the rendered object's pixel extent
+SIM_FRAME_RATE_REL = 0.01  # median frame interval vs 1 / frame_rate_hz
+
+# --- panoramas, localisation, registration (pano / localize / calib.registration) ---
+STITCH_COORD_PX = 0.05  # coordinate-encoded frames: stitched (u, v) vs the pixel's own (1/32-px maps)
+STITCH_SCENE_C = 0.05  # smooth analytic scene, float32 °C stitch (blending included) vs truth
+SEAM_5M_PX = 0.5  # target: seam misalignment of a point 5 m away (projection radius 5 m)
+EQUALIZE_RESIDUAL_LEVELS = 1.5  # 8-bit seam mean |Δ| left after equalisation (LUT rounding)
+EQUALIZE_GAIN_REL = 0.02  # recovered gain ratios between cameras vs the applied ones
+LOCALIZE_GEOMETRY_REL = 1e-3  # boxes from the exact stitch geometry: position / distance
+SIGMA_MONTE_CARLO_REL = 0.25  # propagated position sigma vs Monte-Carlo std (2000 draws)
+POSE_FROM_RAYS_M = 1e-8  # exact rays → pose (translation, metres)
+POSE_FROM_RAYS_RAD = 1e-9  # exact rays → pose (rotation angle)
+REGISTRATION_M = 0.01  # target: hood-marker registration translation error
+REGISTRATION_DEG = 0.2  # target: hood-marker registration rotation error

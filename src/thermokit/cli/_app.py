@@ -23,6 +23,7 @@ app = typer.Typer(
 _COMMAND_MODULES = [
     "thermokit.cli._info",
     "thermokit.cli._palette",
+    "thermokit.cli._track",
 ]
 
 for _name in _COMMAND_MODULES:

@@ -1,0 +1,28 @@
+"""Tracking: ByteTrack on image boxes (planar or 360°), ground-plane tracking in metres, metrics.
+
+- :class:`ByteTrack` — BYTE association + Kalman filter on boxes, ``wrap_width`` for panoramas.
+- :func:`box_iou` — pairwise IoU, cyclic across a panorama seam with ``wrap_width``.
+- :func:`track_sequence` — run a box tracker over recorded frames.
+- :class:`GroundTracker` — constant-velocity Kalman + gated Mahalanobis assignment in metres.
+- :class:`Track` / :class:`Tracks` / :class:`TrackState` — the ground-plane track currency.
+- :func:`evaluate_mot` — HOTA / MOTA / IDF1 with trackeval's metric classes.
+"""
+
+from thermokit.track._bytetrack import ByteTrack
+from thermokit.track._eval import evaluate_mot
+from thermokit.track._ground import GroundTracker
+from thermokit.track._iou import box_iou
+from thermokit.track._sequence import BoxTracker, track_sequence
+from thermokit.track._tracks import Track, Tracks, TrackState
+
+__all__ = [
+    "BoxTracker",
+    "ByteTrack",
+    "GroundTracker",
+    "Track",
+    "TrackState",
+    "Tracks",
+    "box_iou",
+    "evaluate_mot",
+    "track_sequence",
+]

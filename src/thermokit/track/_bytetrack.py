@@ -1,0 +1,374 @@
+"""ByteTrack (Zhang et al., ECCV 2022), written to the official algorithm and constants.
+
+Reference: ``yolox/tracker/byte_tracker.py`` of github.com/ifzhang/ByteTrack. Tracks are
+kept as stacked arrays (struct of arrays) so that prediction, IoU and the Kalman update run
+once per frame for all tracks. The one extension is ``wrap_width``: on a 360° panorama the
+boxes live on a cylinder, IoU is measured to the nearest copy across the seam, the centre x
+of every state is kept in ``[0, W)``, and a track that crosses the seam keeps its id.
+
+Deliberate differences from the reference, none of which changes a decision on real data:
+
+- IoU is continuous (area = w·h), not the legacy ``+1`` pixel convention of ``cython_bbox``;
+- assignment is ``scipy.optimize.linear_sum_assignment`` on ``min(cost - thresh, 0)``, which
+  has the same optimum as ``lap.lapjv(cost, extend_cost=True, cost_limit=thresh)``.
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment
+
+from thermokit._check import check_positive
+from thermokit._errors import InvalidInputError
+from thermokit.detect import Detections
+from thermokit.track import _kalman as kf
+from thermokit.track._iou import iou_matrix
+
+_TRACKED = np.int8(1)
+_LOST = np.int8(2)
+_STATE_ARRAYS = (
+    "_mean",
+    "_cov",
+    "_id",
+    "_state",
+    "_activated",
+    "_last_frame",
+    "_start_frame",
+    "_score",
+)
+
+
+def _assign(cost: np.ndarray, thresh: float) -> tuple[np.ndarray, np.ndarray]:
+    """Minimum-cost matching that leaves pairs with ``cost > thresh`` unmatched."""
+    if cost.size == 0:
+        return np.zeros(0, np.intp), np.zeros(0, np.intp)
+    rows, cols = linear_sum_assignment(np.minimum(cost - thresh, 0.0))
+    ok = cost[rows, cols] <= thresh
+    return rows[ok], cols[ok]
+
+
+def _where(mask: np.ndarray) -> np.ndarray:
+    """Indices of the True entries of a 1-D mask (``np.flatnonzero`` without the ravel)."""
+    return mask.nonzero()[0]
+
+
+def _unmatched(n: int, matched: np.ndarray) -> np.ndarray:
+    keep = np.ones(n, bool)
+    keep[matched] = False
+    return keep
+
+
+class ByteTrack:
+    """Multi-object tracking by associating every detection box (BYTE) with a Kalman filter.
+
+    Parameters
+    ----------
+    track_thresh : float
+        Detections with a score above it are *high* (first association, new tracks).
+    low_thresh : float
+        Detections with ``low_thresh < score < track_thresh`` are *low*: second association
+        only, never a new track.
+    new_track_thresh : float, optional
+        Minimum score of a new track; default ``track_thresh + 0.1`` (the reference's
+        ``det_thresh``).
+    match_thresh : float
+        Maximum IoU distance (1 - IoU, score-fused) of the first association.
+    second_match_thresh : float
+        Maximum IoU distance of the second (low-score) association.
+    unconfirmed_match_thresh : float
+        Maximum (fused) distance between a one-frame-old track and a detection.
+    track_buffer : int
+        Frames a lost track is kept at 30 fps; scaled by ``frame_rate / 30``.
+    frame_rate : float
+        Frames per second of the input.
+    fuse_score : bool
+        Multiply IoU by the detection score in the first and unconfirmed associations (the
+        reference's default; it turns it off for MOT20 only).
+    duplicate_iou_distance : float
+        A tracked and a lost track closer than this IoU distance (IoU > 0.85) are duplicates:
+        the younger one is dropped.
+    wrap_width : float, optional
+        Width W of a 360° panorama in pixels: association across the seam.
+    output_boxes : {"detection", "state"}
+        Boxes of the returned detections: the matched detection's own box (default: the
+        output is the input detections with ids, ``data`` stays consistent with the box) or
+        the Kalman state after the update (the reference's output, ``STrack.tlwh``).
+
+    Notes
+    -----
+    Detector scores are assumed in [0, 1] (the thresholds above are probabilities). Rescale
+    other score ranges before calling :meth:`update`.
+    """
+
+    def __init__(
+        self,
+        *,
+        track_thresh: float = 0.5,
+        low_thresh: float = 0.1,
+        new_track_thresh: float | None = None,
+        match_thresh: float = 0.8,
+        second_match_thresh: float = 0.5,
+        unconfirmed_match_thresh: float = 0.7,
+        track_buffer: int = 30,
+        frame_rate: float = 30.0,
+        fuse_score: bool = True,
+        duplicate_iou_distance: float = 0.15,
+        wrap_width: float | None = None,
+        output_boxes: Literal["detection", "state"] = "detection",
+    ) -> None:
+        for name, value in (
+            ("track_thresh", track_thresh),
+            ("low_thresh", low_thresh),
+            ("match_thresh", match_thresh),
+            ("second_match_thresh", second_match_thresh),
+            ("unconfirmed_match_thresh", unconfirmed_match_thresh),
+            ("duplicate_iou_distance", duplicate_iou_distance),
+        ):
+            if not 0.0 <= float(value) <= 1.0:
+                raise InvalidInputError(f"{name} must be in [0, 1], got {value}")
+        if low_thresh > track_thresh:
+            raise InvalidInputError(
+                f"low_thresh ({low_thresh}) must not exceed track_thresh ({track_thresh})"
+            )
+        if int(track_buffer) < 0:
+            raise InvalidInputError(f"track_buffer must be >= 0, got {track_buffer}")
+        self.track_thresh = float(track_thresh)
+        self.low_thresh = float(low_thresh)
+        self.new_track_thresh = (
+            self.track_thresh + 0.1 if new_track_thresh is None else float(new_track_thresh)
+        )
+        self.match_thresh = float(match_thresh)
+        self.second_match_thresh = float(second_match_thresh)
+        self.unconfirmed_match_thresh = float(unconfirmed_match_thresh)
+        self.frame_rate = check_positive(frame_rate, "frame_rate")
+        self.track_buffer = int(track_buffer)
+        self.max_time_lost = int(self.frame_rate / 30.0 * self.track_buffer)
+        self.fuse_score = bool(fuse_score)
+        self.duplicate_iou_distance = float(duplicate_iou_distance)
+        self.wrap_width = None if wrap_width is None else check_positive(wrap_width, "wrap_width")
+        if output_boxes not in ("state", "detection"):
+            raise InvalidInputError(
+                f"output_boxes must be 'state' or 'detection', got {output_boxes!r}"
+            )
+        self.output_boxes = output_boxes
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget all tracks and restart ids at 1."""
+        self.frame_id = 0
+        self._next_id = 1
+        self._mean = np.zeros((0, 8))
+        self._cov = np.zeros((0, 8, 8))
+        self._id = np.zeros(0, np.int64)
+        self._state = np.zeros(0, np.int8)
+        self._activated = np.zeros(0, bool)
+        self._last_frame = np.zeros(0, np.int64)
+        self._start_frame = np.zeros(0, np.int64)
+        self._score = np.zeros(0)
+
+    @property
+    def num_tracks(self) -> int:
+        """Tracks kept (tracked, unconfirmed and lost)."""
+        return len(self._id)
+
+    def predicted_xyxy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Current state boxes of the confirmed, tracked tracks.
+
+        Returns ``track_id`` (K,) int64 and ``xyxy`` (K, 4) float64 pixels (Kalman mean after
+        the last update; on a panorama ``cx`` in [0, W)).
+        """
+        sel = (self._state == _TRACKED) & self._activated
+        return self._id[sel].copy(), kf.xyxy_from_xyah(self._mean[sel])
+
+    # -- the algorithm -------------------------------------------------------------------
+
+    def update(self, detections: Detections) -> Detections:
+        """Advance one frame.
+
+        Parameters
+        ----------
+        detections : Detections
+            This frame's detections (any N, including 0); ``confidence`` in [0, 1].
+
+        Returns
+        -------
+        Detections
+            One row per confirmed track updated in this frame, in the input order of its
+            detection, with ``tracker_id`` set (ids start at 1); ``confidence``, ``class_id``
+            and ``data`` come from that detection, ``xyxy`` from ``output_boxes``.
+        """
+        if not isinstance(detections, Detections):
+            raise InvalidInputError(
+                f"update() takes thermokit.detect.Detections, got {type(detections).__name__}"
+            )
+        self.frame_id += 1
+        frame = self.frame_id
+        wrap = self.wrap_width
+        boxes = detections.xyxy.astype(np.float64)
+        scores = detections.confidence.astype(np.float64)
+        meas = kf.xyah_from_xyxy(boxes)
+        if wrap is not None:
+            meas[:, 0] %= wrap
+            boxes = kf.xyxy_from_xyah(meas)  # same boxes, centre in [0, W)
+        # Degenerate boxes (zero width or height) have IoU 0 with everything and a zero
+        # Kalman covariance: they could only start dead tracks. Ignored like low scores.
+        usable = (boxes[:, 2] > boxes[:, 0]) & (boxes[:, 3] > boxes[:, 1])
+        hi = _where((scores > self.track_thresh) & usable)
+        lo = _where((scores > self.low_thresh) & (scores < self.track_thresh) & usable)
+
+        state, activated = self._state, self._activated
+        was_lost = state == _LOST
+        pool = np.concatenate([_where((state == _TRACKED) & activated), _where(was_lost)])
+        unconfirmed = _where((state == _TRACKED) & ~activated)
+
+        # Step 1: predict tracked + lost (lost tracks stop growing: height velocity = 0).
+        if pool.size:
+            mean = self._mean[pool]
+            mean[was_lost[pool], 7] = 0.0
+            mean, cov = kf.predict(mean, self._cov[pool])
+            if wrap is not None:
+                mean[:, 0] %= wrap
+            self._mean[pool], self._cov[pool] = mean, cov
+        track_boxes = kf.xyxy_from_xyah(self._mean)
+        det_of_track = np.full(len(self._id), -1, np.int64)
+
+        # Step 2: high-score detections vs tracked + lost tracks.
+        t_m, d_m, left_pool, left_hi = self._match(
+            pool, hi, track_boxes, boxes, scores, self.match_thresh, self.fuse_score
+        )
+        det_of_track[t_m] = d_m
+
+        # Step 3: low-score detections vs the still unmatched *tracked* tracks (plain IoU).
+        r_tracked = left_pool[state[left_pool] == _TRACKED]
+        t_m, d_m, newly_lost, _ = self._match(
+            r_tracked, lo, track_boxes, boxes, scores, self.second_match_thresh, False
+        )
+        det_of_track[t_m] = d_m
+
+        # Unconfirmed (one-frame-old) tracks vs the high detections left over.
+        t_m, d_m, dropped, left_hi = self._match(
+            unconfirmed,
+            left_hi,
+            track_boxes,
+            boxes,
+            scores,
+            self.unconfirmed_match_thresh,
+            self.fuse_score,
+        )
+        det_of_track[t_m] = d_m
+        remove = np.zeros(len(self._id), bool)
+        remove[dropped] = True
+
+        # Kalman update of every matched track (tracked, re-found and confirmed ones).
+        upd = _where(det_of_track >= 0)
+        if upd.size:
+            z = meas[det_of_track[upd]]
+            mean = self._mean[upd]
+            if wrap is not None:  # measure the nearest copy of the detection
+                z[:, 0] += np.round((mean[:, 0] - z[:, 0]) / wrap) * wrap
+            mean, cov = kf.update(mean, self._cov[upd], z)
+            if wrap is not None:
+                mean[:, 0] %= wrap
+            self._mean[upd], self._cov[upd] = mean, cov
+            state[upd] = _TRACKED
+            activated[upd] = True
+            self._last_frame[upd] = frame
+            self._score[upd] = scores[det_of_track[upd]]
+        state[newly_lost] = _LOST
+
+        # Step 4: new tracks from confident leftovers (confirmed at once only on frame 1).
+        new = left_hi[scores[left_hi] >= self.new_track_thresh]
+        # Step 5: lost too long -> removed. The reference marks such a track removed but
+        # purges it from its lost list one frame later, so it can still be re-found in that
+        # frame; ``+ 1`` reproduces that observable behaviour exactly.
+        too_old = frame - self._last_frame > self.max_time_lost + 1
+        remove |= was_lost & (state == _LOST) & too_old
+        if new.size:
+            self._append(new, meas, scores, frame)
+            det_of_track = np.concatenate([det_of_track, new])
+            remove = np.concatenate([remove, np.zeros(len(new), bool)])
+        remove |= self._duplicates(remove)
+
+        if remove.any():
+            keep = ~remove
+            for name in _STATE_ARRAYS:
+                setattr(self, name, getattr(self, name)[keep])
+            det_of_track = det_of_track[keep]
+
+        out = _where((self._state == _TRACKED) & self._activated)
+        det_idx = det_of_track[out]
+        order = np.argsort(det_idx, kind="stable")
+        rows = det_idx[order]
+        xyxy = detections.xyxy[rows]
+        if self.output_boxes == "state":
+            xyxy = kf.xyxy_from_xyah(self._mean[out[order]])
+            if wrap is not None:  # keep the detector's convention: x1 in [0, W), x2 may pass W
+                shift = np.floor(xyxy[:, 0] / wrap) * wrap
+                xyxy[:, [0, 2]] -= shift[:, None]
+            xyxy = xyxy.astype(np.float32)
+        return Detections._trusted(
+            xyxy,
+            detections.confidence[rows],
+            detections.class_id[rows],
+            self._id[out[order]],
+            {k: v[rows] for k, v in detections.data.items()},
+        )
+
+    def _match(
+        self,
+        tracks: np.ndarray,
+        dets: np.ndarray,
+        track_boxes: np.ndarray,
+        boxes: np.ndarray,
+        scores: np.ndarray,
+        thresh: float,
+        fuse: bool,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """IoU-distance assignment of track indices to detection indices.
+
+        Returns matched tracks, their detections, unmatched tracks, unmatched detections.
+        """
+        if tracks.size == 0 or dets.size == 0:
+            return tracks[:0], dets[:0], tracks, dets
+        sim = iou_matrix(track_boxes[tracks], boxes[dets], self.wrap_width)
+        if fuse:
+            sim *= scores[dets]
+        t_idx, d_idx = _assign(1.0 - sim, thresh)
+        return (
+            tracks[t_idx],
+            dets[d_idx],
+            tracks[_unmatched(len(tracks), t_idx)],
+            dets[_unmatched(len(dets), d_idx)],
+        )
+
+    def _append(self, det_idx: np.ndarray, meas: np.ndarray, scores: np.ndarray, frame: int):
+        n = len(det_idx)
+        mean, cov = kf.initiate(meas[det_idx])
+        self._mean = np.concatenate([self._mean, mean])
+        self._cov = np.concatenate([self._cov, cov])
+        self._id = np.concatenate([self._id, np.arange(self._next_id, self._next_id + n)])
+        self._next_id += n
+        self._state = np.concatenate([self._state, np.full(n, _TRACKED, np.int8)])
+        self._activated = np.concatenate([self._activated, np.full(n, frame == 1)])
+        self._last_frame = np.concatenate([self._last_frame, np.full(n, frame, np.int64)])
+        self._start_frame = np.concatenate([self._start_frame, np.full(n, frame, np.int64)])
+        self._score = np.concatenate([self._score, scores[det_idx]])
+
+    def _duplicates(self, removed: np.ndarray) -> np.ndarray:
+        """Tracked/lost pairs that overlap (IoU distance < 0.15): drop the younger one."""
+        dup = np.zeros(len(self._id), bool)
+        tracked = _where((self._state == _TRACKED) & ~removed)
+        lost = _where((self._state == _LOST) & ~removed)
+        if tracked.size == 0 or lost.size == 0:
+            return dup
+        boxes = kf.xyxy_from_xyah(self._mean)
+        dist = 1.0 - iou_matrix(boxes[tracked], boxes[lost], self.wrap_width)
+        age = self._last_frame - self._start_frame
+        for p, q in zip(*np.nonzero(dist < self.duplicate_iou_distance), strict=True):
+            if age[tracked[p]] > age[lost[q]]:
+                dup[lost[q]] = True
+            else:
+                dup[tracked[p]] = True
+        return dup

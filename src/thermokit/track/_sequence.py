@@ -1,0 +1,52 @@
+"""Running a box tracker over a whole recorded sequence (e.g. a MOTChallenge ``det.txt``)."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Protocol
+
+from thermokit._errors import InvalidInputError
+from thermokit.detect import Detections
+
+
+class BoxTracker(Protocol):
+    """A stage with ``update(detections) -> detections`` (e.g. :class:`ByteTrack`)."""
+
+    def update(self, detections: Detections) -> Detections: ...
+
+
+def track_sequence(
+    frames: Mapping[int, Detections],
+    tracker: BoxTracker,
+    *,
+    num_frames: int | None = None,
+) -> dict[int, Detections]:
+    """Feed frames 1..``num_frames`` to ``tracker`` in order, empty frames included.
+
+    Parameters
+    ----------
+    frames : Mapping[int, Detections]
+        1-based frame -> detections (frames without detections may be absent).
+    tracker : BoxTracker
+        Fresh tracker; frame gaps are fed as empty Detections so lost-track ages stay right.
+    num_frames : int, optional
+        Default: the last frame in ``frames``.
+
+    Returns
+    -------
+    dict[int, Detections]
+        Frame -> tracked detections (``tracker_id`` >= 0); frames without tracks are absent.
+    """
+    last = max(frames, default=0)
+    count = last if num_frames is None else int(num_frames)
+    if count < last or any(int(f) != f or f < 1 for f in frames):
+        raise InvalidInputError(
+            f"frames must be numbered 1..num_frames ({count}); got {min(frames)}..{last}"
+        )
+    empty = Detections.empty()
+    out: dict[int, Detections] = {}
+    for f in range(1, count + 1):
+        tracked = tracker.update(frames.get(f, empty))
+        if len(tracked):
+            out[f] = tracked
+    return out
