@@ -24,6 +24,8 @@ _COMMAND_MODULES = [
     "thermokit.cli._info",
     "thermokit.cli._palette",
     "thermokit.cli._track",
+    "thermokit.cli._sim",
+    "thermokit.cli._demo",
 ]
 
 for _name in _COMMAND_MODULES:

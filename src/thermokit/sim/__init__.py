@@ -1,5 +1,34 @@
-"""The synthetic thermal world with ground truth (uses the core layer only)."""
+"""The synthetic thermal world with ground truth (uses the core layer only).
 
+- scene: shapes (:class:`Plane`, :class:`Rect`, :class:`Box`, :class:`Sphere`,
+  :class:`Cylinder`), :class:`Material` and textures, :class:`SceneObject` / :class:`Scene`,
+  builders (:func:`person`, :func:`cyclist`, :func:`car`, :func:`building`, :func:`tree`,
+  :func:`bucket`, :func:`ground`);
+- motion: :class:`Stationary`, :class:`WaypointPath`, :class:`KeyframePoses`,
+  :class:`WindShake`;
+- :class:`Renderer` (ray casting through the full camera model, anti-aliasing, PSF);
+- sensor: :class:`SensorParams`, :class:`ThermalSensor` (14-bit counts, NETD, FPN,
+  vignetting, AGC, ~27 Hz timing, NUC, drops);
+- targets: :func:`board_target`, :func:`marker_target`, :func:`bucket_target`;
+- rigs: the PanoTherm roof rig and the mast camera;
+- scenarios: :func:`build_scenario`, :func:`simulate` (``calibration``, ``blindspot``,
+  ``parking``) → a :class:`thermokit.io.Recording` with ground truth.
+"""
+
+from thermokit.sim._motion import KeyframePoses, Stationary, WaypointPath, WindShake
+from thermokit.sim._objects import (
+    PosedPart,
+    Scene,
+    SceneObject,
+    bucket,
+    building,
+    car,
+    cyclist,
+    ground,
+    person,
+    tree,
+)
+from thermokit.sim._render import Renderer, RenderResult
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,
     CAR_WIDTH_M,
@@ -12,16 +41,96 @@ from thermokit.sim._rigs import (
     panotherm_rig,
     panotherm_vehicle_from_rig,
 )
+from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
+from thermokit.sim._scenario_outdoor import (
+    HOOD_MARKER_SIZE_M,
+    blindspot_scenario,
+    parking_scenario,
+)
+from thermokit.sim._scenarios import Scenario, SimFrame, frames, make_renderers, run
+from thermokit.sim._scene import (
+    Box,
+    Cylinder,
+    GroundTexture,
+    HeightProfile,
+    HotZones,
+    Material,
+    Part,
+    Plane,
+    Rect,
+    Sky,
+    Sphere,
+)
+from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
+from thermokit.sim._simulate import SCENARIOS, build_scenario, simulate
+from thermokit.sim._targets import (
+    BoardTexture,
+    MarkerTexture,
+    Target,
+    board_target,
+    bucket_target,
+    marker_target,
+)
 
 __all__ = [
     "CAR_LENGTH_M",
     "CAR_WIDTH_M",
+    "DEFAULT_BOARD",
+    "HOOD_MARKER_SIZE_M",
     "PANOTHERM_DISTORTION",
     "PANOTHERM_HFOV_DEG",
     "PANOTHERM_RESOLUTION_WH",
+    "SCENARIOS",
+    "BoardTexture",
+    "Box",
+    "Cylinder",
+    "FrameTiming",
+    "GroundTexture",
+    "HeightProfile",
+    "HotZones",
+    "KeyframePoses",
+    "MarkerTexture",
+    "Material",
+    "Part",
+    "Plane",
+    "PosedPart",
+    "Rect",
+    "RenderResult",
+    "Renderer",
+    "Scenario",
+    "Scene",
+    "SceneObject",
+    "SensorOutput",
+    "SensorParams",
+    "SimFrame",
+    "Sky",
+    "Sphere",
+    "Stationary",
+    "Target",
+    "ThermalSensor",
+    "WaypointPath",
+    "WindShake",
+    "blindspot_scenario",
+    "board_target",
+    "bucket",
+    "bucket_target",
+    "build_scenario",
+    "building",
+    "calibration_scenario",
+    "car",
+    "cyclist",
+    "frames",
+    "ground",
     "look_rotation",
+    "make_renderers",
+    "marker_target",
     "mast_camera",
     "panotherm_camera",
     "panotherm_rig",
     "panotherm_vehicle_from_rig",
+    "parking_scenario",
+    "person",
+    "run",
+    "simulate",
+    "tree",
 ]

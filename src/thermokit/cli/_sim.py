@@ -1,0 +1,59 @@
+"""``thermokit sim SCENARIO --out DIR``: write a simulated recording with ground truth."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+from rich.table import Table
+
+from thermokit.sim import SCENARIOS, simulate
+
+
+def sim(
+    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS)}"),
+    out: Path = typer.Option(..., "--out", "-o", help="output folder (must be new or empty)"),
+    seed: int = typer.Option(0, help="random seed: the same seed gives identical recordings"),
+    duration: float | None = typer.Option(
+        None, help="seconds (blindspot: 20, parking: 30; not for calibration)"
+    ),
+    board: str | None = typer.Option(
+        None, help="calibration board KIND:COLSxROWS:PITCH, e.g. acircles:4x11:30mm"
+    ),
+    views: int | None = typer.Option(None, help="calibration views per camera (default 12)"),
+    overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
+) -> None:
+    """Simulate a scenario (rig, scene, sensors) and write frames + ground truth."""
+    console = Console()
+    start = time.perf_counter()
+    with Progress(
+        "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
+        TimeRemainingColumn(), console=console, transient=True,
+    ) as bar:  # fmt: skip
+        task = bar.add_task(f"simulating {scenario}", total=None)
+
+        def progress(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        rec = simulate(
+            scenario, out, seed=seed, duration_s=duration, board=board, views=views,
+            overwrite=overwrite, progress=progress,
+        )  # fmt: skip
+    elapsed = time.perf_counter() - start
+    table = Table(title=f"thermokit sim {scenario}", show_header=False)
+    table.add_row("output", str(out))
+    table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
+    for key in ("seed", "duration_s", "board", "views_per_camera"):
+        if key in rec.metadata:
+            table.add_row(key, str(rec.metadata[key]))
+    gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())
+    table.add_row("ground truth", ", ".join(gt))
+    table.add_row("time", f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.0f} frames/s)")
+    console.print(table)
+
+
+def register(app: typer.Typer) -> None:
+    app.command("sim")(sim)

@@ -1,0 +1,490 @@
+"""A recording on disk: frames of several cameras, their timing, and optional ground truth.
+
+Layout (see ``docs/recording-format.md``)::
+
+    recording.yaml              cameras, radiometry, calibration references, metadata
+    frames.csv                  camera_id,frame_index,timestamp_s,nuc,file (one row per frame)
+    frames/<camera_id>/<frame_index>.png   16-bit raw counts
+    groundtruth/                cameras/<id>.yaml, rig.yaml, registration.yaml, tracks.csv,
+                                corners.csv, boxes/<camera_id>.txt (MOTChallenge), …
+
+Frames are appended one by one (PNG first, then its CSV row, flushed), so a crash loses at
+most the frame being written.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import shutil
+from collections.abc import Iterator, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
+from thermokit.camera import Rig, load, load_transform, save, save_transform
+from thermokit.io._image import read_image, write_image
+from thermokit.thermal import FrameSet, Radiometry, ThermalFrame, radiometry_from_dict
+
+FORMAT = "thermokit-recording"
+SCHEMA_VERSION = 1
+_FRAME_COLUMNS = ["camera_id", "frame_index", "timestamp_s", "nuc", "file"]
+_TEXT_COLUMNS = {"class", "camera_id", "target", "object_class", "frame"}
+MOT_CLASSES = {"person": 1, "cyclist": 2, "car": 3, "static_person": 7}
+
+
+@dataclass(frozen=True)
+class _Row:
+    camera_id: str
+    frame_index: int
+    timestamp_s: float
+    nuc: bool
+    file: str
+
+
+def _fmt(v: object) -> str:
+    if isinstance(v, bool | np.bool_):
+        return str(int(v))
+    if isinstance(v, float | np.floating):
+        return repr(float(v)) if math.isfinite(v) else ""
+    return str(v)
+
+
+class GroundTruth:
+    """Accessors for ``groundtruth/``; each returns None when that file is absent."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+
+    @property
+    def rig(self) -> Rig | None:
+        p = self.folder / "rig.yaml"
+        return load(p) if p.is_file() else None
+
+    @property
+    def cameras(self) -> dict[str, Any] | None:
+        d = self.folder / "cameras"
+        if not d.is_dir():
+            return None
+        return {p.stem: load(p) for p in sorted(d.glob("*.yaml"))}
+
+    @property
+    def registration(self) -> np.ndarray | None:
+        """(4, 4) ``vehicle_from_rig`` for vehicle scenarios."""
+        p = self.folder / "registration.yaml"
+        return load_transform(p, "vehicle_from_rig") if p.is_file() else None
+
+    def table(self, name: str) -> dict[str, np.ndarray] | None:
+        """``groundtruth/<name>.csv`` as columns (numeric columns float64, text columns str)."""
+        return _read_table(self.folder / f"{name}.csv")
+
+    @property
+    def tracks(self) -> dict[str, np.ndarray] | None:
+        return self.table("tracks")
+
+    @property
+    def corners(self) -> dict[str, np.ndarray] | None:
+        return self.table("corners")
+
+    @property
+    def boxes(self) -> dict[str, dict[str, np.ndarray]] | None:
+        """Per camera: ``frame_index`` (0-based), ``object_id``, ``xyxy`` (N, 4) float64 pixels,
+        ``class_id``, ``visibility``."""
+        d = self.folder / "boxes"
+        if not d.is_dir():
+            return None
+        return {p.stem: _read_mot(p) for p in sorted(d.glob("*.txt"))}
+
+
+def _read_table(path: Path) -> dict[str, np.ndarray] | None:
+    if not path.is_file():
+        return None
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError, csv.Error) as exc:
+        raise ThermokitIOError(f"cannot read {path}: {exc}") from exc
+    if not rows:
+        raise ThermokitIOError(f"{path} is empty: it needs a header line")
+    header, body = rows[0], rows[1:]
+    cols: dict[str, np.ndarray] = {}
+    for k, name in enumerate(header):
+        values = [r[k] if k < len(r) else "" for r in body]
+        if name in _TEXT_COLUMNS:
+            cols[name] = np.array(values, dtype=str)
+            continue
+        try:
+            cols[name] = np.array([float(v) if v != "" else np.nan for v in values])
+        except ValueError:
+            cols[name] = np.array(values, dtype=str)
+    return cols
+
+
+def _read_mot(path: Path) -> dict[str, np.ndarray]:
+    try:
+        data = np.loadtxt(path, delimiter=",", ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise ThermokitIOError(f"cannot read MOT file {path}: {exc}") from exc
+    if data.size == 0:
+        data = np.zeros((0, 9))
+    if data.shape[1] < 9:
+        raise ThermokitIOError(f"{path}: MOT ground truth needs 9 columns, got {data.shape[1]}")
+    xywh = data[:, 2:6]
+    return {
+        "frame_index": data[:, 0].astype(np.int64) - 1,
+        "object_id": data[:, 1].astype(np.int64),
+        "xyxy": np.concatenate([xywh[:, :2], xywh[:, :2] + xywh[:, 2:]], axis=1),
+        "class_id": data[:, 7].astype(np.int64),
+        "visibility": data[:, 8],
+    }
+
+
+@dataclass(eq=False)
+class Recording:
+    """A recording folder (see the module docstring). Build with :meth:`create` (writing) or
+    :meth:`open` (reading); use as a context manager when writing."""
+
+    folder: Path
+    config: dict[str, Any]
+    _rows: list[_Row] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+    _csv: Any = None
+    _writer: Any = None
+
+    # -- writing -------------------------------------------------------------------------
+    @classmethod
+    def create(
+        cls,
+        folder: str | Path,
+        cameras: Sequence[str] | Mapping[str, Any],
+        *,
+        radiometry: Radiometry | Mapping[str, Radiometry] | None = None,
+        metadata: Mapping[str, Any] | None = None,
+        calibration: Mapping[str, str] | None = None,
+        overwrite: bool = False,
+    ) -> Recording:
+        """Start a new recording.
+
+        Parameters
+        ----------
+        folder : created; an existing non-empty folder is refused unless ``overwrite``
+        cameras : camera ids (stable names such as ``cam0``), or a mapping id → camera model
+            (its resolution is recorded)
+        radiometry : one model for all cameras or one per camera id
+        metadata : scenario description etc. (YAML-serialisable values)
+        calibration : references to calibration files, relative to ``folder``
+        overwrite : delete an existing folder's contents first
+        """
+        folder = Path(folder)
+        ids = list(cameras)
+        if not ids or any(not isinstance(c, str) or not c or "/" in c for c in ids):
+            raise InvalidInputError(
+                f"cameras must be non-empty ids without '/', e.g. ['cam0', 'cam1'], got {ids!r}"
+            )
+        if folder.exists():
+            if not folder.is_dir():
+                raise ThermokitIOError(f"{folder} exists and is not a folder: choose another path")
+            if any(folder.iterdir()):
+                if not overwrite:
+                    raise ThermokitIOError(
+                        f"output folder {folder} exists and is not empty: choose another folder "
+                        "or pass overwrite=True (--overwrite) to replace it"
+                    )
+                shutil.rmtree(folder)
+        try:
+            (folder / "frames").mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise ThermokitIOError(f"cannot create {folder}: {exc}") from exc
+        cams: dict[str, dict[str, Any]] = {}
+        for cid in ids:
+            entry: dict[str, Any] = {}
+            model = cameras[cid] if isinstance(cameras, Mapping) else None
+            if model is not None:
+                entry["resolution_wh"] = [int(v) for v in model.resolution_wh]
+            rad = radiometry.get(cid) if isinstance(radiometry, Mapping) else radiometry
+            if rad is not None:
+                entry["radiometry"] = rad.to_dict()
+            cams[cid] = entry
+        config = {
+            "format": FORMAT,
+            "schema_version": SCHEMA_VERSION,
+            "cameras": cams,
+            "calibration": dict(calibration or {}),
+            "metadata": _plain(dict(metadata or {})),
+        }
+        rec = cls(folder, config)
+        rec._write_config()
+        rec._csv = (folder / "frames.csv").open("w", newline="", encoding="utf-8")
+        rec._writer = csv.writer(rec._csv)
+        rec._writer.writerow(_FRAME_COLUMNS)
+        rec._csv.flush()
+        return rec
+
+    def _write_config(self) -> None:
+        text = yaml.safe_dump(self.config, sort_keys=False, allow_unicode=True)
+        tmp = self.folder / "recording.yaml.tmp"
+        tmp.write_text(text, encoding="utf-8")
+        tmp.replace(self.folder / "recording.yaml")
+
+    def append(self, frame: ThermalFrame) -> Path:
+        """Write one frame (16-bit PNG of its raw counts) and its ``frames.csv`` row."""
+        if self._writer is None:
+            raise ThermokitError("this recording is not open for writing: use Recording.create")
+        if not isinstance(frame, ThermalFrame):
+            raise InvalidInputError(f"append() takes a ThermalFrame, got {type(frame).__name__}")
+        if frame.camera_id not in self.config["cameras"]:
+            raise InvalidInputError(
+                f"camera {frame.camera_id!r} is not in this recording "
+                f"({', '.join(self.config['cameras'])}): list it in Recording.create(cameras=...)"
+            )
+        rel = f"frames/{frame.camera_id}/{frame.frame_index:06d}.png"
+        write_image(self.folder / rel, frame.counts())
+        row = _Row(frame.camera_id, frame.frame_index, frame.timestamp_s, frame.nuc, rel)
+        self._writer.writerow([_fmt(getattr(row, c)) for c in _FRAME_COLUMNS])
+        self._csv.flush()
+        self._rows.append(row)
+        return self.folder / rel
+
+    def update_metadata(self, **values: Any) -> None:
+        """Add / replace metadata entries in ``recording.yaml``."""
+        self.config["metadata"].update(_plain(values))
+        self._write_config()
+
+    def write_calibration_truth(self, rig: Rig, vehicle_from_rig: np.ndarray | None = None) -> None:
+        """Ground-truth intrinsics / extrinsics as thermokit calibration YAML."""
+        gt = self.folder / "groundtruth"
+        for cid in rig.names:
+            save(rig.cameras[cid], gt / "cameras" / f"{cid}.yaml", camera_id=cid)
+        save(rig, gt / "rig.yaml")
+        if vehicle_from_rig is not None:
+            save_transform(gt / "registration.yaml", "vehicle_from_rig", vehicle_from_rig)
+
+    def write_table(self, name: str, columns: Mapping[str, Sequence[Any] | np.ndarray]) -> Path:
+        """``groundtruth/<name>.csv`` from equal-length columns (floats keep 17 digits)."""
+        lengths = {len(v) for v in columns.values()}
+        if len(lengths) > 1:
+            raise InvalidInputError(f"table {name!r} columns differ in length: {sorted(lengths)}")
+        path = self.folder / "groundtruth" / f"{name}.csv"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("w", newline="", encoding="utf-8") as f:
+            w = csv.writer(f)
+            w.writerow(list(columns))
+            for row in zip(*columns.values(), strict=True):
+                w.writerow([_fmt(v) for v in row])
+        return path
+
+    def write_boxes(
+        self,
+        camera_id: str,
+        frame_index: np.ndarray,
+        object_id: np.ndarray,
+        xyxy: np.ndarray,
+        class_id: np.ndarray,
+        visibility: np.ndarray,
+    ) -> Path:
+        """MOTChallenge ground truth ``frame, id, left, top, width, height, 1, class,
+        visibility`` (frame = frame_index + 1; pixel coordinates as thermokit ``uv``)."""
+        path = self.folder / "groundtruth" / "boxes" / f"{camera_id}.txt"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        xyxy = np.asarray(xyxy, float).reshape(-1, 4)
+        with path.open("w", encoding="utf-8") as f:
+            for fi, oid, b, cls_id, vis in zip(
+                frame_index, object_id, xyxy, class_id, visibility, strict=True
+            ):
+                f.write(
+                    f"{int(fi) + 1},{int(oid)},{b[0]:.3f},{b[1]:.3f},{b[2] - b[0]:.3f},"
+                    f"{b[3] - b[1]:.3f},1,{int(cls_id)},{float(vis):.3f}\n"
+                )
+        return path
+
+    def close(self) -> None:
+        """Finish writing (the recording stays readable even without it)."""
+        if self._csv is not None:
+            self._csv.close()
+            self._csv = self._writer = None
+
+    def __enter__(self) -> Recording:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- reading -------------------------------------------------------------------------
+    @classmethod
+    def open(cls, folder: str | Path) -> Recording:
+        """Open a recording for reading.
+
+        Raises
+        ------
+        ThermokitIOError
+            The folder, ``recording.yaml`` or ``frames.csv`` is missing or malformed.
+        """
+        folder = Path(folder)
+        path = folder / "recording.yaml"
+        if not path.is_file():
+            raise ThermokitIOError(
+                f"{folder} is not a recording: {path.name} is missing (write recordings with "
+                "thermokit.io.Recording or `thermokit sim`)"
+            )
+        try:
+            config = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, yaml.YAMLError) as exc:
+            raise ThermokitIOError(f"{path} is not valid YAML: {exc}") from exc
+        if not isinstance(config, dict) or config.get("format") != FORMAT:
+            raise ThermokitIOError(f"{path} is not a thermokit recording (needs format: {FORMAT})")
+        if int(config.get("schema_version", 0)) > SCHEMA_VERSION:
+            raise ThermokitIOError(
+                f"{path} has schema_version {config['schema_version']}, newer than this "
+                f"thermokit reads ({SCHEMA_VERSION}): upgrade thermokit"
+            )
+        cams = config.get("cameras")
+        if not isinstance(cams, dict) or not cams:
+            raise ThermokitIOError(f"{path} lists no cameras (a 'cameras' mapping is required)")
+        config.setdefault("metadata", {})
+        config.setdefault("calibration", {})
+        rec = cls(folder, config)
+        rec._rows = rec._read_index()
+        return rec
+
+    def _read_index(self) -> list[_Row]:
+        path = self.folder / "frames.csv"
+        try:
+            with path.open(newline="", encoding="utf-8") as f:
+                lines = list(csv.reader(f))
+        except FileNotFoundError:
+            raise ThermokitIOError(f"{path} is missing: the recording has no frame index") from None
+        except (OSError, UnicodeDecodeError, csv.Error) as exc:
+            raise ThermokitIOError(f"cannot read {path}: {exc}") from exc
+        if not lines or lines[0] != _FRAME_COLUMNS:
+            raise ThermokitIOError(
+                f"{path} must start with the header {','.join(_FRAME_COLUMNS)}, "
+                f"got {','.join(lines[0]) if lines else 'an empty file'}"
+            )
+        rows = []
+        for n, line in enumerate(lines[1:], start=2):
+            try:
+                if len(line) != len(_FRAME_COLUMNS):
+                    raise ValueError(f"{len(line)} fields instead of {len(_FRAME_COLUMNS)}")
+                cid, idx, ts, nuc, file = line
+                if cid not in self.config["cameras"]:
+                    raise ValueError(f"camera {cid!r} is not listed in recording.yaml")
+                if nuc not in ("0", "1"):
+                    raise ValueError(f"nuc must be 0 or 1, got {nuc!r}")
+                row = _Row(cid, int(idx), float(ts), nuc == "1", file)
+                if not math.isfinite(row.timestamp_s) or row.frame_index < 0:
+                    raise ValueError("timestamp_s must be finite and frame_index >= 0")
+            except ValueError as exc:
+                if n == len(lines):  # a last line cut by a crash
+                    self.skipped.append((f"frames.csv line {n}", f"truncated row: {exc}"))
+                    continue
+                raise ThermokitIOError(f"{path} line {n} is malformed: {exc}") from None
+            rows.append(row)
+        order = {c: k for k, c in enumerate(self.config["cameras"])}
+        rows.sort(key=lambda r: (r.timestamp_s, order[r.camera_id], r.frame_index))
+        return rows
+
+    @property
+    def camera_ids(self) -> list[str]:
+        return list(self.config["cameras"])
+
+    @property
+    def metadata(self) -> dict[str, Any]:
+        return self.config["metadata"]
+
+    def radiometry(self, camera_id: str) -> Radiometry | None:
+        entry = self.config["cameras"].get(camera_id)
+        if entry is None:
+            raise InvalidInputError(f"camera {camera_id!r} is not in this recording")
+        d = entry.get("radiometry")
+        return None if d is None else radiometry_from_dict(dict(d))
+
+    @property
+    def groundtruth(self) -> GroundTruth:
+        return GroundTruth(self.folder / "groundtruth")
+
+    def __len__(self) -> int:
+        return len(self._rows)
+
+    def _load(self, row: _Row, radiometry: dict[str, Radiometry | None]) -> ThermalFrame | None:
+        try:
+            image = read_image(self.folder / row.file)
+        except ThermokitIOError as exc:
+            self.skipped.append((row.file, str(exc)))
+            return None
+        entry = self.config["cameras"][row.camera_id]
+        want = entry.get("resolution_wh")
+        if image.dtype != np.uint16 or image.ndim != 2:
+            self.skipped.append((row.file, f"not a 16-bit grey PNG ({image.dtype}, {image.shape})"))
+            return None
+        if want is not None and (image.shape[1], image.shape[0]) != tuple(want):
+            self.skipped.append((row.file, f"size {image.shape[::-1]} instead of {tuple(want)}"))
+            return None
+        return ThermalFrame(
+            image, radiometry[row.camera_id], row.camera_id, row.frame_index, row.timestamp_s,
+            row.nuc,
+        )  # fmt: skip
+
+    def frames(self, camera_id: str | None = None) -> Iterator[ThermalFrame]:
+        """Frames in time order (all cameras, or one); unreadable PNGs are skipped and
+        listed in :attr:`skipped`."""
+        if camera_id is not None and camera_id not in self.config["cameras"]:
+            raise InvalidInputError(
+                f"camera {camera_id!r} is not in this recording ({', '.join(self.camera_ids)})"
+            )
+        rads = {c: self.radiometry(c) for c in self.camera_ids}
+        for row in self._rows:
+            if camera_id is None or row.camera_id == camera_id:
+                frame = self._load(row, rads)
+                if frame is not None:
+                    yield frame
+
+    def frame_sets(self, tolerance_s: float) -> Iterator[FrameSet]:
+        """Group frames of all cameras by nearest timestamps.
+
+        A set starts at its earliest frame and collects, per camera, the first frame within
+        ``tolerance_s`` of it; a camera without one is None (dropped). ``FrameSet.timestamp_s``
+        is the mean of the present frames' timestamps.
+        """
+        tol = float(tolerance_s)
+        if not math.isfinite(tol) or tol <= 0:
+            raise InvalidInputError(f"tolerance_s must be > 0 seconds, got {tolerance_s!r}")
+        rads = {c: self.radiometry(c) for c in self.camera_ids}
+        groups: list[dict[str, _Row]] = []
+        current: dict[str, _Row] = {}
+        start = 0.0
+        for row in self._rows:
+            if current and (row.camera_id in current or row.timestamp_s - start > tol):
+                groups.append(current)
+                current = {}
+            if not current:
+                start = row.timestamp_s
+            current[row.camera_id] = row
+        if current:
+            groups.append(current)
+        for index, group in enumerate(groups):
+            frames = {c: (self._load(group[c], rads) if c in group else None)
+                      for c in self.camera_ids}  # fmt: skip
+            times = [f.timestamp_s for f in frames.values() if f is not None]
+            if times:
+                yield FrameSet(frames, index, float(np.mean(times)))
+
+
+def _plain(value: Any) -> Any:
+    """Convert numpy scalars / arrays / tuples to YAML-safe Python values."""
+    if isinstance(value, Mapping):
+        return {str(k): _plain(v) for k, v in value.items()}
+    if isinstance(value, list | tuple | np.ndarray):
+        return [_plain(v) for v in value]
+    if isinstance(value, np.bool_):
+        return bool(value)
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return float(value)
+    if isinstance(value, Path):
+        return str(value)
+    return value

@@ -1,0 +1,239 @@
+"""Compiled (numba) ray–primitive intersection loops of the renderer.
+
+Parts are packed as parallel arrays: ``kinds`` (P,) int32 (see :data:`KIND`), ``params``
+(P, 6) float64 shape parameters, ``rot`` (P, 3, 3) float64 ``local_from_cam`` rotations,
+``origin`` (P, 3) float64 camera centre in each local frame, ``rects`` (P, 4) int32 pixel
+rectangles ``(row0, row1, col0, col1)`` (row0 < 0: culled). Distances are float32 metres
+along unit camera-frame rays; ``inf`` = no hit. The same formulas in numpy live in
+:mod:`thermokit.sim._scene` (the benchmark baseline; the tests compare both).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+#: Shape kind codes.
+KIND = {"Plane": 0, "Rect": 1, "Box": 2, "Sphere": 3, "Cylinder": 4}
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_plane(prm, ox, oy, oz, dx, dy, dz):
+    if dz == 0.0:
+        return math.inf
+    t = -oz / dz
+    return t if t > 0.0 else math.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_rect(prm, ox, oy, oz, dx, dy, dz):
+    if dz == 0.0:
+        return math.inf
+    t = -oz / dz
+    if t <= 0.0:
+        return math.inf
+    x = ox + t * dx
+    y = oy + t * dy
+    if x >= prm[0] and x <= prm[2] and y >= prm[1] and y <= prm[3]:
+        return t
+    return math.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _slab(o, d, lo, hi, t_near, t_far):
+    if d == 0.0:
+        if o < lo or o > hi:
+            return math.inf, -math.inf
+        return t_near, t_far
+    t1 = (lo - o) / d
+    t2 = (hi - o) / d
+    if t1 > t2:
+        t1, t2 = t2, t1
+    return max(t_near, t1), min(t_far, t2)
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_box(prm, ox, oy, oz, dx, dy, dz):
+    t_near, t_far = _slab(ox, dx, prm[0], prm[3], -math.inf, math.inf)
+    t_near, t_far = _slab(oy, dy, prm[1], prm[4], t_near, t_far)
+    t_near, t_far = _slab(oz, dz, prm[2], prm[5], t_near, t_far)
+    if t_far < t_near:
+        return math.inf
+    t = t_near if t_near > 0.0 else t_far
+    return t if t > 0.0 else math.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_sphere(prm, ox, oy, oz, dx, dy, dz):
+    b = ox * dx + oy * dy + oz * dz
+    c = ox * ox + oy * oy + oz * oz - prm[0] * prm[0]
+    disc = b * b - c
+    if disc < 0.0:
+        return math.inf
+    root = math.sqrt(disc)
+    t = -b - root if c > 0.0 else -b + root
+    return t if t > 0.0 else math.inf
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_cylinder(prm, ox, oy, oz, dx, dy, dz):
+    r2 = prm[0] * prm[0]
+    best = math.inf
+    a = dx * dx + dy * dy
+    c = ox * ox + oy * oy - r2
+    if a > 0.0:
+        b = ox * dx + oy * dy
+        disc = b * b - a * c
+        if disc >= 0.0:
+            root = math.sqrt(disc)
+            t = (-b - root) / a if c > 0.0 else (-b + root) / a
+            if t > 0.0:
+                z = oz + t * dz
+                if z >= prm[1] and z <= prm[2]:
+                    best = t
+    if dz != 0.0:
+        for zc in (prm[1], prm[2]):
+            t = (zc - oz) / dz
+            if t > 0.0 and t < best:
+                x = ox + t * dx
+                y = oy + t * dy
+                if x * x + y * y <= r2:
+                    best = t
+    return best
+
+
+def _grid_loop(hit):
+    """A compiled z-buffer loop over a pixel rectangle for one shape kind."""
+
+    @numba.njit(cache=True)
+    def loop(rx, ry, rz, r0, r1, c0, c1, prm, m, ox, oy, oz, p, depth, index):
+        for i in range(r0, r1):
+            for j in range(c0, c1):
+                x, y, z = rx[i, j], ry[i, j], rz[i, j]
+                dx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
+                dy = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
+                dz = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
+                t = hit(prm, ox, oy, oz, dx, dy, dz)
+                if t < depth[i, j]:
+                    depth[i, j] = t
+                    index[i, j] = p
+
+    return loop
+
+
+_LOOP_PLANE = _grid_loop(_hit_plane)
+_LOOP_RECT = _grid_loop(_hit_rect)
+_LOOP_BOX = _grid_loop(_hit_box)
+_LOOP_SPHERE = _grid_loop(_hit_sphere)
+_LOOP_CYLINDER = _grid_loop(_hit_cylinder)
+
+
+@numba.njit(cache=True)
+def trace_grid(rx, ry, rz, kinds, params, rot, origin, rects, depth, index):
+    """Z-buffer every part against the camera-frame ray grid (H, W) inside its rectangle."""
+    for p in range(kinds.shape[0]):
+        r0, r1, c0, c1 = rects[p, 0], rects[p, 1], rects[p, 2], rects[p, 3]
+        if r0 < 0:
+            continue
+        args = (params[p], rot[p], origin[p, 0], origin[p, 1], origin[p, 2], p, depth, index)
+        kind = kinds[p]
+        if kind == 0:
+            _LOOP_PLANE(rx, ry, rz, r0, r1, c0, c1, *args)
+        elif kind == 1:
+            _LOOP_RECT(rx, ry, rz, r0, r1, c0, c1, *args)
+        elif kind == 2:
+            _LOOP_BOX(rx, ry, rz, r0, r1, c0, c1, *args)
+        elif kind == 3:
+            _LOOP_SPHERE(rx, ry, rz, r0, r1, c0, c1, *args)
+        else:
+            _LOOP_CYLINDER(rx, ry, rz, r0, r1, c0, c1, *args)
+
+
+def _list_loop(hit):
+    """A compiled z-buffer loop over rays ``lo … hi`` of a list for one shape kind."""
+
+    @numba.njit(cache=True)
+    def loop(rays, cols, lo, hi, c0, c1, prm, m, ox, oy, oz, p, depth, index):
+        for n in range(lo, hi):
+            c = cols[n]
+            if c >= 0 and (c < c0 or c >= c1):
+                continue
+            x, y, z = rays[n, 0], rays[n, 1], rays[n, 2]
+            dx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
+            dy = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
+            dz = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
+            t = hit(prm, ox, oy, oz, dx, dy, dz)
+            if t < depth[n]:
+                depth[n] = t
+                index[n] = p
+
+    return loop
+
+
+_LIST_PLANE = _list_loop(_hit_plane)
+_LIST_RECT = _list_loop(_hit_rect)
+_LIST_BOX = _list_loop(_hit_box)
+_LIST_SPHERE = _list_loop(_hit_sphere)
+_LIST_CYLINDER = _list_loop(_hit_cylinder)
+
+
+@numba.njit(cache=True)
+def trace_list(rays, rows, cols, kinds, params, rot, origin, rects, depth, index):
+    """Z-buffer every part against a list of camera-frame rays (N, 3) whose parent pixel
+    ``(rows, cols)`` lies inside the part's rectangle. ``rows`` must be sorted ascending;
+    ``cols < 0`` disables the culling for that ray."""
+    for p in range(kinds.shape[0]):
+        if rects[p, 0] < 0:
+            continue
+        lo = np.searchsorted(rows, rects[p, 0], side="left")
+        hi = np.searchsorted(rows, rects[p, 1] - 1, side="right")
+        if hi <= lo:
+            continue
+        args = (params[p], rot[p], origin[p, 0], origin[p, 1], origin[p, 2], p, depth, index)
+        c0, c1 = rects[p, 2], rects[p, 3]
+        kind = kinds[p]
+        if kind == 0:
+            _LIST_PLANE(rays, cols, lo, hi, c0, c1, *args)
+        elif kind == 1:
+            _LIST_RECT(rays, cols, lo, hi, c0, c1, *args)
+        elif kind == 2:
+            _LIST_BOX(rays, cols, lo, hi, c0, c1, *args)
+        elif kind == 3:
+            _LIST_SPHERE(rays, cols, lo, hi, c0, c1, *args)
+        else:
+            _LIST_CYLINDER(rays, cols, lo, hi, c0, c1, *args)
+
+
+@numba.njit(cache=True)
+def edge_mask(index, temp, threshold, out):
+    """Pixels whose part index or temperature differs from a 4-neighbour (both sides)."""
+    h, w = index.shape
+    for i in range(h):
+        for j in range(w):
+            if j + 1 < w and (
+                index[i, j] != index[i, j + 1] or abs(temp[i, j] - temp[i, j + 1]) > threshold
+            ):
+                out[i, j] = True
+                out[i, j + 1] = True
+            if i + 1 < h and (
+                index[i, j] != index[i + 1, j] or abs(temp[i, j] - temp[i + 1, j]) > threshold
+            ):
+                out[i, j] = True
+                out[i + 1, j] = True
+
+
+def pack_params(shape: object) -> np.ndarray:
+    """(6,) float64 parameters of a shape for :func:`_hit`."""
+    prm = np.zeros(6)
+    name = type(shape).__name__
+    if name == "Rect":
+        prm[:4] = (shape.x0, shape.y0, shape.x1, shape.y1)
+    elif name == "Box":
+        prm[:3], prm[3:] = shape.lo, shape.hi
+    elif name == "Sphere":
+        prm[0] = shape.radius
+    elif name == "Cylinder":
+        prm[:3] = (shape.radius, shape.z0, shape.z1)
+    return prm

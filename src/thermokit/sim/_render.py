@@ -1,0 +1,411 @@
+"""Ray-casting renderer: apparent temperature per pixel through the full camera model.
+
+Per camera the viewing rays of every pixel are computed once with the camera's
+``unproject`` (distortion included) and cached. Per frame:
+
+1. rays → world frame (one 3 × 3 rotation of the cached rays);
+2. each part is culled with its bounding sphere against a coarse grid of block rays (a
+   block passes when its ray is within the sphere's angular radius plus the block's angular
+   size), and intersected analytically only in the bounding rectangle of the passing
+   blocks — a z-buffer keeps the nearest hit;
+3. shading: material temperature and emissivity at the hit point, sky where nothing is hit;
+4. anti-aliasing: pixels on a silhouette or texture edge (part index or temperature differs
+   from a neighbour) are re-rendered with ``supersample²`` sub-pixel rays and averaged;
+5. optics: a Gaussian point-spread function (one ``cv2.GaussianBlur``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+from thermokit._check import check_positive
+from thermokit._errors import InvalidInputError
+from thermokit.camera import PinholeCamera
+from thermokit.geometry import check_transform
+from thermokit.sim._kernels import KIND, edge_mask, pack_params, trace_grid, trace_list
+from thermokit.sim._objects import PosedPart, Scene
+
+_BLOCK_PX = 8
+_EDGE_THRESHOLD_C = 0.5
+
+
+@dataclass(frozen=True)
+class RenderResult:
+    """One rendered view.
+
+    Attributes
+    ----------
+    temperature_c : (H, W) float32, apparent temperature, °C (after anti-aliasing and PSF)
+    depth_m : (H, W) float32, distance along the pixel's central ray to the first hit, metres
+        (inf = sky)
+    part_index : (H, W) int32, index into :attr:`parts` of the first hit (−1 = sky)
+    object_index : (H, W) int32, index into ``scene.objects`` (−1 = sky)
+    parts : the posed parts rendered
+    """
+
+    temperature_c: np.ndarray
+    depth_m: np.ndarray
+    part_index: np.ndarray
+    object_index: np.ndarray
+    parts: list[PosedPart]
+
+
+class _Rays:
+    """Structure-of-arrays ray bundle in the camera frame (float32)."""
+
+    def __init__(self, rays: np.ndarray) -> None:
+        r = np.ascontiguousarray(rays, dtype=np.float32)
+        self.x, self.y, self.z = r[..., 0].copy(), r[..., 1].copy(), r[..., 2].copy()
+
+
+class Renderer:
+    """Renders scenes through one camera model (any pose).
+
+    Parameters
+    ----------
+    camera : PinholeCamera (any distortion).
+    supersample : n ≥ 1; edge pixels get n × n sub-pixel rays (1 = off).
+    psf_sigma_px : standard deviation of the Gaussian optical blur, pixels (0 = off).
+    cull : bounding-sphere culling (False = intersect every part with every pixel).
+    backend : ``numba`` (compiled loops) or ``numpy`` (vectorised per part; with
+        ``cull=False`` the naive baseline of the benchmark).
+    """
+
+    def __init__(
+        self,
+        camera: PinholeCamera,
+        *,
+        supersample: int = 2,
+        psf_sigma_px: float = 0.5,
+        cull: bool = True,
+        backend: str = "numba",
+    ) -> None:
+        if not isinstance(camera, PinholeCamera):
+            raise InvalidInputError(f"the renderer needs a PinholeCamera, got {camera!r}")
+        if isinstance(supersample, bool) or not isinstance(supersample, int) or supersample < 1:
+            raise InvalidInputError(f"supersample must be an int >= 1, got {supersample!r}")
+        if psf_sigma_px != 0:
+            check_positive(psf_sigma_px, "psf_sigma_px")
+        self.camera = camera
+        self.supersample = supersample
+        self.psf_sigma_px = float(psf_sigma_px)
+        self.cull = cull
+        if backend not in ("numba", "numpy"):
+            raise InvalidInputError(f"backend must be 'numba' or 'numpy', got {backend!r}")
+        self.backend = backend
+        w, h = camera.resolution_wh
+        rays, valid = camera.unproject(camera.pixel_grid(), return_valid=True)
+        if not np.all(valid):
+            raise InvalidInputError(
+                f"{np.count_nonzero(~valid)} pixels of {camera!r} lie outside its lens model: "
+                "the renderer needs every pixel to have a viewing ray"
+            )
+        self._rays = _Rays(rays.reshape(h, w, 3))
+        # coarse block rays and the largest angle between a pixel ray and its block's ray
+        bh, bw = -(-h // _BLOCK_PX), -(-w // _BLOCK_PX)
+        bu = np.minimum(np.arange(bw) * _BLOCK_PX + (_BLOCK_PX - 1) / 2, w - 1)
+        bv = np.minimum(np.arange(bh) * _BLOCK_PX + (_BLOCK_PX - 1) / 2, h - 1)
+        buv = np.stack(np.meshgrid(bu, bv), -1).reshape(-1, 2)
+        block_rays = camera.unproject(buv).reshape(bh, bw, 3)
+        rows, cols = np.arange(h) // _BLOCK_PX, np.arange(w) // _BLOCK_PX
+        own = block_rays[rows[:, None], cols[None, :]]
+        grid = rays.reshape(h, w, 3)
+        cos_dev = np.clip(np.sum(own * grid, -1), -1, 1)
+        cos_step = min(
+            np.sum(grid[1:] * grid[:-1], -1).min(), np.sum(grid[:, 1:] * grid[:, :-1], -1).min()
+        )
+        step = float(np.arccos(np.clip(cos_step, -1, 1)))
+        self._block_rays = block_rays
+        self._block_slack = float(np.arccos(cos_dev.min()) + step)
+        self._xy_ext: np.ndarray | None = None
+
+    # -- caches --------------------------------------------------------------------------
+    def _subpixel_rays(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """(M, n², 3) float32 rays through the n² sub-pixel points of pixels ``(rows, cols)``.
+
+        The undistorted normalised coordinates are computed exactly (``unproject``) once on
+        the pixel grid extended by one pixel and interpolated bilinearly in between (error
+        < 0.005 px for the PanoTherm lens: the map is smooth at the pixel scale).
+        """
+        if self._xy_ext is None:
+            w, h = self.camera.resolution_wh
+            u, v = np.meshgrid(np.arange(-1.0, w + 1), np.arange(-1.0, h + 1))
+            rays, valid = self.camera.unproject(np.stack([u.ravel(), v.ravel()], 1),
+                                                return_valid=True)  # fmt: skip
+            xy = np.where(valid[:, None], rays[:, :2] / rays[:, 2:], np.nan)
+            self._xy_ext = _fill_invalid(xy.reshape(h + 2, w + 2, 2))
+        xy = self._xy_ext
+        off = subpixel_offsets(self.supersample)
+        su, sv = np.sign(off[:, 0]).astype(int), np.sign(off[:, 1]).astype(int)
+        fu, fv = np.abs(off[:, 0])[None, :, None], np.abs(off[:, 1])[None, :, None]
+        r, c = rows[:, None] + 1, cols[:, None] + 1
+        val = ((1 - fu) * (1 - fv) * xy[r, c] + fu * (1 - fv) * xy[r, c + su]
+               + (1 - fu) * fv * xy[r + sv, c] + fu * fv * xy[r + sv, c + su])  # fmt: skip
+        ray = np.concatenate([val, np.ones((*val.shape[:2], 1))], -1)
+        return (ray / np.linalg.norm(ray, axis=-1, keepdims=True)).astype(np.float32)
+
+    # -- culling -------------------------------------------------------------------------
+    def _rect(self, part: PosedPart, cam_from_world: np.ndarray) -> tuple[slice, slice] | None:
+        """Pixel rectangle that may see ``part`` (None: invisible)."""
+        w, h = self.camera.resolution_wh
+        full = (slice(0, h), slice(0, w))
+        sphere = part.shape.bounding_sphere()
+        if sphere is None or not self.cull:
+            return full
+        centre_local, radius = sphere
+        centre = (
+            cam_from_world[:3, :3]
+            @ (part.world_from_local[:3, :3] @ centre_local + part.world_from_local[:3, 3])
+            + cam_from_world[:3, 3]
+        )
+        dist = float(np.linalg.norm(centre))
+        if dist <= radius * 1.0001:
+            return full
+        limit = np.arcsin(radius / dist) + self._block_slack
+        if limit >= np.pi:
+            return full
+        m = self._block_rays @ (centre / dist) >= np.cos(limit)
+        if not m.any():
+            return None
+        rows, cols = np.flatnonzero(m.any(1)), np.flatnonzero(m.any(0))
+        return (
+            slice(rows[0] * _BLOCK_PX, min(h, (rows[-1] + 1) * _BLOCK_PX)),
+            slice(cols[0] * _BLOCK_PX, min(w, (cols[-1] + 1) * _BLOCK_PX)),
+        )
+
+    # -- main ----------------------------------------------------------------------------
+    def _pack(
+        self, parts: list[PosedPart], world_from_cam: np.ndarray, cull: bool = True
+    ) -> _Packed:
+        cam_from_world = _rigid_inverse(world_from_cam)
+        n = len(parts)
+        packed = _Packed(
+            kinds=np.empty(n, np.int32),
+            params=np.empty((n, 6)),
+            rot=np.empty((n, 3, 3)),
+            origin=np.empty((n, 3)),
+            rects=np.full((n, 4), -1, np.int32),
+        )
+        w, h = self.camera.resolution_wh
+        for k, part in enumerate(parts):
+            local_from_world = _rigid_inverse(part.world_from_local)
+            packed.kinds[k] = KIND[type(part.shape).__name__]
+            packed.params[k] = pack_params(part.shape)
+            packed.rot[k] = local_from_world[:3, :3] @ world_from_cam[:3, :3]
+            packed.origin[k] = (
+                local_from_world[:3, :3] @ world_from_cam[:3, 3] + local_from_world[:3, 3]
+            )
+            rect = (
+                self._rect(part, cam_from_world)
+                if cull and self.cull
+                else (slice(0, h), slice(0, w))
+            )
+            if rect is not None:
+                packed.rects[k] = (rect[0].start, rect[0].stop, rect[1].start, rect[1].stop)
+        return packed
+
+    def render(self, scene: Scene, world_from_cam: np.ndarray, t_s: float = 0.0) -> RenderResult:
+        """Render ``scene`` at time ``t_s`` seen from ``world_from_cam``.
+
+        Parameters
+        ----------
+        scene : the world
+        world_from_cam : (4, 4) float64, camera pose (camera = OpenCV frame)
+        t_s : seconds, scene time (object poses)
+        """
+        world_from_cam = check_transform(world_from_cam, "world_from_cam")
+        parts = scene.posed_parts(t_s)
+        pk = self._pack(parts, world_from_cam)
+        r = self._rays
+        h, w = r.x.shape
+        depth = np.full((h, w), np.inf, np.float32)
+        index = np.full((h, w), -1, np.int32)
+        if self.backend == "numba":
+            trace_grid(
+                r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index
+            )
+        else:
+            for k, part in enumerate(parts):
+                if pk.rects[k, 0] < 0:
+                    continue
+                rect = pk.rect(k)
+                d_loc = _rotate(pk.rot[k], (r.x[rect], r.y[rect], r.z[rect]))
+                t = part.shape.intersect(tuple(pk.origin[k]), d_loc)
+                dv, iv = depth[rect], index[rect]
+                closer = t < dv
+                dv[closer] = t[closer]
+                iv[closer] = k
+        temp = np.empty((h, w), np.float32)
+        sky = index < 0
+        up = world_from_cam[2, :3].astype(np.float32)
+        temp[sky] = scene.sky(up[0] * r.x[sky] + up[1] * r.y[sky] + up[2] * r.z[sky])
+        for k, part in enumerate(parts):
+            if pk.rects[k, 0] < 0:
+                continue
+            rect = pk.rect(k)
+            sel = index[rect] == k
+            if sel.any():
+                d_cam = (r.x[rect][sel], r.y[rect][sel], r.z[rect][sel])
+                temp[rect][sel] = _shade(part, pk, k, d_cam, depth[rect][sel], scene.reflected_c)
+        if self.supersample > 1:
+            self._antialias(scene, parts, pk, up, temp, index)
+        if self.psf_sigma_px > 0:
+            temp = cv2.GaussianBlur(temp, (0, 0), self.psf_sigma_px, borderType=cv2.BORDER_REFLECT)
+        objects = np.array([p.object_index for p in parts] + [-1], np.int32)
+        return RenderResult(temp, depth, index, objects[index], parts)
+
+    def _antialias(
+        self,
+        scene: Scene,
+        parts: list[PosedPart],
+        pk: _Packed,
+        up: np.ndarray,
+        temp: np.ndarray,
+        index: np.ndarray,
+    ) -> None:
+        edge = np.zeros(index.shape, np.bool_)
+        edge_mask(index, temp, _EDGE_THRESHOLD_C, edge)
+        rows, cols = np.nonzero(edge)
+        if len(rows) == 0:
+            return
+        n2 = self.supersample**2
+        sub = self._subpixel_rays(rows, cols).reshape(-1, 3)
+        rr = np.repeat(rows.astype(np.int32), n2)
+        cc = np.repeat(cols.astype(np.int32), n2)
+        depth, hit = self._trace_list(parts, pk, sub, rr, cc)
+        values = np.empty(len(rr), np.float32)
+        sky = hit < 0
+        values[sky] = scene.sky(sub[sky] @ up)
+        order = np.argsort(hit, kind="stable")
+        bounds = np.searchsorted(hit[order], np.arange(len(parts) + 1))
+        for k, part in enumerate(parts):
+            sel = order[bounds[k] : bounds[k + 1]]
+            if len(sel):
+                d_cam = (sub[sel, 0], sub[sel, 1], sub[sel, 2])
+                values[sel] = _shade(part, pk, k, d_cam, depth[sel], scene.reflected_c)
+        temp[rows, cols] = values.reshape(-1, n2).mean(axis=1)
+
+    def _trace_list(
+        self, parts: list[PosedPart], pk: _Packed, rays: np.ndarray, rows: np.ndarray,
+        cols: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+        depth = np.full(len(rays), np.inf, np.float32)
+        hit = np.full(len(rays), -1, np.int32)
+        rays = np.ascontiguousarray(rays, np.float32)
+        if self.backend == "numba":
+            trace_list(rays, rows, cols, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth,
+                       hit)  # fmt: skip
+            return depth, hit
+        for k, part in enumerate(parts):
+            r0, r1, c0, c1 = pk.rects[k]
+            if r0 < 0:
+                continue
+            sel = np.flatnonzero((cols < 0) | ((rows >= r0) & (rows < r1) & (cols >= c0) &
+                                               (cols < c1)))  # fmt: skip
+            if len(sel) == 0:
+                continue
+            d_loc = _rotate(pk.rot[k], (rays[sel, 0], rays[sel, 1], rays[sel, 2]))
+            t = part.shape.intersect(tuple(pk.origin[k]), d_loc)
+            closer = t < depth[sel]
+            depth[sel[closer]] = t[closer]
+            hit[sel[closer]] = k
+        return depth, hit
+
+    def cast(
+        self, scene: Scene, world_from_cam: np.ndarray, rays_cam: np.ndarray, t_s: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """First hit of arbitrary camera-frame rays (e.g. towards ground-truth corners).
+
+        Parameters
+        ----------
+        rays_cam : (N, 3) float64 unit vectors, camera frame
+
+        Returns
+        -------
+        depth_m : (N,) float32 distance to the first hit (inf = sky)
+        object_index : (N,) int32 index into ``scene.objects`` (−1 = sky)
+        """
+        parts = scene.posed_parts(t_s)
+        pk = self._pack(parts, check_transform(world_from_cam, "world_from_cam"), cull=False)
+        pk.rects[:] = (0, 1, 0, 1)  # free rays: no culling
+        n = len(rays_cam)
+        depth, hit = self._trace_list(
+            parts, pk, np.asarray(rays_cam), np.zeros(n, np.int32), np.full(n, -1, np.int32)
+        )
+        objects = np.array([p.object_index for p in parts] + [-1], np.int32)
+        return depth, objects[hit]
+
+
+@dataclass
+class _Packed:
+    kinds: np.ndarray
+    params: np.ndarray
+    rot: np.ndarray  # local_from_cam
+    origin: np.ndarray  # camera centre, local frame
+    rects: np.ndarray
+
+    def rect(self, k: int) -> tuple[slice, slice]:
+        r0, r1, c0, c1 = self.rects[k]
+        return slice(r0, r1), slice(c0, c1)
+
+
+def subpixel_offsets(n: int) -> np.ndarray:
+    """(n², 2) sub-pixel offsets (u, v): the centres of an n × n grid over the pixel,
+    symmetric about 0 (edges are resolved to 1/n px; the calibration scenario uses n = 8)."""
+    off = (np.arange(n) + 0.5) / n - 0.5
+    ou, ov = np.meshgrid(off, off)
+    return np.stack([ou.ravel(), ov.ravel()], 1)
+
+
+def _fill_invalid(xy: np.ndarray) -> np.ndarray:
+    """Replace NaN entries of the (H+2, W+2, 2) border ring by their inner neighbour."""
+    if np.isnan(xy).any():
+        xy = xy.copy()
+        for sl, src in ((np.s_[0], np.s_[1]), (np.s_[-1], np.s_[-2])):
+            bad = np.isnan(xy[sl])
+            xy[sl][bad] = xy[src][bad]
+            bad = np.isnan(xy[:, sl])
+            xy[:, sl][bad] = xy[:, src][bad]
+    return xy
+
+
+def _rigid_inverse(dst_from_src: np.ndarray) -> np.ndarray:
+    out = np.eye(4)
+    rot_t = dst_from_src[:3, :3].T
+    out[:3, :3] = rot_t
+    out[:3, 3] = -rot_t @ dst_from_src[:3, 3]
+    return out
+
+
+def _rotate(
+    m: np.ndarray, d: tuple[np.ndarray, np.ndarray, np.ndarray]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    m32 = m.astype(np.float32)
+    return tuple(m32[k, 0] * d[0] + m32[k, 1] * d[1] + m32[k, 2] * d[2] for k in range(3))
+
+
+def _shade(
+    part: PosedPart,
+    pk: _Packed,
+    k: int,
+    d_cam: tuple[np.ndarray, np.ndarray, np.ndarray],
+    t: np.ndarray,
+    reflected_c: float,
+) -> np.ndarray:
+    """Apparent temperature (float32 °C) of part ``k``'s hits at distance ``t`` along the
+    camera-frame rays ``d_cam``."""
+    mat = part.material
+    if mat.texture is None:  # uniform: no hit point needed
+        value = mat.emissivity * mat.temperature_c + (1.0 - mat.emissivity) * reflected_c
+        return np.full(t.shape, value, np.float32)
+    d_loc = _rotate(pk.rot[k], d_cam)
+    o = pk.origin[k]
+    x = np.float32(o[0]) + t * d_loc[0]
+    y = np.float32(o[1]) + t * d_loc[1]
+    z = np.float32(o[2]) + t * d_loc[2]
+    temp_c, eps = part.material.evaluate(x, y, z)
+    out = np.asarray(eps * np.asarray(temp_c) + (1.0 - np.asarray(eps)) * reflected_c, np.float32)
+    return np.broadcast_to(out, t.shape)

@@ -1,0 +1,225 @@
+"""The ``calibration`` scenario: the PanoTherm rig in a room, a board held in front of it.
+
+Views (each held still for :data:`VIEW_PERIOD_S`, every camera captures one frame of it):
+
+- ``views`` per camera: the board at 0.5 … 2 m, tilted up to ±40°, placed so that its
+  centre lands on a 3 × 3 grid of image positions (corners included) — for intrinsics;
+- ``overlap_views`` per pair of neighbouring cameras: the whole pattern visible in *both*
+  cameras at the same instant with the same board pose — for the rig extrinsics.
+
+World frame = rig frame (z up); the rig carries the random mounting errors of
+:func:`~thermokit.sim.panotherm_rig` (the ground truth to recover).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from thermokit._errors import InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.camera import Rig
+from thermokit.sim._motion import KeyframePoses
+from thermokit.sim._objects import Scene, SceneObject
+from thermokit.sim._rigs import panotherm_rig
+from thermokit.sim._scenarios import Scenario
+from thermokit.sim._scene import Box, HotZones, Material, Part, Sky
+from thermokit.sim._sensor import FrameTiming, SensorParams, ThermalSensor
+from thermokit.sim._targets import BOARD_TEMPERATURES_C, board_target
+
+DEFAULT_BOARD = "acircles:4x11:30mm"
+VIEW_PERIOD_S = 1.0
+DISTANCE_RANGE_M = (0.5, 2.0)
+MAX_TILT_DEG = 40.0
+_MARGIN_PX = 3.0
+_MAX_TRIES = 4000
+
+
+def _room() -> SceneObject:
+    zones = (((-4.0, 3.9, -1.0), (-1.0, 4.0, -0.3), 45.0),  # radiator on the left wall
+             ((-4.0, -4.0, 1.49), (4.0, 4.0, 1.5), 23.0))  # warmer ceiling  # fmt: skip
+    mat = Material(texture=HotZones(20.0, zones, emissivity=0.93))
+    return SceneObject(1, "room", (Part(Box((-4.0, -4.0, -1.3), (4.0, 4.0, 1.5)), mat),))
+
+
+def _pattern_check_points(spec: BoardSpec) -> np.ndarray:
+    """Object points plus the corners of the pattern's ink, board frame."""
+    x0, y0, x1, y1 = spec.pattern_extent_m
+    ink = np.array([[x0, y0, 0], [x1, y0, 0], [x1, y1, 0], [x0, y1, 0.0]])
+    return np.concatenate([spec.object_points(), ink])
+
+
+def _facing_rotation(direction: np.ndarray, up: np.ndarray) -> np.ndarray:
+    """rig_from_board with board z along ``direction`` (away from the camera) and board y
+    (down the pattern) roughly along −``up``."""
+    z = direction / np.linalg.norm(direction)
+    x = np.cross(-up, z)
+    x /= np.linalg.norm(x)
+    return np.stack([x, np.cross(z, x), z], 1)
+
+
+def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]) -> bool:
+    pts = _pattern_check_points(spec)
+    normal = rig_from_board[:3, 2]
+    centre = rig_from_board[:3, :3] @ spec.center_m + rig_from_board[:3, 3]
+    for cid in cams:
+        cam_from_board = rig.cam_from_rig(cid) @ rig_from_board
+        pc = pts @ cam_from_board[:3, :3].T + cam_from_board[:3, 3]
+        uv, valid = rig[cid].project(pc, return_valid=True)
+        if not valid.all() or not rig[cid].in_image(uv, _MARGIN_PX).all():
+            return False
+        to_board = centre - rig.rig_from_cam[cid][:3, 3]
+        dist = float(np.linalg.norm(to_board))
+        if not DISTANCE_RANGE_M[0] <= dist <= DISTANCE_RANGE_M[1] + 0.3:
+            return False
+        if np.dot(normal, to_board) / dist < np.cos(np.deg2rad(65.0)):  # too oblique / back
+            return False
+    return True
+
+
+def _sample_pose(
+    rng: np.random.Generator, spec: BoardSpec, rig: Rig, cams: list[str], uv_target: np.ndarray
+) -> np.ndarray | None:
+    """A rig_from_board whose whole pattern is visible in every camera of ``cams``."""
+    up = np.array([0.0, 0.0, 1.0])
+    for _ in range(_MAX_TRIES):
+        if len(cams) == 1:
+            cam = rig[cams[0]]
+            jitter = rng.uniform(-0.06, 0.06, 2) * cam.resolution_wh
+            ray = cam.unproject((uv_target + jitter)[None])[0]
+            direction = rig.rig_from_cam[cams[0]][:3, :3] @ ray
+            origin = rig.rig_from_cam[cams[0]][:3, 3]
+            dist = rng.uniform(*DISTANCE_RANGE_M)
+        else:  # between the two optical axes, jittered
+            axes = [rig.rig_from_cam[c][:3, 2] for c in cams]
+            direction = axes[0] + axes[1]
+            direction /= np.linalg.norm(direction)
+            yaw = rng.uniform(-4.0, 4.0)
+            pitch = rng.uniform(-20.0, 15.0)
+            direction = Rotation.from_euler("zy", [yaw, pitch], degrees=True).apply(direction)
+            origin = np.mean([rig.rig_from_cam[c][:3, 3] for c in cams], axis=0)
+            dist = rng.uniform(1.0, DISTANCE_RANGE_M[1])
+        tilt = Rotation.from_euler(
+            "xyz", [*rng.uniform(-MAX_TILT_DEG, MAX_TILT_DEG, 2), rng.uniform(-25.0, 25.0)],
+            degrees=True,
+        )  # fmt: skip
+        if len(cams) == 2 and rng.random() < 0.5:  # portrait or landscape
+            tilt = tilt * Rotation.from_euler("z", 90.0, degrees=True)
+        rot = _facing_rotation(direction, up) @ tilt.as_matrix()
+        centre = origin + dist * direction
+        pose = np.eye(4)
+        pose[:3, :3] = rot
+        pose[:3, 3] = centre - rot @ spec.center_m
+        if _fits(spec, rig, pose, cams):
+            return pose
+    return None
+
+
+def _check_board_can_fit(spec: BoardSpec, rig: Rig) -> None:
+    """Fail fast when even the farthest frontal board overfills a camera's field of view."""
+    x0, y0, x1, y1 = spec.pattern_extent_m
+    half = np.deg2rad(min(rig[rig.names[0]].fov_deg())) / 2
+    fits = np.arctan(0.5 * min(x1 - x0, y1 - y0) / DISTANCE_RANGE_M[1]) < half
+    if not fits:
+        raise InvalidInputError(
+            f"board {spec} ({x1 - x0:.2f} × {y1 - y0:.2f} m) cannot be placed fully inside a "
+            f"camera at {DISTANCE_RANGE_M[1]} m: use a smaller board or pitch "
+            "(e.g. acircles:4x11:30mm)"
+        )
+
+
+def calibration_scenario(
+    seed: int,
+    board: BoardSpec | str = DEFAULT_BOARD,
+    views: int = 12,
+    *,
+    overlap_views: int | None = None,
+    sensor_params: SensorParams | None = None,
+) -> Scenario:
+    """Build the calibration scenario (see the module docstring).
+
+    Parameters
+    ----------
+    seed : everything random derives from it
+    board : board spec (``KIND:COLSxROWS:PITCH``)
+    views : views per camera, ≥ 1
+    overlap_views : views per neighbouring pair (default: ``max(1, views // 2)``), ≥ 0
+    sensor_params : sensor characteristics (default: no NUC, no drops)
+
+    Raises
+    ------
+    InvalidInputError
+        Bad board spec or counts, or a board that cannot be placed fully in view.
+    """
+    spec = board if isinstance(board, BoardSpec) else BoardSpec.parse(board)
+    if isinstance(views, bool) or not isinstance(views, int) or views < 1:
+        raise InvalidInputError(f"views must be an int >= 1, got {views!r}")
+    overlap_views = max(1, views // 2) if overlap_views is None else overlap_views
+    if isinstance(overlap_views, bool) or not isinstance(overlap_views, int) or overlap_views < 0:
+        raise InvalidInputError(f"overlap_views must be an int >= 0, got {overlap_views!r}")
+    seeds = np.random.SeedSequence(seed).spawn(8)
+    rig = panotherm_rig(np.random.default_rng(seeds[0]))
+    _check_board_can_fit(spec, rig)
+    rng = np.random.default_rng(seeds[1])
+    names = rig.names
+    grid = [(fu, fv) for fv in (0.15, 0.5, 0.85) for fu in (0.15, 0.5, 0.85)]
+    plan: list[list[str]] = []
+    for cid in names:
+        plan += [[cid]] * views
+    for k in range(len(names)):
+        plan += [[names[k], names[(k + 1) % len(names)]]] * overlap_views
+    poses, used = [], []
+    counters = dict.fromkeys(names, 0)
+    for cams in plan:
+        w, h = rig[cams[0]].resolution_wh
+        fu, fv = grid[counters[cams[0]] % len(grid)] if len(cams) == 1 else (0.5, 0.5)
+        counters[cams[0]] += len(cams) == 1
+        pose = _sample_pose(rng, spec, rig, cams, np.array([fu * (w - 1), fv * (h - 1)]))
+        if pose is None and len(cams) == 1:  # a corner position that this board cannot reach
+            pose = _sample_pose(rng, spec, rig, cams, np.array([(w - 1) / 2, (h - 1) / 2]))
+        if pose is None:
+            raise InvalidInputError(
+                f"board {spec} cannot be placed fully inside {' and '.join(cams)} at "
+                f"{DISTANCE_RANGE_M[0]}–{DISTANCE_RANGE_M[1]} m: use a smaller board or pitch "
+                "(e.g. acircles:4x11:30mm)"
+            )
+        poses.append(pose)
+        used.append("+".join(cams))
+    times = VIEW_PERIOD_S * np.arange(len(poses))
+    scene = Scene(sky=Sky(20.0, 20.0), reflected_c=20.0)
+    scene.add(_room())
+    target = board_target(spec, 2, KeyframePoses(times, np.array(poses)))
+    scene.add(target.obj)
+    params = sensor_params or SensorParams(nuc_interval_s=None)
+    sensors, schedules = {}, {}
+    for k, cid in enumerate(names):
+        srng = np.random.default_rng(seeds[2].spawn(len(names))[k])
+        sensor = ThermalSensor(cid, rig[cid].resolution_wh, srng, params)
+        capture = times + 0.1 * VIEW_PERIOD_S + sensor.phase_s
+        stamps = capture + sensor.timestamp_offset_s + srng.normal(0, params.jitter_s, len(times))
+        schedules[cid] = [FrameTiming(i, float(capture[i]), float(stamps[i]), False, False)
+                          for i in range(len(times))]  # fmt: skip
+        sensors[cid] = sensor
+    board_c, feature_c = BOARD_TEMPERATURES_C[spec.kind]
+    table = {"view": list(range(len(poses))), "time_s": list(times), "cameras": used}
+    for i in range(3):
+        for j in range(4):
+            table[f"m{i}{j}"] = [float(p[i, j]) for p in poses]
+    metadata = {
+        "scenario": "calibration",
+        "seed": int(seed),
+        "board": str(spec),
+        "board_size_m": list(spec.size_m),
+        "board_temperature_c": board_c,
+        "feature_temperature_c": feature_c,
+        "views_per_camera": views,
+        "overlap_views_per_pair": overlap_views,
+        "view_period_s": VIEW_PERIOD_S,
+        "world_frame": "rig",
+        "board_poses": "groundtruth/board_poses.csv (m_ij = world_from_board[i, j])",
+    }
+    return Scenario(
+        "calibration", scene, rig, lambda t: np.eye(4), sensors, schedules, [target],
+        float(times[-1] + VIEW_PERIOD_S), metadata, supersample=8,
+        tables={"board_poses": table},
+    )  # fmt: skip

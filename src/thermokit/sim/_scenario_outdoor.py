@@ -1,0 +1,178 @@
+"""Outdoor scenarios: ``blindspot`` (PanoTherm rig on a car) and ``parking`` (mast camera).
+
+World frame: x, y on the ground (z up), origin where the ego car's footprint centre starts
+(blindspot) or at the mast's foot (parking).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from thermokit.camera import Rig
+from thermokit.sim._motion import Stationary, WaypointPath, WindShake
+from thermokit.sim._objects import Scene, building, car, cyclist, ground, person, tree
+from thermokit.sim._rigs import (
+    CAR_LENGTH_M,
+    CAR_WIDTH_M,
+    mast_camera,
+    panotherm_rig,
+    panotherm_vehicle_from_rig,
+)
+from thermokit.sim._scenarios import Scenario, check_duration
+from thermokit.sim._scene import GroundTexture, Material, Sky
+from thermokit.sim._sensor import SensorParams, ThermalSensor
+from thermokit.sim._targets import marker_target
+
+#: Hood marker: black-border side, centre in the vehicle frame, height of the plate.
+HOOD_MARKER_SIZE_M = 0.4
+HOOD_MARKER_CENTRE_M = (1.75, 0.0)
+EGO_HEIGHT_M = 1.45
+_EGO_BELT_M = 0.69 * EGO_HEIGHT_M  # hood height of :func:`car`
+HOOD_MARKER_HEIGHT_M = _EGO_BELT_M + 0.003
+_DEFAULT_SENSOR = SensorParams(drop_probability=0.002)
+
+
+def _sensors(rig: Rig, seed_seq: np.random.SeedSequence, params: SensorParams, duration_s: float):
+    sensors, schedules = {}, {}
+    for cid, child in zip(rig.names, seed_seq.spawn(len(rig)), strict=True):
+        sensor = ThermalSensor(cid, rig[cid].resolution_wh, np.random.default_rng(child), params)
+        sensors[cid] = sensor
+        schedules[cid] = sensor.schedule(0.0, duration_s)
+    return sensors, schedules
+
+
+def _path(points: list[tuple[float, float]], speed: float, **kw: float) -> WaypointPath:
+    return WaypointPath(np.array(points, float), speed, **kw)
+
+
+def blindspot_scenario(
+    seed: int, duration_s: float = 20.0, *, sensor_params: SensorParams | None = None
+) -> Scenario:
+    """The rig on a car: parked for the first 40 % of the time, then driving at 1.5 m/s;
+    pedestrians at 2–15 m through the blind spots and across the wrap seam behind the car,
+    people crossing each other, a standing person, a cyclist, another car, the hood marker.
+    """
+    duration_s = check_duration(duration_s)
+    seeds = np.random.SeedSequence(seed).spawn(4)
+    rng = np.random.default_rng(seeds[0])
+    rig = panotherm_rig(rng)
+    vehicle_from_rig = panotherm_vehicle_from_rig()
+    scene = Scene(sky=Sky(-35.0, -5.0), reflected_c=-15.0)
+    patches = [((-60.0, 7.0, 60.0, 40.0), 8.0, 0.98), ((-60.0, -40.0, 60.0, -9.0), 9.0, 0.98)]
+    for x in np.arange(-40.0, 60.0, 6.0):  # dashed centre line of the next lane
+        patches.append(((x, -4.55, x + 3.0, -4.45), 11.0, 0.9))
+    patches.append(((-40.0, 2.35, 60.0, 2.5), 11.5, 0.9))  # edge line
+    tex = GroundTexture(16.0, 0.95, tuple(patches), 0.6, int(rng.integers(1 << 31)))
+    scene.add(ground(Material(texture=tex)))
+    ego_path = _path([(0.0, 0.0), (200.0, 0.0)], 1.5, dwell_s=(0.4 * duration_s, 0.0))
+    ego = scene.add(car(scene.next_id(), ego_path, height_m=EGO_HEIGHT_M, tracked=False,
+                        cabin_front_m=0.3))  # fmt: skip
+    world_from_vehicle = ego.world_from_object
+    cx, cy = HOOD_MARKER_CENTRE_M
+    s = HOOD_MARKER_SIZE_M
+    vehicle_from_marker = np.array(
+        [[0.0, -1, 0, cx + s / 2], [-1, 0, 0, cy + s / 2], [0, 0, -1, HOOD_MARKER_HEIGHT_M],
+         [0, 0, 0, 1]]
+    )  # fmt: skip
+    marker = marker_target(scene.next_id(), s, ego, vehicle_from_marker)
+    scene.add(marker.obj)
+    scene.add(building(scene.next_id(), (40.0, 0.0), (8.0, 30.0, 9.0), window_rows=2))
+    scene.add(building(scene.next_id(), (-5.0, 22.0), (30.0, 6.0, 6.0), wall_c=6.0))
+    for xy in ((12.0, 9.0), (-14.0, -11.0), (25.0, -12.0)):
+        scene.add(tree(scene.next_id(), xy))
+    scene.add(car(scene.next_id(), Stationary(3.0, 5.0, 0.0), engine_running=False,
+                  body_c=9.0, hood_c=9.5, tracked=True))  # fmt: skip
+    walkers = [
+        ([(-6.0, 9.0), (-6.0, -9.0)], 1.3, {}),  # behind the car, across the seam
+        ([(5.0, -2.2), (-5.0, -2.2)], 1.0, {"start_s": 0.5}),  # right blind spot
+        ([(9.0, 7.0), (-3.0, 3.2)], 1.6, {}),  # diagonal on the left
+        ([(11.0, -5.0), (11.0, 5.0)], 1.2, {}),  # these two cross in front
+        ([(11.0, 5.0), (11.0, -5.0)], 1.5, {}),
+        ([(-3.0, -6.0), (2.0, -4.0), (6.0, -7.0)], 0.6, {"dwell_s": (0.0, 2.0, 0.0)}),
+    ]
+    for points, speed, kw in walkers:
+        height = float(rng.uniform(1.55, 1.95))
+        clothing = float(rng.uniform(26.0, 32.0))
+        scene.add(person(scene.next_id(), _path(points, speed, **kw), height_m=height,
+                         clothing_c=clothing))  # fmt: skip
+    scene.add(person(scene.next_id(), Stationary(-10.0, -4.0, 0.5), height_m=1.7,
+                     class_name="static_person"))  # fmt: skip
+    scene.add(cyclist(scene.next_id(), _path([(-18.0, 3.8), (40.0, 3.8)], 4.5, start_s=1.0)))
+    scene.add(car(scene.next_id(), _path([(45.0, -6.0), (-45.0, -6.0)], 6.0), hood_c=45.0))
+    params = sensor_params or _DEFAULT_SENSOR
+    sensors, schedules = _sensors(rig, seeds[1], params, duration_s)
+    metadata = {
+        "scenario": "blindspot",
+        "seed": int(seed),
+        "duration_s": duration_s,
+        "world_frame": "ground, origin at the ego car's start (x forward, y left, z up)",
+        "car_length_m": CAR_LENGTH_M,
+        "car_width_m": CAR_WIDTH_M,
+        "car_height_m": EGO_HEIGHT_M,
+        "ego_motion": "parked until 40 % of the duration, then 1.5 m/s forward",
+        "hood_marker": {
+            "dictionary": "DICT_4X4_50",
+            "id": 7,
+            "size_m": s,
+            "height_m": HOOD_MARKER_HEIGHT_M,
+            "centre_vehicle_m": [cx, cy],
+            "corners": "groundtruth/corners.csv (target hood_marker)",
+        },
+        "ego": "groundtruth/ego.csv (world_from_vehicle over time)",
+    }
+    return Scenario(
+        "blindspot", scene, rig, lambda t: world_from_vehicle(t) @ vehicle_from_rig, sensors,
+        schedules, [marker], duration_s, metadata, vehicle_from_rig=vehicle_from_rig,
+        world_from_vehicle=world_from_vehicle, supersample=2,
+    )  # fmt: skip
+
+
+def parking_scenario(
+    seed: int, duration_s: float = 30.0, *, sensor_params: SensorParams | None = None
+) -> Scenario:
+    """The mast camera (10 m, 60° down) over a parking lot: a car arrives and parks, its
+    driver walks away; a parked car's driver walks to it and it leaves; a pedestrian crosses;
+    the mast shakes in the wind (ground truth in ``camera_poses.csv``)."""
+    duration_s = check_duration(duration_s)
+    seeds = np.random.SeedSequence(seed).spawn(4)
+    rng = np.random.default_rng(seeds[0])
+    cam, world_from_cam = mast_camera()
+    rig = Rig({"cam0": cam}, {"cam0": world_from_cam})
+    shake = WindShake(np.deg2rad(0.15), int(rng.integers(1 << 31)))
+    scene = Scene(sky=Sky(-35.0, -5.0), reflected_c=-15.0)
+    patches = [((2.0, y - 0.06, 10.0, y + 0.06), 10.0, 0.9) for y in np.arange(-7.5, 7.6, 2.5)]
+    patches.append(((14.0, -30.0, 40.0, 30.0), 8.0, 0.98))  # grass beyond the lot
+    tex = GroundTexture(14.0, 0.95, tuple(patches), 0.5, int(rng.integers(1 << 31)))
+    scene.add(ground(Material(texture=tex)))
+    scene.add(building(scene.next_id(), (26.0, 0.0), (6.0, 30.0, 8.0), window_rows=2))
+    d = duration_s
+    arrive = _path([(3.5, -25.0), (3.5, -3.75), (7.5, -3.75)], 5.0, dwell_s=(0.05 * d, 0.0, 0.0))
+    scene.add(car(scene.next_id(), arrive, hood_c=42.0))
+    park_at = arrive.end_s
+    scene.add(person(scene.next_id(), _path([(6.0, -2.4), (2.0, -12.0)], 1.3,
+                                            start_s=park_at + 1.0),
+                     active_s=(park_at + 1.0, np.inf)))  # fmt: skip
+    leave_s = 0.5 * d
+    leave = _path([(7.5, 1.25), (13.0, 1.25), (13.0, 30.0)], 4.0, dwell_s=(leave_s, 0.0, 0.0))
+    scene.add(car(scene.next_id(), leave, body_c=9.0, hood_c=9.5))
+    walk = _path([(2.0, 12.0), (6.0, 2.5)], 1.4)
+    scene.add(person(scene.next_id(), walk, active_s=(-np.inf, leave_s - 0.5)))
+    scene.add(person(scene.next_id(), _path([(3.0, 9.0), (11.0, -9.0)], 1.1, start_s=0.2 * d)))
+    scene.add(car(scene.next_id(), Stationary(7.5, 6.25, 0.0), engine_running=False,
+                  body_c=8.0, hood_c=8.5))  # fmt: skip
+    params = sensor_params or _DEFAULT_SENSOR
+    sensors, schedules = _sensors(rig, seeds[1], params, duration_s)
+    metadata = {
+        "scenario": "parking",
+        "seed": int(seed),
+        "duration_s": duration_s,
+        "world_frame": "ground, origin below the mast (x along the view, y left, z up)",
+        "mast_height_m": float(world_from_cam[2, 3]),
+        "wind_shake_rms_deg": 0.15,
+        "camera_poses": "groundtruth/camera_poses.csv (shake rotation vector per frame, "
+        "camera frame: world_from_cam = world_from_cam_nominal @ R(rotvec))",
+    }
+    return Scenario(
+        "parking", scene, rig, lambda t: np.eye(4), sensors, schedules, [], duration_s,
+        metadata, cam_shake=shake.rotation, supersample=2,
+    )  # fmt: skip

@@ -1,0 +1,77 @@
+"""The scenario registry and the one-call entry point :func:`simulate`."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from thermokit._errors import InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.io import Recording
+from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
+from thermokit.sim._scenario_outdoor import blindspot_scenario, parking_scenario
+from thermokit.sim._scenarios import Scenario, SimFrame, run
+
+SCENARIOS = ("calibration", "blindspot", "parking")
+DEFAULT_DURATION_S = {"blindspot": 20.0, "parking": 30.0}
+
+
+def build_scenario(
+    name: str,
+    *,
+    seed: int = 0,
+    duration_s: float | None = None,
+    board: str | BoardSpec | None = None,
+    views: int | None = None,
+) -> Scenario:
+    """Build a named scenario.
+
+    Parameters
+    ----------
+    name : one of :data:`SCENARIOS`
+    seed : everything random derives from it (same seed → identical recording)
+    duration_s : length of the video scenarios (default :data:`DEFAULT_DURATION_S`);
+        the calibration scenario's length follows from its views
+    board : calibration board spec (calibration only; default :data:`DEFAULT_BOARD`)
+    views : views per camera (calibration only; default 12)
+
+    Raises
+    ------
+    InvalidInputError
+        Unknown scenario, options that do not apply to it, or impossible values.
+    """
+    if name not in SCENARIOS:
+        raise InvalidInputError(f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InvalidInputError(f"seed must be an int >= 0, got {seed!r}")
+    if name == "calibration":
+        if duration_s is not None:
+            raise InvalidInputError(
+                "the calibration scenario has no --duration: its length is set by --views"
+            )
+        return calibration_scenario(seed, board or DEFAULT_BOARD, 12 if views is None else views)
+    if board is not None or views is not None:
+        raise InvalidInputError(
+            f"--board and --views apply to the calibration scenario only, not to {name!r}"
+        )
+    duration = DEFAULT_DURATION_S[name] if duration_s is None else duration_s
+    builder = blindspot_scenario if name == "blindspot" else parking_scenario
+    return builder(seed, duration)
+
+
+def simulate(
+    name: str,
+    out: str | Path,
+    *,
+    seed: int = 0,
+    duration_s: float | None = None,
+    board: str | BoardSpec | None = None,
+    views: int | None = None,
+    overwrite: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+    on_frame: Callable[[SimFrame], None] | None = None,
+) -> Recording:
+    """Build the scenario and write it to ``out`` as a recording with ground truth
+    (see :func:`build_scenario` for the parameters and ``docs/recording-format.md``)."""
+    scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views)
+    return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame)

@@ -1,0 +1,180 @@
+"""thermokit.boards: spec parsing and object points in OpenCV's detector order."""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from thermokit import InvalidInputError
+from thermokit.boards import KINDS, BoardSpec, parse_board_spec
+
+
+@pytest.mark.parametrize(
+    ("text", "kind", "cols", "rows", "pitch_m"),
+    [
+        ("acircles:4x11:20mm", "acircles", 4, 11, 0.020),
+        ("mask:6x4:10mm", "mask", 6, 4, 0.010),
+        ("circles:5x6:50mm", "circles", 5, 6, 0.050),
+        ("chess:9x6:25mm", "chess", 9, 6, 0.025),
+        ("chess:9x6:2.5cm", "chess", 9, 6, 0.025),
+        ("CHESS:9X6:0.025m", "chess", 9, 6, 0.025),
+        (" circles : 5 x 6 : 50 mm ", "circles", 5, 6, 0.050),
+    ],
+)
+def test_parse_known(text: str, kind: str, cols: int, rows: int, pitch_m: float) -> None:
+    spec = BoardSpec.parse(text)
+    assert (spec.kind, spec.cols, spec.rows) == (kind, cols, rows)
+    assert spec.pitch_m == pytest.approx(pitch_m, rel=1e-12)
+    assert parse_board_spec(text) == spec
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("acircles:4x11", "KIND:COLSxROWS:PITCH"),
+        ("acircles:4x11:20", "KIND:COLSxROWS:PITCH"),
+        ("acircles:4x11:20in", "KIND:COLSxROWS:PITCH"),
+        ("acircles-4x11-20mm", "KIND:COLSxROWS:PITCH"),
+        ("", "KIND:COLSxROWS:PITCH"),
+        ("checker:9x6:25mm", "unknown board kind 'checker'"),
+        ("chess:1x6:25mm", "cols >= 2"),
+        ("chess:9x0:25mm", "rows >= 2"),
+        ("mask:0x4:10mm", "cols >= 1"),
+        ("chess:9x6:0mm", "pitch must be a finite length > 0"),
+        ("chess:9x6:-3mm", "KIND:COLSxROWS:PITCH"),
+    ],
+)
+def test_parse_errors(text: str, match: str) -> None:
+    with pytest.raises(InvalidInputError, match=match) as info:
+        BoardSpec.parse(text)
+    assert "e.g." in str(info.value)  # every message shows an example
+
+
+def test_constructor_errors() -> None:
+    with pytest.raises(InvalidInputError, match="must be an int"):
+        BoardSpec("chess", 9.0, 6, 0.02)  # type: ignore[arg-type]
+    with pytest.raises(InvalidInputError, match="finite length"):
+        BoardSpec("chess", 9, 6, float("nan"))
+    with pytest.raises(InvalidInputError, match="board spec is text"):
+        BoardSpec.parse(42)  # type: ignore[arg-type]
+
+
+def test_object_points_known_values() -> None:
+    # OpenCV calcBoardCornerPositions, written out by hand for tiny boards (pitch 1 m).
+    acircles = BoardSpec("acircles", 2, 3, 1.0).object_points()
+    np.testing.assert_array_equal(
+        acircles, [[0, 0, 0], [2, 0, 0], [1, 1, 0], [3, 1, 0], [0, 2, 0], [2, 2, 0]]
+    )
+    circles = BoardSpec("circles", 3, 2, 0.5).object_points()
+    np.testing.assert_array_equal(
+        circles, [[0, 0, 0], [0.5, 0, 0], [1, 0, 0], [0, 0.5, 0], [0.5, 0.5, 0], [1, 0.5, 0]]
+    )
+    mask = BoardSpec("mask", 1, 1, 2.0)
+    assert mask.pattern_size == (2, 2)
+    np.testing.assert_array_equal(
+        mask.object_points(), [[0, 0, 0], [2, 0, 0], [0, 2, 0], [2, 2, 0]]
+    )
+
+
+@pytest.mark.parametrize("text", ["acircles:4x11:20mm", "circles:5x6:50mm", "chess:9x6:25mm"])
+def test_object_points_shape_dtype(text: str) -> None:
+    spec = BoardSpec.parse(text)
+    pts = spec.object_points()
+    assert pts.dtype == np.float64
+    assert pts.shape == (spec.cols * spec.rows, 3) == (spec.n_points, 3)
+    assert spec.pattern_size == (spec.cols, spec.rows)
+    assert np.all(pts[:, 2] == 0)
+
+
+def test_mask_corner_grid_is_evenly_spaced() -> None:
+    spec = BoardSpec.parse("mask:6x4:10mm")
+    pts = spec.object_points()
+    assert spec.pattern_size == (12, 8)
+    grid = pts[:, :2].reshape(8, 12, 2)
+    np.testing.assert_allclose(np.diff(grid[..., 0], axis=1), 0.010, atol=1e-15)
+    np.testing.assert_allclose(np.diff(grid[..., 1], axis=0), 0.010, atol=1e-15)
+
+
+def test_outline_contains_pattern_with_margin() -> None:
+    for text in ("acircles:4x11:20mm", "circles:5x6:50mm", "chess:9x6:25mm", "mask:6x4:10mm"):
+        spec = BoardSpec.parse(text)
+        outline = spec.outline_m
+        assert outline.shape == (4, 3)
+        x0, y0, x1, y1 = spec.pattern_extent_m
+        assert outline[0, 0] == pytest.approx(x0 - spec.pitch_m)
+        assert outline[2, 1] == pytest.approx(y1 + spec.pitch_m)
+        w, h = spec.size_m
+        assert w == pytest.approx(x1 - x0 + 2 * spec.pitch_m)
+        assert h == pytest.approx(y1 - y0 + 2 * spec.pitch_m)
+    # chess 9x6 at 25 mm: 10 x 7 squares + 25 mm margin each side
+    assert BoardSpec.parse("chess:9x6:25mm").size_m == pytest.approx((0.30, 0.225))
+
+
+@given(
+    kind=st.sampled_from(KINDS),
+    cols=st.integers(3, 40),
+    rows=st.integers(3, 40),
+    pitch_mm=st.floats(0.1, 5000.0, allow_nan=False),
+)
+def test_str_parse_round_trip(kind: str, cols: int, rows: int, pitch_mm: float) -> None:
+    spec = BoardSpec(kind, cols, rows, pitch_mm * 1e-3)
+    back = BoardSpec.parse(str(spec))
+    assert (back.kind, back.cols, back.rows) == (kind, cols, rows)
+    assert back.pitch_m == pytest.approx(spec.pitch_m, rel=1e-11)
+
+
+def _draw_board(spec: BoardSpec, px_per_pitch: int = 20, margin_px: int = 60):
+    """A fronto-parallel anti-aliased drawing of ``spec`` (black ink on white) and the pixel
+    positions of its object points (drawn independently of the detectors)."""
+    shift = 16
+    pts = spec.object_points()[:, :2] / spec.pitch_m
+    ext = spec.outline_m[:, :2] / spec.pitch_m
+    w = int(np.ptp(ext[:, 0]) * px_per_pitch + 2 * margin_px)
+    h = int(np.ptp(ext[:, 1]) * px_per_pitch + 2 * margin_px)
+    img = np.full((h, w), 255, np.uint8)
+    origin = -ext.min(0) * px_per_pitch + margin_px
+    uv = pts * px_per_pitch + origin
+    if spec.kind in ("acircles", "circles"):
+        radius = int(spec.feature_diameter_m / spec.pitch_m * px_per_pitch / 2 * shift)
+        for p in uv:
+            centre = (round(float(p[0]) * shift), round(float(p[1]) * shift))
+            cv2.circle(img, centre, radius, 0, -1, cv2.LINE_AA, 4)
+    else:
+        for i in range(-1, spec.rows):
+            for j in range(-1, spec.cols):
+                if (i + j) % 2 == 0:
+                    a = np.array([j, i]) * px_per_pitch + origin
+                    b = a + px_per_pitch
+                    cv2.rectangle(
+                        img, tuple(np.int32(a * shift)), tuple(np.int32(b * shift)), 0, -1,
+                        cv2.LINE_AA, 4,
+                    )  # fmt: skip
+    return img, uv
+
+
+@pytest.mark.parametrize(
+    "text", ["acircles:4x11:20mm", "acircles:4x5:20mm", "circles:5x6:50mm", "chess:9x6:25mm"]
+)
+def test_object_points_match_opencv_detector_order(text: str) -> None:
+    spec = BoardSpec.parse(text)
+    img, uv_true = _draw_board(spec)
+    if spec.kind == "chess":
+        found, uv = cv2.findChessboardCorners(img, spec.pattern_size)
+        assert found
+        uv = cv2.cornerSubPix(
+            img, uv.reshape(-1, 1, 2).astype(np.float32), (5, 5), (-1, -1),
+            (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, 30, 1e-3),
+        )  # fmt: skip
+    else:
+        grid = (
+            cv2.CALIB_CB_ASYMMETRIC_GRID if spec.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
+        )
+        found, uv = cv2.findCirclesGrid(img, spec.pattern_size, flags=grid)
+        assert found
+    uv = np.asarray(uv, dtype=np.float64).reshape(-1, 2)
+    assert uv.shape == (spec.n_points, 2)
+    # same order: point k of the detector is object point k (an affine drawing keeps the order)
+    np.testing.assert_allclose(uv, uv_true, atol=0.05)
