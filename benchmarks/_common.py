@@ -28,7 +28,9 @@ def machine() -> dict[str, Any]:
     }
 
 
-def median_time_s(fn: Callable[[], object], *, runs: int = 7, warmup: int = 2, inner: int = 1) -> float:
+def median_time_s(
+    fn: Callable[[], object], *, runs: int = 7, warmup: int = 2, inner: int = 1
+) -> float:
     """Median wall time of one call of ``fn`` over ``runs`` runs of ``inner`` calls each."""
     for _ in range(warmup):
         fn()

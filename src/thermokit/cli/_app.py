@@ -26,6 +26,8 @@ _COMMAND_MODULES = [
     "thermokit.cli._track",
     "thermokit.cli._sim",
     "thermokit.cli._demo",
+    "thermokit.cli._pano",
+    "thermokit.cli._register",
 ]
 
 for _name in _COMMAND_MODULES:

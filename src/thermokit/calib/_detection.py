@@ -1,0 +1,198 @@
+"""Board detection with thermal preprocessing and geometric validation of every result.
+
+:func:`detect_board` runs the board kind's detector on each preprocessed version of a frame
+(:mod:`._preprocess`), puts the points into the canonical board order (:mod:`._orient`) and
+validates them geometrically (:mod:`._validate`); the first detection that passes wins. A
+frame where every attempt fails or is rejected raises :class:`PatternNotFoundError` with the
+most informative reason (a rejected grid says more than "nothing found").
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from thermokit._check import check_image
+from thermokit._errors import InvalidInputError, PatternNotFoundError
+from thermokit.boards import BoardSpec
+from thermokit.calib._detect_chess import find_chessboard
+from thermokit.calib._detect_circles import find_circle_grid, refine_centres
+from thermokit.calib._detect_mask import find_mask_corners
+from thermokit.calib._orient import canonical_order
+from thermokit.calib._preprocess import frame_problem, preprocessing_chain
+from thermokit.calib._validate import ValidationScores, validate_detection
+from thermokit.thermal import ThermalFrame
+
+
+@dataclass(frozen=True, eq=False)
+class BoardDetection:
+    """One validated view of a calibration board.
+
+    Attributes
+    ----------
+    board : the board seen.
+    image_points : (N, 2) float64 pixels (u, v), ``image_points[k]`` is the image of
+        ``object_points[k]`` (canonical board order, see :func:`canonical_order`).
+    resolution_wh : (width, height) of the frame, pixels.
+    preprocessing : the preprocessing that worked (see :data:`PREPROCESSING`).
+    method : the detector path that found the points (e.g. ``"blobs"``, ``"sb"``, ``"mser"``).
+    scores : the geometric validation scores (all passed).
+    source : where the view came from (file name, ``camera/frame``), for reports.
+    """
+
+    board: BoardSpec
+    image_points: np.ndarray
+    resolution_wh: tuple[int, int]
+    preprocessing: str
+    method: str
+    scores: ValidationScores
+    source: str = ""
+
+    @property
+    def object_points(self) -> np.ndarray:
+        """(N, 3) float64 metres, board frame (z = 0)."""
+        return self.board.object_points()
+
+    def __len__(self) -> int:
+        return len(self.image_points)
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A frame that gave no usable board view, and why (one sentence for the user)."""
+
+    source: str
+    reason: str
+    scores: ValidationScores | None = None
+
+
+_Detector = Callable[[np.ndarray, np.ndarray, BoardSpec, bool], tuple[np.ndarray, str] | None]
+
+
+def _circles(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+) -> tuple[np.ndarray, str] | None:
+    found = find_circle_grid(u8, board)
+    if found is None:
+        return None
+    uv, method = found
+    # the detector saw dark blobs in u8: bright circles in the frame iff u8 was inverted
+    return refine_centres(image, uv, board, bright=inverted), method
+
+
+def _chess(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+) -> tuple[np.ndarray, str] | None:
+    return find_chessboard(u8, board)
+
+
+def _mask(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+) -> tuple[np.ndarray, str] | None:
+    return find_mask_corners(u8, image, board)
+
+
+_DETECTORS: dict[str, tuple[_Detector, bool]] = {
+    # kind: (detector, needs both polarities)
+    "acircles": (_circles, True),
+    "circles": (_circles, True),
+    "chess": (_chess, False),
+    "mask": (_mask, True),
+}
+
+
+def _as_image(image: object) -> tuple[np.ndarray, str | None]:
+    if isinstance(image, ThermalFrame):
+        problem = (
+            "NUC / shutter frame (flat-field correction in progress): not a view of the scene"
+            if image.nuc
+            else None
+        )
+        return image.image, problem
+    return check_image(image, "image"), None
+
+
+def find_board(
+    image: np.ndarray | ThermalFrame,
+    board: BoardSpec,
+    *,
+    polarity: str = "auto",
+    source: str = "",
+) -> BoardDetection | Rejection:
+    """Like :func:`detect_board`, but return a :class:`Rejection` instead of raising."""
+    try:
+        return detect_board(image, board, polarity=polarity, source=source)
+    except PatternNotFoundError as exc:
+        return Rejection(source, str(exc), getattr(exc, "scores", None))
+
+
+def detect_board(
+    image: np.ndarray | ThermalFrame,
+    board: BoardSpec,
+    *,
+    polarity: str = "auto",
+    source: str = "",
+) -> BoardDetection:
+    """Detect and validate one view of a calibration board.
+
+    Parameters
+    ----------
+    image : (H, W) uint16 raw counts, uint8 grey levels or float32/64 °C, or a
+        :class:`~thermokit.thermal.ThermalFrame` (a NUC frame is rejected).
+    board : the board to look for (``BoardSpec.parse("acircles:4x11:20mm")``).
+    polarity : ``"auto"`` tries the features as bright and as dark; ``"normal"`` /
+        ``"inverted"`` restrict the preprocessing chain to one polarity.
+    source : a label for messages and reports (file name, camera/frame).
+
+    Returns
+    -------
+    BoardDetection
+
+    Raises
+    ------
+    PatternNotFoundError
+        No view of the board passed validation; the message says why (constant / NUC frame,
+        pattern not found, or the grid that was found and why it was rejected). The
+        exception's ``scores`` attribute holds the validation scores of a rejected grid.
+    InvalidInputError
+        ``image`` is not a single-channel image, or ``board`` is not a :class:`BoardSpec`.
+    """
+    if not isinstance(board, BoardSpec):
+        raise InvalidInputError(
+            f"board must be a BoardSpec (BoardSpec.parse('acircles:4x11:20mm')), got "
+            f"{type(board).__name__}"
+        )
+    frame, problem = _as_image(image)
+    where = f"{source}: " if source else ""
+    problem = problem or frame_problem(frame)
+    if problem is not None:
+        raise PatternNotFoundError(f"{where}{problem}")
+    detector, both = _DETECTORS[board.kind]
+    chain_polarity = polarity if (both or polarity != "auto") else "normal"
+    h, w = frame.shape
+    rejected: tuple[str, ValidationScores] | None = None
+    for name, u8 in preprocessing_chain(frame, chain_polarity):
+        found = detector(u8, frame, board, name.endswith("-inverted"))
+        if found is None:
+            continue
+        uv, method = found
+        if not np.all(np.isfinite(uv)):
+            continue
+        uv = canonical_order(board, uv)
+        scores = validate_detection(board, uv)
+        reason = scores.problem()
+        if reason is None:
+            return BoardDetection(board, uv, (w, h), name, method, scores, source)
+        if rejected is None or scores.local_score < rejected[1].local_score:
+            rejected = (f"{reason} [{name}, {method}]", scores)
+    if rejected is not None:
+        exc = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
+        exc.scores = rejected[1]  # type: ignore[attr-defined]
+        raise exc
+    raise PatternNotFoundError(
+        f"{where}no {board} pattern found (check the board spec — cols×rows counts "
+        f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows — the "
+        "board's contrast/heating and that the whole pattern is in view)"
+    )

@@ -1,0 +1,124 @@
+"""Thermal preprocessing for board detection: 16-bit (or float °C) → a chain of 8-bit images.
+
+Thermal boards are low-contrast, the polarity depends on how the board is heated (warm holes
+on a cool board, or a cool board in front of a warm wall) and raw counts span 16 bits. Each
+detector therefore tries a short chain of 8-bit versions, in this order:
+
+``stretch``
+    Percentile stretch (1 … 99 %) of the raw values to 0 … 255 (:func:`thermokit.thermal.agc`).
+``stretch-inverted``
+    The same, inverted (cold features become bright and vice versa).
+``clahe`` / ``clahe-inverted``
+    Percentile stretch followed by CLAHE (contrast-limited adaptive histogram equalisation),
+    which rescues boards that occupy a small, low-contrast part of the frame.
+
+The first version on which a detection passes geometric validation wins; its name is kept
+in :attr:`BoardDetection.preprocessing`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import numpy as np
+
+from thermokit._errors import InvalidInputError
+from thermokit.thermal import agc
+
+PREPROCESSING = ("stretch", "stretch-inverted", "clahe", "clahe-inverted")
+POLARITIES = ("auto", "normal", "inverted")
+_LOW_PCT, _HIGH_PCT = 1.0, 99.0
+_CLAHE_CLIP = 3.0
+_CLAHE_TILES = 4
+
+
+def frame_problem(image: np.ndarray) -> str | None:
+    """Why a frame cannot show a board (``None`` when it might).
+
+    Parameters
+    ----------
+    image : (H, W) uint8, uint16 or float32/64 (raw counts, grey levels or °C)
+
+    Returns
+    -------
+    str or None
+        A sentence for the user: a constant frame (lens cap, frozen sensor, NUC shutter),
+        a frame too small to hold a board, or non-finite values everywhere.
+    """
+    h, w = image.shape[:2]
+    if h < 16 or w < 16:
+        return f"frame is only {w}×{h} px: too small to hold a calibration board"
+    if image.dtype.kind == "f":
+        finite = np.isfinite(image)
+        if not finite.any():
+            return "frame holds no finite value (all NaN / inf)"
+        values = image[finite]
+    else:
+        values = image
+    lo, hi = float(values.min()), float(values.max())
+    if lo == hi:
+        return (
+            f"constant frame (every pixel = {lo:g}): lens cap, frozen sensor or shutter "
+            "(NUC) frame"
+        )
+    return None
+
+
+def preprocess(image: np.ndarray, method: str) -> np.ndarray:
+    """One 8-bit version of a thermal frame.
+
+    Parameters
+    ----------
+    image : (H, W) uint8, uint16 or float32/64
+    method : one of :data:`PREPROCESSING`
+
+    Returns
+    -------
+    (H, W) uint8
+    """
+    if method not in PREPROCESSING:
+        raise InvalidInputError(
+            f"unknown preprocessing {method!r}: expected one of {', '.join(PREPROCESSING)}"
+        )
+    base = method.removesuffix("-inverted")
+    if base == "stretch":
+        out = agc(image, "percentile", low_pct=_LOW_PCT, high_pct=_HIGH_PCT)
+    else:
+        out = agc(
+            image,
+            "clahe",
+            low_pct=_LOW_PCT,
+            high_pct=_HIGH_PCT,
+            clip_limit=_CLAHE_CLIP,
+            tile_grid=_CLAHE_TILES,
+        )
+    return 255 - out if method.endswith("-inverted") else out
+
+
+def preprocessing_chain(
+    image: np.ndarray, polarity: str = "auto"
+) -> Iterator[tuple[str, np.ndarray]]:
+    """The 8-bit versions of ``image`` to try, in order (computed lazily).
+
+    Parameters
+    ----------
+    image : (H, W) uint8, uint16 or float32/64
+    polarity : ``"auto"`` (both), ``"normal"`` (features as they are) or ``"inverted"``
+
+    Yields
+    ------
+    (name, (H, W) uint8)
+    """
+    if polarity not in POLARITIES:
+        raise InvalidInputError(
+            f"polarity must be one of {', '.join(POLARITIES)}, got {polarity!r}"
+        )
+    cache: dict[str, np.ndarray] = {}
+    for name in PREPROCESSING:
+        inverted = name.endswith("-inverted")
+        if (polarity == "normal" and inverted) or (polarity == "inverted" and not inverted):
+            continue
+        base = name.removesuffix("-inverted")
+        if base not in cache:
+            cache[base] = preprocess(image, base)
+        yield name, (255 - cache[base]) if inverted else cache[base]

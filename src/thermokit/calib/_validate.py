@@ -1,0 +1,236 @@
+"""Geometric validation of a board detection: ``found=True`` is never trusted.
+
+A 105° lens with k1 = −0.4 bends the board's straight rows a lot, so one global
+board → image homography leaves pixels of residual even for a perfect detection. The checks
+are therefore *local* and *scale-free*:
+
+local homographies
+    For every board point, the board points within two pitches (its 3×3 neighbourhood; the
+    8 nearest for an asymmetric grid) are fitted with a board → image homography. Lens
+    distortion is smooth, so over such a patch a homography fits a correct detection to a
+    small fraction of the point spacing; a swapped, missing or foreign point (a clutter blob
+    taken for a circle, a row shifted by one) leaves a residual of the order of the spacing.
+spacing regularity
+    Along every board row and column, the second difference of consecutive image points
+    relative to their spacing: perspective and distortion change the spacing slowly, a
+    wrong grid changes it abruptly.
+orientation
+    All local homographies must have the same handedness (no fold in the grid).
+size
+    Points closer than :data:`MIN_SPACING_PX` cannot be located reliably.
+
+The global homography residual is reported (it measures how distorted the view is) but not
+used to reject.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+
+from thermokit.boards import BoardSpec
+
+#: A local-homography residual above this fraction of the local point spacing rejects a view…
+MAX_LOCAL_RESIDUAL_REL = 0.12
+#: …unless it is below this absolute floor (pixel noise of a small, blurred board).
+LOCAL_RESIDUAL_FLOOR_PX = 0.5
+#: Largest relative second difference of consecutive points along a board row / column.
+MAX_SPACING_IRREGULARITY = 0.6
+#: Points closer than this cannot be located to sub-pixel accuracy.
+MIN_SPACING_PX = 3.0
+_MIN_FIT_POINTS = 6
+
+
+@dataclass(frozen=True)
+class ValidationScores:
+    """How well a detection fits the board's geometry (all in pixels unless stated).
+
+    Attributes
+    ----------
+    local_residual_px : largest residual of a local (3×3-neighbourhood) homography fit.
+    local_score : largest local residual divided by its limit, ``max(LOCAL_RESIDUAL_FLOOR_PX,
+        MAX_LOCAL_RESIDUAL_REL · local spacing)`` (dimensionless; the view passes at ≤ 1).
+    local_rms_px : RMS residual over all local fits.
+    spacing_irregularity : largest relative second difference along rows / columns.
+    min_spacing_px : smallest distance between neighbouring board points.
+    global_residual_px : RMS residual of one board → image homography (reported only: lens
+        distortion makes it large for correct detections).
+    folded : the grid changes handedness somewhere (points out of order).
+    """
+
+    local_residual_px: float
+    local_score: float
+    local_rms_px: float
+    spacing_irregularity: float
+    min_spacing_px: float
+    global_residual_px: float
+    folded: bool
+
+    def problem(self) -> str | None:
+        """Why the detection is rejected, or ``None`` when it passes."""
+        if self.folded:
+            return "the detected grid folds over itself (points out of order)"
+        if self.min_spacing_px < MIN_SPACING_PX:
+            return (
+                f"board points are only {self.min_spacing_px:.1f} px apart (need ≥ "
+                f"{MIN_SPACING_PX:g}): bring the board closer"
+            )
+        if not self.local_score <= 1.0:
+            return (
+                f"grid fails the local-homography check: residual {self.local_residual_px:.2f} "
+                f"px, {self.local_score:.1f}× the limit (a wrong or mis-ordered grid)"
+            )
+        if self.spacing_irregularity > MAX_SPACING_IRREGULARITY:
+            return (
+                f"irregular spacing along the board rows/columns "
+                f"({self.spacing_irregularity:.2f} > {MAX_SPACING_IRREGULARITY:g}): a wrong grid"
+            )
+        return None
+
+    def as_dict(self) -> dict[str, float | bool]:
+        return {
+            "local_residual_px": self.local_residual_px,
+            "local_score": self.local_score,
+            "local_rms_px": self.local_rms_px,
+            "spacing_irregularity": self.spacing_irregularity,
+            "min_spacing_px": self.min_spacing_px,
+            "global_residual_px": self.global_residual_px,
+            "folded": self.folded,
+        }
+
+
+# ------------------------------------------------------------------------------ lattice
+@dataclass(frozen=True)
+class _Lattice:
+    neighbourhoods: tuple[np.ndarray, ...]  # indices of each local fit (centre first)
+    triples: np.ndarray  # (T, 3) indices (prev, centre, next) along rows / columns
+    pairs: np.ndarray  # (P, 2) nearest-neighbour index pairs
+
+
+@lru_cache(maxsize=32)
+def _lattice(board: BoardSpec) -> _Lattice:
+    grid = np.rint(board.object_points()[:, :2] / board.pitch_m).astype(int)
+    index = {(int(x), int(y)): k for k, (x, y) in enumerate(grid)}
+    step = 2 if board.kind == "acircles" else 1
+    radius2 = 4.0 if board.kind == "acircles" else 2.0
+    d2 = ((grid[:, None, :] - grid[None, :, :]) ** 2).sum(axis=2)
+    hoods = []
+    for k in range(len(grid)):
+        idx = np.nonzero(d2[k] <= radius2)[0]
+        if len(idx) >= _MIN_FIT_POINTS:
+            hoods.append(np.r_[k, idx[idx != k]])
+    if not hoods and len(grid) >= _MIN_FIT_POINTS - 1:  # a tiny board: one fit over all
+        hoods.append(np.arange(len(grid)))
+    triples = []
+    for k, (x, y) in enumerate(grid):
+        for dx, dy in ((step, 0), (0, step)):
+            a, b = index.get((x - dx, y - dy)), index.get((x + dx, y + dy))
+            if a is not None and b is not None:
+                triples.append((a, k, b))
+    nn = d2[d2 > 0].min()
+    ii, jj = np.nonzero(np.triu(d2 == nn))
+    return _Lattice(
+        tuple(hoods),
+        np.array(triples, dtype=int).reshape(-1, 3),
+        np.stack([ii, jj], axis=1),
+    )
+
+
+def _dlt(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
+    """Normalised DLT homography dst ~ H src, or None when degenerate."""
+
+    def norm(p: np.ndarray) -> np.ndarray:
+        c = p.mean(axis=0)
+        d = np.linalg.norm(p - c, axis=1).mean()
+        s = np.sqrt(2.0) / max(d, 1e-12)
+        return np.array([[s, 0, -s * c[0]], [0, s, -s * c[1]], [0, 0, 1.0]])
+
+    ts, td = norm(src), norm(dst)
+    a = np.c_[src, np.ones(len(src))] @ ts.T
+    b = np.c_[dst, np.ones(len(dst))] @ td.T
+    z = np.zeros_like(a)
+    rows = np.vstack(
+        [np.hstack([z, -b[:, 2:3] * a, b[:, 1:2] * a]), np.hstack([b[:, 2:3] * a, z, -b[:, 0:1] * a])]
+    )
+    _, sing, vt = np.linalg.svd(rows)
+    if sing[-2] < 1e-9 * sing[0]:
+        return None
+    return np.linalg.inv(td) @ vt[-1].reshape(3, 3) @ ts
+
+
+def _apply(h: np.ndarray, xy: np.ndarray) -> np.ndarray:
+    p = np.c_[xy, np.ones(len(xy))] @ h.T
+    return p[:, :2] / p[:, 2:3]
+
+
+def _jacobian_sign(h: np.ndarray, xy: np.ndarray) -> float:
+    """Sign of det d(image)/d(board) of homography ``h`` at board point ``xy`` (2,)."""
+    p = h @ np.r_[xy, 1.0]
+    jac = (h[:2, :2] * p[2] - np.outer(p[:2], h[2, :2])) / p[2] ** 2
+    return float(np.sign(np.linalg.det(jac)))
+
+
+def validate_detection(board: BoardSpec, image_points: np.ndarray) -> ValidationScores:
+    """Score a detection's geometry against the board (see the module docstring).
+
+    Parameters
+    ----------
+    board : the board that was detected.
+    image_points : (N, 2) float64 pixels (u, v) in board order, N = ``board.n_points``.
+
+    Returns
+    -------
+    ValidationScores
+        Call :meth:`ValidationScores.problem` for the rejection reason (``None`` = valid).
+    """
+    obj = board.object_points()[:, :2] / board.pitch_m
+    uv = np.asarray(image_points, dtype=np.float64)
+    lat = _lattice(board)
+    seg = uv[lat.pairs[:, 0]] - uv[lat.pairs[:, 1]]
+    spacing = np.linalg.norm(seg, axis=1)
+    min_spacing = float(spacing.min()) if len(spacing) else 0.0
+    worst, score, squares, count = 0.0, 0.0, 0.0, 0
+    signs = set()
+    nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
+    for hood in lat.neighbourhoods:
+        h = _dlt(obj[hood], uv[hood])
+        if h is None:
+            signs.add(0.0)
+            continue
+        res = np.linalg.norm(_apply(h, obj[hood]) - uv[hood], axis=1)
+        if not np.all(np.isfinite(res)):
+            signs.add(0.0)
+            continue
+        local = np.linalg.norm(uv[hood[1:]] - uv[hood[0]], axis=1)
+        d_obj = np.linalg.norm(obj[hood[1:]] - obj[hood[0]], axis=1)
+        local_spacing = float(np.median(local / d_obj)) * nn_pitch
+        r = float(res.max())
+        worst = max(worst, r)
+        limit = max(LOCAL_RESIDUAL_FLOOR_PX, MAX_LOCAL_RESIDUAL_REL * local_spacing)
+        score = max(score, r / limit)
+        squares += float((res**2).sum())
+        count += len(res)
+        signs.add(_jacobian_sign(h, obj[hood[0]]))
+    folded = len(signs - {0.0}) > 1 or 0.0 in signs
+    if lat.triples.size:
+        a, c, b = (uv[lat.triples[:, k]] for k in range(3))
+        half = np.linalg.norm(b - a, axis=1) / 2
+        irregularity = float((np.linalg.norm(a - 2 * c + b, axis=1) / np.maximum(half, 1e-9)).max())
+    else:
+        irregularity = 0.0
+    h_all = _dlt(obj, uv)
+    if h_all is None:
+        global_res = float("inf")
+    else:
+        global_res = float(np.sqrt(np.mean(np.sum((_apply(h_all, obj) - uv) ** 2, axis=1))))
+    return ValidationScores(
+        local_residual_px=worst,
+        local_score=score if lat.neighbourhoods else float("inf"),
+        local_rms_px=float(np.sqrt(squares / count)) if count else float("inf"),
+        spacing_irregularity=irregularity,
+        min_spacing_px=min_spacing,
+        global_residual_px=global_res,
+        folded=folded,
+    )

@@ -1,0 +1,27 @@
+"""Metric localisation: boxes in a 360° panorama → ground positions in the vehicle frame.
+
+:class:`Localizer` is a stage (``update(detections) -> detections``) that adds
+``ground_xy_m``, ``distance_m``, ``heading_rad``, ``height_m``, ``fallback_height``,
+``position_sigma_m``, ``position_cov_m2``, ``valid`` and ``localization_status`` to
+``Detections.data``.
+"""
+
+from thermokit.localize._localizer import (
+    STATUS_NO_GROUND,
+    STATUS_OK,
+    STATUS_OUTSIDE,
+    STATUS_TOO_FAR,
+    STATUS_UNCERTAIN,
+    Localizer,
+    RayModel,
+)
+
+__all__ = [
+    "STATUS_NO_GROUND",
+    "STATUS_OK",
+    "STATUS_OUTSIDE",
+    "STATUS_TOO_FAR",
+    "STATUS_UNCERTAIN",
+    "Localizer",
+    "RayModel",
+]

@@ -1,0 +1,23 @@
+"""360° panoramas: precomputed-table stitching of a rig and radiometric equalisation.
+
+:class:`Stitcher` composes frame sets into :class:`Panorama` currency objects on a
+:class:`~thermokit.camera.CylindricalCamera` (see :func:`panorama_camera_for_rig`);
+:class:`RadiometricEqualizer` makes neighbouring cameras agree at the seams.
+"""
+
+from thermokit.pano._equalize import Equalization, RadiometricEqualizer
+from thermokit.pano._panorama import Panorama
+from thermokit.pano._stitcher import (
+    DEFAULT_PROJECTION_RADIUS_M,
+    Stitcher,
+    panorama_camera_for_rig,
+)
+
+__all__ = [
+    "DEFAULT_PROJECTION_RADIUS_M",
+    "Equalization",
+    "Panorama",
+    "RadiometricEqualizer",
+    "Stitcher",
+    "panorama_camera_for_rig",
+]
