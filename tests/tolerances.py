@@ -50,7 +50,7 @@ SIM_BOX_PX = 1.0  # ground-truth MOT box sides vs the rendered object's pixel ex
 SIM_FRAME_RATE_REL = 0.01  # median frame interval vs 1 / frame_rate_hz
 
 # --- panoramas, localisation, registration (pano / localize / calib.registration) ---
-STITCH_COORD_PX = 0.05  # coordinate-encoded frames: stitched (u, v) vs the pixel's own (1/32-px maps)
+STITCH_COORD_PX = 0.05  # coordinate-encoded frames: stitched (u, v) vs own pixel (1/32-px maps)
 STITCH_SCENE_C = 0.05  # smooth analytic scene, float32 °C stitch (blending included) vs truth
 SEAM_5M_PX = 0.5  # target: seam misalignment of a point 5 m away (projection radius 5 m)
 EQUALIZE_RESIDUAL_LEVELS = 1.5  # 8-bit seam mean |Δ| left after equalisation (LUT rounding)
