@@ -69,17 +69,19 @@ def registration(seeds: tuple[int, ...]) -> dict:
                                    _marker(scenario.metadata))  # fmt: skip
             mm8, deg8 = _pose_error(scenario.vehicle_from_rig, reg8.vehicle_from_rig)
             rows.append((seed, mm, deg, mm8, deg8, reg.n_views))
-            print(f"  registration seed {seed}: recorded (2× AA, {reg.n_views} views) {mm:.1f} mm "
-                  f"{deg:.3f}°, 8× AA render {mm8:.1f} mm {deg8:.3f}°")  # fmt: skip
+            aa = scenario.supersample
+            print(f"  registration seed {seed}: recorded ({aa}× AA, {reg.n_views} views) "
+                  f"{mm:.1f} mm {deg:.3f}°, 8× AA render {mm8:.1f} mm {deg8:.3f}°")  # fmt: skip
     arr = np.array(rows)
     return {
         "seeds": list(seeds),
-        "recorded_2x_antialias": {"max_mm": arr[:, 1].max(), "max_deg": arr[:, 2].max(),
+        "recorded_scenario_antialias": {"max_mm": arr[:, 1].max(), "max_deg": arr[:, 2].max(),
                                   "per_seed_mm": arr[:, 1].tolist(),
                                   "per_seed_deg": arr[:, 2].tolist()},
         "rendered_8x_antialias": {"max_mm": arr[:, 3].max(), "max_deg": arr[:, 4].max(),
                                   "per_seed_mm": arr[:, 3].tolist(),
                                   "per_seed_deg": arr[:, 4].tolist()},
+        "scenario_supersample": blindspot_scenario(seeds[0], 0.15).supersample,
         "target_mm": 10.0,
         "target_deg": 0.2,
     }  # fmt: skip

@@ -6,6 +6,8 @@ World frame: x, y on the ground (z up), origin where the ego car's footprint cen
 
 from __future__ import annotations
 
+from typing import TypedDict, Unpack
+
 import numpy as np
 
 from thermokit.camera import Rig
@@ -41,7 +43,14 @@ def _sensors(rig: Rig, seed_seq: np.random.SeedSequence, params: SensorParams, d
     return sensors, schedules
 
 
-def _path(points: list[tuple[float, float]], speed: float, **kw: float) -> WaypointPath:
+class _PathKw(TypedDict, total=False):
+    """Optional keyword arguments of :class:`WaypointPath` used by :func:`_path`."""
+
+    dwell_s: float | tuple[float, ...]
+    start_s: float
+
+
+def _path(points: list[tuple[float, float]], speed: float, **kw: Unpack[_PathKw]) -> WaypointPath:
     return WaypointPath(np.array(points, float), speed, **kw)
 
 
@@ -82,7 +91,7 @@ def blindspot_scenario(
         scene.add(tree(scene.next_id(), xy))
     scene.add(car(scene.next_id(), Stationary(3.0, 5.0, 0.0), engine_running=False,
                   body_c=9.0, hood_c=9.5, tracked=True))  # fmt: skip
-    walkers = [
+    walkers: list[tuple[list[tuple[float, float]], float, _PathKw]] = [
         ([(-6.0, 9.0), (-6.0, -9.0)], 1.3, {}),  # behind the car, across the seam
         ([(5.0, -2.2), (-5.0, -2.2)], 1.0, {"start_s": 0.5}),  # right blind spot
         ([(9.0, 7.0), (-3.0, 3.2)], 1.6, {}),  # diagonal on the left
@@ -123,7 +132,7 @@ def blindspot_scenario(
     return Scenario(
         "blindspot", scene, rig, lambda t: world_from_vehicle(t) @ vehicle_from_rig, sensors,
         schedules, [marker], duration_s, metadata, vehicle_from_rig=vehicle_from_rig,
-        world_from_vehicle=world_from_vehicle, supersample=2,
+        world_from_vehicle=world_from_vehicle, supersample=4,
     )  # fmt: skip
 
 
