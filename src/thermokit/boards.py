@@ -149,8 +149,8 @@ class BoardSpec:
         (``j`` fastest).
         """
         c, r = self.pattern_size
-        i, j = np.meshgrid(np.arange(r), np.arange(c), indexing="ij")
-        i, j = i.ravel().astype(np.float64), j.ravel().astype(np.float64)
+        ii, jj = np.meshgrid(np.arange(r), np.arange(c), indexing="ij")
+        i, j = ii.ravel().astype(np.float64), jj.ravel().astype(np.float64)
         x = (2 * j + i % 2) if self.kind == "acircles" else j
         return np.stack([x * self.pitch_m, i * self.pitch_m, np.zeros_like(x)], axis=1)
 

@@ -21,6 +21,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import TypedDict, Unpack
 
 import cv2
 import numpy as np
@@ -43,6 +44,14 @@ _MIN_EDGE_CONTRAST = 0.35  # of the marker's contrast, for an edge profile to co
 
 
 # ----------------------------------------------------------------------------- marker
+class _MarkerOptions(TypedDict, total=False):
+    """The optional fields of :class:`HoodMarker` (keywords of its constructors)."""
+
+    yaw_rad: float
+    dictionary: str
+    marker_id: int | None
+
+
 @dataclass(frozen=True)
 class HoodMarker:
     """A flat square ArUco marker lying horizontally on the vehicle.
@@ -83,7 +92,7 @@ class HoodMarker:
         height_m: float,
         offset_m: float,
         vehicle_front_x_m: float,
-        **kwargs: object,
+        **kwargs: Unpack[_MarkerOptions],
     ) -> HoodMarker:
         """A marker centred on the vehicle's axis, ``offset_m`` behind its front.
 
@@ -97,7 +106,7 @@ class HoodMarker:
             when the origin is the centre of the footprint), metres.
         """
         centre = (float(vehicle_front_x_m) - float(offset_m), 0.0, float(height_m))
-        return cls(size_m, centre, **kwargs)  # type: ignore[arg-type]
+        return cls(size_m, centre, **kwargs)
 
     def pattern_to_vehicle(self, cells_xy: np.ndarray) -> np.ndarray:
         """Pattern coordinates (N, 2) in cells (x along the rows, y down the pattern, the
@@ -677,8 +686,7 @@ def register_marker(
                                return_valid=True)  # fmt: skip
         return np.nan_to_num(uv, nan=-1e6)
 
-    images = [f.get(camera_id) for f in frame_sets]
-    images = [im for im in images if im is not None]
+    images = [im for im in (f.get(camera_id) for f in frame_sets) if im is not None]
     vehicle_from_rig, rms, n_rays, n_views = _register_views(
         images, camera_pixel_rays(rig, camera_id), project_rig, marker, min_side_ratio
     )

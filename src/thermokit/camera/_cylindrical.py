@@ -10,6 +10,7 @@ default origin π the rear is at column 0 (the wrap seam) and forward at column 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Literal, overload
 
 import numpy as np
 
@@ -17,7 +18,7 @@ from thermokit._check import check_points, check_positive
 from thermokit._errors import InvalidInputError
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class CylindricalCamera:
     """A 360° cylindrical panorama.
 
@@ -30,22 +31,29 @@ class CylindricalCamera:
     azimuth_origin_rad : azimuth ``atan2(y, x)`` of column 0, default π (rear).
     """
 
+    # The defaults (``None``) are resolved in ``__init__``: once built, both are floats.
     resolution_wh: tuple[int, int]
-    focal_px: float | None = None
-    cy: float | None = None
-    azimuth_origin_rad: float = float(np.pi)
+    focal_px: float
+    cy: float
+    azimuth_origin_rad: float
 
-    def __post_init__(self) -> None:
-        w, h = (int(v) for v in self.resolution_wh)
+    def __init__(
+        self,
+        resolution_wh: tuple[int, int],
+        focal_px: float | None = None,
+        cy: float | None = None,
+        azimuth_origin_rad: float = float(np.pi),
+    ) -> None:
+        w, h = (int(v) for v in resolution_wh)
         if w <= 0 or h <= 0:
-            raise InvalidInputError(f"resolution_wh must be positive, got {self.resolution_wh}")
+            raise InvalidInputError(f"resolution_wh must be positive, got {resolution_wh}")
         object.__setattr__(self, "resolution_wh", (w, h))
-        f = w / (2 * np.pi) if self.focal_px is None else check_positive(self.focal_px, "focal_px")
+        f = w / (2 * np.pi) if focal_px is None else check_positive(focal_px, "focal_px")
         object.__setattr__(self, "focal_px", float(f))
-        object.__setattr__(self, "cy", float((h - 1) / 2 if self.cy is None else self.cy))
-        if not np.isfinite(self.azimuth_origin_rad):
+        object.__setattr__(self, "cy", float((h - 1) / 2 if cy is None else cy))
+        if not np.isfinite(azimuth_origin_rad):
             raise InvalidInputError("azimuth_origin_rad must be finite")
-        object.__setattr__(self, "azimuth_origin_rad", float(self.azimuth_origin_rad))
+        object.__setattr__(self, "azimuth_origin_rad", float(azimuth_origin_rad))
 
     @property
     def model(self) -> str:
@@ -79,6 +87,18 @@ class CylindricalCamera:
         out = np.mod(np.asarray(u, dtype=np.float64), self.width)
         return np.where(out >= self.width, out - self.width, out)
 
+    @overload
+    def project(
+        self, points_rig: object, *, return_valid: Literal[False] = False
+    ) -> np.ndarray: ...
+    @overload
+    def project(
+        self, points_rig: object, *, return_valid: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def project(
+        self, points_rig: object, *, return_valid: bool
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def project(
         self, points_rig: object, *, return_valid: bool = False
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -102,6 +122,16 @@ class CylindricalCamera:
             return uv
         return uv, valid
 
+    @overload
+    def unproject(self, uv: object, *, return_valid: Literal[False] = False) -> np.ndarray: ...
+    @overload
+    def unproject(
+        self, uv: object, *, return_valid: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def unproject(
+        self, uv: object, *, return_valid: bool
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def unproject(
         self, uv: object, *, return_valid: bool = False
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:

@@ -217,7 +217,7 @@ def load_transform(path: str | Path, name: str | None = None) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- writing
-def _fmt(x: float) -> str:
+def _fmt(x: float | np.floating) -> str:
     v = float(x)
     if not np.isfinite(v):
         raise InvalidInputError(f"cannot write a non-finite value ({v}) to a calibration file")

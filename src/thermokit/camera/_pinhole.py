@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Literal, overload
 
 import numpy as np
 
@@ -139,6 +140,18 @@ class PinholeCamera:
         return float(np.rad2deg(ang[0] + ang[1])), float(np.rad2deg(ang[2] + ang[3]))
 
     # -- projection ----------------------------------------------------------------------
+    @overload
+    def project(
+        self, points_cam: object, *, return_valid: Literal[False] = False
+    ) -> np.ndarray: ...
+    @overload
+    def project(
+        self, points_cam: object, *, return_valid: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def project(
+        self, points_cam: object, *, return_valid: bool
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def project(
         self, points_cam: object, *, return_valid: bool = False
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -184,6 +197,16 @@ class PinholeCamera:
         uv[~valid] = np.nan
         return uv, valid
 
+    @overload
+    def unproject(self, uv: object, *, return_valid: Literal[False] = False) -> np.ndarray: ...
+    @overload
+    def unproject(
+        self, uv: object, *, return_valid: Literal[True]
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    @overload
+    def unproject(
+        self, uv: object, *, return_valid: bool
+    ) -> np.ndarray | tuple[np.ndarray, np.ndarray]: ...
     def unproject(
         self, uv: object, *, return_valid: bool = False
     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
@@ -252,4 +275,6 @@ class PinholeCamera:
             and np.array_equal(self.distortion.coefficients, other.distortion.coefficients)
         )
 
+    # unhashable (equality compares arrays by value); typeshed types object.__hash__ as a
+    # method, so the standard ``__hash__ = None`` idiom needs the ignore
     __hash__ = None  # type: ignore[assignment]

@@ -90,4 +90,6 @@ class Rig:
             and all(np.array_equal(self.rig_from_cam[n], other.rig_from_cam[n]) for n in self.names)
         )
 
+    # unhashable (equality compares arrays by value); typeshed types object.__hash__ as a
+    # method, so the standard ``__hash__ = None`` idiom needs the ignore
     __hash__ = None  # type: ignore[assignment]

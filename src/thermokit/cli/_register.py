@@ -130,7 +130,7 @@ def register(app: typer.Typer) -> None:
                 rec.metadata, marker_size_m, marker_height_m, marker_offset_m,
                 vehicle_length_m, marker_id, dictionary,
             )  # fmt: skip
-            views = []
+            views: list[dict[str, np.ndarray | None]] = []
             for frame_set in rec.frame_sets(0.02):
                 if len(views) >= max_views:
                     break

@@ -136,7 +136,7 @@ def seam_shift(mask: np.ndarray) -> int | None:
     Returns 0 when no blob touches both column 0 and column W - 1, the first empty column
     otherwise, and ``None`` when every column holds foreground (no seam-free cut exists).
     """
-    occupied = mask.any(axis=0)
+    occupied = np.asarray(mask.any(axis=0))
     if not (occupied[0] and occupied[-1]):
         return 0
     empty = np.flatnonzero(~occupied)
@@ -177,8 +177,8 @@ def find_blobs(
         vals = values[y : y + h, x : x + w]
         for c0, c1 in _split_columns(sub, config):
             part = sub[:, c0:c1].view(np.uint8)
-            area = cv2.countNonZero(part)
-            if area < config.min_area_px:
+            n_px = cv2.countNonZero(part)
+            if n_px < config.min_area_px:
                 continue
             q0, r0, pw, ph = cv2.boundingRect(part)
             part = part[r0 : r0 + ph, q0 : q0 + pw]
@@ -186,7 +186,7 @@ def find_blobs(
             v_max = cv2.minMaxLoc(pv, part)[1]
             v_mean = cv2.mean(pv, part)[0]
             q0 += c0
-            parts.append((x + q0, y + r0, x + q0 + pw - 1, y + r0 + ph - 1, area, v_max, v_mean))
+            parts.append((x + q0, y + r0, x + q0 + pw - 1, y + r0 + ph - 1, n_px, v_max, v_mean))
     if not parts:
         z = np.zeros(0, np.int64)
         zf = np.zeros(0, np.float32)

@@ -3,15 +3,19 @@
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from types import MappingProxyType
 
 import numpy as np
 
 from thermokit._check import check_array
 from thermokit._errors import InvalidInputError
 
+# The default ``data``: read-only, so sharing it between instances is safe.
+_NO_DATA: Mapping[str, np.ndarray] = MappingProxyType({})
 
-@dataclass(frozen=True, eq=False)
+
+@dataclass(frozen=True, eq=False, init=False)
 class Detections:
     """N detections in one image, as parallel arrays.
 
@@ -40,14 +44,22 @@ class Detections:
         array whose first dimension is not N.
     """
 
+    # The optional arguments are filled in by ``__init__``: once built, every field is set.
     xyxy: np.ndarray
-    confidence: np.ndarray | None = None
-    class_id: np.ndarray | None = None
-    tracker_id: np.ndarray | None = None
-    data: dict[str, np.ndarray] = field(default_factory=dict)
+    confidence: np.ndarray
+    class_id: np.ndarray
+    tracker_id: np.ndarray
+    data: dict[str, np.ndarray]
 
-    def __post_init__(self) -> None:
-        xyxy = check_array(self.xyxy, "xyxy", (None, 4), dtype=np.float32)
+    def __init__(
+        self,
+        xyxy: np.ndarray,
+        confidence: np.ndarray | None = None,
+        class_id: np.ndarray | None = None,
+        tracker_id: np.ndarray | None = None,
+        data: Mapping[str, np.ndarray] = _NO_DATA,
+    ) -> None:
+        xyxy = check_array(xyxy, "xyxy", (None, 4), dtype=np.float32)
         n = xyxy.shape[0]
         if np.any(xyxy[:, 2] < xyxy[:, 0]) or np.any(xyxy[:, 3] < xyxy[:, 1]):
             bad = int(np.count_nonzero((xyxy[:, 2] < xyxy[:, 0]) | (xyxy[:, 3] < xyxy[:, 1])))
@@ -57,34 +69,30 @@ class Detections:
             )
         conf = (
             np.ones(n, np.float32)
-            if self.confidence is None
-            else check_array(self.confidence, "confidence", (n,), dtype=np.float32)
+            if confidence is None
+            else check_array(confidence, "confidence", (n,), dtype=np.float32)
         )
-        cls = (
-            np.zeros(n, np.int64)
-            if self.class_id is None
-            else _int_array(self.class_id, "class_id", n)
-        )
+        cls = np.zeros(n, np.int64) if class_id is None else _int_array(class_id, "class_id", n)
         tid = (
             np.full(n, -1, np.int64)
-            if self.tracker_id is None
-            else _int_array(self.tracker_id, "tracker_id", n)
+            if tracker_id is None
+            else _int_array(tracker_id, "tracker_id", n)
         )
-        if not isinstance(self.data, Mapping):
-            raise InvalidInputError(f"data must be a dict of arrays, got {type(self.data)}")
-        data: dict[str, np.ndarray] = {}
-        for key, value in self.data.items():
+        if not isinstance(data, Mapping):
+            raise InvalidInputError(f"data must be a dict of arrays, got {type(data)}")
+        columns: dict[str, np.ndarray] = {}
+        for key, value in data.items():
             arr = np.asarray(value)
             if arr.ndim == 0 or arr.shape[0] != n:
                 raise InvalidInputError(
                     f"data[{key!r}] must have shape (N, ...) with N = {n}, got {arr.shape}"
                 )
-            data[str(key)] = arr
+            columns[str(key)] = arr
         object.__setattr__(self, "xyxy", xyxy)
         object.__setattr__(self, "confidence", conf)
         object.__setattr__(self, "class_id", cls)
         object.__setattr__(self, "tracker_id", tid)
-        object.__setattr__(self, "data", data)
+        object.__setattr__(self, "data", columns)
 
     @classmethod
     def _trusted(

@@ -68,6 +68,7 @@ class ForegroundDetector:
         confidence_scale: float = 20.0,
         size_filter: SizeFilter | None = None,
     ) -> None:
+        self._subtractor: cv2.BackgroundSubtractor
         if method == "mog2":
             thr = 16.0 if var_threshold is None else float(var_threshold)
             self._subtractor = cv2.createBackgroundSubtractorMOG2(

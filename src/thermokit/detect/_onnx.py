@@ -124,7 +124,7 @@ class OnnxDetector:
         rows = self._output_rows
         if names is not None and rows is not None and len(names) != rows - 4:
             raise ThermokitError(
-                f"{path.name}: output has {self._output_rows - 4} classes but "
+                f"{path.name}: output has {rows - 4} classes but "
                 f"{len(names)} class_names were given"
             )
         self.class_names = names
@@ -237,10 +237,10 @@ def decode_yolov8(
     xyxy[:, :2] = boxes[:, :2] - boxes[:, 2:] / 2
     xyxy[:, 2:] = boxes[:, :2] + boxes[:, 2:] / 2
     rects = [[float(b[0]), float(b[1]), float(b[2] - b[0]), float(b[3] - b[1])] for b in xyxy]
-    idx = cv2.dnn.NMSBoxesBatched(
+    kept = cv2.dnn.NMSBoxesBatched(
         rects, conf.tolist(), cls.astype(np.int32).tolist(), conf_threshold, iou_threshold
     )
-    idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+    idx = np.asarray(kept, dtype=np.int64).reshape(-1)
     idx = idx[np.argsort(-conf[idx], kind="stable")]
     return xyxy[idx], conf[idx], cls[idx].astype(np.int64)
 

@@ -63,7 +63,15 @@ class GroundTruth:
     @property
     def rig(self) -> Rig | None:
         p = self.folder / "rig.yaml"
-        return load(p) if p.is_file() else None
+        if not p.is_file():
+            return None
+        rig = load(p)
+        if not isinstance(rig, Rig):
+            raise ThermokitIOError(
+                f"{p} holds a single {rig.model} camera, not a rig: write it with "
+                "Recording.write_calibration_truth"
+            )
+        return rig
 
     @property
     def cameras(self) -> dict[str, Any] | None:
@@ -280,11 +288,11 @@ class Recording:
     def write_boxes(
         self,
         camera_id: str,
-        frame_index: np.ndarray,
-        object_id: np.ndarray,
-        xyxy: np.ndarray,
-        class_id: np.ndarray,
-        visibility: np.ndarray,
+        frame_index: Sequence[Any] | np.ndarray,
+        object_id: Sequence[Any] | np.ndarray,
+        xyxy: Sequence[Any] | np.ndarray,
+        class_id: Sequence[Any] | np.ndarray,
+        visibility: Sequence[Any] | np.ndarray,
     ) -> Path:
         """MOTChallenge ground truth ``frame, id, left, top, width, height, 1, class,
         visibility`` (frame = frame_index + 1; pixel coordinates as thermokit ``uv``)."""

@@ -107,9 +107,12 @@ class RadiometricEqualizer:
         n = len(st.names)
         maps = [st.maps(name) for name in st.names]
         dist = st._dist  # feather distance in source px, 0 where invalid
-        pair_a, pair_b, coords = [], [], [[] for _ in range(n)]
+        pair_a: list[np.ndarray] = []
+        pair_b: list[np.ndarray] = []
+        coords: list[list[np.ndarray]] = [[] for _ in range(n)]
         counts = [0] * n
-        index_a, index_b = [], []
+        index_a: list[np.ndarray] = []
+        index_b: list[np.ndarray] = []
         for strip in st._strips:
             cams = strip.cams
             for i in range(len(cams)):
@@ -155,11 +158,11 @@ class RadiometricEqualizer:
             if img is None or m is None:
                 samples.append(None)
                 continue
-            vals = cv2.remap(
+            sampled = cv2.remap(
                 img.astype(np.float32, copy=False), m, None, cv2.INTER_LINEAR,
                 borderMode=cv2.BORDER_REPLICATE,
             )  # fmt: skip
-            samples.append(vals.reshape(-1).astype(np.float64))
+            samples.append(sampled.reshape(-1).astype(np.float64))
         ka, kb = self._pair_cam_a, self._pair_cam_b
         use = np.array(
             [samples[a] is not None and samples[b] is not None for a, b in zip(ka, kb, strict=True)]
@@ -241,7 +244,7 @@ class RadiometricEqualizer:
             else:  # reference: gain 1, offset 0
                 const[sel_a] += a[sel_a]
                 const[sel_b] -= b[sel_b]
-        x = np.zeros(0)
+        x: np.ndarray = np.zeros(0)
         if nu:
             x, *_ = np.linalg.lstsq(jac, -const, rcond=None)
             keep = np.ones(m, dtype=bool)

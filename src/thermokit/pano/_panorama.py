@@ -132,21 +132,28 @@ def _source_pixels(
     pts = points_rig @ cam_from_rig[:3, :3].T
     if radius_m is not None:
         pts = pts + cam_from_rig[:3, 3]
-    camera = rig[name]
+    camera = _pinhole(rig, name)
     uv, ok = camera.project(pts, return_valid=True)
     ok &= camera.in_image(np.nan_to_num(uv, nan=-1e9))
     return uv, ok
+
+
+def _pinhole(rig: Rig, name: str) -> PinholeCamera:
+    """Rig camera ``name``, which must be a pinhole camera (what :func:`_check_rig` checks)."""
+    camera = rig[name]
+    if not isinstance(camera, PinholeCamera):
+        raise InvalidInputError(
+            f"camera {name!r} is a {camera.model} camera: the stitcher needs pinhole "
+            "(radtan / fisheye) rig cameras"
+        )
+    return camera
 
 
 def _check_rig(rig: Rig) -> None:
     if not isinstance(rig, Rig):
         raise InvalidInputError(f"rig must be a thermokit.camera.Rig, got {type(rig).__name__}")
     for name in rig.names:
-        if not isinstance(rig[name], PinholeCamera):
-            raise InvalidInputError(
-                f"camera {name!r} is a {rig[name].model} camera: the stitcher needs pinhole "
-                "(radtan / fisheye) rig cameras"
-            )
+        _pinhole(rig, name)
     if len(rig) > 127:
         raise InvalidInputError("the stitcher supports at most 127 cameras (int8 source map)")
 
@@ -215,7 +222,7 @@ def panorama_camera_for_rig(
     if width_px is None:
         focal = []
         for name in rig.names:
-            cam = rig[name]
+            cam = _pinhole(rig, name)
             hfov_deg, _ = cam.fov_deg()
             if not np.isfinite(hfov_deg):
                 raise CalibrationError(

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,6 +43,7 @@ from thermokit.pano._panorama import (
     Panorama,
     _check_rig,
     _cylinder_points,
+    _pinhole,
     _radius,
     _source_pixels,
     panorama_camera_for_rig,
@@ -203,7 +205,7 @@ class Stitcher:
                     f"camera {name!r} sees no pixel of the panorama: check its rig_from_cam "
                     "and the panorama's rows"
                 )
-        active = (self._dist > 0).any(axis=1)  # (n, W)
+        active = np.asarray((self._dist > 0).any(axis=1))  # (n, W)
         if require_full_circle and not active.any(axis=0).all():
             gap = np.nonzero(~active.any(axis=0))[0]
             az = np.rad2deg(self.camera.azimuth_from_u(gap[[0, -1]]))
@@ -253,7 +255,7 @@ class Stitcher:
             yaw.append(np.arctan2(axis[1], axis[0]))
         self._yaw_rad = np.asarray(yaw)
 
-    def _build_wide_strips(self) -> dict | None:
+    def _build_wide_strips(self) -> dict[str, Any] | None:
         """All two-camera strips as one wide remap per side over the stacked frames.
 
         Narrow remaps cost more per pixel than wide ones; with every camera present, the
@@ -444,9 +446,10 @@ class Stitcher:
         present = frozenset(k for k, img in enumerate(images) if img is not None)
         dtype = next((img.dtype for img in images if img is not None), np.dtype(np.float32))
         blendable = dtype in (np.uint8, np.float32)
-        if self._wide is not None and blendable and len(present) == len(images):
+        complete = [img for img in images if img is not None]
+        if self._wide is not None and blendable and len(complete) == len(images):
             mask, source = self._masks(present)
-            out = self._compose_stacked(images, dtype)  # type: ignore[arg-type]
+            out = self._compose_stacked(self._wide, complete, dtype)
             return Panorama(out, mask, self.camera, source, self.names, index, timestamp_s)
         h, w = self.camera.height, self.camera.width
         out = np.empty((h, w), dtype)
@@ -462,19 +465,28 @@ class Stitcher:
             out[:, c0:c1] = 0
         for s, strip in enumerate(self._strips):
             view = out[:, strip.c0 : strip.c1]
-            here = [j for j, k in enumerate(strip.cams) if images[k] is not None]
+            # strip slot j -> frame of its camera, for the cameras present
+            frame_of = {
+                j: frame for j, k in enumerate(strip.cams) if (frame := images[k]) is not None
+            }
+            here = list(frame_of)
             if not here:
                 view.fill(0)
             elif len(here) == 1:
                 j = here[0]
-                img = images[strip.cams[j]]
-                cv2.remap(img, strip.far1[j], strip.far2[j], interp, dst=view, borderMode=border)
+                cv2.remap(
+                    frame_of[j], strip.far1[j], strip.far2[j], interp, dst=view, borderMode=border
+                )
             else:
                 bufs = self._strip_buffers(s, dtype)
                 for j in here:
-                    img = images[strip.cams[j]]
                     cv2.remap(
-                        img, strip.map1[j], strip.map2[j], interp, dst=bufs[j], borderMode=border
+                        frame_of[j],
+                        strip.map1[j],
+                        strip.map2[j],
+                        interp,
+                        dst=bufs[j],
+                        borderMode=border,
                     )
                 if len(here) == 2 and blendable:
                     a, b = here
@@ -495,9 +507,13 @@ class Stitcher:
 
     __call__ = compose
 
-    def _compose_stacked(self, images: list[np.ndarray], dtype: np.dtype) -> np.ndarray:
-        """All cameras present: 2 remaps of the stacked frames + 1 blend of the strips."""
-        wide = self._wide
+    def _compose_stacked(
+        self, wide: dict[str, Any], images: list[np.ndarray], dtype: np.dtype
+    ) -> np.ndarray:
+        """All cameras present: 2 remaps of the stacked frames + 1 blend of the strips.
+
+        ``wide`` is ``self._wide`` (not None: every strip has two cameras).
+        """
         bufs = wide["buffers"].get(dtype)
         if bufs is None:
             shape = wide["sides"][0][0].shape[:2]
@@ -505,7 +521,8 @@ class Stitcher:
             bufs.append(np.zeros((2, images[0].shape[1]), dtype))
             wide["buffers"][dtype] = bufs
         stack = np.vstack([*images, bufs[3]])
-        out = cv2.remap(stack, *wide["full"], self._interp, borderMode=cv2.BORDER_CONSTANT)
+        full1, full2 = wide["full"]
+        out = cv2.remap(stack, full1, full2, self._interp, borderMode=cv2.BORDER_CONSTANT)
         (_, _, lw), (r1, r2, rw) = wide["sides"]
         cv2.remap(stack, r1, r2, self._interp, dst=bufs[1], borderMode=cv2.BORDER_REPLICATE)
         offsets = wide["offsets"]
@@ -613,8 +630,9 @@ class Stitcher:
         for k, name in enumerate(self.names):
             cam_from_rig = self.rig.cam_from_rig(name)
             p_cam = pts @ cam_from_rig[:3, :3].T + cam_from_rig[:3, 3]
-            uv_c, ok = self.rig[name].project(p_cam, return_valid=True)
-            ok &= self.rig[name].in_image(np.nan_to_num(uv_c, nan=-1e9))
+            cam = _pinhole(self.rig, name)
+            uv_c, ok = cam.project(p_cam, return_valid=True)
+            ok &= cam.in_image(np.nan_to_num(uv_c, nan=-1e9))
             if not ok.any():
                 continue
             uv_p = np.full((n, 2), np.nan)

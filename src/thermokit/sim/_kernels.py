@@ -15,6 +15,8 @@ import math
 import numba
 import numpy as np
 
+from thermokit.sim._scene import Box, Cylinder, Rect, Shape, Sphere
+
 #: Shape kind codes.
 KIND = {"Plane": 0, "Rect": 1, "Box": 2, "Sphere": 3, "Cylinder": 4}
 
@@ -224,16 +226,15 @@ def edge_mask(index, temp, threshold, out):
                 out[i + 1, j] = True
 
 
-def pack_params(shape: object) -> np.ndarray:
-    """(6,) float64 parameters of a shape for :func:`_hit`."""
+def pack_params(shape: Shape) -> np.ndarray:
+    """(6,) float64 parameters of a shape for :func:`_hit` (a Plane has none)."""
     prm = np.zeros(6)
-    name = type(shape).__name__
-    if name == "Rect":
+    if isinstance(shape, Rect):
         prm[:4] = (shape.x0, shape.y0, shape.x1, shape.y1)
-    elif name == "Box":
+    elif isinstance(shape, Box):
         prm[:3], prm[3:] = shape.lo, shape.hi
-    elif name == "Sphere":
+    elif isinstance(shape, Sphere):
         prm[0] = shape.radius
-    elif name == "Cylinder":
+    elif isinstance(shape, Cylinder):
         prm[:3] = (shape.radius, shape.z0, shape.z1)
     return prm

@@ -39,7 +39,7 @@ class Stationary:
         return _pose(self.x_m, self.y_m, self.z_m, self.heading_rad)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class WaypointPath:
     """Walk / drive through waypoints at constant speeds, optionally waiting at each one.
 
@@ -54,27 +54,38 @@ class WaypointPath:
     Before ``start_s`` the object waits at the first point, after the end at the last one.
     """
 
+    # ``speed_mps`` may be one value in ``__init__``; once built it holds the K − 1 speeds.
     points_xy: np.ndarray
-    speed_mps: float | tuple[float, ...] = 1.4
-    dwell_s: float | tuple[float, ...] = 0.0
-    start_s: float = 0.0
-    z_m: float = 0.0
+    speed_mps: tuple[float, ...]
+    dwell_s: float | tuple[float, ...]
+    start_s: float
+    z_m: float
     _times: np.ndarray = field(init=False, repr=False)
     _heading: np.ndarray = field(init=False, repr=False)
 
-    def __post_init__(self) -> None:
-        pts = np.asarray(self.points_xy, dtype=np.float64)
+    def __init__(
+        self,
+        points_xy: np.ndarray,
+        speed_mps: float | tuple[float, ...] = 1.4,
+        dwell_s: float | tuple[float, ...] = 0.0,
+        start_s: float = 0.0,
+        z_m: float = 0.0,
+    ) -> None:
+        object.__setattr__(self, "dwell_s", dwell_s)
+        object.__setattr__(self, "start_s", start_s)
+        object.__setattr__(self, "z_m", z_m)
+        pts = np.asarray(points_xy, dtype=np.float64)
         if pts.ndim != 2 or pts.shape[1] != 2 or len(pts) < 2 or not np.all(np.isfinite(pts)):
             raise InvalidInputError(
                 f"points_xy must be (K, 2) finite metres with K >= 2, got shape {pts.shape}"
             )
         k = len(pts)
-        speeds = np.broadcast_to(np.asarray(self.speed_mps, dtype=np.float64), (k - 1,))
-        dwell = np.broadcast_to(np.asarray(self.dwell_s, dtype=np.float64), (k,))
+        speeds = np.broadcast_to(np.asarray(speed_mps, dtype=np.float64), (k - 1,))
+        dwell = np.broadcast_to(np.asarray(dwell_s, dtype=np.float64), (k,))
         if not np.all(speeds > 0) or not np.all(np.isfinite(speeds)):
-            raise InvalidInputError(f"speed_mps must be > 0, got {self.speed_mps!r}")
+            raise InvalidInputError(f"speed_mps must be > 0, got {speed_mps!r}")
         if not np.all(dwell >= 0):
-            raise InvalidInputError(f"dwell_s must be >= 0, got {self.dwell_s!r}")
+            raise InvalidInputError(f"dwell_s must be >= 0, got {dwell_s!r}")
         seg = np.diff(pts, axis=0)
         length = np.linalg.norm(seg, axis=1)
         if np.any(length == 0):

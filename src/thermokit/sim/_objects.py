@@ -256,7 +256,11 @@ def building(
     mat = Material(texture=HotZones(wall_c, zones, emissivity=0.92))
     box = Box((-sx / 2, -sy / 2, 0.0), (sx / 2, sy / 2, sz))
     return SceneObject(
-        object_id, "building", (Part(box, mat),), Stationary(*centre_xy[:2], heading_rad), sz
+        object_id,
+        "building",
+        (Part(box, mat),),
+        Stationary(centre_xy[0], centre_xy[1], heading_rad),
+        sz,
     )
 
 

@@ -238,7 +238,7 @@ class Renderer:
                 closer = t < dv
                 dv[closer] = t[closer]
                 iv[closer] = k
-        temp = np.empty((h, w), np.float32)
+        temp: np.ndarray = np.empty((h, w), np.float32)
         sky = index < 0
         up = world_from_cam[2, :3].astype(np.float32)
         temp[sky] = scene.sky(up[0] * r.x[sky] + up[1] * r.y[sky] + up[2] * r.z[sky])

@@ -18,7 +18,7 @@ from scipy.spatial.transform import Rotation
 
 from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
-from thermokit.camera import Rig
+from thermokit.camera import PinholeCamera, Rig
 from thermokit.sim._motion import KeyframePoses
 from thermokit.sim._objects import Scene, SceneObject
 from thermokit.sim._rigs import panotherm_rig
@@ -58,6 +58,16 @@ def _facing_rotation(direction: np.ndarray, up: np.ndarray) -> np.ndarray:
     return np.stack([x, np.cross(z, x), z], 1)
 
 
+def _pinhole(rig: Rig, cid: str) -> PinholeCamera:
+    camera = rig[cid]
+    if not isinstance(camera, PinholeCamera):
+        raise InvalidInputError(
+            f"camera {cid!r} is a {camera.model} camera: the calibration scenario needs "
+            "pinhole cameras"
+        )
+    return camera
+
+
 def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]) -> bool:
     pts = _pattern_check_points(spec)
     normal = rig_from_board[:3, 2]
@@ -65,8 +75,9 @@ def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]
     for cid in cams:
         cam_from_board = rig.cam_from_rig(cid) @ rig_from_board
         pc = pts @ cam_from_board[:3, :3].T + cam_from_board[:3, 3]
-        uv, valid = rig[cid].project(pc, return_valid=True)
-        if not valid.all() or not rig[cid].in_image(uv, _MARGIN_PX).all():
+        camera = _pinhole(rig, cid)
+        uv, valid = camera.project(pc, return_valid=True)
+        if not valid.all() or not camera.in_image(uv, _MARGIN_PX).all():
             return False
         to_board = centre - rig.rig_from_cam[cid][:3, 3]
         dist = float(np.linalg.norm(to_board))
@@ -118,7 +129,7 @@ def _sample_pose(
 def _check_board_can_fit(spec: BoardSpec, rig: Rig) -> None:
     """Fail fast when even the farthest frontal board overfills a camera's field of view."""
     x0, y0, x1, y1 = spec.pattern_extent_m
-    half = np.deg2rad(min(rig[rig.names[0]].fov_deg())) / 2
+    half = np.deg2rad(min(_pinhole(rig, rig.names[0]).fov_deg())) / 2
     fits = np.arctan(0.5 * min(x1 - x0, y1 - y0) / DISTANCE_RANGE_M[1]) < half
     if not fits:
         raise InvalidInputError(

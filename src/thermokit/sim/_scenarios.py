@@ -18,7 +18,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from thermokit._errors import InvalidInputError
-from thermokit.camera import Rig
+from thermokit.camera import PinholeCamera, Rig
 from thermokit.geometry import invert_transform
 from thermokit.io import Recording
 from thermokit.io._recording import MOT_CLASSES
@@ -268,6 +268,8 @@ def make_renderers(scenario: Scenario) -> dict[str, Renderer]:
     """One renderer per distinct camera model (cameras with equal intrinsics share it)."""
     out: dict[str, Renderer] = {}
     for cid, cam in scenario.rig.cameras.items():
+        if not isinstance(cam, PinholeCamera):
+            raise InvalidInputError(f"the renderer needs a PinholeCamera, got {cam!r}")
         shared = next((r for r in out.values() if r.camera == cam), None)
         out[cid] = shared or Renderer(cam, supersample=scenario.supersample)
     return out
@@ -277,14 +279,16 @@ def _tracks(scenario: Scenario) -> dict[str, list[Any]]:
     cols: dict[str, list[Any]] = {k: [] for k in (
         "time_s", "object_id", "class", "x_m", "y_m", "z_m", "heading_rad", "speed_mps",
         "height_m")}  # fmt: skip
-    vehicle = scenario.world_from_vehicle is not None
-    if vehicle:
+    world_from_vehicle = scenario.world_from_vehicle
+    if world_from_vehicle is not None:
         for k in ("x_vehicle_m", "y_vehicle_m", "z_vehicle_m"):
             cols[k] = []
     n = int(np.floor(scenario.duration_s / TRACK_PERIOD_S)) + 1
     for i in range(n):
         t = i * TRACK_PERIOD_S
-        vehicle_from_world = invert_transform(scenario.world_from_vehicle(t)) if vehicle else None
+        vehicle_from_world = (
+            invert_transform(world_from_vehicle(t)) if world_from_vehicle is not None else None
+        )
         for obj in scenario.scene.objects:
             if not (obj.tracked and obj.is_active(t)):
                 continue
@@ -303,11 +307,16 @@ def _tracks(scenario: Scenario) -> dict[str, list[Any]]:
 
 
 def _ego(scenario: Scenario) -> dict[str, list[Any]]:
+    world_from_vehicle = scenario.world_from_vehicle
+    if world_from_vehicle is None:
+        raise InvalidInputError(
+            f"scenario {scenario.name!r} has no ego vehicle (world_from_vehicle): no ego table"
+        )
     cols: dict[str, list[Any]] = {"time_s": [], "x_m": [], "y_m": [], "heading_rad": []}
     n = int(np.floor(scenario.duration_s / TRACK_PERIOD_S)) + 1
     for i in range(n):
         t = i * TRACK_PERIOD_S
-        pose = scenario.world_from_vehicle(t)
+        pose = world_from_vehicle(t)
         cols["time_s"].append(t)
         cols["x_m"].append(pose[0, 3])
         cols["y_m"].append(pose[1, 3])

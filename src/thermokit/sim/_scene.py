@@ -99,15 +99,18 @@ class Box:
         object.__setattr__(self, "hi", tuple(float(v) for v in hi))
 
     def intersect(self, o: Sequence[float], d: Arrays) -> np.ndarray:
-        t_near = t_far = None
+        def slab(k: int) -> tuple[np.ndarray, np.ndarray]:
+            inv = np.float32(1.0) / d[k]
+            t1 = (self.lo[k] - o[k]) * inv
+            t2 = (self.hi[k] - o[k]) * inv
+            return np.minimum(t1, t2), np.maximum(t1, t2)
+
         with np.errstate(divide="ignore", invalid="ignore"):
-            for k in range(3):
-                inv = np.float32(1.0) / d[k]
-                t1 = (self.lo[k] - o[k]) * inv
-                t2 = (self.hi[k] - o[k]) * inv
-                lo_k, hi_k = np.minimum(t1, t2), np.maximum(t1, t2)
-                t_near = lo_k if t_near is None else np.maximum(t_near, lo_k)
-                t_far = hi_k if t_far is None else np.minimum(t_far, hi_k)
+            t_near, t_far = slab(0)
+            for k in (1, 2):
+                lo_k, hi_k = slab(k)
+                t_near = np.maximum(t_near, lo_k)
+                t_far = np.minimum(t_far, hi_k)
         t = np.where(t_near > 0, t_near, t_far)
         return np.where((t_far >= t_near) & (t > 0), t, _INF)
 
@@ -212,8 +215,11 @@ Shape = Plane | Rect | Box | Sphere | Cylinder
 
 
 # ----------------------------------------------------------------------------- materials
-#: A texture maps local surface points (three float32 arrays, metres) to (°C, emissivity).
-Texture = Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray]]
+#: A texture maps local surface points (three float32 arrays, metres) to (°C, emissivity),
+#: each an array of the points' shape or a scalar.
+Texture = Callable[
+    [np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray | float, np.ndarray | float]
+]
 
 
 @dataclass(frozen=True)

@@ -184,7 +184,7 @@ class ThermalSensor:
             )
         hc = np.float32(p.housing_c)
         t = hc + (temperature_c - hc) * self._vignette + self._fpn
-        t += self.rng.normal(0.0, p.netd_c, t.shape).astype(np.float32)
+        t += self.rng.normal(0.0, p.netd_c, (h, w)).astype(np.float32)
         counts = np.rint(self.radiometry.counts_from_celsius(t))
         return np.clip(counts, 0, 2 ** int(p.bits) - 1).astype(np.uint16)
 
@@ -204,10 +204,12 @@ class ThermalSensor:
         residual starts after it.
         """
         if timing.nuc:
-            if not self._in_nuc:
-                self._frozen = self._last if self._last is not None else self._expose(temperature_c)
+            frozen = self._frozen
+            if not self._in_nuc or frozen is None:  # (_in_nuc implies a frozen frame)
+                frozen = self._last if self._last is not None else self._expose(temperature_c)
+                self._frozen = frozen
                 self._in_nuc = True
-            counts = self._frozen
+            counts = frozen
         else:
             if self._in_nuc:
                 self._draw_fpn()

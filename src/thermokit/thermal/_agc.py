@@ -26,6 +26,8 @@ maps to all zeros.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterable
+from typing import Any, cast
 
 import cv2
 import numpy as np
@@ -57,7 +59,8 @@ def _check_percentiles(low_pct: float, high_pct: float) -> tuple[float, float]:
 def check_range(range_: object, name: str = "range_") -> Range:
     """A (lo, hi) pair of finite floats with lo < hi (image units)."""
     try:
-        lo, hi = (float(v) for v in range_)  # type: ignore[union-attr]
+        # Anything that is not an iterable of numbers raises TypeError/ValueError right here.
+        lo, hi = (float(v) for v in cast(Iterable[Any], range_))
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(
             f"{name} must be a pair (lo, hi) of numbers, got {range_!r}"

@@ -50,7 +50,7 @@ class Track:
     history: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, init=False)
 class Tracks:
     """M ground-plane tracks at one time, as parallel arrays.
 
@@ -70,6 +70,7 @@ class Tracks:
         Per-track ``timestamp_s, x_m, y_m`` of past updates (empty arrays when not kept).
     """
 
+    # ``history`` is optional in ``__init__``; once built it always holds M arrays.
     timestamp_s: float
     track_id: np.ndarray
     state: np.ndarray
@@ -78,29 +79,36 @@ class Tracks:
     covariance: np.ndarray
     hits: np.ndarray
     misses: np.ndarray
-    history: list[np.ndarray] | None = None
+    history: list[np.ndarray]
 
-    def __post_init__(self) -> None:
-        tid = np.asarray(self.track_id)
+    def __init__(
+        self,
+        timestamp_s: float,
+        track_id: np.ndarray,
+        state: np.ndarray,
+        position_xy_m: np.ndarray,
+        velocity_xy_mps: np.ndarray,
+        covariance: np.ndarray,
+        hits: np.ndarray,
+        misses: np.ndarray,
+        history: Sequence[np.ndarray] | None = None,
+    ) -> None:
+        tid = np.asarray(track_id)
         if tid.ndim != 1 or (tid.size and tid.dtype.kind not in "iu"):
             raise InvalidInputError(f"track_id must be (M,) int, got {tid.dtype} {tid.shape}")
         m = tid.shape[0]
-        object.__setattr__(self, "timestamp_s", float(self.timestamp_s))
+        object.__setattr__(self, "timestamp_s", float(timestamp_s))
         object.__setattr__(self, "track_id", tid.astype(np.int64))
-        state = check_array(self.state, "state", (m,), dtype=np.int8)
-        object.__setattr__(self, "state", state)
+        object.__setattr__(self, "state", check_array(state, "state", (m,), dtype=np.int8))
         object.__setattr__(
-            self, "position_xy_m", check_array(self.position_xy_m, "position_xy_m", (m, 2))
+            self, "position_xy_m", check_array(position_xy_m, "position_xy_m", (m, 2))
         )
         object.__setattr__(
-            self, "velocity_xy_mps", check_array(self.velocity_xy_mps, "velocity_xy_mps", (m, 2))
+            self, "velocity_xy_mps", check_array(velocity_xy_mps, "velocity_xy_mps", (m, 2))
         )
-        object.__setattr__(
-            self, "covariance", check_array(self.covariance, "covariance", (m, 4, 4))
-        )
-        object.__setattr__(self, "hits", check_array(self.hits, "hits", (m,), dtype=np.int64))
-        object.__setattr__(self, "misses", check_array(self.misses, "misses", (m,), dtype=np.int64))
-        history = self.history
+        object.__setattr__(self, "covariance", check_array(covariance, "covariance", (m, 4, 4)))
+        object.__setattr__(self, "hits", check_array(hits, "hits", (m,), dtype=np.int64))
+        object.__setattr__(self, "misses", check_array(misses, "misses", (m,), dtype=np.int64))
         if history is None:
             history = [np.zeros((0, 3)) for _ in range(m)]
         if len(history) != m:

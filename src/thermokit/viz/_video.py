@@ -77,11 +77,11 @@ class VideoWriter:
         """(width, height) of the frames, pixels; None before the first frame."""
         return self._size_wh
 
-    def _open(self, size_wh: tuple[int, int]) -> None:
+    def _open(self, size_wh: tuple[int, int]) -> cv2.VideoWriter:
         # MPEG-4 needs even sizes (OpenCV silently crops odd ones): pad by one pixel instead
         encoded_wh = (size_wh[0] + size_wh[0] % 2, size_wh[1] + size_wh[1] % 2)
         writer = cv2.VideoWriter(
-            str(self.path), cv2.VideoWriter_fourcc(*self.fourcc), self.fps, encoded_wh, True
+            str(self.path), cv2.VideoWriter.fourcc(*self.fourcc), self.fps, encoded_wh, True
         )
         if not writer.isOpened():
             raise ThermokitIOError(
@@ -90,6 +90,7 @@ class VideoWriter:
                 "with 'MJPG'), and check the disk is not full"
             )
         self._writer, self._size_wh, self._encoded_wh = writer, size_wh, encoded_wh
+        return writer
 
     def write(self, frame_rgb: np.ndarray) -> None:
         """Append one frame.
@@ -110,14 +111,17 @@ class VideoWriter:
         if self._closed:
             raise ThermokitIOError(f"video {self.path} is closed: open a new VideoWriter")
         size_wh = (int(frame.shape[1]), int(frame.shape[0]))
-        if self._writer is None:
-            self._open(size_wh)
+        # the writer and its size are set together (in _open)
+        if self._writer is None or self._size_wh is None:
+            writer = self._open(size_wh)
         elif size_wh != self._size_wh:
             raise InvalidInputError(
                 f"frame {self.frames_written} of {self.path} is {size_wh[0]}x{size_wh[1]}, the "
                 f"video is {self._size_wh[0]}x{self._size_wh[1]}: a video cannot change size; "
                 "resize the frame or write another file"
             )
+        else:
+            writer = self._writer
         bgr = (
             cv2.cvtColor(frame, cv2.COLOR_GRAY2BGR)
             if frame.ndim == 2
@@ -126,7 +130,7 @@ class VideoWriter:
         pad_w, pad_h = self._encoded_wh[0] - size_wh[0], self._encoded_wh[1] - size_wh[1]
         if pad_w or pad_h:
             bgr = cv2.copyMakeBorder(bgr, 0, pad_h, 0, pad_w, cv2.BORDER_REPLICATE)
-        self._writer.write(bgr)  # type: ignore[union-attr]
+        writer.write(bgr)
         self.frames_written += 1
 
     def close(self) -> None:

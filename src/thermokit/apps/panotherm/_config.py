@@ -271,13 +271,16 @@ class _Ctx:
     def number(
         self, value: object, where: str, *, integer: bool = False, positive: bool = True
     ) -> float:
-        ok = isinstance(value, int | float) and not isinstance(value, bool)
-        if ok and integer and not float(value).is_integer():
-            ok = False
-        if not ok or not np.isfinite(float(value)) or (positive and float(value) <= 0):
+        num = value if isinstance(value, int | float) and not isinstance(value, bool) else None
+        if (
+            num is None
+            or (integer and not float(num).is_integer())
+            or not np.isfinite(float(num))
+            or (positive and float(num) <= 0)
+        ):
             what = "an integer" if integer else "a number"
             raise self.fail(where, f"expected {what}{' > 0' if positive else ''}, got {value!r}")
-        return int(value) if integer else float(value)
+        return int(num) if integer else float(num)
 
     def boolean(self, value: object, where: str) -> bool:
         if not isinstance(value, bool):
@@ -328,8 +331,11 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
             not isinstance(cameras, list) or not all(isinstance(c, str) and c for c in cameras)
         ):
             raise ctx.fail(f"{where}.cameras", f"expected a list of camera ids, got {cameras!r}")
+        folder = ctx.path(d["folder"], f"{where}.folder", kind="dir")
+        if folder is None:  # `folder:` present but empty
+            raise ctx.fail(where, "'folder' (the recording folder) is required")
         return RecordingSourceConfig(
-            folder=ctx.path(d["folder"], f"{where}.folder", kind="dir"),  # type: ignore[arg-type]
+            folder=folder,
             realtime=ctx.boolean(d.get("realtime", False), f"{where}.realtime"),
             speed=ctx.number(d.get("speed", 1.0), f"{where}.speed"),
             cameras=None if cameras is None else tuple(cameras),
@@ -341,11 +347,11 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
         if not isinstance(res, list | tuple) or len(res) != 2:
             raise ctx.fail(f"{where}.resolution_wh", f"expected [width, height], got {res!r}")
         fps = d.get("fps")
+        devices = _devices(ctx, d.get("devices"), f"{where}.devices", allow_none=False)
+        w, h = (int(ctx.number(v, f"{where}.resolution_wh", integer=True)) for v in res)
         return UvcSourceConfig(
-            devices=_devices(ctx, d.get("devices"), f"{where}.devices", allow_none=False),
-            resolution_wh=tuple(
-                int(ctx.number(v, f"{where}.resolution_wh", integer=True)) for v in res
-            ),  # type: ignore[arg-type]
+            devices=devices,
+            resolution_wh=(w, h),
             fps=None if fps is None else ctx.number(fps, f"{where}.fps"),
         )
     if kind == "flirpy":
@@ -418,7 +424,9 @@ def _panorama(ctx: _Ctx, raw: object) -> PanoramaConfig:
     )
 
 
-def _stage(ctx: _Ctx, raw: object, name: str, kinds: dict[str, type], default: str) -> StageConfig:
+def _stage(
+    ctx: _Ctx, raw: object, name: str, kinds: Mapping[str, type[Any]], default: str
+) -> StageConfig:
     d = ctx.mapping(raw, name, allow_none=True)
     ctx.keys(d, ("kind", "params"), name)
     kind = d.get("kind", default)

@@ -180,7 +180,7 @@ class UvcSource(FrameSource):
                 f"could not open video device {device!r} with V4L2: check that no other program "
                 "uses it and that you may read it (group 'video')"
             )
-        cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter_fourcc(*"Y16 "))
+        cap.set(cv2.CAP_PROP_FOURCC, cv2.VideoWriter.fourcc(*"Y16 "))
         cap.set(cv2.CAP_PROP_FRAME_WIDTH, w)
         cap.set(cv2.CAP_PROP_FRAME_HEIGHT, h)
         if fps is not None:

@@ -394,11 +394,11 @@ class OfflineSynchronizer:
                     return
                 t = ref.timestamp_s
             for cam in ids:
-                while nxt[cam] is not None and nxt[cam].timestamp_s <= t:
-                    prev[cam], nxt[cam] = nxt[cam], self._pull(cam)
+                while (ahead := nxt[cam]) is not None and ahead.timestamp_s <= t:
+                    prev[cam], nxt[cam] = ahead, self._pull(cam)
             if self.reference is None and all(
                 nxt[cam] is None
-                and (prev[cam] is None or prev[cam].timestamp_s < t - self.tolerance_s)
+                and ((last := prev[cam]) is None or last.timestamp_s < t - self.tolerance_s)
                 for cam in ids
             ):
                 return  # every stream is exhausted and its last frame is out of reach

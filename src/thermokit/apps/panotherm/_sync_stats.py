@@ -131,5 +131,5 @@ class SetStats:
             stale=tuple(c for c in self.camera_ids if c in self.stale),
             skew_mean_s=float(sum(self.skews_s) / n) if n else 0.0,
             skew_max_s=float(max(self.skews_s)) if n else 0.0,
-            **per_camera,  # type: ignore[arg-type]
+            **per_camera,
         )
