@@ -61,3 +61,30 @@ POSE_FROM_RAYS_M = 1e-8  # exact rays → pose (translation, metres)
 POSE_FROM_RAYS_RAD = 1e-9  # exact rays → pose (rotation angle)
 REGISTRATION_M = 0.01  # target: hood-marker registration translation error
 REGISTRATION_DEG = 0.2  # target: hood-marker registration rotation error
+
+# --- rig extrinsics (thermokit.calib.calibrate_rig; tests/calib/test_rig.py) ---
+# exact projections + 0.1 px Gaussian noise, 4-camera PanoTherm rig, 16 overlap views per pair
+RIG_ROTATION_DEG = 0.1  # cam0_from_cam_i rotation vs truth
+RIG_TRANSLATION_M = 0.002  # cam0_from_cam_i translation vs truth
+RIG_LOOP_CLOSURE_DEG = 0.05  # ring loop closure after the joint optimisation
+RIG_RMS_NOISE_REL = 0.15  # joint RMS vs the noise RMS sqrt(2)·σ, relative
+
+# --- PanoTherm pipeline and demo (tests/apps/panotherm/test_pipeline.py, test_demo.py) ---
+PIPELINE_LOCALIZATION_REL = 0.04  # median |xy − truth| / distance, detector boxes, true rig
+VEHICLE_MASK_ROW_PX = 1.0  # vehicle mask boundary vs the bonnet edge computed by hand
+
+# --- board detection and intrinsics (thermokit.calib; tests/calib/test_detect.py, ---
+# --- test_validate.py, test_intrinsics.py) ---
+# drawn boards (tests/calib/_drawn.py: ray-cast through the PanoTherm lens, σ 0.6 px blur,
+# SNR ~50), detected points vs the true projections, over every point of a few views
+DETECT_CIRCLES_RMS_PX = 0.15  # acircles / circles centres (measured 0.08–0.09)
+DETECT_CHESS_RMS_PX = 0.1  # checkerboard corners (measured 0.05)
+DETECT_MASK_RMS_PX = 0.12  # mask hole corners (measured 0.06–0.07)
+DETECT_MAX_PX = 0.8  # worst single point of any kind (measured 0.66)
+VALIDATION_SCORE_MAX = 1.0  # a correct detection passes: local score ≤ 1 (exact points ≤ 0.5)
+# exact projected board points + 0.1 px noise, 20 views, PanoTherm lens
+INTR_FOCAL_REL = 0.003  # target: focal length error ≤ 0.3 %
+INTR_PP_PX = 1.0  # target: principal point error ≤ 1 px
+INTR_DENSE_PX = 0.6  # dense-grid difference est. vs true model inside the points' radius (0.45)
+INTR_RMS_NOISE_REL = 0.1  # calibration RMS vs sqrt(2)·σ, relative
+INTR_STD_AGREEMENT_REL = 0.15  # our Jacobian σ vs OpenCV's stdDeviationsIntrinsics (meas. 5 %)

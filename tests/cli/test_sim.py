@@ -48,12 +48,3 @@ def test_sim_errors(tmp_path) -> None:
     result = runner.invoke(app, ["sim", "parking", "--out", str(tmp_path / "full"),
                                  "--duration", "0.1", "--overwrite"])  # fmt: skip
     assert result.exit_code == 0, result.output
-
-
-def test_demo_writes_sheet_video_and_recording(tmp_path) -> None:
-    out = tmp_path / "demo"
-    result = runner.invoke(app, ["demo", "--out", str(out), "--duration", "1.0"])
-    assert result.exit_code == 0, result.output
-    assert (out / "contact_sheet.png").stat().st_size > 10_000
-    assert (out / "cameras.mp4").stat().st_size > 10_000
-    assert len(Recording.open(out / "recording")) > 50

@@ -1,6 +1,23 @@
-"""Calibration of thermal cameras and rigs (work in progress)."""
+"""Calibration of thermal cameras and rigs.
 
+Board detection (``acircles``, ``circles``, ``chess``, ``mask`` boards, spec
+``KIND:COLSxROWS:PITCH``) with thermal preprocessing and geometric validation of every view
+(:func:`detect_board`, :func:`find_board`, :func:`detect_views`, :func:`detect_instants`);
+intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :class:`IntrinsicsResult`);
+rig extrinsics (:func:`calibrate_rig` → :class:`RigResult`); reports (:func:`write_report`);
+rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`).
+"""
+
+from thermokit.calib._compare import reprojection_difference_px
 from thermokit.calib._detection import BoardDetection, Rejection, detect_board, find_board
+from thermokit.calib._intrinsics import (
+    MODELS,
+    IntrinsicsResult,
+    calibrate_detections,
+    calibrate_intrinsics,
+)
+from thermokit.calib._orient import board_symmetries, canonical_order
+from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
 from thermokit.calib._registration import (  # rig ↔ vehicle registration
     HoodMarker,
     MarkerObservation,
@@ -13,8 +30,31 @@ from thermokit.calib._registration import (  # rig ↔ vehicle registration
     register_marker,
     solve_pose_from_rays,
 )
+from thermokit.calib._report import write_report
+from thermokit.calib._rig import RigResult, calibrate_rig, detect_instants, pnp_cam_from_board
+from thermokit.calib._validate import ValidationScores, validate_detection
+from thermokit.calib._views import detect_views
 
-__all__ = ["BoardDetection", "Rejection", "detect_board", "find_board"]
+__all__ = [  # board detection and intrinsics
+    "MODELS",
+    "PREPROCESSING",
+    "BoardDetection",
+    "IntrinsicsResult",
+    "Rejection",
+    "ValidationScores",
+    "board_symmetries",
+    "calibrate_detections",
+    "calibrate_intrinsics",
+    "canonical_order",
+    "detect_board",
+    "detect_views",
+    "find_board",
+    "frame_problem",
+    "preprocess",
+    "reprojection_difference_px",
+    "validate_detection",
+    "write_report",
+]
 __all__ += [
     "HoodMarker",
     "MarkerObservation",
@@ -27,3 +67,4 @@ __all__ += [
     "register_marker",
     "solve_pose_from_rays",
 ]
+__all__ += ["RigResult", "calibrate_rig", "detect_instants", "pnp_cam_from_board"]  # rig extrinsics

@@ -1,22 +1,34 @@
-"""Heated checkerboards (``chess``): ``findChessboardCornersSB`` first, the classic detector
-with ``cornerSubPix`` as the fallback.
+"""Heated checkerboards (``chess``): ``findChessboardCornersSB`` on an upsampled frame, the
+classic detector with ``cornerSubPix`` as the fallback.
 
-Thermal checkerboards are small in the frame and blurred: the sector-based detector
-(``CALIB_CB_EXHAUSTIVE | CALIB_CB_ACCURACY``) localises corners from the whole local
-pattern and copes best; the classic quad detector needs its corners refined by
-``cornerSubPix`` with a window scaled to the square size in the image.
+A 320×240 thermal frame shows the squares only 3–8 px wide, and blurred: the sector-based
+detector needs the frame upsampled (×3 for 320-px frames, so that a square spans ≥ 10 px;
+``CALIB_CB_ACCURACY`` refines the corners on a further internal upsampling) and must not
+equalise the histogram (``CALIB_CB_NORMALIZE_IMAGE`` flattens a board that covers a few
+percent of the frame). The classic quad detector is tried on a ×2 frame when the sector
+detector fails; its corners are refined by ``cornerSubPix`` with a window scaled to the
+square size.
 """
 
 from __future__ import annotations
+
+import math
 
 import cv2
 import numpy as np
 
 from thermokit.boards import BoardSpec
+from thermokit.calib._validate import GridRejected
 
-_SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
-_CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+_SB_FLAGS = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+_CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH
+_UPSAMPLED_WIDTH_PX = 900
+SADDLE_NOISE_FACTOR = 10.0
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+
+
+def _upsampling(width: int) -> int:
+    return int(np.clip(math.ceil(_UPSAMPLED_WIDTH_PX / width), 1, 3))
 
 
 def _min_spacing(uv: np.ndarray, cols: int, rows: int) -> float:
@@ -44,25 +56,133 @@ def refine_corners(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarr
     return pts.reshape(-1, 2).astype(np.float64)
 
 
-def find_chessboard(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
-    """Find the inner corners of a checkerboard in an 8-bit image.
+def _x_junction(img: np.ndarray, p: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> bool:
+    """Whether pixel ``p`` looks like a checkerboard X-junction with local axes e1, e2:
+    diagonally opposite quadrants alike, neighbouring quadrants different."""
+    offsets = ((-1, -1), (1, -1), (1, 1), (-1, 1))
+    pts = np.array([p + 0.3 * (a * e1 + b * e2) for a, b in offsets], dtype=np.float32)
+    h, w = img.shape
+    if np.any(pts < 0) or np.any(pts[:, 0] > w - 1) or np.any(pts[:, 1] > h - 1):
+        return False
+    q = cv2.remap(img, pts.reshape(1, -1, 2), None, cv2.INTER_LINEAR).ravel().astype(float)
+    alternate = abs((q[0] + q[2]) - (q[1] + q[3])) / 2
+    mismatch = (abs(q[0] - q[2]) + abs(q[1] - q[3])) / 2
+    return alternate - mismatch > 0.25 * max(float(q.max() - q.min()), 1.0)
+
+
+def chessboard_continues(u8: np.ndarray, corners: np.ndarray, board: BoardSpec) -> str | None:
+    """Whether the checkerboard has more inner corners than the spec (see
+    :func:`thermokit.calib._validate.lattice_continues`): one step beyond each side of the
+    corner grid there are X-junctions on a larger board, the plain margin on the right one;
+    and a grid at twice the pitch has X-junctions half-way between its corners."""
+    cols, rows = board.pattern_size
+    grid = corners.reshape(rows, cols, 2)
+    img = u8
+    sides = []
+    if cols >= 2:
+        sides.append(("left", 2 * grid[:, 0] - grid[:, 1], grid[:, 1] - grid[:, 0]))
+        sides.append(("right", 2 * grid[:, -1] - grid[:, -2], grid[:, -1] - grid[:, -2]))
+    if rows >= 2:
+        sides.append(("top", 2 * grid[0] - grid[1], grid[1] - grid[0]))
+        sides.append(("bottom", 2 * grid[-1] - grid[-2], grid[-1] - grid[-2]))
+    # a grid at twice the pitch (every other corner) is regular too: its edge midpoints are
+    # X-junctions, those of the right grid lie on a square's edge
+    if cols >= 2 and rows >= 2:
+        row_step = np.gradient(grid, axis=0)
+        mids = (grid[:, 1:] + grid[:, :-1]) / 2
+        steps = grid[:, 1:] - grid[:, :-1]
+        others = (row_step[:, 1:] + row_step[:, :-1]) / 2
+        junctions = sum(
+            _x_junction(img, m, e1, e2)
+            for m, e1, e2 in zip(
+                mids.reshape(-1, 2),
+                steps.reshape(-1, 2) / 2,
+                others.reshape(-1, 2) / 2,
+                strict=True,
+            )
+        )
+        if junctions > 0.5 * mids.shape[0] * mids.shape[1]:
+            return (
+                "the corner grid skips every other corner (a grid at twice the pitch): the "
+                "board has more inner corners than the spec — check cols×rows in --board"
+            )
+    for side, predicted, step in sides:
+        n = len(predicted)
+        other = np.gradient(predicted, axis=0) if n > 1 else step[:, ::-1] * [1, -1]
+        hits = sum(_x_junction(img, predicted[k], step[k], other[k]) for k in range(n))
+        if hits >= max(2, int(np.ceil(0.6 * n))):
+            return (
+                f"the checkerboard continues beyond the {side} edge ({hits} of {n} further "
+                "corners found): the board is larger than the spec — check cols×rows (inner "
+                "corners) in --board"
+            )
+    return None
+
+
+def _check_size(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> None:
+    reason = chessboard_continues(u8, uv, board)
+    if reason is not None:
+        raise GridRejected(reason)
+
+
+def strong_saddles(image: np.ndarray) -> int:
+    """Number of saddle points (X-junction candidates) well above the sensor noise.
+
+    ``−det(Hessian)`` of the lightly smoothed frame, local maxima above
+    ``(SADDLE_NOISE_FACTOR · σ_noise)²`` with σ_noise from the median absolute difference of
+    neighbouring pixels. A checkerboard's inner corners are such saddles; a room is not.
+    Costs ~2 ms on 320×240 — the gate that spares the (slow) detectors frames without a board.
+    """
+    f = np.asarray(image, dtype=np.float32)
+    noise = 1.4826 * float(np.median(np.abs(np.diff(f, axis=1)))) / np.sqrt(2.0)
+    g = cv2.GaussianBlur(f, (0, 0), 0.8)
+    ixx = cv2.Sobel(g, cv2.CV_32F, 2, 0, ksize=3)
+    iyy = cv2.Sobel(g, cv2.CV_32F, 0, 2, ksize=3)
+    ixy = cv2.Sobel(g, cv2.CV_32F, 1, 1, ksize=3)
+    strength = ixy * ixy - ixx * iyy
+    peaks = strength == cv2.dilate(strength, np.ones((3, 3), np.uint8))
+    return int(np.count_nonzero(peaks & (strength > (SADDLE_NOISE_FACTOR * max(noise, 1e-6)) ** 2)))
+
+
+def find_chessboard(
+    u8: np.ndarray, board: BoardSpec, image: np.ndarray | None = None
+) -> tuple[np.ndarray, str] | None:
+    """Find the inner corners of a checkerboard.
+
+    Parameters
+    ----------
+    u8 : (H, W) uint8 preprocessed frame.
+    board : a ``chess`` board (``cols × rows`` inner corners).
+    image : the original frame; when given, frames with fewer than half the board's corners
+        as strong saddles (:func:`strong_saddles`) are skipped.
 
     Returns
     -------
     ((N, 2) float64 corner pixels in the detector's order, ``"sb"`` or ``"classic"``) or None.
     """
     size = board.pattern_size
+    if image is not None and strong_saddles(image) < 0.5 * board.n_points:
+        return None
+    h, w = u8.shape
+    s = _upsampling(w)
+    big = cv2.resize(u8, (w * s, h * s), interpolation=cv2.INTER_CUBIC) if s > 1 else u8
     try:
-        found, corners = cv2.findChessboardCornersSB(u8, size, flags=_SB_FLAGS)
+        ok, corners = cv2.findChessboardCornersSB(big, size, flags=_SB_FLAGS)
     except cv2.error:
-        found, corners = False, None
-    if found and corners is not None and len(corners) == board.n_points:
-        return corners.reshape(-1, 2).astype(np.float64), "sb"
+        ok, corners = False, None
+    if ok and corners is not None and len(corners) == board.n_points:
+        uv = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / s - 0.5
+        _check_size(u8, uv, board)
+        return uv, "sb"
+    s2 = min(s, 2)
+    mid = cv2.resize(u8, (w * s2, h * s2), interpolation=cv2.INTER_CUBIC) if s2 > 1 else u8
     try:
-        found, corners = cv2.findChessboardCorners(u8, size, flags=_CLASSIC_FLAGS)
+        ok, corners = cv2.findChessboardCorners(mid, size, flags=_CLASSIC_FLAGS)
     except cv2.error:
-        found, corners = False, None
-    if found and corners is not None and len(corners) == board.n_points:
-        uv = corners.reshape(-1, 2).astype(np.float64)
-        return refine_corners(u8, uv, board), "classic"
+        ok, corners = False, None
+    if ok and corners is not None and len(corners) == board.n_points:
+        uv = refine_corners(mid, corners.reshape(-1, 2).astype(np.float64), board)
+        uv = (uv + 0.5) / s2 - 0.5
+        _check_size(u8, uv, board)
+        return uv, "classic"
     return None

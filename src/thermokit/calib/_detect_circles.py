@@ -17,10 +17,16 @@ import cv2
 import numpy as np
 
 from thermokit.boards import BoardSpec
+from thermokit.calib._validate import GridRejected, lattice_continues
 
+_JACOBI_ROUNDS = 3
 _CENTROID_ITERATIONS = 3
-_SMOOTH_SIGMA_PX = 0.8  # pre-blur: suppresses noise blobs in low-contrast frames
+_SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
+_LM_ITERATIONS = 15
+_MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit
+_SMOOTH_SIGMA_PX = 0.5  # pre-blur: removes pixel-noise blobs, keeps 2-px circles apart
 _MAX_CANDIDATES_FACTOR = 8
+_CROWD_DIAMETERS = 4.0
 
 
 def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv2.Feature2D:
@@ -35,21 +41,21 @@ def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv
     area = float(w * h)
     p = cv2.SimpleBlobDetector_Params()
     # low thresholds, fine steps; a blob must persist over several of them (noise does not)
-    p.minThreshold = 10.0 if not binary else 100.0
-    p.maxThreshold = 245.0 if not binary else 156.0
-    p.thresholdStep = 7.0 if not binary else 50.0
-    p.minRepeatability = 4 if not binary else 1
-    p.minDistBetweenBlobs = max(1.5, 0.006 * max(w, h))
+    p.minThreshold = 5.0 if not binary else 100.0
+    p.maxThreshold = 250.0 if not binary else 156.0
+    p.thresholdStep = 8.0 if not binary else 50.0
+    p.minRepeatability = 3 if not binary else 1
+    p.minDistBetweenBlobs = max(1.0, 0.003 * max(w, h))
     p.filterByColor = True
     p.blobColor = 0
     p.filterByArea = True
-    p.minArea = max(4.0, 4e-5 * area)
+    p.minArea = max(1.0, 1e-5 * area)
     p.maxArea = 0.02 * area
     p.filterByCircularity = False
     p.filterByInertia = True
-    p.minInertiaRatio = 0.05
+    p.minInertiaRatio = 0.1
     p.filterByConvexity = True
-    p.minConvexity = 0.75
+    p.minConvexity = 0.7
     return cv2.SimpleBlobDetector_create(p)
 
 
@@ -96,6 +102,28 @@ def _adaptive(u8: np.ndarray) -> np.ndarray:
     )
 
 
+def crowded_candidates(points: np.ndarray, sizes: np.ndarray, *, k: int = 3) -> np.ndarray:
+    """Keep blobs with ``k`` neighbours within a few blob diameters (a grid is crowded).
+
+    Every point of a circle grid, corners included, has 3 other points within ~2.5 circle
+    diameters; sensor-noise and clutter blobs are scattered. Dropping isolated blobs keeps the grid
+    finder fast (its cost grows steeply with the number of candidates) and less confused.
+
+    Parameters
+    ----------
+    points : (M, 2) float64 blob centres, pixels; sizes : (M,) blob diameters, pixels.
+
+    Returns
+    -------
+    (M', 2) float64 the crowded candidates.
+    """
+    if len(points) <= k:
+        return points
+    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    kth = np.partition(d, k, axis=1)[:, k]  # column 0 is the point itself
+    return points[kth <= _CROWD_DIAMETERS * np.maximum(sizes, 2.0)]
+
+
 def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
     """Find the board's dark circles in an 8-bit image.
 
@@ -108,6 +136,11 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
     -------
     ((N, 2) float64 pixel centres in OpenCV's order, method name) or None.
         Method ``"blobs"`` or ``"adaptive-threshold"``.
+
+    Raises
+    ------
+    GridRejected
+        The grid found is part of a larger pattern (see :func:`lattice_continues`).
     """
     h, w = u8.shape
     smooth = cv2.GaussianBlur(u8, (0, 0), _SMOOTH_SIGMA_PX)
@@ -115,43 +148,53 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
         if image is None:
             image = _adaptive(smooth)
         keypoints = blob_detector((w, h), binary=binary).detect(image)
-        pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+        pts = crowded_candidates(
+            np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2),
+            np.array([k.size for k in keypoints], dtype=np.float64),
+        )
         grid = grid_from_candidates(pts, board.pattern_size, _grid_flags(board))
         if grid is not None:
+            cols, rows = board.pattern_size
+            others = pts[np.linalg.norm(pts[:, None] - grid[None], axis=2).min(axis=1) > 0.5]
+            reason = lattice_continues(
+                grid.reshape(rows, cols, 2), others, asymmetric=board.kind == "acircles"
+            )
+            if reason is not None:
+                raise GridRejected(reason)
             return grid, method
     return None
 
 
-def _nn_distance(uv: np.ndarray) -> np.ndarray:
-    d = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
-    np.fill_diagonal(d, np.inf)
-    return d.min(axis=1)
+def _gaussian(xy: np.ndarray, centre: np.ndarray, amp: np.ndarray, log_s: np.ndarray):
+    """Gaussian spots: values (M,), the exponential g (M,) and d² (M,) at pixels ``xy``."""
+    d2 = ((xy - centre) ** 2).sum(axis=-1)
+    g = np.exp(-0.5 * d2 * np.exp(-2 * log_s))
+    return amp * g, g, d2
 
 
-def refine_centres(
-    image: np.ndarray, uv: np.ndarray, board: BoardSpec, *, bright: bool
-) -> np.ndarray:
-    """Background-subtracted intensity centroids of the circles around ``uv``.
+def _windows(
+    shape: tuple[int, int], uv: np.ndarray, radius: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pixel centres (M, 2) within ``radius[k]`` of ``uv[k]``, their owner k (M,), and the
+    start of each circle's run in the concatenation (K,)."""
+    h, w = shape
+    pix, owner = [], []
+    for k, (c, r) in enumerate(zip(uv, radius, strict=True)):
+        x0, x1 = max(int(np.floor(c[0] - r)), 0), min(int(np.ceil(c[0] + r)), w - 1)
+        y0, y1 = max(int(np.floor(c[1] - r)), 0), min(int(np.ceil(c[1] + r)), h - 1)
+        yy, xx = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
+        xy = np.stack([xx.ravel(), yy.ravel()], axis=1).astype(np.float64)
+        xy = xy[np.linalg.norm(xy - c, axis=1) <= r]
+        pix.append(xy)
+        owner.append(np.full(len(xy), k))
+    starts = np.r_[0, np.cumsum([len(p) for p in pix])[:-1]].astype(int)
+    return np.concatenate(pix), np.concatenate(owner), starts
 
-    Parameters
-    ----------
-    image : (H, W) the original frame (any dtype; used as float).
-    uv : (N, 2) float64 approximate centres, pixels.
-    board : the circle board (gives the circle diameter relative to the spacing).
-    bright : the circles are brighter (warmer) than the board.
 
-    Returns
-    -------
-    (N, 2) float64 refined centres (a point keeps its input position when its window leaves
-    the image or holds no contrast).
-    """
-    img = np.asarray(image, dtype=np.float64)
-    h, w = img.shape
-    nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
-    nn = _nn_distance(uv)
-    radius = nn * (board.feature_diameter_m / 2) / (nn_pitch * board.pitch_m)
+def _centroids(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarray) -> np.ndarray:
+    """Background-subtracted intensity centroids (circles ≥ 2 px in radius, apart)."""
     out = uv.copy()
-    sign = 1.0 if bright else -1.0
+    h, w = img.shape
     for k in range(len(uv)):
         r = radius[k]
         r_in = r + max(1.0, 0.3 * r)
@@ -167,20 +210,123 @@ def refine_centres(
             patch = img[y0:y1, x0:x1]
             yy, xx = np.mgrid[y0:y1, x0:x1]
             d = np.hypot(xx - c[0], yy - c[1])
-            ring = (d >= r_in) & (d <= r_out)
-            disk = d < r_in
+            ring, disk = (d >= r_in) & (d <= r_out), d < r_in
             if ring.sum() < 4 or disk.sum() < 3:
                 break
-            weight = np.clip(sign * (patch[disk] - np.median(patch[ring])), 0.0, None)
-            total = weight.sum()
-            if total <= 0:
+            weight = np.clip(patch[disk] - np.median(patch[ring]), 0.0, None)
+            if weight.sum() <= 0:
                 break
-            new = np.array([(weight * xx[disk]).sum(), (weight * yy[disk]).sum()]) / total
-            if np.linalg.norm(new - uv[k]) > 0.5 * r + 1.0:
-                break  # wandered off: keep the previous estimate
+            new = np.array([(weight * xx[disk]).sum(), (weight * yy[disk]).sum()]) / weight.sum()
             moved = np.linalg.norm(new - c)
             c = new
             if moved < 1e-3:
                 break
         out[k] = c
+    return out
+
+
+def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarray) -> np.ndarray:
+    """Gaussian-spot fits for small, crowded circles (all at once, neighbours subtracted)."""
+    n = len(uv)
+    dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    win = np.maximum(np.minimum(0.6 * nn, radius + 2.0), 1.5)
+    xy, own, starts = _windows(img.shape, uv, win)
+    counts = np.diff(np.r_[starts, len(xy)])
+    if np.any(counts < 6):
+        return uv.copy()
+    values = img[xy[:, 1].astype(int), xy[:, 0].astype(int)]
+    near = [np.nonzero(dist[k] < 2.5 * nn[k])[0] for k in range(n)]
+
+    def per_circle(x: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(x, starts, axis=0)
+
+    lo = np.minimum.reduceat(values, starts)
+    hi = np.maximum.reduceat(values, starts)
+    log_s_range = (np.log(0.3), np.log(2 * radius + 2.0)[own])
+    params = np.c_[uv, hi - lo, np.log(np.maximum(0.5 * radius, 0.6)), lo]
+    for _ in range(_JACOBI_ROUNDS):
+        others = np.zeros(len(xy))
+        for k in range(n):
+            sl = slice(starts[k], starts[k] + counts[k])
+            for j in near[k]:
+                others[sl] += _gaussian(xy[sl], params[j, :2], params[j, 2], params[j, 3])[0]
+        target = values - others
+
+        def model(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+            blob, g, d2 = _gaussian(xy, p[own, :2], p[own, 2], p[own, 3])
+            return blob + p[own, 4], g, d2
+
+        pred, g, d2 = model(params)
+        cost = per_circle((pred - target) ** 2)
+        lam = np.full(n, 1e-3)
+        for _ in range(_LM_ITERATIONS):
+            inv_s2 = np.exp(-2 * params[own, 3])
+            amp = params[own, 2]
+            jac = np.empty((len(xy), 5))
+            jac[:, 0] = amp * g * (xy[:, 0] - params[own, 0]) * inv_s2
+            jac[:, 1] = amp * g * (xy[:, 1] - params[own, 1]) * inv_s2
+            jac[:, 2] = g
+            jac[:, 3] = amp * g * d2 * inv_s2
+            jac[:, 4] = 1.0
+            jtj = per_circle(jac[:, :, None] * jac[:, None, :])
+            jtr = per_circle(jac * (pred - target)[:, None])
+            diag = np.einsum("kii->ki", jtj)
+            damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(5)
+            try:
+                step = -np.linalg.solve(damped, jtr[..., None])[..., 0]
+            except np.linalg.LinAlgError:
+                break
+            trial = params + step
+            trial[:, 3] = np.clip(trial[:, 3], log_s_range[0], np.log(2 * radius + 2.0))
+            t_pred = model(trial)[0]
+            t_cost = per_circle((t_pred - target) ** 2)
+            better = t_cost < cost
+            params = np.where(better[:, None], trial, params)
+            cost = np.where(better, t_cost, cost)
+            lam = np.where(better, lam / 3, lam * 4)
+            pred, g, d2 = model(params)
+            if np.all(np.abs(step[:, :2]).max(axis=1) < 1e-4):
+                break
+    out = params[:, :2].copy()
+    bad = ~np.all(np.isfinite(params), axis=1) | (params[:, 2] <= 0)
+    out[bad] = uv[bad]
+    return out
+
+
+def refine_centres(
+    image: np.ndarray, uv: np.ndarray, board: BoardSpec, *, bright: bool
+) -> np.ndarray:
+    """Sub-pixel circle centres.
+
+    Circles of 2 px radius or more get a background-subtracted intensity centroid. Smaller
+    ones — a board far away, or at the edge of a wide lens, packs its circles 2–4 px apart
+    and the lens blurs them into overlapping near-Gaussian spots — get a Gaussian spot plus a
+    local background fitted (Levenberg–Marquardt, all circles at once), with the neighbours'
+    current spots subtracted, over three Jacobi rounds. Both estimators are symmetric, so a
+    symmetric spot is not biased.
+
+    Parameters
+    ----------
+    image : (H, W) the original frame (any dtype; used as float).
+    uv : (N, 2) float64 approximate centres (blob detector), pixels.
+    board : the circle board (the circle diameter relative to the spacing sets the windows).
+    bright : the circles are brighter (warmer) than the board.
+
+    Returns
+    -------
+    (N, 2) float64 refined centres; a circle whose estimate moves more than
+    :data:`_MAX_SHIFT_PX` from the blob detector's keeps the blob detector's.
+    """
+    img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
+    dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    nn = dist.min(axis=1)
+    nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
+    radius = nn * (board.feature_diameter_m / 2) / (nn_pitch * board.pitch_m)
+    small = np.median(radius) < _SPOT_RADIUS_PX
+    out = _spot_fits(img, uv, radius, nn) if small else _centroids(img, uv, radius, nn)
+    out[np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX] = uv[
+        np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX
+    ]
     return out

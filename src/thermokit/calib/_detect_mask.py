@@ -18,12 +18,16 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.special import ndtr
 
 from thermokit.boards import BoardSpec
 from thermokit.calib._detect_circles import grid_from_candidates
+from thermokit.calib._validate import GridRejected, lattice_continues
 
 _FILL_MIN = 0.8
 _MERGE_FRACTION = 0.35
+_MAX_CORNER_SHIFT_PX = 4.0
+_LM_ITERATIONS = 20
 
 
 def _quad(hull: np.ndarray) -> np.ndarray | None:
@@ -66,7 +70,8 @@ def _candidates(u8: np.ndarray) -> list[np.ndarray]:
     merged: list[tuple[np.ndarray, np.ndarray, float]] = []
     for quad, centre, a in sorted(quads, key=lambda q: -q[2]):
         # nested MSER levels of one hole: keep the largest (closest to the plate's edge)
-        if all(np.linalg.norm(centre - c2) >= _MERGE_FRACTION * np.sqrt(a2) for _, c2, a2 in merged):
+        limit = _MERGE_FRACTION
+        if all(np.linalg.norm(centre - c2) >= limit * np.sqrt(a2) for _, c2, a2 in merged):
             merged.append((quad, centre, a))
     return [q for q, _, _ in merged]
 
@@ -81,6 +86,10 @@ def _order_holes(quads: list[np.ndarray], board: BoardSpec) -> list[np.ndarray] 
     idx = [int(np.argmin(np.linalg.norm(centres - g, axis=1))) for g in grid]
     if len(set(idx)) != len(idx):
         return None
+    others = np.delete(centres, idx, axis=0)
+    reason = lattice_continues(grid.reshape(board.rows, board.cols, 2), others, asymmetric=False)
+    if reason is not None:
+        raise GridRejected(reason.replace("further features", "further holes"))
     return [quads[i] for i in idx]
 
 
@@ -88,13 +97,15 @@ def _assign_corners(holes: list[np.ndarray], board: BoardSpec) -> np.ndarray | N
     """(2·rows, 2·cols, 2) corner grid from holes in grid order (row-major, ``a`` fastest).
 
     A hole's vertices are expressed in the local grid axes (towards the next hole in its row
-    and in its column); the top-left corner maximises ``−α − β``, the top-right ``α − β``, and
-    so on. None when a hole's vertices do not map one-to-one onto its four corners.
+    and in its column), sorted by angle, and the cyclic order closest to the ideal square
+    ``(−1, −1), (1, −1), (1, 1), (−1, 1)`` gives top-left, top-right, bottom-right,
+    bottom-left. None when the local axes are degenerate.
     """
     cols, rows = board.cols, board.rows
     centres = np.array([q.mean(axis=0) for q in holes]).reshape(rows, cols, 2)
     corners = np.empty((2 * rows, 2 * cols, 2))
-    slots = ((0, 0, (-1, -1)), (0, 1, (1, -1)), (1, 1, (1, 1)), (1, 0, (-1, 1)))
+    slots = ((0, 0), (0, 1), (1, 1), (1, 0))
+    ideal = np.array([[-1.0, -1.0], [1.0, -1.0], [1.0, 1.0], [-1.0, 1.0]])
     for b in range(rows):
         for a in range(cols):
             quad = holes[b * cols + a]
@@ -109,100 +120,159 @@ def _assign_corners(holes: list[np.ndarray], board: BoardSpec) -> np.ndarray | N
             if abs(np.linalg.det(frame)) < 1e-9:
                 return None
             ab = np.linalg.solve(frame, (quad - c).T).T  # (4, 2) vertex coords (α, β)
-            chosen = [int(np.argmax(ab @ np.array(w, dtype=float))) for _, _, w in slots]
-            if len(set(chosen)) != 4:
-                return None
-            for (di, dj, _), v in zip(slots, chosen, strict=True):
+            ab /= np.abs(ab).mean(axis=0, keepdims=True) + 1e-12
+            order = np.argsort(np.arctan2(ab[:, 1], ab[:, 0]))
+            shifts = [np.roll(order, -r) for r in range(4)]
+            best = min(shifts, key=lambda o: float(((ab[o] - ideal) ** 2).sum()))
+            for (di, dj), v in zip(slots, best, strict=True):
                 corners[2 * b + di, 2 * a + dj] = quad[v]
     return corners
 
 
-def _sample(image: np.ndarray, xy: np.ndarray) -> np.ndarray:
-    """Bilinear samples of ``image`` at (A, B, 2) pixel positions: (A, B) float64."""
-    maps = np.ascontiguousarray(xy, dtype=np.float32)
-    out = cv2.remap(image, maps, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    return out.astype(np.float64)
+def _hole_windows(image: np.ndarray, quads: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Pixel centres (M, 2) and values (M,) of each hole dilated by a margin.
+
+    The margin (40 % of the shortest side, 1 … 2.5 px) keeps the neighbouring holes — one
+    side length away on a mask board — out of the window, also when the board is rotated.
+    """
+    h, w = image.shape
+    theta, c = _lines_from_quads(quads)
+    out = []
+    for k, quad in enumerate(quads):
+        side = np.linalg.norm(quad - np.roll(quad, 1, axis=0), axis=1).min()
+        margin = float(np.clip(0.4 * side, 1.0, 2.5))
+        x0, y0 = np.floor(quad.min(axis=0) - margin).astype(int)
+        x1, y1 = np.ceil(quad.max(axis=0) + margin).astype(int)
+        x0, y0, x1, y1 = max(x0, 0), max(y0, 0), min(x1, w - 1), min(y1, h - 1)
+        yy, xx = np.mgrid[y0 : y1 + 1, x0 : x1 + 1]
+        xy = np.stack([xx.ravel(), yy.ravel()], axis=1).astype(np.float64)
+        d = xy @ np.stack([np.cos(theta[k]), np.sin(theta[k])]) - c[k]
+        keep = d.min(axis=1) >= -margin
+        out.append((xy[keep], image[y0 : y1 + 1, x0 : x1 + 1].ravel()[keep].astype(np.float64)))
+    return out
 
 
-def _edge_line(image: np.ndarray, p: np.ndarray, q: np.ndarray, centre: np.ndarray):
-    """Fit the straight edge between approximate corners p and q: (point, direction) or None."""
-    side = q - p
-    length = float(np.linalg.norm(side))
-    if length < 2.0:
-        return None
-    d = side / length
-    n = np.array([-d[1], d[0]])
-    if np.dot(n, (p + q) / 2 - centre) < 0:
-        n = -n  # outward
-    reach = max(1.5, 0.4 * length)
-    offsets = np.arange(-reach, reach + 1e-9, 0.25)
-    ts = np.linspace(0.2, 0.8, max(3, int(length * 0.6) + 1))
-    base = p[None, :] + ts[:, None] * side[None, :]
-    pos = base[:, None, :] + offsets[None, :, None] * n[None, None, :]
-    prof = _sample(image, pos)
-    m = max(2, len(offsets) // 6)
-    inside, outside = prof[:, :m].mean(axis=1), prof[:, -m:].mean(axis=1)
-    pts = []
-    for k in range(len(ts)):
-        if abs(inside[k] - outside[k]) < 1e-6:
-            continue
-        f = (prof[k] - outside[k]) / (inside[k] - outside[k]) - 0.5  # > 0 inside the hole
-        cross = np.nonzero((f[:-1] > 0) & (f[1:] <= 0))[0]
-        if len(cross) == 0:
-            continue
-        j = cross[np.argmin(np.abs(offsets[cross]))]
-        s = offsets[j] + (offsets[j + 1] - offsets[j]) * f[j] / (f[j] - f[j + 1])
-        pts.append(base[k] + s * n)
-    if len(pts) < 2:
-        return None
-    pts = np.array(pts)
-    c = pts.mean(axis=0)
-    _, _, vt = np.linalg.svd(pts - c)
-    return c, vt[0]
+def _lines_from_quads(quads: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Side lines ``n_k · x = c_k`` (inward unit normals) of (K, 4, 2) quads: (K, 4), (K, 4)."""
+    p, q = quads, np.roll(quads, -1, axis=1)
+    d = q - p
+    theta = np.arctan2(d[..., 0], -d[..., 1])  # normal (cos θ, sin θ) = (−d_y, d_x) / |d|
+    n = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    flip = ((quads.mean(axis=1, keepdims=True) - p) * n).sum(axis=-1) < 0
+    theta = np.where(flip, theta + np.pi, theta)
+    n = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    return theta, (n * p).sum(axis=-1)
 
 
-def _intersect(l1, l2) -> np.ndarray | None:
-    (c1, d1), (c2, d2) = l1, l2
-    a = np.array([d1, -d2]).T
-    if abs(np.linalg.det(a)) < 1e-6:
-        return None
-    s = np.linalg.solve(a, c2 - c1)
-    return c1 + s[0] * d1
+def _corners_from_lines(theta: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """(K, 4, 2) corners: corner k is where side k − 1 meets side k."""
+    n = np.stack([np.cos(theta), np.sin(theta)], axis=-1)
+    a = np.stack([np.roll(n, 1, axis=1), n], axis=-2)  # (K, 4, 2, 2)
+    rhs = np.stack([np.roll(c, 1, axis=1), c], axis=-1)
+    return np.linalg.solve(a, rhs[..., None])[..., 0]
 
 
-def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray:
-    """Sub-pixel corners of each hole from fitted edge lines.
+def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool = False):
+    """Blurred quadrilaterals ``lo + (hi − lo) · Π_k Φ(d_k / σ)`` and their Jacobian.
 
     Parameters
     ----------
-    image : (H, W) the original frame (any dtype; used as float32).
+    params : (K, 11) per hole: side normals θ_1…θ_4, offsets c_1…c_4, lo, hi, log σ
+        (``d_k = (cos θ_k, sin θ_k) · x − c_k``, positive inside; for a right-angled corner
+        under a Gaussian blur the product of the two edge profiles is exact).
+    xy : (M, 2) pixel centres relative to their hole's centre; hole : (M,) hole index.
+
+    Returns
+    -------
+    model : (M,) and, with ``jacobian``, (M, 11) derivatives w.r.t. the hole's parameters.
+    """
+    theta, c = params[hole, :4], params[hole, 4:8]
+    lo, hi, sigma = params[hole, 8], params[hole, 9], np.exp(params[hole, 10])
+    cos, sin = np.cos(theta), np.sin(theta)
+    d = cos * xy[:, :1] + sin * xy[:, 1:2] - c  # (M, 4)
+    z = d / sigma[:, None]
+    phi_cdf = ndtr(z)
+    prod = phi_cdf.prod(axis=1)
+    model = lo + (hi - lo) * prod
+    if not jacobian:
+        return model
+    others = np.stack([np.prod(np.delete(phi_cdf, k, axis=1), axis=1) for k in range(4)], axis=1)
+    dens = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
+    common = (hi - lo)[:, None] * others * dens / sigma[:, None]  # ∂model/∂d_k
+    jac = np.empty((len(xy), 11))
+    jac[:, :4] = common * (-sin * xy[:, :1] + cos * xy[:, 1:2])
+    jac[:, 4:8] = -common
+    jac[:, 8] = 1.0 - prod
+    jac[:, 9] = prod
+    jac[:, 10] = -(common * d).sum(axis=1)
+    return model, jac
+
+
+def _fit(params: np.ndarray, xy: np.ndarray, values: np.ndarray, hole: np.ndarray) -> np.ndarray:
+    """Levenberg–Marquardt on every hole at once (holes are independent 11-parameter fits)."""
+    k_holes = len(params)
+    starts = np.r_[0, np.cumsum(np.bincount(hole, minlength=k_holes))[:-1]]
+
+    def per_hole(x: np.ndarray) -> np.ndarray:
+        return np.add.reduceat(x, starts, axis=0)
+
+    model = _model(params, xy, hole)
+    cost = per_hole((model - values) ** 2)
+    lam = np.full(k_holes, 1e-3)
+    for _ in range(_LM_ITERATIONS):
+        model, jac = _model(params, xy, hole, jacobian=True)
+        r = model - values
+        jtj = per_hole(jac[:, :, None] * jac[:, None, :])
+        jtr = per_hole(jac * r[:, None])
+        diag = np.einsum("kii->ki", jtj)
+        damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(11)
+        step = -np.linalg.solve(damped, jtr[..., None])[..., 0]
+        trial = params + step
+        new_cost = per_hole((_model(trial, xy, hole) - values) ** 2)
+        better = new_cost < cost
+        params = np.where(better[:, None], trial, params)
+        cost = np.where(better, new_cost, cost)
+        lam = np.where(better, lam / 3, lam * 4)
+        if np.all(np.abs(step[:, :8]).max(axis=1) < 1e-4):
+            break
+    return params
+
+
+def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | None:
+    """Sub-pixel hole corners by fitting a blurred-quadrilateral model to each hole's pixels.
+
+    Parameters
+    ----------
+    image : (H, W) the original frame (any dtype; used as float).
     corners : (2·rows, 2·cols, 2) approximate corner grid, pixels.
 
     Returns
     -------
-    (2·rows, 2·cols, 2) float64 refined corners (a corner keeps its approximate position when
-    an edge cannot be fitted).
+    (2·rows, 2·cols, 2) float64 refined corners, or None when a fit does not converge to a
+    plausible hole (a corner moving more than :data:`_MAX_CORNER_SHIFT_PX`).
     """
-    img = np.asarray(image, dtype=np.float32)
-    out = corners.copy()
-    for b in range(corners.shape[0] // 2):
-        for a in range(corners.shape[1] // 2):
-            quad = [
-                corners[2 * b, 2 * a],
-                corners[2 * b, 2 * a + 1],
-                corners[2 * b + 1, 2 * a + 1],
-                corners[2 * b + 1, 2 * a],
-            ]
-            centre = np.mean(quad, axis=0)
-            lines = [_edge_line(img, quad[k], quad[(k + 1) % 4], centre) for k in range(4)]
-            slots = [(2 * b, 2 * a), (2 * b, 2 * a + 1), (2 * b + 1, 2 * a + 1), (2 * b + 1, 2 * a)]
-            for k, (i, j) in enumerate(slots):
-                prev, nxt = lines[(k - 1) % 4], lines[k]
-                if prev is None or nxt is None:
-                    continue
-                x = _intersect(prev, nxt)
-                if x is not None and np.linalg.norm(x - corners[i, j]) < 3.0:
-                    out[i, j] = x
+    img = np.asarray(image, dtype=np.float64)
+    slots = ((0, 0), (0, 1), (1, 1), (1, 0))
+    n_rows, n_cols = corners.shape[0] // 2, corners.shape[1] // 2
+    cells = [(b, a) for b in range(n_rows) for a in range(n_cols)]
+    quads = np.array([[corners[2 * b + i, 2 * a + j] for i, j in slots] for b, a in cells])
+    centres = quads.mean(axis=1)
+    windows = _hole_windows(img, quads)
+    hole = np.concatenate([np.full(len(w[1]), k) for k, w in enumerate(windows)])
+    xy = np.concatenate([w[0] for w in windows]) - centres[hole]
+    values = np.concatenate([w[1] for w in windows])
+    theta, c = _lines_from_quads(quads - centres[:, None, :])
+    levels = np.array([np.percentile(w[1], [10, 90]) for w in windows])
+    start = np.c_[theta, c, levels, np.full(len(quads), np.log(0.8))]
+    fitted = _fit(start, xy, values, hole)
+    refined = _corners_from_lines(fitted[:, :4], fitted[:, 4:8]) + centres[:, None, :]
+    if not np.all(np.isfinite(refined)) or np.abs(refined - quads).max() > _MAX_CORNER_SHIFT_PX:
+        return None
+    out = np.empty_like(corners)
+    for k, quad in enumerate(refined):
+        b, a = divmod(k, n_cols)
+        for v, (i, j) in enumerate(slots):
+            out[2 * b + i, 2 * a + j] = quad[v]
     return out
 
 
@@ -227,4 +297,7 @@ def find_mask_corners(
     corners = _assign_corners(holes, board)
     if corners is None:
         return None
-    return refine_hole_corners(image, corners).reshape(-1, 2), "mser"
+    refined = refine_hole_corners(image, corners)
+    if refined is None:
+        return None
+    return refined.reshape(-1, 2), "mser"

@@ -22,7 +22,7 @@ from thermokit.calib._detect_circles import find_circle_grid, refine_centres
 from thermokit.calib._detect_mask import find_mask_corners
 from thermokit.calib._orient import canonical_order
 from thermokit.calib._preprocess import frame_problem, preprocessing_chain
-from thermokit.calib._validate import ValidationScores, validate_detection
+from thermokit.calib._validate import GridRejected, ValidationScores, validate_detection
 from thermokit.thermal import ThermalFrame
 
 
@@ -79,13 +79,19 @@ def _circles(
         return None
     uv, method = found
     # the detector saw dark blobs in u8: bright circles in the frame iff u8 was inverted
-    return refine_centres(image, uv, board, bright=inverted), method
+    refined = refine_centres(image, uv, board, bright=inverted)
+    # keep whichever set of centres is locally more consistent with the board's geometry
+    # (the refinement can fail on crowded, strongly foreshortened grids)
+    refined_rms = validate_detection(board, refined).local_rms_px
+    if refined_rms <= validate_detection(board, uv).local_rms_px:
+        return refined, f"{method}+refined"
+    return uv, method
 
 
 def _chess(
     u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
 ) -> tuple[np.ndarray, str] | None:
-    return find_chessboard(u8, board)
+    return find_chessboard(u8, board, image)
 
 
 def _mask(
@@ -173,8 +179,13 @@ def detect_board(
     chain_polarity = polarity if (both or polarity != "auto") else "normal"
     h, w = frame.shape
     rejected: tuple[str, ValidationScores] | None = None
+    size_problem: str | None = None
     for name, u8 in preprocessing_chain(frame, chain_polarity):
-        found = detector(u8, frame, board, name.endswith("-inverted"))
+        try:
+            found = detector(u8, frame, board, name.endswith("-inverted"))
+        except GridRejected as exc:
+            size_problem = size_problem or f"{exc.reason} [{name}]"
+            continue
         if found is None:
             continue
         uv, method = found
@@ -187,6 +198,8 @@ def detect_board(
             return BoardDetection(board, uv, (w, h), name, method, scores, source)
         if rejected is None or scores.local_score < rejected[1].local_score:
             rejected = (f"{reason} [{name}, {method}]", scores)
+    if size_problem is not None:
+        raise PatternNotFoundError(f"{where}{board} found but rejected: {size_problem}")
     if rejected is not None:
         exc = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
         exc.scores = rejected[1]  # type: ignore[attr-defined]

@@ -5,12 +5,17 @@ on a cool board, or a cool board in front of a warm wall) and raw counts span 16
 detector therefore tries a short chain of 8-bit versions, in this order:
 
 ``stretch``
-    Percentile stretch (1 … 99 %) of the raw values to 0 … 255 (:func:`thermokit.thermal.agc`).
+    Percentile stretch (0.1 … 99.9 %) of the raw values to 0 … 255
+    (:func:`thermokit.thermal.agc`). The range is deliberately wide: a board's features are
+    usually the hottest or coldest things in view but cover well under 1 % of the frame, so
+    a display stretch (1 … 99 %) would spend the 8 bits on the room and squeeze the board's
+    contrast into a few grey levels.
 ``stretch-inverted``
     The same, inverted (cold features become bright and vice versa).
 ``clahe`` / ``clahe-inverted``
-    Percentile stretch followed by CLAHE (contrast-limited adaptive histogram equalisation),
-    which rescues boards that occupy a small, low-contrast part of the frame.
+    A light Gaussian denoise, the percentile stretch and CLAHE (contrast-limited adaptive
+    histogram equalisation), which rescues boards that occupy a small, low-contrast part of
+    the frame.
 
 The first version on which a detection passes geometric validation wins; its name is kept
 in :attr:`BoardDetection.preprocessing`.
@@ -20,6 +25,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
@@ -27,9 +33,12 @@ from thermokit.thermal import agc
 
 PREPROCESSING = ("stretch", "stretch-inverted", "clahe", "clahe-inverted")
 POLARITIES = ("auto", "normal", "inverted")
-_LOW_PCT, _HIGH_PCT = 1.0, 99.0
-_CLAHE_CLIP = 3.0
+_LOW_PCT, _HIGH_PCT = 0.1, 99.9
+_CLAHE_CLIP = 2.0
 _CLAHE_TILES = 4
+_CLAHE_DENOISE_PX = 0.7
+#: A frame whose 0.1–99.9 % range is below this many noise σ shows no board.
+_MIN_CONTRAST_NOISE = 8.0
 
 
 def frame_problem(image: np.ndarray) -> str | None:
@@ -42,8 +51,10 @@ def frame_problem(image: np.ndarray) -> str | None:
     Returns
     -------
     str or None
-        A sentence for the user: a constant frame (lens cap, frozen sensor, NUC shutter),
-        a frame too small to hold a board, or non-finite values everywhere.
+        A sentence for the user: a constant frame (lens cap, frozen sensor, NUC shutter), a
+        frame whose range is within :data:`_MIN_CONTRAST_NOISE` × its pixel noise (σ from the
+        median absolute difference of neighbouring pixels), a frame too small to hold a
+        board, or non-finite values everywhere.
     """
     h, w = image.shape[:2]
     if h < 16 or w < 16:
@@ -58,8 +69,15 @@ def frame_problem(image: np.ndarray) -> str | None:
     lo, hi = float(values.min()), float(values.max())
     if lo == hi:
         return (
-            f"constant frame (every pixel = {lo:g}): lens cap, frozen sensor or shutter "
-            "(NUC) frame"
+            f"constant frame (every pixel = {lo:g}): lens cap, frozen sensor or shutter (NUC) frame"
+        )
+    img = np.where(np.isfinite(image), image, lo).astype(np.float64)
+    noise = 1.4826 * float(np.median(np.abs(np.diff(img, axis=1)))) / np.sqrt(2.0)
+    p_lo, p_hi = np.percentile(values, [_LOW_PCT, _HIGH_PCT])
+    if noise > 0 and (p_hi - p_lo) < _MIN_CONTRAST_NOISE * noise:
+        return (
+            f"no contrast above the sensor noise (range {(p_hi - p_lo) / noise:.1f}× the "
+            "noise): lens cap, shutter, or no heated / backlit board in view"
         )
     return None
 
@@ -83,9 +101,10 @@ def preprocess(image: np.ndarray, method: str) -> np.ndarray:
     base = method.removesuffix("-inverted")
     if base == "stretch":
         out = agc(image, "percentile", low_pct=_LOW_PCT, high_pct=_HIGH_PCT)
-    else:
+    else:  # denoise first: CLAHE would amplify the sensor noise of flat regions into blobs
+        smooth = cv2.GaussianBlur(np.asarray(image, dtype=np.float32), (0, 0), _CLAHE_DENOISE_PX)
         out = agc(
-            image,
+            smooth,
             "clahe",
             low_pct=_LOW_PCT,
             high_pct=_HIGH_PCT,

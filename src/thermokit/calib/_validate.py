@@ -39,8 +39,10 @@ LOCAL_RESIDUAL_FLOOR_PX = 0.5
 #: Largest relative second difference of consecutive points along a board row / column.
 MAX_SPACING_IRREGULARITY = 0.6
 #: Points closer than this cannot be located to sub-pixel accuracy.
-MIN_SPACING_PX = 3.0
+MIN_SPACING_PX = 2.0
 _MIN_FIT_POINTS = 6
+_CONTINUE_TOLERANCE = 0.3  # × point spacing
+_CONTINUE_FRACTION = 0.6  # of a side's extrapolated positions
 
 
 @dataclass(frozen=True)
@@ -152,7 +154,10 @@ def _dlt(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
     b = np.c_[dst, np.ones(len(dst))] @ td.T
     z = np.zeros_like(a)
     rows = np.vstack(
-        [np.hstack([z, -b[:, 2:3] * a, b[:, 1:2] * a]), np.hstack([b[:, 2:3] * a, z, -b[:, 0:1] * a])]
+        [
+            np.hstack([z, -b[:, 2:3] * a, b[:, 1:2] * a]),
+            np.hstack([b[:, 2:3] * a, z, -b[:, 0:1] * a]),
+        ]
     )
     _, sing, vt = np.linalg.svd(rows)
     if sing[-2] < 1e-9 * sing[0]:
@@ -234,3 +239,64 @@ def validate_detection(board: BoardSpec, image_points: np.ndarray) -> Validation
         global_residual_px=global_res,
         folded=folded,
     )
+
+
+# ------------------------------------------------------------------- board size check
+class GridRejected(Exception):
+    """A detector found a grid but knows it is not the board (raised inside detectors)."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+def lattice_continues(
+    grid_rc: np.ndarray, candidates: np.ndarray, *, asymmetric: bool
+) -> str | None:
+    """Whether a detected grid is part of a larger one (the board spec is too small).
+
+    ``cv2.findCirclesGrid`` happily returns a 5×5 sub-grid of a 5×6 board; for one camera
+    that is still a correct, smaller board, but two cameras of a rig may pick different
+    sub-grids. The lattice is extrapolated one step beyond each side of the grid; when most
+    of a side's extrapolated positions hold a candidate feature, the board is larger than
+    the spec.
+
+    Parameters
+    ----------
+    grid_rc : (rows, cols, 2) float64 pixels, the grid in the detector's row-major order
+        (for an asymmetric grid, rows alternate by half a step, as OpenCV orders them).
+    candidates : (M, 2) float64 every feature the detector saw, pixels.
+    asymmetric : the rows alternate (``acircles``): the row beyond an edge is aligned with
+        the row two before it.
+
+    Returns
+    -------
+    A reason for the user, or None when no side continues.
+    """
+    rows, cols = grid_rc.shape[:2]
+    if len(candidates) == 0:
+        return None
+    sides: dict[str, np.ndarray] = {}
+    if cols >= 2:
+        sides["left"] = 2 * grid_rc[:, 0] - grid_rc[:, 1]
+        sides["right"] = 2 * grid_rc[:, -1] - grid_rc[:, -2]
+    if asymmetric and rows >= 4:
+        sides["top"] = 2 * grid_rc[1] - grid_rc[3]
+        sides["bottom"] = 2 * grid_rc[-2] - grid_rc[-4]
+    elif not asymmetric and rows >= 2:
+        sides["top"] = 2 * grid_rc[0] - grid_rc[1]
+        sides["bottom"] = 2 * grid_rc[-1] - grid_rc[-2]
+    flat = grid_rc.reshape(-1, 2)
+    d = np.linalg.norm(flat[:, None, :] - flat[None, :, :], axis=2)
+    np.fill_diagonal(d, np.inf)
+    spacing = float(np.median(d.min(axis=1)))
+    for side, predicted in sides.items():
+        dist = np.linalg.norm(predicted[:, None, :] - candidates[None, :, :], axis=2).min(axis=1)
+        hits = int((dist < _CONTINUE_TOLERANCE * spacing).sum())
+        if hits >= max(2, int(np.ceil(_CONTINUE_FRACTION * len(predicted)))):
+            return (
+                f"the pattern continues beyond the {side} edge ({hits} of {len(predicted)} "
+                "further features found): the board is larger than the spec — check "
+                "cols×rows in --board"
+            )
+    return None

@@ -23,11 +23,13 @@ app = typer.Typer(
 _COMMAND_MODULES = [
     "thermokit.cli._info",
     "thermokit.cli._palette",
-    "thermokit.cli._track",
     "thermokit.cli._sim",
     "thermokit.cli._demo",
+    "thermokit.cli._track",
     "thermokit.cli._pano",
     "thermokit.cli._register",
+    "thermokit.cli._calibrate",
+    "thermokit.cli._run",
 ]
 
 for _name in _COMMAND_MODULES:

@@ -1,94 +1,115 @@
-"""``thermokit demo``: v0 — simulate a short blindspot drive and show the four cameras.
-
-Writes ``recording/`` (the simulated recording with ground truth), ``contact_sheet.png``
-(6 instants × 4 cameras, ironbow) and ``cameras.mp4`` (the four views side by side).
-A later version runs the full pipeline on it.
-"""
+"""``thermokit demo``: PanoTherm end to end on the simulator (``make demo``)."""
 
 from __future__ import annotations
 
-import time
+import logging
 from pathlib import Path
+from typing import Annotated
 
-import cv2
-import numpy as np
 import typer
 from rich.console import Console
-from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    TaskID,
+    TextColumn,
+    TimeElapsedColumn,
+)
+from rich.table import Table
 
-from thermokit._errors import ThermokitIOError
-from thermokit.io import write_image
-from thermokit.sim import SimFrame, build_scenario, run
-from thermokit.thermal import apply_palette
-
-_SHEET_ROWS = 6
+from thermokit.apps.panotherm import DemoResult, DemoSettings, run_demo
 
 
-def _label(rgb: np.ndarray, text: str) -> np.ndarray:
-    out = np.ascontiguousarray(rgb)
-    cv2.putText(out, text, (4, 14), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (255, 255, 255), 1,
-                cv2.LINE_AA)  # fmt: skip
-    return out
+def _summary(result: DemoResult) -> Table:
+    cal, reg, t = result.calibration, result.registration, result.tracking
+    loc = t.get("localization", {})
+    table = Table(title="thermokit demo", show_header=True, pad_edge=False)
+    table.add_column("measured")
+    table.add_column("value", justify="right")
+    table.add_column("how")
+    worst = max(cal["intrinsics"], key=lambda r: r["rms_px"])
+    table.add_row(
+        "calibration RMS",
+        f"{worst['rms_px']:.3f} px",
+        f"worst camera ({worst['camera']}), {cal['model']} intrinsics",
+    )
+    table.add_row("rig RMS", f"{cal['rig_rms_px']:.3f} px", "joint rig adjustment")
+    if "max_translation_error_mm" in reg:
+        table.add_row(
+            "registration error",
+            f"{reg['max_translation_error_mm']:.1f} mm, {reg['max_rotation_error_deg']:.2f}°",
+            "worst vehicle_from_cam vs truth",
+        )
+    if loc.get("n"):
+        table.add_row(
+            "localisation error",
+            f"{loc['median_pct']:.1f} % (p90 {loc['p90_pct']:.0f} %)",
+            f"of the distance, {loc['n']} tracked boxes at 2–15 m",
+        )
+    table.add_row(
+        "IDF1 / HOTA / MOTA",
+        f"{t['IDF1']:.1f} / {t['HOTA']:.1f} / {t['MOTA']:.1f}",
+        "people within 15 m, IoU 0.5",
+    )
+    table.add_row(
+        "seam crossings",
+        f"{t['seam_crossings']} ({t['seam_id_switches']} switched)",
+        "ids kept across the 360° seam",
+    )
+    table.add_row(
+        "pipeline frame rate",
+        f"{result.rates['pipeline_sets_per_s']:.0f} sets/s",
+        f"{result.rates['with_video_sets_per_s']:.0f} sets/s with both videos",
+    )
+    table.add_row("zone alerts", str(sum(e["kind"] == "enter" for e in result.events)), "enter")
+    table.add_row("wall time", f"{result.wall_s:.0f} s", "")
+    return table
+
+
+_DEFAULT = DemoSettings()
 
 
 def demo(
-    out: Path = typer.Option(Path("demo_out"), "--out", "-o", help="output folder"),
-    seed: int = typer.Option(0, help="random seed"),
-    duration: float = typer.Option(10.0, help="seconds of the blindspot drive"),
+    out: Annotated[Path, typer.Option("--out", "-o", help="Output folder.")] = Path("demo_out"),
+    seed: Annotated[int, typer.Option(help="Random seed of the simulations.")] = _DEFAULT.seed,
+    duration: Annotated[
+        float, typer.Option(help="Seconds of the blind-spot drive.")
+    ] = _DEFAULT.duration_s,
+    views: Annotated[
+        int, typer.Option(help="Calibration views per camera (≥ 6).")
+    ] = _DEFAULT.views,
+    overlap_views: Annotated[
+        int, typer.Option("--overlap-views", help="Calibration views per camera pair.")
+    ] = _DEFAULT.overlap_views,
 ) -> None:
-    """Render a short blindspot scenario; write the recording, a contact sheet and an MP4."""
+    """Simulate, calibrate, register, run PanoTherm and score it; writes OUT/report.html."""
     console = Console()
-    start = time.perf_counter()
-    scenario = build_scenario("blindspot", seed=seed, duration_s=duration)
-    names = scenario.rig.names
-    w, h = scenario.rig[names[0]].resolution_wh
-    out.mkdir(parents=True, exist_ok=True)
-    video_path = out / "cameras.mp4"
-    writer = cv2.VideoWriter(str(video_path), cv2.VideoWriter_fourcc(*"mp4v"), 27.0,
-                             (w * len(names), h))  # fmt: skip
-    if not writer.isOpened():
-        raise ThermokitIOError(f"cannot open {video_path} for writing (OpenCV mp4v encoder)")
-    latest: dict[str, np.ndarray] = {}
-    fresh: set[str] = set()
-    sheet_times = np.linspace(0.5, duration - 0.5, _SHEET_ROWS)
-    sheet: dict[tuple[int, str], tuple[float, np.ndarray]] = {}
-
-    def on_frame(frame: SimFrame) -> None:
-        cid, t = frame.camera_id, frame.timing.capture_s
-        rgb = apply_palette(frame.output.agc_u8, "ironbow")
-        tag = f"{cid}  t={t:5.2f}s" + ("  NUC" if frame.timing.nuc else "")
-        latest[cid] = _label(rgb.copy(), tag)
-        fresh.add(cid)
-        row = int(np.argmin(np.abs(sheet_times - t)))
-        dt = abs(float(sheet_times[row]) - t)
-        if (row, cid) not in sheet or dt < sheet[(row, cid)][0]:
-            sheet[(row, cid)] = (dt, latest[cid])
-        if len(fresh) == len(names) and len(latest) == len(names):
-            strip = np.concatenate([latest[c] for c in names], axis=1)
-            writer.write(cv2.cvtColor(strip, cv2.COLOR_RGB2BGR))
-            fresh.clear()
-
+    settings = DemoSettings(
+        seed=seed, views=views, overlap_views=overlap_views, duration_s=duration
+    )
+    logging.getLogger("thermokit").setLevel(logging.ERROR)  # the report lists camera gaps
+    tasks: dict[str, TaskID] = {}
     with Progress(
-        "[progress.description]{task.description}", BarColumn(), MofNCompleteColumn(),
-        TimeRemainingColumn(), console=console, transient=True,
-    ) as bar:  # fmt: skip
-        task = bar.add_task("rendering the blindspot drive", total=scenario.frame_count())
-        try:
-            rec = run(
-                scenario, out / "recording", overwrite=True, on_frame=on_frame,
-                progress=lambda done, total: bar.update(task, completed=done),
-            )  # fmt: skip
-        finally:
-            writer.release()
-    blank = np.zeros((h, w, 3), np.uint8)
-    rows = [np.concatenate([sheet.get((r, c), (0.0, blank))[1] for c in names], axis=1)
-            for r in range(_SHEET_ROWS)]  # fmt: skip
-    sheet_path = write_image(out / "contact_sheet.png", np.concatenate(rows, axis=0))
-    elapsed = time.perf_counter() - start
-    console.print(f"[bold]demo[/] {len(rec)} frames of {', '.join(names)} in {elapsed:.1f} s")
-    console.print(f"  recording      {out / 'recording'}")
-    console.print(f"  contact sheet  {sheet_path}")
-    console.print(f"  video          {video_path}")
+        TextColumn("[progress.description]{task.description:<22}"),
+        BarColumn(),
+        MofNCompleteColumn(),
+        TimeElapsedColumn(),
+        console=console,
+    ) as bar:
+
+        def progress(stage: str, done: int, total: int | None) -> None:
+            if stage not in tasks:
+                tasks[stage] = bar.add_task(stage, total=total)
+            bar.update(tasks[stage], completed=done, total=total)
+
+        result = run_demo(out, settings, progress=progress)
+    console.print(result.sync.summary_table())
+    console.print(_summary(result))
+    console.print(f"report: {result.files['report']}")
+    for name in ("panorama_mp4", "radar_mp4", "tracks_csv", "config"):
+        if name in result.files:
+            console.print(f"{name:>13}: {result.files[name]}")
 
 
 def register(app: typer.Typer) -> None:

@@ -12,6 +12,15 @@
 - Zones: :class:`Zone`, :func:`default_zones`, the :class:`ZoneMonitor` stage and its
   :class:`ZoneEvent`.
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
+- Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
+  detect, track across the seam, localise, zone events), the vehicle's own body
+  (:class:`VehicleShape`, :func:`vehicle_mask`), id bridging over blind spells
+  (:class:`Reacquirer`), :class:`PipelineStats`.
+- Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file, panorama and
+  radar MP4, Rerun) with the render stages :class:`PanoramaView` and :class:`RadarView`.
+- Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``), :func:`run_demo`
+  (``thermokit demo``); scoring against simulated ground truth: :class:`GroundTruthBoxes`,
+  :class:`RunEvaluation`.
 """
 
 from thermokit.apps.panotherm._config import (
@@ -30,6 +39,19 @@ from thermokit.apps.panotherm._config import (
     config_from_dict,
     load_config,
 )
+from thermokit.apps.panotherm._defaults import default_detector, default_tracker
+from thermokit.apps.panotherm._demo import DemoResult, DemoSettings, run_demo
+from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
+from thermokit.apps.panotherm._outputs import (
+    TRACK_FIELDS,
+    PanoramaView,
+    RadarView,
+    RunOutputs,
+    TrackLog,
+    track_records,
+)
+from thermokit.apps.panotherm._pipeline import STAGES, PanoThermPipeline, PipelineResult
+from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._replay import (
     IterableSource,
     RecordingSource,
@@ -38,13 +60,16 @@ from thermokit.apps.panotherm._replay import (
     recording_sources,
     simulator_sources,
 )
+from thermokit.apps.panotherm._runner import PanoThermRun, RunSummary, run_config
 from thermokit.apps.panotherm._sources import (
     FlirpySource,
     FrameSource,
     UvcSource,
     counts_from_capture,
 )
+from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
+from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
 from thermokit.apps.panotherm._zones import (
     Zone,
     ZoneEvent,
@@ -56,34 +81,57 @@ from thermokit.apps.panotherm._zones import (
 __all__ = [
     "SCHEMA_VERSION",
     "SOURCE_KINDS",
+    "STAGES",
+    "TRACK_FIELDS",
     "ConfigError",
+    "DemoResult",
+    "DemoSettings",
     "FlirpySource",
     "FlirpySourceConfig",
     "FrameSource",
+    "GroundTruthBoxes",
     "IterableSource",
     "LiveSynchronizer",
     "OfflineSynchronizer",
     "OutputsConfig",
     "PanoThermConfig",
+    "PanoThermPipeline",
+    "PanoThermRun",
     "PanoramaConfig",
+    "PanoramaView",
+    "PipelineResult",
+    "PipelineStats",
+    "RadarView",
+    "Reacquirer",
     "RecordingSource",
     "RecordingSourceConfig",
     "ReplayClock",
+    "RunEvaluation",
+    "RunOutputs",
+    "RunSummary",
     "SimulatorSource",
     "SimulatorSourceConfig",
     "StageConfig",
     "SyncConfig",
     "SyncStats",
+    "TrackLog",
     "UvcSource",
     "UvcSourceConfig",
+    "VehicleShape",
     "Zone",
     "ZoneEvent",
     "ZoneMonitor",
     "config_from_dict",
     "counts_from_capture",
+    "default_detector",
+    "default_tracker",
     "default_zones",
     "load_config",
     "recording_sources",
+    "run_config",
+    "run_demo",
     "simulator_sources",
+    "track_records",
+    "vehicle_mask",
     "zones_from_polygons",
 ]

@@ -1,0 +1,485 @@
+"""The PanoTherm pipeline: frame set → panorama → people → tracks → metres → zone alerts.
+
+:class:`PanoThermPipeline` composes the capabilities, one stage each, and owns nothing but the
+glue: which pixels the detector may use in this frame set (the stitcher's validity and
+per-pixel source camera, minus the vehicle's own body, minus cameras in NUC) and which
+azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
+
+1. **stitch** — :class:`thermokit.pano.Stitcher` (raw counts → °C per camera inside);
+2. **detect** — :class:`thermokit.detect.HotSpotDetector` on the °C panorama with the frame
+   set's valid mask (an ONNX detector gets the 8-bit AGC panorama; its boxes centred on
+   masked pixels are dropped);
+3. **localise** — :class:`thermokit.localize.Localizer` with the stitcher's exact rays;
+   detections localised on the vehicle's own footprint (warm car parts) are dropped;
+4. **track** — :class:`thermokit.track.ByteTrack` with ``wrap_width`` = panorama width (ids
+   survive the seam; the metric columns travel with each box; through a camera's NUC freeze
+   ByteTrack coasts the tracks, and :class:`~thermokit.apps.panotherm.Reacquirer` gives a
+   track re-found after the freeze its old id when ByteTrack could not);
+5. **zones** — :class:`~thermokit.apps.panotherm.ZoneMonitor` enter / leave events.
+
+Robustness: a camera without a frame (dropped, stale, unplugged) leaves its sector blind in
+the panorama and in :attr:`PipelineResult.blind_sectors_rad`; the first time it happens a
+warning is logged (once per camera), later gaps are counted in :meth:`PanoThermPipeline.stats`.
+A frame that does not fit its rig camera (size / dtype, e.g. a corrupt file) is dropped from
+its set, counted and warned about once per camera.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from thermokit._errors import CalibrationError, InvalidInputError, ThermokitError
+from thermokit.apps.panotherm._config import PanoThermConfig
+from thermokit.apps.panotherm._defaults import (
+    default_detector,
+    default_tracker,
+    panorama_camera_from_config,
+)
+from thermokit.apps.panotherm._reacquire import Reacquirer
+from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
+from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
+from thermokit.apps.panotherm._zones import Zone, ZoneEvent, ZoneMonitor, default_zones
+from thermokit.camera import Rig, load, load_transform
+from thermokit.detect import Detections, HotSpotDetector
+from thermokit.geometry import check_transform
+from thermokit.localize import Localizer
+from thermokit.pano import (
+    DEFAULT_PROJECTION_RADIUS_M,
+    Panorama,
+    Stitcher,
+    panorama_camera_for_rig,
+)
+from thermokit.thermal import FrameSet, agc
+from thermokit.track import ByteTrack
+
+log = logging.getLogger(__name__)
+
+#: Stage names, in order, as keys of :attr:`PipelineResult.timings_s`.
+STAGES = ("stitch", "detect", "localize", "track", "zones")
+
+Sector = tuple[float, float]
+
+
+@dataclass(frozen=True, eq=False)
+class PipelineResult:
+    """What one frame set produced.
+
+    Attributes
+    ----------
+    index : int
+        The frame set's index.
+    time_s : float
+        The frame set's time, seconds (sensor clock).
+    panorama : Panorama
+        °C panorama (float32) with its validity mask and source-camera map.
+    detections : Detections
+        One row per confirmed track in this frame set: ``xyxy`` in panorama pixels,
+        ``tracker_id`` ≥ 1, and the Localizer's ``data`` (``ground_xy_m`` (N, 2) metres in
+        the vehicle frame, ``distance_m``, ``heading_rad``, ``height_m``,
+        ``fallback_height``, ``valid`` …) plus the detector's statistics.
+    events : tuple of ZoneEvent
+        Zone enter / leave events confirmed by this frame set.
+    occupied : tuple of str
+        Zones holding a track after this frame set.
+    detector_mask : (H, W) bool
+        Pixels the detector searched (read-only; shared between frame sets).
+    missing_cameras, nuc_cameras : tuple of str
+        Cameras without a frame / with a NUC (shutter) frame in this set.
+    blind_sectors_rad : tuple of (start_rad, end_rad)
+        Azimuths ``atan2(y, x)`` in the vehicle frame, counter-clockwise from start to end,
+        that no present camera sees (missing cameras), seen from :attr:`rig_xy_m`.
+    nuc_sectors_rad : tuple of (start_rad, end_rad)
+        Azimuths the detector ignores this frame set because their camera is in NUC.
+    rig_xy_m : (float, float)
+        The rig's position on the vehicle, metres (apex of the sectors).
+    timings_s : dict[str, float]
+        Seconds spent per stage (:data:`STAGES`).
+    """
+
+    index: int
+    time_s: float
+    panorama: Panorama
+    detections: Detections
+    events: tuple[ZoneEvent, ...]
+    occupied: tuple[str, ...]
+    detector_mask: np.ndarray
+    missing_cameras: tuple[str, ...]
+    nuc_cameras: tuple[str, ...]
+    blind_sectors_rad: tuple[Sector, ...]
+    nuc_sectors_rad: tuple[Sector, ...]
+    rig_xy_m: tuple[float, float]
+    timings_s: dict[str, float] = field(default_factory=dict)
+
+
+class PanoThermPipeline:
+    """PanoTherm from a configuration or from ready components.
+
+    Parameters
+    ----------
+    config : PanoThermConfig, optional
+        Rig and registration files, panorama, detector, tracker and zones (see
+        :func:`~thermokit.apps.panotherm.load_config`). Explicit components override it.
+    rig : Rig, optional
+        The calibrated rig (default: ``config.rig``).
+    vehicle_from_rig : (4, 4) float64, optional
+        Registration of the rig on the vehicle (default: ``config.registration``).
+    stitcher : Stitcher, optional
+        Default: ``Stitcher(rig)`` with the config's panorama (or the rig's default one).
+    detector : HotSpotDetector or callable, optional
+        ``HotSpotDetector`` (gets the °C panorama and the frame set's mask) or any callable
+        ``(uint8 panorama) -> Detections`` such as an :class:`~thermokit.detect.OnnxDetector`.
+        Default: the config's, else :func:`default_detector`.
+    tracker : ByteTrack, optional
+        Default: the config's (``wrap_width`` set to the panorama width), else
+        :func:`default_tracker`.
+    localizer : Localizer, optional
+        Default: exact stitcher rays, valid mask = panorama minus the vehicle body.
+    zones : sequence of Zone, optional
+        Default: the config's, else :func:`default_zones` of ``vehicle``.
+    vehicle : VehicleShape, optional
+        The car's body (masked out of detection; it hides feet). Default ``VehicleShape()``.
+    frame_rate_hz : float, optional
+        Frame sets per second (default: ``config.sync.rate_hz``, else 27).
+    enter_frames, leave_frames : int
+        Zone hysteresis (:class:`ZoneMonitor`).
+    reacquire : bool
+        Keep a track's id when it is re-found after its sector was blind (NUC, camera down;
+        :class:`~thermokit.apps.panotherm.Reacquirer`).
+
+    Raises
+    ------
+    ThermokitError
+        No rig or no registration, a tracker kind the pipeline cannot use, or components
+        that do not fit together (a stitcher of another rig, a localiser of another
+        panorama).
+    """
+
+    def __init__(
+        self,
+        config: PanoThermConfig | None = None,
+        *,
+        rig: Rig | None = None,
+        vehicle_from_rig: np.ndarray | None = None,
+        stitcher: Stitcher | None = None,
+        detector: HotSpotDetector | Callable[[np.ndarray], Detections] | None = None,
+        tracker: ByteTrack | None = None,
+        localizer: Localizer | None = None,
+        zones: Sequence[Zone] | None = None,
+        vehicle: VehicleShape | None = None,
+        frame_rate_hz: float | None = None,
+        enter_frames: int = 3,
+        leave_frames: int = 5,
+        reacquire: bool = True,
+    ) -> None:
+        if config is not None and not isinstance(config, PanoThermConfig):
+            raise InvalidInputError(
+                f"config must be a PanoThermConfig (load_config), got {type(config).__name__}"
+            )
+        self.rig = self._rig(config, rig, stitcher)
+        self.vehicle_from_rig = self._registration(config, vehicle_from_rig)
+        self.vehicle = VehicleShape() if vehicle is None else vehicle
+        rate = (
+            frame_rate_hz
+            if frame_rate_hz is not None
+            else (config.sync.rate_hz if config is not None else 27.0)
+        )
+        self.frame_rate_hz = float(rate)
+        if stitcher is None:
+            stitcher = self._stitcher(config)
+        elif tuple(stitcher.names) != tuple(self.rig.names):
+            raise ThermokitError(
+                f"the stitcher's cameras {stitcher.names} are not the rig's {self.rig.names}"
+            )
+        self.stitcher = stitcher
+        self.camera = stitcher.camera
+        self.vehicle_pixels = vehicle_mask(stitcher, self.vehicle_from_rig, self.vehicle)
+        self.vehicle_pixels.flags.writeable = False
+        self.ground_mask = stitcher.valid_mask & ~self.vehicle_pixels
+        self.detector = detector if detector is not None else self._detector(config)
+        self.tracker = tracker if tracker is not None else self._tracker(config)
+        if localizer is None:
+            localizer = Localizer(
+                self.camera, self.vehicle_from_rig, ray_model=stitcher, valid_mask=self.ground_mask
+            )
+        elif localizer.camera != self.camera:
+            raise ThermokitError(
+                "the localizer was made for another panorama: build it with the stitcher's camera"
+            )
+        self.localizer = localizer
+        if zones is None:
+            zones = (
+                config.zones
+                if config is not None
+                else default_zones(self.vehicle.length_m, self.vehicle.width_m)
+            )
+        self.zone_monitor = ZoneMonitor(zones, enter_frames=enter_frames, leave_frames=leave_frames)
+        self.rig_xy_m = (float(self.vehicle_from_rig[0, 3]), float(self.vehicle_from_rig[1, 3]))
+        self._masks: dict[tuple[frozenset[int], frozenset[int]], np.ndarray] = {}
+        self._sectors: dict[bytes, tuple[Sector, ...]] = {}
+        self.reacquirer = Reacquirer(self.camera.width, self.frame_rate_hz) if reacquire else None
+        self._frame = 0
+        self._counter = StatsCounter(tuple(self.rig.names), STAGES)
+
+    # -- construction --------------------------------------------------------------------
+    @staticmethod
+    def _rig(config: PanoThermConfig | None, rig: Rig | None, stitcher: Stitcher | None) -> Rig:
+        if rig is None and stitcher is not None:
+            rig = stitcher.rig
+        if rig is None and config is not None and config.rig is not None:
+            loaded = load(config.rig)
+            if not isinstance(loaded, Rig):
+                raise ThermokitError(
+                    f"{config.rig} describes one camera, not a rig: give the rig file written "
+                    "by the rig calibration"
+                )
+            rig = loaded
+        if rig is None:
+            raise ThermokitError(
+                "no rig: set 'rig:' in the configuration (a rig calibration file) or pass rig="
+            )
+        if not isinstance(rig, Rig):
+            raise InvalidInputError(f"rig must be a thermokit.camera.Rig, got {type(rig).__name__}")
+        return rig
+
+    @staticmethod
+    def _registration(config: PanoThermConfig | None, vehicle_from_rig: object) -> np.ndarray:
+        if vehicle_from_rig is None and config is not None and config.registration is not None:
+            vehicle_from_rig = load_transform(config.registration, "vehicle_from_rig")
+        if vehicle_from_rig is None:
+            raise ThermokitError(
+                "no registration: set 'registration:' in the configuration (vehicle_from_rig, "
+                "written by `thermokit register`) or pass vehicle_from_rig="
+            )
+        return check_transform(vehicle_from_rig, "vehicle_from_rig").copy()
+
+    def _stitcher(self, config: PanoThermConfig | None) -> Stitcher:
+        """The config's panorama, or the rig's default one. A rig that leaves a gap in azimuth
+        (a poor calibration) still gets a panorama: the gap is a permanently blind sector,
+        and one warning says so."""
+        p = config.panorama if config is not None else None
+        radius = p.projection_radius_m if p is not None else DEFAULT_PROJECTION_RADIUS_M
+        for full_circle in (True, False):
+            try:
+                if p is None:
+                    natural = panorama_camera_for_rig(
+                        self.rig, projection_radius_m=radius, require_full_circle=full_circle
+                    )
+                else:
+                    natural = panorama_camera_from_config(
+                        self.rig, p.width, p.rows, radius, require_full_circle=full_circle
+                    )
+                return Stitcher(
+                    self.rig, natural, projection_radius_m=radius, require_full_circle=full_circle
+                )
+            except CalibrationError as exc:
+                if not full_circle or "360" not in str(exc):
+                    raise
+                log.warning("%s; going on with that sector blind", exc)
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _detector(self, config: PanoThermConfig | None) -> object:
+        if config is None or config.detector.factory is None:
+            return default_detector()
+        if config.detector.factory is HotSpotDetector:
+            return config.detector.build(wrap=True)
+        return config.detector.build()
+
+    def _tracker(self, config: PanoThermConfig | None) -> ByteTrack:
+        width = float(self.camera.width)
+        if config is None or config.tracker.factory is None:
+            return default_tracker(width, self.frame_rate_hz)
+        if config.tracker.factory is not ByteTrack:
+            raise ThermokitError(
+                f"tracker kind {config.tracker.kind!r} tracks ground positions of fused "
+                "detections (the sensor node); PanoTherm tracks panorama boxes across the seam: "
+                "use tracker: {kind: bytetrack}"
+            )
+        params = dict(config.tracker.params)
+        params.setdefault("frame_rate", self.frame_rate_hz)
+        return replace(config.tracker, params=params).build(wrap_width=width)
+
+    # -- per frame set -------------------------------------------------------------------
+    def _detector_mask(
+        self, pano: Panorama, present: frozenset[int], nuc: frozenset[int]
+    ) -> np.ndarray:
+        key = (present, nuc)
+        mask = self._masks.get(key)
+        if mask is None:
+            mask = pano.valid_mask & ~self.vehicle_pixels
+            if nuc and pano.source_camera is not None:
+                mask &= ~np.isin(pano.source_camera, sorted(nuc))
+            mask.flags.writeable = False
+            self._masks[key] = mask
+        return mask
+
+    def _sector_list(self, row_invalid: np.ndarray) -> tuple[Sector, ...]:
+        """Runs of invalid columns of the horizon row → vehicle-frame azimuth intervals."""
+        key = np.packbits(row_invalid).tobytes()
+        cached = self._sectors.get(key)
+        if cached is not None:
+            return cached
+        w = len(row_invalid)
+        sectors: list[Sector] = []
+        if row_invalid.all():
+            sectors.append((-np.pi, np.pi))
+        elif row_invalid.any():
+            start = int(np.argmin(row_invalid))  # a valid column: runs do not wrap from here
+            cols = (np.arange(w) + start) % w
+            bad = row_invalid[cols]
+            edges = np.flatnonzero(np.diff(np.r_[0, bad.astype(np.int8), 0]))
+            rot = self.vehicle_from_rig[:3, :3]
+            for a, b in zip(edges[::2], edges[1::2], strict=True):
+                u_first, u_last = cols[a] - 0.5, cols[a] + (b - a) - 0.5
+                az = self.camera.azimuth_from_u(np.array([u_last, u_first]))
+                dirs = np.stack([np.cos(az), np.sin(az), np.zeros(2)], 1) @ rot.T
+                start_rad, end_rad = np.arctan2(dirs[:, 1], dirs[:, 0])
+                sectors.append((float(start_rad), float(end_rad)))
+        out = tuple(sectors)
+        self._sectors[key] = out
+        return out
+
+    def _frames(self, frame_set: FrameSet) -> dict[str, object]:
+        """Frames that fit their rig camera; others dropped (counted, warned once)."""
+        frames: dict[str, object] = {}
+        for cam in self.rig.names:
+            frame = frame_set.frames.get(cam)
+            if frame is None:
+                self._counter.missing(cam)
+                continue
+            model = self.rig[cam]
+            if frame.image.shape != (model.height, model.width) or frame.image.dtype not in (
+                np.uint16,
+                np.float32,
+            ):
+                self._counter.bad(cam, frame.image.shape, frame.image.dtype)
+                continue
+            frames[cam] = frame
+        return frames
+
+    def process(self, frame_set: FrameSet) -> PipelineResult:
+        """Run every stage on one frame set.
+
+        Parameters
+        ----------
+        frame_set : FrameSet
+            One frame (or None) per rig camera; cameras not in the rig are refused.
+
+        Returns
+        -------
+        PipelineResult
+
+        Raises
+        ------
+        InvalidInputError
+            Not a FrameSet, or a camera that is not in the rig.
+        """
+        if not isinstance(frame_set, FrameSet):
+            raise InvalidInputError(
+                f"process() takes a thermokit.thermal.FrameSet, got {type(frame_set).__name__}"
+            )
+        unknown = [c for c in frame_set.frames if c not in self.stitcher.names]
+        if unknown:
+            raise InvalidInputError(
+                f"frame set has camera(s) {unknown} that are not in the rig "
+                f"({', '.join(self.stitcher.names)}): is it from another rig?"
+            )
+        timings: dict[str, float] = {}
+        t0 = time.perf_counter()
+        frames = self._frames(frame_set)
+        names = self.stitcher.names
+        nuc_names = tuple(c for c in names if c in frames and frames[c].nuc)  # type: ignore[attr-defined]
+        slots = {c: frames.get(c) for c in names}
+        pano = self.stitcher.compose(FrameSet(slots, frame_set.index, frame_set.timestamp_s))  # type: ignore[arg-type]
+        t1 = time.perf_counter()
+        timings["stitch"] = t1 - t0
+        nuc = frozenset(names.index(c) for c in nuc_names)
+        present = frozenset(names.index(c) for c in frames)
+        mask = self._detector_mask(pano, present, nuc)
+        detections = self._detect(pano.image, mask)
+        t2 = time.perf_counter()
+        timings["detect"] = t2 - t1
+        located = self._outside_vehicle(self.localizer.update(detections))
+        t3 = time.perf_counter()
+        timings["localize"] = t3 - t2
+        located = self.tracker.update(located)
+        row = int(np.clip(round(self.camera.cy), 0, self.camera.height - 1))
+        if self.reacquirer is not None:
+            located = self.reacquirer.update(located, ~mask[row], self._frame)
+        self._frame += 1
+        t5 = time.perf_counter()
+        timings["track"] = t5 - t3
+        events = tuple(self.zone_monitor.update(self._zone_input(located), frame_set.timestamp_s))
+        timings["zones"] = time.perf_counter() - t5
+        blind = self._sector_list(~pano.valid_mask[row])
+        nuc_sectors = self._sector_list(pano.valid_mask[row] & ~mask[row]) if nuc else ()
+        missing = tuple(c for c in names if c not in frames)
+        self._counter.frame_set(timings, len(located), located.tracker_id, events, nuc_names)
+        return PipelineResult(
+            frame_set.index,
+            frame_set.timestamp_s,
+            pano,
+            located,
+            events,
+            self.zone_monitor.occupied,
+            mask,
+            missing,
+            nuc_names,
+            blind,
+            nuc_sectors,
+            self.rig_xy_m,
+            timings,
+        )
+
+    __call__ = process
+
+    def _outside_vehicle(self, located: Detections) -> Detections:
+        """Drop detections localised on the vehicle's own footprint (nobody stands there:
+        they are warm parts of the car the mask missed)."""
+        if len(located) == 0:
+            return located
+        xy = located.data["ground_xy_m"]
+        hx, hy = self.vehicle.length_m / 2, self.vehicle.width_m / 2
+        with np.errstate(invalid="ignore"):
+            inside = (np.abs(xy[:, 0]) < hx) & (np.abs(xy[:, 1]) < hy)
+        return located[~inside] if inside.any() else located
+
+    def _zone_input(self, located: Detections) -> Detections:
+        """Tracked positions plus the held last positions of tracks coasting through a blind
+        spell, so that a NUC freeze does not make a zone alert flicker."""
+        ids = located.tracker_id
+        xy = located.data["ground_xy_m"]
+        if self.reacquirer is not None:
+            c_ids, c_xy = self.reacquirer.coasting()
+            fresh = ~np.isin(c_ids, ids)
+            ids = np.concatenate([ids, c_ids[fresh]])
+            xy = np.concatenate([xy, c_xy[fresh]])
+        return Detections(np.zeros((len(ids), 4), np.float32), None, None, ids, {"ground_xy_m": xy})
+
+    def _detect(self, image: np.ndarray, mask: np.ndarray) -> Detections:
+        if isinstance(self.detector, HotSpotDetector):
+            return self.detector(image, mask)
+        image8 = agc(np.where(mask, image, np.nan).astype(np.float32), "percentile")
+        dets = self.detector(image8)  # type: ignore[operator]
+        if len(dets) == 0:
+            return dets
+        w, h = self.camera.resolution_wh
+        col = np.mod(np.rint((dets.xyxy[:, 0] + dets.xyxy[:, 2]) / 2).astype(np.int64), w)
+        row = np.clip(np.rint((dets.xyxy[:, 1] + dets.xyxy[:, 3]) / 2).astype(np.int64), 0, h - 1)
+        return dets[mask[row, col]]
+
+    def stats(self) -> PipelineStats:
+        """Counts and stage timings of the frame sets processed so far."""
+        return self._counter.snapshot()
+
+    def __repr__(self) -> str:
+        w, h = self.camera.resolution_wh
+        return (
+            f"PanoThermPipeline({len(self.rig)} cameras → {w}×{h}, "
+            f"{type(self.detector).__name__}, {type(self.tracker).__name__}, "
+            f"{len(self.zone_monitor.zones)} zones)"
+        )

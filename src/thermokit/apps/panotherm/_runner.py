@@ -1,0 +1,332 @@
+"""A PanoTherm run from a configuration: sources → synchroniser → pipeline → outputs.
+
+:class:`PanoThermRun` does every check when it is built — the sources open (a missing UVC
+device or recording folder fails here), their cameras must be the rig's with the rig's
+resolutions, the rig, registration, detector and outputs are constructed — and only then
+:meth:`PanoThermRun.run` processes frame sets.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from thermokit._errors import ThermokitError
+from thermokit.apps.panotherm._config import (
+    FlirpySourceConfig,
+    PanoThermConfig,
+    RecordingSourceConfig,
+    SimulatorSourceConfig,
+    UvcSourceConfig,
+)
+from thermokit.apps.panotherm._outputs import RunOutputs
+from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
+from thermokit.apps.panotherm._replay import recording_sources, simulator_sources
+from thermokit.apps.panotherm._sources import FlirpySource, FrameSource, UvcSource
+from thermokit.apps.panotherm._stats import PipelineStats
+from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
+from thermokit.apps.panotherm._vehicle import VehicleShape
+from thermokit.apps.panotherm._zones import ZoneEvent
+from thermokit.camera import Rig, load, load_transform
+from thermokit.io import Recording
+from thermokit.sim import build_scenario
+from thermokit.thermal import LeptonRadiometry
+
+#: Offline matching window, in frame periods: a little over half a period, so that a camera
+#: whose phase sits near half a period from the grid is not dropped by timestamp jitter.
+OFFLINE_TOLERANCE_PERIODS = 0.6
+
+
+@dataclass
+class RunSummary:
+    """What a run did.
+
+    Attributes
+    ----------
+    pipeline : PipelineStats
+        Frame sets, gaps, tracks, events, stage timings.
+    sync : SyncStats
+        Frame-set assembly statistics.
+    written : dict[str, Path]
+        Output name → file.
+    events : list of ZoneEvent
+        Every zone enter / leave event, in order.
+    unreadable_frames : list of (file, reason)
+        Frame files the recording could not read (skipped).
+    wall_s : float
+        Wall-clock seconds of the whole run (sources, rendering and files included).
+    output_s : dict[str, float]
+        Seconds spent rendering (``render``), encoding video (``encode``) and writing
+        files (``files``).
+    notes : list of str
+        Things the user should know (e.g. the simulator's true rig was used).
+    """
+
+    pipeline: PipelineStats
+    sync: SyncStats
+    written: dict[str, Path]
+    events: list[ZoneEvent] = field(default_factory=list)
+    unreadable_frames: list[tuple[str, str]] = field(default_factory=list)
+    wall_s: float = 0.0
+    output_s: dict[str, float] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+def _load_rig(path: Path) -> Rig:
+    rig = load(path)
+    if not isinstance(rig, Rig):
+        raise ThermokitError(
+            f"{path} describes one camera, not a rig: set 'rig:' to the rig file written by the "
+            "rig calibration (or groundtruth/rig.yaml of a simulated recording)"
+        )
+    return rig
+
+
+def _check_cameras(
+    sources: dict[str, FrameSource],
+    rig: Rig,
+    where: str,
+    resolutions: dict[str, tuple[int, int]] | None,
+) -> None:
+    unknown = [c for c in sources if c not in rig.names]
+    if unknown:
+        raise ThermokitError(
+            f"{where} has camera(s) {unknown} that the rig ({', '.join(rig.names)}) does not "
+            "have: is the rig file for this recording / these devices?"
+        )
+    missing = [c for c in rig.names if c not in sources]
+    if missing:
+        raise ThermokitError(
+            f"rig camera(s) {missing} have no source in {where} (it has "
+            f"{', '.join(sources)}): add them, or use the rig file of these cameras"
+        )
+    for cam, wh in (resolutions or {}).items():
+        if tuple(wh) != tuple(rig[cam].resolution_wh):
+            raise ThermokitError(
+                f"camera {cam!r} delivers {wh[0]}×{wh[1]} frames but the rig camera is "
+                f"{rig[cam].resolution_wh[0]}×{rig[cam].resolution_wh[1]}: the rig file does not "
+                f"belong to {where}"
+            )
+
+
+class PanoThermRun:
+    """A checked, ready PanoTherm run (see the module docstring).
+
+    Parameters
+    ----------
+    config : PanoThermConfig
+        From :func:`~thermokit.apps.panotherm.load_config`.
+    rerun : Path, optional
+        Also log to this Rerun ``.rrd`` file (needs the ``viz`` extra).
+
+    Raises
+    ------
+    ThermokitError
+        A source that cannot be opened, cameras that do not match the rig, a missing rig or
+        registration (except for the simulator, whose true rig is then used and noted), or an
+        output that cannot be created.
+    """
+
+    def __init__(self, config: PanoThermConfig, *, rerun: Path | None = None) -> None:
+        self.config = config
+        self.notes: list[str] = []
+        src = config.sources
+        rig = _load_rig(config.rig) if config.rig is not None else None
+        vehicle_from_rig = (
+            load_transform(config.registration, "vehicle_from_rig")
+            if config.registration is not None
+            else None
+        )
+        vehicle = VehicleShape()
+        resolutions: dict[str, tuple[int, int]] | None = None
+        self.recordings: list[Recording] = []
+        self.expected_sets: int | None = None
+        rate = config.sync.rate_hz
+        if isinstance(src, RecordingSourceConfig):
+            rec = Recording.open(src.folder)
+            md = rec.metadata
+            vehicle = VehicleShape(
+                md.get("car_length_m", vehicle.length_m),
+                md.get("car_width_m", vehicle.width_m),
+                md.get("car_height_m", vehicle.height_m),
+            )
+            cams = list(src.cameras) if src.cameras is not None else rec.camera_ids
+            unknown = [c for c in cams if c not in rec.camera_ids]
+            if unknown:
+                raise ThermokitError(
+                    f"sources.recording.cameras names {unknown}, which {src.folder} does not "
+                    f"have (it has {', '.join(rec.camera_ids)})"
+                )
+            resolutions = {
+                c: tuple(rec.config["cameras"][c]["resolution_wh"])
+                for c in cams
+                if "resolution_wh" in rec.config["cameras"][c]
+            }
+            if rig is None:
+                raise ThermokitError(
+                    f"{config.path or 'the configuration'} has no 'rig:': give the rig "
+                    "calibration file of this recording"
+                )
+            self.sources: dict[str, FrameSource] = dict(
+                recording_sources(src.folder, cameras=cams, realtime=src.realtime, speed=src.speed)
+            )
+            self.recordings = [s.recording for s in self.sources.values()]  # type: ignore[attr-defined]
+            self.expected_sets = len(rec) // len(rec.camera_ids)
+            live = src.realtime
+            where = f"recording {src.folder}"
+        elif isinstance(src, SimulatorSourceConfig):
+            scenario = build_scenario(src.scenario, seed=src.seed, duration_s=src.duration_s)
+            if rig is None:
+                rig = scenario.rig
+                self.notes.append(
+                    "no rig file in the configuration: using the simulator's true rig"
+                )
+            if vehicle_from_rig is None and scenario.vehicle_from_rig is not None:
+                vehicle_from_rig = scenario.vehicle_from_rig
+                self.notes.append(
+                    "no registration in the configuration: using the simulator's true "
+                    "vehicle_from_rig"
+                )
+            self.sources = dict(simulator_sources(scenario, realtime=src.realtime, speed=src.speed))
+            self.expected_sets = int(scenario.duration_s * rate)
+            live = src.realtime
+            where = f"simulator scenario {src.scenario!r}"
+        elif isinstance(src, UvcSourceConfig):
+            if rig is None:
+                raise ThermokitError("a UVC run needs 'rig:' (the rig calibration file)")
+            self.sources = {}
+            try:
+                for cam, dev in src.devices.items():
+                    self.sources[cam] = UvcSource(
+                        cam,
+                        dev,
+                        resolution_wh=src.resolution_wh,
+                        fps=src.fps,
+                        radiometry=LeptonRadiometry(),
+                    )
+            except ThermokitError:
+                self._close_sources()
+                raise
+            resolutions = dict.fromkeys(src.devices, src.resolution_wh)
+            live = True
+            where = "sources.uvc"
+            self.notes.append(
+                "UVC frames are read as radiometric TLinear counts (0.01 K; FLIR Lepton / "
+                "PureThermal)"
+            )
+        elif isinstance(src, FlirpySourceConfig):
+            if rig is None:
+                raise ThermokitError("a flirpy run needs 'rig:' (the rig calibration file)")
+            self.sources = {}
+            try:
+                for cam, dev in src.devices.items():
+                    self.sources[cam] = FlirpySource(
+                        cam,
+                        src.model,
+                        dev,
+                        radiometry=LeptonRadiometry(),  # type: ignore[arg-type]
+                    )
+            except ThermokitError:
+                self._close_sources()
+                raise
+            live = True
+            where = "sources.flirpy"
+        else:  # pragma: no cover - the config only makes the four kinds
+            raise ThermokitError(f"unknown source configuration {src!r}")
+        try:
+            _check_cameras(self.sources, rig, where, resolutions)  # type: ignore[arg-type]
+            self.pipeline = PanoThermPipeline(
+                config, rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle
+            )
+            self.outputs = RunOutputs(
+                config.outputs,
+                zones=self.pipeline.zone_monitor.zones,
+                vehicle=vehicle,
+                frame_rate_hz=rate,
+                rerun=rerun,
+            )
+        except BaseException:
+            self._close_sources()
+            raise
+        self.live = live
+
+    def _close_sources(self) -> None:
+        for s in getattr(self, "sources", {}).values():
+            s.close()
+
+    def run(
+        self,
+        *,
+        max_sets: int | None = None,
+        progress: Callable[[PipelineResult], None] | None = None,
+    ) -> RunSummary:
+        """Process frame sets until the sources end (or ``max_sets``); close everything.
+
+        Parameters
+        ----------
+        max_sets : int, optional
+            Stop after this many frame sets (live sources run until interrupted otherwise).
+        progress : callable, optional
+            Called with each :class:`PipelineResult` (e.g. to advance a progress bar or show
+            zone alerts).
+        """
+        start = time.perf_counter()
+        cfg = self.config.sync
+        events: list[ZoneEvent] = []
+        if self.live:
+            sync: LiveSynchronizer | OfflineSynchronizer = LiveSynchronizer(
+                self.sources, camera_rate_hz=cfg.rate_hz, stale_periods=cfg.stale_periods
+            )
+            stream = sync.run(cfg.rate_hz, max_sets=max_sets)
+        else:
+            tolerance = cfg.tolerance_s or OFFLINE_TOLERANCE_PERIODS / cfg.rate_hz
+            sync = OfflineSynchronizer(
+                self.sources,
+                rate_hz=cfg.rate_hz,
+                tolerance_s=tolerance,
+                stale_periods=cfg.stale_periods,
+            )
+            stream = iter(sync)
+        notes = list(self.notes)
+        try:
+            for count, frame_set in enumerate(stream, start=1):
+                result = self.pipeline.process(frame_set)
+                self.outputs.write(result)
+                events.extend(result.events)
+                if progress is not None:
+                    progress(result)
+                if max_sets is not None and count >= max_sets:
+                    break
+        except KeyboardInterrupt:  # Ctrl-C ends a live run: close the files, report
+            notes.append("interrupted (Ctrl-C): the outputs hold every frame set until then")
+        finally:
+            if isinstance(sync, LiveSynchronizer):
+                sync.stop()
+            else:
+                self._close_sources()
+            written = self.outputs.close()
+        unreadable = [item for rec in self.recordings for item in rec.skipped]
+        unreadable = list(dict.fromkeys(unreadable))
+        return RunSummary(
+            self.pipeline.stats(),
+            sync.stats(),
+            written,
+            events,
+            unreadable,
+            time.perf_counter() - start,
+            dict(self.outputs.timings_s),
+            notes,
+        )
+
+
+def run_config(
+    config: PanoThermConfig,
+    *,
+    rerun: Path | None = None,
+    max_sets: int | None = None,
+    progress: Callable[[PipelineResult], None] | None = None,
+) -> RunSummary:
+    """Build a :class:`PanoThermRun` (every check first) and run it."""
+    return PanoThermRun(config, rerun=rerun).run(max_sets=max_sets, progress=progress)

@@ -1,0 +1,533 @@
+"""Intrinsic calibration of one thermal camera from board views.
+
+Models
+------
+``radtan5``
+    OpenCV's ``k1 k2 p1 p2 k3`` (``cv2.calibrateCamera``). A 105° lens with k1 ≈ −0.4 is far
+    from OpenCV's distortion-free initialisation, so the solve is staged: first k1, k2 only
+    (tangential and k3 fixed at zero), then every coefficient from that guess; the direct
+    solve is tried too and the lower RMS wins.
+``rational8``
+    ``CALIB_RATIONAL_MODEL`` (k1…k6, p1, p2), started from the radtan5 solution.
+``fisheye``
+    ``cv2.fisheye.calibrate`` with ``CALIB_RECOMPUTE_EXTRINSIC | CALIB_FIX_SKEW``, started
+    from the radtan5 focal length and principal point.
+
+Robustness: views are dropped one at a time while the worst per-view RMS is an outlier
+(above :data:`OUTLIER_FACTOR` × the median and :data:`OUTLIER_FLOOR_PX`), and single points
+with a reprojection error above :data:`POINT_OUTLIER_FACTOR` × the overall RMS (and 1 px)
+are dropped from their view. Uncertainties are the standard deviations of the intrinsics
+from ``cv2.calibrateCameraExtended`` (pinhole models) or, for fisheye, from the Jacobian of
+all reprojections (``cv2.fisheye.projectPoints``): ``σ² (JᵀJ)⁻¹`` with
+``σ² = Σr² / (2N − P)``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections import Counter
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+from thermokit._errors import CalibrationError, InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.calib._detection import BoardDetection, Rejection
+from thermokit.calib._refine import refine_intrinsics
+from thermokit.calib._views import detect_views
+from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, save
+from thermokit.geometry import transform_from_rvec_tvec
+from thermokit.thermal import ThermalFrame
+
+MODELS = ("radtan5", "rational8", "fisheye")
+#: Fewest views a calibration accepts (each view adds 6 unknowns of its own).
+MIN_VIEWS = 6
+#: Fewer views than this gives a warning (poorly constrained distortion).
+RECOMMENDED_VIEWS = 15
+OUTLIER_FACTOR = 3.0
+OUTLIER_FLOOR_PX = 0.3
+POINT_OUTLIER_FACTOR = 5.0
+MAX_OUTLIER_FRACTION = 0.3
+#: Coverage of the image (fraction of a 8 × 6 grid of cells holding board points) below
+#: which the result carries a warning.
+MIN_COVERAGE = 0.5
+COVERAGE_GRID = (8, 6)
+#: A distortion coefficient with a larger standard deviation is not determined.
+MAX_COEFF_STD = 1.0
+_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
+_FOCAL_STARTS = (0.4, 0.6, 0.8, 1.0, 1.3)  # × image width
+_PARAM_NAMES = {
+    "radtan5": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
+    "rational8": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+    "fisheye": ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"),
+}
+
+
+@dataclass(frozen=True, eq=False)
+class IntrinsicsResult:
+    """A calibrated camera and everything needed to judge it.
+
+    Attributes
+    ----------
+    camera : the calibrated camera (K, distortion, resolution).
+    model : ``radtan5``, ``rational8`` or ``fisheye``.
+    board : the board used.
+    rms_px : RMS reprojection error over all points used, pixels (OpenCV's definition:
+        ``sqrt(Σ |uv − uv_reprojected|² / N)``).
+    views : the views used, in input order.
+    per_view_rms_px : (V,) float64 RMS reprojection error of each used view, pixels.
+    cam_from_board : (V,) list of (4, 4) float64 board poses (board → camera frame).
+    point_masks : (V,) list of (N,) bool, the points of each view that were used.
+    std : standard deviation of each intrinsic parameter (``fx``, ``fy``, ``cx``, ``cy`` in
+        pixels, distortion coefficients dimensionless).
+    rejected : frames that gave no usable view, and views dropped as outliers, with reasons.
+    coverage : fraction of the image's 8 × 6 cells that hold at least one used point.
+    warnings : why the result may be unreliable (empty when it is not).
+    view_sigma_px : (V,) float64 each view's point-location noise as estimated by the
+        weighted refinement, pixels (None without it).
+    """
+
+    camera: PinholeCamera
+    model: str
+    board: BoardSpec
+    rms_px: float
+    views: list[BoardDetection]
+    per_view_rms_px: np.ndarray
+    cam_from_board: list[np.ndarray]
+    point_masks: list[np.ndarray]
+    std: dict[str, float]
+    rejected: list[Rejection] = field(default_factory=list)
+    coverage: float = 0.0
+    warnings: list[str] = field(default_factory=list)
+    view_sigma_px: np.ndarray | None = None
+
+    @property
+    def reliable(self) -> bool:
+        """No warnings."""
+        return not self.warnings
+
+    def metadata(self) -> dict[str, float | int | str]:
+        """Scalars for the calibration file."""
+        return {
+            "model": self.model,
+            "board": str(self.board),
+            "rms_px": self.rms_px,
+            "views_used": len(self.views),
+            "views_rejected": len(self.rejected),
+            "coverage": self.coverage,
+            "reliable": self.reliable,
+            **{f"std_{k}": v for k, v in self.std.items()},
+        }
+
+    def save(self, path: str | Path, *, camera_id: str | None = None) -> Path:
+        """Write the camera as thermokit calibration YAML with the metadata above."""
+        return save(self.camera, path, camera_id=camera_id, metadata=self.metadata())
+
+
+# ------------------------------------------------------------------------------- solvers
+@dataclass
+class _Solution:
+    k: np.ndarray
+    dist: np.ndarray
+    rvecs: list[np.ndarray]
+    tvecs: list[np.ndarray]
+    rms: float
+    std: np.ndarray | None = None
+
+
+def _as_cv(obj: list[np.ndarray], img: list[np.ndarray], fisheye: bool):
+    if fisheye:
+        return ([o.reshape(1, -1, 3).astype(np.float64) for o in obj],
+                [i.reshape(1, -1, 2).astype(np.float64) for i in img])  # fmt: skip
+    return ([o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img])
+
+
+def _pinhole(obj, img, size, flags, k=None, dist=None, extended=False) -> _Solution:
+    o, i = _as_cv(obj, img, False)
+    k0 = np.eye(3) if k is None else k.copy()
+    n_dist = 8 if flags & cv2.CALIB_RATIONAL_MODEL else 5  # OpenCV returns 14 (zeros after)
+    d0 = np.zeros(n_dist) if dist is None else dist[:n_dist].copy()
+    if extended:
+        rms, k1, d1, rv, tv, std, _, _ = cv2.calibrateCameraExtended(
+            o, i, size, k0, d0, flags=flags, criteria=_CRITERIA
+        )
+        return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms), std.ravel())
+    rms, k1, d1, rv, tv = cv2.calibrateCamera(o, i, size, k0, d0, flags=flags, criteria=_CRITERIA)
+    return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms))
+
+
+def _staged(obj, img, size, k0: np.ndarray | None) -> _Solution:
+    """k1, k2 first (tangential and k3 at zero), then every radtan5 coefficient."""
+    flags = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
+    if k0 is not None:
+        flags |= cv2.CALIB_USE_INTRINSIC_GUESS
+    first = _pinhole(obj, img, size, flags, k0, np.zeros(5))
+    return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, first.k, first.dist)
+
+
+def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
+    """radtan5 from a guess, or multi-start: OpenCV's own initialisation (direct and staged)
+    and staged solves from focal lengths of 0.4 … 1.3 × the image width (wide-angle thermal
+    lenses sit far from OpenCV's distortion-free start and a single start can end in a
+    false minimum with k1 too negative); the lowest RMS wins."""
+    if guess is not None:
+        return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, guess.k, guess.dist[:5])
+    w, h = size
+    candidates = []
+    starts: list[np.ndarray | None] = [None]
+    for f_rel in _FOCAL_STARTS:
+        starts.append(np.array([[f_rel * w, 0, (w - 1) / 2], [0, f_rel * w, (h - 1) / 2],
+                                [0, 0, 1.0]]))  # fmt: skip
+    for k0 in starts:
+        try:
+            candidates.append(_staged(obj, img, size, k0))
+        except cv2.error:
+            continue
+    with contextlib.suppress(cv2.error):
+        candidates.append(_pinhole(obj, img, size, 0))
+    if not candidates:
+        raise cv2.error("every start of the radtan5 calibration failed")
+    return min(candidates, key=lambda c: c.rms)
+
+
+def _rational8(obj, img, size, guess: _Solution | None) -> _Solution:
+    if guess is None or len(guess.dist) < 8:
+        base = _radtan5(obj, img, size, None) if guess is None else guess
+        dist = np.zeros(8)
+        dist[: min(5, len(base.dist))] = base.dist[:5]
+        guess = _Solution(base.k, dist, base.rvecs, base.tvecs, base.rms)
+    flags = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_USE_INTRINSIC_GUESS
+    return _pinhole(obj, img, size, flags, guess.k, guess.dist[:8])
+
+
+def _fisheye(obj, img, size, guess: _Solution | None) -> _Solution:
+    if guess is None or len(guess.dist) != 4:
+        base = _radtan5(obj, img, size, None) if guess is None else guess
+        guess = _Solution(base.k, np.zeros(4), base.rvecs, base.tvecs, base.rms)
+    o, i = _as_cv(obj, img, True)
+    flags = (cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
+             | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS)  # fmt: skip
+    rms, k, d, rv, tv = cv2.fisheye.calibrate(
+        o, i, size, guess.k.copy(), guess.dist.reshape(4, 1).copy(), flags=flags,
+        criteria=_CRITERIA,
+    )  # fmt: skip
+    return _Solution(k, d.ravel(), list(rv), list(tv), float(rms))
+
+
+_SOLVERS = {"radtan5": _radtan5, "rational8": _rational8, "fisheye": _fisheye}
+
+
+def _reproject(model: str, sol: _Solution, obj: np.ndarray, view: int) -> np.ndarray:
+    if model == "fisheye":
+        uv, _ = cv2.fisheye.projectPoints(
+            obj.reshape(1, -1, 3), sol.rvecs[view].reshape(1, 1, 3),
+            sol.tvecs[view].reshape(1, 1, 3), sol.k, sol.dist,
+        )  # fmt: skip
+    else:
+        uv, _ = cv2.projectPoints(obj, sol.rvecs[view], sol.tvecs[view], sol.k, sol.dist)
+    return uv.reshape(-1, 2)
+
+
+def _errors(model: str, sol: _Solution, obj, img) -> list[np.ndarray]:
+    """Per view: (N,) reprojection error norms, pixels."""
+    return [np.linalg.norm(_reproject(model, sol, o, v) - i, axis=1)
+            for v, (o, i) in enumerate(zip(obj, img, strict=True))]  # fmt: skip
+
+
+def _fisheye_std(sol: _Solution, obj, img) -> np.ndarray:
+    """Standard deviations of fx, fy, cx, cy, k1…k4 from the full reprojection Jacobian."""
+    n_views = len(obj)
+    n_par = 8 + 6 * n_views
+    rows, res = [], []
+    for v in range(n_views):
+        uv, jac = cv2.fisheye.projectPoints(
+            obj[v].reshape(1, -1, 3), sol.rvecs[v].reshape(1, 1, 3),
+            sol.tvecs[v].reshape(1, 1, 3), sol.k, sol.dist,
+        )  # fmt: skip
+        # jacobian columns: fx, fy, cx, cy, k1..k4, rvec (3), tvec (3), alpha
+        block = np.zeros((jac.shape[0], n_par))
+        block[:, :8] = jac[:, :8]
+        block[:, 8 + 6 * v : 14 + 6 * v] = jac[:, 8:14]
+        rows.append(block)
+        res.append((uv.reshape(-1, 2) - img[v]).ravel())
+    jmat, r = np.vstack(rows), np.concatenate(res)
+    dof = max(len(r) - n_par, 1)
+    sigma2 = float(r @ r) / dof
+    try:
+        cov = np.linalg.inv(jmat.T @ jmat) * sigma2
+    except np.linalg.LinAlgError:
+        return np.full(8, np.inf)
+    return np.sqrt(np.clip(np.diag(cov)[:8], 0.0, None))
+
+
+def _camera(model: str, sol: _Solution, size: tuple[int, int]) -> PinholeCamera:
+    k = sol.k.copy()
+    k[0, 1] = 0.0  # zero skew (fisheye: CALIB_FIX_SKEW keeps it 0)
+    dist = FisheyeDistortion(sol.dist[:4]) if model == "fisheye" else RadTanDistortion(sol.dist)
+    return PinholeCamera(k, size, dist)
+
+
+def _coverage(views: list[BoardDetection], masks: list[np.ndarray], size) -> float:
+    w, h = size
+    cols, rows = COVERAGE_GRID
+    pts = np.concatenate([v.image_points[m] for v, m in zip(views, masks, strict=True)])
+    ci = np.clip((pts[:, 0] + 0.5) / w * cols, 0, cols - 1).astype(int)
+    ri = np.clip((pts[:, 1] + 0.5) / h * rows, 0, rows - 1).astype(int)
+    return len(set(zip(ci.tolist(), ri.tolist(), strict=True))) / (cols * rows)
+
+
+# --------------------------------------------------------------------------- public API
+def _split_resolutions(
+    detections: Sequence[BoardDetection], resolution_wh: tuple[int, int] | None
+) -> tuple[list[BoardDetection], list[Rejection], tuple[int, int]]:
+    counts = Counter(d.resolution_wh for d in detections)
+    size = resolution_wh or counts.most_common(1)[0][0]
+    keep = [d for d in detections if d.resolution_wh == size]
+    others = [
+        Rejection(d.source, f"resolution {d.resolution_wh[0]}×{d.resolution_wh[1]} differs "
+                  f"from the {size[0]}×{size[1]} of the other views (mixed cameras?)")
+        for d in detections if d.resolution_wh != size
+    ]  # fmt: skip
+    return keep, others, size
+
+
+def _too_few(n_usable: int, n_total: int, rejected: Sequence[Rejection], board: BoardSpec,
+             min_views: int) -> CalibrationError:  # fmt: skip
+    reasons = Counter(r.reason.split(": ", 1)[-1].split(" (")[0].split(" [")[0] for r in rejected)
+    top = "; ".join(f"{n}× {why}" for why, n in reasons.most_common(3))
+    return CalibrationError(
+        f"only {n_usable} usable board view(s) in {n_total} frame(s), need at least "
+        f"{min_views}: check the board spec {board} (cols × rows = "
+        f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows), the "
+        "polarity (warm features on a cool board or the inverse; try --polarity) and that the "
+        "board is heated / backlit enough to show contrast"
+        + (f". Rejections: {top}" if top else "")
+    )
+
+
+def calibrate_detections(
+    detections: Sequence[BoardDetection],
+    model: str = "radtan5",
+    *,
+    rejected: Sequence[Rejection] = (),
+    resolution_wh: tuple[int, int] | None = None,
+    min_views: int = MIN_VIEWS,
+    reject_outliers: bool = True,
+    weighted: bool = True,
+    n_frames: int | None = None,
+) -> IntrinsicsResult:
+    """Calibrate one camera from validated board views (see the module docstring).
+
+    Parameters
+    ----------
+    detections : views of one board (e.g. from :func:`detect_views`).
+    model : ``radtan5``, ``rational8`` or ``fisheye``.
+    rejected : rejections from detection, carried into the result.
+    resolution_wh : the camera's resolution (default: the most common among the views;
+        views of another resolution are rejected).
+    min_views : fewest usable views accepted.
+    reject_outliers : drop outlier views and points (see the module docstring).
+    weighted : finish with the weighted refinement of :mod:`._refine` (each view weighted by
+        its own noise level, uncertainties from its Jacobian); ``False`` keeps OpenCV's
+        equally weighted solution and its standard deviations.
+    n_frames : how many frames the views came from (for messages; default: views +
+        rejections).
+
+    Raises
+    ------
+    CalibrationError
+        Fewer than ``min_views`` usable views (the message says how many, and what to
+        check), or the optimisation failed.
+    InvalidInputError
+        Unknown model, or views of different boards.
+    """
+    if model not in MODELS:
+        raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+    rejected = list(rejected)
+    n_total = n_frames if n_frames is not None else len(detections) + len(rejected)
+    if not detections:
+        raise _too_few_board(rejected, n_total, min_views)
+    boards = {d.board for d in detections}
+    if len(boards) > 1:
+        raise InvalidInputError(f"views of different boards: {', '.join(map(str, boards))}")
+    board = boards.pop()
+    views, others, size = _split_resolutions(detections, resolution_wh)
+    rejected += others
+    if len(views) < min_views:
+        raise _too_few(len(views), n_total, rejected, board, min_views)
+    obj_all = [v.object_points for v in views]
+    img_all = [v.image_points for v in views]
+    masks = [np.ones(len(v), dtype=bool) for v in views]
+    active = list(range(len(views)))
+    solver = _SOLVERS[model]
+
+    def solve(guess: _Solution | None) -> _Solution:
+        obj = [obj_all[k][masks[k]] for k in active]
+        img = [img_all[k][masks[k]] for k in active]
+        try:
+            return solver(obj, img, size, guess)
+        except cv2.error as exc:
+            raise CalibrationError(
+                f"the {model} optimisation failed on {len(active)} views ({exc.err}): check "
+                "that the views are not all taken from the same direction, or try "
+                "another --model"
+            ) from None
+
+    sol = solve(None)
+    if reject_outliers:
+        max_drop = int(MAX_OUTLIER_FRACTION * len(active))
+        dropped = 0
+        while True:
+            obj = [obj_all[k][masks[k]] for k in active]
+            img = [img_all[k][masks[k]] for k in active]
+            errs = _errors(model, sol, obj, img)
+            # single bad points (a clutter blob, a half-occluded circle) inside good views;
+            # the limit comes from the median error, which one bad view cannot inflate
+            typical = 1.4826 * float(np.median(np.concatenate(errs))) / np.sqrt(np.log(4.0))
+            point_limit = max(POINT_OUTLIER_FACTOR * typical, 1.0)
+            changed = False
+            for pos, k in enumerate(active):
+                idx = np.nonzero(masks[k])[0]
+                bad = idx[errs[pos] > point_limit]
+                if len(bad) and masks[k].sum() - len(bad) >= 0.8 * len(masks[k]):
+                    masks[k][bad] = False
+                    changed = True
+            if changed:
+                sol = solve(sol)
+                continue
+            view_rms = np.array([np.sqrt(np.mean(e**2)) for e in errs])
+            worst = int(np.argmax(view_rms))
+            limit = max(OUTLIER_FACTOR * float(np.median(view_rms)), OUTLIER_FLOOR_PX)
+            if view_rms[worst] > limit and dropped < max_drop and len(active) > min_views:
+                k = active.pop(worst)
+                rejected.append(Rejection(
+                    views[k].source or f"view {k}",
+                    f"outlier view: RMS reprojection error {view_rms[worst]:.2f} px > "
+                    f"{limit:.2f} px ({OUTLIER_FACTOR:g}× the median view)",
+                ))  # fmt: skip
+                dropped += 1
+                sol = solve(sol)
+                continue
+            break
+    obj = [obj_all[k][masks[k]] for k in active]
+    img = [img_all[k][masks[k]] for k in active]
+    sigma = None
+    if weighted:
+        ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
+                                fisheye=model == "fisheye")  # fmt: skip
+        sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
+        std, sigma = ref.std_intrinsics, ref.sigma_px
+    elif model == "fisheye":
+        std = _fisheye_std(sol, obj, img)
+    else:
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | (
+            cv2.CALIB_RATIONAL_MODEL if model == "rational8" else 0
+        )
+        sol = _pinhole(obj, img, size, flags, sol.k, sol.dist, extended=True)
+        std = sol.std
+    names = _PARAM_NAMES[model]
+    std_map = {n: float(s) for n, s in zip(names, np.ravel(std)[: len(names)], strict=False)}
+    errs = _errors(model, sol, obj, img)
+    per_view = np.array([np.sqrt(np.mean(e**2)) for e in errs])
+    rms = float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
+    camera = _camera(model, sol, size)
+    used = [views[k] for k in active]
+    used_masks = [masks[k] for k in active]
+    poses = [transform_from_rvec_tvec(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)]
+    coverage = _coverage(used, used_masks, size)
+    warnings = _warnings(len(used), coverage, std_map, camera, rms)
+    return IntrinsicsResult(camera, model, board, rms, used, per_view, poses, used_masks, std_map,
+                            rejected, coverage, warnings, sigma)  # fmt: skip
+
+
+def _too_few_board(rejected: Sequence[Rejection], n_total: int, min_views: int) -> CalibrationError:
+    reasons = Counter(r.reason.split(": ", 1)[-1].split(" (")[0].split(" [")[0] for r in rejected)
+    top = "; ".join(f"{n}× {why}" for why, n in reasons.most_common(3))
+    return CalibrationError(
+        f"no usable board view in {n_total} frame(s), need at least {min_views}: check the "
+        "board spec (cols × rows = points, or inner corners for chess, per row × rows), the "
+        "polarity (try --polarity) and that the board is heated / backlit enough to show "
+        "contrast" + (f". Rejections: {top}" if top else "")
+    )
+
+
+def _warnings(n_views: int, coverage: float, std: dict[str, float], camera: PinholeCamera,
+              rms: float) -> list[str]:  # fmt: skip
+    out = []
+    if n_views < RECOMMENDED_VIEWS:
+        out.append(
+            f"only {n_views} views used (recommended ≥ {RECOMMENDED_VIEWS}): the distortion "
+            "may be poorly constrained"
+        )
+    if coverage < MIN_COVERAGE:
+        out.append(
+            f"board points cover only {100 * coverage:.0f} % of the image: add views with the "
+            "board near the edges and corners, where distortion is strongest"
+        )
+    rel_f = max(std.get("fx", 0.0) / camera.fx, std.get("fy", 0.0) / camera.fy)
+    if not rel_f <= 0.005:
+        out.append(f"focal length uncertainty {100 * rel_f:.2f} % (> 0.5 %)")
+    c_std = max(std.get("cx", 0.0), std.get("cy", 0.0))
+    if not c_std <= 2.0:
+        out.append(f"principal point uncertainty {c_std:.1f} px (> 2 px)")
+    if rms > 0.5:
+        out.append(f"RMS reprojection error {rms:.2f} px (> 0.5 px): blurred or noisy views?")
+    loose = {k: v for k, v in std.items() if k[0] in "kps" and not v <= MAX_COEFF_STD}
+    if loose:
+        worst = max(loose, key=lambda k: loose[k])
+        out.append(
+            f"distortion coefficients ill-determined (σ({worst}) = {loose[worst]:.3g}): the "
+            "model has more freedom than the views constrain — use radtan5 or add views"
+        )
+    return out
+
+
+def calibrate_intrinsics(
+    images: Sequence[np.ndarray | ThermalFrame],
+    board: BoardSpec | str,
+    model: str = "radtan5",
+    *,
+    names: Sequence[str] | None = None,
+    polarity: str = "auto",
+    min_views: int = MIN_VIEWS,
+    reject_outliers: bool = True,
+    workers: int = 1,
+    progress: Callable[[int, int], None] | None = None,
+) -> IntrinsicsResult:
+    """Detect the board in every image and calibrate the camera.
+
+    Parameters
+    ----------
+    images : (H, W) uint16 / uint8 / float frames or :class:`ThermalFrame` s of one camera.
+        Frames without a (valid) board, constant or NUC frames and frames of another
+        resolution are skipped and listed in :attr:`IntrinsicsResult.rejected`.
+    board : the board (``BoardSpec`` or its text, e.g. ``"acircles:4x11:30mm"``).
+    model : ``radtan5``, ``rational8`` or ``fisheye``.
+    names : a label per image for reports (default ``image 0``, ``image 1`` …).
+    polarity : ``auto``, ``normal`` or ``inverted`` (see :func:`detect_board`).
+    min_views : fewest usable views accepted.
+    reject_outliers : drop outlier views and points.
+    workers : threads for detection.
+    progress : called as ``progress(done, total)`` after each image.
+
+    Raises
+    ------
+    CalibrationError
+        Fewer than ``min_views`` usable views: the message says how many were found and
+        what to check (board spec, polarity, heating).
+    """
+    spec = board if isinstance(board, BoardSpec) else BoardSpec.parse(board)
+    if model not in MODELS:
+        raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+    detections, rejected = detect_views(
+        images, spec, names=names, polarity=polarity, workers=workers, progress=progress
+    )
+    if len(detections) < min_views:
+        raise _too_few(len(detections), len(images), rejected, spec, min_views)
+    return calibrate_detections(
+        detections, model, rejected=rejected, min_views=min_views,
+        reject_outliers=reject_outliers, n_frames=len(images),
+    )  # fmt: skip

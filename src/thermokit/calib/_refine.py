@@ -1,0 +1,149 @@
+"""Weighted refinement of an intrinsic calibration (bundle adjustment over all views).
+
+``cv2.calibrateCamera`` weighs every point equally. On thermal data the views differ a lot
+in how precisely their points are located: a board at 0.5 m has 8-px circles located to
+0.02 px, the same board at 2 m, or at the edge of a 105° lens, has 2-px spots located to
+0.1–0.3 px, with errors that are correlated within the view. Equal weights let the many
+small, imprecise views pull the focal length and distortion. This refinement starts from
+OpenCV's solution and minimises ``Σ_v Σ_i |r_vi|² / σ_v²`` over the intrinsics and all
+board poses, where ``σ_v`` is each view's own noise level, re-estimated from its residuals
+(variance-component estimation, two rounds). Projections and analytic Jacobians come from
+``cv2.projectPoints`` / ``cv2.fisheye.projectPoints``; scipy's ``least_squares`` solves with
+a sparse Jacobian (each view's residuals depend on the intrinsics and its own pose only).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import csr_matrix
+
+#: Floor of the per-view noise estimate, pixels (keeps a perfect view from dominating).
+SIGMA_FLOOR_PX = 0.02
+_ROUNDS = 2
+
+
+@dataclass
+class Refined:
+    """Refined intrinsics and poses with their uncertainty."""
+
+    k: np.ndarray  # (3, 3)
+    dist: np.ndarray  # (D,)
+    rvecs: list[np.ndarray]
+    tvecs: list[np.ndarray]
+    sigma_px: np.ndarray  # (V,) per-view noise estimates
+    std_intrinsics: np.ndarray  # (4 + D,) fx, fy, cx, cy, dist…
+
+
+def _unpack(x: np.ndarray, n_dist: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    k = np.array([[x[0], 0.0, x[2]], [0.0, x[1], x[3]], [0.0, 0.0, 1.0]])
+    dist = x[4 : 4 + n_dist]
+    return k, dist, x[4 + n_dist :].reshape(-1, 6)
+
+
+def _project(fisheye: bool, obj: np.ndarray, pose: np.ndarray, k: np.ndarray, dist: np.ndarray):
+    """(N, 2) pixels and the (2N, 4 + D + 6) Jacobian in the order intrinsics, rvec, tvec."""
+    if fisheye:
+        uv, jac = cv2.fisheye.projectPoints(
+            obj.reshape(1, -1, 3), pose[:3].reshape(1, 1, 3), pose[3:].reshape(1, 1, 3), k, dist
+        )
+        # fisheye columns: fx, fy, cx, cy, k1..k4, rvec, tvec, alpha
+        return uv.reshape(-1, 2), np.hstack([jac[:, :8], jac[:, 8:14]])
+    uv, jac = cv2.projectPoints(obj, pose[:3], pose[3:], k, dist)
+    # pinhole columns: rvec, tvec, fx, fy, cx, cy, dist…
+    return uv.reshape(-1, 2), np.hstack([jac[:, 6:], jac[:, :6]])
+
+
+def refine_intrinsics(
+    obj: list[np.ndarray],
+    img: list[np.ndarray],
+    k: np.ndarray,
+    dist: np.ndarray,
+    rvecs: list[np.ndarray],
+    tvecs: list[np.ndarray],
+    *,
+    fisheye: bool,
+) -> Refined:
+    """Weighted bundle adjustment of a calibration (see the module docstring).
+
+    Parameters
+    ----------
+    obj, img : per view, (N_v, 3) object points (metres, board frame) and (N_v, 2) pixels.
+    k, dist : OpenCV's solution (zero skew); rvecs, tvecs : its board poses.
+    fisheye : ``cv2.fisheye`` model (4 coefficients) instead of OpenCV's pinhole model.
+
+    Returns
+    -------
+    Refined
+    """
+    n_dist = len(dist)
+    n_int = 4 + n_dist
+    n_views = len(obj)
+    x0 = np.concatenate(
+        [[k[0, 0], k[1, 1], k[0, 2], k[1, 2]], np.ravel(dist)]
+        + [np.r_[np.ravel(r), np.ravel(t)] for r, t in zip(rvecs, tvecs, strict=True)]
+    )
+    sizes = np.array([2 * len(o) for o in obj])
+    offsets = np.r_[0, np.cumsum(sizes)]
+    obj64 = [np.ascontiguousarray(o, dtype=np.float64) for o in obj]
+    img64 = [np.asarray(i, dtype=np.float64) for i in img]
+
+    def evaluate(x: np.ndarray, jacobian: bool):
+        kk, dd, poses = _unpack(x, n_dist)
+        res, blocks = [], []
+        for v in range(n_views):
+            uv, jac = _project(fisheye, obj64[v], poses[v], kk, dd)
+            res.append((uv - img64[v]).ravel())
+            blocks.append(jac)
+        return res, blocks
+
+    def weighted(sigma: np.ndarray):
+        def fun(x: np.ndarray) -> np.ndarray:
+            res, _ = evaluate(x, False)
+            return np.concatenate([r / s for r, s in zip(res, sigma, strict=True)])
+
+        def jac(x: np.ndarray) -> csr_matrix:
+            _, blocks = evaluate(x, True)
+            data, rows, cols = [], [], []
+            for v, block in enumerate(blocks):
+                b = block / sigma[v]
+                r0 = offsets[v]
+                rr = np.arange(r0, r0 + sizes[v])
+                cc = np.r_[np.arange(n_int), n_int + 6 * v + np.arange(6)]
+                data.append(b.ravel())
+                rows.append(np.repeat(rr, len(cc)))
+                cols.append(np.tile(cc, len(rr)))
+            return csr_matrix(
+                (np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                shape=(offsets[-1], len(x0)),
+            )
+
+        return fun, jac
+
+    x = x0.copy()
+    sigma = np.ones(n_views)
+    for _ in range(_ROUNDS + 1):
+        res, _ = evaluate(x, False)
+        ssr = np.array([float(r @ r) for r in res])
+        dof = np.maximum(sizes - 6 - n_int / n_views, 1.0)
+        sigma = np.maximum(np.sqrt(ssr / dof), SIGMA_FLOOR_PX)
+        fun, jac = weighted(sigma)
+        fit = least_squares(fun, x, jac=jac, method="trf", x_scale="jac", ftol=1e-12,
+                            xtol=1e-12, gtol=1e-12, max_nfev=50)  # fmt: skip
+        x = fit.x
+    # uncertainty: (Jᵀ W J)⁻¹ with W from the final σ_v, scaled by the reduced χ²
+    fun, jac = weighted(sigma)
+    jm = jac(x).toarray()
+    r = fun(x)
+    chi2 = float(r @ r) / max(len(r) - len(x), 1)
+    try:
+        cov = np.linalg.inv(jm.T @ jm) * chi2
+        std = np.sqrt(np.clip(np.diag(cov)[:n_int], 0.0, None))
+    except np.linalg.LinAlgError:
+        std = np.full(n_int, np.inf)
+    kk, dd, poses = _unpack(x, n_dist)
+    return Refined(kk, dd.copy(), [p[:3].copy() for p in poses], [p[3:].copy() for p in poses],
+                   sigma, std)  # fmt: skip

@@ -1,0 +1,494 @@
+"""Extrinsic calibration of a camera rig (e.g. the 360° PanoTherm ring) from board views.
+
+Input: synchronised *instants*, each a mapping camera id → view of the same board pose (a
+:class:`BoardDetection`, or anything with ``image_points`` (N, 2) pixels in board order and a
+``source`` label), the board, and each camera's intrinsics (fixed here).
+
+1. **PnP per view**: every detection gives ``cam_from_board`` (``cv2.solvePnP`` with IPPE on
+   the detection's undistorted, normalised coordinates — any lens model — refined by LM).
+2. **Pairwise**: for each pair of cameras that saw the board at the same instants,
+   ``cam_a_from_cam_b = cam_a_from_board · board_from_cam_b`` per instant, robustly averaged
+   (outlier instants removed by their rotation / translation distance to the median).
+3. **Initial rig**: a spanning tree of the pair graph (most shared views first) from the
+   reference camera. **Loop closure before**: the rotation of the pairwise estimates
+   composed around the ring ``cam0 → cam1 → … → cam0``.
+4. **Joint optimisation**: all camera poses and all board poses at once (scipy
+   ``least_squares``, robust ``soft_l1`` loss, sparse Jacobian via ``jac_sparsity``),
+   minimising the reprojection error of every detection through each camera's full lens
+   model; each detection is weighted by its own noise level (re-estimated from its
+   residuals, two rounds). The joint solution describes every camera by one pose, so its
+   composition around the ring is the identity *by construction*
+   (:attr:`RigResult.loop_closure_after_rad` ≈ 1e-16 checks just that); how much each
+   overlap had to give way to close the ring is :attr:`RigResult.edge_disagreement_rad`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import cv2
+import numpy as np
+from scipy.optimize import least_squares
+from scipy.sparse import lil_matrix
+from scipy.spatial.transform import Rotation
+
+from thermokit._errors import CalibrationError, InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.calib._detection import Rejection
+from thermokit.calib._intrinsics import IntrinsicsResult
+from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
+from thermokit.camera import PinholeCamera, Rig, save
+from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
+
+MIN_SHARED_VIEWS = 1
+#: An overlap with fewer shared views gives a warning.
+FEW_SHARED_VIEWS = 5
+_PNP_MAX_RMS_PX = 2.0
+_ROUNDS = 2
+_SIGMA_FLOOR_PX = 0.03
+_LOSS_SCALE = 3.0  # soft_l1 scale, in units of each detection's σ
+
+
+@dataclass(frozen=True)
+class PairEstimate:
+    """Pairwise estimate of one overlap: ``cam_a_from_cam_b`` from ``n_views`` instants."""
+
+    cam_a: str
+    cam_b: str
+    cam_a_from_cam_b: np.ndarray
+    n_views: int
+    rotation_spread_deg: float  # RMS rotation distance of the instants to the average
+    translation_spread_m: float
+
+
+@dataclass(frozen=True, eq=False)
+class RigResult:
+    """A calibrated rig and how well it closes.
+
+    Attributes
+    ----------
+    rig : cameras (the fixed intrinsics) and ``rig_from_cam``; the rig frame is the
+        reference camera's frame unless ``rig_from_reference`` was given.
+    reference : the camera whose frame defines the rig frame.
+    pairs : the pairwise estimates, keyed ``(cam_a, cam_b)``.
+    pair_views : shared instants per pair, keyed ``"cam_a+cam_b"`` (rig order).
+    pairwise_from_pnp : per pair ``"cam_a+cam_b"``, the pairwise estimate ``cam_a_from_cam_b``
+        (4, 4) from averaged PnP poses (before the joint step).
+    ring : the cameras in ring order.
+    loop_closure_before_rad : rotation angle of the pairwise estimates composed around the
+        ring (None when an overlap of the ring has no shared views).
+    loop_closure_after_rad : the same for the joint solution (identity by construction).
+    edge_disagreement_rad : per ring edge ``"a+b"``, the rotation between the joint solution
+        and that edge's own pairwise estimate (how much the overlap gave way).
+    rms_px : RMS reprojection error of all detections after the joint optimisation, pixels.
+    per_camera_rms_px : the same per camera.
+    per_camera_views : detections per camera used in the joint optimisation.
+    std_rotation_deg, std_translation_m : per camera, the standard deviation of its pose
+        (rotation, translation) from the joint optimisation's Jacobian.
+    instants : instants (board poses) used in the joint optimisation.
+    rejected : detections dropped (failed PnP, outlier instants), with reasons.
+    warnings : why the result may be unreliable.
+    intrinsics : the per-camera intrinsic results, when the rig calibration computed them.
+    """
+
+    rig: Rig
+    reference: str
+    pairs: dict[tuple[str, str], PairEstimate]
+    pair_views: dict[str, int]
+    pairwise_from_pnp: dict[str, np.ndarray]
+    ring: list[str]
+    loop_closure_before_rad: float | None
+    loop_closure_after_rad: float | None
+    edge_disagreement_rad: dict[str, float]
+    rms_px: float
+    per_camera_rms_px: dict[str, float]
+    per_camera_views: dict[str, int]
+    std_rotation_deg: dict[str, float]
+    std_translation_m: dict[str, float]
+    instants: int
+    rejected: list[Rejection] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
+    intrinsics: dict[str, IntrinsicsResult] = field(default_factory=dict)
+
+    @property
+    def loop_closure_before_deg(self) -> float | None:
+        b = self.loop_closure_before_rad
+        return None if b is None else float(np.rad2deg(b))
+
+    @property
+    def loop_closure_after_deg(self) -> float | None:
+        a = self.loop_closure_after_rad
+        return None if a is None else float(np.rad2deg(a))
+
+    def metadata(self) -> dict[str, float | int | str]:
+        out: dict[str, float | int | str] = {
+            "reference": self.reference,
+            "rms_px": self.rms_px,
+            "instants": self.instants,
+            "reliable": not self.warnings,
+        }
+        if self.loop_closure_before_deg is not None:
+            out["loop_closure_before_deg"] = self.loop_closure_before_deg
+        if self.loop_closure_after_deg is not None:
+            out["loop_closure_after_deg"] = self.loop_closure_after_deg
+        return out
+
+    def save(self, path: str | Path) -> Path:
+        """Write the rig as thermokit calibration YAML (``thermokit.camera.load`` reads it)."""
+        return save(self.rig, path, metadata=self.metadata())
+
+
+# ------------------------------------------------------------------------------ helpers
+def _normalised(camera: PinholeCamera, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    rays, valid = camera.unproject(uv, return_valid=True)
+    xy = np.where(valid[:, None], rays[:, :2] / np.where(valid, rays[:, 2], 1.0)[:, None], 0.0)
+    return xy, valid
+
+
+def _pnp(camera: PinholeCamera, obj: np.ndarray, uv: np.ndarray) -> tuple[np.ndarray, float]:
+    """(cam_from_board (4, 4), RMS reprojection error px) — inf RMS when PnP fails."""
+    xy, valid = _normalised(camera, uv)
+    if valid.sum() < 4:
+        return np.eye(4), np.inf
+    o, p = obj[valid].astype(np.float64), xy[valid].astype(np.float64)
+    ok, rvec, tvec = cv2.solvePnP(o, p, np.eye(3), None, flags=cv2.SOLVEPNP_IPPE)
+    if not ok:
+        return np.eye(4), np.inf
+    rvec, tvec = cv2.solvePnPRefineLM(o, p, np.eye(3), None, rvec, tvec)
+    pose = transform_from(Rotation.from_rotvec(rvec.ravel()), tvec.ravel())
+    proj, ok2 = camera.project(obj @ pose[:3, :3].T + pose[:3, 3], return_valid=True)
+    if not ok2.all():
+        return pose, np.inf
+    return pose, float(np.sqrt(np.mean(np.sum((proj - uv) ** 2, axis=1))))
+
+
+def pnp_cam_from_board(
+    camera: PinholeCamera, board: BoardSpec, image_points: np.ndarray
+) -> np.ndarray | None:
+    """Board pose from one view through any lens model.
+
+    ``cv2.solvePnP`` (IPPE, planar) on the view's undistorted, normalised coordinates, refined
+    by ``cv2.solvePnPRefineLM``.
+
+    Parameters
+    ----------
+    camera : the calibrated camera.
+    board : the board seen.
+    image_points : (N, 2) float64 pixels in board order.
+
+    Returns
+    -------
+    cam_from_board : (4, 4) float64, or None when the pose cannot be found or reprojects
+        worse than 2 px RMS.
+    """
+    uv = np.asarray(image_points, dtype=np.float64)
+    if uv.shape != (board.n_points, 2):
+        raise InvalidInputError(
+            f"image_points must have shape ({board.n_points}, 2) for {board}, got {uv.shape}"
+        )
+    pose, rms = _pnp(camera, board.object_points(), uv)
+    return pose if rms <= _PNP_MAX_RMS_PX else None
+
+
+def _average_transforms(mats: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Robust mean of rigid transforms: (mean (4, 4), inlier mask, rot spread °, trans m)."""
+    rots = Rotation.from_matrix(np.array([m[:3, :3] for m in mats]))
+    trans = np.array([m[:3, 3] for m in mats])
+    keep = np.ones(len(mats), dtype=bool)
+    for _ in range(3):
+        centre = rots[keep].mean()
+        t_med = np.median(trans[keep], axis=0)
+        ang = (rots * centre.inv()).magnitude()
+        dist = np.linalg.norm(trans - t_med, axis=1)
+        a_lim = max(3.0 * 1.4826 * np.median(ang[keep]), np.deg2rad(0.05))
+        d_lim = max(3.0 * 1.4826 * np.median(dist[keep]), 5e-4)
+        new = (ang <= a_lim) & (dist <= d_lim)
+        if new.sum() < max(2, len(mats) // 2) or np.array_equal(new, keep):
+            break
+        keep = new
+    centre = rots[keep].mean()
+    mean = transform_from(centre, trans[keep].mean(axis=0))
+    ang = (rots[keep] * centre.inv()).magnitude()
+    spread = np.linalg.norm(trans[keep] - trans[keep].mean(axis=0), axis=1)
+    return (mean, keep, float(np.rad2deg(np.sqrt(np.mean(ang**2)))),
+            float(np.sqrt(np.mean(spread**2))))  # fmt: skip
+
+
+def loop_closure_rad(
+    cam_from_cam: Mapping[tuple[str, str], np.ndarray], ring: Sequence[str]
+) -> float | None:
+    """Rotation angle (radians) of ``ring[0]_from_ring[1] · ring[1]_from_ring[2] · … ·
+    ring[-1]_from_ring[0]``, or None when an edge is missing (``cam_from_cam[(a, b)]`` is
+    ``a_from_b``)."""
+    total = np.eye(4)
+    for k in range(len(ring)):
+        a, b = ring[k], ring[(k + 1) % len(ring)]
+        if (a, b) in cam_from_cam:
+            step = cam_from_cam[(a, b)]
+        elif (b, a) in cam_from_cam:
+            step = invert_transform(cam_from_cam[(b, a)])
+        else:
+            return None
+        total = total @ step
+    return rotation_angle_rad(total)
+
+
+def _pose_vec(m: np.ndarray) -> np.ndarray:
+    return np.r_[Rotation.from_matrix(m[:3, :3]).as_rotvec(), m[:3, 3]]
+
+
+def _mats(vecs: np.ndarray) -> np.ndarray:
+    out = np.tile(np.eye(4), (len(vecs), 1, 1))
+    out[:, :3, :3] = Rotation.from_rotvec(vecs[:, :3]).as_matrix()
+    out[:, :3, 3] = vecs[:, 3:]
+    return out
+
+
+# ---------------------------------------------------------------------------- calibrate
+def _check_inputs(views, cameras) -> list[dict]:
+    if not cameras:
+        raise InvalidInputError("calibrate_rig needs the cameras' intrinsics")
+    out = []
+    for k, inst in enumerate(views):
+        if not isinstance(inst, Mapping):
+            raise InvalidInputError(f"instant {k} is not a mapping camera id → BoardDetection")
+        unknown = set(inst) - set(cameras)
+        if unknown:
+            raise InvalidInputError(
+                f"instant {k} has views of cameras {sorted(unknown)} without intrinsics "
+                f"(cameras: {list(cameras)})"
+            )
+        out.append(dict(inst))
+    return out
+
+
+def calibrate_rig(
+    views: Sequence[Mapping[str, Any]],
+    board: BoardSpec | str,
+    cameras: Mapping[str, PinholeCamera],
+    reference: str | None = None,
+    *,
+    ring: Sequence[str] | None = None,
+    rig_from_reference: np.ndarray | None = None,
+    min_shared_views: int = MIN_SHARED_VIEWS,
+) -> RigResult:
+    """Calibrate the extrinsics of a rig (see the module docstring).
+
+    Parameters
+    ----------
+    views : instants, each a mapping camera id → view of the same board pose (instants seen
+        by one camera only are ignored), e.g. from :func:`detect_instants`.
+    board : the board (``BoardSpec`` or its text).
+    cameras : camera id → calibrated camera (intrinsics, fixed); the order is the ring order.
+    reference : camera whose frame is the rig frame (default: the first camera).
+    ring : ring order for the loop closure (default: the order of ``cameras``).
+    rig_from_reference : (4, 4) pose of the reference camera in the rig frame (default
+        identity: the rig frame is the reference camera's).
+    min_shared_views : fewest instants a pair needs to count as an overlap.
+
+    Returns
+    -------
+    RigResult
+
+    Raises
+    ------
+    CalibrationError
+        A camera shares no board views with the others, so its pose is unknown.
+    InvalidInputError
+        Views of cameras without intrinsics, or an unknown reference camera.
+    """
+    spec = board if isinstance(board, BoardSpec) else BoardSpec.parse(board)
+    instants = _check_inputs(views, cameras)
+    names = list(cameras)
+    ring = list(ring) if ring is not None else names
+    reference = reference or names[0]
+    if reference not in cameras:
+        raise InvalidInputError(f"reference camera {reference!r} is not one of {names}")
+    obj = spec.object_points()
+    rejected: list[Rejection] = []
+    # 1. PnP per view
+    poses: list[dict[str, np.ndarray]] = []
+    kept: list[dict[str, np.ndarray]] = []  # image points per camera
+    for inst in instants:
+        if len(inst) < 2:
+            continue
+        pose_i, uv_i = {}, {}
+        for cid, view in inst.items():
+            uv = np.asarray(view.image_points, dtype=np.float64)
+            source = str(getattr(view, "source", cid))
+            if uv.shape != (spec.n_points, 2):
+                why = f"{len(uv)} points, the board {spec} has {spec.n_points}: another board?"
+                rejected.append(Rejection(source, why))
+                continue
+            pose, rms = _pnp(cameras[cid], obj, uv)
+            if rms <= _PNP_MAX_RMS_PX:
+                pose_i[cid], uv_i[cid] = pose, uv
+            else:
+                rejected.append(Rejection(source, f"board pose (PnP) fails: RMS {rms:.2f} px"))
+        if len(pose_i) >= 2:
+            poses.append(pose_i)
+            kept.append(uv_i)
+    # 2. pairwise averages
+    pairs: dict[tuple[str, str], PairEstimate] = {}
+    members: dict[tuple[str, str], list[int]] = {}
+    for i, pose_i in enumerate(poses):
+        ids = [c for c in names if c in pose_i]
+        for a_idx, a in enumerate(ids):
+            for b in ids[a_idx + 1 :]:
+                members.setdefault((a, b), []).append(i)
+    for (a, b), idx in members.items():
+        if len(idx) < min_shared_views:
+            continue
+        rel = [poses[i][a] @ invert_transform(poses[i][b]) for i in idx]
+        mean, _, rot_sp, tr_sp = _average_transforms(rel)
+        pairs[(a, b)] = PairEstimate(a, b, mean, len(idx), rot_sp, tr_sp)
+    # 3. spanning tree from the reference (pairs with most views first)
+    ref_from = {reference: np.eye(4)}
+    edges = sorted(pairs.values(), key=lambda p: -p.n_views)
+    grown = True
+    while grown:
+        grown = False
+        for p in edges:
+            if p.cam_a in ref_from and p.cam_b not in ref_from:
+                ref_from[p.cam_b] = ref_from[p.cam_a] @ p.cam_a_from_cam_b
+                grown = True
+            elif p.cam_b in ref_from and p.cam_a not in ref_from:
+                ref_from[p.cam_a] = ref_from[p.cam_b] @ invert_transform(p.cam_a_from_cam_b)
+                grown = True
+    missing = [c for c in names if c not in ref_from]
+    if missing:
+        counts = {f"{a}+{b}": len(v) for (a, b), v in members.items()}
+        raise CalibrationError(
+            f"camera(s) {missing} share no board views with the rest of the rig (through "
+            f"overlaps with ≥ {min_shared_views} views; views per pair: {counts or 'none'}): "
+            "record the board in every overlap between neighbouring cameras, held still and "
+            "fully visible in both"
+        )
+    before = loop_closure_rad({k: p.cam_a_from_cam_b for k, p in pairs.items()}, ring)
+    # 4. joint optimisation
+    joint = _joint(kept, poses, obj, cameras, names, reference, ref_from)
+    ref_from_cam = joint["ref_from_cam"]
+    ring_edges = [(ring[k], ring[(k + 1) % len(ring)]) for k in range(len(ring))]
+    rel_joint = {(a, b): invert_transform(ref_from_cam[a]) @ ref_from_cam[b] for a, b in ring_edges}
+    after = loop_closure_rad(rel_joint, ring) if before is not None else None
+    disagreement = {}
+    for (a, b), rel in rel_joint.items():
+        p = pairs.get((a, b)) or pairs.get((b, a))
+        if p is None:
+            continue
+        direct = p.cam_a_from_cam_b if p.cam_a == a else invert_transform(p.cam_a_from_cam_b)
+        disagreement[f"{a}+{b}"] = rotation_angle_rad(invert_transform(direct) @ rel)
+    top = np.eye(4) if rig_from_reference is None else np.asarray(rig_from_reference, float)
+    rig = Rig({c: cameras[c] for c in names}, {c: top @ ref_from_cam[c] for c in names})
+    warnings = []
+    for a, b in ring_edges:
+        p = pairs.get((a, b)) or pairs.get((b, a))
+        n = 0 if p is None else p.n_views
+        if n < FEW_SHARED_VIEWS:
+            warnings.append(f"overlap {a}–{b} has only {n} shared board view(s)")
+    if before is None and len(ring) > 2:
+        warnings.append("the ring is not closed by board views: no loop-closure check")
+    pair_views = {f"{a}+{b}": p.n_views for (a, b), p in pairs.items()}
+    pairwise = {f"{a}+{b}": p.cam_a_from_cam_b for (a, b), p in pairs.items()}
+    per_cam_views = {c: sum(c in inst for inst in kept) for c in names}
+    return RigResult(
+        rig, reference, pairs, pair_views, pairwise, ring, before, after, disagreement,
+        joint["rms"], joint["per_camera_rms"], per_cam_views, joint["std_rot_deg"],
+        joint["std_trans_m"], len(kept), rejected, warnings,
+    )  # fmt: skip
+
+
+def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
+    """Joint least squares over camera poses (all but the reference) and board poses."""
+    free = [c for c in names if c != reference]
+    n_cam = len(free)
+    obs = []  # (instant, camera, image points)
+    for i, inst in enumerate(kept):
+        for cid, uv in inst.items():
+            obs.append((i, cid, uv))
+    # initial board poses in the reference frame: average over the cameras that saw it
+    board0 = []
+    for pose_i in poses:
+        cands = [ref_from[c] @ pose_i[c] for c in pose_i]
+        board0.append(_average_transforms(cands)[0] if len(cands) > 2 else cands[0])
+    cam0 = [invert_transform(ref_from[c]) for c in free]  # cam_from_ref
+    x0 = np.concatenate([np.concatenate([_pose_vec(m) for m in cam0]) if free else np.zeros(0),
+                         np.concatenate([_pose_vec(m) for m in board0])])  # fmt: skip
+    cam_index = {c: k for k, c in enumerate(free)}
+    sizes = np.array([2 * len(d) for _, _, d in obs])
+    offsets = np.r_[0, np.cumsum(sizes)]
+    sparsity = lil_matrix((offsets[-1], len(x0)), dtype=int)
+    for k, (i, cid, _) in enumerate(obs):
+        rows = slice(offsets[k], offsets[k + 1])
+        if cid in cam_index:
+            c = cam_index[cid]
+            sparsity[rows, 6 * c : 6 * c + 6] = 1
+        sparsity[rows, 6 * n_cam + 6 * i : 6 * n_cam + 6 * i + 6] = 1
+    by_camera: dict[str, list[int]] = {}
+    for k, (_, cid, _) in enumerate(obs):
+        by_camera.setdefault(cid, []).append(k)
+    obj = [obj_board] * len(obs)
+    img = [uv for _, _, uv in obs]
+
+    def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
+        cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
+        boards = _mats(x[6 * n_cam :].reshape(-1, 6))
+        out: list[np.ndarray] = [np.zeros(0)] * len(obs)
+        for cid, ks in by_camera.items():
+            cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
+            pts, splits = [], []
+            for k in ks:
+                m = cam_from_ref @ boards[obs[k][0]]
+                pts.append(obj[k] @ m[:3, :3].T + m[:3, 3])
+                splits.append(len(obj[k]))
+            uv, valid = cameras[cid].project(np.concatenate(pts), return_valid=True)
+            uv = np.where(valid[:, None], uv, 1e4)  # behind the lens: a large, finite residual
+            for k, part in zip(ks, np.split(uv, np.cumsum(splits)[:-1]), strict=True):
+                out[k] = (part - img[k]).ravel()
+        return out
+
+    x = x0.copy()
+    sigma = np.ones(len(obs))
+    for _ in range(_ROUNDS + 1):
+        res = residuals_raw(x)
+        ssr = np.array([float(r @ r) for r in res])
+        sigma = np.maximum(np.sqrt(ssr / np.maximum(sizes - 6, 1)), _SIGMA_FLOOR_PX)
+        scale = np.repeat(sigma, sizes)
+
+        def fun(xx: np.ndarray, scale: np.ndarray = scale) -> np.ndarray:
+            return np.concatenate(residuals_raw(xx)) / scale
+
+        fit = least_squares(fun, x, jac_sparsity=sparsity, method="trf", loss="soft_l1",
+                            f_scale=_LOSS_SCALE, x_scale="jac", ftol=1e-8, xtol=1e-8,
+                            max_nfev=100)  # fmt: skip
+        x = fit.x
+    res = residuals_raw(x)
+    all_res = np.concatenate(res)
+    rms = float(np.sqrt(np.mean(all_res.reshape(-1, 2) ** 2) * 2))
+    per_cam = {
+        cid: float(np.sqrt(np.mean(np.concatenate([res[k] for k in ks]).reshape(-1, 2) ** 2) * 2))
+        for cid, ks in by_camera.items()
+    }
+    std_rot, std_tr = {reference: 0.0}, {reference: 0.0}
+    if n_cam:
+        try:
+            jm = fit.jac.toarray() if hasattr(fit.jac, "toarray") else np.asarray(fit.jac)
+            r = fit.fun
+            chi2 = float(r @ r) / max(len(r) - len(x), 1)
+            cov = np.linalg.pinv(jm.T @ jm)[: 6 * n_cam, : 6 * n_cam] * chi2
+            for c, k in cam_index.items():
+                rot_block = cov[6 * k : 6 * k + 3, 6 * k : 6 * k + 3]
+                tr_block = cov[6 * k + 3 : 6 * k + 6, 6 * k + 3 : 6 * k + 6]
+                std_rot[c] = float(np.rad2deg(np.sqrt(np.trace(rot_block))))
+                std_tr[c] = float(np.sqrt(np.trace(tr_block)))
+        except (np.linalg.LinAlgError, ValueError):
+            pass
+    cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
+    ref_from_cam = {reference: np.eye(4)}
+    for c, k in cam_index.items():
+        ref_from_cam[c] = invert_transform(cams[k])
+    return {"ref_from_cam": ref_from_cam, "rms": rms, "per_camera_rms": per_cam,
+            "std_rot_deg": std_rot, "std_trans_m": std_tr}  # fmt: skip

@@ -1,0 +1,243 @@
+"""``thermokit calibrate``: camera intrinsics from board images, rig extrinsics from a recording."""
+
+from __future__ import annotations
+
+import glob
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Annotated
+
+import numpy as np
+import typer
+from rich.console import Console
+from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from thermokit._errors import InvalidInputError, ThermokitIOError
+from thermokit.boards import BoardSpec
+from thermokit.calib import RigResult, calibrate_rig, detect_instants
+from thermokit.calib._report import write_report
+from thermokit.camera import PinholeCamera, load
+from thermokit.io import Recording, read_image
+from thermokit.thermal import ThermalFrame
+
+if TYPE_CHECKING:
+    from thermokit.calib._intrinsics import IntrinsicsResult
+
+calibrate_app = typer.Typer(
+    help="Calibrate camera intrinsics (board images) and rig extrinsics (a recording).",
+    no_args_is_help=True,
+)
+
+BoardOpt = Annotated[str, typer.Option("--board", help="board spec KIND:COLSxROWS:PITCH")]
+ReportOpt = Annotated[
+    Path | None, typer.Option("--report", help="write summary.md and plots into this folder")
+]
+_IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm"}
+ModelOpt = Annotated[str, typer.Option("--model", help="radtan5, rational8 or fisheye")]
+
+
+@contextmanager
+def _progress(console: Console, label: str) -> Iterator[Callable[[int, int], None]]:
+    with Progress(
+        TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+        console=console, transient=True,
+    ) as bar:  # fmt: skip
+        task = bar.add_task(label, total=None)
+
+        def update(done: int, total: int) -> None:
+            bar.update(task, completed=done, total=total)
+
+        yield update
+
+
+def _is_recording(path: Path) -> bool:
+    return path.is_dir() and (path / "recording.yaml").is_file()
+
+
+def _gather_images(
+    items: list[str], camera: str | None
+) -> tuple[list[np.ndarray | ThermalFrame], list[str]]:
+    """Files, globs, folders of images or one recording folder (with ``--camera``)."""
+    images: list[np.ndarray | ThermalFrame] = []
+    names: list[str] = []
+    for item in items:
+        path = Path(item)
+        if _is_recording(path):
+            rec = Recording.open(path)
+            if camera is None and len(rec.camera_ids) > 1:
+                raise InvalidInputError(
+                    f"{path} holds cameras {', '.join(rec.camera_ids)}: pass --camera ID"
+                )
+            for frame in rec.frames(camera or rec.camera_ids[0]):
+                images.append(frame)
+                names.append(f"{frame.camera_id}/{frame.frame_index}")
+            continue
+        if path.is_dir():
+            files = sorted(p for p in path.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
+        elif any(ch in item for ch in "*?["):
+            files = [Path(p) for p in sorted(glob.glob(item))]
+        else:
+            files = [path]
+        if not files:
+            raise InvalidInputError(f"no images match {item!r}")
+        for f in files:
+            if not f.is_file():
+                raise ThermokitIOError(f"{f} does not exist")
+            image = read_image(f)
+            if image.ndim == 3:
+                image = image.mean(axis=2).astype(np.uint8)
+            images.append(image)
+            names.append(f.name)
+    if not images:
+        raise InvalidInputError("no images given: pass image files, a glob or a recording")
+    return images, names
+
+
+def _fmt_sigma(value: float, sigma: float) -> str:
+    return f"{value:.2f} ± {sigma:.2f}"
+
+
+def _intrinsics_table(results: dict[str, IntrinsicsResult]) -> Table:
+    table = Table(title="intrinsics")
+    for col in ("camera", "model", "RMS px", "views used / rejected", "fx, fy px", "cx, cy px",
+                "warnings"):  # fmt: skip
+        table.add_column(col)
+    for cid, r in results.items():
+        c, s = r.camera, r.std
+        table.add_row(
+            cid, r.model, f"{r.rms_px:.3f}", f"{len(r.views)} / {len(r.rejected)}",
+            f"{_fmt_sigma(c.fx, s['fx'])}, {_fmt_sigma(c.fy, s['fy'])}",
+            f"{_fmt_sigma(c.cx, s['cx'])}, {_fmt_sigma(c.cy, s['cy'])}",
+            "\n".join(r.warnings) or "none",
+        )  # fmt: skip
+    return table
+
+
+def _rig_table(result: RigResult) -> Table:
+    table = Table(title="rig extrinsics (rig frame = reference camera frame)")
+    for col in ("camera", "views", "RMS px", "yaw °", "position m"):
+        table.add_column(col)
+    yaw = result.rig.yaw_deg()
+    for c in result.rig.names:
+        pos = result.rig.rig_from_cam[c][:3, 3]
+        table.add_row(
+            c, str(result.per_camera_views.get(c, 0)),
+            f"{result.per_camera_rms_px.get(c, float('nan')):.3f}", f"{yaw[c]:.2f}",
+            " ".join(f"{v:+.4f}" for v in pos),
+        )  # fmt: skip
+    return table
+
+
+def _load_intrinsics(spec: str, camera_ids: list[str]) -> dict[str, PinholeCamera]:
+    """A folder with ``<camera_id>.yaml`` files, or comma-separated files named by camera."""
+    path = Path(spec)
+    files = (
+        {c: path / f"{c}.yaml" for c in camera_ids}
+        if path.is_dir()
+        else {Path(p).stem: Path(p) for p in spec.split(",")}
+    )
+    cameras = {}
+    for cid in camera_ids:
+        if cid not in files or not files[cid].is_file():
+            raise ThermokitIOError(
+                f"no intrinsics for {cid}: expected {files.get(cid, path / f'{cid}.yaml')}"
+            )
+        cam = load(files[cid])
+        if not isinstance(cam, PinholeCamera):
+            raise InvalidInputError(f"{files[cid]} is not a pinhole camera calibration")
+        cameras[cid] = cam
+    return cameras
+
+
+@calibrate_app.command("intrinsics")
+def intrinsics(
+    images: Annotated[list[str], typer.Argument(help="image files, globs, or a recording")],
+    board: BoardOpt,
+    output: Annotated[Path, typer.Option("-o", "--output", help="calibration YAML to write")],
+    model: ModelOpt = "radtan5",
+    camera: Annotated[str | None, typer.Option("--camera", help="camera id in a recording")] = None,
+    report: ReportOpt = None,
+    workers: Annotated[int, typer.Option(help="detection threads")] = 2,
+) -> None:
+    """Calibrate one camera's intrinsics from images of a board."""
+    from thermokit.calib._intrinsics import calibrate_intrinsics
+
+    console = Console()
+    spec = BoardSpec.parse(board)
+    frames, names = _gather_images(images, camera)
+    with _progress(console, f"detecting {spec}") as update:
+        result = calibrate_intrinsics(
+            frames, spec, model, names=names, workers=workers, progress=update
+        )
+    result.save(output, camera_id=camera)
+    console.print(_intrinsics_table({camera or "camera": result}))
+    if report is not None:
+        write_report(result, report)
+        console.print(f"report: {report / 'summary.md'}")
+    console.print(f"wrote {output}")
+
+
+@calibrate_app.command("rig")
+def rig(
+    recording: Annotated[Path, typer.Argument(help="recording folder with board views")],
+    board: BoardOpt,
+    output: Annotated[Path, typer.Option("-o", "--output", help="rig YAML to write")],
+    intrinsics_spec: Annotated[
+        str | None,
+        typer.Option("--intrinsics", help="folder of <camera_id>.yaml, or comma-separated files"),
+    ] = None,
+    model: ModelOpt = "radtan5",
+    reference: Annotated[str, typer.Option(help="camera whose frame is the rig frame")] = "cam0",
+    report: ReportOpt = None,
+    workers: Annotated[int, typer.Option(help="detection threads")] = 2,
+) -> None:
+    """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
+    then all camera poses jointly."""
+    from thermokit.calib._intrinsics import calibrate_detections
+
+    console = Console()
+    spec = BoardSpec.parse(board)
+    if not _is_recording(recording):
+        raise ThermokitIOError(f"{recording} is not a recording folder (no recording.yaml)")
+    rec = Recording.open(recording)
+    with _progress(console, f"detecting {spec}") as update:
+        instants, rejected = detect_instants(rec, spec, workers=workers, progress=update)
+    if intrinsics_spec is not None:
+        cameras = _load_intrinsics(intrinsics_spec, rec.camera_ids)
+    else:
+        results = {}
+        for cid in rec.camera_ids:
+            views = [v[cid] for v in instants if cid in v]
+            mine = [r for r in rejected if r.source.startswith(f"{cid}/")]
+            results[cid] = calibrate_detections(views, model, rejected=mine)
+        cameras = {cid: r.camera for cid, r in results.items()}
+        console.print(_intrinsics_table(results))
+        if report is not None:
+            for cid, r in results.items():
+                write_report(r, report / cid)
+                r.save(report / f"{cid}.yaml", camera_id=cid)
+    result = calibrate_rig(instants, spec, cameras, reference)
+    result.save(output)
+    console.print(_rig_table(result))
+
+    def deg(v: float | None) -> str:
+        return "n/a" if v is None else f"{np.rad2deg(v):.3f}°"
+
+    console.print(
+        f"RMS {result.rms_px:.3f} px over {result.instants} instants; loop closure "
+        f"{deg(result.loop_closure_before_rad)} (pairwise) → "
+        f"{deg(result.loop_closure_after_rad)} (joint)"
+    )
+    for w in result.warnings:
+        console.print(f"[yellow]warning:[/] {w}")
+    if report is not None:
+        write_report(result, report)
+        console.print(f"report: {report / 'summary.md'}")
+    console.print(f"wrote {output}")
+
+
+def register(app: typer.Typer) -> None:
+    """Add ``thermokit calibrate intrinsics|rig``."""
+    app.add_typer(calibrate_app, name="calibrate")

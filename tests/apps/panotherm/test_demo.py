@@ -1,0 +1,90 @@
+"""``run_demo``: a tiny end-to-end run (few calibration views, a 2 s drive)."""
+
+from __future__ import annotations
+
+import csv
+import re
+
+import cv2
+import numpy as np
+import pytest
+
+from thermokit import InvalidInputError
+from thermokit.apps.panotherm import DemoSettings, load_config, run_config, run_demo
+from thermokit.camera import Rig, load, load_transform
+from thermokit.io import Recording
+
+TINY = DemoSettings(seed=0, views=8, overlap_views=6, duration_s=2.0)
+
+
+def _frames_in(path) -> int:
+    cap = cv2.VideoCapture(str(path))
+    n = 0
+    while cap.read()[0]:
+        n += 1
+    cap.release()
+    return n
+
+
+def test_tiny_demo_end_to_end(tmp_path) -> None:
+    """One run, many checks (a module fixture would run once per xdist worker)."""
+    out = tmp_path / "demo_out"
+    stages: set[str] = set()
+    result = run_demo(out, TINY, progress=lambda stage, done, total: stages.add(stage))
+    # every step reported progress and every file is there
+    assert {"simulate drive", "simulate calibration", "detect boards", "calibrate",
+            "register", "pipeline"} <= stages  # fmt: skip
+    for name in ("report.html", "panorama.mp4", "radar.mp4", "tracks.csv", "tracks_mot.txt",
+                 "events.csv", "panotherm.yaml"):  # fmt: skip
+        assert (out / name).is_file(), name
+    sets = result.pipeline.frame_sets
+    assert sets == result.sync.frame_sets == int(TINY.duration_s * 27) + 1
+    assert _frames_in(out / "panorama.mp4") == _frames_in(out / "radar.mp4") == sets
+    rows = list(csv.DictReader((out / "tracks.csv").open()))
+    assert len(rows) == result.pipeline.tracked_rows > 0
+
+    # the report is one self-contained page
+    text = (out / "report.html").read_text()
+    images = re.findall(r"src='data:image/png;base64,[A-Za-z0-9+/=]{200,}'", text)
+    assert len(images) >= 2 * 3 + 3  # panorama + radar stills, three plots
+    for section in ("Calibration", "Registration (hood marker)",
+                    "Tracking and localisation against ground truth", "Timings",
+                    "Frame synchronisation"):  # fmt: skip
+        assert f"<h2>{section}</h2>" in text
+    assert not re.search(r"(src|href)=['\"](?!data:)", text)  # nothing fetched from elsewhere
+
+    # the pipeline ran on the calibrated rig, never on the ground truth
+    rig = load(result.files["rig"])
+    truth = Recording.open(out / "recordings" / "blindspot").groundtruth.rig
+    assert isinstance(rig, Rig) and rig.names == truth.names
+    for cam in rig.names:
+        assert not np.allclose(rig[cam].K, truth[cam].K)
+        assert not np.allclose(rig.rig_from_cam[cam], truth.rig_from_cam[cam])
+    assert len(result.calibration["intrinsics"]) == 4
+    for row in result.calibration["intrinsics"]:
+        assert np.isfinite(row["rms_px"]) and row["views"] >= 6
+    reg = load_transform(result.files["registration"], "vehicle_from_rig")
+    assert np.isclose(reg[2, 3], 1.85, atol=0.1)  # the rig sits on the roof, 1.85 m up
+    assert result.registration["camera"] == "cam0"  # the camera facing the bonnet
+
+    # scored against the truth
+    t = result.tracking
+    for key in ("HOTA", "MOTA", "IDF1", "Recall", "Precision"):
+        assert np.isfinite(t[key])
+    assert t["num_gt_ids"] >= 4 and t["Recall"] > 50.0
+    assert t["localization"]["n"] > 50
+    assert result.rates["pipeline_sets_per_s"] > result.rates["with_video_sets_per_s"] > 0
+
+    # the configuration it wrote re-runs the pipeline
+    summary = run_config(load_config(result.files["config"]), max_sets=10)
+    assert summary.pipeline.frame_sets == 10
+    assert (out / "rerun_out" / "tracks.csv").is_file()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [({"views": 3}, "views must be"), ({"duration_s": 0.1}, "duration_s"), ({"seed": -1}, "seed")],
+)
+def test_bad_settings_are_refused(kwargs, match) -> None:
+    with pytest.raises(InvalidInputError, match=match):
+        DemoSettings(**kwargs)

@@ -1,0 +1,199 @@
+"""Intrinsic calibration: exact projected points + noise, drawn images, bad input."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.calib._drawn import random_pose, render_board
+from tests.tolerances import (
+    INTR_DENSE_PX,
+    INTR_FOCAL_REL,
+    INTR_PP_PX,
+    INTR_RMS_NOISE_REL,
+    INTR_STD_AGREEMENT_REL,
+)
+from thermokit import CalibrationError, InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.calib import (
+    BoardDetection,
+    IntrinsicsResult,
+    calibrate_detections,
+    calibrate_intrinsics,
+    reprojection_difference_px,
+    validate_detection,
+)
+from thermokit.camera import FisheyeDistortion, PinholeCamera, load
+from thermokit.geometry import apply_transform
+from thermokit.sim import panotherm_camera
+from thermokit.thermal import ThermalFrame
+
+BOARD = BoardSpec.parse("acircles:4x11:20mm")
+NOISE_PX = 0.1
+PANOTHERM = panotherm_camera()
+#: a Kannala–Brandt lens of the same field of view, for the fisheye model
+FISHEYE = PinholeCamera.from_hfov(
+    (320, 240), 105.0, FisheyeDistortion([0.02, -0.01, 0.003, -0.001])
+)
+
+
+def _views(camera: PinholeCamera, n: int, seed: int, noise_px: float = NOISE_PX):
+    """Exact projections of random board poses + Gaussian pixel noise, as detections."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        pose = random_pose(camera, BOARD, rng, distance_m=(0.2, 0.45), max_tilt_deg=40)
+        uv = camera.project(apply_transform(pose, BOARD.object_points()))
+        uv = uv + rng.normal(0, noise_px, uv.shape)
+        out.append(BoardDetection(BOARD, uv, camera.resolution_wh, "exact", "exact",
+                                  validate_detection(BOARD, uv), f"view {k}"))  # fmt: skip
+    return out
+
+
+def _dense_inside(result: IntrinsicsResult, truth: PinholeCamera) -> float:
+    """Largest model difference within the radius the board points reach."""
+    w, h = truth.resolution_wh
+    d = reprojection_difference_px(result.camera, truth, step_px=4.0)
+    u = np.unique(np.r_[np.arange(0.0, w - 1, 4.0), w - 1.0])
+    v = np.unique(np.r_[np.arange(0.0, h - 1, 4.0), h - 1.0])
+    uu, vv = np.meshgrid(u, v)
+    pts = np.concatenate([x.image_points for x in result.views])
+    r_max = np.linalg.norm(pts - [truth.cx, truth.cy], axis=1).max()
+    inside = np.hypot(uu.ravel() - truth.cx, vv.ravel() - truth.cy) <= r_max
+    return float(np.nanmax(d[inside]))
+
+
+@pytest.fixture(scope="module")
+def radtan() -> IntrinsicsResult:
+    return calibrate_detections(_views(PANOTHERM, 20, seed=0), "radtan5")
+
+
+@pytest.mark.parametrize(("truth", "model"), [(PANOTHERM, "rational8"), (FISHEYE, "fisheye")])
+def test_models_recover_the_lens(truth: PinholeCamera, model: str) -> None:
+    result = calibrate_detections(_views(truth, 20, seed=0), model)
+    assert result.model == model
+    assert result.camera.distortion.kind == ("fisheye" if model == "fisheye" else "radtan")
+    assert len(result.camera.distortion.coefficients) == (4 if model == "fisheye" else 8)
+    cam = result.camera
+    assert abs(cam.fx / truth.fx - 1) <= INTR_FOCAL_REL
+    assert abs(cam.fy / truth.fy - 1) <= INTR_FOCAL_REL
+    assert np.hypot(cam.cx - truth.cx, cam.cy - truth.cy) <= INTR_PP_PX
+    assert _dense_inside(result, truth) <= INTR_DENSE_PX
+    assert abs(result.rms_px - np.sqrt(2) * NOISE_PX) <= INTR_RMS_NOISE_REL * np.sqrt(2) * NOISE_PX
+
+
+def test_radtan5_recovers_the_panotherm_lens(radtan: IntrinsicsResult) -> None:
+    cam = radtan.camera
+    assert abs(cam.fx / PANOTHERM.fx - 1) <= INTR_FOCAL_REL
+    assert abs(cam.fy / PANOTHERM.fy - 1) <= INTR_FOCAL_REL
+    assert np.hypot(cam.cx - PANOTHERM.cx, cam.cy - PANOTHERM.cy) <= INTR_PP_PX
+    assert _dense_inside(radtan, PANOTHERM) <= INTR_DENSE_PX
+    assert abs(radtan.rms_px - np.sqrt(2) * NOISE_PX) <= INTR_RMS_NOISE_REL * np.sqrt(2) * NOISE_PX
+    assert len(radtan.views) == 20 and radtan.per_view_rms_px.shape == (20,)
+    assert len(radtan.cam_from_board) == 20 and radtan.cam_from_board[0].shape == (4, 4)
+    assert set(radtan.std) == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
+    assert radtan.warnings == [] and radtan.reliable
+    assert radtan.view_sigma_px is not None
+    np.testing.assert_allclose(radtan.view_sigma_px, NOISE_PX, rtol=0.35)
+
+
+@pytest.mark.parametrize("model", ["radtan5", "fisheye"])
+def test_uncertainties_agree_with_an_independent_computation(model: str) -> None:
+    """Our Jacobian-based σ (weighted refinement) vs OpenCV's stdDeviationsIntrinsics
+    (radtan5), or vs the plain fisheye Jacobian without weights (fisheye)."""
+    truth = PANOTHERM if model == "radtan5" else FISHEYE
+    views = _views(truth, 20, seed=1)
+    ours = calibrate_detections(views, model, weighted=True).std
+    other = calibrate_detections(views, model, weighted=False).std
+    for name in ("fx", "fy", "cx", "cy", "k1", "k2"):
+        assert ours[name] > 0
+        assert abs(ours[name] / other[name] - 1) <= INTR_STD_AGREEMENT_REL, name
+
+
+def test_outlier_views_and_points_are_dropped() -> None:
+    views = _views(PANOTHERM, 14, seed=2)
+    rng = np.random.default_rng(9)
+    bad_view = replace(views[3], image_points=views[3].image_points + rng.normal(0, 2.0, (44, 2)))
+    moved = views[5].image_points.copy()
+    moved[10] += [2.5, -2.0]
+    bad_point = replace(views[5], image_points=moved)
+    views[3], views[5] = bad_view, bad_point
+    result = calibrate_detections(views, "radtan5")
+    assert "view 3" not in [v.source for v in result.views]
+    dropped = [r for r in result.rejected if r.source == "view 3"]
+    assert len(dropped) == 1 and "outlier view" in dropped[0].reason
+    k = [v.source for v in result.views].index("view 5")
+    assert not result.point_masks[k][10] and result.point_masks[k].sum() == 43
+    assert abs(result.camera.fx / PANOTHERM.fx - 1) <= INTR_FOCAL_REL
+
+
+def test_too_few_views_raise_with_counts_and_hints() -> None:
+    with pytest.raises(CalibrationError, match=r"only 3 usable board view\(s\) in 3 frame\(s\)"):
+        calibrate_detections(_views(PANOTHERM, 3, seed=3), "radtan5")
+    with pytest.raises(CalibrationError, match=r"check the board spec .* polarity .* heated"):
+        calibrate_detections([], "radtan5")
+
+
+def test_mixed_resolutions_are_skipped_and_reported() -> None:
+    views = _views(PANOTHERM, 8, seed=4)
+    odd = replace(views[0], resolution_wh=(640, 480), source="big.png")
+    result = calibrate_detections([*views, odd], "radtan5")
+    assert result.camera.resolution_wh == (320, 240) and len(result.views) == 8
+    reasons = {r.source: r.reason for r in result.rejected}
+    assert "resolution 640×480 differs" in reasons["big.png"]
+    assert any("only 8 views used" in w for w in result.warnings)
+
+
+def test_bad_model_and_boards() -> None:
+    views = _views(PANOTHERM, 6, seed=5)
+    with pytest.raises(InvalidInputError, match="unknown model 'pinhole'"):
+        calibrate_detections(views, "pinhole")
+    other = replace(views[0], board=BoardSpec.parse("acircles:4x11:30mm"))
+    with pytest.raises(InvalidInputError, match="views of different boards"):
+        calibrate_detections([*views, other], "radtan5")
+
+
+def test_save_and_load_round_trip(radtan: IntrinsicsResult, tmp_path: Path) -> None:
+    path = radtan.save(tmp_path / "cam.yaml", camera_id="cam0")
+    loaded = load(path)
+    assert loaded == radtan.camera
+    text = path.read_text()
+    assert "rms_px" in text and "views_used: 20" in text and "std_fx" in text
+
+
+def test_calibrate_intrinsics_from_images_skips_bad_frames() -> None:
+    """Drawn views plus a constant frame and a NUC frame: the bad ones are reported."""
+    rng = np.random.default_rng(6)
+    board = BoardSpec.parse("acircles:4x11:20mm")
+    images: list[np.ndarray | ThermalFrame] = []
+    for _ in range(7):
+        pose = random_pose(PANOTHERM, board, rng, distance_m=(0.2, 0.35), max_tilt_deg=35)
+        images.append(render_board(PANOTHERM, board, pose, rng)[0])
+    images.append(np.full((240, 320), 6000, np.uint16))
+    images.append(ThermalFrame(images[0], None, "cam0", 99, 9.9, nuc=True))
+    names = [f"f{k}.png" for k in range(len(images))]
+    progress = []
+    result = calibrate_intrinsics(images, str(board), "radtan5", names=names, min_views=5,
+                                  progress=lambda d, t: progress.append(d))  # fmt: skip
+    reasons = {r.source: r.reason for r in result.rejected}
+    assert "constant frame" in reasons["f7.png"] and "NUC" in reasons["f8.png"]
+    assert len(result.views) + len(result.rejected) == 9 and progress[-1] == 9
+    assert abs(result.camera.fx / PANOTHERM.fx - 1) < 0.02  # 7 views: a sanity bound only
+    with pytest.raises(CalibrationError, match=r"only \d usable board view\(s\) in 9 frame\(s\)"):
+        calibrate_intrinsics(images, board, "radtan5", min_views=8)
+    with pytest.raises(CalibrationError, match=r"no usable board view|only 0 usable"):
+        calibrate_intrinsics(images[7:], board, "radtan5")
+
+
+def test_reprojection_difference() -> None:
+    same = reprojection_difference_px(PANOTHERM, PANOTHERM)
+    assert np.nanmax(same) < 1e-9
+    k = PANOTHERM.K.copy()
+    k[0, 2] += 1.0
+    shifted = PinholeCamera(k, PANOTHERM.resolution_wh, PANOTHERM.distortion)
+    np.testing.assert_allclose(reprojection_difference_px(shifted, PANOTHERM), 1.0, atol=1e-6)
+    with pytest.raises(InvalidInputError, match="different resolution"):
+        reprojection_difference_px(PinholeCamera(k, (640, 480)), PANOTHERM)

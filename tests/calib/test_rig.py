@@ -1,0 +1,203 @@
+"""calibrate_rig: recover a known 4-camera rig from projected overlap views (+ noise)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tests.tolerances import (
+    RIG_LOOP_CLOSURE_DEG,
+    RIG_RMS_NOISE_REL,
+    RIG_ROTATION_DEG,
+    RIG_TRANSLATION_M,
+    TRANSFORM_ATOL,
+)
+from thermokit import CalibrationError, InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.calib import RigResult, calibrate_rig, pnp_cam_from_board
+from thermokit.calib._report import write_report
+from thermokit.camera import Rig, load
+from thermokit.geometry import (
+    apply_transform,
+    invert_transform,
+    rotation_angle_rad,
+    transform_from,
+)
+from thermokit.sim import panotherm_rig
+
+BOARD = BoardSpec.parse("acircles:4x11:30mm")
+NOISE_PX = 0.1
+
+
+@dataclass(frozen=True)
+class _View:
+    image_points: np.ndarray
+    source: str
+
+    def __len__(self) -> int:
+        return len(self.image_points)
+
+
+def _pair_pose(rig: Rig, a: str, b: str, rng: np.random.Generator) -> np.ndarray:
+    """rig_from_board with the whole pattern inside both cameras."""
+    axes = rig.rig_from_cam[a][:3, 2] + rig.rig_from_cam[b][:3, 2]
+    for _ in range(5000):
+        d = Rotation.from_euler("zy", rng.uniform([-4, -15], [4, 10]), degrees=True).apply(
+            axes / np.linalg.norm(axes)
+        )
+        z = d
+        x = np.cross([0, 0, -1.0], z)
+        x /= np.linalg.norm(x)
+        rot = np.stack([x, np.cross(z, x), z], 1)
+        rot = rot @ Rotation.from_euler("xyz", rng.uniform(-30, 30, 3), degrees=True).as_matrix()
+        centre = rng.uniform(1.0, 1.6) * d
+        pose = transform_from(rot, centre - rot @ BOARD.center_m)
+        ok = True
+        for c in (a, b):
+            pts = apply_transform(rig.cam_from_rig(c) @ pose, BOARD.object_points())
+            uv, valid = rig[c].project(pts, return_valid=True)
+            ok &= bool(valid.all() and rig[c].in_image(uv, 3.0).all())
+        if ok:
+            return pose
+    raise AssertionError("no board pose fits both cameras")
+
+
+def _instants(
+    rig: Rig, rng: np.random.Generator, per_pair: int, noise_px: float = NOISE_PX
+) -> list[dict[str, _View]]:
+    names = rig.names
+    out = []
+    for k, a in enumerate(names):
+        b = names[(k + 1) % len(names)]
+        for i in range(per_pair):
+            pose = _pair_pose(rig, a, b, rng)
+            views = {}
+            for c in (a, b):
+                uv = rig[c].project(apply_transform(rig.cam_from_rig(c) @ pose,
+                                                    BOARD.object_points()))  # fmt: skip
+                views[c] = _View(uv + rng.normal(0, noise_px, uv.shape), f"{c}/{a}+{b}/{i}")
+            out.append(views)
+    return out
+
+
+@pytest.fixture(scope="module")
+def truth_and_result() -> tuple[Rig, RigResult]:
+    rng = np.random.default_rng(7)
+    rig = panotherm_rig(rng)
+    instants = _instants(rig, rng, per_pair=16)
+    return rig, calibrate_rig(instants, BOARD, dict(rig.cameras), "cam0")
+
+
+def test_recovers_known_rig(truth_and_result: tuple[Rig, RigResult]) -> None:
+    truth, result = truth_and_result
+    assert result.instants == 64
+    for c in truth.names:
+        est = result.rig.cam_from_cam("cam0", c)
+        true = truth.cam_from_cam("cam0", c)
+        err_deg = np.rad2deg(rotation_angle_rad(invert_transform(true) @ est))
+        assert err_deg <= RIG_ROTATION_DEG, (c, err_deg)
+        assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= RIG_TRANSLATION_M, c
+    # rig frame = reference camera frame
+    np.testing.assert_allclose(result.rig.rig_from_cam["cam0"], np.eye(4), atol=TRANSFORM_ATOL)
+    noise_rms = np.sqrt(2) * NOISE_PX
+    assert abs(result.rms_px - noise_rms) <= RIG_RMS_NOISE_REL * noise_rms
+    assert set(result.per_camera_rms_px) == set(truth.names)
+    assert result.loop_closure_after_rad is not None
+    assert np.rad2deg(result.loop_closure_after_rad) <= RIG_LOOP_CLOSURE_DEG
+    assert result.loop_closure_before_rad is not None and result.loop_closure_before_rad > 0
+    assert result.pair_views == dict.fromkeys(
+        ["cam0+cam1", "cam1+cam2", "cam2+cam3", "cam0+cam3"], 16
+    )
+    assert result.warnings == []
+
+
+def test_joint_step_improves_on_chaining(truth_and_result: tuple[Rig, RigResult]) -> None:
+    """The chained pairwise estimate (before the joint step) is worse for the far camera."""
+    truth, result = truth_and_result
+    chained = result.pairwise_from_pnp["cam0+cam1"] @ result.pairwise_from_pnp["cam1+cam2"]
+    true = truth.cam_from_cam("cam0", "cam2")
+    est = result.rig.cam_from_cam("cam0", "cam2")
+    err_chain = rotation_angle_rad(invert_transform(true) @ chained)
+    err_joint = rotation_angle_rad(invert_transform(true) @ est)
+    assert err_joint < err_chain
+
+
+def test_rig_from_reference_and_save(tmp_path, truth_and_result: tuple[Rig, RigResult]) -> None:
+    truth, result = truth_and_result
+    path = result.save(tmp_path / "rig.yaml")
+    loaded = load(path)
+    assert isinstance(loaded, Rig) and loaded.names == truth.names
+    for c in truth.names:
+        np.testing.assert_allclose(loaded.rig_from_cam[c], result.rig.rig_from_cam[c], atol=1e-9)
+    assert "loop_closure_after_deg" in path.read_text()
+    report = write_report(result, tmp_path / "report")
+    assert "Rig calibration" in report.read_text()
+    assert (tmp_path / "report" / "rig_top_down.png").stat().st_size > 1000
+
+
+def test_rig_from_reference_is_applied() -> None:
+    rng = np.random.default_rng(3)
+    rig = panotherm_rig(rng)
+    instants = _instants(rig, rng, per_pair=2, noise_px=0.0)
+    base = rig.rig_from_cam["cam0"]
+    result = calibrate_rig(instants, BOARD, dict(rig.cameras), rig_from_reference=base)
+    for c in rig.names:  # noise-free views: the true rig in its own frame
+        np.testing.assert_allclose(result.rig.rig_from_cam[c], rig.rig_from_cam[c], atol=1e-6)
+
+
+def test_pnp_exact() -> None:
+    rig = panotherm_rig()
+    cam = rig["cam0"]
+    rng = np.random.default_rng(1)
+    pose = invert_transform(rig.rig_from_cam["cam0"]) @ _pair_pose(rig, "cam0", "cam1", rng)
+    uv = cam.project(apply_transform(pose, BOARD.object_points()))
+    est = pnp_cam_from_board(cam, BOARD, uv)
+    assert est is not None
+    np.testing.assert_allclose(est, pose, atol=1e-7)
+
+
+def test_disconnected_camera_raises() -> None:
+    rng = np.random.default_rng(5)
+    rig = panotherm_rig(rng)
+    instants = [v for v in _instants(rig, rng, per_pair=1) if "cam2" not in v]
+    with pytest.raises(CalibrationError, match=r"\['cam2'\] share no board views"):
+        calibrate_rig(instants, BOARD, dict(rig.cameras))
+
+
+def test_bad_inputs_raise() -> None:
+    rig = panotherm_rig()
+    with pytest.raises(InvalidInputError, match="reference camera 'front'"):
+        calibrate_rig([], BOARD, dict(rig.cameras), reference="front")
+    view = _View(np.zeros((BOARD.n_points, 2)), "x")
+    with pytest.raises(InvalidInputError, match=r"views of cameras \['cam9'\]"):
+        calibrate_rig([{"cam0": view, "cam9": view}], BOARD, dict(rig.cameras))
+
+
+def test_open_ring_warns_and_wrong_point_count_is_rejected() -> None:
+    rng = np.random.default_rng(11)
+    rig = panotherm_rig(rng)
+    instants = [v for v in _instants(rig, rng, per_pair=3) if set(v) != {"cam0", "cam3"}]
+    instants.append({"cam0": _View(np.zeros((5, 2)), "short"), "cam1": instants[0]["cam1"]})
+    result = calibrate_rig(instants, BOARD, dict(rig.cameras))
+    assert result.loop_closure_before_rad is None and result.loop_closure_after_rad is None
+    assert any("ring is not closed" in w for w in result.warnings)
+    assert [r.source for r in result.rejected] == ["short"]
+
+
+def test_distortion_field_of_report() -> None:
+    from thermokit.calib._report import distortion_field_px
+    from thermokit.camera import PinholeCamera, RadTanDistortion
+
+    k = np.array([[200.0, 0, 159.5], [0, 200.0, 119.5], [0, 0, 1]])
+    uv, delta = distortion_field_px(PinholeCamera(k, (320, 240)))
+    assert uv.shape == delta.shape
+    np.testing.assert_allclose(delta, 0.0, atol=1e-9)
+    barrel = PinholeCamera(k, (320, 240), RadTanDistortion([-0.3, 0.05, 0, 0, 0]))
+    uv, delta = distortion_field_px(barrel)
+    radial = uv - [159.5, 119.5]
+    far = np.linalg.norm(radial, axis=1) > 50
+    # barrel: a distorted pixel lies nearer the centre than its undistorted position
+    assert np.all(np.sum(delta[far] * radial[far], axis=1) < 0)

@@ -1,0 +1,127 @@
+"""Geometric validation of detections and the canonical board order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.calib._drawn import random_pose
+from tests.tolerances import VALIDATION_SCORE_MAX
+from thermokit.boards import BoardSpec
+from thermokit.calib import board_symmetries, canonical_order, validate_detection
+from thermokit.calib._validate import MIN_SPACING_PX, lattice_continues
+from thermokit.geometry import apply_transform
+from thermokit.sim import panotherm_camera
+
+BOARDS = {
+    "acircles:4x11:20mm": (0.2, 0.5),
+    "circles:5x6:40mm": (0.4, 0.9),
+    "chess:9x6:25mm": (0.25, 0.6),
+    "mask:6x4:20mm": (0.2, 0.5),
+}
+
+
+def _exact_views(spec: str, n: int, seed: int = 0) -> tuple[BoardSpec, list[np.ndarray]]:
+    board = BoardSpec.parse(spec)
+    cam = panotherm_camera()
+    rng = np.random.default_rng(seed)
+    views = []
+    while len(views) < n:
+        pose = random_pose(cam, board, rng, distance_m=BOARDS[spec], max_tilt_deg=50)
+        uv = cam.project(apply_transform(pose, board.object_points()))
+        d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
+        np.fill_diagonal(d, np.inf)
+        if d.min() >= 2 * MIN_SPACING_PX:  # resolvable views only (tiny ones: own test)
+            views.append(uv)
+    return board, views
+
+
+@pytest.mark.parametrize("spec", list(BOARDS))
+def test_correct_detections_pass_through_a_strongly_distorting_lens(spec: str) -> None:
+    """105° HFOV, k1 = −0.4, tilts up to 50°: exact and 0.1 px noisy points pass."""
+    board, views = _exact_views(spec, 40)
+    rng = np.random.default_rng(1)
+    for uv in views:
+        exact = validate_detection(board, uv)
+        assert exact.problem() is None
+        assert exact.local_score <= 0.5 * VALIDATION_SCORE_MAX
+        assert not exact.folded
+        noisy = validate_detection(board, uv + rng.normal(0, 0.1, uv.shape))
+        assert noisy.problem() is None, noisy.problem()
+
+
+@pytest.mark.parametrize("spec", list(BOARDS))
+def test_wrong_grids_are_rejected(spec: str) -> None:
+    board, views = _exact_views(spec, 6, seed=2)
+    for uv in views:
+        nn = np.linalg.norm(uv[:, None] - uv[None], axis=2)
+        np.fill_diagonal(nn, np.inf)
+        spacing = float(np.median(nn.min(axis=1)))
+        # two neighbouring points swapped (a mis-ordered row)
+        swapped = uv.copy()
+        swapped[[5, 6]] = swapped[[6, 5]]
+        assert validate_detection(board, swapped).problem() is not None
+        # a clutter blob taken for a circle: one point a third of the spacing off
+        moved = uv.copy()
+        moved[len(uv) // 2] += [0.35 * spacing, 0.0]
+        why = validate_detection(board, moved).problem()
+        assert why is not None and "local-homography" in why
+        # a row shifted by one point (OpenCV returning a grid with a wrapped row)
+        shifted = uv.copy()
+        cols = board.pattern_size[0]
+        shifted[:cols] = np.roll(shifted[:cols], 1, axis=0)
+        assert validate_detection(board, shifted).problem() is not None
+
+
+def test_duplicate_points_and_tiny_boards() -> None:
+    board, (uv,) = _exact_views("circles:5x6:40mm", 1)
+    dup = uv.copy()
+    dup[3] = dup[4]
+    assert "px apart" in validate_detection(board, dup).problem()
+    tiny = (uv - uv.mean(axis=0)) * 0.05 + uv.mean(axis=0)
+    assert "bring the board closer" in validate_detection(board, tiny).problem()
+
+
+def test_global_homography_residual_is_large_for_distorted_correct_views() -> None:
+    """Why the checks are local: a global fit leaves pixels of residual on good views."""
+    board, views = _exact_views("chess:9x6:25mm", 20)
+    worst = max(validate_detection(board, uv).global_residual_px for uv in views)
+    assert worst > 0.5
+    assert all(validate_detection(board, uv).problem() is None for uv in views)
+
+
+def test_symmetry_groups() -> None:
+    # the group maps the point set onto itself; sizes worked out by hand
+    assert len(board_symmetries(BoardSpec.parse("acircles:4x11:20mm"))) == 2  # id, mirror y
+    assert len(board_symmetries(BoardSpec.parse("circles:5x6:40mm"))) == 4  # rectangle
+    assert len(board_symmetries(BoardSpec.parse("circles:5x5:40mm"))) == 8  # square
+    assert len(board_symmetries(BoardSpec.parse("mask:6x4:20mm"))) == 4
+    for spec in ("acircles:4x11:20mm", "circles:5x5:40mm"):
+        board = BoardSpec.parse(spec)
+        obj = board.object_points()
+        for perm in board_symmetries(board):
+            assert sorted(perm.tolist()) == list(range(board.n_points))
+            moved = obj[perm]
+            assert {tuple(np.round(p, 9)) for p in moved} == {tuple(np.round(p, 9)) for p in obj}
+
+
+@pytest.mark.parametrize("spec", list(BOARDS))
+def test_canonical_order_undoes_detector_symmetries(spec: str) -> None:
+    """Whatever symmetric order a detector returns, the canonical order is the true one
+    (front-facing boards with little roll, as random_pose draws them)."""
+    board, views = _exact_views(spec, 5, seed=3)
+    for uv in views:
+        for perm in board_symmetries(board):
+            reordered = np.empty_like(uv)
+            reordered[perm] = uv  # what a detector returns in another symmetric order
+            np.testing.assert_array_equal(canonical_order(board, reordered), uv)
+
+
+def test_lattice_continues() -> None:
+    grid = np.stack(np.meshgrid(np.arange(5.0) * 10, np.arange(4.0) * 10), axis=-1)  # (4, 5, 2)
+    assert lattice_continues(grid, np.zeros((0, 2)), asymmetric=False) is None
+    extra_col = np.stack([np.full(4, 50.0), np.arange(4.0) * 10], axis=1)
+    why = lattice_continues(grid, extra_col, asymmetric=False)
+    assert why is not None and "right edge" in why
+    scattered = np.array([[50.0, 3.0], [-20.0, 55.0], [100.0, 100.0]])
+    assert lattice_continues(grid, scattered, asymmetric=False) is None

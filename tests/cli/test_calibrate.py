@@ -1,0 +1,151 @@
+"""``thermokit calibrate intrinsics|rig`` through typer's CliRunner on a small drawn recording.
+
+The recording is ray-cast with ``tests/calib/_drawn.py`` (independent of the code under
+test) for two neighbouring PanoTherm cameras (few renders keep it fast): per camera a few
+single views, and views where both cameras see the whole board at the same instant; the
+true rig is known. The 4-camera ring is covered with exact points in tests/calib/test_rig.py.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from tests.calib._drawn import random_pose, render_board
+from tests.calib.test_rig import _pair_pose
+from thermokit import CalibrationError, InvalidInputError
+from thermokit.boards import BoardSpec
+from thermokit.camera import PinholeCamera, Rig, load
+from thermokit.cli import app
+from thermokit.geometry import invert_transform, rotation_angle_rad
+from thermokit.io import Recording, write_image
+from thermokit.sim import panotherm_rig
+from thermokit.thermal import ThermalFrame
+
+runner = CliRunner(env={"COLUMNS": "200"})
+BOARD = BoardSpec.parse("acircles:4x11:30mm")
+SINGLE_VIEWS = 6
+PAIR_VIEWS = 4
+# With the true intrinsics (detected points, 4 pair views): the rig itself is accurate.
+CLI_RIG_ROTATION_DEG = 0.5
+CLI_RIG_TRANSLATION_M = 0.01
+# Intrinsics from only 10 views per camera are poorly constrained (the result carries
+# warnings), so these only catch gross errors of the glue (wrong camera, swapped axes, units);
+# the accuracy targets are measured by benchmarks/bench_calib_*.py and test_rig.py.
+CLI_GROSS_ROTATION_DEG = 5.0
+CLI_GROSS_TRANSLATION_M = 0.1
+CLI_GROSS_FOCAL_REL = 0.1
+
+
+@pytest.fixture(scope="module")
+def drawn(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, Rig]:
+    rng = np.random.default_rng(2026)
+    full = panotherm_rig(rng)
+    rig = Rig({c: full[c] for c in ("cam0", "cam1")},
+              {c: full.rig_from_cam[c] for c in ("cam0", "cam1")})  # fmt: skip
+    folder = tmp_path_factory.mktemp("cal") / "rec"
+    names = rig.names
+    plan: list[dict[str, np.ndarray]] = []  # per instant: camera → cam_from_board
+    for c in names:
+        for _ in range(SINGLE_VIEWS):
+            plan.append({c: random_pose(rig[c], BOARD, rng, distance_m=(0.5, 1.2))})
+    for _ in range(PAIR_VIEWS):
+        rig_from_board = _pair_pose(rig, "cam0", "cam1", rng)
+        plan.append({c: rig.cam_from_rig(c) @ rig_from_board for c in names})
+    with Recording.create(folder, dict(rig.cameras), metadata={"board": str(BOARD)}) as rec:
+        for i, instant in enumerate(plan):
+            for c, pose in instant.items():
+                image, _ = render_board(rig[c], BOARD, pose, rng)
+                rec.append(ThermalFrame(image, None, c, i, float(i)))
+    return folder, rig
+
+
+def test_rig_from_recording(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, truth = drawn
+    out, report = tmp_path / "rig.yaml", tmp_path / "report"
+    result = runner.invoke(app, ["calibrate", "rig", str(folder), "--board", str(BOARD),
+                                 "-o", str(out), "--report", str(report)])  # fmt: skip
+    assert result.exit_code == 0, (result.output, result.exception)
+    assert "loop closure" in result.output and "RMS" in result.output
+    rig = load(out)
+    assert isinstance(rig, Rig) and rig.names == truth.names
+    for c in truth.names:
+        est, true = rig.cam_from_cam("cam0", c), truth.cam_from_cam("cam0", c)
+        err_deg = np.rad2deg(rotation_angle_rad(invert_transform(true) @ est))
+        assert err_deg <= CLI_GROSS_ROTATION_DEG
+        assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= CLI_GROSS_TRANSLATION_M
+        assert (report / c / "summary.md").is_file()
+        # the rig carries the intrinsics calibrated (and saved) per camera
+        cam = load(report / f"{c}.yaml")
+        assert isinstance(cam, PinholeCamera)
+        np.testing.assert_allclose(rig[c].K, cam.K, rtol=1e-12)
+    assert "Rig calibration" in (report / "summary.md").read_text()
+    assert (report / "rig_top_down.png").is_file()
+
+
+def test_rig_with_given_intrinsics(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, truth = drawn
+    from thermokit.camera import save
+
+    for c in truth.names:
+        save(truth[c], tmp_path / f"{c}.yaml", camera_id=c)
+    out = tmp_path / "rig.yaml"
+    result = runner.invoke(app, ["calibrate", "rig", str(folder), "--board", str(BOARD),
+                                 "-o", str(out), "--intrinsics", str(tmp_path)])  # fmt: skip
+    assert result.exit_code == 0, (result.output, result.exception)
+    assert "intrinsics" not in result.output.split("rig extrinsics")[0]  # none calibrated
+    rig = load(out)
+    assert isinstance(rig, Rig)
+    est, true = rig.cam_from_cam("cam0", "cam1"), truth.cam_from_cam("cam0", "cam1")
+    assert np.rad2deg(rotation_angle_rad(invert_transform(true) @ est)) <= CLI_RIG_ROTATION_DEG
+    assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= CLI_RIG_TRANSLATION_M
+
+
+def test_intrinsics_from_recording_camera(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, truth = drawn
+    out = tmp_path / "cam1.yaml"
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--camera", "cam1",
+                                 "--board", str(BOARD), "-o", str(out)])  # fmt: skip
+    assert result.exit_code == 0, (result.output, result.exception)
+    assert "views used / rejected" in result.output
+    cam = load(out)
+    assert isinstance(cam, PinholeCamera)
+    assert abs(cam.fx / truth["cam1"].fx - 1) <= CLI_GROSS_FOCAL_REL
+
+
+def test_intrinsics_from_png_glob(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, truth = drawn
+    for f in Recording.open(folder).frames("cam0"):
+        write_image(tmp_path / f"view_{f.frame_index:03d}.png", f.image)
+    out = tmp_path / "cam0.yaml"
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(tmp_path / "view_*.png"),
+                                 "--board", str(BOARD), "-o", str(out),
+                                 "--report", str(tmp_path / "rep")])  # fmt: skip
+    assert result.exit_code == 0, (result.output, result.exception)
+    cam = load(out)
+    assert isinstance(cam, PinholeCamera)
+    assert abs(cam.fx / truth["cam0"].fx - 1) <= CLI_GROSS_FOCAL_REL
+    for name in ("summary.md", "per_view_rms.png", "coverage.png", "distortion.png"):
+        assert (tmp_path / "rep" / name).is_file(), name
+
+
+def test_cli_errors(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, _ = drawn
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--board", str(BOARD),
+                                 "-o", str(tmp_path / "c.yaml")])  # fmt: skip
+    assert isinstance(result.exception, InvalidInputError)
+    assert "pass --camera" in str(result.exception)
+    missing = str(tmp_path / "none_*.png")
+    result = runner.invoke(app, ["calibrate", "intrinsics", missing, "--board", str(BOARD),
+                                 "-o", str(tmp_path / "c.yaml")])  # fmt: skip
+    assert isinstance(result.exception, InvalidInputError) and "no images match" in str(
+        result.exception
+    )
+    # the wrong board: nothing found, the message says what to check
+    result = runner.invoke(app, ["calibrate", "rig", str(folder), "--board", "acircles:5x9:30mm",
+                                 "-o", str(tmp_path / "r.yaml")])  # fmt: skip
+    assert isinstance(result.exception, CalibrationError)
+    assert "board spec" in str(result.exception)
