@@ -1,4 +1,4 @@
-"""``run_demo``: a tiny end-to-end run (few calibration views, a 2 s drive)."""
+"""``run_demo``: a tiny end-to-end run (few calibration views, a 1.5 s drive)."""
 
 from __future__ import annotations
 
@@ -14,7 +14,7 @@ from thermokit.apps.panotherm import DemoSettings, load_config, run_config, run_
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
 
-TINY = DemoSettings(seed=0, views=8, overlap_views=6, duration_s=2.0)
+TINY = DemoSettings(seed=0, views=8, overlap_views=6, duration_s=1.5)
 
 
 def _frames_in(path) -> int:
