@@ -16,6 +16,7 @@ import numpy as np
 
 from thermokit._check import check_points, check_positive
 from thermokit._errors import InvalidInputError
+from thermokit.camera._grid import pixel_grid
 
 
 @dataclass(frozen=True, init=False)
@@ -147,9 +148,7 @@ class CylindricalCamera:
 
     def pixel_grid(self) -> np.ndarray:
         """All pixel centres, (H·W, 2) float64 ``uv`` in row-major order."""
-        w, h = self.resolution_wh
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        return np.stack([u.ravel(), v.ravel()], axis=1)
+        return pixel_grid(self.resolution_wh)
 
     def cyclic_du(self, u_a: np.ndarray, u_b: np.ndarray) -> np.ndarray:
         """Signed shortest column difference ``u_b − u_a`` on the cylinder, in (−W/2, W/2]."""

@@ -10,6 +10,7 @@ import numpy as np
 from thermokit._check import check_array, check_points, check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.camera._fisheye import FisheyeDistortion
+from thermokit.camera._grid import pixel_grid
 from thermokit.camera._radtan import NoDistortion, RadTanDistortion
 
 Distortion = NoDistortion | RadTanDistortion | FisheyeDistortion
@@ -245,9 +246,7 @@ class PinholeCamera:
     # -- helpers -------------------------------------------------------------------------
     def pixel_grid(self) -> np.ndarray:
         """All pixel centres, (H·W, 2) float64 ``uv`` in row-major order."""
-        w, h = self.resolution_wh
-        u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-        return np.stack([u.ravel(), v.ravel()], axis=1)
+        return pixel_grid(self.resolution_wh)
 
     def in_image(self, uv: np.ndarray, margin_px: float = 0.0) -> np.ndarray:
         """(N,) bool: pixel coordinates inside the image (pixel edges at −0.5 and W − 0.5)."""
