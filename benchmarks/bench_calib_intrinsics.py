@@ -32,6 +32,7 @@ small common rotation of the camera frame unobservable from intrinsics alone, so
 from __future__ import annotations
 
 import argparse
+import json
 import tempfile
 import time
 from pathlib import Path
@@ -40,7 +41,7 @@ from typing import Any
 import cv2
 import numpy as np
 
-from benchmarks._common import write_result
+from benchmarks._common import RESULTS, write_result
 from benchmarks.bench_calib_rig import simulated_recording
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection
@@ -121,7 +122,8 @@ def baseline(frames: list[Any], board: BoardSpec, truth: PinholeCamera) -> dict[
                 img.append(np.asarray(centres, np.float32).reshape(-1, 2))
                 break
     if len(img) < 3:
-        return {"error": f"findCirclesGrid found the board in {len(img)} of {len(frames)} frames"}
+        detector = "findChessboardCorners" if board.kind == "chess" else "findCirclesGrid"
+        return {"error": f"{detector} found the board in {len(img)} of {len(frames)} frames"}
     try:
         rms, k, dist, _, _ = cv2.calibrateCamera([obj] * len(img), img, truth.resolution_wh,
                                                  None, None)  # fmt: skip
@@ -188,6 +190,17 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     return out
 
 
+def merged_boards(name: str, results: dict[str, Any]) -> dict[str, Any]:
+    """This run's boards merged into those already in ``results/<name>.json`` (a run with
+    ``--boards chess`` updates the chess entry and keeps the others)."""
+    path = RESULTS / f"{name}.json"
+    try:
+        old = json.loads(path.read_text()).get("boards", {})
+    except (OSError, ValueError):
+        old = {}
+    return {**(old if isinstance(old, dict) else {}), **results}
+
+
 def _line(row: dict[str, Any]) -> str:
     if "error" in row:
         return str(row["error"])
@@ -219,8 +232,8 @@ def main() -> None:
                        for k in ("ours", "ours_exact_points", "baseline")}  # fmt: skip
             print(f"summary {board}:", summary, flush=True)
             results[kind] = {"board": str(board), "summary": summary, "cameras": per}
-    write_result("calib_intrinsics", {"targets": TARGETS, "seeds": args.seeds,
-                                      "boards": results})  # fmt: skip
+    boards = merged_boards("calib_intrinsics", results)
+    write_result("calib_intrinsics", {"targets": TARGETS, "seeds": args.seeds, "boards": boards})
 
 
 if __name__ == "__main__":

@@ -201,7 +201,7 @@ def _summary(per_seed: dict[int, dict[str, Any]], key: str) -> dict[str, Any]:
 
 
 def main() -> None:
-    from benchmarks.bench_calib_intrinsics import BOARDS
+    from benchmarks.bench_calib_intrinsics import BOARDS, merged_boards
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
@@ -237,8 +237,8 @@ def main() -> None:
                                                     "worst": float(np.nanmax(walls))}  # fmt: skip
             print(f"summary {board}:", summary, flush=True)
             results[kind] = {"board": str(board), "summary": summary, "seeds": per_seed}
-    write_result("calib_rig", {"views_per_camera": VIEWS, "targets": TARGETS,
-                               "seeds": args.seeds, "boards": results})  # fmt: skip
+    write_result("calib_rig", {"views_per_camera": VIEWS, "targets": TARGETS, "seeds": args.seeds,
+                               "boards": merged_boards("calib_rig", results)})  # fmt: skip
 
 
 if __name__ == "__main__":

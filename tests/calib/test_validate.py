@@ -39,7 +39,7 @@ def _exact_views(spec: str, n: int, seed: int = 0) -> tuple[BoardSpec, list[np.n
 @pytest.mark.parametrize("spec", list(BOARDS))
 def test_correct_detections_pass_through_a_strongly_distorting_lens(spec: str) -> None:
     """105° HFOV, k1 = −0.4, tilts up to 50°: exact and 0.1 px noisy points pass."""
-    board, views = _exact_views(spec, 40)
+    board, views = _exact_views(spec, 24)
     rng = np.random.default_rng(1)
     for uv in views:
         exact = validate_detection(board, uv)

@@ -1,5 +1,5 @@
 """Heated checkerboards (``chess``): ``findChessboardCornersSB`` on an upsampled frame, the
-classic detector with ``cornerSubPix`` as the fallback.
+classic detector with ``cornerSubPix`` as the fallback, then saddle-point refinement.
 
 A 320×240 thermal frame shows the squares only 3–8 px wide, and blurred: the sector-based
 detector needs the frame upsampled (×3 for 320-px frames, so that a square spans ≥ 10 px;
@@ -7,7 +7,9 @@ detector needs the frame upsampled (×3 for 320-px frames, so that a square span
 equalise the histogram (``CALIB_CB_NORMALIZE_IMAGE`` flattens a board that covers a few
 percent of the frame). The classic quad detector is tried on a ×2 frame when the sector
 detector fails; its corners are refined by ``cornerSubPix`` with a window scaled to the
-square size.
+square size. Both detectors' corners are finally refined as saddle points of the original
+frame (:func:`refine_saddles`); frames without enough strong saddles skip the detectors
+(:func:`strong_saddles`).
 """
 
 from __future__ import annotations
@@ -24,6 +26,8 @@ _SB_FLAGS = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
 _CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH
 _UPSAMPLED_WIDTH_PX = 900
 SADDLE_NOISE_FACTOR = 10.0
+_SADDLE_ITERATIONS = 8
+_SADDLE_WINDOW_REL = 0.25  # fit window half-size / corner spacing
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
 
 
@@ -119,10 +123,62 @@ def chessboard_continues(u8: np.ndarray, corners: np.ndarray, board: BoardSpec) 
     return None
 
 
+def _refined(image: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
+    half = max(1.0, _SADDLE_WINDOW_REL * _min_spacing(uv, *board.pattern_size))
+    return refine_saddles(image, uv, half)
+
+
 def _check_size(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> None:
     reason = chessboard_continues(u8, uv, board)
     if reason is not None:
         raise GridRejected(reason)
+
+
+def refine_saddles(image: np.ndarray, uv: np.ndarray, half_window_px: float) -> np.ndarray:
+    """Sub-pixel X-junctions as stationary points of the image (see the module docstring).
+
+    An X-junction of two straight edges is point-symmetric about the junction, and a
+    symmetric blur keeps it so: the junction is a stationary (saddle) point of the frame.
+    A quadratic surface is fitted to a window sampled *symmetrically* around the current
+    estimate (bilinear samples every 0.5 px), the estimate moves to the surface's stationary
+    point, and that repeats until it stops moving. Unlike ``cornerSubPix`` on squares of a
+    few pixels, this is not pulled by the next corners or by the blur.
+
+    Parameters
+    ----------
+    image : (H, W) the original frame (any dtype; used as float32).
+    uv : (N, 2) float64 approximate corners, pixels.
+    half_window_px : half the side of the fit window, pixels (≈ ¼ of the corner spacing).
+
+    Returns
+    -------
+    (N, 2) float64 refined corners (a corner whose fit is not a saddle, or that moves by more
+    than 1 px, keeps its input position).
+    """
+    img = np.asarray(image, dtype=np.float32)
+    grid = np.arange(-half_window_px, half_window_px + 1e-9, 0.5)
+    dx, dy = (a.ravel() for a in np.meshgrid(grid, grid))
+    design = np.stack([np.ones_like(dx), dx, dy, dx * dx, dx * dy, dy * dy], axis=1)
+    pinv = np.linalg.pinv(design)
+    out = uv.copy()
+    for k, start in enumerate(uv):
+        c = start.copy()
+        for _ in range(_SADDLE_ITERATIONS):
+            pts = np.stack([c[0] + dx, c[1] + dy], axis=1).astype(np.float32).reshape(1, -1, 2)
+            values = cv2.remap(img, pts, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            coef = pinv @ values.ravel().astype(np.float64)
+            hess = np.array([[2 * coef[3], coef[4]], [coef[4], 2 * coef[5]]])
+            if np.linalg.det(hess) >= 0:  # not a saddle
+                break
+            step = -np.linalg.solve(hess, coef[1:3])
+            if np.linalg.norm(step) > half_window_px:
+                break
+            c = c + step
+            if np.linalg.norm(step) < 1e-3:
+                break
+        if np.linalg.norm(c - start) < 1.0:
+            out[k] = c
+    return out
 
 
 def strong_saddles(image: np.ndarray) -> int:
@@ -173,7 +229,7 @@ def find_chessboard(
     if ok and corners is not None and len(corners) == board.n_points:
         uv = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / s - 0.5
         _check_size(u8, uv, board)
-        return uv, "sb"
+        return _refined(u8 if image is None else image, uv, board), "sb"
     s2 = min(s, 2)
     mid = cv2.resize(u8, (w * s2, h * s2), interpolation=cv2.INTER_CUBIC) if s2 > 1 else u8
     try:
@@ -184,5 +240,5 @@ def find_chessboard(
         uv = refine_corners(mid, corners.reshape(-1, 2).astype(np.float64), board)
         uv = (uv + 0.5) / s2 - 0.5
         _check_size(u8, uv, board)
-        return uv, "classic"
+        return _refined(u8 if image is None else image, uv, board), "classic"
     return None

@@ -1,14 +1,20 @@
 """Circle and light-bulb grids (``acircles``, ``circles``) on thermal images.
 
 ``cv2.findCirclesGrid`` with a blob detector tuned for thermal frames: area limits relative
-to the image size (a 320×240 frame has circles of a few pixels), low thresholds and fine
-threshold steps (low contrast), permissive inertia and convexity (tilted, blurred circles).
-The detector looks for *dark* blobs; bright (warm) circles are found on the inverted
-preprocessing. When the blob detector fails, the frame is binarised with
+to the image size (a 320×240 frame shows circles of 2–10 px), low thresholds and fine
+threshold steps (low contrast; a blob must persist over 3 of them, which noise does not),
+permissive inertia and convexity (tilted, blurred circles). The detector looks for *dark*
+blobs; bright (warm) circles are found on the inverted preprocessing. Isolated blobs are
+dropped before the grid search (:func:`crowded_candidates`), which keeps it fast and less
+confused by clutter. When the blob detector fails, the frame is binarised with
 ``cv2.adaptiveThreshold`` (local contrast of a heated board) and the blobs are searched
-again. Blob centres are then refined by a background-subtracted intensity centroid on the
-original (16-bit or °C) frame, which is several times more precise than the blob detector's
-threshold-contour centres.
+again. A grid that continues beyond the spec's size is rejected
+(:func:`~thermokit.calib._validate.lattice_continues`).
+
+Sub-pixel centres (:func:`refine_centres`) come from the original 16-bit / °C frame:
+background-subtracted intensity centroids for circles of ≥ 2 px radius, Gaussian-spot fits
+with the neighbours subtracted for smaller, crowded ones. The caller keeps the refined or
+the blob detector's centres, whichever is locally more consistent with the board geometry.
 """
 
 from __future__ import annotations
