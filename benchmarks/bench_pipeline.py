@@ -30,19 +30,13 @@ import numpy as np
 
 from benchmarks._common import median_time_s, write_result
 from benchmarks.bench_pano import OpenCvStitching
-from thermokit.apps.panotherm import (
-    OfflineSynchronizer,
-    PanoramaView,
-    PanoThermPipeline,
-    RadarView,
-    recording_sources,
-)
+from thermokit.apps.panotherm import OfflineSynchronizer, PanoThermPipeline, recording_sources
 from thermokit.detect import HotSpotDetector
 from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.thermal import FrameSet, agc
 from thermokit.track import ByteTrack
-from thermokit.viz import VideoWriter
+from thermokit.viz import PanoramaView, RadarView, VideoWriter
 
 TARGET_STAGES_PER_S = 200.0
 TARGET_WITH_VIDEO_PER_S = 60.0

@@ -14,6 +14,7 @@ from typer.testing import CliRunner
 
 from thermokit.apps.panotherm import DemoResult, DemoSettings, PipelineStats, SyncStats
 from thermokit.cli import _demo as demo_cli
+from thermokit.viz import PanoThermPictures
 
 WIDE = {"COLUMNS": "200"}
 
@@ -55,8 +56,8 @@ def _result(out: Path, settings: DemoSettings) -> DemoResult:
 def test_the_options_reach_the_demo_and_the_summary_is_printed(monkeypatch, tmp_path) -> None:
     seen = {}
 
-    def fake_run_demo(out, settings, *, progress=None):
-        seen["out"], seen["settings"] = Path(out), settings
+    def fake_run_demo(out, settings, *, progress=None, pictures=None):
+        seen["out"], seen["settings"], seen["pictures"] = Path(out), settings, pictures
         progress("simulate drive", 1, 2)
         return _result(Path(out), settings)
 
@@ -67,6 +68,7 @@ def test_the_options_reach_the_demo_and_the_summary_is_printed(monkeypatch, tmp_
     assert res.exit_code == 0, res.output
     assert seen["out"] == tmp_path / "d"
     assert seen["settings"] == DemoSettings(seed=3, views=7, overlap_views=4, duration_s=5.0)
+    assert seen["pictures"] is PanoThermPictures  # the CLI injects the videos' renderer
     for text in ("0.088 px", "cam1", "0.123 px", "4.2 mm, 0.11°", "3.3 % (p90 12 %)",
                  "81.5 / 55.5 / 70.0", "2 (0 switched)", "250 sets/s", "70 sets/s",
                  "report.html", "Frame synchronisation"):  # fmt: skip

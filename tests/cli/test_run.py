@@ -19,6 +19,7 @@ from thermokit.apps.panotherm import ConfigError, PanoThermRun, load_config
 from thermokit.camera import PinholeCamera, Rig, load, save
 from thermokit.cli._run import register
 from thermokit.sim import simulate
+from thermokit.viz import PanoThermPictures
 
 WIDE = {"COLUMNS": "200"}  # rich wraps table cells in an 80-column terminal
 
@@ -62,6 +63,11 @@ def _config(tmp_path: Path, recording: Path, **overrides) -> Path:
     return path
 
 
+def _prepared(cfg: Path, **kwargs) -> PanoThermRun:
+    """A run as ``thermokit run`` builds it: the CLI injects the picture outputs."""
+    return PanoThermRun(load_config(cfg), pictures=PanoThermPictures, **kwargs)
+
+
 def test_run_writes_the_outputs_and_prints_the_tables(recording, tmp_path) -> None:
     cfg = _config(tmp_path, recording)
     res = CliRunner().invoke(_app(), ["run", str(cfg)], catch_exceptions=False, env=WIDE)
@@ -79,7 +85,7 @@ def test_run_writes_the_outputs_and_prints_the_tables(recording, tmp_path) -> No
 
 
 def test_max_sets_stops_early(recording, tmp_path) -> None:
-    summary = PanoThermRun(load_config(_config(tmp_path, recording))).run(max_sets=4)
+    summary = _prepared(_config(tmp_path, recording)).run(max_sets=4)
     assert summary.pipeline.frame_sets == 4
     assert summary.sync.frame_sets >= 4
 
@@ -90,11 +96,11 @@ def test_an_unreadable_frame_is_skipped_and_counted(recording, tmp_path) -> None
     victim = sorted((copy / "frames" / "cam1").glob("*.png"))[5]
     victim.write_bytes(victim.read_bytes()[:100])  # a truncated PNG
     cfg = _config(tmp_path, copy)
-    summary = PanoThermRun(load_config(cfg)).run()
+    summary = _prepared(cfg).run()
     assert [Path(f).name for f, _ in summary.unreadable_frames] == [victim.name]
     intact = tmp_path / "intact"
     intact.mkdir()
-    full = PanoThermRun(load_config(_config(intact, recording))).run()
+    full = _prepared(_config(intact, recording)).run()
     assert summary.pipeline.frame_sets == full.pipeline.frame_sets  # the run went on
     res = CliRunner().invoke(_app(), ["run", str(cfg)], catch_exceptions=False, env=WIDE)
     assert res.exit_code == 0 and "unreadable frames" in res.output and "1 skipped" in res.output
@@ -102,7 +108,7 @@ def test_an_unreadable_frame_is_skipped_and_counted(recording, tmp_path) -> None
 
 def _refused(cfg: Path, error: type[Exception], match: str, out: Path) -> None:
     with pytest.raises(error, match=match):
-        PanoThermRun(load_config(cfg))
+        _prepared(cfg)
     assert not out.exists()  # refused before any work (no output folder)
 
 
@@ -137,16 +143,29 @@ def test_a_uvc_device_that_is_not_there_is_refused(recording, tmp_path) -> None:
     _refused(cfg, ThermokitIOError, "does not exist", tmp_path / "out")
 
 
+def test_video_outputs_without_a_picture_renderer_are_refused_up_front(recording, tmp_path) -> None:
+    # the app never imports viz: a caller that enables videos must inject the renderer
+    with pytest.raises(ThermokitError, match=r"panorama_mp4, radar_mp4 need a picture renderer.*"
+                       r"pictures=thermokit\.viz\.PanoThermPictures"):  # fmt: skip
+        PanoThermRun(load_config(_config(tmp_path, recording)))
+    assert not (tmp_path / "out").exists()
+    tables_only = {"folder": "out", "tracks_csv": True}
+    summary = PanoThermRun(load_config(_config(tmp_path, recording, outputs=tables_only))).run(
+        max_sets=2
+    )
+    assert set(summary.written) == {"tracks_csv", "events"}
+
+
 def test_rerun_output_or_a_clear_error_up_front(recording, tmp_path) -> None:
     cfg = _config(tmp_path, recording)
     rrd = tmp_path / "run.rrd"
     if importlib.util.find_spec("rerun") is None:  # the optional extra 'viz'
         _refused_rerun = pytest.raises(ThermokitError, match=r"rerun-sdk.*thermokit\[viz\]")
         with _refused_rerun:
-            PanoThermRun(load_config(cfg), rerun=rrd)
+            _prepared(cfg, rerun=rrd)
         assert not (tmp_path / "out").exists() and not rrd.exists()
     else:
-        summary = PanoThermRun(load_config(cfg), rerun=rrd).run(max_sets=3)
+        summary = _prepared(cfg, rerun=rrd).run(max_sets=3)
         assert summary.written["rerun"] == rrd and rrd.stat().st_size > 0
 
 

@@ -19,6 +19,7 @@ from rich.progress import (
 from rich.table import Table
 
 from thermokit.apps.panotherm import DemoResult, DemoSettings, run_demo
+from thermokit.viz import PanoThermPictures
 
 
 def _summary(result: DemoResult) -> Table:
@@ -88,22 +89,27 @@ def demo(
     settings = DemoSettings(
         seed=seed, views=views, overlap_views=overlap_views, duration_s=duration
     )
-    logging.getLogger("thermokit").setLevel(logging.ERROR)  # the report lists camera gaps
-    tasks: dict[str, TaskID] = {}
-    with Progress(
-        TextColumn("[progress.description]{task.description:<22}"),
-        BarColumn(),
-        MofNCompleteColumn(),
-        TimeElapsedColumn(),
-        console=console,
-    ) as bar:
+    logger = logging.getLogger("thermokit")
+    level = logger.level
+    logger.setLevel(logging.ERROR)  # the report lists camera gaps
+    try:
+        tasks: dict[str, TaskID] = {}
+        with Progress(
+            TextColumn("[progress.description]{task.description:<22}"),
+            BarColumn(),
+            MofNCompleteColumn(),
+            TimeElapsedColumn(),
+            console=console,
+        ) as bar:
 
-        def progress(stage: str, done: int, total: int | None) -> None:
-            if stage not in tasks:
-                tasks[stage] = bar.add_task(stage, total=total)
-            bar.update(tasks[stage], completed=done, total=total)
+            def progress(stage: str, done: int, total: int | None) -> None:
+                if stage not in tasks:
+                    tasks[stage] = bar.add_task(stage, total=total)
+                bar.update(tasks[stage], completed=done, total=total)
 
-        result = run_demo(out, settings, progress=progress)
+            result = run_demo(out, settings, progress=progress, pictures=PanoThermPictures)
+    finally:
+        logger.setLevel(level)  # the caller's logging (and other tests') stays as it was
     console.print(result.sync.summary_table())
     console.print(_summary(result))
     console.print(f"report: {result.files['report']}")

@@ -20,6 +20,7 @@ from rich.progress import (
 from rich.table import Table
 
 from thermokit.apps.panotherm import PanoThermRun, PipelineResult, RunSummary, load_config
+from thermokit.viz import PanoThermPictures
 
 
 def _summary_table(summary: RunSummary) -> Table:
@@ -90,7 +91,7 @@ def register(app: typer.Typer) -> None:
         logger.setLevel(logging.WARNING)
         try:
             cfg = load_config(config)
-            prepared = PanoThermRun(cfg, rerun=rerun)
+            prepared = PanoThermRun(cfg, rerun=rerun, pictures=PanoThermPictures)
             for note in prepared.notes:
                 console.print(f"[yellow]note:[/] {note}")
             total = prepared.expected_sets if max_sets is None else max_sets

@@ -38,10 +38,15 @@ _TRAIL_STEPS = 6  # brightness steps of a fading trail
 
 
 class ZoneLike(Protocol):
-    """Anything with a ``name`` and a ``polygon_xy_m`` (K, 2) in metres (e.g. a ``Zone``)."""
+    """Anything with a ``name`` and a ``polygon_xy_m`` (K, 2) in metres (e.g. a ``Zone``).
 
-    name: str
-    polygon_xy_m: np.ndarray
+    Read-only members, so a frozen dataclass such as ``Zone`` matches."""
+
+    @property
+    def name(self) -> str: ...
+
+    @property
+    def polygon_xy_m(self) -> np.ndarray: ...
 
 
 def radar_scale_px_per_m(size_px: int, range_m: float, margin_px: int | None = None) -> float:

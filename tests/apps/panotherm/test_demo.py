@@ -13,6 +13,7 @@ from thermokit import InvalidInputError
 from thermokit.apps.panotherm import DemoSettings, load_config, run_config, run_demo
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
+from thermokit.viz import PanoThermPictures
 
 TINY = DemoSettings(seed=0, views=8, overlap_views=6, duration_s=1.5)
 
@@ -30,7 +31,12 @@ def test_tiny_demo_end_to_end(tmp_path) -> None:
     """One run, many checks (a module fixture would run once per xdist worker)."""
     out = tmp_path / "demo_out"
     stages: set[str] = set()
-    result = run_demo(out, TINY, progress=lambda stage, done, total: stages.add(stage))
+    result = run_demo(
+        out,
+        TINY,
+        progress=lambda stage, done, total: stages.add(stage),
+        pictures=PanoThermPictures,  # what `thermokit demo` injects (apps never import viz)
+    )
     # every step reported progress and every file is there
     assert {"simulate drive", "simulate calibration", "detect boards", "calibrate",
             "register", "pipeline"} <= stages  # fmt: skip
@@ -76,7 +82,9 @@ def test_tiny_demo_end_to_end(tmp_path) -> None:
     assert result.rates["pipeline_sets_per_s"] > result.rates["with_video_sets_per_s"] > 0
 
     # the configuration it wrote re-runs the pipeline
-    summary = run_config(load_config(result.files["config"]), max_sets=10)
+    summary = run_config(
+        load_config(result.files["config"]), max_sets=10, pictures=PanoThermPictures
+    )
     assert summary.pipeline.frame_sets == 10
     assert (out / "rerun_out" / "tracks.csv").is_file()
 

@@ -19,9 +19,7 @@ from thermokit.apps.panotherm import (
     TRACK_FIELDS,
     OfflineSynchronizer,
     OutputsConfig,
-    PanoramaView,
     PanoThermPipeline,
-    RadarView,
     Reacquirer,
     RunEvaluation,
     RunOutputs,
@@ -39,6 +37,7 @@ from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.thermal import FrameSet
 from thermokit.track import ByteTrack
+from thermokit.viz import PanoramaView, PanoThermPictures, RadarView
 
 PIPELINE_LOG = "thermokit.apps.panotherm._pipeline"
 
@@ -316,7 +315,9 @@ def test_outputs_round_trip(clip, frame_sets, tmp_path) -> None:
         out, out / "tracks.csv", out / "tracks.jsonl", out / "mot.txt", out / "pano.mp4",
         out / "radar.mp4",
     )  # fmt: skip
-    sinks = RunOutputs(config, zones=pipe.zone_monitor.zones, vehicle=pipe.vehicle)
+    sinks = RunOutputs(
+        config, zones=pipe.zone_monitor.zones, vehicle=pipe.vehicle, pictures=PanoThermPictures
+    )
     results = []
     for fs in frame_sets[:12]:
         results.append(pipe.process(fs))

@@ -16,8 +16,9 @@
   detect, track across the seam, localise, zone events), the vehicle's own body
   (:class:`VehicleShape`, :func:`vehicle_mask`), id bridging over blind spells
   (:class:`Reacquirer`), :class:`PipelineStats`.
-- Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file, panorama and
-  radar MP4, Rerun) with the render stages :class:`PanoramaView` and :class:`RadarView`.
+- Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
+  radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
+  ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
 - Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``), :func:`run_demo`
   (``thermokit demo``); scoring against simulated ground truth: :class:`GroundTruthBoxes`,
   :class:`RunEvaluation`.
@@ -44,8 +45,8 @@ from thermokit.apps.panotherm._demo import DemoResult, DemoSettings, run_demo
 from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm._outputs import (
     TRACK_FIELDS,
-    PanoramaView,
-    RadarView,
+    PicturesFactory,
+    ResultSink,
     RunOutputs,
     TrackLog,
     track_records,
@@ -98,14 +99,14 @@ __all__ = [
     "PanoThermPipeline",
     "PanoThermRun",
     "PanoramaConfig",
-    "PanoramaView",
+    "PicturesFactory",
     "PipelineResult",
     "PipelineStats",
-    "RadarView",
     "Reacquirer",
     "RecordingSource",
     "RecordingSourceConfig",
     "ReplayClock",
+    "ResultSink",
     "RunEvaluation",
     "RunOutputs",
     "RunSummary",

@@ -31,7 +31,7 @@ import numpy as np
 from thermokit._errors import CalibrationError, InvalidInputError, ThermokitError
 from thermokit.apps.panotherm._config import OutputsConfig
 from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
-from thermokit.apps.panotherm._outputs import RunOutputs
+from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline
 from thermokit.apps.panotherm._replay import recording_sources
 from thermokit.apps.panotherm._report import write_report
@@ -207,7 +207,12 @@ def register(drive: Recording, rig: Rig) -> tuple[Any, dict[str, Any]]:
 
 
 def _run_pipeline(
-    drive: Recording, rig: Rig, vehicle_from_rig: np.ndarray, out: Path, progress: Progress | None
+    drive: Recording,
+    rig: Rig,
+    vehicle_from_rig: np.ndarray,
+    out: Path,
+    progress: Progress | None,
+    pictures: PicturesFactory | None,
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     md = drive.metadata
     vehicle = VehicleShape(
@@ -219,12 +224,13 @@ def _run_pipeline(
             out,
             tracks_csv=out / "tracks.csv",
             mot=out / "tracks_mot.txt",
-            panorama_mp4=out / "panorama.mp4",
-            radar_mp4=out / "radar.mp4",
+            panorama_mp4=None if pictures is None else out / "panorama.mp4",
+            radar_mp4=None if pictures is None else out / "radar.mp4",
         ),
         zones=pipeline.zone_monitor.zones,
         vehicle=vehicle,
         frame_rate_hz=_RATE_HZ,
+        pictures=pictures,
     )
     truth = GroundTruthBoxes(drive, pipeline.stitcher)
     evaluation = RunEvaluation(pipeline.camera.width)
@@ -303,9 +309,17 @@ def _write_config(out: Path, drive: Path, rig: Path, registration: Path) -> Path
 
 
 def run_demo(
-    out: str | Path, settings: DemoSettings | None = None, *, progress: Progress | None = None
+    out: str | Path,
+    settings: DemoSettings | None = None,
+    *,
+    progress: Progress | None = None,
+    pictures: PicturesFactory | None = None,
 ) -> DemoResult:
     """Run the whole demo into ``out`` (see the module docstring).
+
+    ``pictures`` draws the videos and the report's stills: ``thermokit.viz.PanoThermPictures``
+    (what ``thermokit demo`` passes; an app never imports the interface layer). Without it
+    the demo writes no videos and no stills.
 
     Raises
     ------
@@ -378,7 +392,7 @@ def run_demo(
         progress("register", 1, 1)
     steps["registration"] = time.perf_counter() - t0
     t0 = time.perf_counter()
-    run, events = _run_pipeline(drive, rig, reg.vehicle_from_rig, out, progress)
+    run, events = _run_pipeline(drive, rig, reg.vehicle_from_rig, out, progress, pictures)
     steps["pipeline + scoring"] = time.perf_counter() - t0
     files = dict(run["files"])
     files["config"] = _write_config(out, drive.folder, rig_path, reg_path)

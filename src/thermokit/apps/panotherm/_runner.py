@@ -21,7 +21,7 @@ from thermokit.apps.panotherm._config import (
     SimulatorSourceConfig,
     UvcSourceConfig,
 )
-from thermokit.apps.panotherm._outputs import RunOutputs
+from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
 from thermokit.apps.panotherm._replay import recording_sources, simulator_sources
 from thermokit.apps.panotherm._sources import FlirpySource, FrameSource, UvcSource
@@ -120,16 +120,25 @@ class PanoThermRun:
         From :func:`~thermokit.apps.panotherm.load_config`.
     rerun : Path, optional
         Also log to this Rerun ``.rrd`` file (needs the ``viz`` extra).
+    pictures : PicturesFactory, optional
+        Draws the panorama / radar videos and the Rerun log: ``thermokit.viz.PanoThermPictures``
+        (what ``thermokit run`` passes). Needed only when one of those outputs is on.
 
     Raises
     ------
     ThermokitError
         A source that cannot be opened, cameras that do not match the rig, a missing rig or
-        registration (except for the simulator, whose true rig is then used and noted), or an
-        output that cannot be created.
+        registration (except for the simulator, whose true rig is then used and noted), an
+        output that cannot be created, or a video / Rerun output without ``pictures``.
     """
 
-    def __init__(self, config: PanoThermConfig, *, rerun: Path | None = None) -> None:
+    def __init__(
+        self,
+        config: PanoThermConfig,
+        *,
+        rerun: Path | None = None,
+        pictures: PicturesFactory | None = None,
+    ) -> None:
         self.config = config
         self.notes: list[str] = []
         src = config.sources
@@ -246,6 +255,7 @@ class PanoThermRun:
                 vehicle=vehicle,
                 frame_rate_hz=rate,
                 rerun=rerun,
+                pictures=pictures,
             )
         except BaseException:
             self._close_sources()
@@ -327,6 +337,8 @@ def run_config(
     rerun: Path | None = None,
     max_sets: int | None = None,
     progress: Callable[[PipelineResult], None] | None = None,
+    pictures: PicturesFactory | None = None,
 ) -> RunSummary:
     """Build a :class:`PanoThermRun` (every check first) and run it."""
-    return PanoThermRun(config, rerun=rerun).run(max_sets=max_sets, progress=progress)
+    run = PanoThermRun(config, rerun=rerun, pictures=pictures)
+    return run.run(max_sets=max_sets, progress=progress)
