@@ -5,7 +5,7 @@ BIN     := $(VENV)/bin
 EXTRAS  ?= dev,mapping,node,onnx
 STAMP   := $(VENV)/.thermokit-installed
 
-.PHONY: demo test test-slow lint format bench clean system-deps
+.PHONY: demo test test-slow lint typecheck format bench clean system-deps
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -31,8 +31,10 @@ $(STAMP): pyproject.toml requirements/no-deps.txt | $(BIN)/python
 demo: $(STAMP)
 	$(BIN)/thermokit demo --out demo_out
 
+# mypy checks what [tool.mypy] in pyproject.toml lists (calib/ and apps/ are not clean yet).
 test: $(STAMP)
 	$(BIN)/ruff check .
+	$(BIN)/mypy
 	$(BIN)/python -m pytest -n 2
 
 test-slow: $(STAMP)
@@ -42,6 +44,9 @@ lint: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/ruff format --check .
 
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
 format: $(STAMP)
 	$(BIN)/ruff format .
 	$(BIN)/ruff check --fix .
@@ -50,4 +55,4 @@ bench: $(STAMP)
 	@for b in benchmarks/bench_*.py; do m=$$(basename $$b .py); echo "== $$m"; $(BIN)/python -m benchmarks.$$m || exit 1; done
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache
+	rm -rf $(VENV) demo_out .pytest_cache .mypy_cache
