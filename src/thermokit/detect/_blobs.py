@@ -96,15 +96,44 @@ class Blobs:
 
 
 def _kernel(size: int) -> np.ndarray | None:
+    """Point-symmetric elliptic structuring element of side ``size`` (None for 0 or 1).
+
+    OpenCV's even-sized ellipses are not symmetric (2 × 2 misses a corner); OR-ing the element
+    with its 180° rotation makes it so, like the odd sizes.
+    """
     if size <= 1:
         return None
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
+    return np.ascontiguousarray(k | k[::-1, ::-1])
+
+
+def _open(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Morphological opening that does not move the mask for any kernel size.
+
+    ``cv2.morphologyEx`` erodes and dilates with the same anchor; for an even side the centre
+    anchor is off by half a pixel, so both steps shift the same way and an opened rectangle
+    comes out one pixel right of and below the input. Dilating with the anchor reflected
+    (offsets negated) is the textbook opening: a rectangle larger than the kernel stays where
+    it was, whatever the kernel's parity.
+    """
+    kh, kw = kernel.shape
+    eroded = cv2.erode(mask, kernel, anchor=(kw // 2, kh // 2))
+    return cv2.dilate(eroded, kernel, anchor=(kw - 1 - kw // 2, kh - 1 - kh // 2))
+
+
+def _close(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
+    """Morphological closing with the same anchor reflection as :func:`_open`."""
+    kh, kw = kernel.shape
+    dilated = cv2.dilate(mask, kernel, anchor=(kw // 2, kh // 2))
+    return cv2.erode(dilated, kernel, anchor=(kw - 1 - kw // 2, kh - 1 - kh // 2))
 
 
 def clean_mask(
     mask: np.ndarray, config: BlobConfig, *, wrap: bool
 ) -> tuple[np.ndarray, np.ndarray]:
     """Opening then closing of a (H, W) uint8 0/1 mask; cyclic in columns when ``wrap``.
+
+    Both steps are symmetric (:func:`_open`): no kernel size, odd or even, moves a blob.
 
     Returns
     -------
@@ -121,8 +150,8 @@ def clean_mask(
     else:
         pad = 0
         work = mask
-    opened = work if k_open is None else cv2.morphologyEx(work, cv2.MORPH_OPEN, k_open)
-    closed = opened if k_close is None else cv2.morphologyEx(opened, cv2.MORPH_CLOSE, k_close)
+    opened = work if k_open is None else _open(work, k_open)
+    closed = opened if k_close is None else _close(opened, k_close)
     if pad:
         width = mask.shape[1]
         opened = np.ascontiguousarray(opened[:, pad : pad + width])
