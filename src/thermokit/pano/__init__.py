@@ -6,12 +6,8 @@
 """
 
 from thermokit.pano._equalize import Equalization, RadiometricEqualizer
-from thermokit.pano._panorama import Panorama
-from thermokit.pano._stitcher import (
-    DEFAULT_PROJECTION_RADIUS_M,
-    Stitcher,
-    panorama_camera_for_rig,
-)
+from thermokit.pano._panorama import DEFAULT_PROJECTION_RADIUS_M, Panorama, panorama_camera_for_rig
+from thermokit.pano._stitcher import Stitcher
 
 __all__ = [
     "DEFAULT_PROJECTION_RADIUS_M",

@@ -20,7 +20,8 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from thermokit._errors import InvalidInputError
-from thermokit.pano._stitcher import FrameInput, Stitcher
+from thermokit.pano._compose import FrameInput
+from thermokit.pano._stitcher import Stitcher
 
 _EDGE_PX = 1.0  # pairs at least this far (source px) inside both images
 _MIN_PAIRS = 20  # an overlap with fewer usable pairs is ignored
