@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 
@@ -103,11 +104,22 @@ def test_radtan5_recovers_the_panotherm_lens(radtan: IntrinsicsResult) -> None:
 @pytest.mark.parametrize("model", ["radtan5", "fisheye"])
 def test_uncertainties_agree_with_an_independent_computation(model: str) -> None:
     """Our Jacobian-based σ (weighted refinement) vs OpenCV's stdDeviationsIntrinsics
-    (radtan5), or vs the plain fisheye Jacobian without weights (fisheye)."""
+    (radtan5, computed here from OpenCV's own solution), or vs the plain fisheye Jacobian
+    without weights (fisheye)."""
     truth = PANOTHERM if model == "radtan5" else FISHEYE
     views = _views(truth, 20, seed=1)
     ours = calibrate_detections(views, model, weighted=True).std
-    other = calibrate_detections(views, model, weighted=False).std
+    if model == "fisheye":
+        other = calibrate_detections(views, model, weighted=False).std
+    else:
+        obj = [v.object_points.astype(np.float32) for v in views]
+        img = [v.image_points.astype(np.float32) for v in views]
+        k0 = np.array(PANOTHERM.K, dtype=np.float64)
+        d0 = np.asarray(PANOTHERM.distortion.coefficients, dtype=np.float64)
+        sd = cv2.calibrateCameraExtended(
+            obj, img, PANOTHERM.resolution_wh, k0, d0, flags=cv2.CALIB_USE_INTRINSIC_GUESS
+        )[5].ravel()
+        other = dict(zip(("fx", "fy", "cx", "cy", "k1", "k2"), sd[:6], strict=True))
     for name in ("fx", "fy", "cx", "cy", "k1", "k2"):
         assert ours[name] > 0
         assert abs(ours[name] / other[name] - 1) <= INTR_STD_AGREEMENT_REL, name
@@ -197,3 +209,35 @@ def test_reprojection_difference() -> None:
     np.testing.assert_allclose(reprojection_difference_px(shifted, PANOTHERM), 1.0, atol=1e-6)
     with pytest.raises(InvalidInputError, match="different resolution"):
         reprojection_difference_px(PinholeCamera(k, (640, 480)), PANOTHERM)
+
+
+def test_board_poses_do_not_stay_in_the_planar_ambiguity() -> None:
+    """The simulator's calibration session (seed 1, cam0): OpenCV's homography start puts
+    one tilted view on the wrong side of the planar pose ambiguity (≈ 60° off), which
+    alone pulls the focal length 0.4 % off; no pose may stay flipped."""
+    from thermokit.sim import calibration_scenario
+
+    scenario = calibration_scenario(1, "acircles:4x11:30mm", views=25)
+    table = scenario.tables["board_poses"]
+    board = BoardSpec.parse("acircles:4x11:30mm")
+    camera = scenario.rig["cam0"]
+    rng = np.random.default_rng(7)
+    views, truth_poses = [], []
+    for k, cams in enumerate(table["cameras"]):
+        if cams != "cam0":
+            continue
+        world_from_board = np.eye(4)
+        for i in range(3):
+            for j in range(4):
+                world_from_board[i, j] = table[f"m{i}{j}"][k]
+        cam_from_board = scenario.rig.cam_from_rig("cam0") @ world_from_board
+        uv = camera.project(apply_transform(cam_from_board, board.object_points()))
+        uv = uv + rng.normal(0, 0.05, uv.shape)
+        views.append(BoardDetection(board, uv, camera.resolution_wh, "exact", "exact",
+                                    validate_detection(board, uv), f"view {k}"))  # fmt: skip
+        truth_poses.append(cam_from_board)
+    result = calibrate_detections(views, "radtan5", reject_outliers=False)
+    for est, true in zip(result.cam_from_board, truth_poses, strict=True):
+        cos = (np.trace(est[:3, :3].T @ true[:3, :3]) - 1) / 2
+        assert np.rad2deg(np.arccos(np.clip(cos, -1, 1))) < 10.0  # small, far boards: ~2°
+    assert abs(result.camera.fx / camera.fx - 1) <= 4 * result.std["fx"] / camera.fx

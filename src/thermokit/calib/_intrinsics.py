@@ -13,13 +13,22 @@ Models
     ``cv2.fisheye.calibrate`` with ``CALIB_RECOMPUTE_EXTRINSIC | CALIB_FIX_SKEW``, started
     from the radtan5 focal length and principal point.
 
+Board poses: OpenCV initialises every view's pose from a homography under a distortion-free
+camera, and on a 105° lens a tilted view can start on the wrong side of the planar pose
+ambiguity (a 60° error) and stay there, dragging the intrinsics into a false minimum
+(focal errors of 0.5–1 % with exact points). After every solve each view's pose is
+re-estimated under the current intrinsics from both IPPE solutions (``cv2.solvePnPGeneric``
++ ``solvePnPRefineLM``); when one fits clearly better the poses are replaced and the
+intrinsics re-solved from them by a plain bundle adjustment (:func:`refine_intrinsics`
+with equal weights), until no view changes.
+
 Robustness: views are dropped one at a time while the worst per-view RMS is an outlier
 (above :data:`OUTLIER_FACTOR` × the median and :data:`OUTLIER_FLOOR_PX`), and single points
 with a reprojection error above :data:`POINT_OUTLIER_FACTOR` × the overall RMS (and 1 px)
 are dropped from their view. Uncertainties are the standard deviations of the intrinsics
-from ``cv2.calibrateCameraExtended`` (pinhole models) or, for fisheye, from the Jacobian of
-all reprojections (``cv2.fisheye.projectPoints``): ``σ² (JᵀJ)⁻¹`` with
-``σ² = Σr² / (2N − P)``.
+from the Jacobian of all reprojections, ``σ² (JᵀJ)⁻¹`` with ``σ² = Σr² / (2N − P)``: equal
+weights on the ``weighted=False`` path, each view weighted by its own noise level by
+default (see :mod:`._refine`).
 """
 
 from __future__ import annotations
@@ -59,6 +68,9 @@ COVERAGE_GRID = (8, 6)
 MAX_COEFF_STD = 1.0
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 _FOCAL_STARTS = (0.4, 0.6, 0.8, 1.0, 1.3)  # × image width
+#: A re-estimated view pose replaces the solver's when its RMS is below this × the old one.
+REPOSE_GAIN = 0.9
+_REPOSE_ROUNDS = 3
 _PARAM_NAMES = {
     "radtan5": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
     "rational8": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
@@ -145,16 +157,11 @@ def _as_cv(obj: list[np.ndarray], img: list[np.ndarray], fisheye: bool):
     return ([o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img])
 
 
-def _pinhole(obj, img, size, flags, k=None, dist=None, extended=False) -> _Solution:
+def _pinhole(obj, img, size, flags, k=None, dist=None) -> _Solution:
     o, i = _as_cv(obj, img, False)
     k0 = np.eye(3) if k is None else k.copy()
     n_dist = 8 if flags & cv2.CALIB_RATIONAL_MODEL else 5  # OpenCV returns 14 (zeros after)
     d0 = np.zeros(n_dist) if dist is None else dist[:n_dist].copy()
-    if extended:
-        rms, k1, d1, rv, tv, std, _, _ = cv2.calibrateCameraExtended(
-            o, i, size, k0, d0, flags=flags, criteria=_CRITERIA
-        )
-        return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms), std.ravel())
     rms, k1, d1, rv, tv = cv2.calibrateCamera(o, i, size, k0, d0, flags=flags, criteria=_CRITERIA)
     return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms))
 
@@ -218,6 +225,56 @@ def _fisheye(obj, img, size, guess: _Solution | None) -> _Solution:
 
 
 _SOLVERS = {"radtan5": _radtan5, "rational8": _rational8, "fisheye": _fisheye}
+
+
+def _view_rms(model: str, sol: _Solution, obj: np.ndarray, img: np.ndarray, rvec, tvec) -> float:
+    trial = _Solution(sol.k, sol.dist, [rvec], [tvec], sol.rms)
+    return float(np.sqrt(np.mean(np.sum((_reproject(model, trial, obj, 0) - img) ** 2, axis=1))))
+
+
+def _best_pose(model: str, sol: _Solution, obj: np.ndarray, img: np.ndarray):
+    """The better of the two IPPE poses of one view under ``sol``'s intrinsics, refined."""
+    o = np.ascontiguousarray(obj, dtype=np.float64)
+    if model == "fisheye":  # IPPE on normalised, undistorted coordinates
+        xy = cv2.fisheye.undistortPoints(img.reshape(-1, 1, 2).astype(np.float64), sol.k,
+                                         sol.dist).reshape(-1, 2)  # fmt: skip
+        k, dist = np.eye(3), np.zeros(5)
+    else:
+        xy, k, dist = np.asarray(img, dtype=np.float64), sol.k, sol.dist
+    try:
+        _, rvecs, tvecs, _ = cv2.solvePnPGeneric(o, xy, k, dist, flags=cv2.SOLVEPNP_IPPE)
+    except cv2.error:
+        return None
+    best = None
+    for r, t in zip(rvecs, tvecs, strict=True):
+        r, t = cv2.solvePnPRefineLM(o, xy, k, dist, r.copy(), t.copy())
+        err = _view_rms(model, sol, obj, img, r, t)
+        if np.isfinite(err) and (best is None or err < best[0]):
+            best = (err, r, t)
+    return best
+
+
+def _settle_poses(model: str, sol: _Solution, obj: list[np.ndarray], img: list[np.ndarray]
+                  ) -> _Solution:  # fmt: skip
+    """Re-seed the board poses that sit in a false minimum and re-solve (module docstring)."""
+    for _ in range(_REPOSE_ROUNDS):
+        rvecs, tvecs = list(sol.rvecs), list(sol.tvecs)
+        changed = 0
+        for v, (o, i) in enumerate(zip(obj, img, strict=True)):
+            best = _best_pose(model, sol, o, i)
+            if best is not None and best[0] < REPOSE_GAIN * _view_rms(
+                model, sol, o, i, rvecs[v], tvecs[v]
+            ):
+                rvecs[v], tvecs[v] = best[1], best[2]
+                changed += 1
+        if not changed:
+            break
+        ref = refine_intrinsics(obj, img, sol.k, sol.dist, rvecs, tvecs,
+                                fisheye=model == "fisheye", rounds=0)  # fmt: skip
+        errs = np.concatenate([e ** 2 for e in _errors(model, _Solution(
+            ref.k, ref.dist, ref.rvecs, ref.tvecs, 0.0), obj, img)])  # fmt: skip
+        sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, float(np.sqrt(errs.mean())))
+    return sol
 
 
 def _reproject(model: str, sol: _Solution, obj: np.ndarray, view: int) -> np.ndarray:
@@ -368,7 +425,7 @@ def calibrate_detections(
         obj = [obj_all[k][masks[k]] for k in active]
         img = [img_all[k][masks[k]] for k in active]
         try:
-            return solver(obj, img, size, guess)
+            return _settle_poses(model, solver(obj, img, size, guess), obj, img)
         except cv2.error as exc:
             raise CalibrationError(
                 f"the {model} optimisation failed on {len(active)} views ({exc.err}): check "
@@ -422,12 +479,11 @@ def calibrate_detections(
         std, sigma = ref.std_intrinsics, ref.sigma_px
     elif model == "fisheye":
         std = _fisheye_std(sol, obj, img)
-    else:
-        flags = cv2.CALIB_USE_INTRINSIC_GUESS | (
-            cv2.CALIB_RATIONAL_MODEL if model == "rational8" else 0
-        )
-        sol = _pinhole(obj, img, size, flags, sol.k, sol.dist, extended=True)
-        std = sol.std
+    else:  # OpenCV's equally weighted cost; σ from its Jacobian (poses kept, not re-seeded)
+        ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
+                                fisheye=False, rounds=0)  # fmt: skip
+        sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
+        std = ref.std_intrinsics
     names = _PARAM_NAMES[model]
     std_map = {n: float(s) for n, s in zip(names, np.ravel(std)[: len(names)], strict=False)}
     errs = _errors(model, sol, obj, img)

@@ -66,6 +66,7 @@ def refine_intrinsics(
     tvecs: list[np.ndarray],
     *,
     fisheye: bool,
+    rounds: int = _ROUNDS,
 ) -> Refined:
     """Weighted bundle adjustment of a calibration (see the module docstring).
 
@@ -74,6 +75,8 @@ def refine_intrinsics(
     obj, img : per view, (N_v, 3) object points (metres, board frame) and (N_v, 2) pixels.
     k, dist : OpenCV's solution (zero skew); rvecs, tvecs : its board poses.
     fisheye : ``cv2.fisheye`` model (4 coefficients) instead of OpenCV's pinhole model.
+    rounds : re-estimations of the per-view noise levels; 0 weighs every view equally (a
+        plain bundle adjustment, OpenCV's cost).
 
     Returns
     -------
@@ -125,11 +128,12 @@ def refine_intrinsics(
 
     x = x0.copy()
     sigma = np.ones(n_views)
-    for _ in range(_ROUNDS + 1):
-        res, _ = evaluate(x, False)
-        ssr = np.array([float(r @ r) for r in res])
-        dof = np.maximum(sizes - 6 - n_int / n_views, 1.0)
-        sigma = np.maximum(np.sqrt(ssr / dof), SIGMA_FLOOR_PX)
+    for k_round in range(rounds + 1):
+        if rounds > 0 or k_round > 0:
+            res, _ = evaluate(x, False)
+            ssr = np.array([float(r @ r) for r in res])
+            dof = np.maximum(sizes - 6 - n_int / n_views, 1.0)
+            sigma = np.maximum(np.sqrt(ssr / dof), SIGMA_FLOOR_PX)
         fun, jac = weighted(sigma)
         fit = least_squares(fun, x, jac=jac, method="trf", x_scale="jac", ftol=1e-12,
                             xtol=1e-12, gtol=1e-12, max_nfev=50)  # fmt: skip
