@@ -117,6 +117,31 @@ def test_apply_palette_bad_input(image: np.ndarray, palette: object, match: str)
         apply_palette(image, palette)  # type: ignore[arg-type]
 
 
+@pytest.mark.parametrize("palette", [*PALETTES, "inferno", "custom"])
+def test_apply_palette_equals_the_table_lookup(rng: np.random.Generator, palette: str) -> None:
+    """The fast path (cv2.applyColorMap) gives exactly ``lut[image]``, the reference lookup."""
+    lut = rng.integers(0, 256, (256, 3), dtype=np.uint8) if palette == "custom" else None
+    table = palette_lut(palette) if lut is None else lut
+    chosen = palette if lut is None else lut
+    every_level = np.arange(256, dtype=np.uint8).reshape(16, 16)
+    image = rng.integers(0, 256, (61, 83), dtype=np.uint8)
+    for case in (every_level, image, image[::3, ::-2], image[:1, :1], image.T):
+        out = apply_palette(case, chosen)
+        assert out.shape == (*case.shape, 3) and out.dtype == np.uint8
+        np.testing.assert_array_equal(out, table[case])
+    # one channel as (H, W, 1) gives (H, W, 3), not the lookup's (H, W, 1, 3)
+    np.testing.assert_array_equal(apply_palette(image[:, :, None], chosen), table[image])
+    np.testing.assert_array_equal(
+        colorize(image, chosen, method="minmax"), table[agc(image, "minmax")]
+    )
+
+
+def test_palette_lut_is_a_fresh_writable_copy() -> None:
+    lut = palette_lut("ironbow")
+    lut[:] = 0  # the caller's copy: the cached table behind apply_palette is untouched
+    assert palette_lut("ironbow").any() and apply_palette(np.full((1, 1), 255, np.uint8)).all()
+
+
 def test_colorize_is_agc_then_palette(rng: np.random.Generator) -> None:
     image = rng.normal(2900, 200, (30, 40)).astype(np.uint16)
     for method in ("minmax", "percentile", "histeq", "clahe"):

@@ -19,6 +19,8 @@ Images at the API boundary are RGB.
 
 from __future__ import annotations
 
+import functools
+
 import cv2
 import numpy as np
 
@@ -89,20 +91,27 @@ def palette_lut(name: str) -> np.ndarray:
     """
     if not isinstance(name, str):
         raise InvalidInputError(f"palette name must be a string, got {name!r}")
-    if name in _ANCHORS:
-        return _lut_from_anchors(_ANCHORS[name])
-    lut = _matplotlib_lut(name)
+    return _named_lut(name).copy()
+
+
+@functools.lru_cache(maxsize=64)
+def _named_lut(name: str) -> np.ndarray:
+    """The (256, 3) table of a palette name, built once (read-only; unknown names raise and
+    are not cached)."""
+    lut = _lut_from_anchors(_ANCHORS[name]) if name in _ANCHORS else _matplotlib_lut(name)
     if lut is None:
         raise InvalidInputError(
             f"unknown palette {name!r}: use one of {', '.join(PALETTES)} "
             "or a matplotlib colormap name (e.g. inferno, magma, viridis, gray)"
         )
+    lut.flags.writeable = False
     return lut
 
 
 def _lut(palette: str | np.ndarray) -> np.ndarray:
+    """The (256, 3) uint8 table of a palette name or table (read-only when named)."""
     if isinstance(palette, str):
-        return palette_lut(palette)
+        return _named_lut(palette)
     lut = np.asarray(palette)
     if lut.shape != (256, 3) or lut.dtype != np.uint8:
         raise InvalidInputError(
@@ -110,6 +119,18 @@ def _lut(palette: str | np.ndarray) -> np.ndarray:
             f"got shape {lut.shape} dtype {lut.dtype}"
         )
     return lut
+
+
+def _apply_lut(image_u8: np.ndarray, lut: np.ndarray) -> np.ndarray:
+    """``lut[image_u8]`` (H, W, 3), ~10× faster than numpy's fancy indexing.
+
+    ``cv2.applyColorMap`` with a user table is a plain 256-entry lookup into that table (its
+    channel order is kept: RGB in, RGB out); it wants one contiguous channel.
+    """
+    if image_u8.ndim == 3:
+        image_u8 = image_u8[:, :, 0]
+    table = np.ascontiguousarray(lut).reshape(256, 1, 3)
+    return cv2.applyColorMap(np.ascontiguousarray(image_u8), table)
 
 
 def apply_palette(image_u8: np.ndarray, palette: str | np.ndarray = "ironbow") -> np.ndarray:
@@ -131,7 +152,7 @@ def apply_palette(image_u8: np.ndarray, palette: str | np.ndarray = "ironbow") -
             f"image_u8 must be uint8, got {image_u8.dtype}: map it to 8 bit with agc() or use "
             "colorize()"
         )
-    return _lut(palette)[image_u8]
+    return _apply_lut(image_u8, _lut(palette))
 
 
 def colorize(
@@ -167,7 +188,7 @@ def colorize(
     lut = _lut(palette)
     clip_limit, tile_grid = _check_clahe(2.0, 8)
     u8, _ = _agc_checked(image, method, low_pct, high_pct, fixed, clip_limit, tile_grid)
-    return lut[u8]
+    return _apply_lut(u8, lut)
 
 
 def _label_decimals(ticks: np.ndarray, step: float) -> int:

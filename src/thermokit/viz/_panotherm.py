@@ -25,7 +25,7 @@ import numpy as np
 from thermokit.apps.panotherm import VehicleShape
 from thermokit.detect import Detections
 from thermokit.thermal import agc as agc_u8
-from thermokit.thermal import auto_range, palette_lut
+from thermokit.thermal import apply_palette, auto_range
 from thermokit.viz._panorama import render_panorama
 from thermokit.viz._radar import render_radar
 from thermokit.viz._rerun import RerunLogger
@@ -67,7 +67,7 @@ class PanoramaView:
 
     def __init__(self, palette: str = "ironbow", *, smoothing: float = 0.9) -> None:
         self.palette = palette
-        self._lut = palette_lut(palette).reshape(256, 1, 3)
+        apply_palette(np.zeros((1, 1), np.uint8), palette)  # an unknown palette fails here
         self.smoothing = float(smoothing)
         self._range: tuple[float, float] | None = None
 
@@ -84,8 +84,7 @@ class PanoramaView:
                 lo, hi = a * self._range[0] + (1 - a) * lo, a * self._range[1] + (1 - a) * hi
             self._range = (lo, max(hi, lo + 1.0))
         rng = self._range or (0.0, 1.0)
-        grey = agc_u8(image, "percentile", range_=rng)
-        rgb = cv2.LUT(cv2.merge([grey, grey, grey]), self._lut)  # = apply_palette, 10× faster
+        rgb = apply_palette(agc_u8(image, "percentile", range_=rng), self.palette)
         invalid = ~pano.valid_mask
         if result.nuc_cameras and pano.source_camera is not None:
             nuc = [pano.camera_ids.index(c) for c in result.nuc_cameras]
