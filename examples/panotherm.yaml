@@ -14,9 +14,13 @@ sources:
   #   resolution_wh: [320, 240]
   #   fps: 27
   #   devices: {cam0: /dev/video0, cam1: /dev/video2, cam2: /dev/video4, cam3: /dev/video6}
+  #   radiometry: lepton_tlinear   # counts -> °C: lepton_tlinear (default; FLIR Lepton TLinear,
+  #                                # 0.01 K per count, or {lepton_tlinear: {resolution_k: 0.1}}),
+  #                                # {linear: {gain_c_per_count: 0.04, offset_c: -273.15}}, none
   # flirpy:
   #   model: lepton                # lepton | boson  (pip install flirpy)
   #   devices: {cam0: 0, cam1: 1, cam2: 2, cam3: 3}
+  #   radiometry: lepton_tlinear   # as for uvc
   # simulator:                    # the simulated rig, rendered live (thermokit.sim)
   #   scenario: blindspot          # blindspot | parking | calibration
   #   seed: 0
@@ -30,13 +34,17 @@ registration: panotherm_sim/groundtruth/registration.yaml
 
 sync:
   rate_hz: 27.0                    # frame sets per second
-  # tolerance_s: 0.0185            # offline matching window, default half a period
+  # tolerance_s: 0.0222            # offline matching window; default 0.6 of a period (half a
+                                   # period drops cameras whose phase sits at the boundary)
   stale_periods: 5                 # a camera silent this many periods is stale (slot None)
 
 panorama:
-  width: 1440                      # pixels for 360°
-  rows: 240
-  projection_radius_m: 10.0        # cylinder radius the images are projected on
+  # width: 776                     # pixels for 360°; default: the rig's own resolution (776 for
+                                   # four 320 px, 105° cameras, as `thermokit demo`). 1440 looks
+                                   # smoother but costs ~2x per frame set.
+  # rows: 188                      # default: the rows the cameras see at that width
+  projection_radius_m: 5.0         # cylinder radius the images are projected on (default 5 m:
+                                   # people 2-15 m from the car are stitched with least parallax)
 
 detector:
   kind: hotspot                    # hotspot | onnx

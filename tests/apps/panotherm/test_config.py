@@ -18,7 +18,11 @@ from thermokit.apps.panotherm import (
     load_config,
 )
 from thermokit.apps.panotherm import _config as config_module
+from thermokit.apps.panotherm._defaults import panorama_camera_from_config
 from thermokit.detect import BlobConfig, HotSpotDetector
+from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M, panorama_camera_for_rig
+from thermokit.sim import panotherm_rig
+from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 from thermokit.track import ByteTrack
 
 EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "panotherm.yaml"
@@ -53,7 +57,9 @@ def test_example_loads(workdir: Path) -> None:
     truth = (workdir / "panotherm_sim" / "groundtruth").resolve()
     assert cfg.rig == truth / "rig.yaml"
     assert cfg.registration == truth / "registration.yaml"
-    assert (cfg.panorama.width, cfg.panorama.rows) == (1440, 240)
+    # the rig's own panorama (776 px for the simulated rig), as `thermokit demo` uses
+    assert (cfg.panorama.width, cfg.panorama.rows) == (None, None)
+    assert cfg.panorama.projection_radius_m == 5.0
     assert cfg.detector.kind == "hotspot" and cfg.tracker.kind == "bytetrack"
     assert [z.name for z in cfg.zones] == ["left_blind_spot", "right_blind_spot", "front", "rear"]
     out = (workdir / "panotherm_out").resolve()
@@ -82,6 +88,20 @@ def test_defaults_of_a_minimal_file(workdir: Path) -> None:
     assert cfg.sync.rate_hz == 27.0 and cfg.sync.tolerance_s is None
     assert len(cfg.zones) == 4  # 'default'
     assert cfg.outputs.tracks_csv is None
+
+
+def test_default_panorama_is_the_rigs_own(workdir: Path) -> None:
+    """No panorama width / rows: the pipeline's panorama is the rig's natural one (776 px for
+    the simulated rig), the same as ``thermokit demo`` and ``PanoThermPipeline()`` use."""
+    rig = panotherm_rig()
+    natural = panorama_camera_for_rig(rig)
+    p = load_config(write(workdir, minimal())).panorama
+    assert (p.width, p.rows, p.projection_radius_m) == (None, None, DEFAULT_PROJECTION_RADIUS_M)
+    camera = panorama_camera_from_config(rig, p.width, p.rows, p.projection_radius_m)
+    assert camera.resolution_wh == natural.resolution_wh == (776, 188)
+    wide = load_config(write(workdir, minimal(panorama={"width": 1440}))).panorama
+    camera = panorama_camera_from_config(rig, wide.width, wide.rows, wide.projection_radius_m)
+    assert camera.width == 1440 and camera.height > natural.height  # rows follow the width
 
 
 @pytest.mark.parametrize(
@@ -266,3 +286,56 @@ def test_rerun_output_without_the_extra(workdir: Path, monkeypatch: pytest.Monke
 
 def test_config_error_is_a_thermokit_error() -> None:
     assert issubclass(ConfigError, ThermokitError)
+
+
+def _uvc(workdir: Path, **extra):
+    body = {"devices": {"cam0": 0}, **extra}
+    return config_from_dict({"sources": {"uvc": body}}, base_dir=workdir).sources
+
+
+def test_live_source_radiometry(workdir: Path) -> None:
+    # default: FLIR Lepton TLinear (what PureThermal UVC boards and flirpy's Lepton deliver)
+    assert _uvc(workdir).radiometry == LeptonRadiometry(0.01)
+    assert _uvc(workdir, radiometry="lepton_tlinear").radiometry == LeptonRadiometry(0.01)
+    low_gain = _uvc(workdir, radiometry={"lepton_tlinear": {"resolution_k": 0.1}})
+    assert low_gain.radiometry == LeptonRadiometry(0.1)
+    linear = _uvc(workdir, radiometry={"linear": {"gain_c_per_count": 0.04, "offset_c": -300}})
+    assert linear.radiometry == LinearRadiometry(0.04, -300.0)
+    assert linear.radiometry.celsius_from_counts(np.array([10_000]))[0] == pytest.approx(100.0)
+    assert _uvc(workdir, radiometry="none").radiometry is None
+    flir = config_from_dict(
+        {"sources": {"flirpy": {"devices": {"c": 0}, "radiometry": "none"}}}, base_dir=workdir
+    )
+    assert flir.sources.radiometry is None
+    assert (
+        config_from_dict(
+            {"sources": {"flirpy": {"devices": {"c": 0}}}}, base_dir=workdir
+        ).sources.radiometry
+        == LeptonRadiometry()
+    )
+
+
+@pytest.mark.parametrize(
+    ("radiometry", "match"),
+    [
+        ("lepton", r"unknown radiometry 'lepton'; did you mean 'lepton_tlinear'"),
+        ({"linear": {"gain_c_per_count": 0.04}}, r"linear: needs offset_c"),
+        ({"linear": {"gain_c_per_count": -1, "offset_c": 0}}, r"gain_c_per_count: expected"),
+        ({"linear": {"gain": 1, "offset_c": 0}}, r"unknown key 'gain'.*gain_c_per_count"),
+        ({"lepton_tlinear": {"resolution_k": 0.05}}, r"resolution_k must be one of"),
+        ({"none": {"x": 1}}, "'none' takes no parameters"),
+        (None, r"expected a kind or \{kind: \{parameters\}\}"),
+        ({"linear": {}, "none": {}}, r"expected a kind or"),
+    ],
+)
+def test_bad_live_source_radiometry(workdir: Path, radiometry: object, match: str) -> None:
+    with pytest.raises(ConfigError, match=r"sources\.uvc\.radiometry.*" + match):
+        _uvc(workdir, radiometry=radiometry)
+
+
+def test_the_run_says_how_live_frames_become_celsius() -> None:
+    from thermokit.apps.panotherm._runner import _radiometry_note
+
+    assert "0.01 K per count" in _radiometry_note("UVC", LeptonRadiometry())
+    assert "°C = 0.04 · counts + -300" in _radiometry_note("UVC", LinearRadiometry(0.04, -300))
+    assert "raw counts" in _radiometry_note("flirpy", None)

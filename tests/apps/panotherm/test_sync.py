@@ -21,6 +21,7 @@ from thermokit.apps.panotherm import (
     SyncStats,
     recording_sources,
 )
+from thermokit.apps.panotherm._sync import DEFAULT_TOLERANCE_PERIODS
 from thermokit.io import Recording
 from thermokit.thermal import ThermalFrame
 
@@ -389,3 +390,25 @@ def test_threads_do_not_leak() -> None:
     with LiveSynchronizer(src, clock=FakeClock()):
         pass
     assert threading.active_count() == before
+
+
+def test_offline_default_tolerance_keeps_a_camera_at_the_phase_boundary() -> None:
+    """A camera half a period off the grid, with ±4 % jitter: half a period would drop it in
+    every other set (both neighbouring frames just outside), the 0.6-period default never."""
+    period = 0.1
+    jitter = 0.04 * period
+    streams = {
+        "grid": [frame("grid", i, i * period) for i in range(20)],
+        "half": [
+            frame("half", i, (i + 0.5) * period + (jitter if i % 2 else -jitter)) for i in range(20)
+        ],
+    }
+    sync = OfflineSynchronizer(streams, rate_hz=1 / period)
+    assert sync.tolerance_s == pytest.approx(DEFAULT_TOLERANCE_PERIODS * period)
+    assert DEFAULT_TOLERANCE_PERIODS == 0.6
+    sets = list(sync)
+    assert len(sets) >= 20 and all(s.frames["half"] is not None for s in sets)
+    half = OfflineSynchronizer(
+        {k: list(v) for k, v in streams.items()}, rate_hz=1 / period, tolerance_s=0.5 * period
+    )
+    assert sum(s.frames["half"] is None for s in half) >= 9  # what the old default did

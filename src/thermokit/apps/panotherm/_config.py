@@ -21,11 +21,15 @@ import yaml
 from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
 from thermokit.apps.panotherm._zones import Zone, default_zones
 from thermokit.detect import BlobConfig, HotSpotDetector, OnnxDetector
+from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M
 from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M, SCENARIOS
+from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 from thermokit.track import ByteTrack, GroundTracker
 
 SCHEMA_VERSION = 1
 SOURCE_KINDS = ("recording", "uvc", "flirpy", "simulator")
+#: ``radiometry`` of a UVC / flirpy source: how raw counts become °C.
+RADIOMETRY_KINDS = ("lepton_tlinear", "linear", "none")
 _DETECTORS = {"hotspot": HotSpotDetector, "onnx": OnnxDetector}
 _TRACKERS = {"bytetrack": ByteTrack, "ground": GroundTracker}
 #: Constructor arguments the app sets itself (from the panorama), refused in ``params``.
@@ -59,21 +63,27 @@ class RecordingSourceConfig:
 @dataclass(frozen=True)
 class UvcSourceConfig:
     """UVC (V4L2) cameras: ``devices`` maps camera id → device index or path (``/dev/video0``);
-    ``resolution_wh`` pixels; ``fps`` requested rate (None = the camera's default)."""
+    ``resolution_wh`` pixels; ``fps`` requested rate (None = the camera's default);
+    ``radiometry`` turns the 16-bit counts into °C (YAML ``radiometry:``, see
+    :data:`RADIOMETRY_KINDS`): default FLIR Lepton TLinear (0.01 K per count, PureThermal
+    boards), a linear gain / offset, or None (raw counts, no temperatures)."""
 
     devices: dict[str, int | str]
     resolution_wh: tuple[int, int] = (320, 240)
     fps: float | None = None
+    radiometry: LeptonRadiometry | LinearRadiometry | None = field(default_factory=LeptonRadiometry)
     kind: str = field(default="uvc", init=False)
 
 
 @dataclass(frozen=True)
 class FlirpySourceConfig:
     """FLIR cameras through flirpy: ``model`` (``lepton`` | ``boson``), ``devices`` maps camera
-    id → device index / port (None = the first found)."""
+    id → device index / port (None = the first found); ``radiometry`` as for
+    :class:`UvcSourceConfig` (default Lepton TLinear)."""
 
     devices: dict[str, int | str | None]
     model: str = "lepton"
+    radiometry: LeptonRadiometry | LinearRadiometry | None = field(default_factory=LeptonRadiometry)
     kind: str = field(default="flirpy", init=False)
 
 
@@ -96,7 +106,9 @@ SourceConfig = RecordingSourceConfig | UvcSourceConfig | FlirpySourceConfig | Si
 @dataclass(frozen=True)
 class SyncConfig:
     """Frame-set assembly: ``rate_hz`` poll rate, ``tolerance_s`` max |Δt| to the set's time
-    (None = half a period), ``stale_periods`` periods without a frame before a camera is stale."""
+    for recordings and the simulator (None = 0.6 of a period, ``DEFAULT_TOLERANCE_PERIODS``:
+    half a period drops cameras at the phase boundary), ``stale_periods`` periods without a
+    frame before a camera is stale."""
 
     rate_hz: float = 27.0
     tolerance_s: float | None = None
@@ -106,11 +118,16 @@ class SyncConfig:
 @dataclass(frozen=True)
 class PanoramaConfig:
     """``width`` × ``rows`` pixels; ``projection_radius_m``: radius of the cylinder the camera
-    images are projected on (where parallax between cameras vanishes), metres."""
+    images are projected on (where parallax between cameras vanishes), metres.
 
-    width: int = 1440
-    rows: int = 240
-    projection_radius_m: float = 10.0
+    ``width`` None = the rig's own resolution (:func:`thermokit.pano.panorama_camera_for_rig`:
+    776 px for four 320 px, 105° cameras — what ``thermokit demo`` uses; 1440 px costs about
+    twice as much per frame set); ``rows`` None = the rows the cameras see at that width. The
+    default radius is :data:`thermokit.pano.DEFAULT_PROJECTION_RADIUS_M` (5 m)."""
+
+    width: int | None = None
+    rows: int | None = None
+    projection_radius_m: float = DEFAULT_PROJECTION_RADIUS_M
 
 
 @dataclass(frozen=True)
@@ -342,7 +359,7 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
         )
     if kind == "uvc":
         d = ctx.mapping(body, where)
-        ctx.keys(d, ("devices", "resolution_wh", "fps"), where)
+        ctx.keys(d, ("devices", "resolution_wh", "fps", "radiometry"), where)
         res = d.get("resolution_wh", [320, 240])
         if not isinstance(res, list | tuple) or len(res) != 2:
             raise ctx.fail(f"{where}.resolution_wh", f"expected [width, height], got {res!r}")
@@ -353,16 +370,18 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
             devices=devices,
             resolution_wh=(w, h),
             fps=None if fps is None else ctx.number(fps, f"{where}.fps"),
+            radiometry=_radiometry(ctx, d, f"{where}.radiometry"),
         )
     if kind == "flirpy":
         d = ctx.mapping(body, where)
-        ctx.keys(d, ("model", "devices"), where)
+        ctx.keys(d, ("model", "devices", "radiometry"), where)
         model = d.get("model", "lepton")
         if model not in ("lepton", "boson"):
             raise ctx.fail(f"{where}.model", f"expected 'lepton' or 'boson', got {model!r}")
         return FlirpySourceConfig(
             devices=_devices(ctx, d.get("devices"), f"{where}.devices", allow_none=True),
             model=model,
+            radiometry=_radiometry(ctx, d, f"{where}.radiometry"),
         )
     d = ctx.mapping(body, where, allow_none=True)
     ctx.keys(d, ("scenario", "seed", "duration_s", "realtime", "speed"), where)
@@ -382,6 +401,58 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
         realtime=ctx.boolean(d.get("realtime", False), f"{where}.realtime"),
         speed=ctx.number(d.get("speed", 1.0), f"{where}.speed"),
     )
+
+
+_RADIOMETRY_PARAMS = {
+    "lepton_tlinear": ("resolution_k",),
+    "linear": ("gain_c_per_count", "offset_c"),
+}
+_RADIOMETRY_HINT = (
+    "use lepton_tlinear (FLIR Lepton TLinear, 0.01 K per count), "
+    "{linear: {gain_c_per_count: G, offset_c: O}} (°C = G · counts + O) or none (raw counts)"
+)
+
+
+def _radiometry(
+    ctx: _Ctx, section: Mapping, where: str
+) -> LeptonRadiometry | LinearRadiometry | None:
+    """``radiometry:`` of a live source: a kind name, or ``{kind: {parameters}}``."""
+    if "radiometry" not in section:
+        return LeptonRadiometry()
+    raw = section["radiometry"]
+    if isinstance(raw, str):
+        kind, params = raw, {}
+    elif isinstance(raw, Mapping) and len(raw) == 1:
+        ((kind, body),) = raw.items()
+        params = ctx.mapping(body, f"{where}.{kind}", allow_none=True)
+    else:
+        raise ctx.fail(where, f"expected a kind or {{kind: {{parameters}}}}, got {_kind(raw)}: "
+                       + _RADIOMETRY_HINT)  # fmt: skip
+    if kind not in RADIOMETRY_KINDS:
+        close = difflib.get_close_matches(str(kind), RADIOMETRY_KINDS, n=1, cutoff=0.5)
+        hint = f"did you mean '{close[0]}'? " if close else ""
+        raise ctx.fail(where, f"unknown radiometry {kind!r}; {hint}{_RADIOMETRY_HINT}")
+    if kind == "none":
+        if params:
+            raise ctx.fail(where, "'none' takes no parameters")
+        return None
+    ctx.keys(params, _RADIOMETRY_PARAMS[kind], f"{where}.{kind}")
+    if kind == "linear":
+        missing = [k for k in _RADIOMETRY_PARAMS["linear"] if k not in params]
+        if missing:
+            raise ctx.fail(
+                f"{where}.linear", f"needs {' and '.join(missing)}: °C = gain · counts + offset"
+            )
+        gain = ctx.number(params["gain_c_per_count"], f"{where}.linear.gain_c_per_count")
+        offset = ctx.number(params["offset_c"], f"{where}.linear.offset_c", positive=False)
+        return LinearRadiometry(gain, offset)
+    resolution = ctx.number(
+        params.get("resolution_k", 0.01), f"{where}.lepton_tlinear.resolution_k"
+    )
+    try:
+        return LeptonRadiometry(resolution)
+    except InvalidInputError as exc:
+        raise ctx.fail(f"{where}.lepton_tlinear.resolution_k", str(exc)) from None
 
 
 def _devices(ctx: _Ctx, raw: object, where: str, *, allow_none: bool) -> dict:
@@ -415,11 +486,13 @@ def _sync(ctx: _Ctx, raw: object) -> SyncConfig:
 def _panorama(ctx: _Ctx, raw: object) -> PanoramaConfig:
     d = ctx.mapping(raw, "panorama", allow_none=True)
     ctx.keys(d, ("width", "rows", "projection_radius_m"), "panorama")
+    width, rows = d.get("width"), d.get("rows")
     return PanoramaConfig(
-        width=int(ctx.number(d.get("width", 1440), "panorama.width", integer=True)),
-        rows=int(ctx.number(d.get("rows", 240), "panorama.rows", integer=True)),
+        width=None if width is None else int(ctx.number(width, "panorama.width", integer=True)),
+        rows=None if rows is None else int(ctx.number(rows, "panorama.rows", integer=True)),
         projection_radius_m=ctx.number(
-            d.get("projection_radius_m", 10.0), "panorama.projection_radius_m"
+            d.get("projection_radius_m", DEFAULT_PROJECTION_RADIUS_M),
+            "panorama.projection_radius_m",
         ),
     )
 

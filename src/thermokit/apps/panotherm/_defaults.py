@@ -38,22 +38,23 @@ def default_tracker(width_px: float, frame_rate_hz: float = 27.0) -> ByteTrack:
 
 def panorama_camera_from_config(
     rig: Rig,
-    width: int,
-    rows: int,
+    width: int | None,
+    rows: int | None,
     projection_radius_m: float | None,
     *,
     require_full_circle: bool = True,
 ) -> CylindricalCamera:
     """The rig's default panorama (:func:`~thermokit.pano.panorama_camera_for_rig`) at
     ``width`` columns, cropped or padded to ``rows`` rows keeping the horizon's relative
-    position (the vertical focal length stays ``width / 2π``)."""
+    position (the vertical focal length stays ``width / 2π``). None = the rig's own width
+    (the cameras' angular resolution) / the rows its cameras see."""
     natural = panorama_camera_for_rig(
         rig,
         width_px=width,
         projection_radius_m=projection_radius_m,
         require_full_circle=require_full_circle,
     )
-    if rows == natural.height:
+    if rows is None or rows == natural.height:
         return natural
     cy = natural.cy * rows / natural.height
     return CylindricalCamera((width, rows), focal_px=natural.focal_px, cy=cy)

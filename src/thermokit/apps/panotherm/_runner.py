@@ -26,17 +26,21 @@ from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
 from thermokit.apps.panotherm._replay import recording_sources, simulator_sources
 from thermokit.apps.panotherm._sources import FlirpySource, FrameSource, UvcSource
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
+from thermokit.apps.panotherm._sync import (
+    DEFAULT_TOLERANCE_PERIODS,
+    LiveSynchronizer,
+    OfflineSynchronizer,
+    SyncStats,
+)
 from thermokit.apps.panotherm._vehicle import VehicleShape
 from thermokit.apps.panotherm._zones import ZoneEvent
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
 from thermokit.sim import build_scenario
-from thermokit.thermal import LeptonRadiometry
+from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 
-#: Offline matching window, in frame periods: a little over half a period, so that a camera
-#: whose phase sits near half a period from the grid is not dropped by timestamp jitter.
-OFFLINE_TOLERANCE_PERIODS = 0.6
+#: Offline matching window, in frame periods (the synchroniser's default; kept for callers).
+OFFLINE_TOLERANCE_PERIODS = DEFAULT_TOLERANCE_PERIODS
 
 
 @dataclass
@@ -82,6 +86,24 @@ def _load_rig(path: Path) -> Rig:
             "rig calibration (or groundtruth/rig.yaml of a simulated recording)"
         )
     return rig
+
+
+def _radiometry_note(what: str, radiometry: LeptonRadiometry | LinearRadiometry | None) -> str:
+    """What the user should know about how the live frames are turned into °C."""
+    if radiometry is None:
+        return (
+            f"{what} frames are raw counts (radiometry: none): no temperatures; the detector's "
+            "°C settings do not apply"
+        )
+    if isinstance(radiometry, LeptonRadiometry):
+        return (
+            f"{what} frames are read as radiometric TLinear counts ({radiometry.resolution_k:g} K "
+            "per count; FLIR Lepton / PureThermal); set sources radiometry: for other cameras"
+        )
+    return (
+        f"{what} frames: °C = {radiometry.gain_c_per_count:g} · counts + "
+        f"{radiometry.offset_c:g} (radiometry: linear)"
+    )
 
 
 def _check_cameras(
@@ -213,7 +235,7 @@ class PanoThermRun:
                         dev,
                         resolution_wh=src.resolution_wh,
                         fps=src.fps,
-                        radiometry=LeptonRadiometry(),
+                        radiometry=src.radiometry,
                     )
             except ThermokitError:
                 self._close_sources()
@@ -221,31 +243,29 @@ class PanoThermRun:
             resolutions = dict.fromkeys(src.devices, src.resolution_wh)
             live = True
             where = "sources.uvc"
-            self.notes.append(
-                "UVC frames are read as radiometric TLinear counts (0.01 K; FLIR Lepton / "
-                "PureThermal)"
-            )
+            self.notes.append(_radiometry_note("UVC", src.radiometry))
         elif isinstance(src, FlirpySourceConfig):
             if rig is None:
                 raise ThermokitError("a flirpy run needs 'rig:' (the rig calibration file)")
             self.sources = {}
             try:
-                for cam, dev in src.devices.items():
+                for cam, port in src.devices.items():
                     self.sources[cam] = FlirpySource(
                         cam,
                         src.model,
-                        dev,
-                        radiometry=LeptonRadiometry(),  # type: ignore[arg-type]
+                        port,  # type: ignore[arg-type]
+                        radiometry=src.radiometry,
                     )
             except ThermokitError:
                 self._close_sources()
                 raise
             live = True
             where = "sources.flirpy"
+            self.notes.append(_radiometry_note("flirpy", src.radiometry))
         else:  # pragma: no cover - the config only makes the four kinds
             raise ThermokitError(f"unknown source configuration {src!r}")
         try:
-            _check_cameras(self.sources, rig, where, resolutions)  # type: ignore[arg-type]
+            _check_cameras(self.sources, rig, where, resolutions)
             self.pipeline = PanoThermPipeline(
                 config, rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle
             )
@@ -286,16 +306,16 @@ class PanoThermRun:
         cfg = self.config.sync
         events: list[ZoneEvent] = []
         if self.live:
-            sync: LiveSynchronizer | OfflineSynchronizer = LiveSynchronizer(
+            live_sync = LiveSynchronizer(
                 self.sources, camera_rate_hz=cfg.rate_hz, stale_periods=cfg.stale_periods
             )
-            stream = sync.run(cfg.rate_hz, max_sets=max_sets)
+            sync: LiveSynchronizer | OfflineSynchronizer = live_sync
+            stream = live_sync.run(cfg.rate_hz, max_sets=max_sets)
         else:
-            tolerance = cfg.tolerance_s or OFFLINE_TOLERANCE_PERIODS / cfg.rate_hz
             sync = OfflineSynchronizer(
                 self.sources,
                 rate_hz=cfg.rate_hz,
-                tolerance_s=tolerance,
+                tolerance_s=cfg.tolerance_s,  # None: DEFAULT_TOLERANCE_PERIODS / rate_hz
                 stale_periods=cfg.stale_periods,
             )
             stream = iter(sync)

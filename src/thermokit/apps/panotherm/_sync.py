@@ -29,6 +29,11 @@ from thermokit.thermal import FrameSet, ThermalFrame
 
 log = logging.getLogger(__name__)
 
+#: Default offline matching window, in grid periods: the measured choice (issue #7). With
+#: exactly half a period, a camera whose phase sits half a period from the grid is dropped
+#: whenever timestamp jitter puts both of its frames around a set time just outside.
+DEFAULT_TOLERANCE_PERIODS = 0.6
+
 Clock = Callable[[], float]
 
 
@@ -316,7 +321,8 @@ class OfflineSynchronizer:
     reference : str, optional
         Camera whose frames define the set times (always present in its sets).
     tolerance_s : float, optional
-        Max |frame time − set time|; default half a grid period (``0.5 / rate_hz``).
+        Max |frame time − set time|; default :data:`DEFAULT_TOLERANCE_PERIODS` (0.6) grid
+        periods, ``0.6 / rate_hz``.
     stale_periods : int
         Consecutive sets without a frame after which a camera is reported stale (one warning).
     clock_offsets_s : dict[str, float], optional
@@ -339,7 +345,7 @@ class OfflineSynchronizer:
         self.rate_hz = check_positive(rate_hz, "rate_hz")
         self.reference = reference
         self.tolerance_s = (
-            0.5 / self.rate_hz
+            DEFAULT_TOLERANCE_PERIODS / self.rate_hz
             if tolerance_s is None
             else check_positive(tolerance_s, "tolerance_s")
         )
