@@ -24,7 +24,10 @@ Dense grid: every 8th pixel ``uv`` is unprojected with the estimated model and p
 the true one; ``dense_max_px`` / ``dense_mean_px`` are |Δuv|. The board-pose gauge makes a
 small common rotation of the camera frame unobservable from intrinsics alone, so
 ``dense_rotfree_max_px`` repeats it after the best-fitting rotation between the two ray sets
-(Kabsch) — both are reported.
+(Kabsch) — both are reported. ``predicted_sigma_max_px`` is each calibration's own
+projection uncertainty (1σ, :func:`thermokit.calib.projection_uncertainty_px`) at its worst
+grid pixel: a dense-grid error of about that size is what the views allow, whatever the
+solver (the test suite checks the prediction against repeated calibrations).
 
     python -m benchmarks.bench_calib_intrinsics [--seeds 0 1 2] [--boards KIND …] [--cache DIR]
 """
@@ -44,7 +47,7 @@ import numpy as np
 from benchmarks._common import RESULTS, write_result
 from benchmarks.bench_calib_rig import simulated_recording
 from thermokit.boards import BoardSpec
-from thermokit.calib import BoardDetection
+from thermokit.calib import BoardDetection, uncertainty_grid
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import PinholeCamera, RadTanDistortion
 from thermokit.io import Recording
@@ -95,6 +98,15 @@ def _metrics(camera: PinholeCamera, truth: PinholeCamera, rms_px: float) -> dict
         "rms_px": float(rms_px),
         **dense_errors(camera, truth),
     }
+
+
+def _predicted(result: Any) -> dict[str, float]:
+    """The calibration's own projection uncertainty (1σ) over the dense grid."""
+    if result.covariance is None:
+        return {}
+    sigma = uncertainty_grid(result, GRID_STEP_PX)[2]
+    return {"predicted_sigma_max_px": float(np.nanmax(sigma)),
+            "predicted_sigma_median_px": float(np.nanmedian(sigma))}  # fmt: skip
 
 
 def _u8(image: np.ndarray) -> np.ndarray:
@@ -165,13 +177,14 @@ def run_camera(rec: Recording, cid: str, board: BoardSpec, seed: int) -> dict[st
             "views_used": len(r.views), "views_rejected": len(r.rejected),
             "warnings": r.warnings, "wall_time_s": time.perf_counter() - t0,
             "std_fx_px": r.std.get("fx"), **_metrics(r.camera, truth, r.rms_px),
+            **_predicted(r),
         }  # fmt: skip
     except Exception as exc:  # record, do not die
         out["ours"] = {"error": f"{type(exc).__name__}: {exc}"}
     views = exact_views(rec, cid, board, np.random.default_rng(1000 * seed + int(cid[-1])))
     try:
         r = calibrate_detections(views, "radtan5")
-        out["ours_exact_points"] = {"views_used": len(r.views),
+        out["ours_exact_points"] = {"views_used": len(r.views), **_predicted(r),
                                     **_metrics(r.camera, truth, r.rms_px)}  # fmt: skip
     except Exception as exc:
         out["ours_exact_points"] = {"error": f"{type(exc).__name__}: {exc}"}
@@ -183,7 +196,7 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if "error" not in r]
     out: dict[str, Any] = {"calibrations": len(ok), "failed": len(rows) - len(ok)}
     for m in ("focal_error_pct", "principal_point_px", "rms_px", "dense_max_px",
-              "dense_rotfree_max_px"):  # fmt: skip
+              "dense_rotfree_max_px", "predicted_sigma_max_px"):  # fmt: skip
         vals = [r[m] for r in ok]
         if vals:
             out[m] = {"mean": float(np.mean(vals)), "worst": float(np.max(vals))}

@@ -24,7 +24,9 @@ from thermokit.calib import (
     IntrinsicsResult,
     calibrate_detections,
     calibrate_intrinsics,
+    projection_uncertainty_px,
     reprojection_difference_px,
+    uncertainty_grid,
     validate_detection,
 )
 from thermokit.camera import FisheyeDistortion, PinholeCamera, load
@@ -96,7 +98,16 @@ def test_radtan5_recovers_the_panotherm_lens(radtan: IntrinsicsResult) -> None:
     assert len(radtan.views) == 20 and radtan.per_view_rms_px.shape == (20,)
     assert len(radtan.cam_from_board) == 20 and radtan.cam_from_board[0].shape == (4, 4)
     assert set(radtan.std) == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
-    assert radtan.warnings == [] and radtan.reliable
+    # these views (board at 0.2–0.45 m) never reach the corners, and the result says so
+    # rather than passing silently: the only warning is the projection uncertainty, and the
+    # true error there is indeed more than a pixel
+    assert len(radtan.warnings) == 1 and "projection uncertainty" in radtan.warnings[0]
+    assert not radtan.reliable
+    corners = np.array([[0.0, 0.0], [319.0, 0.0], [0.0, 239.0], [319.0, 239.0]])
+    rays, ok = radtan.camera.unproject(corners, return_valid=True)
+    true_err = np.full(4, np.inf)  # a corner outside the estimated model is wrong too
+    true_err[ok] = np.linalg.norm(PANOTHERM.project(rays[ok]) - corners[ok], axis=1)
+    assert np.max(true_err) > 1.0
     assert radtan.view_sigma_px is not None
     np.testing.assert_allclose(radtan.view_sigma_px, NOISE_PX, rtol=0.35)
 
@@ -241,3 +252,44 @@ def test_board_poses_do_not_stay_in_the_planar_ambiguity() -> None:
         cos = (np.trace(est[:3, :3].T @ true[:3, :3]) - 1) / 2
         assert np.rad2deg(np.arccos(np.clip(cos, -1, 1))) < 10.0  # small, far boards: ~2°
     assert abs(result.camera.fx / camera.fx - 1) <= 4 * result.std["fx"] / camera.fx
+
+
+def test_projection_uncertainty_predicts_the_scatter_of_repeated_calibrations() -> None:
+    """Same 12 board poses, 16 noise draws: the RMS over draws of |estimated − true| model at
+    each grid pixel matches the predicted 1-σ uncertainty of each single calibration."""
+    rng = np.random.default_rng(11)
+    poses = [random_pose(PANOTHERM, BOARD, rng, distance_m=(0.2, 0.45), max_tilt_deg=40)
+             for _ in range(12)]  # fmt: skip
+    w, h = PANOTHERM.resolution_wh
+    uu, vv = np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 7))
+    uv = np.stack([uu.ravel(), vv.ravel()], 1)
+    errors, predicted = [], []
+    for _ in range(16):
+        views = []
+        for k, pose in enumerate(poses):
+            pts = PANOTHERM.project(apply_transform(pose, BOARD.object_points()))
+            pts = pts + rng.normal(0, 0.05, pts.shape)
+            views.append(BoardDetection(BOARD, pts, (w, h), "exact", "exact",
+                                        validate_detection(BOARD, pts), f"view {k}"))  # fmt: skip
+        result = calibrate_detections(views, "radtan5", reject_outliers=False)
+        rays, ok = result.camera.unproject(uv, return_valid=True)  # a corner may fold
+        err = np.full(len(uv), np.nan)
+        err[ok] = np.linalg.norm(PANOTHERM.project(rays[ok]) - uv[ok], axis=1)
+        sigma = projection_uncertainty_px(result, uv)
+        assert np.array_equal(np.isfinite(sigma), ok) and np.all(sigma[ok] > 0)
+        errors.append(err)
+        predicted.append(sigma)
+    empirical = np.sqrt(np.nanmean(np.square(errors), axis=0))
+    ratio = empirical / np.nanmean(predicted, axis=0)
+    assert 0.7 <= np.median(ratio) <= 1.4  # 16 draws: the RMS itself scatters by ~15 %
+
+
+def test_projection_uncertainty_needs_a_covariance(radtan: IntrinsicsResult) -> None:
+    u, v, sigma = uncertainty_grid(radtan, 40.0)
+    assert sigma.shape == (len(v), len(u)) and u[-1] == 319 and v[-1] == 239
+    assert sigma[len(v) // 2, len(u) // 2] < sigma[0, 0]  # the corners are the least certain
+    assert projection_uncertainty_px(radtan, np.zeros((0, 2))).shape == (0,)
+    with pytest.raises(InvalidInputError, match="no parameter covariance"):
+        projection_uncertainty_px(replace(radtan, covariance=None), np.zeros((1, 2)))
+    with pytest.raises(InvalidInputError, match="uv"):
+        projection_uncertainty_px(radtan, np.zeros((3, 3)))

@@ -3,7 +3,8 @@
 Board detection (``acircles``, ``circles``, ``chess``, ``mask`` boards, spec
 ``KIND:COLSxROWS:PITCH``) with thermal preprocessing and geometric validation of every view
 (:func:`detect_board`, :func:`find_board`, :func:`detect_views`, :func:`detect_instants`);
-intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :class:`IntrinsicsResult`);
+intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :class:`IntrinsicsResult`)
+and their projection uncertainty per pixel (:func:`projection_uncertainty_px`);
 rig extrinsics (:func:`calibrate_rig` → :class:`RigResult`); reports (:func:`write_report`);
 rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`).
 """
@@ -32,6 +33,7 @@ from thermokit.calib._registration import (  # rig ↔ vehicle registration
 )
 from thermokit.calib._report import write_report
 from thermokit.calib._rig import RigResult, calibrate_rig, detect_instants, pnp_cam_from_board
+from thermokit.calib._uncertainty import projection_uncertainty_px, uncertainty_grid
 from thermokit.calib._validate import ValidationScores, validate_detection
 from thermokit.calib._views import detect_views
 
@@ -51,7 +53,9 @@ __all__ = [  # board detection and intrinsics
     "find_board",
     "frame_problem",
     "preprocess",
+    "projection_uncertainty_px",
     "reprojection_difference_px",
+    "uncertainty_grid",
     "validate_detection",
     "write_report",
 ]

@@ -46,6 +46,7 @@ from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detection import BoardDetection, Rejection
 from thermokit.calib._refine import refine_intrinsics
+from thermokit.calib._uncertainty import MAX_PROJECTION_SIGMA_PX, grid_uv, projection_sigma_px
 from thermokit.calib._views import detect_views
 from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, save
 from thermokit.geometry import transform_from_rvec_tvec
@@ -100,6 +101,9 @@ class IntrinsicsResult:
     warnings : why the result may be unreliable (empty when it is not).
     view_sigma_px : (V,) float64 each view's point-location noise as estimated by the
         weighted refinement, pixels (None without it).
+    covariance : (P, P) float64 covariance of the intrinsic parameters in the order of
+        ``std`` (board poses marginalised; None when not computed) — see
+        :func:`projection_uncertainty_px`.
     """
 
     camera: PinholeCamera
@@ -115,6 +119,7 @@ class IntrinsicsResult:
     coverage: float = 0.0
     warnings: list[str] = field(default_factory=list)
     view_sigma_px: np.ndarray | None = None
+    covariance: np.ndarray | None = None
 
     @property
     def reliable(self) -> bool:
@@ -476,14 +481,14 @@ def calibrate_detections(
         ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
                                 fisheye=model == "fisheye")  # fmt: skip
         sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
-        std, sigma = ref.std_intrinsics, ref.sigma_px
+        std, sigma, cov = ref.std_intrinsics, ref.sigma_px, ref.cov_intrinsics
     elif model == "fisheye":
-        std = _fisheye_std(sol, obj, img)
+        std, cov = _fisheye_std(sol, obj, img), None
     else:  # OpenCV's equally weighted cost; σ from its Jacobian (poses kept, not re-seeded)
         ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
                                 fisheye=False, rounds=0)  # fmt: skip
         sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
-        std = ref.std_intrinsics
+        std, cov = ref.std_intrinsics, ref.cov_intrinsics
     names = _PARAM_NAMES[model]
     std_map = {n: float(s) for n, s in zip(names, np.ravel(std)[: len(names)], strict=False)}
     errs = _errors(model, sol, obj, img)
@@ -494,9 +499,22 @@ def calibrate_detections(
     used_masks = [masks[k] for k in active]
     poses = [transform_from_rvec_tvec(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)]
     coverage = _coverage(used, used_masks, size)
+    n_par = len(names)
+    covariance = None if cov is None else np.asarray(cov, dtype=np.float64)[:n_par, :n_par]
     warnings = _warnings(len(used), coverage, std_map, camera, rms)
+    if covariance is not None and np.all(np.isfinite(covariance)):
+        u, v = grid_uv(size, 8.0)
+        uu, vv = np.meshgrid(u, v)
+        grid = np.stack([uu.ravel(), vv.ravel()], 1)
+        worst_px = float(np.nanmax(projection_sigma_px(camera, model, covariance, grid)))
+        if worst_px > MAX_PROJECTION_SIGMA_PX:
+            warnings.append(
+                f"projection uncertainty up to {worst_px:.1f} px (1σ) where the views "
+                "leave the lens unconstrained (see uncertainty.png; usually the corners): add "
+                "views with the board in those parts of the image"
+            )
     return IntrinsicsResult(camera, model, board, rms, used, per_view, poses, used_masks, std_map,
-                            rejected, coverage, warnings, sigma)  # fmt: skip
+                            rejected, coverage, warnings, sigma, covariance)  # fmt: skip
 
 
 def _too_few_board(rejected: Sequence[Rejection], n_total: int, min_views: int) -> CalibrationError:

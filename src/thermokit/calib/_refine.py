@@ -36,6 +36,7 @@ class Refined:
     tvecs: list[np.ndarray]
     sigma_px: np.ndarray  # (V,) per-view noise estimates
     std_intrinsics: np.ndarray  # (4 + D,) fx, fy, cx, cy, dist…
+    cov_intrinsics: np.ndarray  # (4 + D, 4 + D) their covariance (poses marginalised)
 
 
 def _unpack(x: np.ndarray, n_dist: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -144,10 +145,11 @@ def refine_intrinsics(
     r = fun(x)
     chi2 = float(r @ r) / max(len(r) - len(x), 1)
     try:
-        cov = np.linalg.inv(jm.T @ jm) * chi2
-        std = np.sqrt(np.clip(np.diag(cov)[:n_int], 0.0, None))
+        cov = np.linalg.inv(jm.T @ jm)[:n_int, :n_int] * chi2
+        std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     except np.linalg.LinAlgError:
+        cov = np.full((n_int, n_int), np.inf)
         std = np.full(n_int, np.inf)
     kk, dd, poses = _unpack(x, n_dist)
     return Refined(kk, dd.copy(), [p[:3].copy() for p in poses], [p[3:].copy() for p in poses],
-                   sigma, std)  # fmt: skip
+                   sigma, std, cov)  # fmt: skip

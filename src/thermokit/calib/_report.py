@@ -14,6 +14,7 @@ import numpy as np
 
 from thermokit._errors import InvalidInputError, ThermokitIOError
 from thermokit.calib._rig import RigResult
+from thermokit.calib._uncertainty import uncertainty_grid
 from thermokit.camera import PinholeCamera
 
 if TYPE_CHECKING:  # imported for annotations only: the report reads the result's attributes
@@ -73,6 +74,7 @@ def _intrinsics_summary(result: IntrinsicsResult) -> list[str]:
         "- distortion: " + ", ".join(f"{c:+.5f}" for c in cam.distortion.coefficients)
         if hasattr(cam.distortion, "coefficients")
         else "- distortion: none",
+        _uncertainty_line(result),
         "",
         "## Warnings",
         "",
@@ -85,8 +87,21 @@ def _intrinsics_summary(result: IntrinsicsResult) -> list[str]:
         f"| `{v.source}` | {e:.3f} |"
         for v, e in zip(result.views, result.per_view_rms_px, strict=True)
     ]
-    lines += ["", "Plots: `per_view_rms.png`, `coverage.png`, `distortion.png`."]
+    plots = "`per_view_rms.png`, `coverage.png`, `distortion.png`"
+    if result.covariance is not None:
+        plots += ", `uncertainty.png`"
+    lines += ["", f"Plots: {plots}."]
     return lines
+
+
+def _uncertainty_line(result: IntrinsicsResult) -> str:
+    if result.covariance is None:
+        return "- projection uncertainty: not computed (no parameter covariance)"
+    _, _, sigma = uncertainty_grid(result)
+    return (
+        f"- projection uncertainty (1σ, from the views): median {np.nanmedian(sigma):.2f} px, "
+        f"worst {np.nanmax(sigma):.2f} px (`uncertainty.png`)"
+    )
 
 
 def _intrinsics_plots(result: IntrinsicsResult, folder: Path) -> None:
@@ -135,6 +150,22 @@ def _intrinsics_plots(result: IntrinsicsResult, folder: Path) -> None:
     fig.tight_layout()
     fig.savefig(folder / "distortion.png", dpi=100)
     plt.close(fig)
+
+    if result.covariance is not None:
+        u, v, sigma = uncertainty_grid(result)
+        fig, ax = plt.subplots(figsize=(6, 4.5))
+        step = (u[1] - u[0]) / 2 if len(u) > 1 else 0.5
+        im = ax.imshow(sigma, extent=(u[0] - step, u[-1] + step, v[-1] + step, v[0] - step),
+                       cmap="inferno", interpolation="nearest")  # fmt: skip
+        pts = np.concatenate([x.image_points for x in result.views])
+        ax.plot(pts[:, 0], pts[:, 1], "c.", ms=1, alpha=0.4)
+        fig.colorbar(im, ax=ax, label="projection uncertainty, 1σ (px)")
+        ax.set_title("where the calibration is (un)certain (dots: board points)")
+        ax.set_xlabel("u (px)")
+        ax.set_ylabel("v (px)")
+        fig.tight_layout()
+        fig.savefig(folder / "uncertainty.png", dpi=100)
+        plt.close(fig)
 
 
 def _rig_summary(result: RigResult) -> list[str]:
