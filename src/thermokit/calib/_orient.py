@@ -51,7 +51,7 @@ def board_symmetries(board: BoardSpec) -> tuple[np.ndarray, ...]:
     grid = board.object_points()[:, :2] / board.pitch_m
     centre = (grid.min(axis=0) + grid.max(axis=0)) / 2
     key = {tuple(np.rint(2 * p).astype(int)): k for k, p in enumerate(grid - centre)}
-    perms = []
+    perms: list[np.ndarray] = []
     for m in _DIHEDRAL:
         moved = (grid - centre) @ m.T
         idx = [key.get(tuple(np.rint(2 * p).astype(int))) for p in moved]

@@ -86,10 +86,9 @@ def refine_intrinsics(
     n_dist = len(dist)
     n_int = 4 + n_dist
     n_views = len(obj)
-    x0 = np.concatenate(
-        [[k[0, 0], k[1, 1], k[0, 2], k[1, 2]], np.ravel(dist)]
-        + [np.r_[np.ravel(r), np.ravel(t)] for r, t in zip(rvecs, tvecs, strict=True)]
-    )
+    parts: list[np.ndarray] = [np.array([k[0, 0], k[1, 1], k[0, 2], k[1, 2]]), np.ravel(dist)]
+    parts += [np.r_[np.ravel(r), np.ravel(t)] for r, t in zip(rvecs, tvecs, strict=True)]
+    x0: np.ndarray = np.concatenate(parts).astype(np.float64)
     sizes = np.array([2 * len(o) for o in obj])
     offsets = np.r_[0, np.cumsum(sizes)]
     obj64 = [np.ascontiguousarray(o, dtype=np.float64) for o in obj]

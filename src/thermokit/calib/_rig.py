@@ -376,17 +376,18 @@ def calibrate_rig(
     after = loop_closure_rad(rel_joint, ring) if before is not None else None
     disagreement = {}
     for (a, b), rel in rel_joint.items():
-        p = pairs.get((a, b)) or pairs.get((b, a))
-        if p is None:
+        edge = pairs.get((a, b)) or pairs.get((b, a))
+        if edge is None:
             continue
-        direct = p.cam_a_from_cam_b if p.cam_a == a else invert_transform(p.cam_a_from_cam_b)
+        direct = (edge.cam_a_from_cam_b if edge.cam_a == a
+                  else invert_transform(edge.cam_a_from_cam_b))  # fmt: skip
         disagreement[f"{a}+{b}"] = rotation_angle_rad(invert_transform(direct) @ rel)
     top = np.eye(4) if rig_from_reference is None else np.asarray(rig_from_reference, float)
     rig = Rig({c: cameras[c] for c in names}, {c: top @ ref_from_cam[c] for c in names})
     warnings = []
     for a, b in ring_edges:
-        p = pairs.get((a, b)) or pairs.get((b, a))
-        n = 0 if p is None else p.n_views
+        edge = pairs.get((a, b)) or pairs.get((b, a))
+        n = 0 if edge is None else edge.n_views
         if n < FEW_SHARED_VIEWS:
             warnings.append(f"overlap {a}–{b} has only {n} shared board view(s)")
     if before is None and len(ring) > 2:
