@@ -104,7 +104,7 @@ def _kernel(size: int) -> np.ndarray | None:
     if size <= 1:
         return None
     k = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (size, size))
-    return np.ascontiguousarray(k | k[::-1, ::-1])
+    return np.ascontiguousarray(np.bitwise_or(k, k[::-1, ::-1]))
 
 
 def _open(mask: np.ndarray, kernel: np.ndarray) -> np.ndarray:
