@@ -7,12 +7,19 @@ Claims (detection / tracking issue, measured here because it needs the panorama)
 - localisation with detector boxes, people 2–15 m away: distance error as % of distance
   (reported).
 
+Seeds 1–3 are held out: the pipeline's parameters (the Reacquirer's bridging and coasting,
+the detector's size filters) were chosen on seeds 4–6 (``--seeds 4 5 6``). Every seed has the
+same choreography (walkers' paths, the cyclist, the cars); heights, clothing temperatures,
+sensor noise, NUC and drop schedules differ.
+
 Per seed (≥ 3), the whole 20 s drive (parked 8 s, then 1.5 m/s; NUC events, dropped frames)
 runs through :class:`~thermokit.apps.panotherm.PanoThermPipeline` with the recording's true
 rig and registration (this isolates detection and tracking from calibration; the demo runs
 on a calibrated rig). Variants in the same run:
 
-- ``ours``: ByteTrack with ``wrap_width`` + the Reacquirer (ids kept across NUC freezes);
+- ``ours``: ByteTrack with ``wrap_width`` + the Reacquirer (ids kept when ByteTrack starts a
+  new track for a person it lost: NUC freezes, occlusions, merges; predicted boxes shown
+  while a track coasts through a blind spell);
 - ``wrap, no reacquirer``: ByteTrack with ``wrap_width`` alone;
 - ``baseline``: ByteTrack without ``wrap_width`` and without the Reacquirer.
 
@@ -21,8 +28,8 @@ into the panorama through the true cameras, visible extent; cyclists and people 
 are ignore regions); metrics :func:`thermokit.track.evaluate_mot` (IoU 0.5). Writes
 ``benchmarks/results/bench_blindspot_tracking.json``.
 
-Run: ``python -m benchmarks.bench_blindspot_tracking [--recordings DIR]`` (DIR keeps the
-simulated recordings between runs; default a temporary folder).
+Run: ``python -m benchmarks.bench_blindspot_tracking [--recordings DIR] [--seeds 1 2 3]``
+(DIR keeps the simulated recordings between runs; default a temporary folder).
 """
 
 from __future__ import annotations
@@ -97,13 +104,15 @@ def evaluate(rec: Recording) -> dict[str, dict]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--recordings", type=Path, default=None)
+    parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     args = parser.parse_args()
+    seeds = tuple(args.seeds)
     cv2.setNumThreads(1)
     with tempfile.TemporaryDirectory() as tmp:
         root = args.recordings or Path(tmp)
         root.mkdir(parents=True, exist_ok=True)
         per_seed = {}
-        for seed in SEEDS:
+        for seed in seeds:
             rec = _recording(root, seed)
             per_seed[seed] = evaluate(rec)
             for v in VARIANTS:
@@ -116,7 +125,7 @@ def main() -> None:
                 )
     summary = {}
     for v in VARIANTS:
-        rows = [per_seed[s][v] for s in SEEDS]
+        rows = [per_seed[s][v] for s in seeds]
         summary[v] = {
             k: float(np.mean([r[k] for r in rows])) for k in ("IDF1", "HOTA", "MOTA", "IDSW")
         }
@@ -131,9 +140,12 @@ def main() -> None:
     for v, s in summary.items():
         print(f"mean over seeds {v:26s} " + ", ".join(f"{k} {val}" for k, val in s.items()))
     write_result(
-        "bench_blindspot_tracking",
+        "bench_blindspot_tracking"
+        + ("" if seeds == SEEDS else "_seeds_" + "_".join(map(str, seeds))),
         {
-            "seeds": list(SEEDS),
+            "seeds": list(seeds),
+            "held_out": seeds == SEEDS,
+            "parameters_chosen_on_seeds": [4, 5, 6],
             "duration_s": DURATION_S,
             "rig": "the recordings' true rig and registration (detection + tracking only)",
             "ground_truth": "true people projected into the panorama through the true cameras "

@@ -86,6 +86,43 @@ def test_lost_track_is_refound_within_the_buffer_only() -> None:
     assert out.tracker_id[0] != 1  # the old track has been removed: a new id
 
 
+def test_lost_tracks_expose_their_prediction_without_changing_the_tracker() -> None:
+    def run(peek: bool) -> tuple[list, list]:
+        tracker = ByteTrack(track_buffer=10, frame_rate=30, wrap_width=400.0)
+        ids, lost = [], []
+        for f in range(12):
+            cx = (380.0 + 4.0 * f) % 400  # moving right, across the seam
+            dets = _dets([_box(cx, w=10)], [0.9]) if f < 6 or f >= 9 else Detections.empty()
+            ids.append(tracker.update(dets).tracker_id.tolist())
+            if peek:
+                lost.append(tracker.lost_xyxy())
+        return ids, lost
+
+    ids, lost = run(peek=True)
+    assert ids == run(peek=False)[0]  # read only
+    assert ids[:6] == [[1]] * 6 and ids[6:9] == [[]] * 3 and ids[9:] == [[1]] * 3
+    for f in range(6, 9):
+        track_id, xyxy, frames_lost = lost[f]
+        assert track_id.tolist() == [1] and frames_lost.tolist() == [f - 5]
+        cx = 0.5 * (xyxy[0, 0] + xyxy[0, 2])
+        assert 0 <= cx < 400 and abs(cx - (380.0 + 4.0 * f) % 400) < 3.0  # constant velocity
+    assert all(len(lost[f][0]) == 0 for f in (0, 5, 9, 11))
+
+
+def test_forecast_is_what_the_next_update_predicts() -> None:
+    tracker = ByteTrack(frame_rate=30, wrap_width=400.0)
+    for f in range(6):
+        tracker.update(_dets([_box((390.0 + 3.0 * f) % 400, w=10), _box(200.0)], [0.9, 0.9]))
+    tracker.update(_dets([_box(200.0)], [0.9]))  # the first one is lost from here
+    ids, forecast = tracker.forecast_xyxy()
+    tracker.update(_dets([_box(200.0)], [0.9]))
+    lost_ids, lost_boxes, _ = tracker.lost_xyxy()
+    assert sorted(ids.tolist()) == [1, 2] and lost_ids.tolist() == [1]
+    np.testing.assert_allclose(forecast[ids == 1], lost_boxes, atol=1e-9)
+    cx = 0.5 * (forecast[ids == 1, 0] + forecast[ids == 1, 2])
+    assert 0 <= cx[0] < 400 and abs(cx[0] - (390.0 + 3.0 * 7) % 400) < 2.0
+
+
 def test_buffer_scales_with_frame_rate() -> None:
     assert ByteTrack(frame_rate=25).max_time_lost == 25
     assert ByteTrack(frame_rate=60, track_buffer=30).max_time_lost == 60

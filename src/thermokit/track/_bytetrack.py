@@ -182,6 +182,39 @@ class ByteTrack:
         sel = (self._state == _TRACKED) & self._activated
         return self._id[sel].copy(), kf.xyxy_from_xyah(self._mean[sel])
 
+    def forecast_xyxy(self) -> tuple[np.ndarray, np.ndarray]:
+        """Where the next :meth:`update` will predict each confirmed track (tracked or lost).
+
+        Returns ``track_id`` (K,) int64 and ``xyxy`` (K, 4) float64 pixels: one
+        constant-velocity step of the Kalman mean, exactly as :meth:`update` predicts it
+        before association (lost tracks do not grow); on a panorama ``cx`` in [0, W). Read
+        only. A caller that shows a track while the detector is blind there can localise
+        these boxes together with the frame's detections.
+        """
+        sel = ((self._state == _TRACKED) & self._activated) | (self._state == _LOST)
+        mean = self._mean[sel].copy()
+        mean[self._state[sel] == _LOST, 7] = 0.0
+        mean[:, :4] += mean[:, 4:]
+        if self.wrap_width is not None:
+            mean[:, 0] %= self.wrap_width
+        return self._id[sel].copy(), kf.xyxy_from_xyah(mean)
+
+    def lost_xyxy(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Predicted boxes of the lost tracks (unmatched, still kept for re-association).
+
+        Returns ``track_id`` (K,) int64, ``xyxy`` (K, 4) float64 pixels (the Kalman
+        prediction for the last updated frame; on a panorama ``cx`` in [0, W)) and
+        ``frames_lost`` (K,) int64 (frames since the last matched detection). Read only: it
+        changes nothing in the tracker (a caller may show these boxes while it knows the
+        detector was blind there).
+        """
+        sel = self._state == _LOST
+        return (
+            self._id[sel].copy(),
+            kf.xyxy_from_xyah(self._mean[sel]),
+            self.frame_id - self._last_frame[sel],
+        )
+
     # -- the algorithm -------------------------------------------------------------------
 
     def update(self, detections: Detections) -> Detections:

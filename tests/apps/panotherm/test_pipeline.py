@@ -154,7 +154,10 @@ def test_nuc_frames_are_ignored_by_the_detector_and_tracks_coast(clip, frame_set
             assert result.nuc_cameras == ("cam2",)
             src = result.panorama.source_camera
             assert not np.any(result.detector_mask & (src == cam2))
-            assert not near.any()  # nothing detected where cam2 is the source
+            coasted = d.data["coasted"]
+            assert not (near & ~coasted).any()  # nothing detected where cam2 is the source
+            # …but the person there is shown on its track's prediction, with its id
+            assert before is not None and d.tracker_id[near & coasted].tolist() == [before]
             assert result.nuc_sectors_rad
         elif near.any():
             tid = int(d.tracker_id[near][0])
@@ -231,7 +234,7 @@ def _det(ids: list[int], boxes: list[list[float]], xy: list[list[float]] | None 
 def test_reacquirer_bridges_a_track_lost_in_a_blind_sector_only() -> None:
     width = 400
     blind = np.zeros(width, bool)
-    re = Reacquirer(width, 27.0)
+    re = Reacquirer(width, 27.0, blind_only=True)
     box = [100.0, 50.0, 110.0, 90.0]
     for f in range(5):
         assert re.update(_det([7], [box]), blind, f).tracker_id.tolist() == [7]
@@ -257,6 +260,99 @@ def test_reacquirer_bridges_a_track_lost_in_a_blind_sector_only() -> None:
     assert re.update(_det([13], [[302.0, 50.0, 312.0, 90.0]]), blind, 37).tracker_id.tolist() == [
         12
     ]
+
+
+def test_reacquirer_bridges_a_track_lost_anywhere_by_default() -> None:
+    # a person hidden behind another (or merged with a passing cyclist) comes back as a new
+    # ByteTrack track where the camera could see all along
+    width = 400
+    blind = np.zeros(width, bool)
+    re = Reacquirer(width, 27.0)
+    box = [300.0, 50.0, 310.0, 90.0]
+    for f in range(10):
+        re.update(_det([11], [box]), blind, f)
+    for f in range(10, 20):
+        re.update(_det([], []), blind, f)
+    assert re.coasting()[0].tolist() == []  # not blind: no held position for the zones
+    back = _det([12], [[304.0, 50.0, 314.0, 90.0]])
+    assert re.update(back, blind, 20).tracker_id.tolist() == [11]
+    # beyond max_gap_s it is a new person
+    for f in range(21, 70):
+        re.update(_det([], []), blind, f)
+    assert re.update(_det([13], [box]), blind, 70).tracker_id.tolist() == [13]
+
+
+def test_reacquirer_prefers_the_track_lost_just_now_nearby() -> None:
+    # track 1 vanished 30 frame sets ago 4 px away (its reach now covers everything near),
+    # track 2 vanished 3 frame sets ago 8 px away: the new track is track 2 (likelier)
+    width = 400
+    blind = np.zeros(width, bool)
+    re = Reacquirer(width, 27.0)
+    re.update(_det([1, 2], [[100.0, 50.0, 105.0, 70.0], [112.0, 50.0, 117.0, 70.0]]), blind, 0)
+    re.update(_det([2], [[112.0, 50.0, 117.0, 70.0]]), blind, 1)
+    for f in range(2, 28):
+        re.update(_det([2], [[112.0, 50.0, 117.0, 70.0]]), blind, f)
+    for f in range(28, 31):
+        re.update(_det([], []), blind, f)
+    new = _det([3], [[104.0, 50.0, 109.0, 70.0]])
+    assert re.update(new, blind, 31).tracker_id.tolist() == [2]
+
+
+def test_reacquirer_coasts_only_while_the_prediction_is_blind() -> None:
+    width = 400
+    blind = np.zeros(width, bool)
+    re = Reacquirer(width, 27.0, max_coast_s=0.5)
+    box = [100.0, 50.0, 110.0, 90.0]
+    for f in range(5):
+        re.update(_det([7, 8], [box, [300.0, 50.0, 310.0, 90.0]]), blind, f)
+    blind[90:130] = True  # NUC freeze: both vanish, only track 7 in the blind sector
+    re.update(_det([], []), blind, 5)
+    predicted = np.array([[302.0, 50.0, 312.0, 90.0], [104.0, 50.0, 114.0, 90.0]])
+    none = np.array([], int)
+    ids, index = re.coast(np.array([8, 7]), predicted, blind, 5, none)
+    assert ids.tolist() == [7] and index.tolist() == [1]
+    # an id already shown in this frame set is not repeated
+    assert len(re.coast(np.array([7]), predicted[1:], blind, 5, np.array([7]))[0]) == 0
+    # a prediction that leaves the blind sector is not shown (the detector sees there)
+    outside = np.array([[140.0, 50.0, 150.0, 90.0]])
+    assert len(re.coast(np.array([7]), outside, blind, 6, none)[0]) == 0
+    # at most max_coast_s after it vanished (0.5 s = 14 frame sets)
+    assert len(re.coast(np.array([7]), predicted[1:], blind, 4 + 14, none)[0]) == 1
+    assert len(re.coast(np.array([7]), predicted[1:], blind, 4 + 15, none)[0]) == 0
+    # a prediction across the seam (centre at column 2 = 402)
+    blind[:] = False
+    blind[390:] = blind[:10] = True
+    re2 = Reacquirer(width, 27.0)
+    re2.update(_det([4], [[395.0, 50.0, 405.0, 90.0]]), np.zeros(width, bool), 0)
+    re2.update(_det([], []), blind, 1)
+    assert re2.coast(np.array([4]), np.array([[397.0, 50, 407.0, 90]]), blind, 1, none)[0] == [4]
+
+
+def test_default_detector_keeps_a_head_seen_over_a_parked_car() -> None:
+    # 6 m away only the head (5 × 6 px) shows above a car's roof; a lone pixel pair does not
+    image = np.full((120, 300), 4.0, np.float32)
+    image[60:66, 100:105] = 31.0
+    image[80:82, 200] = 31.0
+    dets = default_detector()(image)
+    np.testing.assert_array_equal(dets.xyxy, [[99.5, 59.5, 104.5, 65.5]])
+
+
+def test_detections_cut_by_a_nuc_sector_are_dropped(clip, frame_sets) -> None:
+    # a person at the edge of a camera in NUC keeps only a part of the body in the panorama
+    pipe = _pipeline(clip)
+    probe = pipe.process(frame_sets[5])
+    src = probe.panorama.source_camera
+    cam2 = pipe.stitcher.names.index("cam2")
+    row = round(pipe.camera.cy)
+    cols = np.flatnonzero(src[row] == cam2)  # where cam2's sector starts at the horizon
+    edge = int(cols[0]) if cols[0] > 0 else int(cols[np.argmax(np.diff(cols) > 1) + 1])
+    boxes = [[edge - 6.5, row - 10.5, edge - 1.5, row + 10.5],  # 1 px from cam2's pixels
+             [edge - 60.5, row - 10.5, edge - 55.5, row + 10.5]]  # fmt: skip
+    fake = Detections(np.array(boxes, np.float32), np.full(2, 0.9, np.float32))
+    mask = pipe._detector_mask(probe.panorama, frozenset(range(4)), frozenset([cam2]))
+    kept = pipe._not_cut_by_blind(fake, pipe._blind_pixels(mask, ("test", cam2)))
+    np.testing.assert_array_equal(kept.xyxy, fake.xyxy[1:])
+    assert len(pipe._not_cut_by_blind(fake, None)) == 2  # nothing blind: all kept
 
 
 class _CentralRays:

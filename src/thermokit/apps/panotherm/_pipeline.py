@@ -8,13 +8,16 @@ azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
 1. **stitch** — :class:`thermokit.pano.Stitcher` (raw counts → °C per camera inside);
 2. **detect** — :class:`thermokit.detect.HotSpotDetector` on the °C panorama with the frame
    set's valid mask (an ONNX detector gets the 8-bit AGC panorama; its boxes centred on
-   masked pixels are dropped);
+   masked pixels are dropped); a detection within 2 px of a blind area (a camera missing or
+   in NUC) is cut by it and dropped;
 3. **localise** — :class:`thermokit.localize.Localizer` with the stitcher's exact rays;
    detections localised on the vehicle's own footprint (warm car parts) are dropped;
 4. **track** — :class:`thermokit.track.ByteTrack` with ``wrap_width`` = panorama width (ids
-   survive the seam; the metric columns travel with each box; through a camera's NUC freeze
-   ByteTrack coasts the tracks, and :class:`~thermokit.apps.panotherm.Reacquirer` gives a
-   track re-found after the freeze its old id when ByteTrack could not);
+   survive the seam; the metric columns travel with each box). When ByteTrack starts a new
+   track for a person it lost (after a NUC freeze, an occlusion, a merge with a passer-by),
+   :class:`~thermokit.apps.panotherm.Reacquirer` gives it the old id; through a camera's
+   blind spell the tracks there are shown on their Kalman prediction (localised with the
+   detections, ``data["coasted"]`` True);
 5. **zones** — :class:`~thermokit.apps.panotherm.ZoneMonitor` enter / leave events.
 
 Robustness: a camera without a frame (dropped, stale, unplugged) leaves its sector blind in
@@ -59,6 +62,9 @@ from thermokit.track import ByteTrack
 
 log = logging.getLogger(__name__)
 
+#: A detection this close to a blind area (pixels) may be cut by it: dropped.
+_CUT_MARGIN_PX = 2
+
 #: Stage names, in order, as keys of :attr:`PipelineResult.timings_s`.
 STAGES = ("stitch", "detect", "localize", "track", "zones")
 
@@ -81,7 +87,9 @@ class PipelineResult:
         One row per confirmed track in this frame set: ``xyxy`` in panorama pixels,
         ``tracker_id`` ≥ 1, and the Localizer's ``data`` (``ground_xy_m`` (N, 2) metres in
         the vehicle frame, ``distance_m``, ``heading_rad``, ``height_m``,
-        ``fallback_height``, ``valid`` …) plus the detector's statistics.
+        ``fallback_height``, ``valid`` …) plus the detector's statistics, and
+        ``coasted`` (N,) bool: the track is in a blind sector (NUC, dropped camera) and
+        shown on its predicted box (the detector's statistics are NaN there).
     events : tuple of ZoneEvent
         Zone enter / leave events confirmed by this frame set.
     occupied : tuple of str
@@ -220,6 +228,7 @@ class PanoThermPipeline:
         self.zone_monitor = ZoneMonitor(zones, enter_frames=enter_frames, leave_frames=leave_frames)
         self.rig_xy_m = (float(self.vehicle_from_rig[0, 3]), float(self.vehicle_from_rig[1, 3]))
         self._masks: dict[tuple[frozenset[int], frozenset[int]], np.ndarray] = {}
+        self._blind: dict[tuple[frozenset[int], frozenset[int]], np.ndarray | None] = {}
         self._sectors: dict[bytes, tuple[Sector, ...]] = {}
         self.reacquirer = Reacquirer(self.camera.width, self.frame_rate_hz) if reacquire else None
         self._frame = 0
@@ -317,6 +326,96 @@ class PanoThermPipeline:
             self._masks[key] = mask
         return mask
 
+    def _blind_pixels(self, mask: np.ndarray, key: tuple) -> np.ndarray | None:
+        """(H, W) bool: pixels the rig normally sees that are blind in this frame set (camera
+        missing or in NUC; not the car body), or None when there are none."""
+        if key not in self._blind:
+            blind = self.stitcher.valid_mask & ~self.vehicle_pixels & ~mask
+            self._blind[key] = blind if blind.any() else None
+        return self._blind[key]
+
+    def _not_cut_by_blind(self, dets: Detections, blind: np.ndarray | None) -> Detections:
+        """Drop detections within ``_CUT_MARGIN_PX`` pixels of a blind area.
+
+        Where a camera is missing or in NUC its pixels are ignored, so a person standing at
+        the sector's edge is cut by it (the edge between two cameras' pixels is not a
+        vertical line: the cut may be above or below the box as well as beside it): the box
+        keeps a part of the body with a wrong extent and a wrong position on the ground,
+        which would pull the track away just before it must coast through the blind spell.
+        The margin is there because a person's outermost columns are cooler (blurred into
+        the background) and may fall below the detector's threshold.
+        """
+        if blind is None or len(dets) == 0:
+            return dets
+        h, w = blind.shape
+        m = _CUT_MARGIN_PX
+        keep = np.ones(len(dets), bool)
+        for i, (x1, y1, x2, y2) in enumerate(dets.xyxy):
+            r0 = max(int(np.floor(y1 + 0.5)) - m, 0)  # the box grown by the margin
+            r1 = min(int(np.floor(y2 - 0.5)) + m, h - 1) + 1
+            cols = np.arange(int(np.floor(x1 + 0.5)) - m, int(np.floor(x2 - 0.5)) + m + 1) % w
+            if blind[r0:r1][:, cols].any():
+                keep[i] = False
+        return dets if keep.all() else dets[keep]
+
+    def _localize(
+        self, detections: Detections, blind_columns: np.ndarray
+    ) -> tuple[Detections, Detections | None]:
+        """Localise the detections and, in one call, the boxes where the tracker will
+        predict its tracks that are in a blind sector (:meth:`ByteTrack.forecast_xyxy`):
+        those it may have to show while they coast (:meth:`_with_coasted`).
+
+        Returns the localised detections (``data["coasted"]`` False) and the localised
+        forecasts (``tracker_id`` = the tracker's own id, ``data["coasted"]`` True), or None.
+        """
+        n = len(detections)
+        data = {**detections.data, "coasted": np.zeros(n, bool)}
+        dets = Detections._trusted(
+            detections.xyxy, detections.confidence, detections.class_id, detections.tracker_id, data
+        )
+        ahead = None
+        if self.reacquirer is not None and blind_columns.any():
+            ids, xyxy = self.tracker.forecast_xyxy()
+            w = self.camera.width
+            centre = np.floor(0.5 * (xyxy[:, 0] + xyxy[:, 2]) + 0.5).astype(np.int64) % w
+            keep = blind_columns[centre]
+            if keep.any():
+                xyxy = xyxy[keep]
+                xyxy[:, [0, 2]] -= (np.floor((xyxy[:, 0] + 0.5) / w) * w)[:, None]
+                m = len(xyxy)
+                fill = {
+                    k: np.full((m, *v.shape[1:]), np.nan if v.dtype.kind == "f" else 0, v.dtype)
+                    for k, v in data.items()
+                }
+                fill["coasted"] = np.ones(m, bool)
+                ahead = Detections._trusted(
+                    xyxy.astype(np.float32),
+                    np.zeros(m, np.float32),
+                    np.zeros(m, np.int64),
+                    ids[keep],
+                    fill,
+                )
+        if ahead is None:
+            return self.localizer.update(dets), None
+        both = self.localizer.update(Detections.merge([dets, ahead]))
+        return both[np.arange(n)], both[np.arange(n, len(both))]
+
+    def _with_coasted(
+        self, located: Detections, blind_columns: np.ndarray, ahead: Detections | None
+    ) -> Detections:
+        """Add the tracks coasting through a blind spell on their predicted, localised boxes
+        (``ahead`` from :meth:`_localize`; :meth:`Reacquirer.coast` decides which)."""
+        if self.reacquirer is None or ahead is None:
+            return located
+        lost_ids, _, _ = self.tracker.lost_xyxy()
+        ahead = ahead[np.isin(ahead.tracker_id, lost_ids)]
+        ids, index = self.reacquirer.coast(
+            ahead.tracker_id, ahead.xyxy, blind_columns, self._frame, located.tracker_id
+        )
+        if not len(ids):
+            return located
+        return Detections.merge([located, ahead[index].with_tracker_id(ids)])
+
     def _sector_list(self, row_invalid: np.ndarray) -> tuple[Sector, ...]:
         """Runs of invalid columns of the horizon row → vehicle-frame azimuth intervals."""
         key = np.packbits(row_invalid).tobytes()
@@ -401,15 +500,19 @@ class PanoThermPipeline:
         present = frozenset(names.index(c) for c in frames)
         mask = self._detector_mask(pano, present, nuc)
         detections = self._detect(pano.image, mask)
+        detections = self._not_cut_by_blind(detections, self._blind_pixels(mask, (present, nuc)))
         t2 = time.perf_counter()
         timings["detect"] = t2 - t1
-        located = self._outside_vehicle(self.localizer.update(detections))
+        row = int(np.clip(round(self.camera.cy), 0, self.camera.height - 1))
+        blind_columns = ~mask[row]
+        located, ahead = self._localize(detections, blind_columns)
+        located = self._outside_vehicle(located)
         t3 = time.perf_counter()
         timings["localize"] = t3 - t2
         located = self.tracker.update(located)
-        row = int(np.clip(round(self.camera.cy), 0, self.camera.height - 1))
         if self.reacquirer is not None:
-            located = self.reacquirer.update(located, ~mask[row], self._frame)
+            located = self.reacquirer.update(located, blind_columns, self._frame)
+        located = self._with_coasted(located, blind_columns, ahead)
         self._frame += 1
         t5 = time.perf_counter()
         timings["track"] = t5 - t3

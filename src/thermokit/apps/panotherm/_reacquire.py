@@ -1,14 +1,16 @@
-"""Keeping a person's id across a blind spell of its camera (NUC freeze, dropped camera).
+"""Keeping a person's id when the tracker loses them for a moment and starts a new track.
 
-While a camera's shutter closes for a flat-field correction (≈ 0.5 s) its pixels are ignored
-by the detector and ByteTrack coasts the tracks there on its Kalman prediction. For a small
-box whose motion in the panorama changes during the spell (a person passing a car that
-starts to drive) the prediction misses by more than the box's width, ByteTrack cannot
-re-associate by IoU and starts a new id. :class:`Reacquirer` bridges exactly that case: a
-track that vanished *inside a blind sector* and a track that is born within ``max_gap_s``
-near where it vanished — within the distance a person can cover in the gap, on the ground
-(metres, when both were localised) or else in panorama columns — are the same person, and
-the new track keeps the old id. Tracks lost anywhere else are left to ByteTrack.
+ByteTrack re-associates a lost track only by IoU with its Kalman prediction. For the small
+boxes of a 360° panorama that fails whenever the motion in the panorama changes while the
+person is not detected: a camera's NUC freeze (≈ 0.5 s, its pixels are ignored) while the
+car starts to drive, a person hidden behind another or merged with a passing cyclist into one
+blob. :class:`Reacquirer` bridges that case: a track that vanished and a track that is born
+within ``max_gap_s`` near where it vanished — within the distance a person can cover in the
+gap, on the ground (metres, when both were localised) and in panorama columns, with a box
+height that agrees — are the same person, and the new track keeps the old id
+(``blind_only=True`` restricts this to tracks that vanished in a blind sector). While a
+track that vanished in a blind sector is predicted inside it, :meth:`Reacquirer.coast`
+gives its predicted box, so that it does not blink out while the sensor cannot see it.
 """
 
 from __future__ import annotations
@@ -32,6 +34,8 @@ class _Last:
     box: np.ndarray  # (4,) float64 xyxy
     xy_m: np.ndarray | None  # (2,) float64 or None
     sigma_m: float = 0.0  # 1σ of xy_m
+    raw: int = -1  # the tracker's id of this observation
+    blind: bool = False  # vanished in a blind sector (set when it vanishes)
 
 
 class Reacquirer:
@@ -51,6 +55,13 @@ class Reacquirer:
         height ≈ 1.7 m at the person's distance).
     gate_m : float
         Position uncertainty added to the reachable ground distance, metres.
+    blind_only : bool
+        Bridge only tracks that vanished in a blind sector (NUC, dropped camera); by default
+        any vanished track is a candidate (a person hidden behind another, or merged with a
+        passing cyclist into one blob, comes back as a new ByteTrack track too).
+    max_coast_s : float
+        :meth:`coast` shows a track's predicted box at most this long after it vanished in a
+        blind sector, seconds (a NUC freeze lasts ≈ 0.5 s).
     """
 
     def __init__(
@@ -61,12 +72,18 @@ class Reacquirer:
         max_gap_s: float = 1.5,
         max_speed_mps: float = 3.0,
         gate_m: float = 0.5,
+        max_coast_s: float = 1.0,
+        blind_only: bool = False,
     ) -> None:
         self.width = int(check_positive(width_px, "width_px"))
         self.frame_rate_hz = check_positive(frame_rate_hz, "frame_rate_hz")
         self.max_gap_frames = int(np.ceil(check_positive(max_gap_s, "max_gap_s") * frame_rate_hz))
         self.max_speed_mps = check_positive(max_speed_mps, "max_speed_mps")
         self.gate_m = check_positive(gate_m, "gate_m")
+        self.blind_only = bool(blind_only)
+        self.max_coast_frames = int(
+            np.ceil(check_positive(max_coast_s, "max_coast_s") * frame_rate_hz)
+        )
         self.reset()
 
     def reset(self) -> None:
@@ -74,7 +91,7 @@ class Reacquirer:
         self._last: dict[int, _Last] = {}  # raw id -> last observation
         self._prev: set[int] = set()  # raw ids of the previous frame set
         self._alias: dict[int, int] = {}  # raw id -> output id
-        self._orphans: dict[int, _Last] = {}  # output id -> where it vanished while blind
+        self._orphans: dict[int, _Last] = {}  # output id -> where it vanished (not re-found)
         self._next_fresh = _FRESH_ID_BASE
         self.bridged = 0
 
@@ -93,12 +110,16 @@ class Reacquirer:
         gap: int,
         slack: float = 1.0,
     ) -> float:
-        """Normalised distance (≤ ``slack``: reachable in ``gap`` frames), inf beyond.
+        """Cost of ``last`` becoming the new observation: inf when not reachable.
 
-        The column distance must be within what a person can cover (times ``slack``). With
-        ``slack`` 1 (bridging two tracks) the box heights must also agree within a factor of
-        2 and, when both were localised, the ground distance must be reachable too (3σ of
-        both positions added); the score is the larger ratio.
+        The column distance must be within what a person can cover in ``gap`` frames (times
+        ``slack``). With ``slack`` 1 (bridging two tracks) the box heights must also agree
+        within a factor of 2 and, when both were localised, the ground distance must be
+        reachable too (3σ of both positions added). Among reachable candidates the cost
+        prefers the likeliest: it is the negative log-likelihood of the column offset under
+        a spread that grows with the gap (``0.5 (du / reach)² + log reach``), so a track lost
+        long ago, whose reach covers everything near, does not win over one lost just now
+        right next to the new box.
         """
         dt = gap / self.frame_rate_hz
         c0, c1 = 0.5 * (last.box[0] + last.box[2]), 0.5 * (box[0] + box[2])
@@ -115,7 +136,7 @@ class Reacquirer:
         h0, h1 = last.box[3] - last.box[1], box[3] - box[1]
         if score > slack or (slack <= 1.0 and not 0.5 <= h1 / max(h0, 1e-6) <= 2.0):
             return np.inf
-        return score
+        return 0.5 * (du / gate_px) ** 2 + float(np.log(gate_px))
 
     def update(self, tracked: Detections, blind_columns: np.ndarray, frame: int) -> Detections:
         """Advance one frame set.
@@ -140,9 +161,9 @@ class Reacquirer:
         that is still within twice the reach of where it was last seen keeps its id (the
         tracker's own re-association). Otherwise it takes
         the id of the nearest reachable candidate: a track that vanished in this very frame
-        set (the tracker replaced a track by a duplicate) or one that vanished in a blind
-        sector; with none, a new track keeps its own id and an implausible return gets a
-        fresh one.
+        set (the tracker replaced a track by a duplicate) or earlier, within ``max_gap_s``
+        (only in a blind sector with ``blind_only``); with none, a new track keeps its own id
+        and an implausible return gets a fresh one.
         """
         raw = tracked.tracker_id
         xy_all = tracked.data.get("ground_xy_m")
@@ -151,10 +172,11 @@ class Reacquirer:
         for i, tid in enumerate(raw):
             xy = None if xy_all is None or not np.all(np.isfinite(xy_all[i])) else xy_all[i]
             sig = 0.0 if sig_all is None or not np.isfinite(sig_all[i]) else float(sig_all[i])
-            current[int(tid)] = _Last(frame, tracked.xyxy[i].astype(np.float64), xy, sig)
+            current[int(tid)] = _Last(frame, tracked.xyxy[i].astype(np.float64), xy, sig, int(tid))
         vanished = {self._alias.get(t, t): self._last[t] for t in self._prev if t not in current}
         for out, last in vanished.items():
-            if self._blind_at(last.box, blind_columns):
+            last.blind = self._blind_at(last.box, blind_columns)
+            if last.blind or not self.blind_only:
                 self._orphans[out] = last
         out_ids = np.empty(len(raw), np.int64)
         taken: set[int] = set()
@@ -210,13 +232,66 @@ class Reacquirer:
         xy_m : (K, 2) float64, metres, vehicle frame
             Their last ground position (NaN when it was not localised).
         """
-        ids = np.array(sorted(self._orphans), dtype=np.int64)
+        ids = np.array(sorted(k for k, v in self._orphans.items() if v.blind), dtype=np.int64)
         xy = np.full((len(ids), 2), np.nan)
         for k, tid in enumerate(ids):
             last = self._orphans[int(tid)].xy_m
             if last is not None:
                 xy[k] = last
         return ids, xy
+
+    def coast(
+        self,
+        lost_ids: np.ndarray,
+        lost_xyxy: np.ndarray,
+        blind_columns: np.ndarray,
+        frame: int,
+        taken: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Which of the tracker's lost tracks to show while they coast through a blind spell.
+
+        A track that vanished in a blind sector (NUC freeze, dropped camera) is not gone:
+        the tracker keeps predicting it. While the centre of that prediction is still in a
+        blind column and the track vanished at most ``max_coast_s`` ago, it is shown on its
+        predicted box with its output id, so that it does not blink out while the sensor
+        cannot see it.
+
+        Parameters
+        ----------
+        lost_ids, lost_xyxy : (K,) int, (K, 4) float
+            The tracker's lost tracks and their predicted boxes for this frame set (e.g.
+            :meth:`thermokit.track.ByteTrack.lost_xyxy`, after this frame set's update).
+        blind_columns : (W,) bool
+            As given to :meth:`update` for this frame set.
+        frame : int
+            This frame set's counter (as given to :meth:`update`).
+        taken : (N,) int
+            Output ids already shown in this frame set (never repeated).
+
+        Returns
+        -------
+        ids : (M,) int64
+            Output ids of the tracks to show.
+        index : (M,) intp
+            Their rows in ``lost_ids`` / ``lost_xyxy``.
+        """
+        rows = {int(t): k for k, t in enumerate(lost_ids)}
+        busy = {int(t) for t in taken}
+        ids, index = [], []
+        for out, last in self._orphans.items():
+            k = rows.get(last.raw)
+            if (
+                k is None
+                or not last.blind
+                or out in busy
+                or frame - last.frame > self.max_coast_frames
+            ):
+                continue
+            x1, _, x2, _ = lost_xyxy[k]
+            if blind_columns[int(np.floor(0.5 * (x1 + x2) + 0.5)) % self.width]:
+                ids.append(out)
+                index.append(k)
+        return np.array(ids, dtype=np.int64), np.array(index, dtype=np.intp)
 
     def _fresh(self) -> int:
         self._next_fresh += 1
