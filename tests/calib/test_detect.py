@@ -21,12 +21,20 @@ from thermokit.calib import (
     PREPROCESSING,
     BoardDetection,
     Rejection,
+    _detect_circles,
+    _detection,
     detect_board,
     detect_views,
     find_board,
     validate_detection,
 )
-from thermokit.calib._detect_circles import grid_from_candidates
+from thermokit.calib._detect_circles import (
+    candidate_groups,
+    crowded_candidates,
+    grid_from_candidates,
+    max_candidates,
+)
+from thermokit.calib._orient import canonical_order
 from thermokit.camera import PinholeCamera
 from thermokit.io import read_image
 from thermokit.sim import panotherm_camera
@@ -174,3 +182,109 @@ def test_real_thermal_frames_without_a_board_give_no_false_positive(shared_data:
         for path in files:
             result = find_board(read_image(path), board, source=path.name)
             assert isinstance(result, Rejection), (spec, path.name)
+
+
+# ------------------------------------------------------------------ early exits
+def _grid_calls(monkeypatch: pytest.MonkeyPatch) -> list[int]:
+    """Record the number of candidates of every ``cv2.findCirclesGrid`` call."""
+    calls: list[int] = []
+    real = _detect_circles.cv2.findCirclesGrid
+
+    def spy(points, *args, **kwargs):
+        calls.append(len(points))
+        return real(points, *args, **kwargs)
+
+    monkeypatch.setattr(_detect_circles.cv2, "findCirclesGrid", spy)
+    return calls
+
+
+def test_crowded_candidates_match_the_brute_force_definition() -> None:
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(0, 100, (300, 2))
+    sizes = rng.uniform(1, 4, 300)
+    d = np.linalg.norm(pts[:, None] - pts[None], axis=2)
+    kth = np.sort(d, axis=1)[:, 3]
+    expected = pts[kth <= 4.0 * np.maximum(sizes, 2.0)]
+    np.testing.assert_array_equal(crowded_candidates(pts, sizes), expected)
+    assert crowded_candidates(pts[:2], sizes[:2]).shape == (2, 2)
+
+
+def test_a_clutter_crowd_is_not_searched_but_a_separate_board_is(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    board = BoardSpec.parse("circles:5x6:40mm")
+    grid = np.stack(np.meshgrid(np.arange(5) * 12.0 + 40, np.arange(6) * 12.0 + 40), -1)
+    rng = np.random.default_rng(6)
+    clutter = rng.uniform([150, 20], [280, 200], (400, 2))  # a textured region
+    pts = np.vstack([clutter, grid.reshape(-1, 2)])
+    radius = np.full(len(pts), 4.0 * 3.0)  # 3-px blobs
+    assert len(pts) > max_candidates(board.n_points)
+    calls = _grid_calls(monkeypatch)
+    found = grid_from_candidates(pts, board.pattern_size, cv2.CALIB_CB_SYMMETRIC_GRID,
+                                 radius_px=radius)  # fmt: skip
+    assert found is not None
+    assert validate_detection(board, canonical_order(board, found)).problem() is None
+    assert calls and max(calls) <= max_candidates(board.n_points)
+    groups = candidate_groups(pts, radius, board.n_points)
+    assert [len(g) for g in groups] == [board.n_points]  # the clutter is one crowd, too large
+    calls.clear()
+    assert grid_from_candidates(clutter, board.pattern_size, cv2.CALIB_CB_SYMMETRIC_GRID) is None
+    assert calls == []  # too many candidates, no crowd information: not searched at all
+
+
+def test_flat_textured_frame_is_rejected_without_clahe_or_large_searches(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """A bare room (range ≈ 25 σ of texture and noise): no CLAHE pass, no search among the
+    hundreds of texture blobs; still a plain "no pattern found"."""
+    rng = np.random.default_rng(7)
+    texture = cv2.GaussianBlur(rng.normal(0, 1, (240, 320)), (0, 0), 1.0)
+    frame = 6000 + 60 * texture / texture.std() + rng.normal(0, 10, texture.shape)
+    frame = frame.astype(np.uint16)
+    board = BoardSpec.parse("acircles:4x11:20mm")
+    names: list[str] = []
+    detector, both = _detection._DETECTORS["acircles"]
+
+    def spy(u8, image, b, name, memo):
+        names.append(name)
+        return detector(u8, image, b, name, memo)
+
+    monkeypatch.setitem(_detection._DETECTORS, "acircles", (spy, both))
+    calls = _grid_calls(monkeypatch)
+    rejection = find_board(frame, board)
+    assert isinstance(rejection, Rejection)
+    assert "no acircles:4x11:20mm pattern found" in rejection.reason
+    assert names == ["stretch", "stretch-inverted"]
+    assert all(c <= max_candidates(board.n_points) for c in calls)
+
+
+def test_a_board_next_to_a_textured_object_is_still_found() -> None:
+    """More crowded blobs than one grid search may see: the board's own crowd is searched."""
+    board, [(image, uv_true)] = _views("circles:5x6:40mm", 1, seed=11)
+    rng = np.random.default_rng(8)
+    far = np.array(
+        [0 if uv_true[:, 0].mean() > 160 else 200, 0 if uv_true[:, 1].mean() > 120 else 130]
+    )
+    dots = np.zeros((110, 120))
+    for y, x in rng.uniform([3, 3], [107, 117], (160, 2)).astype(int):
+        cv2.circle(dots, (int(x), int(y)), 1, 1.0, -1)
+    image = image.copy()
+    image[far[1] : far[1] + 110, far[0] : far[0] + 120] += (900 * dots).astype(np.uint16)
+    det = detect_board(image, board)
+    e = np.linalg.norm(det.image_points - uv_true, axis=1)
+    assert np.sqrt(np.mean(e**2)) <= DETECT_CIRCLES_RMS_PX
+
+
+def test_mask_board_runs_mser_once_per_preprocessing_pair(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Cold holes are found on ``stretch-inverted`` with the regions of ``stretch``."""
+    board, [(image, uv_true)] = _views("mask:6x4:20mm", 1, seed=11, **COLD)
+    calls: list[int] = []
+    real = _detection.mser_regions
+    monkeypatch.setattr(_detection, "mser_regions", lambda u8: calls.append(1) or real(u8))
+    det = detect_board(image, board)
+    assert det.preprocessing == "stretch-inverted"
+    assert len(calls) == 1
+    e = np.linalg.norm(det.image_points - uv_true, axis=1)
+    assert np.sqrt(np.mean(e**2)) <= DETECT_MASK_RMS_PX

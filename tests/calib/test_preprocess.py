@@ -7,7 +7,11 @@ import pytest
 
 from thermokit import InvalidInputError
 from thermokit.calib import PREPROCESSING, frame_problem, preprocess
-from thermokit.calib._preprocess import preprocessing_chain
+from thermokit.calib._preprocess import (
+    CLAHE_MIN_STEP_NOISE,
+    preprocessing_chain,
+    stretch_step_noise,
+)
 from thermokit.thermal import agc
 
 
@@ -88,3 +92,23 @@ def test_bad_arguments() -> None:
         preprocess(_ramp(), "sharpen")
     with pytest.raises(InvalidInputError, match="polarity must be one of"):
         list(preprocessing_chain(_ramp(), "both"))
+
+
+def test_stretch_step_noise_and_the_clahe_switch() -> None:
+    """One stretch grey level in noise σ; a flat frame (range < 255 × 0.15 σ) gets no CLAHE."""
+    rng = np.random.default_rng(3)
+    sigma = 10.0
+    noise = rng.normal(6000, sigma, (240, 320))
+    flat = noise.astype(np.uint16)
+    step = stretch_step_noise(flat)
+    # a Gaussian's 0.1 … 99.9 % range is 6.18 σ; the MAD noise estimate sees the rounding too
+    assert step == pytest.approx(6.18 / 255, rel=0.1)
+    assert step <= CLAHE_MIN_STEP_NOISE
+    warm = flat.copy()
+    warm[100:140, 100:200] += 2000  # a warm object: 2000 counts ≫ 255 × 0.15 σ
+    assert stretch_step_noise(warm) > CLAHE_MIN_STEP_NOISE
+    assert [n for n, _ in preprocessing_chain(warm, clahe=False)] == [
+        "stretch",
+        "stretch-inverted",
+    ]
+    assert np.isnan(stretch_step_noise(np.full((240, 320), 5, np.uint16)))  # constant frame

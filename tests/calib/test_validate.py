@@ -9,7 +9,14 @@ from tests.calib._drawn import random_pose
 from tests.tolerances import VALIDATION_SCORE_MAX
 from thermokit.boards import BoardSpec
 from thermokit.calib import board_symmetries, canonical_order, validate_detection
-from thermokit.calib._validate import MIN_SPACING_PX, lattice_continues
+from thermokit.calib._validate import (
+    MIN_SPACING_PX,
+    _apply,
+    _dlt,
+    _lattice,
+    _local_fits,
+    lattice_continues,
+)
 from thermokit.geometry import apply_transform
 from thermokit.sim import panotherm_camera
 
@@ -125,3 +132,25 @@ def test_lattice_continues() -> None:
     assert why is not None and "right edge" in why
     scattered = np.array([[50.0, 3.0], [-20.0, 55.0], [100.0, 100.0]])
     assert lattice_continues(grid, scattered, asymmetric=False) is None
+
+
+@pytest.mark.parametrize("spec", list(BOARDS))
+def test_local_fits_at_once_equal_one_fit_per_neighbourhood(spec: str) -> None:
+    """The stacked local homographies reproduce one DLT per neighbourhood (also for a grid
+    with a displaced point and a degenerate, collinear one)."""
+    board, [uv] = _exact_views(spec, 1, seed=5)
+    obj = board.object_points()[:, :2] / board.pitch_m
+    lat = _lattice(board)
+    moved = uv.copy()
+    moved[3] += 2.0
+    for pts in (uv, moved, uv * [1.0, 0.0]):
+        for idx in lat.stacks:
+            fit = _local_fits(obj, pts, idx)
+            for k, hood in enumerate(idx):
+                h = _dlt(obj[hood], pts[hood])
+                if h is None or not fit["valid"][k]:
+                    assert h is None or not np.all(np.isfinite(_apply(h, obj[hood])))
+                    continue
+                res = np.linalg.norm(_apply(h, obj[hood]) - pts[hood], axis=1)
+                np.testing.assert_allclose(fit["res"][k], res, rtol=1e-9, atol=1e-9)
+    assert sum(len(s) for s in lat.stacks) == len(lat.neighbourhoods)

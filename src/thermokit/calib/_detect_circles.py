@@ -6,7 +6,11 @@ threshold steps (low contrast; a blob must persist over 3 of them, which noise d
 permissive inertia and convexity (tilted, blurred circles). The detector looks for *dark*
 blobs; bright (warm) circles are found on the inverted preprocessing. Isolated blobs are
 dropped before the grid search (:func:`crowded_candidates`), which keeps it fast and less
-confused by clutter. When the blob detector fails, the frame is binarised with
+confused by clutter; when more than :func:`max_candidates` remain (a textured scene, not a
+board in front of it), only the separate crowds of plausible size are searched
+(:func:`candidate_groups`): the grid finder's cost grows with the square of the candidates
+and it does not find a board among that much clutter anyway. When the blob detector fails,
+the frame is binarised with
 ``cv2.adaptiveThreshold`` (local contrast of a heated board) and the blobs are searched
 again. A grid that continues beyond the spec's size is rejected
 (:func:`~thermokit.calib._validate.lattice_continues`).
@@ -21,6 +25,9 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from thermokit.boards import BoardSpec
 from thermokit.calib._validate import GridRejected, lattice_continues
@@ -31,7 +38,10 @@ _SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
 _LM_ITERATIONS = 15
 _MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit
 _SMOOTH_SIGMA_PX = 0.5  # pre-blur: removes pixel-noise blobs, keeps 2-px circles apart
-_MAX_CANDIDATES_FACTOR = 8
+#: The grid search sees at most ``_MAX_CANDIDATES_FACTOR · n + _MAX_CANDIDATES_EXTRA``
+#: candidates for an n-point board (see :func:`max_candidates`).
+_MAX_CANDIDATES_FACTOR = 2
+_MAX_CANDIDATES_EXTRA = 20
 _CROWD_DIAMETERS = 4.0
 
 
@@ -69,8 +79,59 @@ def _grid_flags(board: BoardSpec) -> int:
     return cv2.CALIB_CB_ASYMMETRIC_GRID if board.kind == "acircles" else cv2.CALIB_CB_SYMMETRIC_GRID
 
 
+def max_candidates(n_points: int) -> int:
+    """Most candidates one grid search may see for a board of ``n_points`` points.
+
+    On the simulated PanoTherm recordings every grid the detectors found came from at most
+    1.6 n candidates (crowded blobs of a board in view: the board's features, a few
+    partial circles at its edge, a little clutter); no grid was found among more than 80,
+    while the search took 20–170 ms there (its cost grows with the square of the number of
+    candidates). A textured scene without a board gives 150–300.
+    """
+    return _MAX_CANDIDATES_FACTOR * n_points + _MAX_CANDIDATES_EXTRA
+
+
+def candidate_groups(points: np.ndarray, radius_px: np.ndarray, n_points: int) -> list[np.ndarray]:
+    """The candidate sets a grid search should look at.
+
+    All candidates when there are at most :func:`max_candidates`; otherwise each crowd —
+    a connected component of the graph linking two candidates closer than the larger of
+    their ``radius_px`` — that holds between ``n_points`` and :func:`max_candidates` of
+    them, largest first. A board's features are one crowd (neighbouring features are
+    closer than a few feature diameters); a textured region is a crowd too large to search.
+
+    Parameters
+    ----------
+    points : (M, 2) float64 candidate centres, pixels.
+    radius_px : (M,) float64 linking radius of each candidate, pixels.
+    n_points : points on the board.
+
+    Returns
+    -------
+    list of (K,) int index arrays into ``points`` (empty: nothing worth searching).
+    """
+    m = len(points)
+    cap = max_candidates(n_points)
+    if m < n_points:
+        return []
+    if m <= cap:
+        return [np.arange(m)]
+    pairs = cKDTree(points).query_pairs(float(radius_px.max()), output_type="ndarray")
+    d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+    pairs = pairs[d <= np.maximum(radius_px[pairs[:, 0]], radius_px[pairs[:, 1]])]
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    _, label = connected_components(graph, directed=False)
+    sizes = np.bincount(label)
+    keep = [k for k in np.argsort(-sizes, kind="stable") if n_points <= sizes[k] <= cap]
+    return [np.nonzero(label == k)[0] for k in keep]
+
+
 def grid_from_candidates(
-    points: np.ndarray, pattern_size: tuple[int, int], flags: int
+    points: np.ndarray,
+    pattern_size: tuple[int, int],
+    flags: int,
+    *,
+    radius_px: np.ndarray | None = None,
 ) -> np.ndarray | None:
     """Order candidate points into a grid with ``cv2.findCirclesGrid`` (no blob detector).
 
@@ -80,23 +141,28 @@ def grid_from_candidates(
     pattern_size : (points per row, rows).
     flags : ``CALIB_CB_SYMMETRIC_GRID`` or ``CALIB_CB_ASYMMETRIC_GRID``; the plain grid
         finder is tried first, then ``CALIB_CB_CLUSTERING`` (robust to strong perspective).
+    radius_px : (M,) float64 linking radius of each candidate, pixels: with more than
+        :func:`max_candidates` candidates, only their crowds of plausible size are searched
+        (:func:`candidate_groups`); without it, such a frame is not searched.
 
     Returns
     -------
     (cols·rows, 2) float64 in OpenCV's grid order, or None.
     """
     n = pattern_size[0] * pattern_size[1]
-    if len(points) < n or len(points) > _MAX_CANDIDATES_FACTOR * n + 50:
-        return None  # too few, or so much clutter that the grid finder would take forever
-    cand = np.ascontiguousarray(points, dtype=np.float32).reshape(-1, 1, 2)
+    if len(points) > max_candidates(n) and radius_px is None:
+        return None  # so much clutter that the grid finder would take long and find nothing
+    radius = np.zeros(len(points)) if radius_px is None else radius_px
     params = cv2.CirclesGridFinderParameters()
-    for extra in (0, cv2.CALIB_CB_CLUSTERING):
-        try:
-            found, grid = cv2.findCirclesGrid(cand, pattern_size, flags | extra, None, params)
-        except cv2.error:
-            continue
-        if found and grid is not None and len(grid) == n:
-            return grid.reshape(-1, 2).astype(np.float64)
+    for group in candidate_groups(points, radius, n):
+        cand = np.ascontiguousarray(points[group], dtype=np.float32).reshape(-1, 1, 2)
+        for extra in (0, cv2.CALIB_CB_CLUSTERING):
+            try:
+                found, grid = cv2.findCirclesGrid(cand, pattern_size, flags | extra, None, params)
+            except cv2.error:
+                continue
+            if found and grid is not None and len(grid) == n:
+                return grid.reshape(-1, 2).astype(np.float64)
     return None
 
 
@@ -106,6 +172,12 @@ def _adaptive(u8: np.ndarray) -> np.ndarray:
     return cv2.adaptiveThreshold(
         u8, 255, cv2.ADAPTIVE_THRESH_GAUSSIAN_C, cv2.THRESH_BINARY, block, -2
     )
+
+
+def crowd_radius_px(sizes: np.ndarray) -> np.ndarray:
+    """(M,) float64 the distance within which a blob of diameter ``sizes`` (M,) px has its
+    grid neighbours: :data:`_CROWD_DIAMETERS` diameters (at least 2 px)."""
+    return _CROWD_DIAMETERS * np.maximum(sizes, 2.0)
 
 
 def crowded_candidates(points: np.ndarray, sizes: np.ndarray, *, k: int = 3) -> np.ndarray:
@@ -123,11 +195,15 @@ def crowded_candidates(points: np.ndarray, sizes: np.ndarray, *, k: int = 3) -> 
     -------
     (M', 2) float64 the crowded candidates.
     """
+    return points[_crowded(points, sizes, k)]
+
+
+def _crowded(points: np.ndarray, sizes: np.ndarray, k: int = 3) -> np.ndarray:
+    """(M,) bool: the blob has ``k`` neighbours within :func:`crowd_radius_px`."""
     if len(points) <= k:
-        return points
-    d = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    kth = np.partition(d, k, axis=1)[:, k]  # column 0 is the point itself
-    return points[kth <= _CROWD_DIAMETERS * np.maximum(sizes, 2.0)]
+        return np.ones(len(points), dtype=bool)
+    kth = cKDTree(points).query(points, k=k + 1)[0][:, k]  # column 0 is the point itself
+    return kth <= crowd_radius_px(sizes)
 
 
 def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
@@ -154,11 +230,15 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
         if image is None:
             image = _adaptive(smooth)
         keypoints = blob_detector((w, h), binary=binary).detect(image)
-        pts = crowded_candidates(
-            np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2),
-            np.array([k.size for k in keypoints], dtype=np.float64),
+        if len(keypoints) < board.n_points:
+            continue  # too few blobs for the board: nothing to search
+        pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+        sizes = np.array([k.size for k in keypoints], dtype=np.float64)
+        crowded = _crowded(pts, sizes)
+        pts, sizes = pts[crowded], sizes[crowded]
+        grid = grid_from_candidates(
+            pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
         )
-        grid = grid_from_candidates(pts, board.pattern_size, _grid_flags(board))
         if grid is not None:
             cols, rows = board.pattern_size
             others = pts[np.linalg.norm(pts[:, None] - grid[None], axis=2).min(axis=1) > 0.5]
@@ -251,12 +331,15 @@ def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
     hi = np.maximum.reduceat(values, starts)
     log_s_range = (np.log(0.3), np.log(2 * radius + 2.0)[own])
     params = np.c_[uv, hi - lo, np.log(np.maximum(0.5 * radius, 0.6)), lo]
+    # every (pixel of circle k's window, neighbour j of k) pair, pixel-block by pixel-block
+    pair_k = np.repeat(np.arange(n), [len(a) for a in near])
+    pair_j = np.concatenate(near) if n else np.zeros(0, dtype=int)
+    pix = np.concatenate([np.arange(starts[k], starts[k] + counts[k]) for k in pair_k] or [[]])
+    pix = pix.astype(int)
+    nb = np.repeat(pair_j, counts[pair_k])
     for _ in range(_JACOBI_ROUNDS):
-        others = np.zeros(len(xy))
-        for k in range(n):
-            sl = slice(starts[k], starts[k] + counts[k])
-            for j in near[k]:
-                others[sl] += _gaussian(xy[sl], params[j, :2], params[j, 2], params[j, 3])[0]
+        spots = _gaussian(xy[pix], params[nb, :2], params[nb, 2], params[nb, 3])[0]
+        others = np.bincount(pix, weights=spots, minlength=len(xy))
         target = values - others
 
         def model(p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -2,7 +2,9 @@
 cold) background — the board thermal cameras see best, because the holes need no heating.
 
 1. ``cv2.MSER_create`` finds stable bright regions (holes bright in the 8-bit image; cold
-   holes are found on the inverted preprocessing).
+   holes are found on the inverted preprocessing). MSER finds the same regions, dark and
+   bright, in an image and in its inverse, so one call serves both polarities
+   (:func:`mser_regions`).
 2. Each region's convex hull must be filled, convex and fit a quadrilateral
    (``cv2.approxPolyDP``); nested MSER duplicates are merged.
 3. The quadrilaterals' centres are ordered into the ``cols × rows`` hole grid by
@@ -42,12 +44,27 @@ def _quad(hull: np.ndarray) -> np.ndarray | None:
     return None
 
 
-def _candidates(u8: np.ndarray) -> list[np.ndarray]:
-    """Quadrilaterals (4, 2) of bright, filled, convex MSER regions (duplicates merged)."""
+def mser_regions(u8: np.ndarray) -> tuple[np.ndarray, ...]:
+    """The MSER regions of an 8-bit frame, dark and bright ((K, 2) int32 (u, v) pixels each).
+
+    The same set for ``u8`` and ``255 − u8`` (in another order; :func:`_candidates` does not
+    depend on the order).
+    """
     h, w = u8.shape
     area = float(w * h)
     mser = cv2.MSER_create(delta=4, min_area=max(6, int(2e-5 * area)), max_area=int(0.02 * area))
     regions, _ = mser.detectRegions(u8)
+    return tuple(regions)
+
+
+def _candidates(u8: np.ndarray, regions: tuple[np.ndarray, ...] | None = None) -> list[np.ndarray]:
+    """Quadrilaterals (4, 2) of bright, filled, convex MSER regions (duplicates merged).
+
+    ``regions``: :func:`mser_regions` of ``u8`` or of ``255 − u8`` (computed when None).
+    """
+    h, w = u8.shape
+    if regions is None:
+        regions = mser_regions(u8)
     quads: list[tuple[np.ndarray, np.ndarray, float]] = []
     mean_all = float(u8.mean())
     for pts in regions:
@@ -68,7 +85,9 @@ def _candidates(u8: np.ndarray) -> list[np.ndarray]:
             continue
         quads.append((quad, quad.mean(axis=0), hull_area))
     merged: list[tuple[np.ndarray, np.ndarray, float]] = []
-    for quad, centre, a in sorted(quads, key=lambda q: -q[2]):
+    # largest first; equal areas by position, so that the result does not depend on the
+    # order MSER lists the regions in
+    for quad, centre, a in sorted(quads, key=lambda q: (-q[2], q[1][1], q[1][0])):
         # nested MSER levels of one hole: keep the largest (closest to the plate's edge)
         limit = _MERGE_FRACTION
         if all(np.linalg.norm(centre - c2) >= limit * np.sqrt(a2) for _, c2, a2 in merged):
@@ -277,7 +296,10 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
 
 
 def find_mask_corners(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec
+    u8: np.ndarray,
+    image: np.ndarray,
+    board: BoardSpec,
+    regions: tuple[np.ndarray, ...] | None = None,
 ) -> tuple[np.ndarray, str] | None:
     """Find the hole corners of a mask board whose holes are bright in ``u8``.
 
@@ -286,12 +308,13 @@ def find_mask_corners(
     u8 : (H, W) uint8, holes bright.
     image : (H, W) the original frame, for the sub-pixel edges.
     board : a ``mask`` board.
+    regions : :func:`mser_regions` of ``u8`` or of its inverse (computed when None).
 
     Returns
     -------
     ((N, 2) float64 corner pixels, row-major over the 2·cols × 2·rows grid, ``"mser"``) or None.
     """
-    holes = _order_holes(_candidates(u8), board)
+    holes = _order_holes(_candidates(u8, regions), board)
     if holes is None:
         return None
     corners = _assign_corners(holes, board)

@@ -19,9 +19,9 @@ from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detect_chess import find_chessboard
 from thermokit.calib._detect_circles import find_circle_grid, refine_centres
-from thermokit.calib._detect_mask import find_mask_corners
+from thermokit.calib._detect_mask import find_mask_corners, mser_regions
 from thermokit.calib._orient import canonical_order
-from thermokit.calib._preprocess import frame_problem, preprocessing_chain
+from thermokit.calib._preprocess import CLAHE_MIN_STEP_NOISE, check_frame, preprocessing_chain
 from thermokit.calib._validate import GridRejected, ValidationScores, validate_detection
 from thermokit.thermal import ThermalFrame
 
@@ -68,12 +68,16 @@ class Rejection:
     scores: ValidationScores | None = None
 
 
-_Detector = Callable[[np.ndarray, np.ndarray, BoardSpec, bool], tuple[np.ndarray, str] | None]
+#: detector(u8, frame, board, preprocessing name, memo shared by the frame's passes)
+_Detector = Callable[
+    [np.ndarray, np.ndarray, BoardSpec, str, dict[str, object]], tuple[np.ndarray, str] | None
+]
 
 
 def _circles(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
+    inverted = name.endswith("-inverted")
     found = find_circle_grid(u8, board)
     if found is None:
         return None
@@ -89,15 +93,19 @@ def _circles(
 
 
 def _chess(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
     return find_chessboard(u8, board, image)
 
 
 def _mask(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, inverted: bool
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
-    return find_mask_corners(u8, image, board)
+    # a preprocessing and its inverse have the same MSER regions: detect them once
+    key = f"mser:{name.removesuffix('-inverted')}"
+    if key not in memo:
+        memo[key] = mser_regions(u8)
+    return find_mask_corners(u8, image, board, memo[key])  # type: ignore[arg-type]
 
 
 _DETECTORS: dict[str, tuple[_Detector, bool]] = {
@@ -172,7 +180,8 @@ def detect_board(
         )
     frame, problem = _as_image(image)
     where = f"{source}: " if source else ""
-    problem = problem or frame_problem(frame)
+    frame_issue, step_noise = check_frame(frame)
+    problem = problem or frame_issue
     if problem is not None:
         raise PatternNotFoundError(f"{where}{problem}")
     detector, both = _DETECTORS[board.kind]
@@ -180,9 +189,11 @@ def detect_board(
     h, w = frame.shape
     rejected: tuple[str, ValidationScores] | None = None
     size_problem: str | None = None
-    for name, u8 in preprocessing_chain(frame, chain_polarity):
+    chain = preprocessing_chain(frame, chain_polarity, clahe=not step_noise <= CLAHE_MIN_STEP_NOISE)
+    memo: dict[str, object] = {}
+    for name, u8 in chain:
         try:
-            found = detector(u8, frame, board, name.endswith("-inverted"))
+            found = detector(u8, frame, board, name, memo)
         except GridRejected as exc:
             size_problem = size_problem or f"{exc.reason} [{name}]"
             continue

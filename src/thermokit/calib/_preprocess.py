@@ -18,7 +18,10 @@ detector therefore tries a short chain of 8-bit versions, in this order:
     the frame.
 
 The first version on which a detection passes geometric validation wins; its name is kept
-in :attr:`BoardDetection.preprocessing`.
+in :attr:`BoardDetection.preprocessing`. CLAHE is left out of the chain when the stretch
+already resolves the sensor noise (:func:`stretch_step_noise` ≤ :data:`CLAHE_MIN_STEP_NOISE`):
+every feature a few σ out of the noise then spans many grey levels of the plain stretch, and
+CLAHE would amplify the noise and the scene's texture by as much as the board.
 """
 
 from __future__ import annotations
@@ -39,6 +42,15 @@ _CLAHE_TILES = 4
 _CLAHE_DENOISE_PX = 0.7
 #: A frame whose 0.1–99.9 % range is below this many noise σ shows no board.
 _MIN_CONTRAST_NOISE = 8.0
+#: CLAHE is tried only when one grey level of the stretch spans more than this many noise σ
+#: (a 0.1–99.9 % range of more than 255 × 0.15 ≈ 38 σ). On the simulated recordings, frames
+#: with a board in view have ≥ 0.31 σ per grey level, frames of the bare room ≈ 0.11 σ.
+CLAHE_MIN_STEP_NOISE = 0.15
+
+
+def _noise_sigma(image: np.ndarray) -> float:
+    """Pixel noise σ from the median absolute difference of horizontal neighbours."""
+    return 1.4826 * float(np.median(np.abs(np.diff(image, axis=1)))) / np.sqrt(2.0)
 
 
 def frame_problem(image: np.ndarray) -> str | None:
@@ -56,13 +68,34 @@ def frame_problem(image: np.ndarray) -> str | None:
         median absolute difference of neighbouring pixels), a frame too small to hold a
         board, or non-finite values everywhere.
     """
+    return check_frame(image)[0]
+
+
+def stretch_step_noise(image: np.ndarray) -> float:
+    """How many noise σ one grey level of the ``stretch`` preprocessing spans.
+
+    Parameters
+    ----------
+    image : (H, W) uint8, uint16 or float32/64 (a frame :func:`frame_problem` accepts)
+
+    Returns
+    -------
+    float
+        ``(p99.9 − p0.1) / 255 / σ_noise`` (σ as in :func:`frame_problem`); ``inf`` for a
+        noiseless frame, ``nan`` for a frame :func:`frame_problem` rejects before measuring.
+    """
+    return check_frame(image)[1]
+
+
+def check_frame(image: np.ndarray) -> tuple[str | None, float]:
+    """:func:`frame_problem` and :func:`stretch_step_noise` in one pass over the frame."""
     h, w = image.shape[:2]
     if h < 16 or w < 16:
-        return f"frame is only {w}×{h} px: too small to hold a calibration board"
+        return f"frame is only {w}×{h} px: too small to hold a calibration board", float("nan")
     if image.dtype.kind == "f":
         finite = np.isfinite(image)
         if not finite.any():
-            return "frame holds no finite value (all NaN / inf)"
+            return "frame holds no finite value (all NaN / inf)", float("nan")
         values = image[finite]
     else:
         values = image
@@ -70,16 +103,16 @@ def frame_problem(image: np.ndarray) -> str | None:
     if lo == hi:
         return (
             f"constant frame (every pixel = {lo:g}): lens cap, frozen sensor or shutter (NUC) frame"
-        )
+        ), float("nan")
     img = np.where(np.isfinite(image), image, lo).astype(np.float64)
-    noise = 1.4826 * float(np.median(np.abs(np.diff(img, axis=1)))) / np.sqrt(2.0)
+    noise = _noise_sigma(img)
     p_lo, p_hi = np.percentile(values, [_LOW_PCT, _HIGH_PCT])
     if noise > 0 and (p_hi - p_lo) < _MIN_CONTRAST_NOISE * noise:
         return (
             f"no contrast above the sensor noise (range {(p_hi - p_lo) / noise:.1f}× the "
             "noise): lens cap, shutter, or no heated / backlit board in view"
-        )
-    return None
+        ), float((p_hi - p_lo) / 255.0 / noise)
+    return None, float((p_hi - p_lo) / 255.0 / noise) if noise > 0 else float("inf")
 
 
 def preprocess(image: np.ndarray, method: str) -> np.ndarray:
@@ -115,7 +148,7 @@ def preprocess(image: np.ndarray, method: str) -> np.ndarray:
 
 
 def preprocessing_chain(
-    image: np.ndarray, polarity: str = "auto"
+    image: np.ndarray, polarity: str = "auto", *, clahe: bool = True
 ) -> Iterator[tuple[str, np.ndarray]]:
     """The 8-bit versions of ``image`` to try, in order (computed lazily).
 
@@ -123,6 +156,7 @@ def preprocessing_chain(
     ----------
     image : (H, W) uint8, uint16 or float32/64
     polarity : ``"auto"`` (both), ``"normal"`` (features as they are) or ``"inverted"``
+    clahe : include the ``clahe`` versions (see :data:`CLAHE_MIN_STEP_NOISE`).
 
     Yields
     ------
@@ -138,6 +172,8 @@ def preprocessing_chain(
         if (polarity == "normal" and inverted) or (polarity == "inverted" and not inverted):
             continue
         base = name.removesuffix("-inverted")
+        if base == "clahe" and not clahe:
+            continue
         if base not in cache:
             cache[base] = preprocess(image, base)
         yield name, (255 - cache[base]) if inverted else cache[base]

@@ -109,6 +109,13 @@ class _Lattice:
     neighbourhoods: tuple[np.ndarray, ...]  # indices of each local fit (centre first)
     triples: np.ndarray  # (T, 3) indices (prev, centre, next) along rows / columns
     pairs: np.ndarray  # (P, 2) nearest-neighbour index pairs
+    # the neighbourhoods stacked by size, for fitting all local homographies at once
+    stacks: tuple[np.ndarray, ...] = ()  # (K, L) index arrays, one per neighbourhood size
+
+
+def _stacks(hoods: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    sizes = sorted({len(h) for h in hoods})
+    return tuple(np.stack([h for h in hoods if len(h) == n]) for n in sizes)
 
 
 @lru_cache(maxsize=32)
@@ -137,6 +144,7 @@ def _lattice(board: BoardSpec) -> _Lattice:
         tuple(hoods),
         np.array(triples, dtype=int).reshape(-1, 3),
         np.stack([ii, jj], axis=1),
+        _stacks(hoods),
     )
 
 
@@ -170,11 +178,61 @@ def _apply(h: np.ndarray, xy: np.ndarray) -> np.ndarray:
     return p[:, :2] / p[:, 2:3]
 
 
-def _jacobian_sign(h: np.ndarray, xy: np.ndarray) -> float:
-    """Sign of det d(image)/d(board) of homography ``h`` at board point ``xy`` (2,)."""
-    p = h @ np.r_[xy, 1.0]
-    jac = (h[:2, :2] * p[2] - np.outer(p[:2], h[2, :2])) / p[2] ** 2
-    return float(np.sign(np.linalg.det(jac)))
+def _normalisers(p: np.ndarray) -> np.ndarray:
+    """(K, 3, 3) Hartley normalisations of (K, L, 2) point sets (centroid 0, mean norm √2)."""
+    c = p.mean(axis=1)
+    d = np.linalg.norm(p - c[:, None, :], axis=2).mean(axis=1)
+    s = np.sqrt(2.0) / np.maximum(d, 1e-12)
+    t = np.zeros((len(p), 3, 3))
+    t[:, 0, 0] = t[:, 1, 1] = s
+    t[:, :2, 2] = -s[:, None] * c
+    t[:, 2, 2] = 1.0
+    return t
+
+
+def _local_fits(obj: np.ndarray, uv: np.ndarray, idx: np.ndarray) -> dict[str, np.ndarray]:
+    """Board → image homographies of many same-size neighbourhoods at once (as :func:`_dlt`).
+
+    Parameters
+    ----------
+    obj : (N, 2) board points (pitch units); uv : (N, 2) image points, pixels.
+    idx : (K, L) indices of K neighbourhoods (centre first).
+
+    Returns
+    -------
+    dict of ``valid`` (K,) bool (a non-degenerate fit with finite residuals), ``res`` (K, L)
+    residuals, pixels, ``ratio`` (K, L − 1) image / board distance centre → neighbour,
+    ``sign`` (K,) handedness of the fit at the centre.
+    """
+    src, dst = obj[idx], uv[idx]
+    k, n = idx.shape
+    ts, td = _normalisers(src), _normalisers(dst)
+    one = np.ones((k, n, 1))
+    a = np.concatenate([src, one], axis=2) @ ts.transpose(0, 2, 1)
+    b = np.concatenate([dst, one], axis=2) @ td.transpose(0, 2, 1)
+    z = np.zeros_like(a)
+    rows = np.concatenate(
+        [
+            np.concatenate([z, -b[..., 2:3] * a, b[..., 1:2] * a], axis=2),
+            np.concatenate([b[..., 2:3] * a, z, -b[..., 0:1] * a], axis=2),
+        ],
+        axis=1,
+    )
+    _, sing, vt = np.linalg.svd(rows)
+    valid = ~(sing[:, -2] < 1e-9 * sing[:, 0])
+    h = np.linalg.inv(td) @ vt[:, -1].reshape(k, 3, 3) @ ts
+    with np.errstate(divide="ignore", invalid="ignore"):
+        proj = np.concatenate([src, one], axis=2) @ h.transpose(0, 2, 1)
+        res = np.linalg.norm(proj[..., :2] / proj[..., 2:3] - dst, axis=2)
+        valid &= np.all(np.isfinite(res), axis=1)
+        p = proj[:, 0]  # the centre's homogeneous image point
+        jac = (h[:, :2, :2] * p[:, 2, None, None] - p[:, :2, None] * h[:, 2, None, :2]) / (
+            p[:, 2, None, None] ** 2
+        )
+        sign = np.sign(np.linalg.det(jac))
+    local = np.linalg.norm(dst[:, 1:] - dst[:, :1], axis=2)
+    d_obj = np.linalg.norm(src[:, 1:] - src[:, :1], axis=2)
+    return {"valid": valid, "res": res, "ratio": local / d_obj, "sign": sign}
 
 
 def validate_detection(board: BoardSpec, image_points: np.ndarray) -> ValidationScores:
@@ -197,27 +255,24 @@ def validate_detection(board: BoardSpec, image_points: np.ndarray) -> Validation
     spacing = np.linalg.norm(seg, axis=1)
     min_spacing = float(spacing.min()) if len(spacing) else 0.0
     worst, score, squares, count = 0.0, 0.0, 0.0, 0
-    signs = set()
+    signs: set[float] = set()
     nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
-    for hood in lat.neighbourhoods:
-        h = _dlt(obj[hood], uv[hood])
-        if h is None:
+    for idx in lat.stacks:  # all local homographies of one neighbourhood size at once
+        fit = _local_fits(obj, uv, idx)
+        ok = fit["valid"]
+        if not ok.all():
             signs.add(0.0)
+        if not ok.any():
             continue
-        res = np.linalg.norm(_apply(h, obj[hood]) - uv[hood], axis=1)
-        if not np.all(np.isfinite(res)):
-            signs.add(0.0)
-            continue
-        local = np.linalg.norm(uv[hood[1:]] - uv[hood[0]], axis=1)
-        d_obj = np.linalg.norm(obj[hood[1:]] - obj[hood[0]], axis=1)
-        local_spacing = float(np.median(local / d_obj)) * nn_pitch
-        r = float(res.max())
-        worst = max(worst, r)
-        limit = max(LOCAL_RESIDUAL_FLOOR_PX, MAX_LOCAL_RESIDUAL_REL * local_spacing)
-        score = max(score, r / limit)
+        res = fit["res"][ok]
+        local_spacing = np.median(fit["ratio"][ok], axis=1) * nn_pitch
+        r = res.max(axis=1)
+        limit = np.maximum(LOCAL_RESIDUAL_FLOOR_PX, MAX_LOCAL_RESIDUAL_REL * local_spacing)
+        worst = max(worst, float(r.max()))
+        score = max(score, float((r / limit).max()))
         squares += float((res**2).sum())
-        count += len(res)
-        signs.add(_jacobian_sign(h, obj[hood[0]]))
+        count += res.size
+        signs.update(float(x) for x in fit["sign"][ok])
     folded = len(signs - {0.0}) > 1 or 0.0 in signs
     if lat.triples.size:
         a, c, b = (uv[lat.triples[:, k]] for k in range(3))
@@ -229,7 +284,8 @@ def validate_detection(board: BoardSpec, image_points: np.ndarray) -> Validation
     if h_all is None:
         global_res = float("inf")
     else:
-        global_res = float(np.sqrt(np.mean(np.sum((_apply(h_all, obj) - uv) ** 2, axis=1))))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            global_res = float(np.sqrt(np.mean(np.sum((_apply(h_all, obj) - uv) ** 2, axis=1))))
     return ValidationScores(
         local_residual_px=worst,
         local_score=score if lat.neighbourhoods else float("inf"),
