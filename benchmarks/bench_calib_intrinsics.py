@@ -197,7 +197,7 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     out: dict[str, Any] = {"calibrations": len(ok), "failed": len(rows) - len(ok)}
     for m in ("focal_error_pct", "principal_point_px", "rms_px", "dense_max_px",
               "dense_rotfree_max_px", "predicted_sigma_max_px"):  # fmt: skip
-        vals = [r[m] for r in ok]
+        vals = [r[m] for r in ok if m in r]
         if vals:
             out[m] = {"mean": float(np.mean(vals)), "worst": float(np.max(vals))}
     return out

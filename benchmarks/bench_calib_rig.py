@@ -8,8 +8,10 @@ camera, 12 overlap views per pair), seeds 0, 1, 2, for every board kind (the boa
 
 Ours, two ways: (a) ``calibrate_rig`` with the *true* intrinsics (isolates the extrinsics
 step); (b) the full ``thermokit calibrate rig`` pipeline: detection, per-camera intrinsics
-from the same recording, then the rig. Baseline in the same run: OpenCV 5's
-``cv2.calibrateMultiview`` on the same detections (it calibrates intrinsics too; its
+from the same recording, then the rig with those intrinsics refined jointly under their
+own covariance prior (``calibrate_rig(intrinsics=…)``, the CLI's default), and the same
+with the intrinsics fixed (``ours_full_pipeline_fixed_intrinsics``). Baseline in the same
+run: OpenCV 5's ``cv2.calibrateMultiview`` on the same detections (it calibrates intrinsics too; its
 fixed-intrinsics path is tried first and its error recorded when it fails).
 Errors compare relative poses ``cam0_from_cam_i`` with the ground truth, so the choice of
 rig frame does not matter.
@@ -161,24 +163,34 @@ def run_seed(rec: Recording, board: BoardSpec) -> dict[str, Any]:
         "warnings": result.warnings,
     }
 
-    # (b) full pipeline: intrinsics from the recording, then the rig
+    # (b) full pipeline: intrinsics from the recording, then the rig — with the intrinsics
+    # refined jointly under their own prior (the default of `thermokit calibrate rig`), and
+    # with them fixed
     from thermokit.calib._intrinsics import calibrate_detections
 
     t0 = time.perf_counter()
     try:
-        cams = {}
+        intr = {}
         for c in names:
             views = [v[c] for v in instants if c in v]
-            cams[c] = calibrate_detections(views, "radtan5").camera  # type: ignore[arg-type]
-        full = calibrate_rig(instants, board, cams, names[0])
-        t_full = time.perf_counter() - t0 + t_detect
-        errs = pose_errors({c: full.rig.cam_from_cam(names[0], c) for c in names}, truth)
-        res["ours_full_pipeline"] = {
-            "rms_px": full.rms_px, "per_camera": errs, "worst": _worst(errs),
-            "loop_closure_after_deg": _deg(full.loop_closure_after_rad),
-            "wall_time_s_incl_detection": t_full,
-            "focal_error_rel": {c: abs(cams[c].fx / truth[c].fx - 1) for c in names},
-        }  # fmt: skip
+            intr[c] = calibrate_detections(views, "radtan5")  # type: ignore[arg-type]
+        cams = {c: r.camera for c, r in intr.items()}
+        t_intr = time.perf_counter() - t0
+        for key, kwargs in (("ours_full_pipeline", {"intrinsics": intr}),
+                            ("ours_full_pipeline_fixed_intrinsics", {})):  # fmt: skip
+            t1 = time.perf_counter()
+            full = calibrate_rig(instants, board, cams, names[0], **kwargs)
+            t_full = time.perf_counter() - t1 + t_intr + t_detect
+            errs = pose_errors({c: full.rig.cam_from_cam(names[0], c) for c in names}, truth)
+            res[key] = {
+                "rms_px": full.rms_px, "per_camera": errs, "worst": _worst(errs),
+                "loop_closure_after_deg": _deg(full.loop_closure_after_rad),
+                "edge_disagreement_deg": {
+                    k: float(np.rad2deg(v)) for k, v in full.edge_disagreement_rad.items()
+                },
+                "wall_time_s_incl_detection": t_full,
+                "focal_error_rel": {c: abs(full.rig[c].fx / truth[c].fx - 1) for c in names},
+            }  # fmt: skip
     except Exception as exc:  # a benchmark records failures instead of dying
         res["ours_full_pipeline"] = {"error": f"{type(exc).__name__}: {exc}"}
 
@@ -225,7 +237,8 @@ def main() -> None:
                       f"{r['ours_full_pipeline'].get('worst', r['ours_full_pipeline'])}; "
                       f"multiview {r['baseline_calibrateMultiview']}", flush=True)  # fmt: skip
             summary = {k: _summary(per_seed, k)
-                       for k in ("ours_true_intrinsics", "ours_full_pipeline")}  # fmt: skip
+                       for k in ("ours_true_intrinsics", "ours_full_pipeline",
+                                 "ours_full_pipeline_fixed_intrinsics")}  # fmt: skip
             mv = [r["baseline_calibrateMultiview"].get("own_intrinsics", {})
                   for r in per_seed.values()]  # fmt: skip
             summary["baseline_calibrateMultiview_own_intrinsics"] = _summary(

@@ -201,3 +201,50 @@ def test_distortion_field_of_report() -> None:
     far = np.linalg.norm(radial, axis=1) > 50
     # barrel: a distorted pixel lies nearer the centre than its undistorted position
     assert np.all(np.sum(delta[far] * radial[far], axis=1) < 0)
+
+
+def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
+    """Intrinsics from 15 single-camera views each (0.1 px noise) are off (σ(fx) ≈ 0.5 %,
+    edges poorly constrained); fixed, their error goes into the extrinsics (and some edge
+    views fail PnP). Refined with the rig under a prior from their own covariance, the
+    overlap views pull them back: extrinsics and lens models come out closer to the truth."""
+    from tests.calib._drawn import random_pose
+    from thermokit.calib import (
+        BoardDetection,
+        calibrate_detections,
+        reprojection_difference_px,
+        validate_detection,
+    )
+
+    rng = np.random.default_rng(21)
+    truth = panotherm_rig(rng)
+    results = {}
+    for c in truth.names:
+        views = []
+        for k in range(15):
+            pose = random_pose(truth[c], BOARD, rng, distance_m=(0.6, 1.6))
+            uv = truth[c].project(apply_transform(pose, BOARD.object_points()))
+            uv = uv + rng.normal(0, NOISE_PX, uv.shape)
+            views.append(BoardDetection(BOARD, uv, truth[c].resolution_wh, "exact", "exact",
+                                        validate_detection(BOARD, uv), f"{c}/{k}"))  # fmt: skip
+        results[c] = calibrate_detections(views, "radtan5")
+    instants = _instants(truth, rng, per_pair=6)
+    cams = {c: r.camera for c, r in results.items()}
+    fixed = calibrate_rig(instants, BOARD, cams, "cam0")
+    joint = calibrate_rig(instants, BOARD, cams, "cam0", intrinsics=results)
+
+    def worst_mm(result: RigResult) -> float:
+        return max(1000 * np.linalg.norm(result.rig.cam_from_cam("cam0", c)[:3, 3]
+                                         - truth.cam_from_cam("cam0", c)[:3, 3])
+                   for c in truth.names)  # fmt: skip
+
+    def model_diff_px(result: RigResult) -> float:  # median over the image, all cameras
+        return float(np.median([np.nanmedian(reprojection_difference_px(result.rig[c], truth[c]))
+                                for c in truth.names]))  # fmt: skip
+
+    assert worst_mm(joint) < 0.5 * worst_mm(fixed)
+    assert joint.rms_px < fixed.rms_px
+    assert model_diff_px(joint) < model_diff_px(fixed)
+    assert all(fixed.rig[c] is cams[c] for c in truth.names)  # fixed: intrinsics untouched
+    with pytest.raises(InvalidInputError, match="not the calibration of"):
+        calibrate_rig(instants, BOARD, {**cams, "cam1": truth["cam1"]}, intrinsics=results)

@@ -78,10 +78,12 @@ def test_rig_from_recording(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
         assert err_deg <= CLI_GROSS_ROTATION_DEG
         assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= CLI_GROSS_TRANSLATION_M
         assert (report / c / "summary.md").is_file()
-        # the rig carries the intrinsics calibrated (and saved) per camera
+        # the rig carries the intrinsics calibrated (and saved) per camera, refined with the
+        # rig under their own uncertainty: close, not identical
         cam = load(report / f"{c}.yaml")
         assert isinstance(cam, PinholeCamera)
-        np.testing.assert_allclose(rig[c].K, cam.K, rtol=1e-12)
+        np.testing.assert_allclose(rig[c].K, cam.K, rtol=0.02)
+        assert not np.array_equal(rig[c].K, cam.K)
     assert "Rig calibration" in (report / "summary.md").read_text()
     assert (report / "rig_top_down.png").is_file()
 

@@ -20,6 +20,15 @@ Input: synchronised *instants*, each a mapping camera id → view of the same bo
    composition around the ring is the identity *by construction*
    (:attr:`RigResult.loop_closure_after_rad` ≈ 1e-16 checks just that); how much each
    overlap had to give way to close the ring is :attr:`RigResult.edge_disagreement_rad`.
+5. **Intrinsics with the rig** (``intrinsics=`` the per-camera :class:`IntrinsicsResult`):
+   every such camera's intrinsics join the optimisation, held to its own calibration by
+   a Gaussian prior from that calibration's covariance (``(θ − θ₀)ᵀ Σ⁻¹ (θ − θ₀)``, the
+   information of its single-camera views with their poses marginalised). The overlap
+   views — a board at the edges of two images at once, exactly where a single-camera
+   calibration is least certain — then correct the intrinsics there, instead of the
+   extrinsics absorbing their errors. (The overlap views were usually part of the
+   single-camera calibrations too, so their information counts twice for the intrinsics;
+   the prior is then slightly too confident, never too loose.)
 """
 
 from __future__ import annotations
@@ -32,7 +41,7 @@ from typing import Any
 import cv2
 import numpy as np
 from scipy.optimize import least_squares
-from scipy.sparse import lil_matrix
+from scipy.sparse import csr_matrix, lil_matrix
 from scipy.spatial.transform import Rotation
 
 from thermokit._errors import CalibrationError, InvalidInputError
@@ -40,7 +49,7 @@ from thermokit.boards import BoardSpec
 from thermokit.calib._detection import Rejection
 from thermokit.calib._intrinsics import IntrinsicsResult
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
-from thermokit.camera import PinholeCamera, Rig, save
+from thermokit.camera import PinholeCamera, RadTanDistortion, Rig, save
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
 
 MIN_SHARED_VIEWS = 1
@@ -70,7 +79,8 @@ class RigResult:
 
     Attributes
     ----------
-    rig : cameras (the fixed intrinsics) and ``rig_from_cam``; the rig frame is the
+    rig : cameras (intrinsics as given, or refined with the rig when ``intrinsics=`` was
+        passed) and ``rig_from_cam``; the rig frame is the
         reference camera's frame unless ``rig_from_reference`` was given.
     reference : the camera whose frame defines the rig frame.
     pairs : the pairwise estimates, keyed ``(cam_a, cam_b)``.
@@ -274,6 +284,7 @@ def calibrate_rig(
     ring: Sequence[str] | None = None,
     rig_from_reference: np.ndarray | None = None,
     min_shared_views: int = MIN_SHARED_VIEWS,
+    intrinsics: Mapping[str, IntrinsicsResult] | None = None,
 ) -> RigResult:
     """Calibrate the extrinsics of a rig (see the module docstring).
 
@@ -288,6 +299,10 @@ def calibrate_rig(
     rig_from_reference : (4, 4) pose of the reference camera in the rig frame (default
         identity: the rig frame is the reference camera's).
     min_shared_views : fewest instants a pair needs to count as an overlap.
+    intrinsics : camera id → that camera's intrinsic calibration (with a covariance): refine
+        those cameras' intrinsics jointly, under a prior from their own calibration (step 5
+        of the module docstring); ``cameras`` must hold the same cameras. Default: the
+        intrinsics are fixed.
 
     Returns
     -------
@@ -369,8 +384,10 @@ def calibrate_rig(
         )
     before = loop_closure_rad({k: p.cam_a_from_cam_b for k, p in pairs.items()}, ring)
     # 4. joint optimisation
-    joint = _joint(kept, poses, obj, cameras, names, reference, ref_from)
+    priors = _priors(intrinsics or {}, cameras)
+    joint = _joint(kept, poses, obj, cameras, names, reference, ref_from, priors)
     ref_from_cam = joint["ref_from_cam"]
+    cameras = {**cameras, **joint["cameras"]}
     ring_edges = [(ring[k], ring[(k + 1) % len(ring)]) for k in range(len(ring))]
     rel_joint = {(a, b): invert_transform(ref_from_cam[a]) @ ref_from_cam[b] for a, b in ring_edges}
     after = loop_closure_rad(rel_joint, ring) if before is not None else None
@@ -402,8 +419,74 @@ def calibrate_rig(
     )  # fmt: skip
 
 
-def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
-    """Joint least squares over camera poses (all but the reference) and board poses."""
+def _camera_params(camera: PinholeCamera) -> np.ndarray:
+    return np.r_[camera.fx, camera.fy, camera.cx, camera.cy,
+                 np.asarray(camera.distortion.coefficients, dtype=np.float64)]  # fmt: skip
+
+
+def _soft_l1_then_linear(n_robust: int):
+    """A ``least_squares`` loss: soft-L1 on the first ``n_robust`` residuals (detections),
+    plain squares on the rest (prior rows, which a robust loss would weaken exactly when they
+    matter)."""
+
+    def loss(z: np.ndarray) -> np.ndarray:
+        out = np.empty((3, len(z)))
+        out[0], out[1], out[2] = z, 1.0, 0.0
+        zr = z[:n_robust]
+        t = 1.0 + zr
+        out[0, :n_robust] = 2.0 * (np.sqrt(t) - 1.0)
+        out[1, :n_robust] = t**-0.5
+        out[2, :n_robust] = -0.5 * t**-1.5
+        return out
+
+    return loss
+
+
+def _k_dist(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, distortion coefficients) from fx, fy, cx, cy, coefficients…"""
+    k = np.array([[theta[0], 0.0, theta[2]], [0.0, theta[1], theta[3]], [0.0, 0.0, 1.0]])
+    return k, np.asarray(theta[4:], dtype=np.float64)
+
+
+def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
+    k = np.array([[theta[0], 0.0, theta[2]], [0.0, theta[1], theta[3]], [0.0, 0.0, 1.0]])
+    return PinholeCamera(k, camera.resolution_wh, type(camera.distortion)(theta[4:]))
+
+
+def _priors(intrinsics: Mapping[str, IntrinsicsResult], cameras: Mapping[str, PinholeCamera]
+            ) -> dict[str, tuple[np.ndarray, np.ndarray]]:  # fmt: skip
+    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|² = (θ − θ₀)ᵀ Σ⁻¹ (θ − θ₀)``."""
+    out = {}
+    for cid, res in intrinsics.items():
+        if cid not in cameras:
+            raise InvalidInputError(f"intrinsics for {cid!r}, which is not one of the cameras")
+        theta0 = _camera_params(res.camera)
+        if not np.allclose(theta0, _camera_params(cameras[cid])):
+            raise InvalidInputError(
+                f"intrinsics[{cid!r}] is not the calibration of cameras[{cid!r}]: pass "
+                "cameras={id: result.camera} for the same results"
+            )
+        cov = res.covariance
+        if cov is None or cov.shape != (len(theta0), len(theta0)) or not np.all(np.isfinite(cov)):
+            raise InvalidInputError(
+                f"the intrinsic calibration of {cid!r} has no usable covariance: calibrate "
+                "it with the default weighted refinement, or leave it out of intrinsics="
+            )
+        try:
+            info = np.linalg.inv(cov)
+            w = np.linalg.cholesky((info + info.T) / 2).T
+        except np.linalg.LinAlgError:
+            raise InvalidInputError(
+                f"the covariance of {cid!r}'s intrinsics is singular: some parameter is not "
+                "determined by its views; leave it out of intrinsics="
+            ) from None
+        out[cid] = (theta0, w)
+    return out
+
+
+def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) -> dict:
+    """Joint least squares over camera poses (all but the reference), board poses and the
+    intrinsics of the cameras in ``priors``."""
     free = [c for c in names if c != reference]
     n_cam = len(free)
     obs = []  # (instant, camera, image points)
@@ -416,18 +499,42 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
         cands = [ref_from[c] @ pose_i[c] for c in pose_i]
         board0.append(_average_transforms(cands)[0] if len(cands) > 2 else cands[0])
     cam0 = [invert_transform(ref_from[c]) for c in free]  # cam_from_ref
+    n_pose = 6 * n_cam + 6 * len(board0)
+    intr_cols: dict[str, slice] = {}
+    for cid, (theta0, _) in priors.items():
+        start = n_pose + sum(len(priors[c][0]) for c in intr_cols)
+        intr_cols[cid] = slice(start, start + len(theta0))
     x0 = np.concatenate([np.concatenate([_pose_vec(m) for m in cam0]) if free else np.zeros(0),
-                         np.concatenate([_pose_vec(m) for m in board0])])  # fmt: skip
+                         np.concatenate([_pose_vec(m) for m in board0])]
+                        + [priors[c][0] for c in intr_cols])  # fmt: skip
     cam_index = {c: k for k, c in enumerate(free)}
     sizes = np.array([2 * len(d) for _, _, d in obs])
     offsets = np.r_[0, np.cumsum(sizes)]
-    sparsity = lil_matrix((offsets[-1], len(x0)), dtype=int)
+    n_prior_rows = sum(len(priors[c][0]) for c in intr_cols)
+    sparsity = lil_matrix((offsets[-1] + n_prior_rows, len(x0)), dtype=int)
     for k, (i, cid, _) in enumerate(obs):
         rows = slice(offsets[k], offsets[k + 1])
         if cid in cam_index:
             c = cam_index[cid]
             sparsity[rows, 6 * c : 6 * c + 6] = 1
         sparsity[rows, 6 * n_cam + 6 * i : 6 * n_cam + 6 * i + 6] = 1
+        if cid in intr_cols:
+            sparsity[rows, intr_cols[cid]] = 1
+    row = offsets[-1]
+    for cols in intr_cols.values():
+        n = cols.stop - cols.start
+        sparsity[row : row + n, cols] = 1
+        row += n
+
+    def camera_at(x: np.ndarray, cid: str) -> PinholeCamera:
+        if cid in intr_cols:
+            return _with_params(cameras[cid], x[intr_cols[cid]])
+        return cameras[cid]
+
+    def prior_residuals(x: np.ndarray) -> np.ndarray:
+        parts = [priors[c][1] @ (x[cols] - priors[c][0]) for c, cols in intr_cols.items()]
+        return np.concatenate(parts) if parts else np.zeros(0)
+
     by_camera: dict[str, list[int]] = {}
     for k, (_, cid, _) in enumerate(obs):
         by_camera.setdefault(cid, []).append(k)
@@ -436,7 +543,7 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
 
     def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
-        boards = _mats(x[6 * n_cam :].reshape(-1, 6))
+        boards = _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
         out: list[np.ndarray] = [np.zeros(0)] * len(obs)
         for cid, ks in by_camera.items():
             cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
@@ -445,11 +552,72 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
                 m = cam_from_ref @ boards[obs[k][0]]
                 pts.append(obj[k] @ m[:3, :3].T + m[:3, 3])
                 splits.append(len(obj[k]))
-            uv, valid = cameras[cid].project(np.concatenate(pts), return_valid=True)
+            uv, valid = camera_at(x, cid).project(np.concatenate(pts), return_valid=True)
             uv = np.where(valid[:, None], uv, 1e4)  # behind the lens: a large, finite residual
             for k, part in zip(ks, np.split(uv, np.cumsum(splits)[:-1]), strict=True):
                 out[k] = (part - img[k]).ravel()
         return out
+
+    analytic = all(
+        isinstance(cameras[c], PinholeCamera)
+        and isinstance(cameras[c].distortion, RadTanDistortion)
+        for c in by_camera
+    )
+    obj64 = np.ascontiguousarray(obj_board, dtype=np.float64)
+    fixed_k = {c: (np.asarray(cameras[c].K, dtype=np.float64),
+                   np.asarray(cameras[c].distortion.coefficients, dtype=np.float64))
+               for c in by_camera}  # fmt: skip
+
+    def residuals_and_jacobian(x: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, csr_matrix]:
+        """Scaled residuals and their analytic Jacobian (OpenCV's projection derivatives
+        chained through ``cv2.composeRT``) — radial-tangential cameras only."""
+        res, data, rows, cols = [], [], [], []
+        for k, (i, cid, uv_obs) in enumerate(obs):
+            rb, tb = (
+                x[6 * n_cam + 6 * i : 6 * n_cam + 6 * i + 3],
+                x[6 * n_cam + 6 * i + 3 : 6 * n_cam + 6 * i + 6],
+            )
+            kmat, dist = fixed_k[cid] if cid not in intr_cols else _k_dist(x[intr_cols[cid]])
+            if cid in cam_index:
+                c = cam_index[cid]
+                rc, tc = x[6 * c : 6 * c + 3], x[6 * c + 3 : 6 * c + 6]
+                r3, t3, dr3dr1, dr3dt1, dr3dr2, dr3dt2, dt3dr1, dt3dt1, dt3dr2, dt3dt2 = (
+                    cv2.composeRT(rb, tb, rc, tc)
+                )
+            else:
+                r3, t3 = rb, tb
+            uv, jac = cv2.projectPoints(obj64, r3, t3, kmat, dist)
+            w = 1.0 / scale[offsets[k]]
+            res.append((uv.reshape(-1, 2) - uv_obs).ravel() * w)
+            j_r, j_t = jac[:, :3], jac[:, 3:6]
+            blocks = []
+            if cid in cam_index:
+                d_board = np.hstack([j_r @ dr3dr1 + j_t @ dt3dr1, j_r @ dr3dt1 + j_t @ dt3dt1])
+                d_cam = np.hstack([j_r @ dr3dr2 + j_t @ dt3dr2, j_r @ dr3dt2 + j_t @ dt3dt2])
+                blocks.append((d_cam, 6 * cam_index[cid]))
+            else:
+                d_board = jac[:, :6]
+            blocks.append((d_board, 6 * n_cam + 6 * i))
+            if cid in intr_cols:
+                n_par = intr_cols[cid].stop - intr_cols[cid].start
+                blocks.append((jac[:, 6 : 6 + n_par], intr_cols[cid].start))
+            rr = np.arange(offsets[k], offsets[k + 1])
+            for block, c0 in blocks:
+                data.append((block * w).ravel())
+                rows.append(np.repeat(rr, block.shape[1]))
+                cols.append(np.tile(np.arange(c0, c0 + block.shape[1]), len(rr)))
+        row = offsets[-1]
+        for cid, sl in intr_cols.items():
+            wmat = priors[cid][1]
+            res.append(wmat @ (x[sl] - priors[cid][0]))
+            rr = np.arange(row, row + wmat.shape[0])
+            data.append(wmat.ravel())
+            rows.append(np.repeat(rr, wmat.shape[1]))
+            cols.append(np.tile(np.arange(sl.start, sl.stop), len(rr)))
+            row += wmat.shape[0]
+        jm = csr_matrix((np.concatenate(data), (np.concatenate(rows), np.concatenate(cols))),
+                        shape=(row, len(x)))  # fmt: skip
+        return np.concatenate(res), jm
 
     x = x0.copy()
     sigma = np.ones(len(obs))
@@ -460,12 +628,24 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
         scale = np.repeat(sigma, sizes)
 
         def fun(xx: np.ndarray, scale: np.ndarray = scale) -> np.ndarray:
-            return np.concatenate(residuals_raw(xx)) / scale
+            return np.concatenate([np.concatenate(residuals_raw(xx)) / scale,
+                                   prior_residuals(xx)])  # fmt: skip
 
-        fit = least_squares(fun, x, jac_sparsity=sparsity, method="trf", loss="soft_l1",
-                            f_scale=_LOSS_SCALE, x_scale="jac", ftol=1e-8, xtol=1e-8,
-                            max_nfev=100)  # fmt: skip
+        loss = _soft_l1_then_linear(offsets[-1])  # the prior rows are never down-weighted
+        if analytic:
+            fit = least_squares(lambda xx, scale=scale: residuals_and_jacobian(xx, scale)[0], x,
+                                jac=lambda xx, scale=scale: residuals_and_jacobian(xx, scale)[1],
+                                method="trf", loss=loss, f_scale=_LOSS_SCALE, x_scale="jac",
+                                ftol=1e-8, xtol=1e-8, max_nfev=100)  # fmt: skip
+        else:
+            fit = least_squares(fun, x, jac_sparsity=sparsity, method="trf", loss=loss,
+                                f_scale=_LOSS_SCALE, x_scale="jac", ftol=1e-8, xtol=1e-8,
+                                max_nfev=100)  # fmt: skip
         x = fit.x
+        import os
+
+        if os.environ.get("TK_DEBUG"):
+            print("round nfev", fit.nfev, "njev", fit.njev, fit.status, fit.message)
     res = residuals_raw(x)
     all_res = np.concatenate(res)
     rms = float(np.sqrt(np.mean(all_res.reshape(-1, 2) ** 2) * 2))
@@ -491,5 +671,6 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from) -> dict:
     ref_from_cam = {reference: np.eye(4)}
     for c, k in cam_index.items():
         ref_from_cam[c] = invert_transform(cams[k])
+    refined = {c: camera_at(x, c) for c in intr_cols}
     return {"ref_from_cam": ref_from_cam, "rms": rms, "per_camera_rms": per_cam,
-            "std_rot_deg": std_rot, "std_trans_m": std_tr}  # fmt: skip
+            "std_rot_deg": std_rot, "std_trans_m": std_tr, "cameras": refined}  # fmt: skip

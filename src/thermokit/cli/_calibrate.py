@@ -192,9 +192,17 @@ def rig(
     reference: Annotated[str, typer.Option(help="camera whose frame is the rig frame")] = "cam0",
     report: ReportOpt = None,
     workers: Annotated[int, typer.Option(help="detection threads")] = 2,
+    fixed_intrinsics: Annotated[
+        bool,
+        typer.Option(
+            help="keep the per-camera intrinsics fixed in the joint step (default: "
+            "refine them with the rig under their own uncertainty)"
+        ),
+    ] = False,
 ) -> None:
     """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
-    then all camera poses jointly."""
+    then all camera poses jointly (with those intrinsics refined under their own
+    uncertainty, unless --fixed-intrinsics or --intrinsics)."""
     from thermokit.calib._intrinsics import calibrate_detections
 
     console = Console()
@@ -204,6 +212,7 @@ def rig(
     rec = Recording.open(recording)
     with _progress(console, f"detecting {spec}") as update:
         instants, rejected = detect_instants(rec, spec, workers=workers, progress=update)
+    prior: dict = {}  # intrinsics refined with the rig, under their own covariance
     if intrinsics_spec is not None:
         cameras = _load_intrinsics(intrinsics_spec, rec.camera_ids)
     else:
@@ -212,13 +221,15 @@ def rig(
             views = [v[cid] for v in instants if cid in v]
             mine = [r for r in rejected if r.source.startswith(f"{cid}/")]
             results[cid] = calibrate_detections(views, model, rejected=mine)
+        if not fixed_intrinsics:
+            prior = {c: r for c, r in results.items() if r.covariance is not None}
         cameras = {cid: r.camera for cid, r in results.items()}
         console.print(_intrinsics_table(results))
         if report is not None:
             for cid, r in results.items():
                 write_report(r, report / cid)
                 r.save(report / f"{cid}.yaml", camera_id=cid)
-    result = calibrate_rig(instants, spec, cameras, reference)
+    result = calibrate_rig(instants, spec, cameras, reference, intrinsics=prior or None)
     result.save(output)
     console.print(_rig_table(result))
 

@@ -73,13 +73,14 @@ def calibrate_session(recording: Recording, out: Path, progress) -> dict[str, An
     truth = recording.groundtruth
     true_cams, true_rig = truth.cameras or {}, truth.rig
     out.mkdir(parents=True, exist_ok=True)
-    cameras, intrinsics = {}, []
+    cameras, intrinsics, results = {}, [], {}
     for cam in recording.camera_ids:
         res = calibrate_detections(
             by_cam[cam], INTRINSICS_MODEL, n_frames=sum(f.camera_id == cam for f in frames)
         )
         res.save(out / f"{cam}.yaml", camera_id=cam)
         cameras[cam] = res.camera
+        results[cam] = res
         row: dict[str, Any] = {
             "camera": cam,
             "views": len(res.views),
@@ -104,6 +105,7 @@ def calibrate_session(recording: Recording, out: Path, progress) -> dict[str, An
         cameras,
         recording.camera_ids[0],
         rig_from_reference=nominal,
+        intrinsics={c: r for c, r in results.items() if r.covariance is not None},
     )
     rig_path = rig.save(out / "rig.yaml")
     names = recording.camera_ids
