@@ -49,7 +49,7 @@ from thermokit.boards import BoardSpec
 from thermokit.calib._detection import Rejection
 from thermokit.calib._intrinsics import IntrinsicsResult
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
-from thermokit.camera import PinholeCamera, RadTanDistortion, Rig, save
+from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, Rig, save
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
 
 MIN_SHARED_VIEWS = 1
@@ -449,8 +449,10 @@ def _k_dist(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
-    k = np.array([[theta[0], 0.0, theta[2]], [0.0, theta[1], theta[3]], [0.0, 0.0, 1.0]])
-    return PinholeCamera(k, camera.resolution_wh, type(camera.distortion)(theta[4:]))
+    k, dist = _k_dist(theta)
+    if isinstance(camera.distortion, (RadTanDistortion, FisheyeDistortion)):
+        return PinholeCamera(k, camera.resolution_wh, type(camera.distortion)(dist))
+    return PinholeCamera(k, camera.resolution_wh, camera.distortion)  # no coefficients
 
 
 def _priors(intrinsics: Mapping[str, IntrinsicsResult], cameras: Mapping[str, PinholeCamera]

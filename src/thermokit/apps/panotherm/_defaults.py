@@ -59,4 +59,4 @@ def panorama_camera_from_config(
     if rows is None or rows == natural.height:
         return natural
     cy = natural.cy * rows / natural.height
-    return CylindricalCamera((width, rows), focal_px=natural.focal_px, cy=cy)
+    return CylindricalCamera((natural.width, rows), focal_px=natural.focal_px, cy=cy)

@@ -258,14 +258,9 @@ def _run_pipeline(
             seen_alert, title = True, f"first zone alert ({result.events[0].zone})"
         if result.nuc_cameras and not seen_nuc and len(stills) < 5:
             seen_nuc, title = True, f"{', '.join(result.nuc_cameras)} in NUC (shutter)"
-        if title is not None and outputs.last_panorama is not None:
-            stills.append(
-                (
-                    f"t = {result.time_s:.1f} s — {title}",
-                    outputs.last_panorama.copy(),
-                    outputs.last_radar.copy(),
-                )
-            )  # type: ignore[union-attr]
+        panorama, radar = outputs.last_panorama, outputs.last_radar
+        if title is not None and panorama is not None and radar is not None:
+            stills.append((f"t = {result.time_s:.1f} s — {title}", panorama.copy(), radar.copy()))
         events += [
             {"time_s": e.time_s, "kind": e.kind, "zone": e.zone, "track": e.tracker_id}
             for e in result.events

@@ -186,7 +186,7 @@ class GroundTruthBoxes:
                 continue
             pc, who = np.concatenate(chunks), np.concatenate(owner)
             uv, ok = model.project(pc, return_valid=True)
-            ok &= model.in_image(np.nan_to_num(uv, nan=-1e9))
+            ok &= model.in_image(np.nan_to_num(uv, nan=-1e9))  # type: ignore[union-attr]
             pc, who, uv = pc[ok], who[ok], uv[ok]
             if not len(pc):
                 continue

@@ -80,10 +80,11 @@ class VehicleShape:
     def boxes(self) -> list[tuple[np.ndarray, np.ndarray]]:
         """The body boxes as (lo, hi) corner pairs, (3,) float64 metres, vehicle frame."""
         hl, hw = self.length_m / 2, self.width_m / 2
-        x0, x1 = self.cabin_x_m  # type: ignore[misc]
+        assert self.cabin_x_m is not None and self.belt_height_m is not None  # __post_init__
+        x0, x1 = self.cabin_x_m
         inner = hw - self.cabin_inset_m
         return [
-            (np.array([-hl, -hw, 0.0]), np.array([hl, hw, float(self.belt_height_m)])),
+            (np.array([-hl, -hw, 0.0]), np.array([hl, hw, self.belt_height_m])),
             (np.array([x0, -inner, 0.0]), np.array([x1, inner, self.height_m])),
         ]
 
