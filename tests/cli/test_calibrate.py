@@ -130,8 +130,13 @@ def test_intrinsics_from_png_glob(drawn: tuple[Path, Rig], tmp_path: Path) -> No
     cam = load(out)
     assert isinstance(cam, PinholeCamera)
     assert abs(cam.fx / truth["cam0"].fx - 1) <= CLI_GROSS_FOCAL_REL
-    for name in ("summary.md", "per_view_rms.png", "coverage.png", "distortion.png",
-                 "uncertainty.png"):
+    for name in (
+        "summary.md",
+        "per_view_rms.png",
+        "coverage.png",
+        "distortion.png",
+        "uncertainty.png",
+    ):
         assert (tmp_path / "rep" / name).is_file(), name
 
 
