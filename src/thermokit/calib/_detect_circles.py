@@ -55,7 +55,7 @@ def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv
     """
     w, h = resolution_wh
     area = float(w * h)
-    p = cv2.SimpleBlobDetector_Params()
+    p = cv2.SimpleBlobDetector.Params()
     # low thresholds, fine steps; a blob must persist over several of them (noise does not)
     p.minThreshold = 5.0 if not binary else 100.0
     p.maxThreshold = 250.0 if not binary else 156.0
@@ -72,7 +72,7 @@ def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv
     p.minInertiaRatio = 0.1
     p.filterByConvexity = True
     p.minConvexity = 0.7
-    return cv2.SimpleBlobDetector_create(p)
+    return cv2.SimpleBlobDetector.create(p)
 
 
 def _grid_flags(board: BoardSpec) -> int:
@@ -158,7 +158,10 @@ def grid_from_candidates(
         cand = np.ascontiguousarray(points[group], dtype=np.float32).reshape(-1, 1, 2)
         for extra in (0, cv2.CALIB_CB_CLUSTERING):
             try:
-                found, grid = cv2.findCirclesGrid(cand, pattern_size, flags | extra, None, params)
+                # blobDetector=None: the candidates are the points (the stubs lack this form)
+                found, grid = cv2.findCirclesGrid(  # type: ignore[call-overload]
+                    cand, pattern_size, flags | extra, None, params
+                )
             except cv2.error:
                 continue
             if found and grid is not None and len(grid) == n:
@@ -334,8 +337,8 @@ def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
     # every (pixel of circle k's window, neighbour j of k) pair, pixel-block by pixel-block
     pair_k = np.repeat(np.arange(n), [len(a) for a in near])
     pair_j = np.concatenate(near) if n else np.zeros(0, dtype=int)
-    pix = np.concatenate([np.arange(starts[k], starts[k] + counts[k]) for k in pair_k] or [[]])
-    pix = pix.astype(int)
+    windows = [np.arange(starts[k], starts[k] + counts[k]) for k in pair_k]
+    pix = np.concatenate(windows).astype(int) if windows else np.zeros(0, dtype=int)
     nb = np.repeat(pair_j, counts[pair_k])
     for _ in range(_JACOBI_ROUNDS):
         spots = _gaussian(xy[pix], params[nb, :2], params[nb, 2], params[nb, 3])[0]

@@ -1,7 +1,7 @@
 """Mask boards (``mask``): a plate with ``cols × rows`` square holes in front of a warm (or
 cold) background — the board thermal cameras see best, because the holes need no heating.
 
-1. ``cv2.MSER_create`` finds stable bright regions (holes bright in the 8-bit image; cold
+1. ``cv2.MSER.create`` finds stable bright regions (holes bright in the 8-bit image; cold
    holes are found on the inverted preprocessing). MSER finds the same regions, dark and
    bright, in an image and in its inverse, so one call serves both polarities
    (:func:`mser_regions`).
@@ -52,9 +52,9 @@ def mser_regions(u8: np.ndarray) -> tuple[np.ndarray, ...]:
     """
     h, w = u8.shape
     area = float(w * h)
-    mser = cv2.MSER_create(delta=4, min_area=max(6, int(2e-5 * area)), max_area=int(0.02 * area))
+    mser = cv2.MSER.create(delta=4, min_area=max(6, int(2e-5 * area)), max_area=int(0.02 * area))
     regions, _ = mser.detectRegions(u8)
-    return tuple(regions)
+    return tuple(np.asarray(r) for r in regions)
 
 
 def _candidates(u8: np.ndarray, regions: tuple[np.ndarray, ...] | None = None) -> list[np.ndarray]:

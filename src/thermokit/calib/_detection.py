@@ -212,9 +212,9 @@ def detect_board(
     if size_problem is not None:
         raise PatternNotFoundError(f"{where}{board} found but rejected: {size_problem}")
     if rejected is not None:
-        exc = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
-        exc.scores = rejected[1]  # type: ignore[attr-defined]
-        raise exc
+        error = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
+        error.scores = rejected[1]  # type: ignore[attr-defined]
+        raise error
     raise PatternNotFoundError(
         f"{where}no {board} pattern found (check the board spec — cols×rows counts "
         f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows — the "
