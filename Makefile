@@ -31,7 +31,7 @@ $(STAMP): pyproject.toml requirements/no-deps.txt | $(BIN)/python
 demo: $(STAMP)
 	$(BIN)/thermokit demo --out demo_out
 
-# mypy checks what [tool.mypy] in pyproject.toml lists (calib/ and apps/ are not clean yet).
+# mypy checks the whole package ([tool.mypy] in pyproject.toml).
 test: $(STAMP)
 	$(BIN)/ruff check .
 	$(BIN)/mypy
