@@ -17,7 +17,7 @@ from tests.tolerances import (
 )
 from thermokit import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
-from thermokit.calib import RigResult, calibrate_rig, pnp_cam_from_board
+from thermokit.calib import RigResult, board_symmetries, calibrate_rig, pnp_cam_from_board
 from thermokit.calib._report import write_report
 from thermokit.camera import Rig, load
 from thermokit.geometry import (
@@ -41,7 +41,9 @@ class _View:
         return len(self.image_points)
 
 
-def _pair_pose(rig: Rig, a: str, b: str, rng: np.random.Generator) -> np.ndarray:
+def _pair_pose(
+    rig: Rig, a: str, b: str, rng: np.random.Generator, board: BoardSpec = BOARD
+) -> np.ndarray:
     """rig_from_board with the whole pattern inside both cameras."""
     axes = rig.rig_from_cam[a][:3, 2] + rig.rig_from_cam[b][:3, 2]
     for _ in range(5000):
@@ -54,10 +56,10 @@ def _pair_pose(rig: Rig, a: str, b: str, rng: np.random.Generator) -> np.ndarray
         rot = np.stack([x, np.cross(z, x), z], 1)
         rot = rot @ Rotation.from_euler("xyz", rng.uniform(-30, 30, 3), degrees=True).as_matrix()
         centre = rng.uniform(1.0, 1.6) * d
-        pose = transform_from(rot, centre - rot @ BOARD.center_m)
+        pose = transform_from(rot, centre - rot @ board.center_m)
         ok = True
         for c in (a, b):
-            pts = apply_transform(rig.cam_from_rig(c) @ pose, BOARD.object_points())
+            pts = apply_transform(rig.cam_from_rig(c) @ pose, board.object_points())
             uv, valid = rig[c].project(pts, return_valid=True)
             ok &= bool(valid.all() and rig[c].in_image(uv, 3.0).all())
         if ok:
@@ -66,18 +68,22 @@ def _pair_pose(rig: Rig, a: str, b: str, rng: np.random.Generator) -> np.ndarray
 
 
 def _instants(
-    rig: Rig, rng: np.random.Generator, per_pair: int, noise_px: float = NOISE_PX
+    rig: Rig,
+    rng: np.random.Generator,
+    per_pair: int,
+    noise_px: float = NOISE_PX,
+    board: BoardSpec = BOARD,
 ) -> list[dict[str, _View]]:
     names = rig.names
     out = []
     for k, a in enumerate(names):
         b = names[(k + 1) % len(names)]
         for i in range(per_pair):
-            pose = _pair_pose(rig, a, b, rng)
+            pose = _pair_pose(rig, a, b, rng, board)
             views = {}
             for c in (a, b):
                 uv = rig[c].project(apply_transform(rig.cam_from_rig(c) @ pose,
-                                                    BOARD.object_points()))  # fmt: skip
+                                                    board.object_points()))  # fmt: skip
                 views[c] = _View(uv + rng.normal(0, noise_px, uv.shape), f"{c}/{a}+{b}/{i}")
             out.append(views)
     return out
@@ -248,3 +254,32 @@ def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
     assert all(fixed.rig[c] is cams[c] for c in truth.names)  # fixed: intrinsics untouched
     with pytest.raises(InvalidInputError, match="not the calibration of"):
         calibrate_rig(instants, BOARD, {**cams, "cam1": truth["cam1"]}, intrinsics=results)
+
+
+@pytest.mark.parametrize("per_pair", [6, 1])
+def test_cameras_of_an_instant_agree_on_a_symmetric_board(per_pair: int) -> None:
+    """A symmetric circle grid maps onto itself under a half turn; when a camera labels it
+    the other way round in some instants (a board rolled ≈ 90° in the image), the rig must
+    still come out right — by consensus over instants, or for a single shared view by the
+    closer camera pair."""
+    board = BoardSpec.parse("circles:5x6:50mm")
+    rng = np.random.default_rng(5)
+    truth = panotherm_rig(rng)
+    instants = _instants(truth, rng, per_pair=per_pair, board=board)
+    obj = board.object_points()[:, :2]
+    half_turn = next(
+        p
+        for p in board_symmetries(board)[1:]  # the proper rotation
+        if np.linalg.det((obj - obj.mean(0)).T @ (obj[p] - obj.mean(0))) > 0
+    )
+    for k, inst in enumerate(instants):
+        if k % 2 == 0:  # every other instant: the second camera uses the other labelling
+            cid = sorted(inst)[1]
+            relabelled = np.empty_like(inst[cid].image_points)
+            relabelled[half_turn] = inst[cid].image_points
+            inst[cid] = _View(relabelled, inst[cid].source)
+    result = calibrate_rig(instants, board, dict(truth.cameras), "cam0")
+    for c in truth.names:
+        est, true = result.rig.cam_from_cam("cam0", c), truth.cam_from_cam("cam0", c)
+        assert np.rad2deg(rotation_angle_rad(invert_transform(true) @ est)) <= 1.0, c
+        assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= 0.01, c

@@ -1,8 +1,8 @@
 """One board orientation for every detector and every camera.
 
 ``cv2.findCirclesGrid`` and the chessboard detectors order the points "as the grid appears in
-the image": a symmetric grid (and OpenCV's 4×11 asymmetric grid, which is symmetric under a
-half turn) may come back rotated by 180° or mirrored with respect to the physical board. For
+the image": a symmetric grid may come back rotated by 180° (OpenCV's 4×11 asymmetric grid:
+mirrored) with respect to the physical board. For
 one camera this only changes the board pose, but two cameras of a rig seeing the *same*
 board at the same instant must agree on which point is which.
 

@@ -48,6 +48,7 @@ from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detection import Rejection
 from thermokit.calib._intrinsics import IntrinsicsResult
+from thermokit.calib._orient import board_symmetries
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
 from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, Rig, save
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
@@ -246,6 +247,74 @@ def loop_closure_rad(
     return rotation_angle_rad(total)
 
 
+def _pose_distance(a: np.ndarray, b: np.ndarray) -> float:
+    """Rotation (rad) + translation (m, weighted 1 rad per 5 cm) between two transforms."""
+    return (
+        rotation_angle_rad(invert_transform(a) @ b)
+        + float(np.linalg.norm(a[:3, 3] - b[:3, 3])) / 0.05
+    )
+
+
+def _agree_on_symmetry(spec: BoardSpec, poses: list[dict[str, np.ndarray]],
+                       kept: list[dict[str, np.ndarray]], cameras: Mapping[str, PinholeCamera],
+                       names: list[str]) -> int:  # fmt: skip
+    """Relabel views so that all cameras of an instant agree on which point is which.
+
+    A board that maps onto itself under a half turn (a symmetric circle grid, a mask board,
+    OpenCV's 4×11 asymmetric grid, most checkerboards) is put in one order per camera by
+    :func:`~thermokit.calib.canonical_order`, but when it is rolled by ≈ 90° in the image
+    the two cameras of an overlap can pick different orders, and their relative pose is
+    then off by ≈ 180°. Per pair of cameras, every view of the second camera is tried in
+    each of the board's orientation-preserving symmetries; the relative pose supported by
+    the most instants wins (on a tie, the one with the cameras closest together: a wrong
+    label puts the second camera across the board's normal, typically a metre away), and
+    each instant keeps the labelling closest to it. Changes
+    ``poses`` / ``kept`` in place; returns the number of relabelled views.
+    """
+    perms = []
+    obj = spec.object_points()
+    for perm in board_symmetries(spec)[1:]:
+        moved = obj[perm]  # a proper rotation of the board plane keeps it facing the camera
+        a, b = obj[:, :2] - obj[:, :2].mean(0), moved[:, :2] - moved[:, :2].mean(0)
+        if np.linalg.det(a.T @ b) > 0:
+            perms.append(perm)
+    if not perms:
+        return 0
+    order = {c: k for k, c in enumerate(names)}
+    changed = 0
+    by_pair: dict[tuple[str, str], list[int]] = {}
+    for i, pose_i in enumerate(poses):
+        ids = sorted(pose_i, key=order.__getitem__)
+        for c in ids[1:]:
+            by_pair.setdefault((ids[0], c), []).append(i)
+    for (a, b), idx in by_pair.items():
+        cands: list[list[tuple[np.ndarray, np.ndarray, np.ndarray]]] = []
+        for i in idx:
+            uv = kept[i][b]
+            options = [(uv, poses[i][b])]
+            for perm in perms:
+                relabelled = np.empty_like(uv)
+                relabelled[perm] = uv
+                pose, rms = _pnp(cameras[b], obj, relabelled)
+                if rms <= _PNP_MAX_RMS_PX:
+                    options.append((relabelled, pose))
+            cands.append([(u, p, poses[i][a] @ invert_transform(p)) for u, p in options])
+        flat = [rel for opts in cands for _, _, rel in opts]
+
+        def support(rel: np.ndarray, cands: list = cands) -> int:  # wrong labels: ≈ π away
+            return sum(min(_pose_distance(rel, r) for _, _, r in opts) < 0.3 for opts in cands)
+
+        # most supported; ties (e.g. a single shared view) go to the closer pair of cameras —
+        # a wrong label mirrors camera b across the board's normal, far from camera a
+        best = max(flat, key=lambda rel: (support(rel), -float(np.linalg.norm(rel[:3, 3]))))
+        for i, opts in zip(idx, cands, strict=True):
+            k = int(np.argmin([_pose_distance(best, r) for _, _, r in opts]))
+            if k:
+                kept[i][b], poses[i][b] = opts[k][0], opts[k][1]
+                changed += 1
+    return changed
+
+
 def _pose_vec(m: np.ndarray) -> np.ndarray:
     return np.r_[Rotation.from_matrix(m[:3, :3]).as_rotvec(), m[:3, 3]]
 
@@ -346,6 +415,8 @@ def calibrate_rig(
         if len(pose_i) >= 2:
             poses.append(pose_i)
             kept.append(uv_i)
+    # 1b. one labelling of a symmetric board across the cameras of each instant
+    _agree_on_symmetry(spec, poses, kept, cameras, names)
     # 2. pairwise averages
     pairs: dict[tuple[str, str], PairEstimate] = {}
     members: dict[tuple[str, str], list[int]] = {}
