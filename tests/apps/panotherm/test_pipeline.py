@@ -27,6 +27,7 @@ from thermokit.apps.panotherm import (
     config_from_dict,
     default_detector,
     recording_sources,
+    track_records,
     vehicle_mask,
 )
 from thermokit.apps.panotherm._defaults import panorama_camera_from_config
@@ -159,6 +160,8 @@ def test_nuc_frames_are_ignored_by_the_detector_and_tracks_coast(clip, frame_set
             # …but the person there is shown on its track's prediction, with its id
             assert before is not None and d.tracker_id[near & coasted].tolist() == [before]
             assert result.nuc_sectors_rad
+            rows = track_records(result)  # the track files say which rows are predictions
+            assert [r["coasted"] for r in rows] == coasted.tolist()
         elif near.any():
             tid = int(d.tracker_id[near][0])
             if k < nuc_sets[0]:

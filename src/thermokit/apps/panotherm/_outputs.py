@@ -32,7 +32,8 @@ from thermokit.detect import Detections, write_mot
 
 #: Columns of the track table (CSV header, JSON keys). Positions are the vehicle frame
 #: (x forward, y left), metres; ``heading_rad`` = ``atan2(y, x)``, the bearing from the
-#: vehicle origin; empty / null where the track could not be localised.
+#: vehicle origin; empty / null where the track could not be localised. ``coasted``: the
+#: row is the track's prediction inside a blind sector (NUC, dropped camera), not a detection.
 TRACK_FIELDS = (
     "time_s",
     "frame_set",
@@ -44,6 +45,7 @@ TRACK_FIELDS = (
     "height_m",
     "confidence",
     "fallback_height",
+    "coasted",
     "valid",
 )
 EVENT_FIELDS = ("time_s", "kind", "zone", "track_id", "x_m", "y_m")
@@ -64,6 +66,7 @@ def track_records(result: PipelineResult) -> list[dict[str, Any]]:
     height = data.get("height_m", nan)
     fallback = data.get("fallback_height", np.zeros(n, bool))
     valid = data.get("valid", np.zeros(n, bool))
+    coasted = data.get("coasted", np.zeros(n, bool))
     return [
         {
             "time_s": result.time_s,
@@ -76,6 +79,7 @@ def track_records(result: PipelineResult) -> list[dict[str, Any]]:
             "height_m": _num(height[i]),
             "confidence": float(d.confidence[i]),
             "fallback_height": bool(fallback[i]),
+            "coasted": bool(coasted[i]),
             "valid": bool(valid[i]),
         }
         for i in range(n)
