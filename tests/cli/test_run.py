@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import importlib.util
+import logging
 import shutil
 import sys
 from pathlib import Path
@@ -70,8 +71,11 @@ def _prepared(cfg: Path, **kwargs) -> PanoThermRun:
 
 def test_run_writes_the_outputs_and_prints_the_tables(recording, tmp_path) -> None:
     cfg = _config(tmp_path, recording)
+    logger = logging.getLogger("thermokit")
+    level, handlers = logger.level, list(logger.handlers)
     res = CliRunner().invoke(_app(), ["run", str(cfg)], catch_exceptions=False, env=WIDE)
     assert res.exit_code == 0, res.output
+    assert (logger.level, logger.handlers) == (level, handlers)  # the caller's logging as it was
     out = tmp_path / "out"
     for name in ("tracks.csv", "tracks.jsonl", "tracks_mot.txt", "panorama.mp4", "radar.mp4",
                  "events.csv"):  # fmt: skip

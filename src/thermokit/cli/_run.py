@@ -87,6 +87,7 @@ def register(app: typer.Typer) -> None:
         console = Console()
         handler = RichHandler(console=console, show_path=False, show_time=False)
         logger = logging.getLogger("thermokit")
+        level = logger.level
         logger.addHandler(handler)
         logger.setLevel(logging.WARNING)
         try:
@@ -123,6 +124,7 @@ def register(app: typer.Typer) -> None:
                 summary = prepared.run(max_sets=max_sets, progress=advance)
         finally:
             logger.removeHandler(handler)
+            logger.setLevel(level)  # the caller's logging stays as it was
         console.print(summary.sync.summary_table())
         console.print(summary.pipeline.summary_table())
         console.print(_summary_table(summary))
