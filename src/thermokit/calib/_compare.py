@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from thermokit._errors import InvalidInputError
+from thermokit.calib._uncertainty import grid_uv
 from thermokit.camera import PinholeCamera
 
 
@@ -32,12 +33,7 @@ def reprojection_difference_px(
         raise InvalidInputError(
             f"cameras of different resolution: {camera.resolution_wh} vs {reference.resolution_wh}"
         )
-    if not step_px > 0:
-        raise InvalidInputError(f"step_px must be > 0, got {step_px}")
-    w, h = reference.resolution_wh
-    u = np.unique(np.r_[np.arange(0.0, w - 1, step_px), w - 1.0])
-    v = np.unique(np.r_[np.arange(0.0, h - 1, step_px), h - 1.0])
-    uu, vv = np.meshgrid(u, v)
+    uu, vv = np.meshgrid(*grid_uv(reference.resolution_wh, step_px))
     uv = np.stack([uu.ravel(), vv.ravel()], axis=1)
     rays, ok = reference.unproject(uv, return_valid=True)
     out = np.full(len(uv), np.nan)

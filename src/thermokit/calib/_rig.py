@@ -513,6 +513,19 @@ def _soft_l1_then_linear(n_robust: int):
     return loss
 
 
+def _last_call(fn):
+    """``fn`` remembering its last argument and result (``least_squares`` evaluates the
+    residuals and then the Jacobian at the same point; one call computes both)."""
+    last: list = [None, None]
+
+    def call(x: np.ndarray):
+        if last[0] is None or not np.array_equal(last[0], x):
+            last[0], last[1] = np.array(x, copy=True), fn(x)
+        return last[1]
+
+    return call
+
+
 def _k_dist(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(K, distortion coefficients) from fx, fy, cx, cy, coefficients…"""
     k = np.array([[theta[0], 0.0, theta[2]], [0.0, theta[1], theta[3]], [0.0, 0.0, 1.0]])
@@ -679,10 +692,10 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
                 data.append((block * w).ravel())
                 rows.append(np.repeat(rr, block.shape[1]))
                 cols.append(np.tile(np.arange(c0, c0 + block.shape[1]), len(rr)))
+        res.append(prior_residuals(x))
         row = offsets[-1]
         for cid, sl in intr_cols.items():
             wmat = priors[cid][1]
-            res.append(wmat @ (x[sl] - priors[cid][0]))
             rr = np.arange(row, row + wmat.shape[0])
             data.append(wmat.ravel())
             rows.append(np.repeat(rr, wmat.shape[1]))
@@ -706,8 +719,8 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
 
         loss = _soft_l1_then_linear(offsets[-1])  # the prior rows are never down-weighted
         if analytic:
-            fit = least_squares(lambda xx, scale=scale: residuals_and_jacobian(xx, scale)[0], x,
-                                jac=lambda xx, scale=scale: residuals_and_jacobian(xx, scale)[1],
+            both = _last_call(lambda xx, scale=scale: residuals_and_jacobian(xx, scale))
+            fit = least_squares(lambda xx, f=both: f(xx)[0], x, jac=lambda xx, f=both: f(xx)[1],
                                 method="trf", loss=loss, f_scale=_LOSS_SCALE, x_scale="jac",
                                 ftol=1e-8, xtol=1e-8, max_nfev=100)  # fmt: skip
         else:
@@ -715,10 +728,6 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
                                 f_scale=_LOSS_SCALE, x_scale="jac", ftol=1e-8, xtol=1e-8,
                                 max_nfev=100)  # fmt: skip
         x = fit.x
-        import os
-
-        if os.environ.get("TK_DEBUG"):
-            print("round nfev", fit.nfev, "njev", fit.njev, fit.status, fit.message)
     res = residuals_raw(x)
     all_res = np.concatenate(res)
     rms = float(np.sqrt(np.mean(all_res.reshape(-1, 2) ** 2) * 2))
