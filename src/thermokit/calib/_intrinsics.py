@@ -264,12 +264,11 @@ def _settle_poses(model: str, sol: _Solution, obj: list[np.ndarray], img: list[n
     """Re-seed the board poses that sit in a false minimum and re-solve (module docstring)."""
     for _ in range(_REPOSE_ROUNDS):
         rvecs, tvecs = list(sol.rvecs), list(sol.tvecs)
+        current = [float(np.sqrt(np.mean(e**2))) for e in _errors(model, sol, obj, img)]
         changed = 0
         for v, (o, i) in enumerate(zip(obj, img, strict=True)):
             best = _best_pose(model, sol, o, i)
-            if best is not None and best[0] < REPOSE_GAIN * _view_rms(
-                model, sol, o, i, rvecs[v], tvecs[v]
-            ):
+            if best is not None and best[0] < REPOSE_GAIN * current[v]:
                 rvecs[v], tvecs[v] = best[1], best[2]
                 changed += 1
         if not changed:
