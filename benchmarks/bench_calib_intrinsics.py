@@ -24,7 +24,9 @@ Dense grid: every 8th pixel ``uv`` is unprojected with the estimated model and p
 the true one; ``dense_max_px`` / ``dense_mean_px`` are |Δuv|. The board-pose gauge makes a
 small common rotation of the camera frame unobservable from intrinsics alone, so
 ``dense_rotfree_max_px`` repeats it after the best-fitting rotation between the two ray sets
-(Kabsch) — both are reported. ``predicted_sigma_max_px`` is each calibration's own
+(Kabsch) — both are reported. ``dense_covered_max_px`` is the worst error over the grid
+pixels inside the convex hull of the calibration's board points (the image region its views
+cover; ``dense_covered_fraction`` of the grid). ``predicted_sigma_max_px`` is each calibration's own
 projection uncertainty (1σ, :func:`thermokit.calib.projection_uncertainty_px`) at its worst
 grid pixel: a dense-grid error of about that size is what the views allow, whatever the
 solver (the test suite checks the prediction against repeated calibrations).
@@ -65,7 +67,16 @@ GRID_STEP_PX = 8
 NOISE_PX = 0.1
 
 
-def dense_errors(estimated: PinholeCamera, truth: PinholeCamera) -> dict[str, float]:
+def covered(uv: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Which pixels ``uv`` (M, 2) lie inside the convex hull of the board points (N, 2)."""
+    hull = cv2.convexHull(points.astype(np.float32).reshape(-1, 1, 2))
+    return np.array([cv2.pointPolygonTest(hull, (float(u), float(v)), False) >= 0
+                     for u, v in uv])  # fmt: skip
+
+
+def dense_errors(
+    estimated: PinholeCamera, truth: PinholeCamera, points: np.ndarray | None = None
+) -> dict[str, float]:
     w, h = truth.resolution_wh
     uu, vv = np.meshgrid(np.arange(0, w, GRID_STEP_PX, dtype=float),
                          np.arange(0, h, GRID_STEP_PX, dtype=float))  # fmt: skip
@@ -76,6 +87,10 @@ def dense_errors(estimated: PinholeCamera, truth: PinholeCamera) -> dict[str, fl
     good = ok & ok2
     err = np.linalg.norm(proj[good] - uv[good], axis=1)
     out["dense_max_px"], out["dense_mean_px"] = float(err.max()), float(err.mean())
+    if points is not None and len(points) >= 3:
+        inside = covered(uv[good], points)
+        out["dense_covered_fraction"] = float(inside.mean())
+        out["dense_covered_max_px"] = float(err[inside].max()) if inside.any() else float("nan")
     # best rotation true_from_est between the ray sets (Kabsch)
     rays_true = truth.unproject(uv[good])
     a = rays[good] / np.linalg.norm(rays[good], axis=1, keepdims=True)
@@ -89,15 +104,22 @@ def dense_errors(estimated: PinholeCamera, truth: PinholeCamera) -> dict[str, fl
     return out
 
 
-def _metrics(camera: PinholeCamera, truth: PinholeCamera, rms_px: float) -> dict[str, Any]:
+def _metrics(
+    camera: PinholeCamera, truth: PinholeCamera, rms_px: float, points: np.ndarray | None = None
+) -> dict[str, Any]:
     return {
         "focal_error_pct": float(
             100 * max(abs(camera.fx / truth.fx - 1), abs(camera.fy / truth.fy - 1))
         ),
         "principal_point_px": float(np.hypot(camera.cx - truth.cx, camera.cy - truth.cy)),
         "rms_px": float(rms_px),
-        **dense_errors(camera, truth),
+        **dense_errors(camera, truth, points),
     }
+
+
+def _points(result: Any) -> np.ndarray:
+    """All image points of the views a calibration used, (N, 2)."""
+    return np.concatenate([v.image_points for v in result.views])
 
 
 def _predicted(result: Any) -> dict[str, float]:
@@ -176,7 +198,8 @@ def run_camera(rec: Recording, cid: str, board: BoardSpec, seed: int) -> dict[st
         out["ours"] = {
             "views_used": len(r.views), "views_rejected": len(r.rejected),
             "warnings": r.warnings, "wall_time_s": time.perf_counter() - t0,
-            "std_fx_px": r.std.get("fx"), **_metrics(r.camera, truth, r.rms_px),
+            "std_fx_px": r.std.get("fx"),
+            **_metrics(r.camera, truth, r.rms_px, _points(r)),
             **_predicted(r),
         }  # fmt: skip
     except Exception as exc:  # record, do not die
@@ -185,7 +208,7 @@ def run_camera(rec: Recording, cid: str, board: BoardSpec, seed: int) -> dict[st
     try:
         r = calibrate_detections(views, "radtan5")
         out["ours_exact_points"] = {"views_used": len(r.views), **_predicted(r),
-                                    **_metrics(r.camera, truth, r.rms_px)}  # fmt: skip
+                                    **_metrics(r.camera, truth, r.rms_px, _points(r))}  # fmt: skip
     except Exception as exc:
         out["ours_exact_points"] = {"error": f"{type(exc).__name__}: {exc}"}
     out["baseline"] = baseline(frames, board, truth)
@@ -196,7 +219,8 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
     ok = [r for r in rows if "error" not in r]
     out: dict[str, Any] = {"calibrations": len(ok), "failed": len(rows) - len(ok)}
     for m in ("focal_error_pct", "principal_point_px", "rms_px", "dense_max_px",
-              "dense_rotfree_max_px", "predicted_sigma_max_px"):  # fmt: skip
+              "dense_covered_max_px", "dense_rotfree_max_px",
+              "predicted_sigma_max_px"):  # fmt: skip
         vals = [r[m] for r in ok if m in r]
         if vals:
             out[m] = {"mean": float(np.mean(vals)), "worst": float(np.max(vals))}

@@ -10,6 +10,13 @@ detector fails; its corners are refined by ``cornerSubPix`` with a window scaled
 square size. Both detectors' corners are finally refined as saddle points of the original
 frame (:func:`refine_saddles`); frames without enough strong saddles skip the detectors
 (:func:`strong_saddles`).
+
+The detectors' cost grows with the image area (the sector detector at full accuracy takes
+~0.2 s on a whole ×3 frame, and most frames of a calibration recording show no whole board),
+so they first see only the frame around each crowd of strong saddles that could hold the
+board's corners (:func:`saddle_regions`). The sector detector's success depends on the
+context a crop leaves it, so the whole frame is searched last, without
+``CALIB_CB_ACCURACY`` (4× cheaper; the corners are refined as saddles either way).
 """
 
 from __future__ import annotations
@@ -18,17 +25,30 @@ import math
 
 import cv2
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
 
 from thermokit.boards import BoardSpec
 from thermokit.calib._validate import GridRejected
 
 _SB_FLAGS = cv2.CALIB_CB_EXHAUSTIVE | cv2.CALIB_CB_ACCURACY
+#: the whole-frame fallback: ``CALIB_CB_ACCURACY`` searches a further ×2 image (4× the time)
+_SB_FAST_FLAGS = cv2.CALIB_CB_EXHAUSTIVE
 _CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH
 _UPSAMPLED_WIDTH_PX = 900
 SADDLE_NOISE_FACTOR = 10.0
 _SADDLE_ITERATIONS = 8
 _SADDLE_WINDOW_REL = 0.25  # fit window half-size / corner spacing
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
+#: Strong saddles closer than this fraction of the frame's larger side belong to one crowd
+#: (neighbouring inner corners are a square apart: 3–30 px on a 320-px frame).
+_SADDLE_LINK_REL = 0.1
+#: A crowd's region extends this many times its median saddle spacing beyond its saddles
+#: (the board's outer squares and the detectors' filter support), and at least
+#: :data:`_REGION_MARGIN_MIN_PX`.
+_REGION_MARGIN_SPACINGS = 3.0
+_REGION_MARGIN_MIN_PX = 16
 
 
 def _upsampling(width: int) -> int:
@@ -181,14 +201,8 @@ def refine_saddles(image: np.ndarray, uv: np.ndarray, half_window_px: float) -> 
     return out
 
 
-def strong_saddles(image: np.ndarray) -> int:
-    """Number of saddle points (X-junction candidates) well above the sensor noise.
-
-    ``−det(Hessian)`` of the lightly smoothed frame, local maxima above
-    ``(SADDLE_NOISE_FACTOR · σ_noise)²`` with σ_noise from the median absolute difference of
-    neighbouring pixels. A checkerboard's inner corners are such saddles; a room is not.
-    Costs ~2 ms on 320×240 — the gate that spares the (slow) detectors frames without a board.
-    """
+def _saddle_points(image: np.ndarray) -> np.ndarray:
+    """(M, 2) int (u, v) of the strong saddles counted by :func:`strong_saddles`."""
     f = np.asarray(image, dtype=np.float32)
     noise = 1.4826 * float(np.median(np.abs(np.diff(f, axis=1)))) / np.sqrt(2.0)
     g = cv2.GaussianBlur(f, (0, 0), 0.8)
@@ -197,7 +211,64 @@ def strong_saddles(image: np.ndarray) -> int:
     ixy = cv2.Sobel(g, cv2.CV_32F, 1, 1, ksize=3)
     strength = ixy * ixy - ixx * iyy
     peaks = strength == cv2.dilate(strength, np.ones((3, 3), np.uint8))
-    return int(np.count_nonzero(peaks & (strength > (SADDLE_NOISE_FACTOR * max(noise, 1e-6)) ** 2)))
+    rows, cols = np.nonzero(peaks & (strength > (SADDLE_NOISE_FACTOR * max(noise, 1e-6)) ** 2))
+    return np.stack([cols, rows], axis=1)
+
+
+def strong_saddles(image: np.ndarray) -> int:
+    """Number of saddle points (X-junction candidates) well above the sensor noise.
+
+    ``−det(Hessian)`` of the lightly smoothed frame, local maxima above
+    ``(SADDLE_NOISE_FACTOR · σ_noise)²`` with σ_noise from the median absolute difference of
+    neighbouring pixels. A checkerboard's inner corners are such saddles; a room is not.
+    Costs ~2 ms on 320×240 — the gate that spares the (slow) detectors frames without a board.
+    """
+    return len(_saddle_points(image))
+
+
+def saddle_regions(image: np.ndarray, min_saddles: int) -> list[tuple[int, int, int, int]]:
+    """Where a checkerboard can be: the regions around crowds of strong saddles.
+
+    The strong saddles (:func:`strong_saddles`) are linked when closer than
+    :data:`_SADDLE_LINK_REL` × the frame's larger side; every connected crowd of at least
+    ``min_saddles`` gives a region: its saddles' bounding box grown by
+    :data:`_REGION_MARGIN_SPACINGS` × their median nearest-neighbour distance (at least
+    :data:`_REGION_MARGIN_MIN_PX`), clipped to the frame. A board's inner corners are one
+    crowd, so a board with ``min_saddles`` strong corners lies inside one region.
+
+    Parameters
+    ----------
+    image : (H, W) the original frame (any dtype).
+    min_saddles : smallest crowd worth searching.
+
+    Returns
+    -------
+    list of (x0, y0, x1, y1) int pixel bounds (exclusive ends), largest crowd first.
+    """
+    pts = _saddle_points(image)
+    if len(pts) < max(min_saddles, 1):
+        return []
+    h, w = image.shape[:2]
+    xy = pts.astype(np.float64)
+    tree = cKDTree(xy)
+    pairs = tree.query_pairs(_SADDLE_LINK_REL * max(w, h), output_type="ndarray")
+    m = len(xy)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
+    _, label = connected_components(graph, directed=False)
+    sizes = np.bincount(label)
+    nn = tree.query(xy, k=2)[0][:, 1] if m > 1 else np.zeros(1)
+    regions = []
+    for k in np.argsort(-sizes, kind="stable"):
+        if sizes[k] < min_saddles:
+            break
+        own = label == k
+        margin = max(_REGION_MARGIN_MIN_PX, _REGION_MARGIN_SPACINGS * float(np.median(nn[own])))
+        lo = np.floor(xy[own].min(axis=0) - margin).astype(int)
+        hi = np.ceil(xy[own].max(axis=0) + margin).astype(int) + 1
+        regions.append(
+            (max(int(lo[0]), 0), max(int(lo[1]), 0), min(int(hi[0]), w), min(int(hi[1]), h))
+        )
+    return regions
 
 
 def find_chessboard(
@@ -209,36 +280,71 @@ def find_chessboard(
     ----------
     u8 : (H, W) uint8 preprocessed frame.
     board : a ``chess`` board (``cols × rows`` inner corners).
-    image : the original frame; when given, frames with fewer than half the board's corners
-        as strong saddles (:func:`strong_saddles`) are skipped.
+    image : the original frame. When given, frames with fewer than half the board's corners
+        as strong saddles (:func:`strong_saddles`) are skipped, and the detectors first search
+        the region around each crowd of strong saddles (:func:`saddle_regions`) — the
+        sector detector at full accuracy, then the classic one — and only then the whole
+        frame with the sector detector without ``CALIB_CB_ACCURACY`` (a crop can cut the
+        context the sector detector needs; its corners are refined as saddles anyway).
+        Without ``image`` both detectors search the whole frame at full accuracy.
 
     Returns
     -------
     ((N, 2) float64 corner pixels in the detector's order, ``"sb"`` or ``"classic"``) or None.
     """
-    size = board.pattern_size
-    if image is not None and strong_saddles(image) < 0.5 * board.n_points:
-        return None
     h, w = u8.shape
-    s = _upsampling(w)
-    big = cv2.resize(u8, (w * s, h * s), interpolation=cv2.INTER_CUBIC) if s > 1 else u8
+    whole = (0, 0, w, h)
+    if image is None:
+        return _find_in_region(u8, board, None, whole, _SB_FLAGS, classic=True)
+    if strong_saddles(image) < 0.5 * board.n_points:
+        return None
+    regions = saddle_regions(image, int(np.ceil(0.5 * board.n_points)))
+    for region in regions:
+        found = _find_in_region(u8, board, image, region, _SB_FLAGS, classic=True)
+        if found is not None:
+            return found
+    if regions == [whole]:
+        return None
+    return _find_in_region(u8, board, image, whole, _SB_FAST_FLAGS, classic=False)
+
+
+def _find_in_region(
+    u8: np.ndarray,
+    board: BoardSpec,
+    image: np.ndarray | None,
+    region: tuple[int, int, int, int],
+    sb_flags: int,
+    *,
+    classic: bool,
+) -> tuple[np.ndarray, str] | None:
+    """The sector detector (``sb_flags``), then the classic one when ``classic``, on the
+    part ``region`` = (x0, y0, x1, y1) of the frame; corners in frame pixels."""
+    size = board.pattern_size
+    x0, y0, x1, y1 = region
+    crop = np.ascontiguousarray(u8[y0:y1, x0:x1])
+    offset = np.array([x0, y0], dtype=np.float64)
+    h, w = crop.shape
+    s = _upsampling(u8.shape[1])
+    big = cv2.resize(crop, (w * s, h * s), interpolation=cv2.INTER_CUBIC) if s > 1 else crop
     try:
-        ok, corners = cv2.findChessboardCornersSB(big, size, flags=_SB_FLAGS)
+        ok, corners = cv2.findChessboardCornersSB(big, size, flags=sb_flags)
     except cv2.error:
         ok, corners = False, None
     if ok and corners is not None and len(corners) == board.n_points:
-        uv = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / s - 0.5
+        uv = (corners.reshape(-1, 2).astype(np.float64) + 0.5) / s - 0.5 + offset
         _check_size(u8, uv, board)
         return _refined(u8 if image is None else image, uv, board), "sb"
+    if not classic:
+        return None
     s2 = min(s, 2)
-    mid = cv2.resize(u8, (w * s2, h * s2), interpolation=cv2.INTER_CUBIC) if s2 > 1 else u8
+    mid = cv2.resize(crop, (w * s2, h * s2), interpolation=cv2.INTER_CUBIC) if s2 > 1 else crop
     try:
         ok, corners = cv2.findChessboardCorners(mid, size, flags=_CLASSIC_FLAGS)
     except cv2.error:
         ok, corners = False, None
     if ok and corners is not None and len(corners) == board.n_points:
         uv = refine_corners(mid, corners.reshape(-1, 2).astype(np.float64), board)
-        uv = (uv + 0.5) / s2 - 0.5
+        uv = (uv + 0.5) / s2 - 0.5 + offset
         _check_size(u8, uv, board)
         return _refined(u8 if image is None else image, uv, board), "classic"
     return None

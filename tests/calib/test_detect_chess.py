@@ -1,0 +1,98 @@
+"""Checkerboard detection: the detectors search the crowds of strong saddles first, then the
+whole frame (thermokit.calib._detect_chess)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.calib._drawn import random_pose, render_board
+from tests.tolerances import DETECT_CHESS_RMS_PX
+from thermokit.boards import BoardSpec
+from thermokit.calib import BoardDetection, Rejection, _detect_chess, find_board
+from thermokit.calib._preprocess import preprocess
+from thermokit.sim import panotherm_camera
+
+CAMERA = panotherm_camera()
+BOARD = BoardSpec.parse("chess:9x6:25mm")
+
+
+def _view_with_clutter(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """A drawn checkerboard view, and a warm textured panel (a crowd of noise saddles, like
+    a heater or a sunlit wall) in the half of the frame the board is not in."""
+    rng = np.random.default_rng(seed)
+    pose = random_pose(CAMERA, BOARD, rng, distance_m=(0.35, 0.45), max_tilt_deg=25)
+    image, uv_true = render_board(CAMERA, BOARD, pose, rng)
+    frame = image.astype(np.float64)
+    lo, hi = uv_true.min(axis=0), uv_true.max(axis=0)
+
+    def gap(x0: int, y0: int) -> float:  # distance between the panel and the board's corners
+        dx = max(lo[0] - (x0 + 70), x0 - hi[0], 0.0)
+        dy = max(lo[1] - (y0 + 40), y0 - hi[1], 0.0)
+        return float(np.hypot(dx, dy))
+
+    x0, y0 = max(((x, y) for x in (30, 220) for y in (30, 170)), key=lambda c: gap(*c))
+    assert gap(x0, y0) > 40, "test setup: no room for the panel"
+    frame[y0 : y0 + 40, x0 : x0 + 70] += 1500 + rng.normal(0, 150, (40, 70))
+    return np.clip(frame, 0, 65535).astype(np.uint16), uv_true
+
+
+def _sb_calls(monkeypatch: pytest.MonkeyPatch) -> list[tuple[tuple[int, ...], int]]:
+    """Record (image shape, flags) of every findChessboardCornersSB call."""
+    calls: list[tuple[tuple[int, ...], int]] = []
+    real = _detect_chess.cv2.findChessboardCornersSB
+
+    def spy(image, size, flags=0):
+        calls.append((image.shape, flags))
+        return real(image, size, flags=flags)
+
+    monkeypatch.setattr(_detect_chess.cv2, "findChessboardCornersSB", spy)
+    return calls
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_the_board_is_found_in_its_saddle_crowd_region(
+    monkeypatch: pytest.MonkeyPatch, seed: int
+) -> None:
+    image, uv_true = _view_with_clutter(seed)
+    regions = _detect_chess.saddle_regions(image, int(np.ceil(0.5 * BOARD.n_points)))
+    inside = [
+        bool(np.all((uv_true >= (x0, y0)) & (uv_true < (x1, y1)))) for x0, y0, x1, y1 in regions
+    ]
+    assert sum(inside) == 1, regions  # the board's corners are one crowd
+    assert len(regions) >= 2  # … and the panel's noise saddles another
+    calls = _sb_calls(monkeypatch)
+    det = find_board(image, BOARD)
+    assert isinstance(det, BoardDetection)
+    e = np.linalg.norm(det.image_points - uv_true, axis=1)
+    assert np.sqrt(np.mean(e**2)) <= DETECT_CHESS_RMS_PX
+    h, w = image.shape
+    s = _detect_chess._upsampling(w)
+    assert calls and all(shape[0] * shape[1] < h * s * w * s for shape, _ in calls)
+
+
+def test_the_whole_frame_is_searched_when_no_crop_holds_the_board(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    image, uv_true = _view_with_clutter(1)
+    monkeypatch.setattr(_detect_chess, "saddle_regions", lambda img, n: [(0, 0, 40, 40)])
+    calls = _sb_calls(monkeypatch)
+    u8 = preprocess(image, "stretch")
+    found = _detect_chess.find_chessboard(u8, BOARD, image)
+    assert found is not None and found[1] == "sb"
+    h, w = image.shape
+    s = _detect_chess._upsampling(w)
+    assert calls[-1] == ((h * s, w * s), _detect_chess._SB_FAST_FLAGS)
+    uv = found[0]
+    # the detector's order may differ from the board's; compare as sets of points
+    nearest = np.linalg.norm(uv[:, None] - uv_true[None], axis=2).min(axis=1)
+    assert np.sqrt(np.mean(nearest**2)) <= DETECT_CHESS_RMS_PX
+
+
+def test_a_textured_panel_alone_is_no_checkerboard() -> None:
+    rng = np.random.default_rng(5)
+    frame = 6000 + rng.normal(0, 20, (240, 320))
+    frame[80:140, 100:220] += 1500 + rng.normal(0, 150, (60, 120))
+    image = frame.astype(np.uint16)
+    assert _detect_chess.strong_saddles(image) >= BOARD.n_points  # the cheap gate lets it in
+    assert isinstance(find_board(image, BOARD), Rejection)
