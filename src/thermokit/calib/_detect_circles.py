@@ -9,7 +9,9 @@ dropped before the grid search (:func:`crowded_candidates`), which keeps it fast
 confused by clutter; when more than :func:`max_candidates` remain (a textured scene, not a
 board in front of it), only the separate crowds of plausible size are searched
 (:func:`candidate_groups`): the grid finder's cost grows with the square of the candidates
-and it does not find a board among that much clutter anyway. When the blob detector fails,
+and it does not find a board among that much clutter anyway. The searched blobs are
+recentred on their own dark blob first (:func:`recentre_blobs`): the blob detector's centre of
+a small circle crowded by its neighbours is pulled towards them. When the blob detector fails,
 the frame is binarised with
 ``cv2.adaptiveThreshold`` (local contrast of a heated board) and the blobs are searched
 again. A grid that continues beyond the spec's size is rejected
@@ -43,6 +45,11 @@ _SMOOTH_SIGMA_PX = 0.5  # pre-blur: removes pixel-noise blobs, keeps 2-px circle
 _MAX_CANDIDATES_FACTOR = 2
 _MAX_CANDIDATES_EXTRA = 20
 _CROWD_DIAMETERS = 4.0
+_RECENTRE_ITERATIONS = 4
+_RECENTRE_NN = 0.5  # window radius, × the distance to the nearest other blob
+_RECENTRE_MIN_PX = 1.2
+_RECENTRE_MAX_PX = 8.0
+_DUPLICATE_NN = 0.3  # two blobs recentred closer than this × their spacing are one circle
 
 
 def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv2.Feature2D:
@@ -209,6 +216,76 @@ def _crowded(points: np.ndarray, sizes: np.ndarray, k: int = 3) -> np.ndarray:
     return kth <= crowd_radius_px(sizes)
 
 
+def recentre_blobs(u8: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Move blob-detector centres to the centroid of their dark blob (a few mean-shift steps).
+
+    ``cv2.SimpleBlobDetector`` averages a blob's centre over every threshold at which it is
+    seen, including the higher thresholds at which it has merged with a neighbour (small,
+    crowded circles of a distant or foreshortened board, a circle next to the board's edge):
+    such a centre is pulled up to half the spacing towards the neighbour, which breaks the
+    grid search or the validation. Each centre is moved to the background-subtracted
+    darkness centroid within :data:`_RECENTRE_NN` × the distance to its nearest other blob
+    (which holds the circle but not its neighbours), a few times over.
+
+    Parameters
+    ----------
+    u8 : (H, W) uint8, blobs dark (the image the blob detector saw).
+    points : (M, 2) float64 blob centres, pixels (M ≥ 2).
+
+    Returns
+    -------
+    (M, 2) float64 centres; a centre whose window holds no dark blob stays where it was.
+    """
+    m = len(points)
+    if m < 2:
+        return points.copy()
+    nn = cKDTree(points).query(points, k=2)[0][:, 1]
+    radius = np.clip(_RECENTRE_NN * nn, _RECENTRE_MIN_PX, _RECENTRE_MAX_PX)
+    half = int(np.ceil(radius.max())) + 2
+    dark = np.pad(255.0 - u8.astype(np.float64), half, constant_values=np.nan)
+    offs = np.arange(-half, half + 1)
+    dy, dx = (a.ravel() for a in np.meshgrid(offs, offs, indexing="ij"))
+    out = points.copy()
+    bg = np.zeros(m)
+    for it in range(_RECENTRE_ITERATIONS):
+        base = np.rint(out).astype(int)
+        xx = base[:, :1] + dx[None]  # (M, P) pixel coordinates
+        yy = base[:, 1:] + dy[None]
+        values = dark[yy + half, xx + half]
+        d = np.hypot(xx - out[:, :1], yy - out[:, 1:])
+        disk = (d <= radius[:, None]) & np.isfinite(values)
+        if it == 0:  # the local background: median over a ring around the window
+            ring = (d > radius[:, None]) & (d <= radius[:, None] + 2.0) & np.isfinite(values)
+            n_ring = ring.sum(axis=1)
+            ranked = np.sort(np.where(ring, values, np.inf), axis=1)
+            bg = ranked[np.arange(m), np.maximum(n_ring - 1, 0) // 2]
+            valid = n_ring >= 3
+        weight = np.where(disk, np.clip(values - bg[:, None], 0.0, None), 0.0)
+        total = weight.sum(axis=1)
+        ok = valid & (total > 0) & (disk.sum(axis=1) >= 3)
+        new = np.stack([(weight * xx).sum(axis=1), (weight * yy).sum(axis=1)], axis=1)
+        new[ok] /= total[ok, None]
+        moved = np.where(ok, np.linalg.norm(new - out, axis=1), 0.0)
+        out[ok] = new[ok]
+        if moved.max() < 1e-2:
+            break
+    return out
+
+
+def _unique(points: np.ndarray, spacing: np.ndarray) -> np.ndarray:
+    """(M,) bool: not a duplicate of an earlier point (closer than :data:`_DUPLICATE_NN` ×
+    ``spacing``)."""
+    keep = np.ones(len(points), dtype=bool)
+    for i, j in sorted(cKDTree(points).query_pairs(float(_DUPLICATE_NN * spacing.max()))):
+        if (
+            keep[i]
+            and keep[j]
+            and np.linalg.norm(points[i] - points[j]) < _DUPLICATE_NN * min(spacing[i], spacing[j])
+        ):
+            keep[j] = False
+    return keep
+
+
 def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
     """Find the board's dark circles in an 8-bit image.
 
@@ -239,6 +316,15 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
         sizes = np.array([k.size for k in keypoints], dtype=np.float64)
         crowded = _crowded(pts, sizes)
         pts, sizes = pts[crowded], sizes[crowded]
+        groups = candidate_groups(pts, crowd_radius_px(sizes), board.n_points)
+        if not groups:
+            continue
+        searched = np.unique(np.concatenate(groups))  # recentre only what will be searched
+        pts, sizes = pts[searched], sizes[searched]
+        spacing = cKDTree(pts).query(pts, k=2)[0][:, 1]
+        pts = recentre_blobs(smooth, pts)
+        keep = _unique(pts, spacing)
+        pts, sizes = pts[keep], sizes[keep]
         grid = grid_from_candidates(
             pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
         )
