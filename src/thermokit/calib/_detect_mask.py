@@ -6,14 +6,18 @@ cold) background — the board thermal cameras see best, because the holes need 
    bright, in an image and in its inverse, so one call serves both polarities
    (:func:`mser_regions`).
 2. Each region's convex hull must be filled, convex and fit a quadrilateral
-   (``cv2.approxPolyDP``); nested MSER duplicates are merged.
+   (``cv2.approxPolyDP``); regions holding several holes (a small board's whole plate, two
+   holes the blur has joined) are dropped, then nested MSER duplicates are merged.
 3. The quadrilaterals' centres are ordered into the ``cols × rows`` hole grid by
    ``cv2.findCirclesGrid`` on the centre points (symmetric grid, no blob detector).
-4. The four vertices of hole ``(a, b)`` become corners ``(2b, 2a)``, ``(2b, 2a+1)``,
-   ``(2b+1, 2a+1)``, ``(2b+1, 2a)`` of the ``2·cols × 2·rows`` corner grid (row-major).
-5. Sub-pixel corners: along the middle 60 % of every side the edge is located at the 50 %
-   level between hole and plate (a symmetric blur does not move it), a line is fitted to
-   those edge points, and each corner is the intersection of its two side lines.
+4. Hole ``(a, b)`` has corners ``(2b, 2a)``, ``(2b, 2a+1)``, ``(2b+1, 2a+1)``,
+   ``(2b+1, 2a)`` of the ``2·cols × 2·rows`` corner grid (row-major); their first estimate
+   comes from a local homography of the neighbouring hole centres (a 3-px hole's hull
+   vertices are off by up to its size).
+5. Sub-pixel corners: a blurred-quadrilateral model (four side lines, plate and hole
+   levels, a Gaussian blur) is fitted to each hole's pixels of the original frame, the
+   second time with the blur shared by all holes; each corner is the intersection of its
+   two side lines.
 """
 
 from __future__ import annotations
@@ -30,6 +34,9 @@ _FILL_MIN = 0.8
 _MERGE_FRACTION = 0.35
 _MAX_CORNER_SHIFT_PX = 4.0
 _LM_ITERATIONS = 20
+_ALL_FREE = np.ones(11, dtype=bool)
+#: the second pass fits sides and levels; the blur σ is the first pass's median (one lens)
+_SECOND_FREE = np.arange(11) < 10
 
 
 def _quad(hull: np.ndarray) -> np.ndarray | None:
@@ -42,6 +49,35 @@ def _quad(hull: np.ndarray) -> np.ndarray | None:
         if len(poly) < 4:
             return None
     return None
+
+
+def _drop_containers(
+    quads: list[tuple[np.ndarray, np.ndarray, float]],
+) -> list[tuple[np.ndarray, np.ndarray, float]]:
+    """Drop the regions that hold several holes (``(quad, centre, hull area)`` each).
+
+    A small, distant board is one bright, filled, convex quadrilateral too (the plate with
+    its holes against a cold background), and so are two holes the blur has joined. Such a
+    region holds the centres of two or more smaller candidates away from its own centre;
+    the nested MSER levels of one hole only hold candidates near it. Left in, a container
+    would absorb the holes near its centre as "nested duplicates".
+    """
+    if len(quads) < 3:
+        return quads
+    poly = np.array([q for q, _, _ in quads])  # (K, 4, 2)
+    centres = np.array([c for _, c, _ in quads])
+    areas = np.array([a for _, _, a in quads])
+    edge = np.roll(poly, -1, axis=1) - poly  # (K, 4, 2)
+    rel = centres[None, :, None, :] - poly[:, None, :, :]  # (K quads, K points, 4, 2)
+    cross = edge[:, None, :, 0] * rel[..., 1] - edge[:, None, :, 1] * rel[..., 0]
+    inside = np.all(cross >= 0, axis=2) | np.all(cross <= 0, axis=2)
+    far = (
+        np.linalg.norm(centres[None] - centres[:, None], axis=2)
+        > _MERGE_FRACTION * np.sqrt(areas)[:, None]
+    )
+    smaller = areas[None, :] < areas[:, None]
+    held = (inside & far & smaller).sum(axis=1)
+    return [q for q, n in zip(quads, held, strict=True) if n < 2]
 
 
 def mser_regions(u8: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -84,6 +120,7 @@ def _candidates(u8: np.ndarray, regions: tuple[np.ndarray, ...] | None = None) -
         if quad is None or cv2.contourArea(quad.astype(np.float32)) < 0.6 * hull_area:
             continue
         quads.append((quad, quad.mean(axis=0), hull_area))
+    quads = _drop_containers(quads)
     merged: list[tuple[np.ndarray, np.ndarray, float]] = []
     # largest first; equal areas by position, so that the result does not depend on the
     # order MSER lists the regions in
@@ -145,6 +182,34 @@ def _assign_corners(holes: list[np.ndarray], board: BoardSpec) -> np.ndarray | N
             best = min(shifts, key=lambda o: float(((ab[o] - ideal) ** 2).sum()))
             for (di, dj), v in zip(slots, best, strict=True):
                 corners[2 * b + di, 2 * a + dj] = quad[v]
+    return corners
+
+
+def _corners_from_centres(centres: np.ndarray) -> np.ndarray | None:
+    """(2·rows, 2·cols, 2) corner grid from the hole centres (rows, cols, 2) in grid order.
+
+    Each hole's corners are its neighbourhood's local homography (board → image, fitted to
+    the centres of the holes up to one step away) applied to the hole's corners: on a mask
+    board the holes are as wide as the plate between them, so hole ``(a, b)`` spans
+    ``[2a, 2a + 1] × [2b, 2b + 1]`` in pitch units and its centre is at ``(2a + ½, 2b + ½)``.
+    Far better than the vertices of a 3-px MSER region's hull, and exact up to the lens
+    distortion's curvature across three holes. None when a neighbourhood is degenerate.
+    """
+    rows, cols = centres.shape[:2]
+    corners = np.empty((2 * rows, 2 * cols, 2))
+    unit = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0], [1.0, 1.0]])
+    for b in range(rows):
+        for a in range(cols):
+            b0, b1 = max(b - 1, 0), min(b + 2, rows)
+            a0, a1 = max(a - 1, 0), min(a + 2, cols)
+            bb, aa = np.mgrid[b0:b1, a0:a1]
+            src = np.stack([2 * aa.ravel() + 0.5, 2 * bb.ravel() + 0.5], axis=1)
+            dst = centres[b0:b1, a0:a1].reshape(-1, 2)
+            hom, _ = cv2.findHomography(src, dst, 0)
+            if hom is None:
+                return None
+            pts = cv2.perspectiveTransform((unit + np.array([2.0 * a, 2.0 * b]))[None], hom)[0]
+            corners[2 * b : 2 * b + 2, 2 * a : 2 * a + 2] = pts.reshape(2, 2, 2)
     return corners
 
 
@@ -227,9 +292,19 @@ def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool 
     return model, jac
 
 
-def _fit(params: np.ndarray, xy: np.ndarray, values: np.ndarray, hole: np.ndarray) -> np.ndarray:
-    """Levenberg–Marquardt on every hole at once (holes are independent 11-parameter fits)."""
+def _fit(
+    params: np.ndarray,
+    xy: np.ndarray,
+    values: np.ndarray,
+    hole: np.ndarray,
+    free: np.ndarray = _ALL_FREE,
+) -> np.ndarray:
+    """Levenberg–Marquardt on every hole at once (holes are independent 11-parameter fits).
+
+    ``free`` : (11,) bool, the parameters fitted (the others keep their value in ``params``).
+    """
     k_holes = len(params)
+    fi = np.nonzero(free)[0]
     starts = np.r_[0, np.cumsum(np.bincount(hole, minlength=k_holes))[:-1]]
 
     def per_hole(x: np.ndarray) -> np.ndarray:
@@ -240,12 +315,14 @@ def _fit(params: np.ndarray, xy: np.ndarray, values: np.ndarray, hole: np.ndarra
     lam = np.full(k_holes, 1e-3)
     for _ in range(_LM_ITERATIONS):
         model, jac = _model(params, xy, hole, jacobian=True)
+        jac = jac[:, fi]
         r = model - values
         jtj = per_hole(jac[:, :, None] * jac[:, None, :])
         jtr = per_hole(jac * r[:, None])
         diag = np.einsum("kii->ki", jtj)
-        damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(11)
-        step = -np.linalg.solve(damped, jtr[..., None])[..., 0]
+        damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(len(fi))
+        step = np.zeros_like(params)
+        step[:, fi] = -np.linalg.solve(damped, jtr[..., None])[..., 0]
         trial = params + step
         new_cost = per_hole((_model(trial, xy, hole) - values) ** 2)
         better = new_cost < cost
@@ -283,7 +360,12 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
     theta, c = _lines_from_quads(quads - centres[:, None, :])
     levels = np.array([np.percentile(w[1], [10, 90]) for w in windows])
     start = np.c_[theta, c, levels, np.full(len(quads), np.log(0.8))]
-    fitted = _fit(start, xy, values, hole)
+    # the blur is the lens's, the same for every hole of the board; fitted per hole, it
+    # trades off against the hole's size on 3-px holes, so the sides are fitted again with
+    # the median blur (the first pass's bad fits do not move the median)
+    first = _fit(start, xy, values, hole)
+    start[:, 10] = np.median(first[:, 10])
+    fitted = _fit(start, xy, values, hole, _SECOND_FREE)
     refined = _corners_from_lines(fitted[:, :4], fitted[:, 4:8]) + centres[:, None, :]
     if not np.all(np.isfinite(refined)) or np.abs(refined - quads).max() > _MAX_CORNER_SHIFT_PX:
         return None
@@ -317,7 +399,11 @@ def find_mask_corners(
     holes = _order_holes(_candidates(u8, regions), board)
     if holes is None:
         return None
-    corners = _assign_corners(holes, board)
+    if board.cols > 1 and board.rows > 1:
+        centres = np.array([q.mean(axis=0) for q in holes]).reshape(board.rows, board.cols, 2)
+        corners = _corners_from_centres(centres)
+    else:  # one row or column of holes: no local homography, the hulls' vertices
+        corners = _assign_corners(holes, board)
     if corners is None:
         return None
     refined = refine_hole_corners(image, corners)
