@@ -10,11 +10,14 @@ confused by clutter; when more than :func:`max_candidates` remain (a textured sc
 board in front of it), only the separate crowds of plausible size are searched
 (:func:`candidate_groups`): the grid finder's cost grows with the square of the candidates
 and it does not find a board among that much clutter anyway. The searched blobs are
-recentred on their own dark blob first (:func:`recentre_blobs`): the blob detector's centre of
-a small circle crowded by its neighbours is pulled towards them. When the blob detector fails,
-the frame is binarised with
-``cv2.adaptiveThreshold`` (local contrast of a heated board) and the blobs are searched
-again. A grid that continues beyond the spec's size is rejected
+recentred on their own dark blob first (:func:`recentre_blobs`) — the blob detector pulls
+the centre of a small circle crowded by its neighbours towards them — and the circles it
+missed altogether are added (:func:`missed_blobs`; both happen to the small, crowded,
+foreshortened circles of a board oblique at the edge of a wide lens). When the grid finder
+fails on them (strong perspective and distortion, a few clutter blobs next to the board),
+the candidates' lattice is walked instead (:func:`walk_lattice`). When the blob detector
+fails, the frame is binarised with ``cv2.adaptiveThreshold`` (local contrast of a heated
+board) and the blobs are searched again. A grid that continues beyond the spec's size is rejected
 (:func:`~thermokit.calib._validate.lattice_continues`).
 
 Sub-pixel centres (:func:`refine_centres`) come from the original 16-bit / °C frame:
@@ -24,6 +27,9 @@ the blob detector's centres, whichever is locally more consistent with the board
 """
 
 from __future__ import annotations
+
+from collections.abc import Sequence
+from functools import lru_cache
 
 import cv2
 import numpy as np
@@ -49,7 +55,18 @@ _RECENTRE_ITERATIONS = 4
 _RECENTRE_NN = 0.5  # window radius, × the distance to the nearest other blob
 _RECENTRE_MIN_PX = 1.2
 _RECENTRE_MAX_PX = 8.0
-_DUPLICATE_NN = 0.3  # two blobs recentred closer than this × their spacing are one circle
+_DUPLICATE_NN = 0.3  # two blobs recentred closer than this × their scale are one circle
+#: A dark peak the blob detector missed is added when it lies between these multiples of the
+#: nearest blob's scale (:func:`_lattice_scale`) from it and has this fraction of the blobs'
+#: median contrast.
+_MISSED_NN = (0.5, 1.5)
+_MISSED_CONTRAST = 0.5
+_RING_NN = (0.45, 0.75)  # background ring for a peak's contrast, × the median scale
+#: A crowd a few circles short of the board is still searched (the missed ones are added).
+_MISSING_ALLOWED = 0.1
+_WALK_NEIGHBOURS = 10
+_WALK_TOLERANCE = 0.35  # × the lattice step: how far a neighbour may be from its prediction
+_WALK_SEEDS = 4
 
 
 def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv2.Feature2D:
@@ -98,7 +115,9 @@ def max_candidates(n_points: int) -> int:
     return _MAX_CANDIDATES_FACTOR * n_points + _MAX_CANDIDATES_EXTRA
 
 
-def candidate_groups(points: np.ndarray, radius_px: np.ndarray, n_points: int) -> list[np.ndarray]:
+def candidate_groups(
+    points: np.ndarray, radius_px: np.ndarray, n_points: int, *, min_points: int | None = None
+) -> list[np.ndarray]:
     """The candidate sets a grid search should look at.
 
     All candidates when there are at most :func:`max_candidates`; otherwise each crowd —
@@ -112,6 +131,8 @@ def candidate_groups(points: np.ndarray, radius_px: np.ndarray, n_points: int) -
     points : (M, 2) float64 candidate centres, pixels.
     radius_px : (M,) float64 linking radius of each candidate, pixels.
     n_points : points on the board.
+    min_points : smallest crowd worth searching (default ``n_points``; fewer when the
+        circles the blob detector missed will be added, :func:`missed_blobs`).
 
     Returns
     -------
@@ -119,7 +140,8 @@ def candidate_groups(points: np.ndarray, radius_px: np.ndarray, n_points: int) -
     """
     m = len(points)
     cap = max_candidates(n_points)
-    if m < n_points:
+    least = n_points if min_points is None else min_points
+    if m < least:
         return []
     if m <= cap:
         return [np.arange(m)]
@@ -129,7 +151,7 @@ def candidate_groups(points: np.ndarray, radius_px: np.ndarray, n_points: int) -
     graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(m, m))
     _, label = connected_components(graph, directed=False)
     sizes = np.bincount(label)
-    keep = [k for k in np.argsort(-sizes, kind="stable") if n_points <= sizes[k] <= cap]
+    keep = [k for k in np.argsort(-sizes, kind="stable") if least <= sizes[k] <= cap]
     return [np.nonzero(label == k)[0] for k in keep]
 
 
@@ -173,6 +195,126 @@ def grid_from_candidates(
                 continue
             if found and grid is not None and len(grid) == n:
                 return grid.reshape(-1, 2).astype(np.float64)
+    return None
+
+
+@lru_cache(maxsize=16)
+def _board_lattice(board: BoardSpec) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    """The board's points in integer pitch units (N, 2), and every (2, 2) integer matrix
+    whose columns are two shortest-step vectors forming a basis of the board's lattice."""
+    grid = np.rint(board.object_points()[:, :2] / board.pitch_m).astype(int)
+    if board.kind == "acircles":  # points (x, y) with x + y even: steps (±1, ±1), (±2, 0)…
+        steps, det = [(1, 1), (1, -1), (-1, 1), (-1, -1), (2, 0), (-2, 0), (0, 2), (0, -2)], 2
+    else:
+        steps, det = [(1, 0), (-1, 0), (0, 1), (0, -1), (1, 1), (1, -1), (-1, 1), (-1, -1)], 1
+    bases = tuple(
+        np.array([a, b]).T for a in steps for b in steps if abs(a[0] * b[1] - a[1] * b[0]) == det
+    )
+    return grid, bases
+
+
+def _walk(points: np.ndarray, seed: int, knn: np.ndarray) -> dict[tuple[int, int], int]:
+    """Label candidates with integer lattice coordinates, walking out from ``seed``.
+
+    The lattice steps at the seed are its two shortest neighbour offsets that are not
+    parallel (Lagrange–Gauss reduced); each further point is the candidate nearest to its
+    prediction — linear extrapolation from the two previous points along the step when they
+    are known, else the parent's step — within :data:`_WALK_TOLERANCE` × the step. The steps
+    are carried along, so perspective and lens distortion may change them slowly.
+    """
+    offsets = points[knn[seed, 1:]] - points[seed]
+    lengths = np.linalg.norm(offsets, axis=1)
+    e1 = offsets[0]
+    cos = np.abs(offsets @ e1) / np.maximum(lengths * lengths[0], 1e-12)
+    other = np.nonzero(cos < 0.8)[0]
+    if len(other) == 0:
+        return {}
+    e2 = offsets[other[0]]
+    for _ in range(4):  # Lagrange–Gauss reduction: the two shortest independent steps
+        if e2 @ e2 < e1 @ e1:
+            e1, e2 = e2, e1
+        k = np.rint((e1 @ e2) / (e1 @ e1))
+        if k == 0:
+            break
+        e2 = e2 - k * e1
+    label: dict[tuple[int, int], int] = {(0, 0): seed}
+    taken = {seed: (0, 0)}
+    steps = {seed: (e1, e2)}
+    queue = [seed]
+    while queue:
+        i = queue.pop(0)
+        a, b = taken[i]
+        for da, db in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            target = (a + da, b + db)
+            if target in label:
+                continue
+            back = label.get((a - da, b - db))
+            axis = 0 if da else 1
+            step = steps[i][axis] * (da + db)
+            if back is not None:
+                step = points[i] - points[back]
+            pred = points[i] + step
+            near = knn[i, 1:]
+            dist = np.linalg.norm(points[near] - pred, axis=1)
+            j = int(near[np.argmin(dist)])
+            if dist.min() > _WALK_TOLERANCE * np.linalg.norm(step) or j in taken:
+                continue
+            label[target] = j
+            taken[j] = target
+            new = list(steps[i])
+            new[axis] = (points[j] - points[i]) * (da + db)
+            steps[j] = (new[0], new[1])
+            queue.append(j)
+    return label
+
+
+def walk_lattice(points: np.ndarray, board: BoardSpec) -> np.ndarray | None:
+    """Order candidate points into the board's grid by walking their lattice.
+
+    The fallback when ``cv2.findCirclesGrid`` fails: under strong perspective and lens
+    distortion (a board oblique at the edge of a wide lens) its ordering breaks, and so it
+    does with a few clutter candidates next to the board. From a few seeds near the middle
+    of the candidates the lattice is walked (:func:`_walk`); the labelled points are then
+    matched with the board's point lattice under every basis of shortest steps and every
+    translation; the first placement that covers every board point wins.
+
+    Parameters
+    ----------
+    points : (M, 2) float64 candidate centres, pixels (clutter allowed).
+    board : an ``acircles`` or ``circles`` board.
+
+    Returns
+    -------
+    (N, 2) float64 in the board's point order (up to a board symmetry), or None.
+    """
+    n = board.n_points
+    if len(points) < n:
+        return None
+    grid, bases = _board_lattice(board)
+    k = min(_WALK_NEIGHBOURS + 1, len(points))
+    knn = cKDTree(points).query(points, k=k)[1]
+    centre = np.median(points, axis=0)
+    seeds = np.argsort(np.linalg.norm(points - centre, axis=1))[:_WALK_SEEDS]
+    for seed in seeds:
+        label = _walk(points, int(seed), knn)
+        if len(label) < n:
+            continue
+        coords = np.array(list(label.keys()))
+        index = np.array(list(label.values()))
+        for basis in bases:
+            mapped = coords @ basis.T  # board lattice coordinates, up to a translation
+            span = 4 * (int(np.abs(mapped).max()) + int(np.abs(grid).max())) + 3  # unique keys
+            keys = mapped[:, 0] * span + mapped[:, 1]
+            lookup = dict(zip(keys.tolist(), index.tolist(), strict=True))
+            # translations that put board point 0 on a labelled point
+            shifts = mapped - grid[0]
+            board_keys = (grid[None, :, 0] + shifts[:, None, 0]) * span + (
+                grid[None, :, 1] + shifts[:, None, 1]
+            )
+            full = np.isin(board_keys, keys).all(axis=1)
+            if full.any():
+                row = board_keys[np.argmax(full)]
+                return points[[lookup[int(q)] for q in row]].astype(np.float64)
     return None
 
 
@@ -241,17 +383,31 @@ def recentre_blobs(u8: np.ndarray, points: np.ndarray) -> np.ndarray:
         return points.copy()
     nn = cKDTree(points).query(points, k=2)[0][:, 1]
     radius = np.clip(_RECENTRE_NN * nn, _RECENTRE_MIN_PX, _RECENTRE_MAX_PX)
+    pad = int(np.ceil(_RECENTRE_MAX_PX)) + 3
+    dark = np.pad(255.0 - u8.astype(np.float64), pad, constant_values=np.nan)
+    out = points.copy()
+    for lo, hi in ((0.0, 2.0), (2.0, 4.0), (4.0, np.inf)):  # windows of similar size at once
+        sel = (radius > lo) & (radius <= hi)
+        if sel.any():
+            out[sel] = _mean_shift(dark, pad, points[sel], radius[sel])
+    return out
+
+
+def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """:func:`recentre_blobs` for blobs with windows of similar size (``dark`` padded by
+    ``pad`` NaN pixels)."""
+    m = len(points)
     half = int(np.ceil(radius.max())) + 2
-    dark = np.pad(255.0 - u8.astype(np.float64), half, constant_values=np.nan)
     offs = np.arange(-half, half + 1)
     dy, dx = (a.ravel() for a in np.meshgrid(offs, offs, indexing="ij"))
     out = points.copy()
     bg = np.zeros(m)
+    valid = np.zeros(m, dtype=bool)
     for it in range(_RECENTRE_ITERATIONS):
         base = np.rint(out).astype(int)
         xx = base[:, :1] + dx[None]  # (M, P) pixel coordinates
         yy = base[:, 1:] + dy[None]
-        values = dark[yy + half, xx + half]
+        values = dark[yy + pad, xx + pad]
         d = np.hypot(xx - out[:, :1], yy - out[:, 1:])
         disk = (d <= radius[:, None]) & np.isfinite(values)
         if it == 0:  # the local background: median over a ring around the window
@@ -272,18 +428,135 @@ def recentre_blobs(u8: np.ndarray, points: np.ndarray) -> np.ndarray:
     return out
 
 
+def _ring_contrast(dark: np.ndarray, rc: np.ndarray, r_in: float, r_out: float) -> np.ndarray:
+    """(M,) float64 ``dark`` at integer pixels ``rc`` (M, 2) (row, col) minus the upper
+    quartile of ``dark`` over the ring ``r_in`` … ``r_out`` around them (pixels outside the
+    image ignored): high for a blob, low for a point on the edge of a larger dark region."""
+    h, w = dark.shape
+    half = int(np.ceil(r_out))
+    offs = np.arange(-half, half + 1)
+    dy, dx = (a.ravel() for a in np.meshgrid(offs, offs, indexing="ij"))
+    r = np.hypot(dy, dx)
+    sel = (r >= r_in) & (r <= r_out)
+    yy, xx = rc[:, :1] + dy[sel][None], rc[:, 1:] + dx[sel][None]
+    inside = (yy >= 0) & (yy < h) & (xx >= 0) & (xx < w)
+    ring = np.where(inside, dark[np.clip(yy, 0, h - 1), np.clip(xx, 0, w - 1)], np.inf)
+    n = inside.sum(axis=1)
+    bg = np.sort(ring, axis=1)[np.arange(len(rc)), (3 * np.maximum(n - 1, 0)) // 4]
+    return np.where(n >= 3, dark[rc[:, 0], rc[:, 1]] - bg, 0.0)
+
+
+def missed_blobs(u8: np.ndarray, points: np.ndarray, spacing: np.ndarray) -> np.ndarray:
+    """Dark peaks among crowded blobs that the blob detector did not report.
+
+    ``cv2.SimpleBlobDetector`` groups a blob's contours over the thresholds by distance; a
+    small circle next to one whose contour has merged with it at the higher thresholds is
+    taken for part of that blob and disappears. Its pixel is still a local darkness peak:
+    every 3×3 peak within :data:`_MISSED_NN` × the nearest blob's scale of a blob, with at
+    least :data:`_MISSED_CONTRAST` × the blobs' median contrast against a ring around it
+    (:data:`_RING_NN`, the board between the circles; :func:`_ring_contrast`), is returned —
+    unless it is nearer the image border than the ring (a circle cut by the border).
+
+    Parameters
+    ----------
+    u8 : (H, W) uint8, blobs dark; points : (M, 2) float64 blob centres (recentred), pixels;
+    spacing : (M,) float64 each blob's scale (:func:`_lattice_scale`), pixels.
+
+    Returns
+    -------
+    (K, 2) float64 pixel centres of the peaks (to be recentred, :func:`recentre_blobs`).
+    """
+    h, w = u8.shape
+    dark = 255.0 - u8.astype(np.float64)
+    s = float(np.median(spacing))
+    r_in, r_out = _RING_NN[0] * s, max(_RING_NN[1] * s, _RING_NN[0] * s + 1.0)
+    peak = dark >= cv2.dilate(dark, np.ones((3, 3), np.uint8))
+    border = int(np.ceil(r_in))  # a peak nearer the border may be a circle cut by it
+    peak[:border] = peak[h - border :] = False
+    peak[:, :border] = peak[:, w - border :] = False
+    rows, cols = np.nonzero(peak)
+    if len(rows) == 0:
+        return np.zeros((0, 2))
+    xy = np.stack([cols, rows], axis=1).astype(np.float64)
+    d, j = cKDTree(points).query(xy)
+    near = (d > _MISSED_NN[0] * spacing[j]) & (d < _MISSED_NN[1] * spacing[j])
+    if not near.any():
+        return np.zeros((0, 2))
+    own = np.clip(np.rint(points[:, ::-1]).astype(int), 0, [h - 1, w - 1])
+    ref = float(np.median(_ring_contrast(dark, own, r_in, r_out)))
+    rc = np.stack([rows[near], cols[near]], axis=1)
+    contrast = _ring_contrast(dark, rc, r_in, r_out)
+    return xy[near][contrast >= _MISSED_CONTRAST * max(ref, 1.0)]
+
+
+def _lattice_scale(points: np.ndarray) -> np.ndarray:
+    """(M,) float64 distance of each point to its third nearest other point, pixels: 1 … 1.4
+    lattice steps for every point of a grid, corners included, and not fooled by a blob
+    reported twice."""
+    k = min(3, len(points) - 1)
+    return cKDTree(points).query(points, k=k + 1)[0][:, k]
+
+
 def _unique(points: np.ndarray, spacing: np.ndarray) -> np.ndarray:
-    """(M,) bool: not a duplicate of an earlier point (closer than :data:`_DUPLICATE_NN` ×
-    ``spacing``)."""
-    keep = np.ones(len(points), dtype=bool)
-    for i, j in sorted(cKDTree(points).query_pairs(float(_DUPLICATE_NN * spacing.max()))):
-        if (
-            keep[i]
-            and keep[j]
-            and np.linalg.norm(points[i] - points[j]) < _DUPLICATE_NN * min(spacing[i], spacing[j])
-        ):
-            keep[j] = False
+    """(M,) bool: the first of each cluster of points chained closer than
+    :data:`_DUPLICATE_NN` × ``spacing`` (one circle found twice)."""
+    pairs = cKDTree(points).query_pairs(float(_DUPLICATE_NN * spacing.max()), output_type="ndarray")
+    d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
+    close = d < _DUPLICATE_NN * np.minimum(spacing[pairs[:, 0]], spacing[pairs[:, 1]])
+    m = len(points)
+    graph = coo_matrix((np.ones(int(close.sum())), tuple(pairs[close].T)), shape=(m, m))
+    label = connected_components(graph, directed=False)[1]
+    keep = np.zeros(m, dtype=bool)
+    keep[np.unique(label, return_index=True)[1]] = True
     return keep
+
+
+def _fewest_blobs(n_points: int) -> int:
+    """Fewest blobs worth a search for a board of ``n_points`` (some may have been missed)."""
+    return n_points - int(_MISSING_ALLOWED * n_points)
+
+
+def search_candidates(
+    smooth: np.ndarray, keypoints: Sequence[cv2.KeyPoint], n_points: int
+) -> tuple[np.ndarray, np.ndarray] | None:
+    """The blobs worth a grid search, recentred, with the circles the detector missed.
+
+    Crowded blobs (:func:`crowded_candidates`) in crowds of searchable size
+    (:func:`candidate_groups`), recentred (:func:`recentre_blobs`), plus the dark peaks
+    among them the blob detector missed (:func:`missed_blobs`), without duplicates.
+
+    Parameters
+    ----------
+    smooth : (H, W) uint8, blobs dark (the blob detector's grey image).
+    keypoints : the blob detector's keypoints.
+    n_points : points on the board.
+
+    Returns
+    -------
+    ((M, 2) float64 centres, (M,) float64 blob diameters), pixels, or None (nothing to
+    search).
+    """
+    pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
+    sizes = np.array([k.size for k in keypoints], dtype=np.float64)
+    crowded = _crowded(pts, sizes)
+    pts, sizes = pts[crowded], sizes[crowded]
+    groups = candidate_groups(
+        pts, crowd_radius_px(sizes), n_points, min_points=_fewest_blobs(n_points)
+    )
+    if not groups:
+        return None
+    searched = np.unique(np.concatenate(groups))  # recentre only what will be searched
+    pts, sizes = pts[searched], sizes[searched]
+    spacing = _lattice_scale(pts)
+    pts = recentre_blobs(smooth, pts)
+    missed = missed_blobs(smooth, pts, spacing)
+    if len(missed):
+        nearest = cKDTree(pts).query(missed)[1]
+        pts = recentre_blobs(smooth, np.vstack([pts, missed]))
+        sizes = np.r_[sizes, sizes[nearest]]
+        spacing = np.r_[spacing, spacing[nearest]]
+    keep = _unique(pts, spacing)
+    return pts[keep], sizes[keep]
 
 
 def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
@@ -310,24 +583,17 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
         if image is None:
             image = _adaptive(smooth)
         keypoints = blob_detector((w, h), binary=binary).detect(image)
-        if len(keypoints) < board.n_points:
+        if len(keypoints) < _fewest_blobs(board.n_points):
             continue  # too few blobs for the board: nothing to search
-        pts = np.array([k.pt for k in keypoints], dtype=np.float64).reshape(-1, 2)
-        sizes = np.array([k.size for k in keypoints], dtype=np.float64)
-        crowded = _crowded(pts, sizes)
-        pts, sizes = pts[crowded], sizes[crowded]
-        groups = candidate_groups(pts, crowd_radius_px(sizes), board.n_points)
-        if not groups:
+        found = search_candidates(smooth, keypoints, board.n_points)
+        if found is None:
             continue
-        searched = np.unique(np.concatenate(groups))  # recentre only what will be searched
-        pts, sizes = pts[searched], sizes[searched]
-        spacing = cKDTree(pts).query(pts, k=2)[0][:, 1]
-        pts = recentre_blobs(smooth, pts)
-        keep = _unique(pts, spacing)
-        pts, sizes = pts[keep], sizes[keep]
+        pts, sizes = found
         grid = grid_from_candidates(
             pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
         )
+        if grid is None and len(pts) <= max_candidates(board.n_points):
+            grid = walk_lattice(pts, board)
         if grid is not None:
             cols, rows = board.pattern_size
             others = pts[np.linalg.norm(pts[:, None] - grid[None], axis=2).min(axis=1) > 0.5]
