@@ -103,9 +103,17 @@ def test_corners_from_hole_centres_follow_the_perspective(lens: str) -> None:
     assert e.max() <= (1e-4 if lens == "ideal" else 0.25)
 
 
-def test_board_cut_by_the_image_edge_is_not_detected() -> None:
-    """More recall must not turn a partly visible board into a detection."""
-    cam_from_board = _pose((6.0, 120.0), 1.5, -45.0, 0.0)
-    image, uv_true = render_board(CAMERA, BOARD, cam_from_board, np.random.default_rng(2), **LEVELS)
-    assert not CAMERA.in_image(uv_true).all() and CAMERA.in_image(uv_true).mean() > 0.5
+@pytest.mark.parametrize(
+    "view",
+    [
+        ((6.0, 120.0), 1.5, -45.0, 0.0),  # a third of the board outside the image
+        ((40.0, 150.0), 0.8, -30.0, 0.0),  # one corner of one hole outside the image
+    ],
+)
+def test_board_cut_by_the_image_edge_is_not_detected(view) -> None:
+    """More recall must not turn a partly visible board into a detection: a hole the image
+    edge cuts would be fitted to its visible part, its outer corners extrapolated."""
+    image, uv_true = render_board(CAMERA, BOARD, _pose(*view), np.random.default_rng(0), **LEVELS)
+    inside = CAMERA.in_image(uv_true)
+    assert 0.5 < inside.mean() < 1.0
     assert isinstance(find_board(image, BOARD, source="cut"), Rejection)

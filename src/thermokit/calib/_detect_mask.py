@@ -33,6 +33,8 @@ from thermokit.calib._validate import GridRejected, lattice_continues
 _FILL_MIN = 0.8
 _MERGE_FRACTION = 0.35
 _MAX_CORNER_SHIFT_PX = 4.0
+#: corners closer than this to the image's edge (the pixel area's border) are not measured
+_MIN_INSET_PX = 1.0
 _LM_ITERATIONS = 20
 _ALL_FREE = np.ones(11, dtype=bool)
 #: the second pass fits sides and levels; the blur σ is the first pass's median (one lens)
@@ -271,7 +273,8 @@ def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool 
     model : (M,) and, with ``jacobian``, (M, 11) derivatives w.r.t. the hole's parameters.
     """
     theta, c = params[hole, :4], params[hole, 4:8]
-    lo, hi, sigma = params[hole, 8], params[hole, 9], np.exp(params[hole, 10])
+    # a diverging first-pass fit may send log σ far out: keep exp finite
+    lo, hi, sigma = params[hole, 8], params[hole, 9], np.exp(np.clip(params[hole, 10], -20, 20))
     cos, sin = np.cos(theta), np.sin(theta)
     d = cos * xy[:, :1] + sin * xy[:, 1:2] - c  # (M, 4)
     z = d / sigma[:, None]
@@ -345,7 +348,8 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
     Returns
     -------
     (2·rows, 2·cols, 2) float64 refined corners, or None when a fit does not converge to a
-    plausible hole (a corner moving more than :data:`_MAX_CORNER_SHIFT_PX`).
+    plausible hole (a corner moving more than :data:`_MAX_CORNER_SHIFT_PX`) or a corner
+    lies within :data:`_MIN_INSET_PX` of the image's edge (a hole the edge cuts).
     """
     img = np.asarray(image, dtype=np.float64)
     slots = ((0, 0), (0, 1), (1, 1), (1, 0))
@@ -368,6 +372,12 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
     fitted = _fit(start, xy, values, hole, _SECOND_FREE)
     refined = _corners_from_lines(fitted[:, :4], fitted[:, 4:8]) + centres[:, None, :]
     if not np.all(np.isfinite(refined)) or np.abs(refined - quads).max() > _MAX_CORNER_SHIFT_PX:
+        return None
+    # a hole cut by the image border is fitted to its visible part: its outer corners are
+    # extrapolated (seen: 2.4 px off), so every corner's blurred edges must be in the image
+    h, w = img.shape
+    inner = np.array([w, h]) - 0.5 - _MIN_INSET_PX
+    if refined.min() < _MIN_INSET_PX - 0.5 or np.any(refined > inner):
         return None
     out = np.empty_like(corners)
     for k, quad in enumerate(refined):
