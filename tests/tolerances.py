@@ -80,6 +80,9 @@ VEHICLE_MASK_ROW_PX = 1.0  # vehicle mask boundary vs the bonnet edge computed b
 DETECT_CIRCLES_RMS_PX = 0.15  # acircles / circles centres (measured 0.08–0.09)
 DETECT_CHESS_RMS_PX = 0.1  # checkerboard corners (measured 0.05)
 DETECT_MASK_RMS_PX = 0.12  # mask hole corners (measured 0.06–0.07)
+# small oblique mask boards at the image edge (3-px holes: measured 0.10–0.14, whichever detector
+# version finds them; 4-px holes 0.07–0.08): limited by the hole size, not the noise
+DETECT_MASK_EDGE_RMS_PX = 0.16
 DETECT_MAX_PX = 0.8  # worst single point of any kind (measured 0.66)
 VALIDATION_SCORE_MAX = 1.0  # a correct detection passes: local score ≤ 1 (exact points ≤ 0.5)
 # exact projected board points + 0.1 px noise, 20 views, PanoTherm lens

@@ -11,7 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from tests.calib._drawn import render_board
-from tests.tolerances import DETECT_MAX_PX
+from tests.tolerances import DETECT_MASK_EDGE_RMS_PX, DETECT_MAX_PX
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection, Rejection, board_symmetries, find_board
 from thermokit.calib._detect_mask import _candidates, _corners_from_centres
@@ -22,11 +22,6 @@ from thermokit.sim import panotherm_camera
 
 CAMERA = panotherm_camera()
 BOARD = BoardSpec.parse("mask:6x4:40mm")
-#: RMS of the corners of 3-px holes (measured 0.10–0.14 px on these views, whichever
-#: detector version finds them; 4-px holes 0.07–0.08, 8-px holes 0.03–0.04). The model fit
-#: is limited by the hole's size here, not by the noise: DETECT_MASK_RMS_PX (0.12) is
-#: measured on 6–10 px holes.
-EDGE_RMS_PX = 0.16
 #: (pixel of the board centre's ray, distance m, yaw, roll °): boards 35–45 px wide at the
 #: left and right image edges, turned 45–60° away from the camera
 #: grey levels as on the simulated calibration recordings: holes show a warm wall, the plate
@@ -72,7 +67,7 @@ def test_small_oblique_board_at_the_image_edge_is_detected_accurately(view) -> N
     assert isinstance(det, BoardDetection), det.reason
     assert det.scores.problem() is None
     e = _errors(det, uv_true)
-    assert np.sqrt(np.mean(e**2)) <= EDGE_RMS_PX
+    assert np.sqrt(np.mean(e**2)) <= DETECT_MASK_EDGE_RMS_PX
     assert e.max() <= DETECT_MAX_PX
 
 
