@@ -470,13 +470,19 @@ def missed_blobs(u8: np.ndarray, points: np.ndarray, spacing: np.ndarray) -> np.
     dark = 255.0 - u8.astype(np.float64)
     s = float(np.median(spacing))
     r_in, r_out = _RING_NN[0] * s, max(_RING_NN[1] * s, _RING_NN[0] * s + 1.0)
-    peak = dark >= cv2.dilate(dark, np.ones((3, 3), np.uint8))
     border = int(np.ceil(r_in))  # a peak nearer the border may be a circle cut by it
-    peak[:border] = peak[h - border :] = False
-    peak[:, :border] = peak[:, w - border :] = False
+    reach = _MISSED_NN[1] * float(spacing.max()) + 1.0  # only around the blobs
+    x0, y0 = (max(int(v), border) for v in np.floor(points.min(axis=0) - reach))
+    x1, y1 = np.ceil(points.max(axis=0) + reach).astype(int) + 1
+    x1, y1 = min(int(x1), w - border), min(int(y1), h - border)
+    if x1 <= x0 or y1 <= y0:
+        return np.zeros((0, 2))
+    box = dark[y0 - 1 : y1 + 1, x0 - 1 : x1 + 1]  # with a 1-px margin for the 3×3 peaks
+    peak = (box >= cv2.dilate(box, np.ones((3, 3), np.uint8)))[1:-1, 1:-1]
     rows, cols = np.nonzero(peak)
     if len(rows) == 0:
         return np.zeros((0, 2))
+    rows, cols = rows + y0, cols + x0
     xy = np.stack([cols, rows], axis=1).astype(np.float64)
     d, j = cKDTree(points).query(xy)
     near = (d > _MISSED_NN[0] * spacing[j]) & (d < _MISSED_NN[1] * spacing[j])
@@ -552,7 +558,7 @@ def search_candidates(
     missed = missed_blobs(smooth, pts, spacing)
     if len(missed):
         nearest = cKDTree(pts).query(missed)[1]
-        pts = recentre_blobs(smooth, np.vstack([pts, missed]))
+        pts = recentre_blobs(smooth, np.vstack([pts, missed]))  # the windows change too
         sizes = np.r_[sizes, sizes[nearest]]
         spacing = np.r_[spacing, spacing[nearest]]
     keep = _unique(pts, spacing)

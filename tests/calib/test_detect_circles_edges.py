@@ -1,0 +1,131 @@
+"""Circle grids oblique at the edge of the PanoTherm lens (the views two rig cameras share).
+
+There the board's circles are 2–4 px apart, foreshortened and compressed by the lens
+distortion: the blob detector pulls the centres of crowded circles towards their neighbours
+or misses a circle altogether, and ``cv2.findCirclesGrid`` cannot order a strongly skewed
+grid. Frames are drawn with tests/calib/_drawn.py (ray-cast through the true lens).
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from tests.calib._drawn import render_board
+from tests.tolerances import DETECT_CIRCLES_RMS_PX, DETECT_MAX_PX
+from thermokit.boards import BoardSpec
+from thermokit.calib import BoardDetection, board_symmetries, detect_board, validate_detection
+from thermokit.calib._detect_circles import (
+    grid_from_candidates,
+    missed_blobs,
+    recentre_blobs,
+    walk_lattice,
+)
+from thermokit.calib._orient import canonical_order
+from thermokit.geometry import apply_transform, transform_from
+from thermokit.sim import panotherm_camera
+
+CAMERA = panotherm_camera()
+
+
+def _pose(board: BoardSpec, uv: tuple[float, float], distance_m: float, yaw_deg: float,
+          pitch_deg: float = 0.0) -> np.ndarray:  # fmt: skip
+    """``cam_from_board``: the board centre on the ray of pixel ``uv``, turned about its
+    y axis by ``yaw_deg`` (and its x axis by ``pitch_deg``)."""
+    ray = CAMERA.unproject(np.array([uv], dtype=np.float64))[0]
+    rot = Rotation.from_euler("xyz", [pitch_deg, yaw_deg, 0.0], degrees=True).as_matrix()
+    return transform_from(rot, ray * distance_m - rot @ board.center_m)
+
+
+def _rms_vs_truth(board: BoardSpec, uv: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
+    """RMS and largest error of a detection against the true points (any board symmetry)."""
+    errors = [np.linalg.norm(uv[perm] - truth, axis=1) for perm in board_symmetries(board)]
+    best = min(errors, key=lambda e: float(np.mean(e**2)))
+    return float(np.sqrt(np.mean(best**2))), float(best.max())
+
+
+# Boards 2–3 m away near the left / right image edge, turned 20–40° (circles 2.9–3.6 px
+# apart): the detector before the blob recentring and the lattice walk found none of them.
+EDGE_VIEWS = [
+    ("acircles:4x11:30mm", (292.0, 120.0), 2.0, 20.0),
+    ("acircles:4x11:30mm", (292.0, 120.0), 2.0, 40.0),
+    ("circles:5x6:50mm", (28.0, 200.0), 2.5, -20.0),
+    ("circles:5x6:50mm", (28.0, 200.0), 2.5, -40.0),
+]
+
+
+@pytest.mark.parametrize(("spec", "uv", "distance_m", "yaw_deg"), EDGE_VIEWS)
+def test_oblique_board_at_the_image_edge_is_found_accurately(
+    spec: str, uv: tuple[float, float], distance_m: float, yaw_deg: float
+) -> None:
+    board = BoardSpec.parse(spec)
+    image, truth = render_board(
+        CAMERA, board, _pose(board, uv, distance_m, yaw_deg), np.random.default_rng(3)
+    )
+    assert CAMERA.in_image(truth, 2.0).all()
+    det = detect_board(image, board, source="edge")
+    assert isinstance(det, BoardDetection)
+    assert validate_detection(board, det.image_points).problem() is None
+    rms, worst = _rms_vs_truth(board, det.image_points, truth)
+    assert rms <= DETECT_CIRCLES_RMS_PX
+    assert worst <= DETECT_MAX_PX
+
+
+def _spots(shape: tuple[int, int], centres: np.ndarray, sigma_px: float = 0.8) -> np.ndarray:
+    """(H, W) uint8: dark Gaussian spots on a grey background."""
+    yy, xx = np.mgrid[: shape[0], : shape[1]].astype(np.float64)
+    dark = np.zeros(shape)
+    for cx, cy in centres:
+        dark += np.exp(-0.5 * ((xx - cx) ** 2 + (yy - cy) ** 2) / sigma_px**2)
+    return np.clip(200.0 - 180.0 * dark, 0, 255).astype(np.uint8)
+
+
+def _spot_grid(step_px: float = 3.2) -> np.ndarray:
+    gx, gy = np.meshgrid(np.arange(6) * step_px + 10.3, np.arange(5) * step_px + 8.7)
+    return np.stack([gx.ravel(), gy.ravel()], axis=1)
+
+
+def test_recentring_undoes_the_pull_towards_a_neighbour() -> None:
+    """A centre 1.2 px off towards its neighbour (what the blob detector reports for a small
+    crowded circle) goes back onto its own spot; the others stay where they are."""
+    centres = _spot_grid()
+    u8 = _spots((40, 40), centres)
+    start = centres.copy()
+    start[7] += [1.2, 0.0]
+    moved = recentre_blobs(u8, start)
+    assert np.linalg.norm(moved[7] - centres[7]) < 0.1
+    assert np.abs(moved - centres).max() < 0.15  # 8-bit spots, one-sided rings at the edge
+
+
+def test_a_missed_circle_is_added_but_not_one_cut_by_the_border() -> None:
+    centres = _spot_grid()
+    u8 = _spots((40, 40), np.vstack([centres, [[0.2, 30.0]]]))  # + a spot cut by the border
+    seen = np.delete(centres, 14, axis=0)
+    # what the caller passes: each blob's distance to its third nearest blob
+    d = np.sort(np.linalg.norm(seen[:, None] - seen[None], axis=2), axis=1)[:, 3]
+    found = missed_blobs(u8, seen, d)
+    assert len(found) == 1
+    assert np.linalg.norm(recentre_blobs(u8, np.vstack([seen, found]))[-1] - centres[14]) < 0.1
+    assert missed_blobs(u8, centres, np.full(len(centres), 3.2)).shape == (0, 2)
+
+
+def test_the_lattice_walk_orders_a_grid_the_opencv_finder_cannot() -> None:
+    """An asymmetric grid seen steeply from the side near the image corner (perspective and
+    lens distortion together), with clutter next to it."""
+    board = BoardSpec.parse("acircles:4x11:30mm")
+    pose = _pose(board, (260.0, 60.0), 0.7, -50.0, pitch_deg=50.0)
+    truth = CAMERA.project(apply_transform(pose, board.object_points()))
+    rng = np.random.default_rng(1)
+    lo, hi = truth.min(axis=0), truth.max(axis=0)
+    clutter = rng.uniform(lo - 15, hi + 15, (40, 2))
+    spacing = np.sort(np.linalg.norm(truth[:, None] - truth[None], axis=2), axis=1)[:, 1]
+    far = np.linalg.norm(clutter[:, None] - truth[None], axis=2).min(axis=1) > spacing.mean()
+    points = np.vstack([truth, clutter[far][:5]])
+    assert grid_from_candidates(truth, board.pattern_size, cv2.CALIB_CB_ASYMMETRIC_GRID) is None
+    grid = walk_lattice(points, board)
+    assert grid is not None
+    np.testing.assert_allclose(canonical_order(board, grid), canonical_order(board, truth))
+    # a random scatter is not a board
+    assert walk_lattice(rng.uniform(0, 100, (60, 2)), board) is None
