@@ -24,6 +24,7 @@ from thermokit.calib import (
     IntrinsicsResult,
     calibrate_detections,
     calibrate_intrinsics,
+    intrinsics_information,
     projection_uncertainty_px,
     reprojection_difference_px,
     uncertainty_grid,
@@ -293,3 +294,23 @@ def test_projection_uncertainty_needs_a_covariance(radtan: IntrinsicsResult) -> 
         projection_uncertainty_px(replace(radtan, covariance=None), np.zeros((1, 2)))
     with pytest.raises(InvalidInputError, match="uv"):
         projection_uncertainty_px(radtan, np.zeros((3, 3)))
+
+
+def test_intrinsics_information_per_view() -> None:
+    """All views: the inverse of the calibration's covariance. Some views left out: the
+    information of a calibration on the others alone (to the linearisation, a few %)."""
+    views = _views(PANOTHERM, 20, seed=8)
+    full = calibrate_detections(views, "radtan5")
+    assert full.covariance is not None and len(full.views) == 20
+    info = intrinsics_information(full)
+    inverse = np.linalg.inv(full.covariance)
+    assert np.abs(info - inverse).max() <= 1e-8 * np.abs(inverse).max()
+    rest = calibrate_detections(views[8:], "radtan5")
+    assert rest.covariance is not None
+    sigma_left_out = np.sqrt(np.diag(np.linalg.inv(intrinsics_information(full, range(8)))))
+    sigma_rest = np.sqrt(np.diag(rest.covariance))
+    np.testing.assert_allclose(sigma_left_out, sigma_rest, rtol=0.1)
+    assert np.all(sigma_left_out > 1.1 * np.sqrt(np.diag(full.covariance)))
+    plain = calibrate_detections(views, "radtan5", weighted=False)
+    with pytest.raises(InvalidInputError, match="no per-view noise levels"):
+        intrinsics_information(plain)

@@ -283,3 +283,61 @@ def test_cameras_of_an_instant_agree_on_a_symmetric_board(per_pair: int) -> None
         est, true = result.rig.cam_from_cam("cam0", c), truth.cam_from_cam("cam0", c)
         assert np.rad2deg(rotation_angle_rad(invert_transform(true) @ est)) <= 1.0, c
         assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= 0.01, c
+
+
+def test_the_prior_leaves_out_the_views_the_rig_uses_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """When a camera's intrinsics were calibrated on views that are also overlap views of the
+    rig, the prior holds only the information of its other views (no view counts twice);
+    intrinsics calibrated on other views keep their covariance as the prior."""
+    from tests.calib._drawn import random_pose
+    from thermokit.calib import BoardDetection, _rig, calibrate_detections, validate_detection
+    from thermokit.calib._uncertainty import intrinsics_information
+
+    rng = np.random.default_rng(4)
+    truth = panotherm_rig(rng)
+    instants = _instants(truth, rng, per_pair=4)
+
+    def detection(c: str, uv: np.ndarray, source: str) -> BoardDetection:
+        return BoardDetection(BOARD, uv, truth[c].resolution_wh, "exact", "exact",
+                              validate_detection(BOARD, uv), source)  # fmt: skip
+
+    shared = [{c: detection(c, v.image_points, v.source) for c, v in inst.items()}
+              for inst in instants]  # fmt: skip
+    results = {}
+    for c in truth.names:
+        own = []
+        for k in range(12):
+            pose = random_pose(truth[c], BOARD, rng, distance_m=(0.6, 1.6))
+            uv = truth[c].project(apply_transform(pose, BOARD.object_points()))
+            own.append(detection(c, uv + rng.normal(0, NOISE_PX, uv.shape), f"{c}/own/{k}"))
+        overlap = [inst[c] for inst in shared if c in inst]
+        results[c] = calibrate_detections(own + overlap, "radtan5")
+    cams = {c: r.camera for c, r in results.items()}
+    made: list[dict] = []
+    real = _rig._priors
+
+    def spy(intrinsics, cameras, in_rig):
+        made.append(real(intrinsics, cameras, in_rig))
+        return made[-1]
+
+    monkeypatch.setattr(_rig, "_priors", spy)
+    calibrate_rig(shared, BOARD, cams, "cam0", intrinsics=results)
+    calibrate_rig(instants, BOARD, cams, "cam0", intrinsics=results)  # other view objects
+    with_shared, other_objects = made
+    for c, (_, w) in with_shared.items():
+        res = results[c]
+        idx = [k for k, v in enumerate(res.views) if "/own/" not in v.source]
+        assert len(idx) == 8
+        expected = intrinsics_information(res, exclude=idx)
+        np.testing.assert_allclose(w.T @ w, expected, rtol=1e-6, atol=1e-9 * np.abs(expected).max())
+        full = np.linalg.inv(res.covariance)
+        assert np.trace(full) > 1.2 * np.trace(expected)  # the overlap views were in Σ⁻¹
+        # the same points and labels in other objects are the same views
+        np.testing.assert_allclose(other_objects[c][1], w, rtol=1e-12, atol=0)
+    # intrinsics from views the rig does not use: the calibration's own covariance
+    untouched = real(results, cams, {})
+    for c, (_, w) in untouched.items():
+        inverse = np.linalg.inv(results[c].covariance)
+        np.testing.assert_allclose(w.T @ w, inverse, rtol=1e-6, atol=1e-9 * np.abs(inverse).max())

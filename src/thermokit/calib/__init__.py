@@ -33,7 +33,11 @@ from thermokit.calib._registration import (  # rig ↔ vehicle registration
 )
 from thermokit.calib._report import write_report
 from thermokit.calib._rig import RigResult, calibrate_rig, detect_instants, pnp_cam_from_board
-from thermokit.calib._uncertainty import projection_uncertainty_px, uncertainty_grid
+from thermokit.calib._uncertainty import (
+    intrinsics_information,
+    projection_uncertainty_px,
+    uncertainty_grid,
+)
 from thermokit.calib._validate import ValidationScores, validate_detection
 from thermokit.calib._views import detect_views
 
@@ -52,6 +56,7 @@ __all__ = [  # board detection and intrinsics
     "detect_views",
     "find_board",
     "frame_problem",
+    "intrinsics_information",
     "preprocess",
     "projection_uncertainty_px",
     "reprojection_difference_px",

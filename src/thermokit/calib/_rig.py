@@ -22,13 +22,13 @@ Input: synchronised *instants*, each a mapping camera id → view of the same bo
    overlap had to give way to close the ring is :attr:`RigResult.edge_disagreement_rad`.
 5. **Intrinsics with the rig** (``intrinsics=`` the per-camera :class:`IntrinsicsResult`):
    every such camera's intrinsics join the optimisation, held to its own calibration by
-   a Gaussian prior from that calibration's covariance (``(θ − θ₀)ᵀ Σ⁻¹ (θ − θ₀)``, the
-   information of its single-camera views with their poses marginalised). The overlap
-   views — a board at the edges of two images at once, exactly where a single-camera
-   calibration is least certain — then correct the intrinsics there, instead of the
-   extrinsics absorbing their errors. (The overlap views were usually part of the
-   single-camera calibrations too, so their information counts twice for the intrinsics;
-   the prior is then slightly too confident, never too loose.)
+   a Gaussian prior from that calibration (``(θ − θ₀)ᵀ Λ (θ − θ₀)``, Λ the information of
+   its single-camera views with their poses marginalised). The overlap views — a board at
+   the edges of two images at once, exactly where a single-camera calibration is least
+   certain — then correct the intrinsics there, instead of the extrinsics absorbing their
+   errors. The overlap views are usually among the calibration's own views too; Λ then
+   comes from its *other* views only (:func:`intrinsics_information`), so that no view
+   counts twice. Intrinsics calibrated from other views keep ``Λ = Σ⁻¹``.
 """
 
 from __future__ import annotations
@@ -49,6 +49,7 @@ from thermokit.boards import BoardSpec
 from thermokit.calib._detection import Rejection
 from thermokit.calib._intrinsics import IntrinsicsResult
 from thermokit.calib._orient import board_symmetries
+from thermokit.calib._uncertainty import intrinsics_information
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
 from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, Rig, save
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
@@ -60,6 +61,9 @@ _PNP_MAX_RMS_PX = 2.0
 _ROUNDS = 2
 _SIGMA_FLOOR_PX = 0.03
 _LOSS_SCALE = 3.0  # soft_l1 scale, in units of each detection's σ
+#: Prior eigenvalues are kept ≥ this × the largest (a direction no remaining view
+#: constrains gets a negligible, not a singular, prior; the rig's views then decide it).
+_PRIOR_MIN_EIGEN = 1e-12
 
 
 @dataclass(frozen=True)
@@ -396,6 +400,7 @@ def calibrate_rig(
     # 1. PnP per view
     poses: list[dict[str, np.ndarray]] = []
     kept: list[dict[str, np.ndarray]] = []  # image points per camera
+    in_rig: dict[str, list[Any]] = {}  # camera id → its views in the joint optimisation
     for inst in instants:
         if len(inst) < 2:
             continue
@@ -415,6 +420,8 @@ def calibrate_rig(
         if len(pose_i) >= 2:
             poses.append(pose_i)
             kept.append(uv_i)
+            for cid in pose_i:
+                in_rig.setdefault(cid, []).append(inst[cid])
     # 1b. one labelling of a symmetric board across the cameras of each instant
     _agree_on_symmetry(spec, poses, kept, cameras, names)
     # 2. pairwise averages
@@ -455,7 +462,7 @@ def calibrate_rig(
         )
     before = loop_closure_rad({k: p.cam_a_from_cam_b for k, p in pairs.items()}, ring)
     # 4. joint optimisation
-    priors = _priors(intrinsics or {}, cameras)
+    priors = _priors(intrinsics or {}, cameras, in_rig)
     joint = _joint(kept, poses, obj, cameras, names, reference, ref_from, priors)
     ref_from_cam = joint["ref_from_cam"]
     cameras = {**cameras, **joint["cameras"]}
@@ -539,9 +546,23 @@ def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
     return PinholeCamera(k, camera.resolution_wh, camera.distortion)  # no coefficients
 
 
-def _priors(intrinsics: Mapping[str, IntrinsicsResult], cameras: Mapping[str, PinholeCamera]
-            ) -> dict[str, tuple[np.ndarray, np.ndarray]]:  # fmt: skip
-    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|² = (θ − θ₀)ᵀ Σ⁻¹ (θ − θ₀)``."""
+def _same_view(a: Any, b: Any) -> bool:
+    if a is b:
+        return True
+    return bool(
+        getattr(a, "source", None) == getattr(b, "source", None)
+        and np.array_equal(np.asarray(a.image_points), np.asarray(b.image_points))
+    )
+
+
+def _priors(
+    intrinsics: Mapping[str, IntrinsicsResult],
+    cameras: Mapping[str, PinholeCamera],
+    in_rig: Mapping[str, Sequence[Any]],
+) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``, Λ the
+    information of the calibration's views that are not in the rig (``in_rig``: camera id →
+    its views in the joint optimisation), or ``Σ⁻¹`` when they all are not."""
     out = {}
     for cid, res in intrinsics.items():
         if cid not in cameras:
@@ -560,13 +581,21 @@ def _priors(intrinsics: Mapping[str, IntrinsicsResult], cameras: Mapping[str, Pi
             )
         try:
             info = np.linalg.inv(cov)
-            w = np.linalg.cholesky((info + info.T) / 2).T
         except np.linalg.LinAlgError:
             raise InvalidInputError(
                 f"the covariance of {cid!r}'s intrinsics is singular: some parameter is not "
                 "determined by its views; leave it out of intrinsics="
             ) from None
-        out[cid] = (theta0, w)
+        shared = [
+            k
+            for k, view in enumerate(res.views)
+            if any(_same_view(view, other) for other in in_rig.get(cid, ()))
+        ]
+        if shared and res.view_sigma_px is not None:  # those views must not count twice
+            info = intrinsics_information(res, exclude=shared)
+        lam, vec = np.linalg.eigh((info + info.T) / 2)
+        lam = np.clip(lam, _PRIOR_MIN_EIGEN * max(float(lam.max()), 0.0), None)
+        out[cid] = (theta0, np.sqrt(lam)[:, None] * vec.T)
     return out
 
 

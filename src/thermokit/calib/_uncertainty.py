@@ -15,6 +15,7 @@ accuracy a job needs, the views do not constrain the lens there (typically the c
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
 import cv2
@@ -106,3 +107,68 @@ def uncertainty_grid(result: IntrinsicsResult, step_px: float = 8.0
     uu, vv = np.meshgrid(u, v)
     sigma = projection_uncertainty_px(result, np.stack([uu.ravel(), vv.ravel()], 1))
     return u, v, sigma.reshape(uu.shape)
+
+
+def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """View ``v`` of a calibration: residuals (2N,), their derivatives by the intrinsics
+    (2N, P) and by the board pose (rvec, tvec) (2N, 6), at the calibration's solution."""
+    mask = result.point_masks[v]
+    obj = np.ascontiguousarray(result.board.object_points()[mask], dtype=np.float64)
+    pose = result.cam_from_board[v]
+    rvec = cv2.Rodrigues(np.asarray(pose[:3, :3], dtype=np.float64))[0]
+    tvec = np.asarray(pose[:3, 3], dtype=np.float64)
+    k = np.asarray(result.camera.K, dtype=np.float64)
+    dist = np.asarray(result.camera.distortion.coefficients, dtype=np.float64)
+    n_par = 4 + len(dist)
+    if result.model == "fisheye":
+        uv, jac = cv2.fisheye.projectPoints(obj.reshape(1, -1, 3), rvec.reshape(1, 1, 3),
+                                            tvec.reshape(1, 1, 3), k, dist)  # fmt: skip
+        j_theta, j_pose = jac[:, :n_par], jac[:, n_par : n_par + 6]  # fx…k4, rvec, tvec
+    else:
+        uv, jac = cv2.projectPoints(obj, rvec, tvec, k, dist)
+        j_pose, j_theta = jac[:, :6], jac[:, 6 : 6 + n_par]  # rvec, tvec, fx, fy, cx, cy, …
+    res = (uv.reshape(-1, 2) - result.views[v].image_points[mask]).ravel()
+    return res, j_theta, j_pose
+
+
+def intrinsics_information(result: IntrinsicsResult, exclude: Sequence[int] = ()) -> np.ndarray:
+    """Information (inverse covariance) of a calibration's intrinsics from its views except
+    ``exclude``.
+
+    Each view contributes ``(A − B C⁻¹ Bᵀ) / σ_v²`` — its Gauss–Newton block with its own
+    board pose marginalised (``A = JθᵀJθ``, ``B = JθᵀJp``, ``C = JpᵀJp``) — and the sum is
+    scaled by the reduced χ² of all views, as :attr:`IntrinsicsResult.covariance` is: without
+    ``exclude`` the result is the inverse of that covariance. The views are independent given
+    the intrinsics, so leaving some out gives the information of the others alone (what a
+    joint optimisation that uses those views again may take as a prior).
+
+    Parameters
+    ----------
+    result : a calibration with per-view noise levels (:attr:`IntrinsicsResult.view_sigma_px`).
+    exclude : indices into ``result.views`` to leave out.
+
+    Returns
+    -------
+    (P, P) float64 in the order of :attr:`IntrinsicsResult.std` (may be singular when too few
+    views remain).
+    """
+    sigma = result.view_sigma_px
+    if sigma is None:
+        raise InvalidInputError(
+            "this calibration carries no per-view noise levels (weighted=False): calibrate "
+            "with the default weighted refinement"
+        )
+    skip = set(exclude)
+    n_par = 4 + len(np.asarray(result.camera.distortion.coefficients))
+    info = np.zeros((n_par, n_par))
+    chi, n_res = 0.0, 0
+    for v in range(len(result.views)):
+        res, j_theta, j_pose = (a / sigma[v] for a in _view_jacobians(result, v))
+        chi += float(res @ res)
+        n_res += len(res)
+        if v in skip:
+            continue
+        b = j_theta.T @ j_pose
+        info += j_theta.T @ j_theta - b @ np.linalg.solve(j_pose.T @ j_pose, b.T)
+    chi2 = chi / max(n_res - n_par - 6 * len(result.views), 1)
+    return info / chi2
