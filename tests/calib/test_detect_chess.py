@@ -9,7 +9,7 @@ import pytest
 from tests.calib._drawn import random_pose, render_board
 from tests.tolerances import DETECT_CHESS_RMS_PX
 from thermokit.boards import BoardSpec
-from thermokit.calib import BoardDetection, Rejection, _detect_chess, find_board
+from thermokit.calib import BoardDetection, Rejection, _detect_chess, _detection, find_board
 from thermokit.calib._preprocess import preprocess
 from thermokit.sim import panotherm_camera
 
@@ -89,10 +89,24 @@ def test_the_whole_frame_is_searched_when_no_crop_holds_the_board(
     assert np.sqrt(np.mean(nearest**2)) <= DETECT_CHESS_RMS_PX
 
 
-def test_a_textured_panel_alone_is_no_checkerboard() -> None:
+def test_a_textured_panel_alone_is_no_checkerboard(monkeypatch: pytest.MonkeyPatch) -> None:
+    """No false positive; and the whole frame is searched once, not once per preprocessing."""
     rng = np.random.default_rng(5)
     frame = 6000 + rng.normal(0, 20, (240, 320))
     frame[80:140, 100:220] += 1500 + rng.normal(0, 150, (60, 120))
     image = frame.astype(np.uint16)
     assert _detect_chess.strong_saddles(image) >= BOARD.n_points  # the cheap gate lets it in
+    calls = _sb_calls(monkeypatch)
+    passes: list[str] = []
+    real = _detection._DETECTORS["chess"]
+
+    def detector(u8, img, board, name, memo):
+        passes.append(name)
+        return real[0](u8, img, board, name, memo)
+
+    monkeypatch.setitem(_detection._DETECTORS, "chess", (detector, real[1]))
     assert isinstance(find_board(image, BOARD), Rejection)
+    assert passes == ["stretch", "clahe"]  # both preprocessings were searched
+    s = _detect_chess._upsampling(320)
+    whole = [flags for shape, flags in calls if shape == (240 * s, 320 * s)]
+    assert whole == [_detect_chess._SB_FAST_FLAGS]

@@ -272,7 +272,7 @@ def saddle_regions(image: np.ndarray, min_saddles: int) -> list[tuple[int, int, 
 
 
 def find_chessboard(
-    u8: np.ndarray, board: BoardSpec, image: np.ndarray | None = None
+    u8: np.ndarray, board: BoardSpec, image: np.ndarray | None = None, *, whole_frame: bool = True
 ) -> tuple[np.ndarray, str] | None:
     """Find the inner corners of a checkerboard.
 
@@ -287,6 +287,9 @@ def find_chessboard(
         frame with the sector detector without ``CALIB_CB_ACCURACY`` (a crop can cut the
         context the sector detector needs; its corners are refined as saddles anyway).
         Without ``image`` both detectors search the whole frame at full accuracy.
+    whole_frame : with ``image``, end with the whole-frame search (a frame's other
+        preprocessings need not repeat it: the sector detector sees the whole frame's
+        context either way).
 
     Returns
     -------
@@ -303,7 +306,7 @@ def find_chessboard(
         found = _find_in_region(u8, board, image, region, _SB_FLAGS, classic=True)
         if found is not None:
             return found
-    if regions == [whole]:
+    if not whole_frame or regions == [whole]:
         return None
     return _find_in_region(u8, board, image, whole, _SB_FAST_FLAGS, classic=False)
 

@@ -95,7 +95,10 @@ def _circles(
 def _chess(
     u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
-    return find_chessboard(u8, board, image)
+    # the whole-frame fallback once per frame, on its first preprocessing
+    first = "chess:whole-frame" not in memo
+    memo["chess:whole-frame"] = True
+    return find_chessboard(u8, board, image, whole_frame=first)
 
 
 def _mask(

@@ -8,8 +8,13 @@ small, imprecise views pull the focal length and distortion. This refinement sta
 OpenCV's solution and minimises ``Σ_v Σ_i |r_vi|² / σ_v²`` over the intrinsics and all
 board poses, where ``σ_v`` is each view's own noise level, re-estimated from its residuals
 (variance-component estimation, two rounds). Projections and analytic Jacobians come from
-``cv2.projectPoints`` / ``cv2.fisheye.projectPoints``; scipy's ``least_squares`` solves with
-a sparse Jacobian (each view's residuals depend on the intrinsics and its own pose only).
+``cv2.projectPoints`` / ``cv2.fisheye.projectPoints``. Each view's residuals depend on the
+intrinsics and its own pose only, so every Levenberg–Marquardt step is solved exactly by
+eliminating the 6 × 6 pose blocks (Schur complement, the classic bundle-adjustment
+structure): a (4 + D)-square system per step, milliseconds for 100 views. Exact steps
+matter here: the focal length and the distortion form a long, flat valley, in which
+scipy's ``least_squares`` with LSMR's inexact steps on the sparse Jacobian stalled (still
+0.2 % off in focal length after 500 evaluations on a 34-view checkerboard calibration).
 """
 
 from __future__ import annotations
@@ -18,11 +23,12 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.optimize import least_squares
 from scipy.sparse import csr_matrix
 
 #: Floor of the per-view noise estimate, pixels (keeps a perfect view from dominating).
 SIGMA_FLOOR_PX = 0.02
+_MAX_ITERATIONS = 100
+_COST_RTOL = 1e-12  # converged when an accepted step lowers the cost by less than this
 _ROUNDS = 2
 
 
@@ -134,10 +140,7 @@ def refine_intrinsics(
             ssr = np.array([float(r @ r) for r in res])
             dof = np.maximum(sizes - 6 - n_int / n_views, 1.0)
             sigma = np.maximum(np.sqrt(ssr / dof), SIGMA_FLOOR_PX)
-        fun, jac = weighted(sigma)
-        fit = least_squares(fun, x, jac=jac, method="trf", x_scale="jac", ftol=1e-12,
-                            xtol=1e-12, gtol=1e-12, max_nfev=50)  # fmt: skip
-        x = fit.x
+        x = _levenberg_marquardt(x, sigma, evaluate, n_int)
     # uncertainty: (Jᵀ W J)⁻¹ with W from the final σ_v, scaled by the reduced χ²
     fun, jac = weighted(sigma)
     jm = jac(x).toarray()
@@ -152,3 +155,58 @@ def refine_intrinsics(
     kk, dd, poses = _unpack(x, n_dist)
     return Refined(kk, dd.copy(), [p[:3].copy() for p in poses], [p[3:].copy() for p in poses],
                    sigma, std, cov)  # fmt: skip
+
+
+def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int) -> np.ndarray:
+    """Minimise ``Σ_v |r_v(x)|² / σ_v²`` from ``x`` = (intrinsics, 6 per view) by
+    Levenberg–Marquardt with Marquardt's diagonal damping, each step solved through the
+    Schur complement of the pose blocks. ``evaluate(x, True)`` gives per view the residuals
+    (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose."""
+
+    def cost_of(res: list[np.ndarray]) -> float:
+        return float(sum(float(r @ r) / s**2 for r, s in zip(res, sigma, strict=True)))
+
+    res, blocks = evaluate(x, True)
+    cost = cost_of(res)
+    lam = 1e-3
+    for _ in range(_MAX_ITERATIONS):
+        u = np.zeros((n_int, n_int))
+        g_c = np.zeros(n_int)
+        w, v, g_p = [], [], []
+        for r, b, s in zip(res, blocks, sigma, strict=True):
+            jc, jp, rs = b[:, :n_int] / s, b[:, n_int:] / s, r / s
+            u += jc.T @ jc
+            g_c += jc.T @ rs
+            w.append(jc.T @ jp)
+            v.append(jp.T @ jp)
+            g_p.append(jp.T @ rs)
+        accepted = False
+        while lam < 1e12:
+            u_d = u + lam * np.diag(np.diag(u))
+            schur, rhs = u_d.copy(), -g_c.copy()
+            v_inv = []
+            for w_k, v_k, g_k in zip(w, v, g_p, strict=True):
+                vi = np.linalg.inv(v_k + lam * np.diag(np.diag(v_k)))
+                v_inv.append(vi)
+                schur -= w_k @ vi @ w_k.T
+                rhs += w_k @ (vi @ g_k)
+            try:
+                d_c = np.linalg.solve(schur, rhs)
+            except np.linalg.LinAlgError:
+                lam *= 10.0
+                continue
+            d_p = [vi @ (-g_k - w_k.T @ d_c) for vi, w_k, g_k in zip(v_inv, w, g_p, strict=True)]
+            step = np.concatenate([d_c, *d_p])
+            candidate = x + step
+            new_res, new_blocks = evaluate(candidate, True)
+            new_cost = cost_of(new_res)
+            if np.isfinite(new_cost) and new_cost < cost:
+                decrease = (cost - new_cost) / cost
+                x, res, blocks, cost = candidate, new_res, new_blocks, new_cost
+                lam = max(lam / 3.0, 1e-12)
+                accepted = True
+                break
+            lam *= 4.0
+        if not accepted or decrease < _COST_RTOL:
+            break
+    return x
