@@ -314,3 +314,35 @@ def test_intrinsics_information_per_view() -> None:
     plain = calibrate_detections(views, "radtan5", weighted=False)
     with pytest.raises(InvalidInputError, match="no per-view noise levels"):
         intrinsics_information(plain)
+
+
+def test_weighted_refinement_reaches_the_minimum() -> None:
+    """An independent solver (MINPACK's Levenberg–Marquardt on the same weighted residuals,
+    started at our solution) finds nothing better: every parameter moves < 0.001 σ. (The
+    earlier LSMR-based refinement stopped 0.002–0.006 σ short here, 0.6 σ on a real-size
+    checkerboard calibration.)"""
+    from scipy.optimize import least_squares
+
+    res = calibrate_detections(_views(PANOTHERM, 20, seed=3), "radtan5")
+    assert res.view_sigma_px is not None
+    obj = res.board.object_points()
+    n_int = 4 + len(res.camera.distortion.coefficients)
+    k = res.camera.K
+    x0 = np.concatenate(
+        [np.r_[k[0, 0], k[1, 1], k[0, 2], k[1, 2], res.camera.distortion.coefficients]]
+        + [np.r_[cv2.Rodrigues(p[:3, :3])[0].ravel(), p[:3, 3]] for p in res.cam_from_board]
+    )
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        kk = np.array([[x[0], 0.0, x[2]], [0.0, x[1], x[3]], [0.0, 0.0, 1.0]])
+        out = []
+        for v, view in enumerate(res.views):
+            m = res.point_masks[v]
+            pose = x[n_int + 6 * v : n_int + 6 * v + 6]
+            uv, _ = cv2.projectPoints(obj[m], pose[:3], pose[3:], kk, x[4:n_int])
+            out.append((uv.reshape(-1, 2) - view.image_points[m]).ravel() / res.view_sigma_px[v])
+        return np.concatenate(out)
+
+    fit = least_squares(residuals, x0, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14)
+    sigma = np.array(list(res.std.values()))
+    assert np.max(np.abs(fit.x[:n_int] - x0[:n_int]) / sigma) < 1e-3
