@@ -104,6 +104,12 @@ def test_rig_with_given_intrinsics(drawn: tuple[Path, Rig], tmp_path: Path) -> N
     est, true = rig.cam_from_cam("cam0", "cam1"), truth.cam_from_cam("cam0", "cam1")
     assert np.rad2deg(rotation_angle_rad(invert_transform(true) @ est)) <= CLI_RIG_ROTATION_DEG
     assert np.linalg.norm(est[:3, 3] - true[:3, 3]) <= CLI_RIG_TRANSLATION_M
+    # the table's heading: the optical axis about cam0's vertical (−y), cam1 is ~90° away
+    row = next(line for line in result.output.splitlines() if line.startswith("│ cam1"))
+    heading = float(row.split("│")[4])
+    axis = true[:3, 2]  # cam1's optical axis in cam0's frame (true = cam0_from_cam1)
+    assert abs(heading - np.rad2deg(np.arctan2(axis[0], axis[2]))) <= 0.5
+    assert 60 <= abs(heading) <= 120
 
 
 def test_intrinsics_from_recording_camera(drawn: tuple[Path, Rig], tmp_path: Path) -> None:

@@ -117,9 +117,14 @@ def _intrinsics_table(results: dict[str, IntrinsicsResult]) -> Table:
 
 def _rig_table(result: RigResult) -> Table:
     table = Table(title="rig extrinsics (rig frame = reference camera frame)")
-    for col in ("camera", "views", "RMS px", "yaw °", "position m"):
+    for col in ("camera", "views", "RMS px", "heading °", "position m"):
         table.add_column(col)
-    yaw = result.rig.yaw_deg()
+    # the rig frame is the reference camera's (x right, y down, z forward): a camera's
+    # heading is its optical axis turned about the reference's vertical, positive to its right
+    yaw = {}
+    for c in result.rig.names:
+        axis = result.rig.rig_from_cam[c][:3, 2]
+        yaw[c] = float(np.rad2deg(np.arctan2(axis[0], axis[2])))
     for c in result.rig.names:
         pos = result.rig.rig_from_cam[c][:3, 3]
         table.add_row(
