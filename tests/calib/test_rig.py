@@ -152,6 +152,17 @@ def test_rig_from_reference_is_applied() -> None:
     result = calibrate_rig(instants, BOARD, dict(rig.cameras), rig_from_reference=base)
     for c in rig.names:  # noise-free views: the true rig in its own frame
         np.testing.assert_allclose(result.rig.rig_from_cam[c], rig.rig_from_cam[c], atol=1e-6)
+    # headings for tables and plots: the vehicle frame's own (z up) …
+    assert result.plan_axes() == (0, 1, "x–y")
+    headings = result.heading_deg()
+    for c, yaw in rig.yaw_deg().items():
+        assert abs((headings[c] - yaw + 180) % 360 - 180) < 1e-3
+    # … and in the reference camera's frame, about its vertical: the ring's 90° steps (to
+    # the mounting errors and cam0's downward tilt, a few degrees)
+    own = calibrate_rig(instants, BOARD, dict(rig.cameras))
+    assert own.plan_axes() == (0, 2, "x–z")
+    steps = sorted(abs(h) for h in own.heading_deg().values())
+    np.testing.assert_allclose(steps, [0, 90, 90, 180], atol=3.0)
 
 
 def test_pnp_exact() -> None:

@@ -180,10 +180,10 @@ def _rig_summary(result: RigResult) -> list[str]:
         f"- loop closure before / after the joint step: {deg(result.loop_closure_before_rad)} / "
         f"{deg(result.loop_closure_after_rad)}",
         "",
-        "| camera | views | RMS px | yaw ° | position m |",
+        "| camera | views | RMS px | heading ° | position m |",
         "|---|---|---|---|---|",
     ]
-    yaw = result.rig.yaw_deg()
+    yaw = result.heading_deg()
     for c in result.rig.names:
         pos = result.rig.rig_from_cam[c][:3, 3]
         lines.append(
@@ -204,16 +204,17 @@ def _rig_plots(result: RigResult, folder: Path) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
     poses = result.rig.rig_from_cam
+    a, b, _ = result.plan_axes()
     span = max(0.1, max(float(np.linalg.norm(p[:3, 3])) for p in poses.values()))
     for c, p in poses.items():
         o = p[:3, 3]
         z = p[:3, 2] * 0.6 * span
-        ax.plot(o[0], o[1], "ko")
-        ax.arrow(o[0], o[1], z[0], z[1], width=0.01 * span, color="tab:red")
-        ax.annotate(c, (o[0], o[1]), textcoords="offset points", xytext=(4, 4))
+        ax.plot(o[a], o[b], "ko")
+        ax.arrow(o[a], o[b], z[a], z[b], width=0.01 * span, color="tab:red")
+        ax.annotate(c, (o[a], o[b]), textcoords="offset points", xytext=(4, 4))
     ax.set_aspect("equal")
-    ax.set_xlabel("x (m, rig frame)")
-    ax.set_ylabel("y (m, rig frame)")
+    ax.set_xlabel(f"{'xyz'[a]} (m, rig frame)")
+    ax.set_ylabel(f"{'xyz'[b]} (m, rig frame)")
     ax.set_title("camera poses, top-down (arrow: optical axis)")
     ax.grid(True, alpha=0.3)
     fig.tight_layout()

@@ -119,12 +119,7 @@ def _rig_table(result: RigResult) -> Table:
     table = Table(title="rig extrinsics (rig frame = reference camera frame)")
     for col in ("camera", "views", "RMS px", "heading °", "position m"):
         table.add_column(col)
-    # the rig frame is the reference camera's (x right, y down, z forward): a camera's
-    # heading is its optical axis turned about the reference's vertical, positive to its right
-    yaw = {}
-    for c in result.rig.names:
-        axis = result.rig.rig_from_cam[c][:3, 2]
-        yaw[c] = float(np.rad2deg(np.arctan2(axis[0], axis[2])))
+    yaw = result.heading_deg()
     for c in result.rig.names:
         pos = result.rig.rig_from_cam[c][:3, 3]
         table.add_row(
