@@ -182,17 +182,16 @@ def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int)
             g_p.append(jp.T @ rs)
         accepted = False
         while lam < 1e12:
-            u_d = u + lam * np.diag(np.diag(u))
-            schur, rhs = u_d.copy(), -g_c.copy()
+            schur, rhs = u + lam * np.diag(np.diag(u)), -g_c.copy()
             v_inv = []
-            for w_k, v_k, g_k in zip(w, v, g_p, strict=True):
-                vi = np.linalg.inv(v_k + lam * np.diag(np.diag(v_k)))
-                v_inv.append(vi)
-                schur -= w_k @ vi @ w_k.T
-                rhs += w_k @ (vi @ g_k)
             try:
+                for w_k, v_k, g_k in zip(w, v, g_p, strict=True):
+                    vi = np.linalg.inv(v_k + lam * np.diag(np.diag(v_k)))
+                    v_inv.append(vi)
+                    schur -= w_k @ vi @ w_k.T
+                    rhs += w_k @ (vi @ g_k)
                 d_c = np.linalg.solve(schur, rhs)
-            except np.linalg.LinAlgError:
+            except np.linalg.LinAlgError:  # singular at this damping: damp more
                 lam *= 10.0
                 continue
             d_p = [vi @ (-g_k - w_k.T @ d_c) for vi, w_k, g_k in zip(v_inv, w, g_p, strict=True)]
