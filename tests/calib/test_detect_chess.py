@@ -75,7 +75,7 @@ def test_the_whole_frame_is_searched_when_no_crop_holds_the_board(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     image, uv_true = _view_with_clutter(1)
-    monkeypatch.setattr(_detect_chess, "saddle_regions", lambda img, n: [(0, 0, 40, 40)])
+    monkeypatch.setattr(_detect_chess, "_crowd_regions", lambda pts, shape, n: [(0, 0, 40, 40)])
     calls = _sb_calls(monkeypatch)
     u8 = preprocess(image, "stretch")
     found = _detect_chess.find_chessboard(u8, BOARD, image)

@@ -245,10 +245,17 @@ def saddle_regions(image: np.ndarray, min_saddles: int) -> list[tuple[int, int, 
     -------
     list of (x0, y0, x1, y1) int pixel bounds (exclusive ends), largest crowd first.
     """
-    pts = _saddle_points(image)
+    return _crowd_regions(_saddle_points(image), image.shape[:2], min_saddles)
+
+
+def _crowd_regions(
+    pts: np.ndarray, shape_hw: tuple[int, ...], min_saddles: int
+) -> list[tuple[int, int, int, int]]:
+    """:func:`saddle_regions` from the strong saddles ``pts`` (M, 2) of a frame of shape
+    ``shape_hw``."""
     if len(pts) < max(min_saddles, 1):
         return []
-    h, w = image.shape[:2]
+    h, w = shape_hw[:2]
     xy = pts.astype(np.float64)
     tree = cKDTree(xy)
     pairs = tree.query_pairs(_SADDLE_LINK_REL * max(w, h), output_type="ndarray")
@@ -271,8 +278,25 @@ def saddle_regions(image: np.ndarray, min_saddles: int) -> list[tuple[int, int, 
     return regions
 
 
+def chessboard_regions(
+    image: np.ndarray, board: BoardSpec
+) -> list[tuple[int, int, int, int]] | None:
+    """Where :func:`find_chessboard` searches a frame first (:func:`saddle_regions` for half
+    the board's corners), or None when the frame has too few strong saddles for the board
+    (:func:`strong_saddles`). Depends on the original frame only, not its preprocessing."""
+    pts = _saddle_points(image)
+    if len(pts) < 0.5 * board.n_points:
+        return None
+    return _crowd_regions(pts, image.shape, int(np.ceil(0.5 * board.n_points)))
+
+
 def find_chessboard(
-    u8: np.ndarray, board: BoardSpec, image: np.ndarray | None = None, *, whole_frame: bool = True
+    u8: np.ndarray,
+    board: BoardSpec,
+    image: np.ndarray | None = None,
+    *,
+    whole_frame: bool = True,
+    regions: list[tuple[int, int, int, int]] | None = None,
 ) -> tuple[np.ndarray, str] | None:
     """Find the inner corners of a checkerboard.
 
@@ -290,6 +314,8 @@ def find_chessboard(
     whole_frame : with ``image``, end with the whole-frame search (a frame's other
         preprocessings need not repeat it: the sector detector sees the whole frame's
         context either way).
+    regions : :func:`chessboard_regions` of ``image`` when already computed (a frame's
+        preprocessings share them).
 
     Returns
     -------
@@ -299,9 +325,10 @@ def find_chessboard(
     whole = (0, 0, w, h)
     if image is None:
         return _find_in_region(u8, board, None, whole, _SB_FLAGS, classic=True)
-    if strong_saddles(image) < 0.5 * board.n_points:
+    if regions is None:
+        regions = chessboard_regions(image, board)
+    if regions is None:  # too few strong saddles
         return None
-    regions = saddle_regions(image, int(np.ceil(0.5 * board.n_points)))
     for region in regions:
         found = _find_in_region(u8, board, image, region, _SB_FLAGS, classic=True)
         if found is not None:

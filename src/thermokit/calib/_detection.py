@@ -17,7 +17,7 @@ import numpy as np
 from thermokit._check import check_image
 from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
-from thermokit.calib._detect_chess import find_chessboard
+from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import find_circle_grid, refine_centres
 from thermokit.calib._detect_mask import find_mask_corners, mser_regions
 from thermokit.calib._orient import canonical_order
@@ -95,10 +95,14 @@ def _circles(
 def _chess(
     u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
-    # the whole-frame fallback once per frame, on its first preprocessing
-    first = "chess:whole-frame" not in memo
-    memo["chess:whole-frame"] = True
-    return find_chessboard(u8, board, image, whole_frame=first)
+    # the search regions from the frame once; the whole-frame fallback on its first pass
+    first = "chess:regions" not in memo
+    if first:
+        memo["chess:regions"] = chessboard_regions(image, board)
+    regions = memo["chess:regions"]
+    if regions is None:  # too few strong saddles for the board
+        return None
+    return find_chessboard(u8, board, image, whole_frame=first, regions=regions)  # type: ignore[arg-type]
 
 
 def _mask(
