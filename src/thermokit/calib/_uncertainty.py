@@ -23,7 +23,9 @@ import numpy as np
 
 from thermokit._check import check_points
 from thermokit._errors import InvalidInputError
+from thermokit.calib._refine import _project
 from thermokit.camera import PinholeCamera
+from thermokit.geometry import rvec_tvec_from_transform
 
 if TYPE_CHECKING:
     from thermokit.calib._intrinsics import IntrinsicsResult
@@ -114,20 +116,13 @@ def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.nd
     (2N, P) and by the board pose (rvec, tvec) (2N, 6), at the calibration's solution."""
     mask = result.point_masks[v]
     obj = np.ascontiguousarray(result.board.object_points()[mask], dtype=np.float64)
-    pose = result.cam_from_board[v]
-    rvec = cv2.Rodrigues(np.asarray(pose[:3, :3], dtype=np.float64))[0]
-    tvec = np.asarray(pose[:3, 3], dtype=np.float64)
+    pose6 = np.concatenate(rvec_tvec_from_transform(result.cam_from_board[v]))
     k = np.asarray(result.camera.K, dtype=np.float64)
     dist = np.asarray(result.camera.distortion.coefficients, dtype=np.float64)
     n_par = 4 + len(dist)
-    if result.model == "fisheye":
-        uv, jac = cv2.fisheye.projectPoints(obj.reshape(1, -1, 3), rvec.reshape(1, 1, 3),
-                                            tvec.reshape(1, 1, 3), k, dist)  # fmt: skip
-        j_theta, j_pose = jac[:, :n_par], jac[:, n_par : n_par + 6]  # fx…k4, rvec, tvec
-    else:
-        uv, jac = cv2.projectPoints(obj, rvec, tvec, k, dist)
-        j_pose, j_theta = jac[:, :6], jac[:, 6 : 6 + n_par]  # rvec, tvec, fx, fy, cx, cy, …
-    res = (uv.reshape(-1, 2) - result.views[v].image_points[mask]).ravel()
+    uv, jac = _project(result.model == "fisheye", obj, pose6, k, dist)
+    j_theta, j_pose = jac[:, :n_par], jac[:, n_par:]
+    res = (uv - result.views[v].image_points[mask]).ravel()
     return res, j_theta, j_pose
 
 
