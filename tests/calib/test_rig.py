@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
 
+from tests.calib._drawn import random_pose
 from tests.tolerances import (
     RIG_LOOP_CLOSURE_DEG,
     RIG_RMS_NOISE_REL,
@@ -17,9 +18,18 @@ from tests.tolerances import (
 )
 from thermokit import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
-from thermokit.calib import RigResult, board_symmetries, calibrate_rig, pnp_cam_from_board
+from thermokit.calib import (
+    BoardDetection,
+    RigResult,
+    board_symmetries,
+    calibrate_detections,
+    calibrate_rig,
+    pnp_cam_from_board,
+    reprojection_difference_px,
+    validate_detection,
+)
 from thermokit.calib._report import write_report
-from thermokit.camera import Rig, load
+from thermokit.camera import PinholeCamera, Rig, load
 from thermokit.geometry import (
     apply_transform,
     invert_transform,
@@ -89,6 +99,25 @@ def _instants(
     return out
 
 
+def _detection(camera: PinholeCamera, uv: np.ndarray, source: str) -> BoardDetection:
+    """Exact-point view of BOARD as a validated detection."""
+    return BoardDetection(BOARD, uv, camera.resolution_wh, "exact", "exact",
+                          validate_detection(BOARD, uv), source)  # fmt: skip
+
+
+def _single_views(
+    camera: PinholeCamera, rng: np.random.Generator, n: int, prefix: str
+) -> list[BoardDetection]:
+    """``n`` single-camera views of BOARD at 0.6–1.6 m, exact projections + NOISE_PX noise,
+    sources ``prefix0``, ``prefix1``, …"""
+    out = []
+    for k in range(n):
+        pose = random_pose(camera, BOARD, rng, distance_m=(0.6, 1.6))
+        uv = camera.project(apply_transform(pose, BOARD.object_points()))
+        out.append(_detection(camera, uv + rng.normal(0, NOISE_PX, uv.shape), f"{prefix}{k}"))
+    return out
+
+
 @pytest.fixture(scope="module")
 def truth_and_result() -> tuple[Rig, RigResult]:
     rng = np.random.default_rng(7)
@@ -153,14 +182,14 @@ def test_rig_from_reference_is_applied() -> None:
     for c in rig.names:  # noise-free views: the true rig in its own frame
         np.testing.assert_allclose(result.rig.rig_from_cam[c], rig.rig_from_cam[c], atol=1e-6)
     # headings for tables and plots: the vehicle frame's own (z up) …
-    assert result.plan_axes() == (0, 1, "x–y")
+    assert result.plan_axes() == (0, 1)
     headings = result.heading_deg()
     for c, yaw in rig.yaw_deg().items():
         assert abs((headings[c] - yaw + 180) % 360 - 180) < 1e-3
     # … and in the reference camera's frame, about its vertical: the ring's 90° steps (to
     # the mounting errors and cam0's downward tilt, a few degrees)
     own = calibrate_rig(instants, BOARD, dict(rig.cameras))
-    assert own.plan_axes() == (0, 2, "x–z")
+    assert own.plan_axes() == (0, 2)
     steps = sorted(abs(h) for h in own.heading_deg().values())
     np.testing.assert_allclose(steps, [0, 90, 90, 180], atol=3.0)
 
@@ -225,26 +254,12 @@ def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
     edges poorly constrained); fixed, their error goes into the extrinsics (and some edge
     views fail PnP). Refined with the rig under a prior from their own covariance, the
     overlap views pull them back: extrinsics and lens models come out closer to the truth."""
-    from tests.calib._drawn import random_pose
-    from thermokit.calib import (
-        BoardDetection,
-        calibrate_detections,
-        reprojection_difference_px,
-        validate_detection,
-    )
-
     rng = np.random.default_rng(21)
     truth = panotherm_rig(rng)
-    results = {}
-    for c in truth.names:
-        views = []
-        for k in range(15):
-            pose = random_pose(truth[c], BOARD, rng, distance_m=(0.6, 1.6))
-            uv = truth[c].project(apply_transform(pose, BOARD.object_points()))
-            uv = uv + rng.normal(0, NOISE_PX, uv.shape)
-            views.append(BoardDetection(BOARD, uv, truth[c].resolution_wh, "exact", "exact",
-                                        validate_detection(BOARD, uv), f"{c}/{k}"))  # fmt: skip
-        results[c] = calibrate_detections(views, "radtan5")
+    results = {
+        c: calibrate_detections(_single_views(truth[c], rng, 15, f"{c}/"), "radtan5")
+        for c in truth.names
+    }
     instants = _instants(truth, rng, per_pair=6)
     cams = {c: r.camera for c, r in results.items()}
     fixed = calibrate_rig(instants, BOARD, cams, "cam0")
@@ -302,27 +317,17 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
     """When a camera's intrinsics were calibrated on views that are also overlap views of the
     rig, the prior holds only the information of its other views (no view counts twice);
     intrinsics calibrated on other views keep their covariance as the prior."""
-    from tests.calib._drawn import random_pose
-    from thermokit.calib import BoardDetection, _rig, calibrate_detections, validate_detection
+    from thermokit.calib import _rig
     from thermokit.calib._uncertainty import intrinsics_information
 
     rng = np.random.default_rng(4)
     truth = panotherm_rig(rng)
     instants = _instants(truth, rng, per_pair=4)
-
-    def detection(c: str, uv: np.ndarray, source: str) -> BoardDetection:
-        return BoardDetection(BOARD, uv, truth[c].resolution_wh, "exact", "exact",
-                              validate_detection(BOARD, uv), source)  # fmt: skip
-
-    shared = [{c: detection(c, v.image_points, v.source) for c, v in inst.items()}
+    shared = [{c: _detection(truth[c], v.image_points, v.source) for c, v in inst.items()}
               for inst in instants]  # fmt: skip
     results = {}
     for c in truth.names:
-        own = []
-        for k in range(12):
-            pose = random_pose(truth[c], BOARD, rng, distance_m=(0.6, 1.6))
-            uv = truth[c].project(apply_transform(pose, BOARD.object_points()))
-            own.append(detection(c, uv + rng.normal(0, NOISE_PX, uv.shape), f"{c}/own/{k}"))
+        own = _single_views(truth[c], rng, 12, f"{c}/own/")
         overlap = [inst[c] for inst in shared if c in inst]
         results[c] = calibrate_detections(own + overlap, "radtan5")
     cams = {c: r.camera for c, r in results.items()}

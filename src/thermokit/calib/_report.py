@@ -183,12 +183,12 @@ def _rig_summary(result: RigResult) -> list[str]:
         "| camera | views | RMS px | heading ° | position m |",
         "|---|---|---|---|---|",
     ]
-    yaw = result.heading_deg()
+    heading = result.heading_deg()
     for c in result.rig.names:
         pos = result.rig.rig_from_cam[c][:3, 3]
         lines.append(
             f"| {c} | {result.per_camera_views.get(c, 0)} | "
-            f"{result.per_camera_rms_px.get(c, float('nan')):.3f} | {yaw[c]:.2f} | "
+            f"{result.per_camera_rms_px.get(c, float('nan')):.3f} | {heading[c]:.2f} | "
             f"{pos[0]:+.4f} {pos[1]:+.4f} {pos[2]:+.4f} |"
         )
     lines += ["", "Overlap views per pair: "
@@ -204,7 +204,7 @@ def _rig_plots(result: RigResult, folder: Path) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(5, 5))
     poses = result.rig.rig_from_cam
-    a, b, _ = result.plan_axes()
+    a, b = result.plan_axes()
     span = max(0.1, max(float(np.linalg.norm(p[:3, 3])) for p in poses.values()))
     for c, p in poses.items():
         o = p[:3, 3]

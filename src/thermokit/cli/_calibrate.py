@@ -119,12 +119,12 @@ def _rig_table(result: RigResult) -> Table:
     table = Table(title="rig extrinsics (rig frame = reference camera frame)")
     for col in ("camera", "views", "RMS px", "heading °", "position m"):
         table.add_column(col)
-    yaw = result.heading_deg()
+    heading = result.heading_deg()
     for c in result.rig.names:
         pos = result.rig.rig_from_cam[c][:3, 3]
         table.add_row(
             c, str(result.per_camera_views.get(c, 0)),
-            f"{result.per_camera_rms_px.get(c, float('nan')):.3f}", f"{yaw[c]:.2f}",
+            f"{result.per_camera_rms_px.get(c, float('nan')):.3f}", f"{heading[c]:.2f}",
             " ".join(f"{v:+.4f}" for v in pos),
         )  # fmt: skip
     return table
