@@ -47,13 +47,13 @@ import cv2
 import numpy as np
 
 from benchmarks._common import RESULTS, write_result
-from benchmarks.bench_calib_rig import simulated_recording
+from benchmarks.bench_calib_rig import result_name, simulated_recording
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection, uncertainty_grid
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import PinholeCamera, RadTanDistortion
 from thermokit.io import Recording
-from thermokit.sim import DEFAULT_BOARD
+from thermokit.sim import DEFAULT_BOARD, PLACEMENTS
 
 TARGETS = {"focal_error_pct": 0.3, "principal_point_px": 1.0, "rms_px": 0.15, "dense_max_px": 0.2}
 #: One board per kind, sized for the PanoTherm camera at the scenario's 0.5 … 2 m.
@@ -250,6 +250,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--boards", nargs="+", default=list(BOARDS), choices=list(BOARDS))
     parser.add_argument("--cache", type=Path, default=None)
+    parser.add_argument("--placement", default="edges", choices=list(PLACEMENTS),
+                        help="how the simulated views are placed (thermokit.sim)")  # fmt: skip
     args = parser.parse_args()
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="tk_bench_intr_") as tmp:
@@ -258,7 +260,7 @@ def main() -> None:
             board = BoardSpec.parse(BOARDS[kind])
             per: dict[str, dict[str, Any]] = {}
             for seed in args.seeds:
-                rec = simulated_recording(cache, seed, str(board))
+                rec = simulated_recording(cache, seed, str(board), args.placement)
                 for cid in rec.camera_ids:
                     per[f"s{seed}/{cid}"] = run_camera(rec, cid, board, seed)
                     row = per[f"s{seed}/{cid}"]
@@ -269,8 +271,9 @@ def main() -> None:
                        for k in ("ours", "ours_exact_points", "baseline")}  # fmt: skip
             print(f"summary {board}:", summary, flush=True)
             results[kind] = {"board": str(board), "summary": summary, "cameras": per}
-    boards = merged_boards("calib_intrinsics", results)
-    write_result("calib_intrinsics", {"targets": TARGETS, "seeds": args.seeds, "boards": boards})
+    name = result_name("calib_intrinsics", args.placement)
+    write_result(name, {"placement": args.placement, "targets": TARGETS, "seeds": args.seeds,
+                        "boards": merged_boards(name, results)})  # fmt: skip
 
 
 if __name__ == "__main__":

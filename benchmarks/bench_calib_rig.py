@@ -40,19 +40,27 @@ from thermokit.calib import calibrate_rig, detect_instants
 from thermokit.camera import Rig
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
 from thermokit.io import Recording
-from thermokit.sim import DEFAULT_BOARD, simulate
+from thermokit.sim import DEFAULT_BOARD, PLACEMENTS, simulate
 
 VIEWS = 25
 TARGETS = {"rotation_deg": 0.1, "translation_mm": 2.0, "loop_closure_after_deg": 0.05,
            "wall_time_s": 60.0}  # fmt: skip
 
 
-def simulated_recording(cache: Path, seed: int, board: str = DEFAULT_BOARD) -> Recording:
+def result_name(name: str, placement: str) -> str:
+    """The results file of a benchmark run on ``placement`` views (the default keeps ``name``)."""
+    return name if placement == "edges" else f"{name}_{placement}"
+
+
+def simulated_recording(
+    cache: Path, seed: int, board: str = DEFAULT_BOARD, placement: str = "edges"
+) -> Recording:
     """The calibration recording of ``seed`` (simulated into ``cache`` unless present)."""
-    folder = cache / f"calibration_{board.replace(':', '_')}_v{VIEWS}_s{seed}"
+    folder = cache / f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}_s{seed}"
     if not (folder / "frames.csv").is_file() or not (folder / "groundtruth").is_dir():
         t0 = time.perf_counter()
-        simulate("calibration", folder, seed=seed, board=board, views=VIEWS, overwrite=True)
+        simulate("calibration", folder, seed=seed, board=board, views=VIEWS,
+                 placement=placement, overwrite=True)  # fmt: skip
         print(f"  simulated seed {seed} in {time.perf_counter() - t0:.0f} s -> {folder}")
     return Recording.open(folder)
 
@@ -219,6 +227,8 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--boards", nargs="+", default=list(BOARDS), choices=list(BOARDS))
     parser.add_argument("--cache", type=Path, default=None)
+    parser.add_argument("--placement", default="edges", choices=list(PLACEMENTS),
+                        help="how the simulated views are placed (thermokit.sim)")  # fmt: skip
     args = parser.parse_args()
     results: dict[str, Any] = {}
     with tempfile.TemporaryDirectory(prefix="tk_bench_rig_") as tmp:
@@ -227,7 +237,7 @@ def main() -> None:
             board = BoardSpec.parse(BOARDS[kind])
             per_seed = {}
             for seed in args.seeds:
-                rec = simulated_recording(cache, seed, str(board))
+                rec = simulated_recording(cache, seed, str(board), args.placement)
                 per_seed[seed] = run_seed(rec, board)
                 r = per_seed[seed]
                 print(f"{board} seed {seed}: ours (true K) worst "
@@ -250,8 +260,9 @@ def main() -> None:
                                                     "worst": float(np.nanmax(walls))}  # fmt: skip
             print(f"summary {board}:", summary, flush=True)
             results[kind] = {"board": str(board), "summary": summary, "seeds": per_seed}
-    write_result("calib_rig", {"views_per_camera": VIEWS, "targets": TARGETS, "seeds": args.seeds,
-                               "boards": merged_boards("calib_rig", results)})  # fmt: skip
+    name = result_name("calib_rig", args.placement)
+    write_result(name, {"views_per_camera": VIEWS, "placement": args.placement, "targets": TARGETS,
+                        "seeds": args.seeds, "boards": merged_boards(name, results)})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -229,7 +229,7 @@ def test_board_poses_do_not_stay_in_the_planar_ambiguity() -> None:
     alone pulls the focal length 0.4 % off; no pose may stay flipped."""
     from thermokit.sim import calibration_scenario
 
-    scenario = calibration_scenario(1, "acircles:4x11:30mm", views=25)
+    scenario = calibration_scenario(1, "acircles:4x11:30mm", views=25, placement="centres")
     table = scenario.tables["board_poses"]
     board = BoardSpec.parse("acircles:4x11:30mm")
     camera = scenario.rig["cam0"]

@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from thermokit import InvalidInputError, ThermokitError, ThermokitIOError
+from thermokit.boards import BoardSpec
+from thermokit.geometry import apply_transform
 from thermokit.io import Recording
 from thermokit.sim import build_scenario, car, person, simulate
 from thermokit.sim._motion import Stationary, WaypointPath
@@ -65,6 +67,8 @@ def test_parking_has_camera_poses(tmp_path) -> None:
         ),
         ({"name": "calibration", "views": 0}, InvalidInputError, "views must be"),
         ({"name": "calibration", "duration_s": 3.0}, InvalidInputError, "no --duration"),
+        ({"name": "calibration", "placement": "random"}, InvalidInputError, "unknown placement"),
+        ({"name": "parking", "placement": "edges"}, InvalidInputError, "calibration scenario only"),
         ({"name": "blindspot", "duration_s": 0.0}, InvalidInputError, "duration must be > 0"),
         ({"name": "parking", "duration_s": -2.0}, InvalidInputError, "duration must be > 0"),
         (
@@ -111,3 +115,41 @@ def test_waypoint_path_states() -> None:
     x, y, _, speed = path.state(3.5)
     assert (x, y, speed) == (pytest.approx(1.5), pytest.approx(2.0), 1.0)
     assert path.end_s == 6.0 and path.state(10.0)[:2] == (3.0, 4.0)
+
+
+def _single_view_points(scenario, cid: str) -> tuple[np.ndarray, list[float]]:
+    """All pattern points of ``cid``'s own views (pixels) and each view's board distance."""
+    spec = BoardSpec.parse(scenario.metadata["board"])
+    table = scenario.tables["board_poses"]
+    camera, points, distances = scenario.rig[cid], [], []
+    for k, cams in enumerate(table["cameras"]):
+        if cams != cid:
+            continue
+        pose = np.array([[table[f"m{i}{j}"][k] for j in range(4)] for i in range(3)])
+        cam_from_board = scenario.rig.cam_from_rig(cid) @ np.vstack([pose, [0, 0, 0, 1]])
+        pc = apply_transform(cam_from_board, spec.object_points())
+        uv, ok = camera.project(pc, return_valid=True)
+        assert ok.all() and camera.in_image(uv, 3.0).all()  # the whole pattern in view
+        points.append(uv)
+        distances.append(
+            float(np.linalg.norm(apply_transform(cam_from_board, spec.center_m[None])))
+        )
+    return np.concatenate(points), distances
+
+
+def test_edge_placement_reaches_the_image_border() -> None:
+    """ "edges" views bring pattern points close to every image corner and edge and hold the
+    board close; "centres" views (the casual session) leave the border empty."""
+    border = {}
+    for placement in ("edges", "centres"):
+        scenario = build_scenario("calibration", seed=3, views=9, placement=placement)
+        assert scenario.metadata["placement"] == placement
+        w, h = scenario.rig["cam1"].resolution_wh
+        uv, distances = _single_view_points(scenario, "cam1")
+        corners = np.array([[0, 0], [w - 1, 0], [0, h - 1], [w - 1, h - 1.0]])
+        to_corner = [float(np.linalg.norm(uv - c, axis=1).min()) for c in corners]
+        to_edge = [uv[:, 0].min(), uv[:, 1].min(), w - 1 - uv[:, 0].max(), h - 1 - uv[:, 1].max()]
+        border[placement] = (max(to_corner), max(to_edge), max(distances))
+    corner_px, edge_px, farthest_m = border["edges"]
+    assert corner_px < 40 and edge_px < 20 and farthest_m < 1.3
+    assert border["centres"][0] > 1.5 * corner_px

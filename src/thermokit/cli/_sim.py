@@ -24,6 +24,11 @@ def sim(
         None, help="calibration board KIND:COLSxROWS:PITCH, e.g. acircles:4x11:30mm"
     ),
     views: int | None = typer.Option(None, help="calibration views per camera (default 12)"),
+    placement: str | None = typer.Option(
+        None,
+        help="calibration view placement: edges (default: close, tilted, reaching the "
+        "image border) or centres (farther, board centres on a 3x3 grid)",
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
 ) -> None:
     """Simulate a scenario (rig, scene, sensors) and write frames + ground truth."""
@@ -40,13 +45,13 @@ def sim(
 
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
-            overwrite=overwrite, progress=progress,
+            placement=placement, overwrite=overwrite, progress=progress,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
-    for key in ("seed", "duration_s", "board", "views_per_camera"):
+    for key in ("seed", "duration_s", "board", "views_per_camera", "placement"):
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())

@@ -41,7 +41,7 @@ from thermokit.sim._rigs import (
     panotherm_rig,
     panotherm_vehicle_from_rig,
 )
-from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
+from thermokit.sim._scenario_calibration import DEFAULT_BOARD, PLACEMENTS, calibration_scenario
 from thermokit.sim._scenario_outdoor import (
     HOOD_MARKER_SIZE_M,
     blindspot_scenario,
@@ -80,6 +80,7 @@ __all__ = [
     "PANOTHERM_DISTORTION",
     "PANOTHERM_HFOV_DEG",
     "PANOTHERM_RESOLUTION_WH",
+    "PLACEMENTS",
     "SCENARIOS",
     "BoardTexture",
     "Box",

@@ -2,10 +2,21 @@
 
 Views (each held still for :data:`VIEW_PERIOD_S`, every camera captures one frame of it):
 
-- ``views`` per camera: the board at 0.5 … 2 m, tilted up to ±40°, placed so that its
-  centre lands on a 3 × 3 grid of image positions (corners included) — for intrinsics;
+- ``views`` per camera, for intrinsics, cycling over a 3 × 3 grid of image cells. How the
+  board is placed in its cell is the ``placement``:
+
+  - ``"edges"`` (default, the way calibration guides ask for views): the board close,
+    0.3 … 1 m, tilted up to ±55°; in an edge cell the pattern is slid until its extent
+    touches that image edge (4–12 px margin), in a corner cell until its point nearest
+    the corner does. A wide lens is only known where the board has been: points near
+    the image border and strong tilts are what pin down the distortion and the focal
+    length there;
+  - ``"centres"``: the board at 0.5 … 2 m, tilted up to ±40°, its *centre* on the cell's
+    grid position (15 / 50 / 85 % of the image) — a casual session that leaves the image
+    border uncovered;
+
 - ``overlap_views`` per pair of neighbouring cameras: the whole pattern visible in *both*
-  cameras at the same instant with the same board pose — for the rig extrinsics.
+  cameras at the same instant with the same board pose, 1 … 2 m — for the rig extrinsics.
 
 World frame = rig frame (z up); the rig carries the random mounting errors of
 :func:`~thermokit.sim.panotherm_rig` (the ground truth to recover).
@@ -19,6 +30,7 @@ from scipy.spatial.transform import Rotation
 from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.camera import PinholeCamera, Rig
+from thermokit.geometry import apply_transform, transform_from
 from thermokit.sim._motion import KeyframePoses
 from thermokit.sim._objects import Scene, SceneObject
 from thermokit.sim._rigs import panotherm_rig
@@ -29,8 +41,14 @@ from thermokit.sim._targets import BOARD_TEMPERATURES_C, board_target
 
 DEFAULT_BOARD = "acircles:4x11:30mm"
 VIEW_PERIOD_S = 1.0
-DISTANCE_RANGE_M = (0.5, 2.0)
+PLACEMENTS = ("edges", "centres")
+DISTANCE_RANGE_M = (0.5, 2.0)  # overlap views (from 1 m) and "centres" views
 MAX_TILT_DEG = 40.0
+EDGE_DISTANCE_RANGE_M = (0.3, 1.0)
+EDGE_MAX_TILT_DEG = 55.0
+EDGE_MARGIN_PX = (4.0, 12.0)
+#: image cells (column, row) the views cycle through, row by row
+CELLS = tuple((col, row) for row in range(3) for col in range(3))
 _MARGIN_PX = 3.0
 _MAX_TRIES = 4000
 
@@ -68,7 +86,13 @@ def _pinhole(rig: Rig, cid: str) -> PinholeCamera:
     return camera
 
 
-def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]) -> bool:
+def _fits(
+    spec: BoardSpec,
+    rig: Rig,
+    rig_from_board: np.ndarray,
+    cams: list[str],
+    distance_range_m: tuple[float, float] = DISTANCE_RANGE_M,
+) -> bool:
     pts = _pattern_check_points(spec)
     normal = rig_from_board[:3, 2]
     centre = rig_from_board[:3, :3] @ spec.center_m + rig_from_board[:3, 3]
@@ -81,7 +105,7 @@ def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]
             return False
         to_board = centre - rig.rig_from_cam[cid][:3, 3]
         dist = float(np.linalg.norm(to_board))
-        if not DISTANCE_RANGE_M[0] <= dist <= DISTANCE_RANGE_M[1] + 0.3:
+        if not distance_range_m[0] <= dist <= distance_range_m[1] + 0.3:
             return False
         if np.dot(normal, to_board) / dist < np.cos(np.deg2rad(65.0)):  # too oblique / back
             return False
@@ -89,7 +113,13 @@ def _fits(spec: BoardSpec, rig: Rig, rig_from_board: np.ndarray, cams: list[str]
 
 
 def _sample_pose(
-    rng: np.random.Generator, spec: BoardSpec, rig: Rig, cams: list[str], uv_target: np.ndarray
+    rng: np.random.Generator,
+    spec: BoardSpec,
+    rig: Rig,
+    cams: list[str],
+    uv_target: np.ndarray,
+    distance_range_m: tuple[float, float] = DISTANCE_RANGE_M,
+    max_tilt_deg: float = MAX_TILT_DEG,
 ) -> np.ndarray | None:
     """A rig_from_board whose whole pattern is visible in every camera of ``cams``."""
     up = np.array([0.0, 0.0, 1.0])
@@ -100,7 +130,7 @@ def _sample_pose(
             ray = cam.unproject((uv_target + jitter)[None])[0]
             direction = rig.rig_from_cam[cams[0]][:3, :3] @ ray
             origin = rig.rig_from_cam[cams[0]][:3, 3]
-            dist = rng.uniform(*DISTANCE_RANGE_M)
+            dist = rng.uniform(*distance_range_m)
         else:  # between the two optical axes, jittered
             axes = [rig.rig_from_cam[c][:3, 2] for c in cams]
             direction = axes[0] + axes[1]
@@ -109,9 +139,9 @@ def _sample_pose(
             pitch = rng.uniform(-20.0, 15.0)
             direction = Rotation.from_euler("zy", [yaw, pitch], degrees=True).apply(direction)
             origin = np.mean([rig.rig_from_cam[c][:3, 3] for c in cams], axis=0)
-            dist = rng.uniform(1.0, DISTANCE_RANGE_M[1])
+            dist = rng.uniform(1.0, distance_range_m[1])
         tilt = Rotation.from_euler(
-            "xyz", [*rng.uniform(-MAX_TILT_DEG, MAX_TILT_DEG, 2), rng.uniform(-25.0, 25.0)],
+            "xyz", [*rng.uniform(-max_tilt_deg, max_tilt_deg, 2), rng.uniform(-25.0, 25.0)],
             degrees=True,
         )  # fmt: skip
         if len(cams) == 2 and rng.random() < 0.5:  # portrait or landscape
@@ -121,8 +151,63 @@ def _sample_pose(
         pose = np.eye(4)
         pose[:3, :3] = rot
         pose[:3, 3] = centre - rot @ spec.center_m
-        if _fits(spec, rig, pose, cams):
+        if _fits(spec, rig, pose, cams, distance_range_m):
             return pose
+    return None
+
+
+def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """The smallest rotation taking direction ``a`` onto direction ``b``: (3, 3)."""
+    a, b = a / np.linalg.norm(a), b / np.linalg.norm(b)
+    axis = np.cross(a, b)
+    s = float(np.linalg.norm(axis))
+    if s < 1e-12:
+        return np.eye(3)
+    return Rotation.from_rotvec(axis / s * np.arctan2(s, float(np.dot(a, b)))).as_matrix()
+
+
+def _edge_pose(
+    rng: np.random.Generator, spec: BoardSpec, rig: Rig, cid: str, cell: tuple[int, int]
+) -> np.ndarray | None:
+    """A close, tilted single-camera view whose pattern reaches the image border of ``cell``
+    (column, row in 0 … 2; see the module docstring)."""
+    cam = _pinhole(rig, cid)
+    w, h = cam.resolution_wh
+    size = np.array([w - 1.0, h - 1.0])
+    centre_uv = size / 2
+    pts = _pattern_check_points(spec)
+    rig_from_cam = rig.rig_from_cam[cid]
+    for _ in range(200):
+        pose = _sample_pose(rng, spec, rig, [cid], centre_uv, EDGE_DISTANCE_RANGE_M,
+                            EDGE_MAX_TILT_DEG)  # fmt: skip
+        if pose is None:
+            return None
+        if cell == (1, 1):
+            return pose
+        cam_from_board = rig.cam_from_rig(cid) @ pose
+        margin = rng.uniform(*EDGE_MARGIN_PX, 2)
+        along = centre_uv + rng.uniform(-0.1, 0.1, 2) * size  # the free direction of an edge
+        for _step in range(12):  # turn the board about the camera centre until it touches
+            uv, ok = cam.project(apply_transform(cam_from_board, pts), return_valid=True)
+            if not ok.all():
+                break
+            lo, hi = uv.min(0), uv.max(0)
+            ref, want = (lo + hi) / 2, along.copy()
+            for k in (0, 1):
+                if cell[k] == 0:
+                    ref[k], want[k] = lo[k], margin[k]
+                elif cell[k] == 2:
+                    ref[k], want[k] = hi[k], size[k] - margin[k]
+            if cell[0] != 1 and cell[1] != 1:  # corner: its nearest pattern point
+                corner = np.where(np.array(cell) == 0, 0.0, size)
+                ref = uv[np.argmin(np.linalg.norm(uv - corner, axis=1))]
+            if np.abs(want - ref).max() < 0.3:
+                break
+            turn = _turn(*cam.unproject(np.stack([ref, want])))
+            cam_from_board = transform_from(turn, np.zeros(3)) @ cam_from_board
+        candidate = rig_from_cam @ cam_from_board
+        if _fits(spec, rig, candidate, [cid], EDGE_DISTANCE_RANGE_M):
+            return candidate
     return None
 
 
@@ -146,6 +231,7 @@ def calibration_scenario(
     *,
     overlap_views: int | None = None,
     sensor_params: SensorParams | None = None,
+    placement: str = "edges",
 ) -> Scenario:
     """Build the calibration scenario (see the module docstring).
 
@@ -156,6 +242,8 @@ def calibration_scenario(
     views : views per camera, ≥ 1
     overlap_views : views per neighbouring pair (default: ``max(1, views // 2)``), ≥ 0
     sensor_params : sensor characteristics (default: no NUC, no drops)
+    placement : how single-camera views are placed, one of :data:`PLACEMENTS` (see the
+        module docstring)
 
     Raises
     ------
@@ -168,12 +256,16 @@ def calibration_scenario(
     overlap_views = max(1, views // 2) if overlap_views is None else overlap_views
     if isinstance(overlap_views, bool) or not isinstance(overlap_views, int) or overlap_views < 0:
         raise InvalidInputError(f"overlap_views must be an int >= 0, got {overlap_views!r}")
+    if placement not in PLACEMENTS:
+        raise InvalidInputError(
+            f"unknown placement {placement!r}: choose one of {', '.join(PLACEMENTS)}"
+        )
     seeds = np.random.SeedSequence(seed).spawn(8)
     rig = panotherm_rig(np.random.default_rng(seeds[0]))
     _check_board_can_fit(spec, rig)
     rng = np.random.default_rng(seeds[1])
     names = rig.names
-    grid = [(fu, fv) for fv in (0.15, 0.5, 0.85) for fu in (0.15, 0.5, 0.85)]
+    grid = [((0.15, 0.5, 0.85)[col], (0.15, 0.5, 0.85)[row]) for col, row in CELLS]
     plan: list[list[str]] = []
     for cid in names:
         plan += [[cid]] * views
@@ -184,8 +276,13 @@ def calibration_scenario(
     for cams in plan:
         w, h = rig[cams[0]].resolution_wh
         fu, fv = grid[counters[cams[0]] % len(grid)] if len(cams) == 1 else (0.5, 0.5)
+        pose = None
+        if len(cams) == 1 and placement == "edges":
+            cell = CELLS[counters[cams[0]] % len(CELLS)]
+            pose = _edge_pose(rng, spec, rig, cams[0], cell)
         counters[cams[0]] += len(cams) == 1
-        pose = _sample_pose(rng, spec, rig, cams, np.array([fu * (w - 1), fv * (h - 1)]))
+        if pose is None:
+            pose = _sample_pose(rng, spec, rig, cams, np.array([fu * (w - 1), fv * (h - 1)]))
         if pose is None and len(cams) == 1:  # a corner position that this board cannot reach
             pose = _sample_pose(rng, spec, rig, cams, np.array([(w - 1) / 2, (h - 1) / 2]))
         if pose is None:
@@ -224,6 +321,7 @@ def calibration_scenario(
         "board_temperature_c": board_c,
         "feature_temperature_c": feature_c,
         "views_per_camera": views,
+        "placement": placement,
         "overlap_views_per_pair": overlap_views,
         "view_period_s": VIEW_PERIOD_S,
         "world_frame": "rig",

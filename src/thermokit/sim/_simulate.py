@@ -23,6 +23,7 @@ def build_scenario(
     duration_s: float | None = None,
     board: str | BoardSpec | None = None,
     views: int | None = None,
+    placement: str | None = None,
 ) -> Scenario:
     """Build a named scenario.
 
@@ -34,6 +35,8 @@ def build_scenario(
         the calibration scenario's length follows from its views
     board : calibration board spec (calibration only; default :data:`DEFAULT_BOARD`)
     views : views per camera (calibration only; default 12)
+    placement : how the calibration views are placed (calibration only; default
+        ``"edges"``, see :func:`~thermokit.sim.calibration_scenario`)
 
     Raises
     ------
@@ -49,10 +52,12 @@ def build_scenario(
             raise InvalidInputError(
                 "the calibration scenario has no --duration: its length is set by --views"
             )
-        return calibration_scenario(seed, board or DEFAULT_BOARD, 12 if views is None else views)
-    if board is not None or views is not None:
+        return calibration_scenario(seed, board or DEFAULT_BOARD, 12 if views is None else views,
+                                    placement=placement or "edges")  # fmt: skip
+    if board is not None or views is not None or placement is not None:
         raise InvalidInputError(
-            f"--board and --views apply to the calibration scenario only, not to {name!r}"
+            f"--board, --views and --placement apply to the calibration scenario only, not to "
+            f"{name!r}"
         )
     duration = DEFAULT_DURATION_S[name] if duration_s is None else duration_s
     builder = blindspot_scenario if name == "blindspot" else parking_scenario
@@ -67,11 +72,13 @@ def simulate(
     duration_s: float | None = None,
     board: str | BoardSpec | None = None,
     views: int | None = None,
+    placement: str | None = None,
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_frame: Callable[[SimFrame], None] | None = None,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth
     (see :func:`build_scenario` for the parameters and ``docs/recording-format.md``)."""
-    scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views)
+    scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
+                              placement=placement)  # fmt: skip
     return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame)
