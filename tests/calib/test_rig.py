@@ -178,7 +178,9 @@ def test_rig_from_reference_is_applied() -> None:
     rig = panotherm_rig(rng)
     instants = _instants(rig, rng, per_pair=2, noise_px=0.0)
     base = rig.rig_from_cam["cam0"]
-    result = calibrate_rig(instants, BOARD, dict(rig.cameras), rig_from_reference=base)
+    result = calibrate_rig(
+        instants, BOARD, dict(rig.cameras), rig_from_reference=base, circle_bias=False
+    )  # exact centres, not centroids
     for c in rig.names:  # noise-free views: the true rig in its own frame
         np.testing.assert_allclose(result.rig.rig_from_cam[c], rig.rig_from_cam[c], atol=1e-6)
     # headings for tables and plots: the vehicle frame's own (z up) …

@@ -43,8 +43,10 @@ from thermokit.calib._validate import GridRejected, lattice_continues
 _JACOBI_ROUNDS = 3
 _CENTROID_ITERATIONS = 3
 _SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
+_BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
 _LM_ITERATIONS = 15
-_MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit
+_MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit…
+_MAX_SHIFT_REL = 0.5  # …except on large oblique circles: up to this × their image radius
 _SMOOTH_SIGMA_PX = 0.5  # pre-blur: removes pixel-noise blobs, keeps 2-px circles apart
 #: The grid search sees at most ``_MAX_CANDIDATES_FACTOR · n + _MAX_CANDIDATES_EXTRA``
 #: candidates for an n-point board (see :func:`max_candidates`).
@@ -638,26 +640,58 @@ def _windows(
     return np.concatenate(pix), np.concatenate(owner), starts
 
 
-def _centroids(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarray) -> np.ndarray:
-    """Background-subtracted intensity centroids (circles ≥ 2 px in radius, apart)."""
+def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
+    """Each point's local board → image affine map: (N, 2, 2) pixels per metre, fitted to the
+    offsets of its ``k`` nearest board neighbours (``uv`` in board order)."""
+    obj = board.object_points()[:, :2]
+    k = min(k, len(obj) - 1)
+    idx = cKDTree(obj).query(obj, k + 1)[1][:, 1:]
+    d_obj = obj[idx] - obj[:, None, :]  # (N, k, 2)
+    d_img = uv[idx] - uv[:, None, :]
+    # least squares d_img ≈ d_obj Aᵀ, all points at once
+    at = np.linalg.solve(np.einsum("nki,nkj->nij", d_obj, d_obj),
+                         np.einsum("nki,nkj->nij", d_obj, d_img))  # fmt: skip
+    return np.transpose(at, (0, 2, 1))
+
+
+def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
+    """Background-subtracted intensity centroids (circles ≥ 2 px in radius) over windows
+    shaped like each circle's image: the disk and the background ring are laid out on the
+    board and mapped through the point's local affine map, so an oblique circle's elongated
+    image is covered whole (its full centroid, the quantity :mod:`._circle_bias` predicts) and
+    the ring stays clear of the neighbours."""
     out = uv.copy()
     h, w = img.shape
+    affines = local_affines(uv, board)
+    obj = board.object_points()[:, :2]
+    d = np.linalg.norm(obj[:, None] - obj[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    gap = d.min(axis=1)  # board distance to the nearest other circle's centre, metres
+    rad = board.feature_diameter_m / 2
     for k in range(len(uv)):
-        r = radius[k]
-        r_in = r + max(1.0, 0.3 * r)
-        r_out = min(r_in + 1.5 + 0.4 * r, nn[k] - r - 0.5)
-        if r_out <= r_in + 0.5:
+        a = affines[k]
+        if not np.all(np.isfinite(a)) or abs(np.linalg.det(a)) < 1e-9:
             continue
+        a_inv = np.linalg.inv(a)
+        per_px = float(np.linalg.norm(a_inv, 2))  # metres per pixel, worst direction
+        reach = rad + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
+        half = np.abs(a).sum(axis=1) * min(reach + _BLUR_MARGIN_PX * per_px, gap[k])
+        half_disk = np.abs(a).sum(axis=1) * (rad + _BLUR_MARGIN_PX * per_px)
         c = out[k].copy()
         for _ in range(_CENTROID_ITERATIONS):
-            x0, x1 = int(np.floor(c[0] - r_out)), int(np.ceil(c[0] + r_out)) + 1
-            y0, y1 = int(np.floor(c[1] - r_out)), int(np.ceil(c[1] + r_out)) + 1
-            if x0 < 0 or y0 < 0 or x1 > w or y1 > h:
-                break
+            if np.any(c - half_disk < 0) or np.any(c + half_disk > [w - 1, h - 1]):
+                break  # the circle itself reaches the image border (a clipped ring is fine)
+            x0, x1 = max(int(np.floor(c[0] - half[0])), 0), min(int(np.ceil(c[0] + half[0])) + 1, w)
+            y0, y1 = max(int(np.floor(c[1] - half[1])), 0), min(int(np.ceil(c[1] + half[1])) + 1, h)
             patch = img[y0:y1, x0:x1]
             yy, xx = np.mgrid[y0:y1, x0:x1]
-            d = np.hypot(xx - c[0], yy - c[1])
-            ring, disk = (d >= r_in) & (d <= r_out), d < r_in
+            off = np.stack([xx - c[0], yy - c[1]], axis=-1)
+            q = off @ a_inv.T
+            rho = np.hypot(q[..., 0], q[..., 1])  # board distance from the centre, metres
+            # the blur margin is fixed in pixels: in board units it depends on the direction
+            margin = _BLUR_MARGIN_PX * rho / np.maximum(np.hypot(off[..., 0], off[..., 1]), 1e-9)
+            disk = rho < rad + margin
+            ring = ~disk & (rho <= np.minimum(reach + margin, gap[k] - rad - margin))
             if ring.sum() < 4 or disk.sum() < 3:
                 break
             weight = np.clip(patch[disk] - np.median(patch[ring]), 0.0, None)
@@ -668,7 +702,10 @@ def _centroids(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
             c = new
             if moved < 1e-3:
                 break
-        out[k] = c
+        # a move beyond a fraction of the circle's own image size is a failed fit
+        if np.linalg.norm(c - uv[k]) <= max(_MAX_SHIFT_PX, _MAX_SHIFT_REL * rad * np.sqrt(
+                abs(np.linalg.det(a)))):  # fmt: skip
+            out[k] = c
     return out
 
 
@@ -749,7 +786,9 @@ def refine_centres(
 ) -> np.ndarray:
     """Sub-pixel circle centres.
 
-    Circles of 2 px radius or more get a background-subtracted intensity centroid. Smaller
+    Circles of 2 px radius or more get a background-subtracted intensity centroid over a
+    window shaped like the circle's image (the board's local affine map, see
+    :func:`_centroids`): the centroid of the whole blurred image of the circle. Smaller
     ones — a board far away, or at the edge of a wide lens, packs its circles 2–4 px apart
     and the lens blurs them into overlapping near-Gaussian spots — get a Gaussian spot plus a
     local background fitted (Levenberg–Marquardt, all circles at once), with the neighbours'
@@ -766,7 +805,8 @@ def refine_centres(
     Returns
     -------
     (N, 2) float64 refined centres; a circle whose estimate moves more than
-    :data:`_MAX_SHIFT_PX` from the blob detector's keeps the blob detector's.
+    :data:`_MAX_SHIFT_PX` (or :data:`_MAX_SHIFT_REL` × its image radius, when larger) from the
+    blob detector's keeps the blob detector's.
     """
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
     dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
@@ -775,8 +815,9 @@ def refine_centres(
     nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
     radius = nn * (board.feature_diameter_m / 2) / (nn_pitch * board.pitch_m)
     small = np.median(radius) < _SPOT_RADIUS_PX
-    out = _spot_fits(img, uv, radius, nn) if small else _centroids(img, uv, radius, nn)
-    out[np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX] = uv[
-        np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX
-    ]
+    if not small:
+        return _centroids(img, uv, board)
+    out = _spot_fits(img, uv, radius, nn)
+    far = np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX
+    out[far] = uv[far]
     return out

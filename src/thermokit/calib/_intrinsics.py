@@ -29,11 +29,18 @@ are dropped from their view. Uncertainties are the standard deviations of the in
 from the Jacobian of all reprojections, ``σ² (JᵀJ)⁻¹`` with ``σ² = Σr² / (2N − P)``: equal
 weights on the ``weighted=False`` path, each view weighted by its own noise level by
 default (see :mod:`._refine`).
+
+Circle boards: a circle's image centroid is not the image of its centre (perspective and
+lens distortion, up to ~0.5 px on a close, tilted board at the image edge). Once the
+outliers are settled, the bias is predicted from the solution, subtracted from the measured
+centres and the camera solved again, :data:`_BIAS_ROUNDS` times (:mod:`._circle_bias`).
+The result's ``views`` hold the corrected centres (their ``method`` ends in ``+unbiased``).
 """
 
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -44,6 +51,7 @@ import numpy as np
 
 from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
+from thermokit.calib._circle_bias import CIRCLE_KINDS, circle_centre_bias_px
 from thermokit.calib._detection import BoardDetection, Rejection
 from thermokit.calib._refine import refine_intrinsics
 from thermokit.calib._uncertainty import MAX_PROJECTION_SIGMA_PX, grid_uv, projection_sigma_px
@@ -72,6 +80,9 @@ _FOCAL_STARTS = (0.4, 0.6, 0.8, 1.0, 1.3)  # × image width
 #: A re-estimated view pose replaces the solver's when its RMS is below this × the old one.
 REPOSE_GAIN = 0.9
 _REPOSE_ROUNDS = 3
+#: Rounds of circle-centre bias correction (predicted from the current solution, then
+#: solved again; the bias changes by < 1 % between rounds).
+_BIAS_ROUNDS = 2
 _PARAM_NAMES = {
     "radtan5": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"),
     "rational8": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
@@ -90,7 +101,8 @@ class IntrinsicsResult:
     board : the board used.
     rms_px : RMS reprojection error over all points used, pixels (OpenCV's definition:
         ``sqrt(Σ |uv − uv_reprojected|² / N)``).
-    views : the views used, in input order.
+    views : the views used, in input order (circle boards: centres corrected for the
+        perspective and lens bias, see the module docstring).
     per_view_rms_px : (V,) float64 RMS reprojection error of each used view, pixels.
     cam_from_board : (V,) list of (4, 4) float64 board poses (board → camera frame).
     point_masks : (V,) list of (N,) bool, the points of each view that were used.
@@ -379,6 +391,7 @@ def calibrate_detections(
     reject_outliers: bool = True,
     weighted: bool = True,
     n_frames: int | None = None,
+    circle_bias: bool = True,
 ) -> IntrinsicsResult:
     """Calibrate one camera from validated board views (see the module docstring).
 
@@ -396,6 +409,9 @@ def calibrate_detections(
         equally weighted solution and its standard deviations.
     n_frames : how many frames the views came from (for messages; default: views +
         rejections).
+    circle_bias : for circle boards, correct the measured centres for the perspective and
+        lens bias of a circle's image centroid (see :mod:`._circle_bias`) and solve again;
+        ``False`` for features that are not flat disks on the board (e.g. light bulbs).
 
     Raises
     ------
@@ -473,6 +489,14 @@ def calibrate_detections(
                 sol = solve(sol)
                 continue
             break
+    if circle_bias and board.kind in CIRCLE_KINDS:
+        raw = list(img_all)
+        for _ in range(_BIAS_ROUNDS):
+            camera = _camera(model, sol, size)
+            for pos, k in enumerate(active):
+                pose = transform_from_rvec_tvec(sol.rvecs[pos], sol.tvecs[pos])
+                img_all[k] = raw[k] - circle_centre_bias_px(camera, pose, board)
+            sol = solve(sol)
     obj = [obj_all[k][masks[k]] for k in active]
     img = [img_all[k][masks[k]] for k in active]
     sigma = None
@@ -495,6 +519,10 @@ def calibrate_detections(
     rms = float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
     camera = _camera(model, sol, size)
     used = [views[k] for k in active]
+    if circle_bias and board.kind in CIRCLE_KINDS:  # the centres the solution refers to
+        used = [dataclasses.replace(views[k], image_points=img_all[k],
+                                    method=f"{views[k].method}+unbiased")
+                for k in active]  # fmt: skip
     used_masks = [masks[k] for k in active]
     poses = [transform_from_rvec_tvec(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)]
     coverage = _coverage(used, used_masks, size)

@@ -29,6 +29,10 @@ Input: synchronised *instants*, each a mapping camera id → view of the same bo
    errors. The overlap views are usually among the calibration's own views too; Λ then
    comes from its *other* views only (:func:`intrinsics_information`), so that no view
    counts twice. Intrinsics calibrated from other views keep ``Λ = Σ⁻¹``.
+
+Circle boards: before each reweighting round the measured centres are corrected for the
+perspective and lens bias of a circle's image centroid, predicted from the current solution
+(:mod:`._circle_bias`, as in the intrinsic calibration).
 """
 
 from __future__ import annotations
@@ -46,6 +50,7 @@ from scipy.spatial.transform import Rotation
 
 from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
+from thermokit.calib._circle_bias import CIRCLE_KINDS, circle_centre_bias_px
 from thermokit.calib._detection import Rejection
 from thermokit.calib._intrinsics import IntrinsicsResult
 from thermokit.calib._orient import board_symmetries
@@ -59,6 +64,7 @@ MIN_SHARED_VIEWS = 1
 FEW_SHARED_VIEWS = 5
 _PNP_MAX_RMS_PX = 2.0
 _ROUNDS = 2
+_SAME_VIEW_PX = 3.0  # larger than any circle-centre bias correction
 _SIGMA_FLOOR_PX = 0.03
 _LOSS_SCALE = 3.0  # soft_l1 scale, in units of each detection's σ
 #: Prior eigenvalues are kept ≥ this × the largest (a direction no remaining view
@@ -375,6 +381,7 @@ def calibrate_rig(
     rig_from_reference: np.ndarray | None = None,
     min_shared_views: int = MIN_SHARED_VIEWS,
     intrinsics: Mapping[str, IntrinsicsResult] | None = None,
+    circle_bias: bool = True,
 ) -> RigResult:
     """Calibrate the extrinsics of a rig (see the module docstring).
 
@@ -393,6 +400,9 @@ def calibrate_rig(
         those cameras' intrinsics jointly, under a prior from their own calibration (step 5
         of the module docstring); ``cameras`` must hold the same cameras. Default: the
         intrinsics are fixed.
+    circle_bias : for circle boards, correct the centres for the perspective and lens bias of
+        a circle's image centroid (see the module docstring); ``False`` when the points are
+        exact projections of the centres, or the features are not flat disks.
 
     Returns
     -------
@@ -480,7 +490,8 @@ def calibrate_rig(
     before = loop_closure_rad({k: p.cam_a_from_cam_b for k, p in pairs.items()}, ring)
     # 4. joint optimisation
     priors = _priors(intrinsics or {}, cameras, in_rig)
-    joint = _joint(kept, poses, obj, cameras, names, reference, ref_from, priors)
+    joint = _joint(kept, poses, spec, cameras, names, reference, ref_from, priors,
+                   circle_bias and spec.kind in CIRCLE_KINDS)  # fmt: skip
     ref_from_cam = joint["ref_from_cam"]
     cameras = {**cameras, **joint["cameras"]}
     ring_edges = [(ring[k], ring[(k + 1) % len(ring)]) for k in range(len(ring))]
@@ -564,11 +575,15 @@ def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
 
 
 def _same_view(a: Any, b: Any) -> bool:
+    """The same detection: the same object, or the same source and points (up to the
+    circle-centre bias correction an intrinsic calibration applies to its views)."""
     if a is b:
         return True
+    pa, pb = np.asarray(a.image_points), np.asarray(b.image_points)
     return bool(
         getattr(a, "source", None) == getattr(b, "source", None)
-        and np.array_equal(np.asarray(a.image_points), np.asarray(b.image_points))
+        and pa.shape == pb.shape
+        and np.abs(pa - pb).max(initial=0.0) <= _SAME_VIEW_PX
     )
 
 
@@ -616,9 +631,10 @@ def _priors(
     return out
 
 
-def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) -> dict:
+def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debias) -> dict:
     """Joint least squares over camera poses (all but the reference), board poses and the
     intrinsics of the cameras in ``priors``."""
+    obj_board = spec.object_points()
     free = [c for c in names if c != reference]
     n_cam = len(free)
     obs = []  # (instant, camera, image points)
@@ -671,7 +687,8 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
     for k, (_, cid, _) in enumerate(obs):
         by_camera.setdefault(cid, []).append(k)
     obj = [obj_board] * len(obs)
-    img = [uv for _, _, uv in obs]
+    raw = [uv for _, _, uv in obs]
+    img = list(raw)  # the centres the residuals use (circle boards: bias-corrected)
 
     def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
@@ -704,7 +721,8 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
         """Scaled residuals and their analytic Jacobian (OpenCV's projection derivatives
         chained through ``cv2.composeRT``) — radial-tangential cameras only."""
         res, data, rows, cols = [], [], [], []
-        for k, (i, cid, uv_obs) in enumerate(obs):
+        for k, (i, cid, _) in enumerate(obs):
+            uv_obs = img[k]
             rb, tb = (
                 x[6 * n_cam + 6 * i : 6 * n_cam + 6 * i + 3],
                 x[6 * n_cam + 6 * i + 3 : 6 * n_cam + 6 * i + 6],
@@ -753,7 +771,14 @@ def _joint(kept, poses, obj_board, cameras, names, reference, ref_from, priors) 
 
     x = x0.copy()
     sigma = np.ones(len(obs))
-    for _ in range(_ROUNDS + 1):
+    for round_ in range(_ROUNDS + 1):
+        if round_ and debias:
+            cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
+            boards = _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
+            for k, (i, cid, _) in enumerate(obs):
+                cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
+                bias = circle_centre_bias_px(camera_at(x, cid), cam_from_ref @ boards[i], spec)
+                img[k] = raw[k] - bias
         res = residuals_raw(x)
         ssr = np.array([float(r @ r) for r in res])
         sigma = np.maximum(np.sqrt(ssr / np.maximum(sizes - 6, 1)), _SIGMA_FLOOR_PX)
