@@ -112,3 +112,35 @@ def test_board_cut_by_the_image_edge_is_not_detected(view) -> None:
     inside = CAMERA.in_image(uv_true)
     assert 0.5 < inside.mean() < 1.0
     assert isinstance(find_board(image, BOARD, source="cut"), Rejection)
+
+
+def _radial_bias(det: BoardDetection, uv_true: np.ndarray) -> float:
+    """Mean error along the direction away from the image centre, pixels."""
+    perm = min(
+        board_symmetries(BOARD), key=lambda p: float(((det.image_points[p] - uv_true) ** 2).sum())
+    )
+    out = uv_true - np.array(CAMERA.resolution_wh) / 2
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    return float(np.mean(np.sum((det.image_points[perm] - uv_true) * out, axis=1)))
+
+
+def test_large_holes_at_the_image_corner_have_bent_sides(monkeypatch) -> None:
+    """A close board in the image corner: the lens bends each hole's sides, and corners
+    taken from straight side lines move along the image radius (noise-free frame). Letting
+    the sides bend removes that bias."""
+    from thermokit.calib import _detect_mask
+
+    cam_from_board = _pose((85.0, 70.0), 0.45, -25.0, 10.0)
+    image, uv_true = render_board(CAMERA, BOARD, cam_from_board, np.random.default_rng(2),
+                                  noise_counts=0.0, **LEVELS)  # fmt: skip
+    assert CAMERA.in_image(uv_true, 4.0).all()
+    side_px = np.linalg.norm(np.diff(uv_true.reshape(8, 12, 2), axis=1), axis=-1)
+    assert np.median(side_px) > 8  # holes large enough to bend visibly
+    bent = find_board(image, BOARD, source="corner")
+    monkeypatch.setattr(_detect_mask, "_CURVED_MIN_SIDE_PX", np.inf)
+    straight = find_board(image, BOARD, source="corner")
+    assert isinstance(bent, BoardDetection) and isinstance(straight, BoardDetection)
+    bias_bent, bias_straight = _radial_bias(bent, uv_true), _radial_bias(straight, uv_true)
+    assert abs(bias_bent) < 0.01 and abs(bias_straight) > 0.03  # measured: 0.002, 0.040
+    rms_bent = np.sqrt(np.mean(_errors(bent, uv_true) ** 2))
+    assert rms_bent < 0.6 * np.sqrt(np.mean(_errors(straight, uv_true) ** 2))  # 0.047, 0.091

@@ -16,8 +16,9 @@ cold) background — the board thermal cameras see best, because the holes need 
    vertices are off by up to its size).
 5. Sub-pixel corners: a blurred-quadrilateral model (four side lines, plate and hole
    levels, a Gaussian blur) is fitted to each hole's pixels of the original frame, the
-   second time with the blur shared by all holes; each corner is the intersection of its
-   two side lines.
+   second time with the blur shared by all holes and the sides of large holes free to bend
+   (a parabola each: the lens's distortion); each corner is the intersection of its two
+   sides.
 """
 
 from __future__ import annotations
@@ -36,9 +37,14 @@ _MAX_CORNER_SHIFT_PX = 4.0
 #: corners closer than this to the image's edge (the pixel area's border) are not measured
 _MIN_INSET_PX = 1.0
 _LM_ITERATIONS = 20
-_ALL_FREE = np.ones(11, dtype=bool)
-#: the second pass fits sides and levels; the blur σ is the first pass's median (one lens)
-_SECOND_FREE = np.arange(11) < 10
+_N_PARAMS = 15
+#: the first pass fits straight sides, levels and the blur
+_LINES_FREE = np.arange(_N_PARAMS) < 11
+#: the second pass fits the sides (curved, on holes of at least :data:`_CURVED_MIN_SIDE_PX`)
+#: and levels; the blur σ is the first pass's median (one lens)
+_SECOND_FREE = np.arange(_N_PARAMS) != 10
+_CURVED_MIN_SIDE_PX = 5.0
+_CORNER_NEWTON_STEPS = 4
 
 
 def _quad(hull: np.ndarray) -> np.ndarray | None:
@@ -258,25 +264,50 @@ def _corners_from_lines(theta: np.ndarray, c: np.ndarray) -> np.ndarray:
     return np.linalg.solve(a, rhs[..., None])[..., 0]
 
 
+def _corners_from_sides(params: np.ndarray) -> np.ndarray:
+    """(K, 4, 2) corners where the (possibly curved) sides ``k − 1`` and ``k`` meet: the line
+    intersection, then Newton steps on the two side equations."""
+    theta, c, kappa = params[:, :4], params[:, 4:8], params[:, 11:15]
+    p = _corners_from_lines(theta, c)
+    if not np.any(kappa):
+        return p
+    n = np.stack([np.cos(theta), np.sin(theta)], axis=-1)  # (K, 4, 2)
+    tang = np.stack([-np.sin(theta), np.cos(theta)], axis=-1)
+    pairs = [np.roll(n, 1, axis=1), n], [np.roll(tang, 1, axis=1), tang]
+    cc, kk = np.stack([np.roll(c, 1, axis=1), c], -1), np.stack([np.roll(kappa, 1, axis=1),
+                                                                 kappa], -1)  # fmt: skip
+    nn, tt = np.stack(pairs[0], axis=-2), np.stack(pairs[1], axis=-2)  # (K, 4, 2 sides, 2)
+    for _ in range(_CORNER_NEWTON_STEPS):
+        t = np.einsum("kcsi,kci->kcs", tt, p)
+        f = np.einsum("kcsi,kci->kcs", nn, p) - cc + kk * t**2
+        grad = nn + 2 * (kk * t)[..., None] * tt
+        p = p - np.linalg.solve(grad, f[..., None])[..., 0]
+    return p
+
+
 def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool = False):
     """Blurred quadrilaterals ``lo + (hi − lo) · Π_k Φ(d_k / σ)`` and their Jacobian.
 
     Parameters
     ----------
-    params : (K, 11) per hole: side normals θ_1…θ_4, offsets c_1…c_4, lo, hi, log σ
-        (``d_k = (cos θ_k, sin θ_k) · x − c_k``, positive inside; for a right-angled corner
-        under a Gaussian blur the product of the two edge profiles is exact).
+    params : (K, 15) per hole: side normals θ_1…θ_4, offsets c_1…c_4, lo, hi, log σ, side
+        curvatures κ_1…κ_4 (``d_k = n_k · x − c_k + κ_k t_k²``, ``n_k = (cos θ_k, sin θ_k)``,
+        ``t_k = (−sin θ_k, cos θ_k) · x`` along the side, positive inside: a wide lens bends
+        the sides of a large hole; for a right-angled corner under a Gaussian blur the
+        product of the two edge profiles is exact).
     xy : (M, 2) pixel centres relative to their hole's centre; hole : (M,) hole index.
 
     Returns
     -------
-    model : (M,) and, with ``jacobian``, (M, 11) derivatives w.r.t. the hole's parameters.
+    model : (M,) and, with ``jacobian``, (M, 15) derivatives w.r.t. the hole's parameters.
     """
-    theta, c = params[hole, :4], params[hole, 4:8]
+    theta, c, kappa = params[hole, :4], params[hole, 4:8], params[hole, 11:15]
     # a diverging first-pass fit may send log σ far out: keep exp finite
     lo, hi, sigma = params[hole, 8], params[hole, 9], np.exp(np.clip(params[hole, 10], -20, 20))
     cos, sin = np.cos(theta), np.sin(theta)
-    d = cos * xy[:, :1] + sin * xy[:, 1:2] - c  # (M, 4)
+    normal = cos * xy[:, :1] + sin * xy[:, 1:2]  # (M, 4)
+    t = -sin * xy[:, :1] + cos * xy[:, 1:2]
+    d = normal - c + kappa * t * t
     z = d / sigma[:, None]
     phi_cdf = ndtr(z)
     prod = phi_cdf.prod(axis=1)
@@ -286,12 +317,13 @@ def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool 
     others = np.stack([np.prod(np.delete(phi_cdf, k, axis=1), axis=1) for k in range(4)], axis=1)
     dens = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
     common = (hi - lo)[:, None] * others * dens / sigma[:, None]  # ∂model/∂d_k
-    jac = np.empty((len(xy), 11))
-    jac[:, :4] = common * (-sin * xy[:, :1] + cos * xy[:, 1:2])
+    jac = np.empty((len(xy), _N_PARAMS))
+    jac[:, :4] = common * (t - 2 * kappa * t * normal)
     jac[:, 4:8] = -common
     jac[:, 8] = 1.0 - prod
     jac[:, 9] = prod
     jac[:, 10] = -(common * d).sum(axis=1)
+    jac[:, 11:15] = common * t * t
     return model, jac
 
 
@@ -300,14 +332,17 @@ def _fit(
     xy: np.ndarray,
     values: np.ndarray,
     hole: np.ndarray,
-    free: np.ndarray = _ALL_FREE,
+    free: np.ndarray = _LINES_FREE,
 ) -> np.ndarray:
-    """Levenberg–Marquardt on every hole at once (holes are independent 11-parameter fits).
+    """Levenberg–Marquardt on every hole at once (holes are independent fits).
 
-    ``free`` : (11,) bool, the parameters fitted (the others keep their value in ``params``).
+    ``free`` : (15,) or (K, 15) bool, the parameters fitted (per hole when 2-D; the others
+    keep their value in ``params``).
     """
     k_holes = len(params)
-    fi = np.nonzero(free)[0]
+    free = np.broadcast_to(free, params.shape)
+    fi = np.nonzero(free.any(axis=0))[0]
+    fixed = ~free[:, fi]  # (K, F)
     starts = np.r_[0, np.cumsum(np.bincount(hole, minlength=k_holes))[:-1]]
 
     def per_hole(x: np.ndarray) -> np.ndarray:
@@ -318,12 +353,14 @@ def _fit(
     lam = np.full(k_holes, 1e-3)
     for _ in range(_LM_ITERATIONS):
         model, jac = _model(params, xy, hole, jacobian=True)
-        jac = jac[:, fi]
+        jac = jac[:, fi] * ~fixed[hole]
         r = model - values
         jtj = per_hole(jac[:, :, None] * jac[:, None, :])
         jtr = per_hole(jac * r[:, None])
         diag = np.einsum("kii->ki", jtj)
-        damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12))[:, :, None] * np.eye(len(fi))
+        damped = jtj + (lam[:, None] * np.maximum(diag, 1e-12) + fixed)[:, :, None] * np.eye(
+            len(fi)
+        )
         step = np.zeros_like(params)
         step[:, fi] = -np.linalg.solve(damped, jtr[..., None])[..., 0]
         trial = params + step
@@ -363,14 +400,19 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
     values = np.concatenate([w[1] for w in windows])
     theta, c = _lines_from_quads(quads - centres[:, None, :])
     levels = np.array([np.percentile(w[1], [10, 90]) for w in windows])
-    start = np.c_[theta, c, levels, np.full(len(quads), np.log(0.8))]
+    start = np.c_[theta, c, levels, np.full(len(quads), np.log(0.8)), np.zeros((len(quads), 4))]
     # the blur is the lens's, the same for every hole of the board; fitted per hole, it
     # trades off against the hole's size on 3-px holes, so the sides are fitted again with
-    # the median blur (the first pass's bad fits do not move the median)
+    # the median blur (the first pass's bad fits do not move the median); that pass lets
+    # the sides of large holes bend (the lens's distortion: a straight side fitted to a
+    # bent edge moves the corners, up to −0.25 px radially at the image corners)
     first = _fit(start, xy, values, hole)
     start[:, 10] = np.median(first[:, 10])
-    fitted = _fit(start, xy, values, hole, _SECOND_FREE)
-    refined = _corners_from_lines(fitted[:, :4], fitted[:, 4:8]) + centres[:, None, :]
+    side = np.linalg.norm(quads - np.roll(quads, 1, axis=1), axis=2).min(axis=1)
+    free = np.tile(_SECOND_FREE, (len(quads), 1))
+    free[side < _CURVED_MIN_SIDE_PX, 11:] = False
+    fitted = _fit(start, xy, values, hole, free)
+    refined = _corners_from_sides(fitted) + centres[:, None, :]
     if not np.all(np.isfinite(refined)) or np.abs(refined - quads).max() > _MAX_CORNER_SHIFT_PX:
         return None
     # a hole cut by the image border is fitted to its visible part: its outer corners are
