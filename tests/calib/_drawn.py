@@ -65,12 +65,15 @@ def _fine_rays_cached(key: tuple, camera: PinholeCamera) -> tuple[np.ndarray, np
     return _RAYS[key]
 
 
-def _pattern_mask(board: BoardSpec, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(on_board, feature) boolean masks for board-frame points (M, 2) metres."""
+def _pattern_mask(board: BoardSpec, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(on_board, feature) boolean masks for board-frame points (M, 2) metres, and each
+    point's squared distance to the nearest circle centre over the squared radius (circle
+    boards; zeros otherwise)."""
     x0, y0, x1, y1 = board.outline_m[[0, 2], :2].ravel()
     on_board = (xy_m[:, 0] >= x0) & (xy_m[:, 0] <= x1) & (xy_m[:, 1] >= y0) & (xy_m[:, 1] <= y1)
     p = board.pitch_m
     feature = np.zeros(len(xy_m), dtype=bool)
+    q = np.zeros(len(xy_m))
     if board.kind in ("circles", "acircles"):
         centres = board.object_points()[:, :2]
         rad2 = (board.feature_diameter_m / 2) ** 2
@@ -80,6 +83,7 @@ def _pattern_mask(board: BoardSpec, xy_m: np.ndarray) -> tuple[np.ndarray, np.nd
         for c in centres:
             best = np.minimum(best, ((pts - c) ** 2).sum(axis=1))
         feature[idx] = best <= rad2
+        q[idx] = best / rad2
     elif board.kind == "chess":
         ix = np.floor(xy_m[:, 0] / p)
         iy = np.floor(xy_m[:, 1] / p)
@@ -96,7 +100,7 @@ def _pattern_mask(board: BoardSpec, xy_m: np.ndarray) -> tuple[np.ndarray, np.nd
             & (ix % 2 == 0)
             & (iy % 2 == 0)
         )
-    return on_board, feature & on_board
+    return on_board, feature & on_board, q
 
 
 def render_board(
@@ -111,8 +115,10 @@ def render_board(
     blur_sigma_px: float = 0.6,
     noise_counts: float = 15.0,
     gradient_counts: float = 300.0,
+    dome: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Ray-cast one view of ``board``.
+    """Ray-cast one view of ``board`` (circle features ``dome`` × their contrast cooler at
+    the rim than at the centre).
 
     Returns
     -------
@@ -129,12 +135,13 @@ def render_board(
         lam = -origin[2] / dirs[:, 2]
     hit = valid & np.isfinite(lam) & (lam > 0)
     xy = origin[:2] + np.where(hit, lam, 0.0)[:, None] * dirs[:, :2]
-    on_board, feature = _pattern_mask(board, xy)
+    on_board, feature, q = _pattern_mask(board, xy)
     on_board &= hit
     feature &= hit
     fine = np.full(len(rays), background, dtype=np.float64)
     fine[on_board] = board_level
-    fine[feature] = feature_level
+    # a dome (a bulb, a hole unevenly heated): warmest at the centre, on the board plane
+    fine[feature] = board_level + (feature_level - board_level) * (1 - dome * q[feature])
     image = cv2.resize(fine.reshape(h * s, w * s), (w, h), interpolation=cv2.INTER_AREA)
     ramp = np.linspace(-0.5, 0.5, w)[None, :] * gradient_counts
     image = image + np.where(image == background, ramp, 0.0)

@@ -108,3 +108,27 @@ def test_correcting_the_bias_recovers_the_focal_length_from_ellipse_centres() ->
     assert errors[True][0] < 1e-4 and errors[True][1] < 0.02 and errors[True][2] < 0.005
     assert errors[False][0] > 10 * errors[True][0] or errors[False][1] > 10 * errors[True][1]
     assert errors[False][2] > 5 * errors[True][2]
+
+
+def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) -> None:
+    """Close, oblique light bulbs (warmest in the middle on the board plane): the refined
+    centres are the circles' area centroids, whatever the warmth inside; weighting by
+    intensity would pull them towards the warm middle."""
+    from tests.calib._drawn import render_board
+    from thermokit.calib import _detect_circles, find_board
+
+    pose = _pose(0.35, (45.0, -30.0), (70.0, 80.0))
+    image, uv_true = render_board(PANOTHERM, BOARD, pose, np.random.default_rng(0),
+                                  noise_counts=2.0, dome=0.5)  # fmt: skip
+    area = np.array([_raster_centroid(PANOTHERM, pose, k) for k in range(BOARD.n_points)])
+    assert np.linalg.norm(area - uv_true, axis=1).max() > 0.3  # the bias is there to find
+
+    def worst_error() -> float:
+        det = find_board(image, BOARD, source="domes")
+        assert isinstance(det, BoardDetection) and det.method.endswith("+refined")
+        return float(np.linalg.norm(det.image_points - area, axis=1).max())
+
+    soft_area = worst_error()
+    monkeypatch.setattr(_detect_circles, "_AREA_MIN_RADIUS_PX", np.inf)  # intensity weights
+    intensity = worst_error()
+    assert soft_area < 0.08 and intensity > 2 * soft_area  # measured: 0.03, 0.35

@@ -44,6 +44,10 @@ _JACOBI_ROUNDS = 3
 _CENTROID_ITERATIONS = 3
 _SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
 _BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
+_AREA_LEVEL = 0.5  # × the circle's peak contrast: from there on a pixel is wholly inside…
+_FLOOR_LEVEL = 0.1  # …below this it is background (noise in the window weighs nothing)
+_SIZE_SLACK = 0.35  # the centroid window reaches this much beyond the predicted circle
+_AREA_MIN_RADIUS_PX = 4.0  # circles this large (image radius) get soft-area weights
 _LM_ITERATIONS = 15
 _MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit…
 _MAX_SHIFT_REL = 0.5  # …except on large oblique circles: up to this × their image radius
@@ -641,25 +645,36 @@ def _windows(
 
 
 def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
-    """Each point's local board → image affine map: (N, 2, 2) pixels per metre, fitted to the
-    offsets of its ``k`` nearest board neighbours (``uv`` in board order)."""
+    """Each point's local board → image map, linearised at the point: (N, 2, 2) pixels per
+    metre. A homography is fitted to the point and its ``k`` nearest board neighbours and
+    differentiated at the point, so that a point on the pattern's border, whose neighbours
+    are all on one side, gets its own scale and not its neighbours' average (``uv`` in board
+    order)."""
     obj = board.object_points()[:, :2]
     k = min(k, len(obj) - 1)
-    idx = cKDTree(obj).query(obj, k + 1)[1][:, 1:]
-    d_obj = obj[idx] - obj[:, None, :]  # (N, k, 2)
-    d_img = uv[idx] - uv[:, None, :]
-    # least squares d_img ≈ d_obj Aᵀ, all points at once
-    at = np.linalg.solve(np.einsum("nki,nkj->nij", d_obj, d_obj),
-                         np.einsum("nki,nkj->nij", d_obj, d_img))  # fmt: skip
-    return np.transpose(at, (0, 2, 1))
+    idx = cKDTree(obj).query(obj, k + 1)[1]  # the point itself first
+    out = np.full((len(obj), 2, 2), np.nan)
+    for i, nb in enumerate(idx):
+        h, _ = cv2.findHomography(obj[nb], uv[nb], 0)
+        if h is None:
+            continue
+        x, y = obj[i]
+        p = h @ np.array([x, y, 1.0])
+        # d(p_xy / p_w) / d(x, y)
+        out[i] = (h[:2, :2] * p[2] - np.outer(p[:2], h[2, :2])) / p[2] ** 2
+    return out
 
 
 def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
-    """Background-subtracted intensity centroids (circles ≥ 2 px in radius) over windows
-    shaped like each circle's image: the disk and the background ring are laid out on the
-    board and mapped through the point's local affine map, so an oblique circle's elongated
-    image is covered whole (its full centroid, the quantity :mod:`._circle_bias` predicts) and
-    the ring stays clear of the neighbours."""
+    """Area centroids of the circles (≥ 2 px in radius) over windows shaped like each
+    circle's image: the disk and the background ring are laid out on the board and mapped
+    through the point's local affine map, so an oblique circle's elongated image is covered
+    whole (its area centroid is what :mod:`._circle_bias` predicts) and the ring stays clear
+    of the neighbours. On circles of :data:`_AREA_MIN_RADIUS_PX` or more each pixel weighs
+    its contrast over the ring's median relative to the circle's peak, mapped linearly from
+    :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an intensity-weighted
+    centroid would follow a bulb's warm middle or the lens's shading instead of the circle's
+    shape. Smaller circles are all blurred edge: their contrast is the weight."""
     out = uv.copy()
     h, w = img.shape
     affines = local_affines(uv, board)
@@ -674,7 +689,9 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
             continue
         a_inv = np.linalg.inv(a)
         per_px = float(np.linalg.norm(a_inv, 2))  # metres per pixel, worst direction
-        reach = rad + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
+        large = rad * np.sqrt(abs(np.linalg.det(a))) >= _AREA_MIN_RADIUS_PX
+        inner = rad * (1 + _SIZE_SLACK) if large else rad  # the map can misjudge the size
+        reach = inner + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
         half = np.abs(a).sum(axis=1) * min(reach + _BLUR_MARGIN_PX * per_px, gap[k])
         half_disk = np.abs(a).sum(axis=1) * (rad + _BLUR_MARGIN_PX * per_px)
         c = out[k].copy()
@@ -690,13 +707,21 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
             rho = np.hypot(q[..., 0], q[..., 1])  # board distance from the centre, metres
             # the blur margin is fixed in pixels: in board units it depends on the direction
             margin = _BLUR_MARGIN_PX * rho / np.maximum(np.hypot(off[..., 0], off[..., 1]), 1e-9)
-            disk = rho < rad + margin
+            disk = rho < inner + margin
             ring = ~disk & (rho <= np.minimum(reach + margin, gap[k] - rad - margin))
             if ring.sum() < 4 or disk.sum() < 3:
                 break
-            weight = np.clip(patch[disk] - np.median(patch[ring]), 0.0, None)
-            if weight.sum() <= 0:
+            contrast = patch[disk] - np.median(patch[ring])
+            # soft area: the circle's inside counts fully whatever its level (a bulb's warmer
+            # middle, shading), the blurred edge in proportion
+            peak = np.percentile(contrast, 95)
+            if peak <= 0:
                 break
+            if large:
+                weight = np.clip((contrast - _FLOOR_LEVEL * peak)
+                                 / ((_AREA_LEVEL - _FLOOR_LEVEL) * peak), 0.0, 1.0)  # fmt: skip
+            else:  # blur-dominated: no plateau to saturate, the intensities are the shape
+                weight = np.clip(contrast, 0.0, None)
             new = np.array([(weight * xx[disk]).sum(), (weight * yy[disk]).sum()]) / weight.sum()
             moved = np.linalg.norm(new - c)
             c = new
@@ -781,6 +806,16 @@ def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
     return out
 
 
+def circle_radii_px(uv: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Each circle's approximate image radius and its nearest-neighbour distance, pixels
+    (from the spacing of the centres ``uv`` (N, 2) and the board's diameter / pitch)."""
+    dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
+    np.fill_diagonal(dist, np.inf)
+    nn = dist.min(axis=1)
+    nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
+    return nn * (board.feature_diameter_m / 2) / (nn_pitch * board.pitch_m), nn
+
+
 def refine_centres(
     image: np.ndarray, uv: np.ndarray, board: BoardSpec, *, bright: bool
 ) -> np.ndarray:
@@ -809,11 +844,7 @@ def refine_centres(
     blob detector's keeps the blob detector's.
     """
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
-    dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
-    np.fill_diagonal(dist, np.inf)
-    nn = dist.min(axis=1)
-    nn_pitch = np.sqrt(2.0) if board.kind == "acircles" else 1.0
-    radius = nn * (board.feature_diameter_m / 2) / (nn_pitch * board.pitch_m)
+    radius, nn = circle_radii_px(uv, board)
     small = np.median(radius) < _SPOT_RADIUS_PX
     if not small:
         return _centroids(img, uv, board)

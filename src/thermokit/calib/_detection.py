@@ -18,7 +18,12 @@ from thermokit._check import check_image
 from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
-from thermokit.calib._detect_circles import find_circle_grid, refine_centres
+from thermokit.calib._detect_circles import (
+    _AREA_MIN_RADIUS_PX,
+    circle_radii_px,
+    find_circle_grid,
+    refine_centres,
+)
 from thermokit.calib._detect_mask import find_mask_corners, mser_regions
 from thermokit.calib._orient import canonical_order
 from thermokit.calib._preprocess import CLAHE_MIN_STEP_NOISE, check_frame, preprocessing_chain
@@ -74,6 +79,9 @@ _Detector = Callable[
 ]
 
 
+_REFINED_SLACK = 1.25
+
+
 def _circles(
     u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str] | None:
@@ -84,10 +92,15 @@ def _circles(
     uv, method = found
     # the detector saw dark blobs in u8: bright circles in the frame iff u8 was inverted
     refined = refine_centres(image, uv, board, bright=inverted)
-    # keep whichever set of centres is locally more consistent with the board's geometry
-    # (the refinement can fail on crowded, strongly foreshortened grids)
+    # keep the refined centres unless they are clearly less consistent with the board's
+    # geometry than the blob detector's (the refinement can fail on crowded, strongly
+    # foreshortened grids); on a close board at the edge of the lens both sets leave about
+    # the same local residual — the distortion's — and the refined ones are the better
+    # (small circles: the blob detector's centres are often better, and the residual tells)
     refined_rms = validate_detection(board, refined).local_rms_px
-    if refined_rms <= validate_detection(board, uv).local_rms_px:
+    large = np.median(circle_radii_px(uv, board)[0]) >= _AREA_MIN_RADIUS_PX
+    slack, extra = (_REFINED_SLACK, 0.02) if large else (1.0, 0.0)
+    if refined_rms <= slack * validate_detection(board, uv).local_rms_px + extra:
         return refined, f"{method}+refined"
     return uv, method
 
