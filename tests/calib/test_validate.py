@@ -89,6 +89,23 @@ def test_duplicate_points_and_tiny_boards() -> None:
     assert "bring the board closer" in validate_detection(board, tiny).problem()
 
 
+@pytest.mark.parametrize(("spec", "accepted"), [("chess:9x6:25mm", True),
+                                               ("circles:5x6:40mm", False)])  # fmt: skip
+def test_checkerboard_corners_may_be_closer_than_circles(spec: str, accepted: bool) -> None:
+    """Saddle points 1.8 px apart are still located (a checkerboard in the narrow overlap of
+    two PanoTherm cameras); circles that close are not."""
+    board, (uv,) = _exact_views(spec, 1)
+    d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
+    np.fill_diagonal(d, np.inf)
+    small = (uv - uv.mean(axis=0)) * (1.8 / d.min()) + uv.mean(axis=0)
+    scores = validate_detection(board, small)
+    assert scores.min_spacing_px == pytest.approx(1.8)
+    if accepted:
+        assert scores.problem() is None and scores.spacing_limit_px < MIN_SPACING_PX
+    else:
+        assert "px apart" in str(scores.problem())
+
+
 def test_global_homography_residual_is_large_for_distorted_correct_views() -> None:
     """Why the checks are local: a global fit leaves pixels of residual on good views."""
     board, views = _exact_views("chess:9x6:25mm", 20)

@@ -17,7 +17,8 @@ spacing regularity
 orientation
     All local homographies must have the same handedness (no fold in the grid).
 size
-    Points closer than :data:`MIN_SPACING_PX` cannot be located reliably.
+    Points closer than :data:`MIN_SPACING_PX` cannot be located reliably (checkerboard
+    saddles: :data:`MIN_SPACING_PX_BY_KIND`).
 
 The global homography residual is reported (it measures how distorted the view is) but not
 used to reject.
@@ -38,8 +39,12 @@ MAX_LOCAL_RESIDUAL_REL = 0.12
 LOCAL_RESIDUAL_FLOOR_PX = 0.5
 #: Largest relative second difference of consecutive points along a board row / column.
 MAX_SPACING_IRREGULARITY = 0.6
-#: Points closer than this cannot be located to sub-pixel accuracy.
+#: Points closer than this cannot be located to sub-pixel accuracy…
 MIN_SPACING_PX = 2.0
+#: …except checkerboard corners, fitted as saddle points: at 1.8–2 px apart they are found
+#: to 0.08–0.10 px RMS on the simulated PanoTherm recordings, as at 2.0–2.3 px (0.05–0.11),
+#: and a 9 × 6 board in the 15° overlap of two PanoTherm cameras is that small.
+MIN_SPACING_PX_BY_KIND = {"chess": 1.5}
 _MIN_FIT_POINTS = 6
 _CONTINUE_TOLERANCE = 0.3  # × point spacing
 _CONTINUE_FRACTION = 0.6  # of a side's extrapolated positions
@@ -60,6 +65,8 @@ class ValidationScores:
     global_residual_px : RMS residual of one board → image homography (reported only: lens
         distortion makes it large for correct detections).
     folded : the grid changes handedness somewhere (points out of order).
+    spacing_limit_px : the smallest ``min_spacing_px`` accepted for this board kind
+        (:data:`MIN_SPACING_PX`, :data:`MIN_SPACING_PX_BY_KIND`).
     """
 
     local_residual_px: float
@@ -69,15 +76,16 @@ class ValidationScores:
     min_spacing_px: float
     global_residual_px: float
     folded: bool
+    spacing_limit_px: float = MIN_SPACING_PX
 
     def problem(self) -> str | None:
         """Why the detection is rejected, or ``None`` when it passes."""
         if self.folded:
             return "the detected grid folds over itself (points out of order)"
-        if self.min_spacing_px < MIN_SPACING_PX:
+        if self.min_spacing_px < self.spacing_limit_px:
             return (
                 f"board points are only {self.min_spacing_px:.1f} px apart (need ≥ "
-                f"{MIN_SPACING_PX:g}): bring the board closer"
+                f"{self.spacing_limit_px:g}): bring the board closer"
             )
         if not self.local_score <= 1.0:
             return (
@@ -294,6 +302,7 @@ def validate_detection(board: BoardSpec, image_points: np.ndarray) -> Validation
         min_spacing_px=min_spacing,
         global_residual_px=global_res,
         folded=folded,
+        spacing_limit_px=MIN_SPACING_PX_BY_KIND.get(board.kind, MIN_SPACING_PX),
     )
 
 
