@@ -39,6 +39,26 @@ def test_info_rig_pano_transform(tmp_path, rng):
     assert "vehicle_from_rig" in out and "1.85" in out
 
 
+def test_info_rig_headings_in_either_frame(tmp_path):
+    """A calibrated rig (frame = cam0's) shows the ring's 90° steps about cam0's vertical, as
+    a vehicle-frame rig shows its yaws (to the cameras' 10° downward tilt, a few degrees)."""
+    import re
+
+    import numpy as np
+
+    from thermokit.camera import Rig
+    from thermokit.geometry import invert_transform
+
+    vehicle = panotherm_rig()  # ideal ring: yaws 0, 90, 180, -90
+    ref = invert_transform(vehicle.rig_from_cam["cam0"])
+    own = Rig(dict(vehicle.cameras), {c: ref @ p for c, p in vehicle.rig_from_cam.items()})
+    for rig in (vehicle, own):
+        out = runner.invoke(app, ["info", str(save(rig, tmp_path / "r.yaml"))]).output
+        heads = [float(m) for m in re.findall(r"│\s*(-?\d+\.\d+)°\s*│", out)]
+        assert len(heads) == 4, out
+        np.testing.assert_allclose(sorted(np.abs(heads)), [0, 90, 90, 180], atol=3.0)  # tilt
+
+
 def test_info_bad_file(tmp_path):
     (tmp_path / "bad.yaml").write_text("image_width: 3\n")
     result = runner.invoke(app, ["info", str(tmp_path / "bad.yaml")])

@@ -145,21 +145,13 @@ class RigResult:
         return None if a is None else float(np.rad2deg(a))
 
     def plan_axes(self) -> tuple[int, int]:
-        """The rig frame's horizontal axes (a, b) for a top-down view: x, z when the rig
-        frame is the reference camera's (x right, y down), else x, y (a vehicle frame, z up)."""
-        if np.allclose(self.rig.rig_from_cam[self.reference], np.eye(4)):
-            return 0, 2
-        return 0, 1
+        """The rig frame's horizontal axes for a top-down view (:meth:`Rig.plan_axes`)."""
+        return self.rig.plan_axes()
 
     def heading_deg(self) -> dict[str, float]:
-        """Each camera's optical axis as a heading in the top-down plane
-        (:meth:`plan_axes`), degrees: ``atan2(a, b)`` in a camera frame (0 = the reference
-        camera's view, positive to its right), :meth:`Rig.yaw_deg` in a vehicle frame."""
-        a, b = self.plan_axes()
-        if b == 1:
-            return self.rig.yaw_deg()
-        return {c: float(np.rad2deg(np.arctan2(p[a, 2], p[b, 2])))
-                for c, p in self.rig.rig_from_cam.items()}  # fmt: skip
+        """Each camera's heading in the top-down plane, degrees (:meth:`Rig.heading_deg`:
+        about the reference camera's vertical in its frame, the vehicle's yaw otherwise)."""
+        return self.rig.heading_deg()
 
     def metadata(self) -> dict[str, float | int | str]:
         out: dict[str, float | int | str] = {

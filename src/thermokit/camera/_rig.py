@@ -81,6 +81,24 @@ class Rig:
             out[name] = float(np.rad2deg(np.arctan2(axis[1], axis[0])))
         return out
 
+    def plan_axes(self) -> tuple[int, int]:
+        """The rig frame's horizontal axes (a, b) for a top-down view: x, z when the rig
+        frame is one of its cameras' frames (x right, y down; a calibration's rig before
+        registration), else x, y (a vehicle frame, z up)."""
+        if any(np.allclose(p, np.eye(4)) for p in self.rig_from_cam.values()):
+            return 0, 2
+        return 0, 1
+
+    def heading_deg(self) -> dict[str, float]:
+        """Each camera's optical axis as a heading in the top-down plane (:meth:`plan_axes`),
+        degrees: in a camera frame ``atan2(x, z)`` (0 = that camera's view, positive to its
+        right), in a vehicle frame :meth:`yaw_deg`."""
+        a, b = self.plan_axes()
+        if b == 1:
+            return self.yaw_deg()
+        return {c: float(np.rad2deg(np.arctan2(p[a, 2], p[b, 2])))
+                for c, p in self.rig_from_cam.items()}  # fmt: skip
+
     def __eq__(self, other: object) -> bool:
         if not isinstance(other, Rig):
             return NotImplemented

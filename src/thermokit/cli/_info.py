@@ -55,9 +55,9 @@ def info(file: Path = typer.Argument(..., help="calibration, rig or transform YA
     obj = load(file)
     if isinstance(obj, Rig):
         table = Table(title=f"{file}: rig of {len(obj)} cameras")
-        for col in ("camera", "model", "resolution", "fov", "yaw", "position (m)"):
+        for col in ("camera", "model", "resolution", "fov", "heading", "position (m)"):
             table.add_column(col)
-        yaws = obj.yaw_deg()
+        yaws = obj.heading_deg()
         for name in obj.names:
             rows = dict(_camera_rows(obj[name]))
             table.add_row(
