@@ -129,6 +129,6 @@ def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) ->
         return float(np.linalg.norm(det.image_points - area, axis=1).max())
 
     soft_area = worst_error()
-    monkeypatch.setattr(_detect_circles, "_AREA_MIN_RADIUS_PX", np.inf)  # intensity weights
+    monkeypatch.setattr(_detect_circles, "AREA_MIN_RADIUS_PX", np.inf)  # intensity weights
     intensity = worst_error()
     assert soft_area < 0.08 and intensity > 2 * soft_area  # measured: 0.03, 0.35

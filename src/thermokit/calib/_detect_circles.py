@@ -47,7 +47,7 @@ _BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
 _AREA_LEVEL = 0.5  # × the circle's peak contrast: from there on a pixel is wholly inside…
 _FLOOR_LEVEL = 0.1  # …below this it is background (noise in the window weighs nothing)
 _SIZE_SLACK = 0.35  # the centroid window reaches this much beyond the predicted circle
-_AREA_MIN_RADIUS_PX = 4.0  # circles this large (image radius) get soft-area weights
+AREA_MIN_RADIUS_PX = 4.0  # circles this large (image radius) get soft-area weights
 _LM_ITERATIONS = 15
 _MAX_SHIFT_PX = 0.75  # blob-detector centres are good to ~0.3 px: a larger move is a bad fit…
 _MAX_SHIFT_REL = 0.5  # …except on large oblique circles: up to this × their image radius
@@ -670,7 +670,7 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
     circle's image: the disk and the background ring are laid out on the board and mapped
     through the point's local affine map, so an oblique circle's elongated image is covered
     whole (its area centroid is what :mod:`._circle_bias` predicts) and the ring stays clear
-    of the neighbours. On circles of :data:`_AREA_MIN_RADIUS_PX` or more each pixel weighs
+    of the neighbours. On circles of :data:`AREA_MIN_RADIUS_PX` or more each pixel weighs
     its contrast over the ring's median relative to the circle's peak, mapped linearly from
     :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an intensity-weighted
     centroid would follow a bulb's warm middle or the lens's shading instead of the circle's
@@ -689,7 +689,7 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
             continue
         a_inv = np.linalg.inv(a)
         per_px = float(np.linalg.norm(a_inv, 2))  # metres per pixel, worst direction
-        large = rad * np.sqrt(abs(np.linalg.det(a))) >= _AREA_MIN_RADIUS_PX
+        large = rad * np.sqrt(abs(np.linalg.det(a))) >= AREA_MIN_RADIUS_PX
         inner = rad * (1 + _SIZE_SLACK) if large else rad  # the map can misjudge the size
         reach = inner + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
         half = np.abs(a).sum(axis=1) * min(reach + _BLUR_MARGIN_PX * per_px, gap[k])

@@ -19,7 +19,7 @@ from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import (
-    _AREA_MIN_RADIUS_PX,
+    AREA_MIN_RADIUS_PX,
     circle_radii_px,
     find_circle_grid,
     refine_centres,
@@ -98,7 +98,7 @@ def _circles(
     # the same local residual — the distortion's — and the refined ones are the better
     # (small circles: the blob detector's centres are often better, and the residual tells)
     refined_rms = validate_detection(board, refined).local_rms_px
-    large = np.median(circle_radii_px(uv, board)[0]) >= _AREA_MIN_RADIUS_PX
+    large = np.median(circle_radii_px(uv, board)[0]) >= AREA_MIN_RADIUS_PX
     slack, extra = (_REFINED_SLACK, 0.02) if large else (1.0, 0.0)
     if refined_rms <= slack * validate_detection(board, uv).local_rms_px + extra:
         return refined, f"{method}+refined"

@@ -31,7 +31,7 @@ weights on the ``weighted=False`` path, each view weighted by its own noise leve
 default (see :mod:`._refine`).
 
 Circle boards: a circle's image centroid is not the image of its centre (perspective and
-lens distortion, up to ~0.5 px on a close, tilted board at the image edge). Once the
+lens distortion, up to ~2 px on a close, tilted board in the image corner). Once the
 outliers are settled, the bias is predicted from the solution, subtracted from the measured
 centres and the camera solved again, :data:`_BIAS_ROUNDS` times (:mod:`._circle_bias`).
 The result's ``views`` hold the corrected centres (their ``method`` ends in ``+unbiased``).
