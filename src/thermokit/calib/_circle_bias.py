@@ -4,7 +4,7 @@ The detectors measure a circle by the centroid of its image (:mod:`._detect_circ
 tilted circle images to an ellipse whose centre is *not* the image of the circle's centre,
 and a wide lens bends that ellipse further (the half nearer the image centre is stretched
 more). On a close, tilted board near the edge of the PanoTherm lens the two together move the
-centroid by up to ~0.5 px: far more than the detector noise, and systematic, so a calibration
+centroid by up to ~2 px: far more than the detector noise, and systematic, so a calibration
 trusts it and bends the distortion to explain it.
 
 The bias is a function of the geometry alone, so once a calibration has estimated the camera

@@ -689,7 +689,8 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
             continue
         a_inv = np.linalg.inv(a)
         per_px = float(np.linalg.norm(a_inv, 2))  # metres per pixel, worst direction
-        large = rad * np.sqrt(abs(np.linalg.det(a))) >= AREA_MIN_RADIUS_PX
+        r_img = rad * np.sqrt(abs(np.linalg.det(a)))  # the circle's image radius, pixels
+        large = r_img >= AREA_MIN_RADIUS_PX
         inner = rad * (1 + _SIZE_SLACK) if large else rad  # the map can misjudge the size
         reach = inner + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
         half = np.abs(a).sum(axis=1) * min(reach + _BLUR_MARGIN_PX * per_px, gap[k])
@@ -728,8 +729,7 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
             if moved < 1e-3:
                 break
         # a move beyond a fraction of the circle's own image size is a failed fit
-        if np.linalg.norm(c - uv[k]) <= max(_MAX_SHIFT_PX, _MAX_SHIFT_REL * rad * np.sqrt(
-                abs(np.linalg.det(a)))):  # fmt: skip
+        if np.linalg.norm(c - uv[k]) <= max(_MAX_SHIFT_PX, _MAX_SHIFT_REL * r_img):
             out[k] = c
     return out
 
@@ -821,9 +821,10 @@ def refine_centres(
 ) -> np.ndarray:
     """Sub-pixel circle centres.
 
-    Circles of 2 px radius or more get a background-subtracted intensity centroid over a
-    window shaped like the circle's image (the board's local affine map, see
-    :func:`_centroids`): the centroid of the whole blurred image of the circle. Smaller
+    Circles of 2 px radius or more get a background-subtracted centroid over a window shaped
+    like the circle's image (the board's local map, see :func:`_centroids`): the area
+    centroid of the whole blurred image of the circle (soft-area weights on circles of
+    :data:`AREA_MIN_RADIUS_PX` or more, the contrast itself on smaller ones). Smaller
     ones — a board far away, or at the edge of a wide lens, packs its circles 2–4 px apart
     and the lens blurs them into overlapping near-Gaussian spots — get a Gaussian spot plus a
     local background fitted (Levenberg–Marquardt, all circles at once), with the neighbours'

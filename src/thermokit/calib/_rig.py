@@ -682,9 +682,13 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     raw = [uv for _, _, uv in obs]
     img = list(raw)  # the centres the residuals use (circle boards: bias-corrected)
 
-    def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
+    def pose_mats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(cam_from_ref of the free cameras, ref_from_board of the instants) at ``x``."""
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
-        boards = _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
+        return cams, _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
+
+    def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
+        cams, boards = pose_mats(x)
         out: list[np.ndarray] = [np.zeros(0)] * len(obs)
         for cid, ks in by_camera.items():
             cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
@@ -765,8 +769,7 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     sigma = np.ones(len(obs))
     for round_ in range(_ROUNDS + 1):
         if round_ and debias:
-            cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
-            boards = _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
+            cams, boards = pose_mats(x)
             for k, (i, cid, _) in enumerate(obs):
                 cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
                 bias = circle_centre_bias_px(camera_at(x, cid), cam_from_ref @ boards[i], spec)
@@ -812,7 +815,7 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
                 std_tr[c] = float(np.sqrt(np.trace(tr_block)))
         except (np.linalg.LinAlgError, ValueError):
             pass
-    cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
+    cams = pose_mats(x)[0]
     ref_from_cam = {reference: np.eye(4)}
     for c, k in cam_index.items():
         ref_from_cam[c] = invert_transform(cams[k])
