@@ -14,7 +14,8 @@ Rows per camera, in the same run:
   outlier rejection), model radtan5;
 - ``ours_exact_points``: the same calibration on the true projections of the board points
   (``groundtruth/corners.csv``, every fully visible view) + 0.1 px Gaussian noise — isolates
-  the optimisation from detection;
+  the optimisation from detection. These are the images of the circles' *centres*, so the
+  circle-centre bias correction (which models the bias of measured centroids) is off here;
 - ``baseline``: plain OpenCV detection — ``cv2.findCirclesGrid`` (defaults) for circle grids,
   ``cv2.findChessboardCorners`` (defaults) for checkerboards — on a 1–99 % stretched 8-bit
   image and, if nothing is found, its inverse, then ``cv2.calibrateCamera`` with default
@@ -206,7 +207,8 @@ def run_camera(rec: Recording, cid: str, board: BoardSpec, seed: int) -> dict[st
         out["ours"] = {"error": f"{type(exc).__name__}: {exc}"}
     views = exact_views(rec, cid, board, np.random.default_rng(1000 * seed + int(cid[-1])))
     try:
-        r = calibrate_detections(views, "radtan5")
+        # true centre projections carry no centroid bias: correcting them would add one
+        r = calibrate_detections(views, "radtan5", circle_bias=False)
         out["ours_exact_points"] = {"views_used": len(r.views), **_predicted(r),
                                     **_metrics(r.camera, truth, r.rms_px, _points(r))}  # fmt: skip
     except Exception as exc:
