@@ -359,3 +359,19 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
     for c, (_, w) in untouched.items():
         inverse = np.linalg.inv(results[c].covariance)
         np.testing.assert_allclose(w.T @ w, inverse, rtol=1e-6, atol=1e-9 * np.abs(inverse).max())
+
+
+@pytest.mark.parametrize(("pitch_mm", "small"), [(12, True), (45, False)])
+def test_few_shared_views_warning_names_a_small_board(pitch_mm: int, small: bool) -> None:
+    board = BoardSpec.parse(f"acircles:4x11:{pitch_mm}mm")
+    rng = np.random.default_rng(5)
+    rig = panotherm_rig(rng)
+    instants = _instants(rig, rng, per_pair=2, noise_px=0.02, board=board)
+    spacing = np.median([np.sort(np.linalg.norm(v.image_points[:, None] - v.image_points[None],
+                                                axis=2), 1)[:, 1].min()
+                         for inst in instants for v in inst.values()])  # fmt: skip
+    assert (spacing < 3.0) == small  # the two boards straddle the detectors' limit
+    result = calibrate_rig(instants, board, dict(rig.cameras))
+    few = [w for w in result.warnings if "shared board view" in w]
+    assert len(few) == 4 and all("only 2 shared" in w for w in few)
+    assert all(("px apart" in w) == small for w in few), few

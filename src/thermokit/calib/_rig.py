@@ -62,6 +62,9 @@ from thermokit.geometry import invert_transform, rotation_angle_rad, transform_f
 MIN_SHARED_VIEWS = 1
 #: An overlap with fewer shared views gives a warning.
 FEW_SHARED_VIEWS = 5
+#: Board points closer than this (pixels) are near the detectors' limit: in such an overlap
+#: many views are missed (a 9 × 6 checkerboard with 2-px squares is found in ~1 of 3).
+RESOLVED_SPACING_PX = 3.0
 _PNP_MAX_RMS_PX = 2.0
 _ROUNDS = 2
 _SAME_VIEW_PX = 3.0  # larger than any circle-centre bias correction
@@ -504,7 +507,7 @@ def calibrate_rig(
         edge = pairs.get((a, b)) or pairs.get((b, a))
         n = 0 if edge is None else edge.n_views
         if n < FEW_SHARED_VIEWS:
-            warnings.append(f"overlap {a}–{b} has only {n} shared board view(s)")
+            warnings.append(_few_shared_warning(a, b, n, kept))
     if before is None and len(ring) > 2:
         warnings.append("the ring is not closed by board views: no loop-closure check")
     pair_views = {f"{a}+{b}": p.n_views for (a, b), p in pairs.items()}
@@ -515,6 +518,29 @@ def calibrate_rig(
         joint["rms"], joint["per_camera_rms"], per_cam_views, joint["std_rot_deg"],
         joint["std_trans_m"], len(kept), rejected, warnings,
     )  # fmt: skip
+
+
+def _few_shared_warning(a: str, b: str, n: int, kept: list[dict[str, np.ndarray]]) -> str:
+    """The warning for an overlap with few shared views; when the board is small in that
+    overlap (points closer than :data:`RESOLVED_SPACING_PX`), say so: such views are often
+    missed, and a board with fewer, larger features is found more often."""
+    msg = f"overlap {a}–{b} has only {n} shared board view(s)"
+    spacing = [_nearest_spacing_px(inst[c]) for inst in kept if a in inst and b in inst
+               for c in (a, b)]  # fmt: skip
+    if spacing and float(np.median(spacing)) < RESOLVED_SPACING_PX:
+        msg += (
+            f"; the board points there are only {np.median(spacing):.1f} px apart: a board "
+            f"with fewer, larger squares or circles (≥ {RESOLVED_SPACING_PX:.0f} px apart in "
+            "the overlap) is found in more of its views"
+        )
+    return msg
+
+
+def _nearest_spacing_px(uv: np.ndarray) -> float:
+    """Smallest distance between two of a view's image points, pixels."""
+    d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
+    d[np.diag_indices(len(uv))] = np.inf
+    return float(d.min())
 
 
 def _camera_params(camera: PinholeCamera) -> np.ndarray:
