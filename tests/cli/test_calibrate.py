@@ -163,3 +163,37 @@ def test_cli_errors(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
                                  "-o", str(tmp_path / "r.yaml")])  # fmt: skip
     assert isinstance(result.exception, CalibrationError)
     assert "board spec" in str(result.exception)
+
+
+def test_no_circle_bias_reaches_every_solver(
+    drawn: tuple[Path, Rig], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--no-circle-bias`` (features that are not flat disks) turns the centre correction off
+    in the per-camera intrinsics and in the joint rig step; the default keeps it on."""
+    import thermokit.calib._intrinsics as intr
+    import thermokit.cli._calibrate as cli
+
+    seen: list[tuple[str, bool]] = []
+
+    def spy(name: str, fn):  # type: ignore[no-untyped-def]
+        def call(*args, **kwargs):  # type: ignore[no-untyped-def]
+            seen.append((name, kwargs["circle_bias"]))
+            return fn(*args, **kwargs)
+
+        return call
+
+    monkeypatch.setattr(intr, "calibrate_detections", spy("intrinsics", intr.calibrate_detections))
+    monkeypatch.setattr(cli, "calibrate_rig", spy("rig", cli.calibrate_rig))
+    folder, _ = drawn
+    for flag, expected in (("--no-circle-bias", False), ("--circle-bias", True)):
+        seen.clear()
+        result = runner.invoke(app, ["calibrate", "rig", str(folder), "--board", str(BOARD),
+                                     "-o", str(tmp_path / "r.yaml"), flag])  # fmt: skip
+        assert result.exit_code == 0, (result.output, result.exception)
+        assert seen == [("intrinsics", expected)] * 2 + [("rig", expected)]
+        seen.clear()
+        result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--camera", "cam0",
+                                     "--board", str(BOARD), "-o", str(tmp_path / "c.yaml"),
+                                     flag])  # fmt: skip
+        assert result.exit_code == 0, (result.output, result.exception)
+        assert seen == [("intrinsics", expected)]

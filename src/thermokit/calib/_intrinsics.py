@@ -597,6 +597,7 @@ def calibrate_intrinsics(
     reject_outliers: bool = True,
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
+    circle_bias: bool = True,
 ) -> IntrinsicsResult:
     """Detect the board in every image and calibrate the camera.
 
@@ -613,6 +614,9 @@ def calibrate_intrinsics(
     reject_outliers : drop outlier views and points.
     workers : threads for detection.
     progress : called as ``progress(done, total)`` after each image.
+    circle_bias : for circle boards, correct the measured centres for the perspective and
+        lens bias of a flat disk (see :func:`calibrate_detections`); turn it off for features
+        that are not flat disks.
 
     Raises
     ------
@@ -630,5 +634,5 @@ def calibrate_intrinsics(
         raise _too_few(len(detections), len(images), rejected, spec, min_views)
     return calibrate_detections(
         detections, model, rejected=rejected, min_views=min_views,
-        reject_outliers=reject_outliers, n_frames=len(images),
+        reject_outliers=reject_outliers, n_frames=len(images), circle_bias=circle_bias,
     )  # fmt: skip

@@ -36,6 +36,14 @@ ReportOpt = Annotated[
 ]
 _IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm"}
 ModelOpt = Annotated[str, typer.Option("--model", help="radtan5, rational8 or fisheye")]
+CircleBiasOpt = Annotated[
+    bool,
+    typer.Option(
+        help="circle boards: correct each measured centre for the perspective and lens bias "
+        "of a flat disk (up to ~2 px on close, tilted views at the image edge); turn it off "
+        "for features that are not flat disks"
+    ),
+]
 
 
 @contextmanager
@@ -160,6 +168,7 @@ def intrinsics(
     camera: Annotated[str | None, typer.Option("--camera", help="camera id in a recording")] = None,
     report: ReportOpt = None,
     workers: Annotated[int, typer.Option(help="detection threads")] = 2,
+    circle_bias: CircleBiasOpt = True,
 ) -> None:
     """Calibrate one camera's intrinsics from images of a board."""
     from thermokit.calib._intrinsics import calibrate_intrinsics
@@ -169,8 +178,9 @@ def intrinsics(
     frames, names = _gather_images(images, camera)
     with _progress(console, f"detecting {spec}") as update:
         result = calibrate_intrinsics(
-            frames, spec, model, names=names, workers=workers, progress=update
-        )
+            frames, spec, model, names=names, workers=workers, progress=update,
+            circle_bias=circle_bias,
+        )  # fmt: skip
     result.save(output, camera_id=camera)
     console.print(_intrinsics_table({camera or "camera": result}))
     if report is not None:
@@ -199,6 +209,7 @@ def rig(
             "refine them with the rig under their own uncertainty)"
         ),
     ] = False,
+    circle_bias: CircleBiasOpt = True,
 ) -> None:
     """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
     then all camera poses jointly (with those intrinsics refined under their own
@@ -220,7 +231,8 @@ def rig(
         for cid in rec.camera_ids:
             views = [v[cid] for v in instants if cid in v]
             mine = [r for r in rejected if r.source.startswith(f"{cid}/")]
-            results[cid] = calibrate_detections(views, model, rejected=mine)
+            results[cid] = calibrate_detections(views, model, rejected=mine,
+                                                circle_bias=circle_bias)  # fmt: skip
         if not fixed_intrinsics:
             prior = {c: r for c, r in results.items() if r.covariance is not None}
         cameras = {cid: r.camera for cid, r in results.items()}
@@ -229,7 +241,8 @@ def rig(
             for cid, r in results.items():
                 write_report(r, report / cid)
                 r.save(report / f"{cid}.yaml", camera_id=cid)
-    result = calibrate_rig(instants, spec, cameras, reference, intrinsics=prior or None)
+    result = calibrate_rig(instants, spec, cameras, reference, intrinsics=prior or None,
+                           circle_bias=circle_bias)  # fmt: skip
     result.save(output)
     console.print(_rig_table(result))
 
