@@ -110,3 +110,50 @@ def test_a_textured_panel_alone_is_no_checkerboard(monkeypatch: pytest.MonkeyPat
     s = _detect_chess._upsampling(320)
     whole = [flags for shape, flags in calls if shape == (240 * s, 320 * s)]
     assert whole == [_detect_chess._SB_FAST_FLAGS]
+
+
+# A corner put on the wrong feature is that far off (squares of ~3 px); repaired, it is back
+# to the saddle's accuracy on these small squares.
+WRONG_CORNER_PX = 1.5
+REPAIRED_CORNER_PX = 0.3
+
+
+def _small_board_view(seed: int) -> tuple[np.ndarray, np.ndarray, float]:
+    rng = np.random.default_rng(seed)
+    pose = random_pose(CAMERA, BOARD, rng, distance_m=(0.9, 1.0), max_tilt_deg=20)
+    image, uv_true = render_board(CAMERA, BOARD, pose, rng)
+    cols, rows = BOARD.pattern_size
+    half = max(1.0, 0.25 * _detect_chess._min_spacing(uv_true, cols, rows))
+    return image, uv_true, half
+
+
+@pytest.mark.parametrize("which", ["detector", "refinement"])
+def test_one_corner_on_the_wrong_feature_is_repaired(which: str) -> None:
+    """A detector corner on the wrong feature (the refinement keeps it: it moves > 1 px), or
+    a good detector corner that the refinement pulled away: the corner is replaced by a
+    measurement that agrees with its neighbours; the others are untouched."""
+    image, uv_true, half = _small_board_view(4)
+    k = 22  # an inner corner (row 2, column 4)
+    off = WRONG_CORNER_PX * np.array([0.6, -0.8])
+    detected = uv_true.copy()
+    if which == "detector":
+        detected[k] += off
+    refined = _detect_chess.refine_saddles(image, detected, half)
+    if which == "refinement":
+        refined[k] = uv_true[k] + off
+    assert np.linalg.norm(refined[k] - uv_true[k]) > 1.0  # the fault is there before
+    out = _detect_chess.repair_isolated_corners(image, detected, refined, BOARD, half)
+    assert np.linalg.norm(out[k] - uv_true[k]) <= REPAIRED_CORNER_PX
+    others = np.arange(len(out)) != k
+    np.testing.assert_array_equal(out[others], refined[others])
+
+
+def test_a_corner_without_an_agreeing_measurement_is_left() -> None:
+    """Nothing is invented: with no saddle in the image and the detector's own corner as far
+    off, the corner stays where it was (validation then judges the view)."""
+    image, uv_true, half = _small_board_view(4)
+    blank = np.full_like(image, int(np.median(image)))
+    bad = uv_true.copy()
+    bad[22] += WRONG_CORNER_PX * np.array([0.6, -0.8])
+    out = _detect_chess.repair_isolated_corners(blank, bad, bad, BOARD, half)
+    np.testing.assert_array_equal(out, bad)

@@ -9,7 +9,9 @@ percent of the frame). The classic quad detector is tried on a ×2 frame when th
 detector fails; its corners are refined by ``cornerSubPix`` with a window scaled to the
 square size. Both detectors' corners are finally refined as saddle points of the original
 frame (:func:`refine_saddles`); frames without enough strong saddles skip the detectors
-(:func:`strong_saddles`).
+(:func:`strong_saddles`). On squares of ~2–3 px a detector or the refinement sometimes puts
+one corner on the wrong feature; up to three such corners per view are replaced by a
+measurement that agrees with their neighbours (:func:`repair_isolated_corners`).
 
 The detectors' cost grows with the image area (the sector detector at full accuracy takes
 ~0.2 s on a whole ×3 frame, and most frames of a calibration recording show no whole board),
@@ -40,6 +42,11 @@ _UPSAMPLED_WIDTH_PX = 900
 SADDLE_NOISE_FACTOR = 10.0
 _SADDLE_ITERATIONS = 8
 _SADDLE_WINDOW_REL = 0.25  # fit window half-size / corner spacing
+#: :func:`repair_isolated_corners`: at most this many corners per view, each farther than
+#: this many pixels and this many times the median from its neighbours' prediction.
+_REPAIR_MAX = 3
+_REPAIR_MIN_PX = 0.5
+_REPAIR_REL = 4.0
 _SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 50, 1e-4)
 #: Strong saddles closer than this fraction of the frame's larger side belong to one crowd
 #: (neighbouring inner corners are a square apart: 3–30 px on a 320-px frame).
@@ -145,7 +152,80 @@ def chessboard_continues(u8: np.ndarray, corners: np.ndarray, board: BoardSpec) 
 
 def _refined(image: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
     half = max(1.0, _SADDLE_WINDOW_REL * _min_spacing(uv, *board.pattern_size))
-    return refine_saddles(image, uv, half)
+    return repair_isolated_corners(image, uv, refine_saddles(image, uv, half), board, half)
+
+
+def _neighbour_prediction(grid: np.ndarray, i: int, j: int) -> np.ndarray | None:
+    """Corner (row ``i``, column ``j``) of ``grid`` (rows, cols, 2) predicted from the others in
+    its 5 × 5 neighbourhood: a quadratic map from grid to image coordinates, fitted without
+    the corner itself. None when too few neighbours pin the quadratic."""
+    rows, cols = grid.shape[:2]
+    ii, jj = np.meshgrid(np.arange(max(0, i - 2), min(rows, i + 3)),
+                         np.arange(max(0, j - 2), min(cols, j + 3)), indexing="ij")  # fmt: skip
+    keep = ~((ii == i) & (jj == j))
+    a, b = (ii[keep] - i).astype(float), (jj[keep] - j).astype(float)
+    if len(a) < 8 or np.ptp(a) < 2 or np.ptp(b) < 2:
+        return None
+    design = np.stack([np.ones_like(a), a, b, a * a, a * b, b * b], axis=1)
+    coef, *_ = np.linalg.lstsq(design, grid[ii[keep], jj[keep]], rcond=None)
+    return coef[0]
+
+
+def repair_isolated_corners(
+    image: np.ndarray, detected: np.ndarray, refined: np.ndarray, board: BoardSpec,
+    half_window_px: float,
+) -> np.ndarray:  # fmt: skip
+    """Fix up to :data:`_REPAIR_MAX` corners that disagree with their neighbours.
+
+    On squares of ~2 px a detector sometimes puts one corner on the wrong image feature, or
+    the saddle refinement pulls one to a neighbour's structure; one such corner makes the
+    whole view fail validation. Each corner is compared with its prediction from the
+    corners around it (:func:`_neighbour_prediction`); the worst one, when farther than
+    :data:`_REPAIR_MIN_PX` and :data:`_REPAIR_REL` × the median disagreement, is replaced by
+    the *measured* candidate nearest the prediction — the detector's own corner, or a saddle
+    refined from the prediction — if that candidate agrees with it. Nothing is invented: a
+    corner without an agreeing measurement is left, and validation judges the view.
+
+    Parameters
+    ----------
+    image : the frame the corners were refined on.
+    detected : (N, 2) the detector's corners; refined : (N, 2) the same after
+        :func:`refine_saddles` (both in the detector's row-major order).
+    half_window_px : the saddle fit's half window used for ``refined``.
+
+    Returns
+    -------
+    (N, 2) float64 corners.
+    """
+    cols, rows = board.pattern_size
+    if rows < 3 or cols < 3:
+        return refined
+    out = refined.reshape(rows, cols, 2).copy()
+    det = detected.reshape(rows, cols, 2)
+    fixed: set[tuple[int, int]] = set()
+    for _ in range(_REPAIR_MAX):
+        pred = np.full_like(out, np.nan)
+        for i in range(rows):
+            for j in range(cols):
+                p = _neighbour_prediction(out, i, j)
+                if p is not None:
+                    pred[i, j] = p
+        miss = np.linalg.norm(out - pred, axis=2)
+        if not np.isfinite(miss).any():
+            break
+        limit = max(_REPAIR_MIN_PX, _REPAIR_REL * float(np.nanmedian(miss)))
+        worst = np.unravel_index(np.nanargmax(miss), miss.shape)
+        i, j = int(worst[0]), int(worst[1])
+        if miss[i, j] <= limit or (i, j) in fixed:
+            break
+        resaddled = refine_saddles(image, pred[i, j][None], half_window_px)[0]
+        candidates = [det[i, j]] + ([resaddled] if np.any(resaddled != pred[i, j]) else [])
+        best = min(candidates, key=lambda c: float(np.linalg.norm(c - pred[i, j])))
+        if np.linalg.norm(best - pred[i, j]) > limit:
+            break
+        out[i, j] = best
+        fixed.add((i, j))
+    return out.reshape(-1, 2)
 
 
 def _check_size(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> None:

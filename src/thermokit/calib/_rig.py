@@ -63,7 +63,8 @@ MIN_SHARED_VIEWS = 1
 #: An overlap with fewer shared views gives a warning.
 FEW_SHARED_VIEWS = 5
 #: Board points closer than this (pixels) are near the detectors' limit: in such an overlap
-#: many views are missed (a 9 × 6 checkerboard with 2-px squares is found in ~1 of 3).
+#: many views are missed (on the simulated PanoTherm rig a 9 × 6 checkerboard, 2 px there, is
+#: found by both cameras in 3–10 of 12 overlap views; a 5 × 4 one, ~3 px, in 11–13).
 RESOLVED_SPACING_PX = 3.0
 _PNP_MAX_RMS_PX = 2.0
 _ROUNDS = 2
