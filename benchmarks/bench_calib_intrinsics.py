@@ -5,8 +5,11 @@ px over the whole image.
 Data: the ``thermokit.sim`` calibration recordings of ``bench_calib_rig`` (seeds 0, 1, 2; all
 4 cameras → 12 calibrations per board), for every board kind (:data:`BOARDS`: the
 simulator's default ``acircles:4x11:30mm``, ``circles:5x6:50mm`` light bulbs,
-``chess:9x6:30mm`` heated checkerboard, ``mask:6x4:40mm`` hole mask), cached in a temporary
-folder or ``--cache DIR``.
+``chess:9x6:30mm`` heated checkerboard, ``mask:6x4:40mm`` hole mask, and ``chess:5x4:50mm``, a
+checkerboard of about the same size with fewer, larger squares: in the rig's 15° overlaps, where
+the whole board must fit in two cameras at ~1.5–2 m, the 9 × 6 board's corners are only ~2 px
+apart and most of its overlap views are missed; the 5 × 4 board's are ~3 px apart), cached in
+a temporary folder or ``--cache DIR``.
 
 Rows per camera, in the same run:
 
@@ -62,6 +65,7 @@ BOARDS = {
     "acircles": DEFAULT_BOARD,
     "circles": "circles:5x6:50mm",
     "chess": "chess:9x6:30mm",
+    "chess_large": "chess:5x4:50mm",  # squares resolved in the rig's overlaps (docstring)
     "mask": "mask:6x4:40mm",
 }
 GRID_STEP_PX = 8
