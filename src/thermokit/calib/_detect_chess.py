@@ -23,6 +23,7 @@ context a crop leaves it, so the whole frame is searched last, without
 
 from __future__ import annotations
 
+import functools
 import math
 
 import cv2
@@ -155,20 +156,28 @@ def _refined(image: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
     return repair_isolated_corners(image, uv, refine_saddles(image, uv, half), board, half)
 
 
-def _neighbour_prediction(grid: np.ndarray, i: int, j: int) -> np.ndarray | None:
-    """Corner (row ``i``, column ``j``) of ``grid`` (rows, cols, 2) predicted from the others in
-    its 5 × 5 neighbourhood: a quadratic map from grid to image coordinates, fitted without
-    the corner itself. None when too few neighbours pin the quadratic."""
-    rows, cols = grid.shape[:2]
-    ii, jj = np.meshgrid(np.arange(max(0, i - 2), min(rows, i + 3)),
-                         np.arange(max(0, j - 2), min(cols, j + 3)), indexing="ij")  # fmt: skip
-    keep = ~((ii == i) & (jj == j))
-    a, b = (ii[keep] - i).astype(float), (jj[keep] - j).astype(float)
-    if len(a) < 8 or np.ptp(a) < 2 or np.ptp(b) < 2:
-        return None
-    design = np.stack([np.ones_like(a), a, b, a * a, a * b, b * b], axis=1)
-    coef, *_ = np.linalg.lstsq(design, grid[ii[keep], jj[keep]], rcond=None)
-    return coef[0]
+@functools.lru_cache(maxsize=16)
+def _prediction_weights(rows: int, cols: int) -> np.ndarray:
+    """(N, N) weights: row k predicts corner k (row-major grid) from the others in its 5 × 5
+    neighbourhood — the value at k of the least-squares quadratic map from grid to image
+    coordinates fitted without k. A row of NaN: too few neighbours pin the quadratic."""
+    n = rows * cols
+    weights = np.full((n, n), np.nan)
+    for i in range(rows):
+        for j in range(cols):
+            near_i = np.arange(max(0, i - 2), min(rows, i + 3))
+            near_j = np.arange(max(0, j - 2), min(cols, j + 3))
+            ii, jj = np.meshgrid(near_i, near_j, indexing="ij")
+            keep = ~((ii == i) & (jj == j))
+            a, b = (ii[keep] - i).astype(float), (jj[keep] - j).astype(float)
+            if len(a) < 8 or np.ptp(a) < 2 or np.ptp(b) < 2:
+                continue
+            design = np.stack([np.ones_like(a), a, b, a * a, a * b, b * b], axis=1)
+            row = np.zeros(n)
+            row[ii[keep] * cols + jj[keep]] = np.linalg.pinv(design)[0]
+            weights[i * cols + j] = row
+    weights.setflags(write=False)
+    return weights
 
 
 def repair_isolated_corners(
@@ -180,7 +189,7 @@ def repair_isolated_corners(
     On squares of ~2 px a detector sometimes puts one corner on the wrong image feature, or
     the saddle refinement pulls one to a neighbour's structure; one such corner makes the
     whole view fail validation. Each corner is compared with its prediction from the
-    corners around it (:func:`_neighbour_prediction`); the worst one, when farther than
+    corners around it (:func:`_prediction_weights`); the worst one, when farther than
     :data:`_REPAIR_MIN_PX` and :data:`_REPAIR_REL` × the median disagreement, is replaced by
     the *measured* candidate nearest the prediction — the detector's own corner, or a saddle
     refined from the prediction — if that candidate agrees with it. Nothing is invented: a
@@ -200,32 +209,26 @@ def repair_isolated_corners(
     cols, rows = board.pattern_size
     if rows < 3 or cols < 3:
         return refined
-    out = refined.reshape(rows, cols, 2).copy()
-    det = detected.reshape(rows, cols, 2)
-    fixed: set[tuple[int, int]] = set()
+    weights = _prediction_weights(rows, cols)
+    out = np.array(refined, dtype=np.float64)
+    fixed: set[int] = set()
     for _ in range(_REPAIR_MAX):
-        pred = np.full_like(out, np.nan)
-        for i in range(rows):
-            for j in range(cols):
-                p = _neighbour_prediction(out, i, j)
-                if p is not None:
-                    pred[i, j] = p
-        miss = np.linalg.norm(out - pred, axis=2)
+        pred = weights @ out
+        miss = np.linalg.norm(out - pred, axis=1)
         if not np.isfinite(miss).any():
             break
         limit = max(_REPAIR_MIN_PX, _REPAIR_REL * float(np.nanmedian(miss)))
-        worst = np.unravel_index(np.nanargmax(miss), miss.shape)
-        i, j = int(worst[0]), int(worst[1])
-        if miss[i, j] <= limit or (i, j) in fixed:
+        k = int(np.nanargmax(miss))
+        if miss[k] <= limit or k in fixed:
             break
-        resaddled = refine_saddles(image, pred[i, j][None], half_window_px)[0]
-        candidates = [det[i, j]] + ([resaddled] if np.any(resaddled != pred[i, j]) else [])
-        best = min(candidates, key=lambda c: float(np.linalg.norm(c - pred[i, j])))
-        if np.linalg.norm(best - pred[i, j]) > limit:
+        resaddled = refine_saddles(image, pred[k][None], half_window_px)[0]
+        candidates = [detected[k]] + ([resaddled] if np.any(resaddled != pred[k]) else [])
+        best = min(candidates, key=lambda c: float(np.linalg.norm(c - pred[k])))
+        if np.linalg.norm(best - pred[k]) > limit:
             break
-        out[i, j] = best
-        fixed.add((i, j))
-    return out.reshape(-1, 2)
+        out[k] = best
+        fixed.add(k)
+    return out
 
 
 def _check_size(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> None:
