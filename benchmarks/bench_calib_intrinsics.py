@@ -24,8 +24,9 @@ Rows per camera, in the same run:
   image and, if nothing is found, its inverse, then ``cv2.calibrateCamera`` with default
   flags: no validation, no rejection. OpenCV has no detector for mask boards (no baseline).
 
-Dense grid: every 8th pixel ``uv`` is unprojected with the estimated model and projected with
-the true one; ``dense_max_px`` / ``dense_mean_px`` are |Δuv|. The board-pose gauge makes a
+Dense grid: every 8th pixel ``uv`` and the outermost pixel centres (``grid_uv``) are
+unprojected with the estimated model and projected with the true one; ``dense_max_px`` /
+``dense_mean_px`` are |Δuv|. The board-pose gauge makes a
 small common rotation of the camera frame unobservable from intrinsics alone, so
 ``dense_rotfree_max_px`` repeats it after the best-fitting rotation between the two ray sets
 (Kabsch) — both are reported. ``dense_covered_max_px`` is the worst error over the grid
@@ -54,6 +55,7 @@ from benchmarks._common import RESULTS, write_result
 from benchmarks.bench_calib_rig import result_name, simulated_recording
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection, uncertainty_grid
+from thermokit.calib._uncertainty import grid_uv
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import PinholeCamera, RadTanDistortion
 from thermokit.io import Recording
@@ -82,9 +84,8 @@ def covered(uv: np.ndarray, points: np.ndarray) -> np.ndarray:
 def dense_errors(
     estimated: PinholeCamera, truth: PinholeCamera, points: np.ndarray | None = None
 ) -> dict[str, float]:
-    w, h = truth.resolution_wh
-    uu, vv = np.meshgrid(np.arange(0, w, GRID_STEP_PX, dtype=float),
-                         np.arange(0, h, GRID_STEP_PX, dtype=float))  # fmt: skip
+    # every 8th pixel and the outermost pixel centres (the image corners are the worst)
+    uu, vv = np.meshgrid(*grid_uv(truth.resolution_wh, GRID_STEP_PX))
     uv = np.stack([uu.ravel(), vv.ravel()], 1)
     rays, ok = estimated.unproject(uv, return_valid=True)
     out: dict[str, float] = {"dense_valid_fraction": float(ok.mean())}
