@@ -489,7 +489,8 @@ def calibrate_detections(
                 sol = solve(sol)
                 continue
             break
-    if circle_bias and board.kind in CIRCLE_KINDS:
+    debias = circle_bias and board.kind in CIRCLE_KINDS
+    if debias:
         raw = list(img_all)
         for _ in range(_BIAS_ROUNDS):
             camera = _camera(model, sol, size)
@@ -518,11 +519,9 @@ def calibrate_detections(
     per_view = np.array([np.sqrt(np.mean(e**2)) for e in errs])
     rms = float(np.sqrt(np.mean(np.concatenate(errs) ** 2)))
     camera = _camera(model, sol, size)
-    used = [views[k] for k in active]
-    if circle_bias and board.kind in CIRCLE_KINDS:  # the centres the solution refers to
-        used = [dataclasses.replace(views[k], image_points=img_all[k],
-                                    method=f"{views[k].method}+unbiased")
-                for k in active]  # fmt: skip
+    used = [dataclasses.replace(views[k], image_points=img_all[k],  # the centres solved for
+                                method=f"{views[k].method}+unbiased")
+            if debias else views[k] for k in active]  # fmt: skip
     used_masks = [masks[k] for k in active]
     poses = [transform_from_rvec_tvec(r, t) for r, t in zip(sol.rvecs, sol.tvecs, strict=True)]
     coverage = _coverage(used, used_masks, size)

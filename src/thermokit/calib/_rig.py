@@ -709,19 +709,20 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     raw = [uv for _, _, uv in obs]
     img = list(raw)  # the centres the residuals use (circle boards: bias-corrected)
 
-    def pose_mats(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(cam_from_ref of the free cameras, ref_from_board of the instants) at ``x``."""
+    def pose_mats(x: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
+        """(cam_from_ref of every camera, the reference's the identity; ref_from_board of the
+        instants) at ``x``."""
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
-        return cams, _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
+        cam_from_ref = {c: cams[cam_index[c]] if c in cam_index else np.eye(4) for c in names}
+        return cam_from_ref, _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
 
     def residuals_raw(x: np.ndarray) -> list[np.ndarray]:
         cams, boards = pose_mats(x)
         out: list[np.ndarray] = [np.zeros(0)] * len(obs)
         for cid, ks in by_camera.items():
-            cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
             pts, splits = [], []
             for k in ks:
-                m = cam_from_ref @ boards[obs[k][0]]
+                m = cams[cid] @ boards[obs[k][0]]
                 pts.append(obj[k] @ m[:3, :3].T + m[:3, 3])
                 splits.append(len(obj[k]))
             uv, valid = camera_at(x, cid).project(np.concatenate(pts), return_valid=True)
@@ -798,8 +799,7 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
         if round_ and debias:
             cams, boards = pose_mats(x)
             for k, (i, cid, _) in enumerate(obs):
-                cam_from_ref = cams[cam_index[cid]] if cid in cam_index else np.eye(4)
-                bias = circle_centre_bias_px(camera_at(x, cid), cam_from_ref @ boards[i], spec)
+                bias = circle_centre_bias_px(camera_at(x, cid), cams[cid] @ boards[i], spec)
                 img[k] = raw[k] - bias
         res = residuals_raw(x)
         ssr = np.array([float(r @ r) for r in res])
@@ -844,8 +844,8 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
             pass
     cams = pose_mats(x)[0]
     ref_from_cam = {reference: np.eye(4)}
-    for c, k in cam_index.items():
-        ref_from_cam[c] = invert_transform(cams[k])
+    for c in cam_index:
+        ref_from_cam[c] = invert_transform(cams[c])
     refined = {c: camera_at(x, c) for c in intr_cols}
     return {"ref_from_cam": ref_from_cam, "rms": rms, "per_camera_rms": per_cam,
             "std_rot_deg": std_rot, "std_trans_m": std_tr, "cameras": refined}  # fmt: skip
