@@ -157,3 +157,21 @@ def test_a_corner_without_an_agreeing_measurement_is_left() -> None:
     bad[22] += WRONG_CORNER_PX * np.array([0.6, -0.8])
     out = _detect_chess.repair_isolated_corners(blank, bad, bad, BOARD, half)
     np.testing.assert_array_equal(out, bad)
+
+
+#: The systematic (mean) error of refined corners on a close, sharp view: the saddle fit's
+#: window must be centred on the estimate (noise averages out over the 54 corners).
+SADDLE_BIAS_PX = 0.015
+
+
+@pytest.mark.parametrize("half", [2.0, 2.7, 3.22])
+def test_saddle_refinement_has_no_bias_for_any_window(half: float) -> None:
+    """Starting at the true corners, the refined corners of a close board have no common
+    shift, whatever the half-window (one that is not a multiple of the 0.5 px sampling used
+    to be sampled off-centre and moved every corner up and left by 0.05–0.1 px)."""
+    rng = np.random.default_rng(11)
+    pose = random_pose(CAMERA, BOARD, rng, distance_m=(0.35, 0.4), max_tilt_deg=10)
+    image, uv_true = render_board(CAMERA, BOARD, pose, rng, gradient_counts=0.0)
+    refined = _detect_chess.refine_saddles(image, uv_true, half)
+    shift = (refined - uv_true).mean(axis=0)
+    assert np.all(np.abs(shift) <= SADDLE_BIAS_PX), shift

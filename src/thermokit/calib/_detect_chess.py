@@ -259,7 +259,11 @@ def refine_saddles(image: np.ndarray, uv: np.ndarray, half_window_px: float) -> 
     than 1 px, keeps its input position).
     """
     img = np.asarray(image, dtype=np.float32)
-    grid = np.arange(-half_window_px, half_window_px + 1e-9, 0.5)
+    # samples every 0.5 px, symmetric about the estimate (an off-centre window moves the
+    # stationary point of the fitted quadratic: a half-window of 3.22 px sampled from
+    # −3.22 to +2.78 put the corners 0.05–0.1 px up and left)
+    n = max(1, round(2 * half_window_px))
+    grid = 0.5 * np.arange(-n, n + 1)
     dx, dy = (a.ravel() for a in np.meshgrid(grid, grid))
     design = np.stack([np.ones_like(dx), dx, dy, dx * dx, dx * dy, dy * dy], axis=1)
     pinv = np.linalg.pinv(design)
