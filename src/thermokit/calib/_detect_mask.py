@@ -15,10 +15,10 @@ cold) background — the board thermal cameras see best, because the holes need 
    comes from a local homography of the neighbouring hole centres (a 3-px hole's hull
    vertices are off by up to its size).
 5. Sub-pixel corners: a blurred-quadrilateral model (four side lines, plate and hole
-   levels, a Gaussian blur) is fitted to each hole's pixels of the original frame, the
-   second time with the blur shared by all holes and the sides of large holes free to bend
-   (a parabola each: the lens's distortion); each corner is the intersection of its two
-   sides.
+   levels, a Gaussian blur, corners of any angle) is fitted to each hole's pixels of the
+   original frame, the second time with the blur shared by all holes and the sides of large
+   holes free to bend (a parabola each: the lens's distortion); each corner is the
+   intersection of its two sides.
 """
 
 from __future__ import annotations
@@ -285,17 +285,64 @@ def _corners_from_sides(params: np.ndarray) -> np.ndarray:
     return p
 
 
-def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool = False):
-    """Blurred quadrilaterals ``lo + (hi − lo) · Π_k Φ(d_k / σ)`` and their Jacobian.
+#: Gauss–Legendre nodes for the bivariate normal CDF (:func:`_bivariate_cdf`): 8 give it
+#: to 1e-5 for |ρ| ≤ 0.95, 1e-10 for |ρ| ≤ 0.7 (corners of 45–135°)
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(8)
+#: beyond a² + b² of this, ``Φ₂(a, b; ρ)`` differs from ``Φ(a) Φ(b)`` by < 1e-7 (|ρ| ≤ 0.95):
+#: only pixels within ~5 σ of a corner need the integral
+_CORNER_REACH_SQ = 60.0
+#: |correlation| of two sides' distances is |cos| of the angle between them; beyond this
+#: (corners sharper than ~18° or flatter than ~162°) the hole is no plausible quadrilateral
+_MAX_SIDE_CORRELATION = 0.95
+
+
+def _bivariate_density(a: np.ndarray, b: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """Standard bivariate normal density at (a, b) with correlation ``rho``."""
+    s = 1.0 - rho * rho
+    return np.exp(-(a * a - 2 * rho * a * b + b * b) / (2 * s)) / (2 * np.pi * np.sqrt(s))
+
+
+def _bivariate_cdf(a: np.ndarray, b: np.ndarray, rho: np.ndarray) -> np.ndarray:
+    """``P(X < a, Y < b)`` for standard normals with correlation ``rho`` (|rho| ≤ 0.95):
+    ``Φ(a) Φ(b) + ∫₀^ρ φ₂(a, b; r) dr`` (Plackett's identity), the integral by
+    Gauss–Legendre quadrature where it is not negligible (:data:`_CORNER_REACH_SQ`)."""
+    out = ndtr(a) * ndtr(b)
+    near = a * a + b * b < _CORNER_REACH_SQ
+    an, bn, rn = a[near], b[near], rho[near]
+    r = rn[:, None] * (1.0 + _GL_NODES) / 2
+    dens = _bivariate_density(an[:, None], bn[:, None], r)
+    out[near] += rn / 2 * (dens * _GL_WEIGHTS).sum(axis=1)
+    return out
+
+
+def _model(
+    params: np.ndarray,
+    xy: np.ndarray,
+    hole: np.ndarray,
+    jacobian: bool = False,
+    exact_corners: bool = True,
+):
+    """Blurred quadrilaterals ``lo + (hi − lo) · P`` and their Jacobian.
+
+    ``P`` is the probability that a Gaussian (σ) around the pixel falls inside the four
+    sides: with ``d_k`` the signed distance to side ``k`` (positive inside) and
+    ``z_k = d_k / σ``, ``P = 1 − Σ_k Φ(−z_k) + Σ_k Φ₂(−z_{k−1}, −z_k; n_{k−1}·n_k)``. The
+    pairwise terms are the corners' outsides, where two sides' distances, jointly normal
+    with correlation ``n_{k−1}·n_k``, are both negative; what the sum leaves out (outside
+    three sides, or two opposite ones) lies far beyond σ on a convex hole. This is exact for
+    any corner angle; the product ``Π Φ(z_k)`` it replaces is exact only for right angles,
+    and an oblique board's holes have corners of 60–120°: on noise-free simulated views
+    the product model's corners were 0.04–0.13 px off.
 
     Parameters
     ----------
     params : (K, 15) per hole: side normals θ_1…θ_4, offsets c_1…c_4, lo, hi, log σ, side
         curvatures κ_1…κ_4 (``d_k = n_k · x − c_k + κ_k t_k²``, ``n_k = (cos θ_k, sin θ_k)``,
         ``t_k = (−sin θ_k, cos θ_k) · x`` along the side, positive inside: a wide lens bends
-        the sides of a large hole; for a right-angled corner under a Gaussian blur the
-        product of the two edge profiles is exact).
+        the sides of a large hole).
     xy : (M, 2) pixel centres relative to their hole's centre; hole : (M,) hole index.
+    exact_corners : False for the product ``Π Φ(z_k)`` (4× cheaper; the first pass, which
+        only needs the blur and the sides roughly).
 
     Returns
     -------
@@ -309,22 +356,51 @@ def _model(params: np.ndarray, xy: np.ndarray, hole: np.ndarray, jacobian: bool 
     t = -sin * xy[:, :1] + cos * xy[:, 1:2]
     d = normal - c + kappa * t * t
     z = d / sigma[:, None]
-    phi_cdf = ndtr(z)
-    prod = phi_cdf.prod(axis=1)
-    model = lo + (hi - lo) * prod
+    if exact_corners:
+        p, dp_dz, dp_dtheta = _exact_corners(z, theta, jacobian)
+    else:
+        cdf = ndtr(z)
+        p = cdf.prod(axis=1)
+        others = np.stack([np.prod(np.delete(cdf, k, axis=1), axis=1) for k in range(4)], 1)
+        dp_dz = others * np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) if jacobian else None
+        dp_dtheta = 0.0
+    model = lo + (hi - lo) * p
     if not jacobian:
         return model
-    others = np.stack([np.prod(np.delete(phi_cdf, k, axis=1), axis=1) for k in range(4)], axis=1)
-    dens = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
-    common = (hi - lo)[:, None] * others * dens / sigma[:, None]  # ∂model/∂d_k
+    span = (hi - lo)[:, None]
+    common = span * dp_dz / sigma[:, None]  # ∂model/∂d_k
     jac = np.empty((len(xy), _N_PARAMS))
-    jac[:, :4] = common * (t - 2 * kappa * t * normal)
+    jac[:, :4] = common * (t - 2 * kappa * t * normal) + span * dp_dtheta
     jac[:, 4:8] = -common
-    jac[:, 8] = 1.0 - prod
-    jac[:, 9] = prod
+    jac[:, 8] = 1.0 - p
+    jac[:, 9] = p
     jac[:, 10] = -(common * d).sum(axis=1)
     jac[:, 11:15] = common * t * t
     return model, jac
+
+
+def _exact_corners(z: np.ndarray, theta: np.ndarray, jacobian: bool):
+    """``P`` of :func:`_model` (M,) and, with ``jacobian``, ``∂P/∂z`` and ``∂P/∂θ`` through the
+    corners' correlations (M, 4) each (else None, None)."""
+    turn = np.roll(theta, 1, axis=1) - theta  # corner k: from side k − 1 to side k
+    rho_raw = np.cos(turn)
+    rho = np.clip(rho_raw, -_MAX_SIDE_CORRELATION, _MAX_SIDE_CORRELATION)
+    a, b = -np.roll(z, 1, axis=1), -z  # corner k's two outside distances
+    p = 1.0 - ndtr(-z).sum(axis=1) + _bivariate_cdf(a, b, rho).sum(axis=1)
+    if not jacobian:
+        return p, None, None
+    root = np.sqrt(1.0 - rho * rho)
+    dens_a = np.exp(-0.5 * a * a) / np.sqrt(2 * np.pi) * ndtr((b - rho * a) / root)
+    dens_b = np.exp(-0.5 * b * b) / np.sqrt(2 * np.pi) * ndtr((a - rho * b) / root)
+    # ∂P/∂z_k: side k's own term, corner k (z_k as its b), corner k + 1 (z_k as its a)
+    dp_dz = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) - dens_b - np.roll(dens_a, -1, axis=1)
+    # ∂P/∂ρ_k = φ₂ at corner k; ρ_k = cos(θ_{k−1} − θ_k)
+    dp_drho = np.zeros_like(rho)
+    near = (a * a + b * b < _CORNER_REACH_SQ) & (np.abs(rho_raw) < _MAX_SIDE_CORRELATION)
+    dp_drho[near] = _bivariate_density(a[near], b[near], rho[near])
+    g = dp_drho * -np.sin(turn)  # ∂P/∂θ_{k−1} through corner k; ∂P/∂θ_k is −g
+    dp_dtheta = np.roll(g, -1, axis=1) - g
+    return p, dp_dz, dp_dtheta
 
 
 def _fit(
@@ -333,11 +409,12 @@ def _fit(
     values: np.ndarray,
     hole: np.ndarray,
     free: np.ndarray = _LINES_FREE,
+    exact_corners: bool = True,
 ) -> np.ndarray:
     """Levenberg–Marquardt on every hole at once (holes are independent fits).
 
     ``free`` : (15,) or (K, 15) bool, the parameters fitted (per hole when 2-D; the others
-    keep their value in ``params``).
+    keep their value in ``params``); ``exact_corners`` : see :func:`_model`.
     """
     k_holes = len(params)
     free = np.broadcast_to(free, params.shape)
@@ -348,11 +425,11 @@ def _fit(
     def per_hole(x: np.ndarray) -> np.ndarray:
         return np.add.reduceat(x, starts, axis=0)
 
-    model = _model(params, xy, hole)
+    model = _model(params, xy, hole, exact_corners=exact_corners)
     cost = per_hole((model - values) ** 2)
     lam = np.full(k_holes, 1e-3)
     for _ in range(_LM_ITERATIONS):
-        model, jac = _model(params, xy, hole, jacobian=True)
+        model, jac = _model(params, xy, hole, jacobian=True, exact_corners=exact_corners)
         jac = jac[:, fi] * ~fixed[hole]
         r = model - values
         jtj = per_hole(jac[:, :, None] * jac[:, None, :])
@@ -364,7 +441,7 @@ def _fit(
         step = np.zeros_like(params)
         step[:, fi] = -np.linalg.solve(damped, jtr[..., None])[..., 0]
         trial = params + step
-        new_cost = per_hole((_model(trial, xy, hole) - values) ** 2)
+        new_cost = per_hole((_model(trial, xy, hole, exact_corners=exact_corners) - values) ** 2)
         better = new_cost < cost
         params = np.where(better[:, None], trial, params)
         cost = np.where(better, new_cost, cost)
@@ -405,8 +482,10 @@ def refine_hole_corners(image: np.ndarray, corners: np.ndarray) -> np.ndarray | 
     # trades off against the hole's size on 3-px holes, so the sides are fitted again with
     # the median blur (the first pass's bad fits do not move the median); that pass lets
     # the sides of large holes bend (the lens's distortion: a straight side fitted to a
-    # bent edge moves the corners, up to −0.25 px radially at the image corners)
-    first = _fit(start, xy, values, hole)
+    # bent edge moves the corners, up to −0.25 px radially at the image corners) and models
+    # the corners exactly (the first pass's product of edge profiles is 4× cheaper and close
+    # enough for the blur and a start)
+    first = _fit(start, xy, values, hole, exact_corners=False)
     start[:, 10] = np.median(first[:, 10])
     side = np.linalg.norm(quads - np.roll(quads, 1, axis=1), axis=2).min(axis=1)
     free = np.tile(_SECOND_FREE, (len(quads), 1))
