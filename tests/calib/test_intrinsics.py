@@ -25,12 +25,13 @@ from thermokit.calib import (
     calibrate_detections,
     calibrate_intrinsics,
     intrinsics_information,
+    load_intrinsics,
     projection_uncertainty_px,
     reprojection_difference_px,
     uncertainty_grid,
     validate_detection,
 )
-from thermokit.camera import FisheyeDistortion, PinholeCamera, load
+from thermokit.camera import FisheyeDistortion, PinholeCamera, load, save
 from thermokit.geometry import apply_transform
 from thermokit.sim import panotherm_camera
 from thermokit.thermal import ThermalFrame
@@ -186,6 +187,28 @@ def test_save_and_load_round_trip(radtan: IntrinsicsResult, tmp_path: Path) -> N
     assert loaded == radtan.camera
     text = path.read_text()
     assert "rms_px" in text and "views_used: 20" in text and "std_fx" in text
+    # the covariance comes back too, as a prior calibrate_rig can refine the camera under
+    camera, prior = load_intrinsics(path)
+    assert camera == radtan.camera and prior is not None and prior.camera == radtan.camera
+    assert radtan.covariance is not None
+    np.testing.assert_allclose(
+        prior.covariance, (radtan.covariance + radtan.covariance.T) / 2, rtol=1e-12
+    )
+    assert 'covariance_order: "fx,fy,cx,cy,k1,k2,p1,p2,k3"' in text
+
+
+def test_load_intrinsics_rejects_a_covariance_that_does_not_fit(
+    radtan: IntrinsicsResult, tmp_path: Path
+) -> None:
+    cam = radtan.camera
+    assert load_intrinsics(save(cam, tmp_path / "plain.yaml"))[1] is None  # no covariance
+    wrong = save(cam, tmp_path / "wrong.yaml", matrices={"intrinsics_covariance": np.eye(4)})
+    with pytest.raises(InvalidInputError, match="9 parameters"):
+        load_intrinsics(wrong)
+    indefinite = -np.eye(9)
+    bad = save(cam, tmp_path / "bad.yaml", matrices={"intrinsics_covariance": indefinite})
+    with pytest.raises(InvalidInputError, match="positive definite"):
+        load_intrinsics(bad)
 
 
 def test_calibrate_intrinsics_from_images_skips_bad_frames() -> None:

@@ -11,6 +11,7 @@ from thermokit.camera import (
     PinholeCamera,
     Rig,
     load,
+    load_matrix,
     load_transform,
     save,
     save_ros_camera_info,
@@ -206,3 +207,32 @@ def test_save_refuses_non_finite_and_unknown(tmp_path):
         save("camera", tmp_path / "x.yaml")
     with pytest.raises(InvalidInputError, match="non-finite"):
         save(all_cameras()["ideal"], tmp_path / "x.yaml", metadata={"rms": float("nan")})
+
+
+def test_extra_matrices_round_trip_and_opencv_reads_them(rng, tmp_path):
+    """A camera file can carry named matrices (e.g. the intrinsics' covariance): they read
+    back bit-identical, OpenCV reads them too, and a file without one gives None."""
+    cam = all_cameras()["ideal"]
+    cov = rng.normal(size=(4, 4))
+    cov = cov @ cov.T
+    path = save(cam, tmp_path / "cam.yaml", matrices={"intrinsics_covariance": cov})
+    np.testing.assert_array_equal(load_matrix(path, "intrinsics_covariance"), cov)
+    assert load(path) == cam
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    np.testing.assert_array_equal(fs.getNode("intrinsics_covariance").mat(), cov)
+    fs.release()
+    assert load_matrix(save(cam, tmp_path / "plain.yaml"), "intrinsics_covariance") is None
+
+
+def test_extra_matrices_refused_where_they_do_not_belong(tmp_path):
+    cam = all_cameras()["ideal"]
+    with pytest.raises(InvalidInputError, match="matrix name"):
+        save(cam, tmp_path / "x.yaml", matrices={"camera_matrix": np.eye(3)})
+    with pytest.raises(InvalidInputError, match="matrix name"):
+        save(cam, tmp_path / "x.yaml", matrices={"Bad Name": np.eye(3)})
+    rig = panotherm_rig()
+    with pytest.raises(InvalidInputError, match="camera files"):
+        save(rig, tmp_path / "rig.yaml", matrices={"extra": np.eye(3)})
+    (tmp_path / "bad.yaml").write_text("%YAML:1.0\n---\ncamera_matrix: [1, 2]\nextra: hello\n")
+    with pytest.raises(ThermokitIOError, match="extra"):
+        load_matrix(tmp_path / "bad.yaml", "extra")

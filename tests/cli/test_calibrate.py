@@ -98,7 +98,9 @@ def test_rig_with_given_intrinsics(drawn: tuple[Path, Rig], tmp_path: Path) -> N
     result = runner.invoke(app, ["calibrate", "rig", str(folder), "--board", str(BOARD),
                                  "-o", str(out), "--intrinsics", str(tmp_path)])  # fmt: skip
     assert result.exit_code == 0, (result.output, result.exception)
-    assert "intrinsics" not in result.output.split("rig extrinsics")[0]  # none calibrated
+    assert "views used / rejected" not in result.output  # none calibrated
+    # files without a covariance (saved from a plain camera): used as they are
+    assert "fixed (no covariance in the file): cam0, cam1" in result.output
     rig = load(out)
     assert isinstance(rig, Rig)
     est, true = rig.cam_from_cam("cam0", "cam1"), truth.cam_from_cam("cam0", "cam1")
@@ -110,6 +112,39 @@ def test_rig_with_given_intrinsics(drawn: tuple[Path, Rig], tmp_path: Path) -> N
     axis = true[:3, 2]  # cam1's optical axis in cam0's frame (true = cam0_from_cam1)
     assert abs(heading - np.rad2deg(np.arctan2(axis[0], axis[2]))) <= 0.5
     assert 60 <= abs(heading) <= 120
+
+
+def test_rig_refines_saved_intrinsics_under_their_covariance(
+    drawn: tuple[Path, Rig], tmp_path: Path
+) -> None:
+    """Intrinsics saved by `calibrate intrinsics` keep their covariance: `calibrate rig
+    --intrinsics` refines them with the rig (close to, not equal to the files), and
+    --fixed-intrinsics keeps them exactly."""
+    folder, truth = drawn
+    cams = tmp_path / "intrinsics"
+    for c in truth.names:
+        args = ["calibrate", "intrinsics", str(folder), "--camera", c, "--board", str(BOARD),
+                "-o", str(cams / f"{c}.yaml")]  # fmt: skip
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, (result.output, result.exception)
+    for fixed, expect in ((False, "refined with the rig under their saved covariance"),
+                          (True, "fixed (--fixed-intrinsics)")):  # fmt: skip
+        out = tmp_path / f"rig_{fixed}.yaml"
+        args = ["calibrate", "rig", str(folder), "--board", str(BOARD), "-o", str(out),
+                "--intrinsics", str(cams)] + (["--fixed-intrinsics"] if fixed else [])  # fmt: skip
+        result = runner.invoke(app, args)
+        assert result.exit_code == 0, (result.output, result.exception)
+        assert expect in result.output and "cam0, cam1" in result.output
+        rig = load(out)
+        assert isinstance(rig, Rig)
+        for c in truth.names:
+            saved = load(cams / f"{c}.yaml")
+            assert isinstance(saved, PinholeCamera)
+            if fixed:
+                np.testing.assert_array_equal(rig[c].K, saved.K)
+            else:
+                np.testing.assert_allclose(rig[c].K, saved.K, rtol=0.02)
+                assert not np.array_equal(rig[c].K, saved.K)
 
 
 def test_intrinsics_from_recording_camera(drawn: tuple[Path, Rig], tmp_path: Path) -> None:

@@ -3,7 +3,8 @@
 Board detection (``acircles``, ``circles``, ``chess``, ``mask`` boards, spec
 ``KIND:COLSxROWS:PITCH``) with thermal preprocessing and geometric validation of every view
 (:func:`detect_board`, :func:`find_board`, :func:`detect_views`, :func:`detect_instants`);
-intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :class:`IntrinsicsResult`)
+intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :class:`IntrinsicsResult`;
+:func:`load_intrinsics` reads a saved one back with its covariance)
 and their projection uncertainty per pixel (:func:`projection_uncertainty_px`);
 rig extrinsics (:func:`calibrate_rig` → :class:`RigResult`); reports (:func:`write_report`);
 rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`).
@@ -13,9 +14,11 @@ from thermokit.calib._compare import reprojection_difference_px
 from thermokit.calib._detection import BoardDetection, Rejection, detect_board, find_board
 from thermokit.calib._intrinsics import (
     MODELS,
+    IntrinsicsPrior,
     IntrinsicsResult,
     calibrate_detections,
     calibrate_intrinsics,
+    load_intrinsics,
 )
 from thermokit.calib._orient import board_symmetries, canonical_order
 from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
@@ -45,6 +48,7 @@ __all__ = [  # board detection and intrinsics
     "MODELS",
     "PREPROCESSING",
     "BoardDetection",
+    "IntrinsicsPrior",
     "IntrinsicsResult",
     "Rejection",
     "ValidationScores",
@@ -57,6 +61,7 @@ __all__ = [  # board detection and intrinsics
     "find_board",
     "frame_problem",
     "intrinsics_information",
+    "load_intrinsics",
     "preprocess",
     "projection_uncertainty_px",
     "reprojection_difference_px",

@@ -56,7 +56,14 @@ from thermokit.calib._detection import BoardDetection, Rejection
 from thermokit.calib._refine import refine_intrinsics
 from thermokit.calib._uncertainty import MAX_PROJECTION_SIGMA_PX, grid_uv, projection_sigma_px
 from thermokit.calib._views import detect_views
-from thermokit.camera import FisheyeDistortion, PinholeCamera, RadTanDistortion, save
+from thermokit.camera import (
+    FisheyeDistortion,
+    PinholeCamera,
+    RadTanDistortion,
+    load,
+    load_matrix,
+    save,
+)
 from thermokit.geometry import transform_from_rvec_tvec
 from thermokit.thermal import ThermalFrame
 
@@ -88,6 +95,8 @@ _PARAM_NAMES = {
     "rational8": ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
     "fisheye": ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"),
 }
+#: the key of the intrinsics' covariance in a camera calibration file
+COVARIANCE_KEY = "intrinsics_covariance"
 
 
 @dataclass(frozen=True, eq=False)
@@ -152,8 +161,73 @@ class IntrinsicsResult:
         }
 
     def save(self, path: str | Path, *, camera_id: str | None = None) -> Path:
-        """Write the camera as thermokit calibration YAML with the metadata above."""
-        return save(self.camera, path, camera_id=camera_id, metadata=self.metadata())
+        """Write the camera as thermokit calibration YAML with the metadata above and, when
+        computed, the parameters' covariance (``intrinsics_covariance``, in the order of
+        :attr:`std`; :func:`load_intrinsics` reads it back, so that ``thermokit calibrate
+        rig --intrinsics`` can refine the intrinsics under it)."""
+        meta: dict[str, float | int | str] = dict(self.metadata())
+        matrices = {}
+        if self.covariance is not None and np.all(np.isfinite(self.covariance)):
+            matrices[COVARIANCE_KEY] = self.covariance
+            meta["covariance_order"] = ",".join(self.std)
+        return save(self.camera, path, camera_id=camera_id, metadata=meta, matrices=matrices)
+
+
+@dataclass(frozen=True)
+class IntrinsicsPrior:
+    """A camera's intrinsics and their covariance, e.g. read from a calibration file
+    (:func:`load_intrinsics`): what :func:`thermokit.calib.calibrate_rig` needs to refine
+    them under their own uncertainty (``intrinsics={camera_id: prior}``).
+
+    Attributes
+    ----------
+    camera : the calibrated camera.
+    covariance : (4 + D, 4 + D) float64 covariance of ``fx, fy, cx, cy`` and the distortion
+        coefficients.
+    views, view_sigma_px : none (a file keeps no views: none of the rig's views is counted
+        twice, so the intrinsics should come from another capture).
+    """
+
+    camera: PinholeCamera
+    covariance: np.ndarray
+    views: tuple[BoardDetection, ...] = ()
+    view_sigma_px: np.ndarray | None = None
+
+
+def load_intrinsics(path: str | Path) -> tuple[PinholeCamera, IntrinsicsPrior | None]:
+    """A camera calibration file and, when it holds one (files written by
+    :meth:`IntrinsicsResult.save`), its intrinsics' covariance as an
+    :class:`IntrinsicsPrior` (None otherwise, e.g. files written by other tools).
+
+    Raises
+    ------
+    ThermokitIOError
+        Unreadable or malformed file.
+    InvalidInputError
+        Not a pinhole camera, or a covariance that does not match its parameters (not
+        square, wrong size, not symmetric positive definite).
+    """
+    p = Path(path)
+    camera = load(p)
+    if not isinstance(camera, PinholeCamera):
+        raise InvalidInputError(f"{p} is not a pinhole camera calibration")
+    cov = load_matrix(p, COVARIANCE_KEY)
+    if cov is None:
+        return camera, None
+    n = 4 + len(camera.distortion.coefficients)
+    if cov.shape != (n, n) or not np.all(np.isfinite(cov)):
+        raise InvalidInputError(
+            f"{p}: {COVARIANCE_KEY} is {cov.shape[0]}×{cov.shape[-1]}, the camera has {n} "
+            "parameters (fx, fy, cx, cy, distortion): re-save the calibration, or remove "
+            f"{COVARIANCE_KEY} to use the intrinsics as fixed"
+        )
+    sym = (cov + cov.T) / 2
+    if not np.allclose(cov, sym, rtol=1e-6, atol=0.0) or np.linalg.eigvalsh(sym).min() <= 0:
+        raise InvalidInputError(
+            f"{p}: {COVARIANCE_KEY} is not symmetric positive definite: re-save the "
+            f"calibration, or remove {COVARIANCE_KEY} to use the intrinsics as fixed"
+        )
+    return camera, IntrinsicsPrior(camera, sym)
 
 
 # ------------------------------------------------------------------------------- solvers

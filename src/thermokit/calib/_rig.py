@@ -20,7 +20,8 @@ Input: synchronised *instants*, each a mapping camera id → view of the same bo
    composition around the ring is the identity *by construction*
    (:attr:`RigResult.loop_closure_after_rad` ≈ 1e-16 checks just that); how much each
    overlap had to give way to close the ring is :attr:`RigResult.edge_disagreement_rad`.
-5. **Intrinsics with the rig** (``intrinsics=`` the per-camera :class:`IntrinsicsResult`):
+5. **Intrinsics with the rig** (``intrinsics=`` the per-camera :class:`IntrinsicsResult`,
+   or an :class:`IntrinsicsPrior` from a saved calibration):
    every such camera's intrinsics join the optimisation, held to its own calibration by
    a Gaussian prior from that calibration (``(θ − θ₀)ᵀ Λ (θ − θ₀)``, Λ the information of
    its single-camera views with their poses marginalised). The overlap views — a board at
@@ -52,7 +53,7 @@ from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.calib._circle_bias import CIRCLE_KINDS, circle_centre_bias_px
 from thermokit.calib._detection import Rejection
-from thermokit.calib._intrinsics import IntrinsicsResult
+from thermokit.calib._intrinsics import IntrinsicsPrior, IntrinsicsResult
 from thermokit.calib._orient import board_symmetries
 from thermokit.calib._uncertainty import intrinsics_information
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)
@@ -136,7 +137,7 @@ class RigResult:
     instants: int
     rejected: list[Rejection] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
-    intrinsics: dict[str, IntrinsicsResult] = field(default_factory=dict)
+    intrinsics: dict[str, IntrinsicsResult | IntrinsicsPrior] = field(default_factory=dict)
 
     @property
     def loop_closure_before_deg(self) -> float | None:
@@ -376,7 +377,7 @@ def calibrate_rig(
     ring: Sequence[str] | None = None,
     rig_from_reference: np.ndarray | None = None,
     min_shared_views: int = MIN_SHARED_VIEWS,
-    intrinsics: Mapping[str, IntrinsicsResult] | None = None,
+    intrinsics: Mapping[str, IntrinsicsResult | IntrinsicsPrior] | None = None,
     circle_bias: bool = True,
 ) -> RigResult:
     """Calibrate the extrinsics of a rig (see the module docstring).
@@ -392,10 +393,11 @@ def calibrate_rig(
     rig_from_reference : (4, 4) pose of the reference camera in the rig frame (default
         identity: the rig frame is the reference camera's).
     min_shared_views : fewest instants a pair needs to count as an overlap.
-    intrinsics : camera id → that camera's intrinsic calibration (with a covariance): refine
-        those cameras' intrinsics jointly, under a prior from their own calibration (step 5
-        of the module docstring); ``cameras`` must hold the same cameras. Default: the
-        intrinsics are fixed.
+    intrinsics : camera id → that camera's intrinsic calibration with a covariance (an
+        :class:`IntrinsicsResult`, or an :class:`IntrinsicsPrior` read from a file by
+        :func:`load_intrinsics`): refine those cameras' intrinsics jointly, under a prior
+        from their own calibration (step 5 of the module docstring); ``cameras`` must hold
+        the same cameras. Default: the intrinsics are fixed.
     circle_bias : for circle boards, correct the centres for the perspective and lens bias of
         a circle's image centroid (see the module docstring); ``False`` when the points are
         exact projections of the centres, or the features are not flat disks.
@@ -607,7 +609,7 @@ def _same_view(a: Any, b: Any) -> bool:
 
 
 def _priors(
-    intrinsics: Mapping[str, IntrinsicsResult],
+    intrinsics: Mapping[str, IntrinsicsResult | IntrinsicsPrior],
     cameras: Mapping[str, PinholeCamera],
     in_rig: Mapping[str, Sequence[Any]],
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -642,7 +644,8 @@ def _priors(
             for k, view in enumerate(res.views)
             if any(_same_view(view, other) for other in in_rig.get(cid, ()))
         ]
-        if shared and res.view_sigma_px is not None:  # those views must not count twice
+        # those views must not count twice (a saved prior has no views to share)
+        if shared and isinstance(res, IntrinsicsResult) and res.view_sigma_px is not None:
             info = intrinsics_information(res, exclude=shared)
         lam, vec = np.linalg.eigh((info + info.T) / 2)
         lam = np.clip(lam, _PRIOR_MIN_EIGEN * max(float(lam.max()), 0.0), None)

@@ -10,6 +10,7 @@ from thermokit.camera._fisheye import FisheyeDistortion
 from thermokit.camera._io import (
     SCHEMA_VERSION,
     load,
+    load_matrix,
     load_transform,
     save,
     save_ros_camera_info,
@@ -32,6 +33,7 @@ __all__ = [
     "RadTanDistortion",
     "Rig",
     "load",
+    "load_matrix",
     "load_transform",
     "make_distortion",
     "remap_tables",

@@ -9,6 +9,7 @@ cameras, each with ``rig_from_cam``. Transform files (e.g. registration) hold on
 
 from __future__ import annotations
 
+import re
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,11 @@ from thermokit.camera._rig import Rig
 from thermokit.geometry import check_transform
 
 SCHEMA_VERSION = 1
+#: keys of a camera file that an extra matrix may not take
+_RESERVED_KEYS = frozenset({"camera_matrix", "distortion_coefficients", "distortion_model",
+                            "camera_model", "image_width", "image_height", "rig_from_cam",
+                            "metadata", "cameras", "kind", "camera_id",
+                            "schema_version"})  # fmt: skip
 _ROS_FROM_MODEL = {4: "plumb_bob", 5: "plumb_bob", 8: "rational_polynomial"}
 _MODEL_FROM_ROS = {
     "plumb_bob": "radtan",
@@ -290,13 +296,26 @@ def save(
     *,
     camera_id: str | None = None,
     metadata: Mapping[str, Any] | None = None,
+    matrices: Mapping[str, np.ndarray] | None = None,
 ) -> Path:
     """Write a camera or a rig as thermokit calibration YAML (``cv2.FileStorage`` reads it).
 
-    ``metadata`` holds scalar extras (e.g. RMS reprojection error, number of views).
-    The file is written atomically (temporary file, then rename).
+    ``metadata`` holds scalar extras (e.g. RMS reprojection error, number of views);
+    ``matrices`` named extra matrices of a camera file (e.g. ``intrinsics_covariance``, read
+    back with :func:`load_matrix`). The file is written atomically (temporary file, then
+    rename).
     """
     p = Path(path)
+    extra: list[str] = []
+    for key, mat in (matrices or {}).items():
+        if not re.fullmatch(r"[a-z][a-z0-9_]*", key) or key in _RESERVED_KEYS:
+            raise InvalidInputError(
+                f"matrix name {key!r}: use lower_case letters, digits and _ (not one of "
+                f"{', '.join(sorted(_RESERVED_KEYS))})"
+            )
+        if isinstance(obj, Rig):
+            raise InvalidInputError("extra matrices go in camera files, not rig files")
+        extra += _matrix_lines(key, mat, "")
     head = ["%YAML:1.0", "---", f"schema_version: {SCHEMA_VERSION}"]
     if isinstance(obj, Rig):
         lines = [*head, "kind: rig", "cameras:"]
@@ -311,8 +330,28 @@ def save(
         lines += _camera_lines(obj, "")
     else:
         raise InvalidInputError(f"save() takes a camera or a Rig, got {type(obj).__name__}")
-    _write(p, lines + _metadata_lines(metadata))
+    _write(p, lines + extra + _metadata_lines(metadata))
     return p
+
+
+def load_matrix(path: str | Path, key: str) -> np.ndarray | None:
+    """A named extra matrix of a camera file (see :func:`save`), or None when the file has
+    none by that name (e.g. a calibration written by another tool).
+
+    Raises
+    ------
+    ThermokitIOError
+        Missing, unreadable or malformed file, or a ``key`` entry that is not a matrix.
+    """
+    p = Path(path)
+    doc = _read_yaml(p)
+    _check_schema(doc, str(p))
+    if key not in doc:
+        return None
+    try:
+        return _as_matrix(doc[key], key)
+    except ThermokitIOError as exc:
+        raise ThermokitIOError(f"{p}: {exc}") from None
 
 
 def save_transform(

@@ -16,9 +16,15 @@ from rich.table import Table
 
 from thermokit._errors import InvalidInputError, ThermokitIOError
 from thermokit.boards import BoardSpec
-from thermokit.calib import RigResult, calibrate_rig, detect_instants
+from thermokit.calib import (
+    IntrinsicsPrior,
+    RigResult,
+    calibrate_rig,
+    detect_instants,
+    load_intrinsics,
+)
 from thermokit.calib._report import write_report
-from thermokit.camera import PinholeCamera, load
+from thermokit.camera import PinholeCamera
 from thermokit.io import Recording, read_image
 from thermokit.thermal import ThermalFrame
 
@@ -138,25 +144,27 @@ def _rig_table(result: RigResult) -> Table:
     return table
 
 
-def _load_intrinsics(spec: str, camera_ids: list[str]) -> dict[str, PinholeCamera]:
-    """A folder with ``<camera_id>.yaml`` files, or comma-separated files named by camera."""
+def _load_intrinsics(
+    spec: str, camera_ids: list[str]
+) -> tuple[dict[str, PinholeCamera], dict[str, IntrinsicsPrior]]:
+    """A folder with ``<camera_id>.yaml`` files, or comma-separated files named by camera:
+    the cameras, and the priors of those whose file holds the intrinsics' covariance."""
     path = Path(spec)
     files = (
         {c: path / f"{c}.yaml" for c in camera_ids}
         if path.is_dir()
         else {Path(p).stem: Path(p) for p in spec.split(",")}
     )
-    cameras = {}
+    cameras, priors = {}, {}
     for cid in camera_ids:
         if cid not in files or not files[cid].is_file():
             raise ThermokitIOError(
                 f"no intrinsics for {cid}: expected {files.get(cid, path / f'{cid}.yaml')}"
             )
-        cam = load(files[cid])
-        if not isinstance(cam, PinholeCamera):
-            raise InvalidInputError(f"{files[cid]} is not a pinhole camera calibration")
-        cameras[cid] = cam
-    return cameras
+        cameras[cid], prior = load_intrinsics(files[cid])
+        if prior is not None:
+            priors[cid] = prior
+    return cameras, priors
 
 
 @calibrate_app.command("intrinsics")
@@ -196,7 +204,11 @@ def rig(
     output: Annotated[Path, typer.Option("-o", "--output", help="rig YAML to write")],
     intrinsics_spec: Annotated[
         str | None,
-        typer.Option("--intrinsics", help="folder of <camera_id>.yaml, or comma-separated files"),
+        typer.Option(
+            "--intrinsics",
+            help="folder of <camera_id>.yaml, or comma-separated files (refined with the rig "
+            "under the covariance they hold, unless --fixed-intrinsics)",
+        ),
     ] = None,
     model: ModelOpt = "radtan5",
     reference: Annotated[str, typer.Option(help="camera whose frame is the rig frame")] = "cam0",
@@ -212,8 +224,8 @@ def rig(
     circle_bias: CircleBiasOpt = True,
 ) -> None:
     """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
-    then all camera poses jointly (with those intrinsics refined under their own
-    uncertainty, unless --fixed-intrinsics or --intrinsics)."""
+    then all camera poses jointly, with the intrinsics refined under their own uncertainty
+    (files from `thermokit calibrate intrinsics` keep it) unless --fixed-intrinsics."""
     from thermokit.calib._intrinsics import calibrate_detections
 
     console = Console()
@@ -225,7 +237,16 @@ def rig(
         instants, rejected = detect_instants(rec, spec, workers=workers, progress=update)
     prior: dict = {}  # intrinsics refined with the rig, under their own covariance
     if intrinsics_spec is not None:
-        cameras = _load_intrinsics(intrinsics_spec, rec.camera_ids)
+        cameras, saved = _load_intrinsics(intrinsics_spec, rec.camera_ids)
+        if not fixed_intrinsics:
+            prior = saved
+        fixed = [c for c in rec.camera_ids if c not in prior]
+        if prior:
+            console.print(f"intrinsics from {intrinsics_spec}: refined with the rig under "
+                          f"their saved covariance: {', '.join(prior)}")  # fmt: skip
+        if fixed:
+            why = "--fixed-intrinsics" if fixed_intrinsics else "no covariance in the file"
+            console.print(f"intrinsics from {intrinsics_spec}: fixed ({why}): {', '.join(fixed)}")
     else:
         results = {}
         for cid in rec.camera_ids:
