@@ -302,12 +302,12 @@ def _bivariate_density(a: np.ndarray, b: np.ndarray, rho: np.ndarray) -> np.ndar
     return np.exp(-(a * a - 2 * rho * a * b + b * b) / (2 * s)) / (2 * np.pi * np.sqrt(s))
 
 
-def _bivariate_cdf(a: np.ndarray, b: np.ndarray, rho: np.ndarray) -> np.ndarray:
+def _bivariate_cdf(a: np.ndarray, b: np.ndarray, rho: np.ndarray, near: np.ndarray) -> np.ndarray:
     """``P(X < a, Y < b)`` for standard normals with correlation ``rho`` (|rho| ≤ 0.95):
     ``Φ(a) Φ(b) + ∫₀^ρ φ₂(a, b; r) dr`` (Plackett's identity), the integral by
-    Gauss–Legendre quadrature where it is not negligible (:data:`_CORNER_REACH_SQ`)."""
+    Gauss–Legendre quadrature where it is not negligible (``near``: ``a² + b²`` below
+    :data:`_CORNER_REACH_SQ`)."""
     out = ndtr(a) * ndtr(b)
-    near = a * a + b * b < _CORNER_REACH_SQ
     an, bn, rn = a[near], b[near], rho[near]
     r = rn[:, None] * (1.0 + _GL_NODES) / 2
     dens = _bivariate_density(an[:, None], bn[:, None], r)
@@ -361,8 +361,9 @@ def _model(
     else:
         cdf = ndtr(z)
         p = cdf.prod(axis=1)
-        others = np.stack([np.prod(np.delete(cdf, k, axis=1), axis=1) for k in range(4)], 1)
-        dp_dz = others * np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) if jacobian else None
+        if jacobian:
+            others = np.stack([np.prod(np.delete(cdf, k, axis=1), axis=1) for k in range(4)], 1)
+            dp_dz = others * np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi)
         dp_dtheta = 0.0
     model = lo + (hi - lo) * p
     if not jacobian:
@@ -386,7 +387,8 @@ def _exact_corners(z: np.ndarray, theta: np.ndarray, jacobian: bool):
     rho_raw = np.cos(turn)
     rho = np.clip(rho_raw, -_MAX_SIDE_CORRELATION, _MAX_SIDE_CORRELATION)
     a, b = -np.roll(z, 1, axis=1), -z  # corner k's two outside distances
-    p = 1.0 - ndtr(-z).sum(axis=1) + _bivariate_cdf(a, b, rho).sum(axis=1)
+    near = a * a + b * b < _CORNER_REACH_SQ
+    p = 1.0 - ndtr(-z).sum(axis=1) + _bivariate_cdf(a, b, rho, near).sum(axis=1)
     if not jacobian:
         return p, None, None
     root = np.sqrt(1.0 - rho * rho)
@@ -396,7 +398,7 @@ def _exact_corners(z: np.ndarray, theta: np.ndarray, jacobian: bool):
     dp_dz = np.exp(-0.5 * z * z) / np.sqrt(2 * np.pi) - dens_b - np.roll(dens_a, -1, axis=1)
     # ∂P/∂ρ_k = φ₂ at corner k; ρ_k = cos(θ_{k−1} − θ_k)
     dp_drho = np.zeros_like(rho)
-    near = (a * a + b * b < _CORNER_REACH_SQ) & (np.abs(rho_raw) < _MAX_SIDE_CORRELATION)
+    near &= np.abs(rho_raw) < _MAX_SIDE_CORRELATION
     dp_drho[near] = _bivariate_density(a[near], b[near], rho[near])
     g = dp_drho * -np.sin(turn)  # ∂P/∂θ_{k−1} through corner k; ∂P/∂θ_k is −g
     dp_dtheta = np.roll(g, -1, axis=1) - g
