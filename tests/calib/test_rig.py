@@ -280,6 +280,8 @@ def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
     assert joint.rms_px < fixed.rms_px
     assert model_diff_px(joint) < model_diff_px(fixed)
     assert all(fixed.rig[c] is cams[c] for c in truth.names)  # fixed: intrinsics untouched
+    assert fixed.intrinsics == {} and set(joint.intrinsics) == set(truth.names)
+    assert all(joint.intrinsics[c] is results[c] for c in truth.names)
     with pytest.raises(InvalidInputError, match="not the calibration of"):
         calibrate_rig(instants, BOARD, {**cams, "cam1": truth["cam1"]}, intrinsics=results)
 

@@ -117,7 +117,8 @@ class RigResult:
     instants : instants (board poses) used in the joint optimisation.
     rejected : detections dropped (failed PnP, outlier instants), with reasons.
     warnings : why the result may be unreliable.
-    intrinsics : the per-camera intrinsic results, when the rig calibration computed them.
+    intrinsics : the intrinsic calibrations that the rig's intrinsics were refined under
+        (the ``intrinsics=`` argument, per camera; empty when the intrinsics were fixed).
     """
 
     rig: Rig
@@ -519,7 +520,7 @@ def calibrate_rig(
     return RigResult(
         rig, reference, pairs, pair_views, pairwise, ring, before, after, disagreement,
         joint["rms"], joint["per_camera_rms"], per_cam_views, joint["std_rot_deg"],
-        joint["std_trans_m"], len(kept), rejected, warnings,
+        joint["std_trans_m"], len(kept), rejected, warnings, dict(intrinsics or {}),
     )  # fmt: skip
 
 
