@@ -40,7 +40,7 @@ from thermokit.calib import calibrate_rig, detect_instants
 from thermokit.camera import Rig
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
 from thermokit.io import Recording
-from thermokit.sim import DEFAULT_BOARD, PLACEMENTS, simulate
+from thermokit.sim import DEFAULT_BOARD, PLACEMENTS, RENDER_MODEL_VERSION, simulate
 
 VIEWS = 25
 TARGETS = {"rotation_deg": 0.1, "translation_mm": 2.0, "loop_closure_after_deg": 0.05,
@@ -55,8 +55,10 @@ def result_name(name: str, placement: str) -> str:
 def simulated_recording(
     cache: Path, seed: int, board: str = DEFAULT_BOARD, placement: str = "edges"
 ) -> Recording:
-    """The calibration recording of ``seed`` (simulated into ``cache`` unless present)."""
-    folder = cache / f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}_s{seed}"
+    """The calibration recording of ``seed`` (simulated into ``cache`` unless present; the
+    folder name carries the renderer's model version, so an older render is not reused)."""
+    name = f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}"
+    folder = cache / f"{name}_r{RENDER_MODEL_VERSION}_s{seed}"
     if not (folder / "frames.csv").is_file() or not (folder / "groundtruth").is_dir():
         t0 = time.perf_counter()
         simulate("calibration", folder, seed=seed, board=board, views=VIEWS,

@@ -43,6 +43,7 @@ VIDEO_CODEC_LEVELS = 12  # a flat colour through mp4v (lossy, 8-bit) and back, p
 # (thermokit.sim: renderer, sensor model, ground truth; tests/sim, tests/io/test_recording.py)
 SIM_CORNER_PX = 0.3  # ground-truth corners / centres vs what is measured on noise-free renders
 SIM_SILHOUETTE_PX = 0.05  # anti-aliased sphere silhouette radius vs the analytic one
+SIM_PIXEL_RESPONSE_REL = 0.01  # rendered pixels vs a 32x-sampled reference, of the contrast
 SIM_DEPTH_REL = 1e-5  # rendered ray length vs analytic (float32 renderer)
 SIM_BACKEND_DEPTH_REL = 1e-4  # numba vs numpy backends (float32 vs float64 intermediate maths)
 SIM_NETD_REL = 0.05  # measured temporal noise std vs the NETD set

@@ -2,10 +2,17 @@
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
-from tests.tolerances import SIM_BACKEND_DEPTH_REL, SIM_DEPTH_REL, SIM_SILHOUETTE_PX
+from tests.tolerances import (
+    SIM_BACKEND_DEPTH_REL,
+    SIM_DEPTH_REL,
+    SIM_PIXEL_RESPONSE_REL,
+    SIM_SILHOUETTE_PX,
+)
 from thermokit import InvalidInputError
 from thermokit.camera import PinholeCamera
 from thermokit.geometry import transform_from
@@ -68,6 +75,27 @@ def test_sphere_silhouette_radius(lens: str) -> None:
     edge = cam.project(np.array([[np.sin(alpha), 0.0, np.cos(alpha)]]))[0]
     expected_px = edge[0] - cam.cx  # the silhouette is a circle (radial lens, on axis)
     assert np.sqrt(area_px / np.pi) == pytest.approx(expected_px, abs=SIM_SILHOUETTE_PX)
+
+
+def test_pixels_are_the_continuous_psf_integrated_over_the_pixel() -> None:
+    # an oblique rectangle (edges at 23°, corners clipping pixels) on a frontal pinhole view;
+    # the reference is independent: the indicator at 32 × 32 samples per pixel, blurred at
+    # that resolution, then averaged per pixel. Blurring pixel values with a sampled Gaussian
+    # (the renderer before) is 7 % of the contrast off; the renderer must be within 1 %.
+    f, cx, cy, sigma, contrast = 100.0, 31.3, 23.6, 0.5, 10.0
+    cam = PinholeCamera(np.array([[f, 0, cx], [0, f, cy], [0, 0, 1]]), (64, 48))
+    rot = Rotation.from_euler("z", 23.0, degrees=True).as_matrix()
+    half, centre = np.array([0.1, 0.07]), np.array([0.013, -0.021])
+    pose = transform_from(rot, (*centre, 1.0))
+    scene = _scene_with(Part(Rect(*-half, *half), Material(contrast, 1.0), pose))
+    res = Renderer(cam, supersample=8, psf_sigma_px=sigma).render(scene, np.eye(4))
+    n = 32
+    u, v = np.meshgrid((np.arange(64 * n) + 0.5) / n - 0.5, (np.arange(48 * n) + 0.5) / n - 0.5)
+    local = (np.stack([(u - cx) / f, (v - cy) / f], -1) - centre) @ rot[:2, :2]
+    inside = np.all(np.abs(local) <= half, axis=-1).astype(np.float32) * contrast
+    fine = cv2.GaussianBlur(inside, (0, 0), sigma * n, borderType=cv2.BORDER_REFLECT)
+    ref = fine.reshape(48, n, 64, n).mean(axis=(1, 3))
+    assert np.abs(res.temperature_c - ref).max() < SIM_PIXEL_RESPONSE_REL * contrast
 
 
 def test_nearest_hit_wins_and_inside_of_box_is_a_room() -> None:

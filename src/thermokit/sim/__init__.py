@@ -28,7 +28,7 @@ from thermokit.sim._objects import (
     person,
     tree,
 )
-from thermokit.sim._render import Renderer, RenderResult
+from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer, RenderResult
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,
     CAR_WIDTH_M,
@@ -81,6 +81,7 @@ __all__ = [
     "PANOTHERM_HFOV_DEG",
     "PANOTHERM_RESOLUTION_WH",
     "PLACEMENTS",
+    "RENDER_MODEL_VERSION",
     "SCENARIOS",
     "BoardTexture",
     "Box",

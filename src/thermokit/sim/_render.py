@@ -9,9 +9,19 @@ Per camera the viewing rays of every pixel are computed once with the camera's
    size), and intersected analytically only in the bounding rectangle of the passing
    blocks — a z-buffer keeps the nearest hit;
 3. shading: material temperature and emissivity at the hit point, sky where nothing is hit;
-4. anti-aliasing: pixels on a silhouette or texture edge (part index or temperature differs
-   from a neighbour) are re-rendered with ``supersample²`` sub-pixel rays and averaged;
-5. optics: a Gaussian point-spread function (one ``cv2.GaussianBlur``).
+4. anti-aliasing: pixels on or next to a silhouette or texture edge (part index or
+   temperature differs from a 4-neighbour; the mask is grown by one pixel so that pixels a
+   corner only clips are included) are re-rendered with ``supersample²`` sub-pixel rays;
+5. optics and pixel: what a pixel records is the scene blurred by a continuous Gaussian
+   point-spread function and integrated over the pixel's area. The smooth part (one value
+   per pixel) is convolved with that response's exact pixel-to-pixel kernel (Gaussian ⊗
+   pixel box ⊗ pixel box, sampled at integer offsets); the sub-pixel rays of edge pixels
+   add their difference from the pixel's value, each through the exact response (Gaussian
+   ⊗ pixel box) at its own offset. Blurring pixel values with a sampled Gaussian instead
+   gives edge profiles of a different shape (a sum of shifted pixel boxes), which moves
+   fitted hole corners by a few hundredths of a pixel. Without anti-aliasing
+   (``supersample = 1``) the pixel values are point samples and the blur is the Gaussian
+   sampled at integer offsets.
 """
 
 from __future__ import annotations
@@ -20,6 +30,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.special import erf
 
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
@@ -30,6 +41,9 @@ from thermokit.sim._objects import PosedPart, Scene
 
 _BLOCK_PX = 8
 _EDGE_THRESHOLD_C = 0.5
+#: bumped whenever rendered pixel values change for the same scene (written to recordings'
+#: metadata; caches of simulated recordings key on it). 2: the continuous PSF ⊗ pixel box.
+RENDER_MODEL_VERSION = 2
 
 
 @dataclass(frozen=True)
@@ -68,7 +82,8 @@ class Renderer:
     ----------
     camera : PinholeCamera (any distortion).
     supersample : n ≥ 1; edge pixels get n × n sub-pixel rays (1 = off).
-    psf_sigma_px : standard deviation of the Gaussian optical blur, pixels (0 = off).
+    psf_sigma_px : standard deviation of the continuous Gaussian optical blur, pixels
+        (0 = off: pixel values are box-integrated over the pixel only).
     cull : bounding-sphere culling (False = intersect every part with every pixel).
     backend : ``numba`` (compiled loops) or ``numpy`` (vectorised per part; with
         ``cull=False`` the naive baseline of the benchmark).
@@ -250,10 +265,8 @@ class Renderer:
             if sel.any():
                 d_cam = (r.x[rect][sel], r.y[rect][sel], r.z[rect][sel])
                 temp[rect][sel] = _shade(part, pk, k, d_cam, depth[rect][sel], scene.reflected_c)
-        if self.supersample > 1:
-            self._antialias(scene, parts, pk, up, temp, index)
-        if self.psf_sigma_px > 0:
-            temp = cv2.GaussianBlur(temp, (0, 0), self.psf_sigma_px, borderType=cv2.BORDER_REFLECT)
+        sub = self._antialias(scene, parts, pk, up, temp, index) if self.supersample > 1 else None
+        temp = self._pixel_response(temp, sub)
         objects = np.array([p.object_index for p in parts] + [-1], np.int32)
         return RenderResult(temp, depth, index, objects[index], parts)
 
@@ -265,12 +278,16 @@ class Renderer:
         up: np.ndarray,
         temp: np.ndarray,
         index: np.ndarray,
-    ) -> None:
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """Sub-pixel values of the pixels on or next to an edge: ``(rows, cols, values)``,
+        values (M, n, n) indexed [v, u] like :func:`subpixel_offsets` (None: no edges)."""
         edge = np.zeros(index.shape, np.bool_)
         edge_mask(index, temp, _EDGE_THRESHOLD_C, edge)
+        # one pixel more: a corner can clip a pixel whose 4-neighbours all agree
+        edge = cv2.dilate(edge.view(np.uint8), np.ones((3, 3), np.uint8)).view(np.bool_)
         rows, cols = np.nonzero(edge)
         if len(rows) == 0:
-            return
+            return None
         n2 = self.supersample**2
         sub = self._subpixel_rays(rows, cols).reshape(-1, 3)
         rr = np.repeat(rows.astype(np.int32), n2)
@@ -286,7 +303,45 @@ class Renderer:
             if len(sel):
                 d_cam = (sub[sel, 0], sub[sel, 1], sub[sel, 2])
                 values[sel] = _shade(part, pk, k, d_cam, depth[sel], scene.reflected_c)
-        temp[rows, cols] = values.reshape(-1, n2).mean(axis=1)
+        n = self.supersample
+        return rows, cols, values.reshape(-1, n, n)
+
+    def _pixel_response(
+        self, temp: np.ndarray, sub: tuple[np.ndarray, np.ndarray, np.ndarray] | None
+    ) -> np.ndarray:
+        """Pixel values from the per-pixel values ``temp`` (H, W) and the edge pixels'
+        sub-pixel values ``sub`` (see the module docstring, step 5)."""
+        sigma = self.psf_sigma_px
+        if sub is None and sigma == 0:
+            return temp
+        if sub is None and self.supersample == 1:  # point samples: the sampled Gaussian
+            return cv2.GaussianBlur(temp, (0, 0), sigma, borderType=cv2.BORDER_REFLECT)
+        h, w = temp.shape
+        if sigma == 0:  # box integration only
+            assert sub is not None
+            rows, cols, values = sub
+            out = temp.copy()
+            out[rows, cols] = values.mean(axis=(1, 2))
+            return out
+        reach = int(np.ceil(0.5 + 4.0 * sigma))
+        taps = np.arange(-reach, reach + 1, dtype=np.float64)
+        kernel = _pixel_kernel(taps, sigma)
+        out = cv2.sepFilter2D(temp, cv2.CV_32F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
+        if sub is None:
+            return out
+        rows, cols, values = sub
+        n = values.shape[1]
+        off = (np.arange(n) + 0.5) / n - 0.5
+        # response of output pixel p + a to the sub-pixel point p + off_i, per axis
+        resp = _box_gaussian(taps[:, None] - off[None, :], sigma) / n
+        delta = (values - temp[rows, cols][:, None, None]).astype(np.float64)
+        contrib = np.einsum("ai,mij,bj->mab", resp, delta, resp)
+        rr = rows[:, None, None] + taps.astype(int)[None, :, None]
+        cc = cols[:, None, None] + taps.astype(int)[None, None, :]
+        rr, cc = np.broadcast_arrays(rr, cc)
+        inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
+        add = np.bincount((rr * w + cc)[inside], contrib[inside], minlength=h * w)
+        return (out + add.reshape(h, w)).astype(np.float32)
 
     def _trace_list(
         self, parts: list[PosedPart], pk: _Packed, rays: np.ndarray, rows: np.ndarray,
@@ -350,6 +405,21 @@ class _Packed:
     def rect(self, k: int) -> tuple[slice, slice]:
         r0, r1, c0, c1 = self.rects[k]
         return slice(r0, r1), slice(c0, c1)
+
+
+def _box_gaussian(d: np.ndarray, sigma: float) -> np.ndarray:
+    """1-D response of a pixel centred at ``d`` (px) to a point at 0: the Gaussian of
+    ``sigma`` integrated over the pixel's width."""
+    s = np.sqrt(2.0) * sigma
+    return 0.5 * (erf((d + 0.5) / s) - erf((d - 0.5) / s))
+
+
+def _pixel_kernel(taps: np.ndarray, sigma: float) -> np.ndarray:
+    """1-D pixel-to-pixel kernel at integer offsets ``taps``: a pixel-wide uniform source
+    seen by a pixel through the Gaussian (Gaussian ⊗ box ⊗ box), normalised."""
+    u = (np.arange(64) + 0.5) / 64 - 0.5  # midpoint rule over the source pixel
+    k = _box_gaussian(taps[:, None] - u[None, :], sigma).mean(axis=1)
+    return (k / k.sum()).reshape(-1, 1)
 
 
 def subpixel_offsets(n: int) -> np.ndarray:

@@ -23,7 +23,7 @@ from thermokit.geometry import invert_transform
 from thermokit.io import Recording
 from thermokit.io._recording import MOT_CLASSES
 from thermokit.sim._objects import Scene, SceneObject
-from thermokit.sim._render import Renderer
+from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._sensor import FrameTiming, SensorOutput, ThermalSensor
 from thermokit.sim._targets import Target
 
@@ -339,7 +339,8 @@ def run(
     """
     cams = dict(scenario.rig.cameras)
     radiometry = {cid: s.radiometry for cid, s in scenario.sensors.items()}
-    rec = Recording.create(out, cams, radiometry=radiometry, metadata=scenario.metadata,
+    metadata = {**scenario.metadata, "render_model_version": RENDER_MODEL_VERSION}
+    rec = Recording.create(out, cams, radiometry=radiometry, metadata=metadata,
                            overwrite=overwrite)  # fmt: skip
     truth = _Truth()
     total = scenario.frame_count()
