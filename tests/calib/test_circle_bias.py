@@ -132,3 +132,33 @@ def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) ->
     monkeypatch.setattr(_detect_circles, "AREA_MIN_RADIUS_PX", np.inf)  # intensity weights
     intensity = worst_error()
     assert soft_area < 0.08 and intensity > 2 * soft_area  # measured: 0.03, 0.35
+
+
+@pytest.mark.parametrize(("view", "cid"), [(77, "cam3"), (24, "cam0")])
+def test_refined_centres_are_kept_on_close_oblique_bulbs_at_the_lens_edge(view, cid) -> None:
+    """Views of the simulated light-bulb board close and oblique at the edge of the lens
+    (circles of 2–4 px radius, centroid bias 0.8–1.1 px): the refined centroids leave a local
+    residual a few thousandths of a pixel above the blob detector's (the distortion's), and
+    were dropped for them although the blob centres are 0.05–0.09 px RMS off against ~0.02."""
+    from thermokit.calib import board_symmetries, find_board
+    from thermokit.sim import calibration_scenario, make_renderers
+
+    board = BoardSpec.parse("circles:5x6:50mm")
+    scenario = calibration_scenario(1, board, 25)
+    table = scenario.tables["board_poses"]
+    pose = np.eye(4)
+    for i in range(3):
+        for j in range(4):
+            pose[i, j] = table[f"m{i}{j}"][view]
+    camera = scenario.rig[cid]
+    cam_from_board = scenario.rig.cam_from_rig(cid) @ pose
+    centroid = camera.project(apply_transform(cam_from_board, board.object_points()))
+    centroid += circle_centre_bias_px(camera, cam_from_board, board)
+    t = float(table["time_s"][view]) + 0.1
+    temp = make_renderers(scenario)[cid].render(scenario.scene, scenario.world_from_cam(cid, t), t)
+    noise = np.random.default_rng(0).normal(0, 0.05, temp.temperature_c.shape)
+    det = find_board(temp.temperature_c + noise.astype(np.float32), board, source="bulbs")
+    assert isinstance(det, BoardDetection) and det.method.endswith("+refined")
+    err = min(np.sqrt(np.mean(np.sum((det.image_points[p] - centroid) ** 2, axis=1)))
+              for p in board_symmetries(board))  # fmt: skip
+    assert err < 0.03  # measured 0.019 and 0.013 (blob centres 0.092 and 0.046)

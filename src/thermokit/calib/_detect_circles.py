@@ -42,7 +42,7 @@ from thermokit.calib._validate import GridRejected, lattice_continues
 
 _JACOBI_ROUNDS = 3
 _CENTROID_ITERATIONS = 3
-_SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
+SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
 _BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
 _AREA_LEVEL = 0.5  # × the circle's peak contrast: from there on a pixel is wholly inside…
 _FLOOR_LEVEL = 0.1  # …below this it is background (noise in the window weighs nothing)
@@ -846,7 +846,7 @@ def refine_centres(
     """
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
     radius, nn = circle_radii_px(uv, board)
-    small = np.median(radius) < _SPOT_RADIUS_PX
+    small = np.median(radius) < SPOT_RADIUS_PX
     if not small:
         return _centroids(img, uv, board)
     out = _spot_fits(img, uv, radius, nn)

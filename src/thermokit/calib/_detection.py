@@ -19,7 +19,7 @@ from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import (
-    AREA_MIN_RADIUS_PX,
+    SPOT_RADIUS_PX,
     circle_radii_px,
     find_circle_grid,
     refine_centres,
@@ -95,11 +95,14 @@ def _circles(
     # keep the refined centres unless they are clearly less consistent with the board's
     # geometry than the blob detector's (the refinement can fail on crowded, strongly
     # foreshortened grids); on a close board at the edge of the lens both sets leave about
-    # the same local residual — the distortion's — and the refined ones are the better
-    # (small circles: the blob detector's centres are often better, and the residual tells)
+    # the same local residual — the distortion's — and the refined ones are the better: on
+    # the simulated circles:5x6:50mm recordings the blob centres of such views were 0.04–0.11
+    # px off against 0.01–0.03 for the refined centroids, while leaving a local residual a
+    # few thousandths of a pixel *lower*. Gaussian spot fits (the smallest circles) get no
+    # slack: there the blob detector's centres are often better, and the residual tells
     refined_rms = validate_detection(board, refined).local_rms_px
-    large = np.median(circle_radii_px(uv, board)[0]) >= AREA_MIN_RADIUS_PX
-    slack, extra = (_REFINED_SLACK, 0.02) if large else (1.0, 0.0)
+    centroids = np.median(circle_radii_px(uv, board)[0]) >= SPOT_RADIUS_PX
+    slack, extra = (_REFINED_SLACK, 0.02) if centroids else (1.0, 0.0)
     if refined_rms <= slack * validate_detection(board, uv).local_rms_px + extra:
         return refined, f"{method}+refined"
     return uv, method
