@@ -665,7 +665,9 @@ def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
     return out
 
 
-def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
+def _centroids(
+    img: np.ndarray, uv: np.ndarray, board: BoardSpec, affines: np.ndarray | None = None
+) -> np.ndarray:
     """Area centroids of the circles (≥ 2 px in radius) over windows shaped like each
     circle's image: the disk and the background ring are laid out on the board and mapped
     through the point's local affine map, so an oblique circle's elongated image is covered
@@ -674,10 +676,11 @@ def _centroids(img: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
     its contrast over the ring's median relative to the circle's peak, mapped linearly from
     :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an intensity-weighted
     centroid would follow a bulb's warm middle or the lens's shading instead of the circle's
-    shape. Smaller circles are all blurred edge: their contrast is the weight."""
+    shape. Smaller circles are all blurred edge: their contrast is the weight. ``affines``
+    (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`)."""
     out = uv.copy()
     h, w = img.shape
-    affines = local_affines(uv, board)
+    affines = local_affines(uv, board) if affines is None else affines
     obj = board.object_points()[:, :2]
     d = np.linalg.norm(obj[:, None] - obj[None], axis=2)
     np.fill_diagonal(d, np.inf)
@@ -853,3 +856,18 @@ def refine_centres(
     far = np.linalg.norm(out - uv, axis=1) > _MAX_SHIFT_PX
     out[far] = uv[far]
     return out
+
+
+def remeasure_centres(
+    image: np.ndarray, uv: np.ndarray, board: BoardSpec, affines: np.ndarray, *, bright: bool
+) -> np.ndarray:
+    """The centroids of :func:`refine_centres` again, over windows shaped by known local
+    board → image maps ``affines`` (N, 2, 2) pixels per metre (e.g. from a calibration: the
+    derivative of the projection at each circle) instead of maps fitted to the neighbouring
+    centres. A homography through a circle's neighbours misjudges the image of a circle at
+    the grid's corner near the image corner, where the distortion changes fastest (its long
+    axis by up to a quarter), and a window that cuts the circle's image holds the centroid
+    near where it started. For circles measured by centroids (median image radius ≥
+    :data:`SPOT_RADIUS_PX`); ``uv`` (N, 2) in board order, starting points."""
+    img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
+    return _centroids(img, uv, board, affines)

@@ -10,7 +10,7 @@ most informative reason (a rejected grid says more than "nothing found").
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -45,6 +45,9 @@ class BoardDetection:
     method : the detector path that found the points (e.g. ``"blobs"``, ``"sb"``, ``"mser"``).
     scores : the geometric validation scores (all passed).
     source : where the view came from (file name, ``camera/frame``), for reports.
+    image : circle boards: the frame the centres were measured on (as given, counts or °C),
+        so that a calibration can measure them again once the lens is known
+        (:func:`remeasure_circle_views`); None for other boards.
     """
 
     board: BoardSpec
@@ -54,6 +57,7 @@ class BoardDetection:
     method: str
     scores: ValidationScores
     source: str = ""
+    image: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def object_points(self) -> np.ndarray:
@@ -229,7 +233,8 @@ def detect_board(
         scores = validate_detection(board, uv)
         reason = scores.problem()
         if reason is None:
-            return BoardDetection(board, uv, (w, h), name, method, scores, source)
+            keep = frame if board.kind in ("acircles", "circles") else None
+            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
         if rejected is None or scores.local_score < rejected[1].local_score:
             rejected = (f"{reason} [{name}, {method}]", scores)
     if size_problem is not None:

@@ -54,6 +54,7 @@ from thermokit.boards import BoardSpec
 from thermokit.calib._circle_bias import CIRCLE_KINDS, circle_centre_bias_px
 from thermokit.calib._detection import BoardDetection, Rejection
 from thermokit.calib._refine import refine_intrinsics
+from thermokit.calib._remeasure import remeasured_views
 from thermokit.calib._uncertainty import MAX_PROJECTION_SIGMA_PX, grid_uv, projection_sigma_px
 from thermokit.calib._views import detect_views
 from thermokit.camera import (
@@ -466,6 +467,7 @@ def calibrate_detections(
     weighted: bool = True,
     n_frames: int | None = None,
     circle_bias: bool = True,
+    remeasure: bool = True,
 ) -> IntrinsicsResult:
     """Calibrate one camera from validated board views (see the module docstring).
 
@@ -486,6 +488,9 @@ def calibrate_detections(
     circle_bias : for circle boards, correct the measured centres for the perspective and
         lens bias of a circle's image centroid (see :mod:`._circle_bias`) and solve again;
         ``False`` for features that are not flat disks on the board (e.g. light bulbs).
+    remeasure : for circle views that carry their frame (``BoardDetection.image``), measure
+        the centroids again with windows shaped by the first solution's projection and solve
+        again (:mod:`._remeasure`); the result's views then end in ``+remeasured``.
 
     Raises
     ------
@@ -495,6 +500,30 @@ def calibrate_detections(
     InvalidInputError
         Unknown model, or views of different boards.
     """
+    kwargs = dict(rejected=rejected, resolution_wh=resolution_wh, min_views=min_views,
+                  reject_outliers=reject_outliers, weighted=weighted, n_frames=n_frames,
+                  circle_bias=circle_bias)  # fmt: skip
+    result = _calibrate(detections, model, **kwargs)  # type: ignore[arg-type]
+    if not remeasure:
+        return result
+    again = remeasured_views(detections, result.views, result.cam_from_board, result.camera)
+    if again is None:
+        return result
+    return _calibrate(again, model, **kwargs)  # type: ignore[arg-type]
+
+
+def _calibrate(
+    detections: Sequence[BoardDetection],
+    model: str,
+    *,
+    rejected: Sequence[Rejection],
+    resolution_wh: tuple[int, int] | None,
+    min_views: int,
+    reject_outliers: bool,
+    weighted: bool,
+    n_frames: int | None,
+    circle_bias: bool,
+) -> IntrinsicsResult:
     if model not in MODELS:
         raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
     rejected = list(rejected)
