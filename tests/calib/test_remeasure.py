@@ -106,3 +106,21 @@ def test_calibration_remeasures_views_that_carry_their_frame(corner_views) -> No
     frameless = [BoardDetection(d.board, d.image_points, d.resolution_wh, d.preprocessing,
                                 d.method, d.scores, d.source) for d in dets]  # fmt: skip
     assert not any("+remeasured" in v.method for v in calibrate_detections(frameless).views)
+
+
+@pytest.mark.parametrize(
+    ("spec", "radius_px", "measured"),
+    [("circles:5x6:50mm", 1.2, True),  # 2.4 px between the circles' edges
+     ("acircles:4x11:30mm", 1.2, False),  # 1.8 px: crowded, the spot fits stay
+     ("acircles:4x11:30mm", 2.5, True)],  # centroids already at detection
+)  # fmt: skip
+def test_which_views_are_measured_again(spec: str, radius_px: float, measured: bool) -> None:
+    from thermokit.calib._remeasure import _measurable
+    from thermokit.calib._validate import validate_detection
+
+    board = BoardSpec.parse(spec)
+    scale = radius_px / (board.feature_diameter_m / 2)  # px per metre, frontal view
+    uv = 50.0 + scale * board.object_points()[:, :2]
+    det = BoardDetection(board, uv, (320, 240), "stretch", "blobs+refined",
+                         validate_detection(board, uv), "v")  # fmt: skip
+    assert _measurable(det) is measured

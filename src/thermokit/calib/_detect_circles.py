@@ -43,7 +43,7 @@ from thermokit.calib._validate import GridRejected, lattice_continues
 _JACOBI_ROUNDS = 3
 _CENTROID_ITERATIONS = 3
 SPOT_RADIUS_PX = 2.0  # below: Gaussian spot fits; above: intensity centroids
-_BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
+BLUR_MARGIN_PX = 1.5  # the lens blur's reach beyond a circle's edge, pixels
 _AREA_LEVEL = 0.5  # × the circle's peak contrast: from there on a pixel is wholly inside…
 _FLOOR_LEVEL = 0.1  # …below this it is background (noise in the window weighs nothing)
 _SIZE_SLACK = 0.35  # the centroid window reaches this much beyond the predicted circle
@@ -695,9 +695,9 @@ def _centroids(
         r_img = rad * np.sqrt(abs(np.linalg.det(a)))  # the circle's image radius, pixels
         large = r_img >= AREA_MIN_RADIUS_PX
         inner = rad * (1 + _SIZE_SLACK) if large else rad  # the map can misjudge the size
-        reach = inner + max(0.4 * rad, 3 * _BLUR_MARGIN_PX * per_px)  # the ring's outer edge
-        half = np.abs(a).sum(axis=1) * min(reach + _BLUR_MARGIN_PX * per_px, gap[k])
-        half_disk = np.abs(a).sum(axis=1) * (rad + _BLUR_MARGIN_PX * per_px)
+        reach = inner + max(0.4 * rad, 3 * BLUR_MARGIN_PX * per_px)  # the ring's outer edge
+        half = np.abs(a).sum(axis=1) * min(reach + BLUR_MARGIN_PX * per_px, gap[k])
+        half_disk = np.abs(a).sum(axis=1) * (rad + BLUR_MARGIN_PX * per_px)
         c = out[k].copy()
         for _ in range(_CENTROID_ITERATIONS):
             if np.any(c - half_disk < 0) or np.any(c + half_disk > [w - 1, h - 1]):
@@ -710,7 +710,7 @@ def _centroids(
             q = off @ a_inv.T
             rho = np.hypot(q[..., 0], q[..., 1])  # board distance from the centre, metres
             # the blur margin is fixed in pixels: in board units it depends on the direction
-            margin = _BLUR_MARGIN_PX * rho / np.maximum(np.hypot(off[..., 0], off[..., 1]), 1e-9)
+            margin = BLUR_MARGIN_PX * rho / np.maximum(np.hypot(off[..., 0], off[..., 1]), 1e-9)
             disk = rho < inner + margin
             ring = ~disk & (rho <= np.minimum(reach + margin, gap[k] - rad - margin))
             if ring.sum() < 4 or disk.sum() < 3:

@@ -7,7 +7,10 @@ quarter, on the PanoTherm lens), the window cuts the circle, and its centroid st
 blob detector's estimate — 0.1–0.25 px off, at the very points that pin the lens down in the
 image corners. After a first calibration the map is known: the derivative of the projection
 at each circle. :func:`remeasured_views` measures the centroid views again over windows
-shaped by it; the calibration is then solved again on them.
+shaped by it; the calibration is then solved again on them. Views of small circles (under
+2 px radius, Gaussian spot fits at detection) are measured by centroids too when there is
+room between the circles: the spot fits carry only ~0.8 of a circle's perspective bias,
+which its correction assumes whole, and the known map now shapes a window that fits.
 """
 
 from __future__ import annotations
@@ -18,12 +21,21 @@ from collections.abc import Sequence
 import numpy as np
 
 from thermokit.calib._circle_bias import CIRCLE_KINDS
-from thermokit.calib._detect_circles import SPOT_RADIUS_PX, circle_radii_px, remeasure_centres
+from thermokit.calib._detect_circles import (
+    BLUR_MARGIN_PX,
+    SPOT_RADIUS_PX,
+    circle_radii_px,
+    remeasure_centres,
+)
 from thermokit.calib._detection import BoardDetection
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import PinholeCamera
 from thermokit.geometry import apply_transform
 
+#: circles smaller than SPOT_RADIUS_PX are measured again when this many blur margins fit
+#: between neighbouring edges. Chosen on the simulated recordings: 1.5 and 2 leave the
+#: crowded acircles board as it was (1 makes it worse), 1.5 gains most on circles:5x6:50mm
+MIN_CLEARANCE_MARGINS = 1.5
 #: board-plane step for the projection's derivative, metres
 _STEP_M = 1e-4
 
@@ -66,7 +78,7 @@ def remeasured_views(
             p is None
             or det.image is None
             or not det.method.endswith("+refined")
-            or np.median(circle_radii_px(det.image_points, det.board)[0]) < SPOT_RADIUS_PX
+            or not _measurable(det)
         ):
             out.append(det)
             continue
@@ -81,3 +93,13 @@ def remeasured_views(
                                        method=f"{det.method}+remeasured"))  # fmt: skip
         changed += 1
     return out if changed else None
+
+
+def _measurable(det: BoardDetection) -> bool:
+    """Whether a view's circles are measured by centroids once the lens is known: circles of
+    :data:`SPOT_RADIUS_PX` or more (measured so already), and smaller ones with room between
+    them: at least :data:`MIN_CLEARANCE_MARGINS` × the blur's reach (:data:`BLUR_MARGIN_PX`)
+    from edge to edge. Crowded ones keep their Gaussian spot fits, which subtract the
+    neighbours."""
+    radius, gap = (float(np.median(x)) for x in circle_radii_px(det.image_points, det.board))
+    return radius >= SPOT_RADIUS_PX or gap - 2 * radius >= MIN_CLEARANCE_MARGINS * BLUR_MARGIN_PX
