@@ -668,7 +668,7 @@ def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
 def _centroids(
     img: np.ndarray, uv: np.ndarray, board: BoardSpec, affines: np.ndarray | None = None
 ) -> np.ndarray:
-    """Area centroids of the circles (≥ 2 px in radius) over windows shaped like each
+    """Area centroids of the circles (≥ 2 px in radius at detection) over windows shaped like each
     circle's image: the disk and the background ring are laid out on the board and mapped
     through the point's local affine map, so an oblique circle's elongated image is covered
     whole (its area centroid is what :mod:`._circle_bias` predicts) and the ring stays clear
@@ -867,7 +867,8 @@ def remeasure_centres(
     centres. A homography through a circle's neighbours misjudges the image of a circle at
     the grid's corner near the image corner, where the distortion changes fastest (its long
     axis by up to a quarter), and a window that cuts the circle's image holds the centroid
-    near where it started. For circles measured by centroids (median image radius ≥
-    :data:`SPOT_RADIUS_PX`); ``uv`` (N, 2) in board order, starting points."""
+    near where it started. Also for circles under :data:`SPOT_RADIUS_PX` when there is room
+    between them (see :mod:`._remeasure`): with a known map their window fits the circle and
+    its blur. ``uv`` (N, 2) in board order, starting points."""
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
     return _centroids(img, uv, board, affines)

@@ -47,7 +47,7 @@ class BoardDetection:
     source : where the view came from (file name, ``camera/frame``), for reports.
     image : circle boards: the frame the centres were measured on (as given, counts or °C),
         so that a calibration can measure them again once the lens is known
-        (:func:`remeasure_circle_views`); None for other boards.
+        (:func:`~thermokit.calib._remeasure.remeasured_views`); None for other boards.
     """
 
     board: BoardSpec

@@ -35,6 +35,8 @@ lens distortion, up to ~2 px on a close, tilted board in the image corner). Once
 outliers are settled, the bias is predicted from the solution, subtracted from the measured
 centres and the camera solved again, :data:`_BIAS_ROUNDS` times (:mod:`._circle_bias`).
 The result's ``views`` hold the corrected centres (their ``method`` ends in ``+unbiased``).
+Views that carry their frame are then measured again with centroid windows shaped by that
+solution's projection, and the camera solved once more (:mod:`._remeasure`; ``+remeasured``).
 """
 
 from __future__ import annotations
@@ -500,16 +502,23 @@ def calibrate_detections(
     InvalidInputError
         Unknown model, or views of different boards.
     """
-    kwargs = dict(rejected=rejected, resolution_wh=resolution_wh, min_views=min_views,
-                  reject_outliers=reject_outliers, weighted=weighted, n_frames=n_frames,
-                  circle_bias=circle_bias)  # fmt: skip
-    result = _calibrate(detections, model, **kwargs)  # type: ignore[arg-type]
+
+    def calibrate(views: Sequence[BoardDetection]) -> IntrinsicsResult:
+        return _calibrate(views, model, rejected=rejected, resolution_wh=resolution_wh,
+                          min_views=min_views, reject_outliers=reject_outliers,
+                          weighted=weighted, n_frames=n_frames,
+                          circle_bias=circle_bias)  # fmt: skip
+
+    result = calibrate(detections)
     if not remeasure:
         return result
     again = remeasured_views(detections, result.views, result.cam_from_board, result.camera)
     if again is None:
         return result
-    return _calibrate(again, model, **kwargs)  # type: ignore[arg-type]
+    try:
+        return calibrate(again)
+    except CalibrationError:  # the first solution stands
+        return result
 
 
 def _calibrate(
