@@ -17,6 +17,7 @@ import numpy as np
 from thermokit._check import check_image
 from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
+from thermokit.calib._circle_bias import CIRCLE_KINDS
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import (
     SPOT_RADIUS_PX,
@@ -233,7 +234,7 @@ def detect_board(
         scores = validate_detection(board, uv)
         reason = scores.problem()
         if reason is None:
-            keep = frame if board.kind in ("acircles", "circles") else None
+            keep = frame if board.kind in CIRCLE_KINDS else None
             return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
         if rejected is None or scores.local_score < rejected[1].local_score:
             rejected = (f"{reason} [{name}, {method}]", scores)

@@ -136,6 +136,15 @@ class Renderer:
         self._block_rays = block_rays
         self._block_slack = float(np.arccos(cos_dev.min()) + step)
         self._xy_ext: np.ndarray | None = None
+        # the pixel response (step 5) depends on the PSF and the sub-pixel grid only
+        reach = int(np.ceil(0.5 + 4.0 * self.psf_sigma_px))
+        self._taps = np.arange(-reach, reach + 1)
+        if self.psf_sigma_px > 0:
+            self._kernel = _pixel_kernel(self._taps, self.psf_sigma_px)
+            # response of output pixel p + a to the sub-pixel point p + off_i, per axis
+            off = _subpixel_grid(supersample)
+            self._sub_response = _box_gaussian(self._taps[:, None] - off[None, :],
+                                               self.psf_sigma_px) / supersample  # fmt: skip
 
     # -- caches --------------------------------------------------------------------------
     def _subpixel_rays(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
@@ -323,21 +332,15 @@ class Renderer:
             out = temp.copy()
             out[rows, cols] = values.mean(axis=(1, 2))
             return out
-        reach = int(np.ceil(0.5 + 4.0 * sigma))
-        taps = np.arange(-reach, reach + 1, dtype=np.float64)
-        kernel = _pixel_kernel(taps, sigma)
+        kernel, taps, resp = self._kernel, self._taps, self._sub_response
         out = cv2.sepFilter2D(temp, cv2.CV_32F, kernel, kernel, borderType=cv2.BORDER_REFLECT)
         if sub is None:
             return out
         rows, cols, values = sub
-        n = values.shape[1]
-        off = (np.arange(n) + 0.5) / n - 0.5
-        # response of output pixel p + a to the sub-pixel point p + off_i, per axis
-        resp = _box_gaussian(taps[:, None] - off[None, :], sigma) / n
         delta = (values - temp[rows, cols][:, None, None]).astype(np.float64)
         contrib = np.einsum("ai,mij,bj->mab", resp, delta, resp)
-        rr = rows[:, None, None] + taps.astype(int)[None, :, None]
-        cc = cols[:, None, None] + taps.astype(int)[None, None, :]
+        rr = rows[:, None, None] + taps[None, :, None]
+        cc = cols[:, None, None] + taps[None, None, :]
         rr, cc = np.broadcast_arrays(rr, cc)
         inside = (rr >= 0) & (rr < h) & (cc >= 0) & (cc < w)
         add = np.bincount((rr * w + cc)[inside], contrib[inside], minlength=h * w)
@@ -417,15 +420,20 @@ def _box_gaussian(d: np.ndarray, sigma: float) -> np.ndarray:
 def _pixel_kernel(taps: np.ndarray, sigma: float) -> np.ndarray:
     """1-D pixel-to-pixel kernel at integer offsets ``taps``: a pixel-wide uniform source
     seen by a pixel through the Gaussian (Gaussian ⊗ box ⊗ box), normalised."""
-    u = (np.arange(64) + 0.5) / 64 - 0.5  # midpoint rule over the source pixel
+    u = _subpixel_grid(64)  # midpoint rule over the source pixel
     k = _box_gaussian(taps[:, None] - u[None, :], sigma).mean(axis=1)
     return (k / k.sum()).reshape(-1, 1)
+
+
+def _subpixel_grid(n: int) -> np.ndarray:
+    """(n,) centres of n equal cells across a pixel, symmetric about 0."""
+    return (np.arange(n) + 0.5) / n - 0.5
 
 
 def subpixel_offsets(n: int) -> np.ndarray:
     """(n², 2) sub-pixel offsets (u, v): the centres of an n × n grid over the pixel,
     symmetric about 0 (edges are resolved to 1/n px; the calibration scenario uses n = 8)."""
-    off = (np.arange(n) + 0.5) / n - 0.5
+    off = _subpixel_grid(n)
     ou, ov = np.meshgrid(off, off)
     return np.stack([ou.ravel(), ov.ravel()], 1)
 
