@@ -11,6 +11,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from tests.calib._drawn import render_board
@@ -18,13 +19,14 @@ from tests.tolerances import DETECT_CIRCLES_RMS_PX, DETECT_MAX_PX
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection, board_symmetries, detect_board, validate_detection
 from thermokit.calib._detect_circles import (
+    _walk,
     grid_from_candidates,
     missed_blobs,
     recentre_blobs,
     walk_lattice,
 )
 from thermokit.calib._orient import canonical_order
-from thermokit.geometry import apply_transform, transform_from
+from thermokit.geometry import apply_transform, transform_from, transform_from_rvec_tvec
 from thermokit.sim import panotherm_camera
 
 CAMERA = panotherm_camera()
@@ -129,3 +131,49 @@ def test_the_lattice_walk_orders_a_grid_the_opencv_finder_cannot() -> None:
     np.testing.assert_allclose(canonical_order(board, grid), canonical_order(board, truth))
     # a random scatter is not a board
     assert walk_lattice(rng.uniform(0, 100, (60, 2)), board) is None
+
+
+# Close boards (0.5–0.7 m) turned 40–90° in the image corners of the PanoTherm lens, where
+# perspective and distortion change the lattice step within a few circles: board poses of
+# views from the simulated acircles:4x11:30mm calibration recordings (seeds 0 and 1) that the
+# walk alone could not order (the step-repeating prediction misses a corner circle by more
+# than its tolerance, or reaches it only diagonally), drawn here by the independent renderer.
+CORNER_VIEWS = [
+    ((-1.0233, -0.8684, -0.289), (-0.6195, 0.1598, 0.5492)),
+    ((0.065, -1.0346, -0.0944), (-0.6093, -0.4336, 0.4881)),
+    ((0.2705, 1.1921, 0.1586), (0.5272, -0.4874, 0.6676)),
+    ((-0.5237, 0.8078, 0.176), (0.5583, 0.1706, 0.7396)),
+]
+
+
+@pytest.mark.parametrize(("rvec", "tvec"), CORNER_VIEWS)
+def test_a_close_board_in_the_image_corner_is_ordered_and_found(
+    rvec: tuple[float, ...], tvec: tuple[float, ...]
+) -> None:
+    board = BoardSpec.parse("acircles:4x11:30mm")
+    pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
+    image, truth = render_board(CAMERA, board, pose, np.random.default_rng(3))
+    assert CAMERA.in_image(truth, 4.0).all()
+    det = detect_board(image, board, source="corner")
+    assert isinstance(det, BoardDetection)
+    rms, worst = _rms_vs_truth(board, det.image_points, truth)
+    assert rms <= DETECT_CIRCLES_RMS_PX
+    assert worst <= DETECT_MAX_PX
+
+
+@pytest.mark.parametrize(("rvec", "tvec"), CORNER_VIEWS)
+def test_the_lattice_walk_completes_the_corner_circles_its_step_prediction_misses(
+    rvec: tuple[float, ...], tvec: tuple[float, ...]
+) -> None:
+    """Exact points of the corner views: repeating the last step labels 40–43 of the 44
+    circles from every seed; the local homographies of the labelled neighbours reach the
+    rest, in the right order."""
+    board = BoardSpec.parse("acircles:4x11:30mm")
+    pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
+    truth = CAMERA.project(apply_transform(pose, board.object_points()))
+    knn = cKDTree(truth).query(truth, k=11)[1]
+    centre = int(np.argmin(np.linalg.norm(truth - np.median(truth, axis=0), axis=1)))
+    assert len(_walk(truth, centre, knn)) < board.n_points
+    grid = walk_lattice(truth, board)
+    assert grid is not None
+    np.testing.assert_allclose(canonical_order(board, grid), canonical_order(board, truth))

@@ -15,7 +15,9 @@ the centre of a small circle crowded by its neighbours towards them — and the 
 missed altogether are added (:func:`missed_blobs`; both happen to the small, crowded,
 foreshortened circles of a board oblique at the edge of a wide lens). When the grid finder
 fails on them (strong perspective and distortion, a few clutter blobs next to the board),
-the candidates' lattice is walked instead (:func:`walk_lattice`). When the blob detector
+the candidates' lattice is walked instead (:func:`walk_lattice`), and the circles the walk
+misses where the step changes fast (the near corner of a close board in an image corner) are
+added from local homographies (:func:`_complete`). When the blob detector
 fails, the frame is binarised with ``cv2.adaptiveThreshold`` (local contrast of a heated
 board) and the blobs are searched again. A grid that continues beyond the spec's size is rejected
 (:func:`~thermokit.calib._validate.lattice_continues`).
@@ -73,6 +75,8 @@ _MISSING_ALLOWED = 0.1
 _WALK_NEIGHBOURS = 10
 _WALK_TOLERANCE = 0.35  # × the lattice step: how far a neighbour may be from its prediction
 _WALK_SEEDS = 4
+_COMPLETE_SUPPORT = 8  # labelled sites whose homography predicts a site the walk missed
+_COMPLETE_TOLERANCE = 0.5  # × the local step: how far a candidate may be from that prediction
 
 
 def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv2.Feature2D:
@@ -274,6 +278,59 @@ def _walk(points: np.ndarray, seed: int, knn: np.ndarray) -> dict[tuple[int, int
     return label
 
 
+def _complete(points: np.ndarray, label: dict[tuple[int, int], int]) -> dict[tuple[int, int], int]:
+    """Extend a walk's labels with the candidates its step prediction missed.
+
+    The walk predicts a point by repeating the last step, which fails where the step changes
+    fast: the near corner of a board at the edge of a wide lens (perspective and distortion
+    together), where a circle can sit 0.4 steps from the repeated step's prediction, or is
+    joined to the rest only diagonally in the walk's basis. Here each free lattice site next
+    to the labelled ones (diagonals included) is predicted by the homography from lattice
+    to image through its :data:`_COMPLETE_SUPPORT` nearest labelled sites, which follows the
+    change of step, and takes the nearest free candidate within :data:`_COMPLETE_TOLERANCE`
+    × the local step; until no site gains a point.
+    """
+    if len(label) < _COMPLETE_SUPPORT:
+        return label
+    label = dict(label)
+    free = set(range(len(points))) - set(label.values())
+    while free:
+        sites = np.array(list(label.keys()), dtype=np.float64)
+        index = np.array(list(label.values()))
+        known = set(label)
+        targets = {(a + da, b + db) for a, b in known
+                   for da in (-1, 0, 1) for db in (-1, 0, 1)} - known  # fmt: skip
+        free_idx = np.array(sorted(free))
+        added = False
+        for target in sorted(targets):
+            t = np.array(target, dtype=np.float64)
+            near = np.argsort(np.linalg.norm(sites - t, axis=1))[:_COMPLETE_SUPPORT]
+            src = sites[near]
+            if np.linalg.matrix_rank(src - src.mean(axis=0)) < 2:
+                continue  # neighbours on one line: no homography
+            hom, _ = cv2.findHomography(src, points[index[near]], 0)
+            if hom is None:
+                continue
+            q = hom @ np.r_[t, 1.0]
+            if abs(q[2]) < 1e-12:
+                continue
+            pred = q[:2] / q[2]
+            nearest = int(np.argmin(np.linalg.norm(src - t, axis=1)))  # local step from it
+            step = np.linalg.norm(pred - points[index[near[nearest]]])
+            dist = np.linalg.norm(points[free_idx] - pred, axis=1)
+            j = int(np.argmin(dist))
+            if dist[j] <= _COMPLETE_TOLERANCE * step:
+                label[target] = int(free_idx[j])
+                free.discard(int(free_idx[j]))
+                free_idx = np.delete(free_idx, j)
+                added = True
+                if not len(free_idx):
+                    break
+        if not added:
+            break
+    return label
+
+
 def walk_lattice(points: np.ndarray, board: BoardSpec) -> np.ndarray | None:
     """Order candidate points into the board's grid by walking their lattice.
 
@@ -303,6 +360,8 @@ def walk_lattice(points: np.ndarray, board: BoardSpec) -> np.ndarray | None:
     seeds = np.argsort(np.linalg.norm(points - centre, axis=1))[:_WALK_SEEDS]
     for seed in seeds:
         label = _walk(points, int(seed), knn)
+        if len(label) < n:
+            label = _complete(points, label)
         if len(label) < n:
             continue
         coords = np.array(list(label.keys()))
