@@ -285,50 +285,69 @@ def _complete(points: np.ndarray, label: dict[tuple[int, int], int]) -> dict[tup
     fast: the near corner of a board at the edge of a wide lens (perspective and distortion
     together), where a circle can sit 0.4 steps from the repeated step's prediction, or is
     joined to the rest only diagonally in the walk's basis. Here each free lattice site next
-    to the labelled ones (diagonals included) is predicted by the homography from lattice
-    to image through its :data:`_COMPLETE_SUPPORT` nearest labelled sites, which follows the
-    change of step, and takes the nearest free candidate within :data:`_COMPLETE_TOLERANCE`
-    × the local step; until no site gains a point.
+    to the labelled ones is predicted by the homography from lattice to image through its
+    :data:`_COMPLETE_SUPPORT` nearest labelled sites, which follows the change of step, and
+    takes the nearest free candidate within :data:`_COMPLETE_TOLERANCE` × the local step (the
+    median nearest-neighbour distance of those sites' points). Sites next to a labelled one
+    along a step are filled first; diagonal sites only when no such site gains a point;
+    until none does.
     """
     if len(label) < _COMPLETE_SUPPORT:
         return label
     label = dict(label)
     free = set(range(len(points))) - set(label.values())
     while free:
-        sites = np.array(list(label.keys()), dtype=np.float64)
-        index = np.array(list(label.values()))
-        known = set(label)
-        targets = {(a + da, b + db) for a, b in known
-                   for da in (-1, 0, 1) for db in (-1, 0, 1)} - known  # fmt: skip
-        free_idx = np.array(sorted(free))
         added = False
-        for target in sorted(targets):
-            t = np.array(target, dtype=np.float64)
-            near = np.argsort(np.linalg.norm(sites - t, axis=1))[:_COMPLETE_SUPPORT]
-            src = sites[near]
-            if np.linalg.matrix_rank(src - src.mean(axis=0)) < 2:
-                continue  # neighbours on one line: no homography
-            hom, _ = cv2.findHomography(src, points[index[near]], 0)
-            if hom is None:
-                continue
-            q = hom @ np.r_[t, 1.0]
-            if abs(q[2]) < 1e-12:
-                continue
-            pred = q[:2] / q[2]
-            nearest = int(np.argmin(np.linalg.norm(src - t, axis=1)))  # local step from it
-            step = np.linalg.norm(pred - points[index[near[nearest]]])
-            dist = np.linalg.norm(points[free_idx] - pred, axis=1)
-            j = int(np.argmin(dist))
-            if dist[j] <= _COMPLETE_TOLERANCE * step:
-                label[target] = int(free_idx[j])
-                free.discard(int(free_idx[j]))
-                free_idx = np.delete(free_idx, j)
-                added = True
-                if not len(free_idx):
-                    break
+        for moves in (_STEPS, _DIAGONALS):
+            added = _complete_once(points, label, free, moves)
+            if added:
+                break
         if not added:
             break
     return label
+
+
+_STEPS = ((1, 0), (-1, 0), (0, 1), (0, -1))
+_DIAGONALS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
+
+
+def _complete_once(
+    points: np.ndarray,
+    label: dict[tuple[int, int], int],
+    free: set[int],
+    moves: tuple[tuple[int, int], ...],
+) -> bool:
+    """One round of :func:`_complete` over the free sites one of ``moves`` away from a
+    labelled site; ``label`` and ``free`` are updated in place. True if a site was filled."""
+    sites = np.array(list(label.keys()), dtype=np.float64)
+    index = np.array(list(label.values()))
+    known = set(label)
+    targets = {(a + da, b + db) for a, b in known for da, db in moves} - known
+    added = False
+    for target in sorted(targets):
+        if not free:
+            break
+        t = np.array(target, dtype=np.float64)
+        near = np.argsort(np.linalg.norm(sites - t, axis=1))[:_COMPLETE_SUPPORT]
+        src, dst = sites[near], points[index[near]]
+        if np.linalg.matrix_rank(src - src.mean(axis=0)) < 2:
+            continue  # neighbours on one line: no homography
+        hom, _ = cv2.findHomography(src, dst, 0)
+        if hom is None:
+            continue
+        q = hom @ np.r_[t, 1.0]
+        if abs(q[2]) < 1e-12:
+            continue
+        pred = q[:2] / q[2]
+        step = float(np.linalg.norm(pred - dst[0]))  # to the nearest labelled site's point
+        free_idx = np.array(sorted(free))
+        dist = np.linalg.norm(points[free_idx] - pred, axis=1)
+        j = int(np.argmin(dist))
+        if dist[j] <= _COMPLETE_TOLERANCE * step:
+            label[target] = int(free_idx[j])
+            free.discard(int(free_idx[j]))
+            added = True
+    return added
 
 
 def walk_lattice(points: np.ndarray, board: BoardSpec) -> np.ndarray | None:
