@@ -177,3 +177,37 @@ def test_the_lattice_walk_completes_the_corner_circles_its_step_prediction_misse
     grid = walk_lattice(truth, board)
     assert grid is not None
     np.testing.assert_allclose(canonical_order(board, grid), canonical_order(board, truth))
+
+
+# Close symmetric boards (0.5–0.65 m) near the image corners, poses from the simulated
+# circles:5x6:50mm calibration recordings: OpenCV's clustering grid finder returns
+# found=True with a grid that holds some candidates twice.
+CLUSTER_DUPLICATE_VIEWS = [
+    ((-0.3519, 0.0848, 0.1042), (0.4567, 0.2175, 0.6204)),
+    ((-0.1308, 0.5212, 0.2505), (0.4726, -0.5174, 0.6047)),
+    ((-0.1002, -0.329, -0.1794), (-0.6207, -0.4733, 0.5081)),
+]
+
+
+@pytest.mark.parametrize(("rvec", "tvec"), CLUSTER_DUPLICATE_VIEWS)
+def test_a_grid_holding_a_candidate_twice_is_not_taken_from_opencv(
+    rvec: tuple[float, ...], tvec: tuple[float, ...]
+) -> None:
+    board = BoardSpec.parse("circles:5x6:50mm")
+    pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
+    truth = CAMERA.project(apply_transform(pose, board.object_points()))
+    cand = np.ascontiguousarray(truth, dtype=np.float32).reshape(-1, 1, 2)
+    flags = cv2.CALIB_CB_SYMMETRIC_GRID | cv2.CALIB_CB_CLUSTERING
+    found, raw = cv2.findCirclesGrid(  # type: ignore[call-overload]
+        cand, board.pattern_size, flags, None, cv2.CirclesGridFinderParameters()
+    )
+    assert found and len(np.unique(raw.reshape(-1, 2), axis=0)) < board.n_points
+    grid = grid_from_candidates(truth, board.pattern_size, cv2.CALIB_CB_SYMMETRIC_GRID)
+    assert grid is None or len(np.unique(grid, axis=0)) == board.n_points
+    # the whole detector orders the drawn view by the lattice walk instead
+    image, drawn = render_board(CAMERA, board, pose, np.random.default_rng(3))
+    det = detect_board(image, board, source="corner")
+    assert isinstance(det, BoardDetection)
+    rms, worst = _rms_vs_truth(board, det.image_points, drawn)
+    assert rms <= DETECT_CIRCLES_RMS_PX
+    assert worst <= DETECT_MAX_PX

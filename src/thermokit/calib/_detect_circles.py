@@ -186,7 +186,8 @@ def grid_from_candidates(
 
     Returns
     -------
-    (cols·rows, 2) float64 in OpenCV's grid order, or None.
+    (cols·rows, 2) float64 in OpenCV's grid order, or None (also when OpenCV's grid holds
+    a candidate twice).
     """
     n = pattern_size[0] * pattern_size[1]
     if len(points) > max_candidates(n) and radius_px is None:
@@ -204,7 +205,11 @@ def grid_from_candidates(
             except cv2.error:
                 continue
             if found and grid is not None and len(grid) == n:
-                return grid.reshape(-1, 2).astype(np.float64)
+                grid = grid.reshape(-1, 2).astype(np.float64)
+                # found=True with one candidate in several places: a wrong grid (seen on
+                # close circle boards in the image corners), try the next way
+                if len(np.unique(grid, axis=0)) == n:
+                    return grid
     return None
 
 
