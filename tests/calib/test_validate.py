@@ -17,7 +17,7 @@ from thermokit.calib._validate import (
     _local_fits,
     lattice_continues,
 )
-from thermokit.geometry import apply_transform
+from thermokit.geometry import apply_transform, transform_from_rvec_tvec
 from thermokit.sim import panotherm_camera
 
 BOARDS = {
@@ -171,3 +171,35 @@ def test_local_fits_at_once_equal_one_fit_per_neighbourhood(spec: str) -> None:
                 res = np.linalg.norm(_apply(h, obj[hood]) - pts[hood], axis=1)
                 np.testing.assert_allclose(fit["res"][k], res, rtol=1e-9, atol=1e-9)
     assert sum(len(s) for s in lat.stacks) == len(lat.neighbourhoods)
+
+
+# Close mask boards (0.2–0.6 m) in the image corners, poses from the simulated
+# mask:6x4:40mm calibration recordings: exact projections through the true lens, which the
+# local homographies cannot follow (local score 1.05–1.32).
+CLOSE_CORNER_MASKS = [
+    ((0.1691, -1.2639, 0.2302), (-0.1663, -0.0893, 0.1932)),
+    ((0.0387, 0.819, 0.3217), (0.0783, -0.3911, 0.5945)),
+    ((0.0951, 0.619, -0.1415), (-0.1058, -0.014, 0.4749)),
+]
+
+
+@pytest.mark.parametrize(("rvec", "tvec"), CLOSE_CORNER_MASKS)
+def test_a_marginal_rejection_says_what_to_do_and_a_farther_board_passes(
+    rvec: tuple[float, ...], tvec: tuple[float, ...]
+) -> None:
+    """A known limit of the check, stated to the user: a correct close board in a corner can
+    score just above the limit; the message says to take it farther, and that works."""
+    board = BoardSpec.parse("mask:6x4:40mm")
+    cam = panotherm_camera()
+    pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
+    uv = cam.project(apply_transform(pose, board.object_points()))
+    why = validate_detection(board, uv).problem()
+    assert why is not None and "take it a little farther away" in why
+    swapped = uv.copy()
+    swapped[[5, 6]] = swapped[[6, 5]]
+    assert "wrong or mis-ordered" in str(validate_detection(board, swapped).problem())
+    farther = pose.copy()
+    farther[:3, 3] *= 1.4  # the same view direction, 1.4× the distance
+    uv_far = cam.project(apply_transform(farther, board.object_points()))
+    assert cam.in_image(uv_far, 2.0).all()
+    assert validate_detection(board, uv_far).problem() is None

@@ -37,6 +37,12 @@ from thermokit.boards import BoardSpec
 MAX_LOCAL_RESIDUAL_REL = 0.12
 #: …unless it is below this absolute floor (pixel noise of a small, blurred board).
 LOCAL_RESIDUAL_FLOOR_PX = 0.5
+#: Up to this local score a rejected grid may be correct: on the simulated PanoTherm
+#: recordings, close boards in the image corners, found right (0.1–0.9 px from the truth),
+#: reach 1.0–1.34 (the lens bends a neighbourhood that spans 20–40 px more than a
+#: homography follows); one point a third of the spacing off scores from 1.3, two swapped
+#: points or a shifted row from 10. Above it the message says the grid is wrong.
+MARGINAL_LOCAL_SCORE = 1.5
 #: Largest relative second difference of consecutive points along a board row / column.
 MAX_SPACING_IRREGULARITY = 0.6
 #: Points closer than this cannot be located to sub-pixel accuracy…
@@ -88,9 +94,16 @@ class ValidationScores:
                 f"{self.spacing_limit_px:g}): bring the board closer"
             )
         if not self.local_score <= 1.0:
+            why = (
+                "a wrong grid, or a close board bent by the lens where its distortion is "
+                "strongest: if the board was whole and near an image corner, take it a "
+                "little farther away"
+                if self.local_score <= MARGINAL_LOCAL_SCORE
+                else "a wrong or mis-ordered grid"
+            )
             return (
                 f"grid fails the local-homography check: residual {self.local_residual_px:.2f} "
-                f"px, {self.local_score:.1f}× the limit (a wrong or mis-ordered grid)"
+                f"px, {self.local_score:.2f}× the limit ({why})"
             )
         if self.spacing_irregularity > MAX_SPACING_IRREGULARITY:
             return (
