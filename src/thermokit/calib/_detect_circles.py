@@ -77,6 +77,8 @@ _WALK_TOLERANCE = 0.35  # × the lattice step: how far a neighbour may be from i
 _WALK_SEEDS = 4
 _COMPLETE_SUPPORT = 8  # labelled sites whose homography predicts a site the walk missed
 _COMPLETE_TOLERANCE = 0.5  # × the local step: how far a candidate may be from that prediction
+_STEPS = ((1, 0), (-1, 0), (0, 1), (0, -1))  # walk-lattice moves the completion tries first…
+_DIAGONALS = ((1, 1), (1, -1), (-1, 1), (-1, -1))  # …and then
 
 
 def blob_detector(resolution_wh: tuple[int, int], *, binary: bool = False) -> cv2.Feature2D:
@@ -293,9 +295,9 @@ def _complete(points: np.ndarray, label: dict[tuple[int, int], int]) -> dict[tup
     to the labelled ones is predicted by the homography from lattice to image through its
     :data:`_COMPLETE_SUPPORT` nearest labelled sites, which follows the change of step, and
     takes the nearest free candidate within :data:`_COMPLETE_TOLERANCE` × the local step (the
-    median nearest-neighbour distance of those sites' points). Sites next to a labelled one
-    along a step are filled first; diagonal sites only when no such site gains a point;
-    until none does.
+    distance from the prediction to the point of the nearest labelled site). Sites next to a
+    labelled one along a step are filled first; diagonal sites only when no such site gains
+    a point; until none does.
     """
     if len(label) < _COMPLETE_SUPPORT:
         return label
@@ -310,10 +312,6 @@ def _complete(points: np.ndarray, label: dict[tuple[int, int], int]) -> dict[tup
         if not added:
             break
     return label
-
-
-_STEPS = ((1, 0), (-1, 0), (0, 1), (0, -1))
-_DIAGONALS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
 
 
 def _complete_once(
