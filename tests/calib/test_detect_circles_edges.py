@@ -48,6 +48,21 @@ def _rms_vs_truth(board: BoardSpec, uv: np.ndarray, truth: np.ndarray) -> tuple[
     return float(np.sqrt(np.mean(best**2))), float(best.max())
 
 
+def _assert_found_accurately(
+    board: BoardSpec, pose: np.ndarray, margin_px: float, source: str
+) -> BoardDetection:
+    """Draw ``board`` at ``pose`` (wholly ``margin_px`` inside the image), detect it, and
+    check its centres against the truth (RMS and worst point)."""
+    image, truth = render_board(CAMERA, board, pose, np.random.default_rng(3))
+    assert CAMERA.in_image(truth, margin_px).all()
+    det = detect_board(image, board, source=source)
+    assert isinstance(det, BoardDetection)
+    rms, worst = _rms_vs_truth(board, det.image_points, truth)
+    assert rms <= DETECT_CIRCLES_RMS_PX
+    assert worst <= DETECT_MAX_PX
+    return det
+
+
 # Boards 2–3 m away near the left / right image edge, turned 20–40° (circles 2.9–3.6 px
 # apart): the detector before the blob recentring and the lattice walk found none of them.
 EDGE_VIEWS = [
@@ -63,16 +78,8 @@ def test_oblique_board_at_the_image_edge_is_found_accurately(
     spec: str, uv: tuple[float, float], distance_m: float, yaw_deg: float
 ) -> None:
     board = BoardSpec.parse(spec)
-    image, truth = render_board(
-        CAMERA, board, _pose(board, uv, distance_m, yaw_deg), np.random.default_rng(3)
-    )
-    assert CAMERA.in_image(truth, 2.0).all()
-    det = detect_board(image, board, source="edge")
-    assert isinstance(det, BoardDetection)
+    det = _assert_found_accurately(board, _pose(board, uv, distance_m, yaw_deg), 2.0, "edge")
     assert validate_detection(board, det.image_points).problem() is None
-    rms, worst = _rms_vs_truth(board, det.image_points, truth)
-    assert rms <= DETECT_CIRCLES_RMS_PX
-    assert worst <= DETECT_MAX_PX
 
 
 def _spots(shape: tuple[int, int], centres: np.ndarray, sigma_px: float = 0.8) -> np.ndarray:
@@ -152,13 +159,7 @@ def test_a_close_board_in_the_image_corner_is_ordered_and_found(
 ) -> None:
     board = BoardSpec.parse("acircles:4x11:30mm")
     pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
-    image, truth = render_board(CAMERA, board, pose, np.random.default_rng(3))
-    assert CAMERA.in_image(truth, 4.0).all()
-    det = detect_board(image, board, source="corner")
-    assert isinstance(det, BoardDetection)
-    rms, worst = _rms_vs_truth(board, det.image_points, truth)
-    assert rms <= DETECT_CIRCLES_RMS_PX
-    assert worst <= DETECT_MAX_PX
+    _assert_found_accurately(board, pose, 4.0, "corner")
 
 
 @pytest.mark.parametrize(("rvec", "tvec"), CORNER_VIEWS)
@@ -205,9 +206,4 @@ def test_a_grid_holding_a_candidate_twice_is_not_taken_from_opencv(
     grid = grid_from_candidates(truth, board.pattern_size, cv2.CALIB_CB_SYMMETRIC_GRID)
     assert grid is None or len(np.unique(grid, axis=0)) == board.n_points
     # the whole detector orders the drawn view by the lattice walk instead
-    image, drawn = render_board(CAMERA, board, pose, np.random.default_rng(3))
-    det = detect_board(image, board, source="corner")
-    assert isinstance(det, BoardDetection)
-    rms, worst = _rms_vs_truth(board, det.image_points, drawn)
-    assert rms <= DETECT_CIRCLES_RMS_PX
-    assert worst <= DETECT_MAX_PX
+    _assert_found_accurately(board, pose, 0.0, "corner")
