@@ -197,3 +197,32 @@ def test_frameset_one_or_no_frame_has_zero_skew() -> None:
 def test_frameset_errors(frames: object, index: object, timestamp_s: object, match: str) -> None:
     with pytest.raises(InvalidInputError, match=match):
         FrameSet(frames, index, timestamp_s)  # type: ignore[arg-type]
+
+
+def test_frame_info_holds_index_time_and_blind_columns() -> None:
+    from thermokit.thermal import FrameInfo
+
+    cols = np.array([False, True, True, False])
+    info = FrameInfo(np.int64(7), 2, cols)
+    assert info.index == 7 and type(info.index) is int
+    assert info.time_s == 2.0 and type(info.time_s) is float
+    assert info.blind_columns is not None and info.blind_columns.tolist() == cols.tolist()
+    assert FrameInfo(0, 0.0).blind_columns is None
+
+
+@pytest.mark.parametrize(
+    ("args", "match"),
+    [
+        ((-1, 0.0), "index must be >= 0"),
+        ((1.5, 0.0), "index must be an int"),
+        ((True, 0.0), "index must be an int"),
+        ((0, float("nan")), "time_s must be finite"),
+        ((0, 0.0, np.zeros(3)), "blind_columns must be a"),
+        ((0, 0.0, np.zeros((2, 3), bool)), "blind_columns must be a"),
+    ],
+)
+def test_frame_info_refuses_bad_fields(args, match) -> None:
+    from thermokit.thermal import FrameInfo
+
+    with pytest.raises(InvalidInputError, match=match):
+        FrameInfo(*args)

@@ -218,3 +218,46 @@ class FrameSet:
     def missing(self) -> list[str]:
         """Camera ids whose frame was dropped, in the set's key order."""
         return [key for key, frame in self.frames.items() if frame is None]
+
+
+@dataclass(frozen=True, eq=False)
+class FrameInfo:
+    """What a per-frame stage may need to know about the frame set it is updated for.
+
+    Every stage that keeps state over time has one method, ``update(x, frame=None)``: the
+    currency it transforms (detections, tracks) and, optionally, this record. A stage that
+    needs a field raises a clear error when ``frame`` is missing (see
+    ``docs/architecture.md``, "Stages").
+
+    Parameters
+    ----------
+    index : int
+        ≥ 0, the frame set's index (counts frames: gaps, ages, hysteresis).
+    time_s : float
+        Finite, seconds on the sensor clock (float64).
+    blind_columns : (W,) bool or None
+        Image / panorama columns that no camera saw in this frame set (a camera dropped or
+        in NUC); None when everything was seen.
+    """
+
+    index: int
+    time_s: float
+    blind_columns: np.ndarray | None = None
+
+    def __post_init__(self) -> None:
+        if isinstance(self.index, bool) or not isinstance(self.index, (int, np.integer)):
+            raise InvalidInputError(f"FrameInfo.index must be an int, got {self.index!r}")
+        if self.index < 0:
+            raise InvalidInputError(f"FrameInfo.index must be >= 0, got {self.index}")
+        if not math.isfinite(float(self.time_s)):
+            raise InvalidInputError(f"FrameInfo.time_s must be finite, got {self.time_s!r}")
+        object.__setattr__(self, "index", int(self.index))
+        object.__setattr__(self, "time_s", float(self.time_s))
+        if self.blind_columns is not None:
+            cols = np.asarray(self.blind_columns)
+            if cols.ndim != 1 or cols.dtype != bool:
+                raise InvalidInputError(
+                    "FrameInfo.blind_columns must be a (W,) bool array, got "
+                    f"{cols.dtype} of shape {cols.shape}"
+                )
+            object.__setattr__(self, "blind_columns", cols)
