@@ -3,9 +3,9 @@
 Currencies: :class:`ThermalFrame` ((H, W) float32 °C or uint16 raw counts + metadata) and
 :class:`FrameSet` (one frame or None per rig camera); :class:`FrameInfo` is what a per-frame
 stage may know of the frame set it is updated for (index, time, blind columns). Radiometric
-models share one interface (:class:`Radiometry`) and each has its exact inverse. Display: :func:`agc` /
-:class:`Agc` map to 8 bit, :func:`palette_lut` / :func:`apply_palette` / :func:`colorize`
-give RGB, :func:`colorbar` / :func:`with_colorbar` add a labelled scale.
+models share one interface (:class:`Radiometry`) and each has its exact inverse. Display:
+:func:`agc` / :class:`Agc` map to 8 bit, :func:`palette_lut` / :func:`apply_palette` /
+:func:`colorize` give RGB, :func:`colorbar` / :func:`with_colorbar` add a labelled scale.
 """
 
 from thermokit.thermal._agc import METHODS, Agc, agc, auto_range
