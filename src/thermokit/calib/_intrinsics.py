@@ -734,6 +734,38 @@ def calibrate_intrinsics(
     CalibrationError
         Fewer than ``min_views`` usable views: the message says how many were found and
         what to check (board spec, polarity, heating).
+
+    Examples
+    --------
+    Eight drawn views of a ``chess:7x5:30mm`` board, tilted up to 35°, seen by a known
+    60° camera (soft-edged squares instead of a renderer):
+
+    >>> import numpy as np
+    >>> from scipy.spatial.transform import Rotation
+    >>> from thermokit.boards import BoardSpec
+    >>> from thermokit.calib import calibrate_intrinsics
+    >>> from thermokit.camera import PinholeCamera
+    >>> from thermokit.geometry import apply_homography, transform_from
+    >>> truth = PinholeCamera.from_hfov((320, 240), 60.0)
+    >>> board = BoardSpec.parse("chess:7x5:30mm")
+    >>> def view(tilt_deg, axis, x_m, y_m):
+    ...     rot = Rotation.from_rotvec(np.deg2rad(tilt_deg) * np.array(axis)).as_matrix()
+    ...     cam_from_board = transform_from(rot, [x_m, y_m, 0.55]) @ transform_from(
+    ...         np.eye(3), -board.center_m)
+    ...     board_from_image = np.linalg.inv(truth.K @ cam_from_board[:3, [0, 1, 3]])
+    ...     x, y = (apply_homography(board_from_image, truth.pixel_grid()) / board.pitch_m).T
+    ...     inside = (x > -1) & (x < board.cols) & (y > -1) & (y < board.rows)
+    ...     level = np.where(inside, np.tanh(5 * np.sin(np.pi * x) * np.sin(np.pi * y)), 1.0)
+    ...     return (110 + 90 * level).reshape(240, 320).astype(np.uint8)
+    >>> poses = [(0, (1, 0, 0), 0, 0), (30, (1, 0, 0), 0.05, 0), (-30, (1, 0, 0), -0.05, 0.02),
+    ...          (30, (0, 1, 0), 0, 0.04), (-30, (0, 1, 0), 0.04, -0.03),
+    ...          (35, (0.7, 0.7, 0), -0.04, 0.03), (35, (0.7, -0.7, 0), 0.05, 0.03),
+    ...          (30, (-0.7, 0.7, 0), -0.05, -0.04)]
+    >>> result = calibrate_intrinsics([view(*p) for p in poses], board, "radtan5")
+    >>> len(result.views), len(result.rejected)
+    (8, 0)
+    >>> bool(abs(result.camera.fx - truth.fx) < 0.5), bool(result.rms_px < 0.1)
+    (True, True)
     """
     spec = board if isinstance(board, BoardSpec) else BoardSpec.parse(board)
     if model not in MODELS:

@@ -178,6 +178,20 @@ def load(path: str | Path) -> PinholeCamera | CylindricalCamera | Rig:
     ------
     ThermokitIOError
         Missing, unreadable or malformed file, with what is missing.
+
+    Examples
+    --------
+    A camera written with :func:`save` reads back identical (floats are written exactly):
+
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> from thermokit.camera import PinholeCamera, RadTanDistortion, load, save
+    >>> lens = RadTanDistortion([-0.4, 0.12, 0.001, -0.0005, -0.01])
+    >>> cam = PinholeCamera.from_hfov((320, 240), 105.0, lens)
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     back = load(save(cam, Path(tmp) / "cam0.yaml"))
+    >>> back.resolution_wh, back.distortion.kind, back == cam
+    ((320, 240), 'radtan', True)
     """
     p = Path(path)
     doc = _read_yaml(p)

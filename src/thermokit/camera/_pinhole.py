@@ -173,6 +173,19 @@ class PinholeCamera:
         ------
         InvalidInputError
             Without ``return_valid``, when any point is behind the camera or outside the model.
+
+        Examples
+        --------
+        >>> import numpy as np
+        >>> from thermokit.camera import PinholeCamera
+        >>> K = np.array([[200.0, 0.0, 159.5], [0.0, 200.0, 119.5], [0.0, 0.0, 1.0]])
+        >>> cam = PinholeCamera(K, (320, 240))
+        >>> cam.project(np.array([[0.0, 0.0, 2.0], [0.5, -0.25, 2.0]]))
+        array([[159.5, 119.5],
+               [209.5,  94.5]])
+        >>> uv, valid = cam.project(np.array([[0.0, 0.0, -1.0]]), return_valid=True)
+        >>> valid  # behind the camera: NaN and False instead of an error
+        array([False])
         """
         pts = check_points(points_cam, "points_cam", 3)
         uv, valid = self._project(pts)
@@ -221,6 +234,21 @@ class PinholeCamera:
         -------
         rays_cam : (N, 3) float64 unit vectors, z > 0; NaN where invalid
         valid : (N,) bool, only with ``return_valid``
+
+        Examples
+        --------
+        ``project`` and ``unproject`` are exact inverses, distortion included:
+
+        >>> import numpy as np
+        >>> from thermokit.camera import PinholeCamera, RadTanDistortion
+        >>> lens = RadTanDistortion([-0.4, 0.12, 0.001, -0.0005, -0.01])
+        >>> cam = PinholeCamera.from_hfov((320, 240), 105.0, lens)
+        >>> uv = np.array([[0.0, 0.0], [159.5, 119.5], [300.0, 20.0]])
+        >>> rays = cam.unproject(uv)
+        >>> np.round(np.linalg.norm(rays, axis=1), 6)
+        array([1., 1., 1.])
+        >>> bool(np.allclose(cam.project(rays), uv, atol=1e-6))
+        True
         """
         pix = check_points(uv, "uv", 2)
         rays, valid = self._unproject(pix)

@@ -65,6 +65,24 @@ class HotSpotDetector:
         that filters on metric size).
     background_stride : int
         Sub-sampling step of the background median (speed).
+
+    Examples
+    --------
+    Two warm people (33 °C and 31 °C) on an 18 °C background:
+
+    >>> import numpy as np
+    >>> from thermokit.detect import HotSpotDetector
+    >>> frame_c = np.full((120, 160), 18.0, np.float32)
+    >>> frame_c[40:80, 30:42] = 33.0
+    >>> frame_c[50:90, 100:110] = 31.0
+    >>> detections = HotSpotDetector()(frame_c)
+    >>> len(detections)
+    2
+    >>> detections.xyxy  # pixel edges: columns 30..41 span 29.5..41.5
+    array([[ 29.5,  39.5,  41.5,  79.5],
+           [ 99.5,  49.5, 109.5,  89.5]], dtype=float32)
+    >>> detections.data["temperature_max_c"].tolist()
+    [33.0, 31.0]
     """
 
     def __init__(

@@ -153,8 +153,35 @@ def _read_mot(path: Path) -> dict[str, np.ndarray]:
 
 @dataclass(eq=False)
 class Recording:
-    """A recording folder (see the module docstring). Build with :meth:`create` (writing) or
-    :meth:`open` (reading); use as a context manager when writing."""
+    """A recording folder (see the module docstring).
+
+    Build with :meth:`create` (writing) or :meth:`open` (reading); use as a context manager
+    when writing.
+
+    Examples
+    --------
+    Two cameras, three trigger instants; ``cam1`` drops its last frame:
+
+    >>> import tempfile
+    >>> import numpy as np
+    >>> from thermokit.io import Recording
+    >>> from thermokit.thermal import LinearRadiometry, ThermalFrame
+    >>> tmp = tempfile.TemporaryDirectory()
+    >>> rad = LinearRadiometry(gain_c_per_count=0.01, offset_c=-40.0)
+    >>> with Recording.create(tmp.name, ["cam0", "cam1"], radiometry=rad) as rec:
+    ...     for k in range(3):
+    ...         for cam in ("cam0", "cam1")[: 2 if k < 2 else 1]:
+    ...             counts = np.full((24, 32), 6000 + k, np.uint16)
+    ...             _ = rec.append(ThermalFrame(counts, rad, cam, k, k / 27 + 0.001))
+    >>> rec = Recording.open(tmp.name)
+    >>> len(rec), rec.camera_ids
+    (5, ['cam0', 'cam1'])
+    >>> [sorted(s.present()) for s in rec.frame_sets(tolerance_s=0.01)]
+    [['cam0', 'cam1'], ['cam0', 'cam1'], ['cam0']]
+    >>> round(float(next(rec.frames("cam1")).celsius()[0, 0]), 2)
+    20.0
+    >>> tmp.cleanup()
+    """
 
     folder: Path
     config: dict[str, Any]

@@ -73,6 +73,24 @@ class Stitcher:
     -----
     One stitcher per thread: :meth:`compose` reuses internal scratch buffers (the returned
     panorama image is always a new array).
+
+    Examples
+    --------
+    The simulator's four-camera PanoTherm rig, one camera missing:
+
+    >>> import numpy as np
+    >>> from thermokit.pano import Stitcher
+    >>> from thermokit.sim import panotherm_rig
+    >>> stitcher = Stitcher(panotherm_rig())
+    >>> stitcher.camera.resolution_wh
+    (776, 188)
+    >>> frames = {name: np.full((240, 320), 20.0, np.float32) for name in stitcher.names}
+    >>> frames["cam2"] = None
+    >>> pano = stitcher(frames)  # a stage: __call__ is compose
+    >>> pano.image.shape, pano.image.dtype.name
+    ((188, 776), 'float32')
+    >>> bool(pano.valid_mask.all()), round(float(pano.image[pano.valid_mask].max()), 3)
+    (False, 20.0)
     """
 
     def __init__(

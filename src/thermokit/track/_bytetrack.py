@@ -100,6 +100,30 @@ class ByteTrack:
     -----
     Detector scores are assumed in [0, 1] (the thresholds above are probabilities). Rescale
     other score ranges before calling :meth:`update`.
+
+    Examples
+    --------
+    One person walking across the seam of a 160 px wide panorama keeps its id:
+
+    >>> import numpy as np
+    >>> from thermokit.detect import Detections
+    >>> from thermokit.track import ByteTrack
+    >>> tracker = ByteTrack(wrap_width=160)
+    >>> ids = []
+    >>> for x1 in (148.0, 152.0, 156.0, 0.0, 4.0):  # x2 = x1 + 12 > 160: the box wraps
+    ...     boxes = np.array([[x1, 40.0, x1 + 12, 80.0]], np.float32)
+    ...     tracked = tracker.update(Detections(boxes, np.array([0.9], np.float32)))
+    ...     ids.append(tracked.tracker_id.tolist())
+    >>> ids
+    [[1], [1], [1], [1], [1]]
+
+    Without ``wrap_width`` the same walk loses the track at the seam and starts a new one:
+
+    >>> tracker = ByteTrack()
+    >>> [tracker.update(Detections(np.array([[x1, 40.0, x1 + 12, 80.0]], np.float32),
+    ...                            np.array([0.9], np.float32))).tracker_id.tolist()
+    ...  for x1 in (148.0, 152.0, 156.0, 0.0, 4.0)]
+    [[1], [1], [1], [], [2]]
     """
 
     def __init__(
