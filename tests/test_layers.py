@@ -1,4 +1,4 @@
-"""DESIGN.md's layers: imports only go downwards (interfaces → apps → capabilities → core).
+"""The layers of docs/architecture.md: imports only go down (interfaces → apps → core).
 
 Every module of ``src/thermokit`` is parsed (``ast``, nothing imported) and each
 ``import thermokit.X`` / ``from thermokit.X import …`` — at module level, inside functions and
@@ -18,7 +18,7 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "thermokit"
 
 CORE, CAPABILITIES, APPS, INTERFACES = 0, 1, 2, 3
 LAYER_NAMES = {CORE: "core", CAPABILITIES: "capabilities", APPS: "apps", INTERFACES: "interfaces"}
-#: Top-level package / module of thermokit → layer (DESIGN.md "Layers"). ``_errors`` and
+#: Top-level package / module of thermokit → layer (docs/architecture.md, "Layers"). ``_errors`` and
 #: ``_check`` are the foundation every layer uses; ``boards`` (board specs) is core: the
 #: simulator draws boards and calibration detects them.
 LAYERS = {
@@ -102,7 +102,7 @@ def _violations() -> list[str]:
 
 def test_every_package_has_a_layer() -> None:
     tops = {_top(p) for p in _modules()} - {"__init__"}
-    assert tops - set(LAYERS) == set(), "add the new package to LAYERS (DESIGN.md 'Layers')"
+    assert tops - set(LAYERS) == set(), "add the new package to LAYERS (docs/architecture.md)"
 
 
 def test_imports_only_go_downwards() -> None:

@@ -1,4 +1,4 @@
-"""The one place where test tolerances live (DESIGN.md, Tests).
+"""The one place where test tolerances live (CONTRIBUTING.md, Tests).
 
 Fix a flaky test with better data, never by loosening a number here.
 """

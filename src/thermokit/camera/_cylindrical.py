@@ -1,4 +1,4 @@
-"""The cylindrical panorama camera (DESIGN.md, Panorama).
+"""The cylindrical panorama camera (docs/conventions.md, Panorama).
 
 Column ``u`` ↦ azimuth about the rig's z axis, wrapping at ``W``; row ``v`` ↦ height on the
 unit cylinder. The azimuth ``θ = atan2(y, x)`` (rig frame: x forward, y left, z up) *decreases*

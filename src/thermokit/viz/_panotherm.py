@@ -3,7 +3,7 @@
 The app (:mod:`thermokit.apps.panotherm`) decides *what* a run writes and never draws; the
 interface layer injects :class:`PanoThermPictures` into
 :class:`~thermokit.apps.panotherm.RunOutputs` (``thermokit run`` and ``thermokit demo`` do),
-so the layers keep pointing down (DESIGN.md: interfaces → apps → capabilities → core).
+so the layers keep pointing down (docs/architecture.md: interfaces → apps → capabilities → core).
 
 - :class:`PanoramaView` / :class:`RadarView` — render stages (``render(result) -> RGB``);
 - :class:`PanoThermPictures` — both views feeding the MP4 files and / or a Rerun recording,
