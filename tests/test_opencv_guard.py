@@ -1,7 +1,7 @@
 """Exactly one OpenCV distribution (opencv-contrib-python-headless) with its contrib modules.
 
 ``trackeval``, ``supervision`` and ``trackers`` each require ``opencv-python``; installing it
-next to the contrib build overwrites cv2's files and contrib modules vanish (CONTRIBUTING.md, Set-up).
+next to the contrib build overwrites cv2's files and contrib modules vanish (CONTRIBUTING.md).
 """
 
 from __future__ import annotations

@@ -17,7 +17,7 @@ from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.camera import CylindricalCamera, PinholeCamera, Rig
 
 _IMAGE_DTYPES = (np.uint8, np.uint16, np.float32)
-#: Default radius of the projection cylinder, metres (docs/architecture.md: people 2–15 m around a car).
+#: Default radius of the projection cylinder, metres (docs/architecture.md: people 2–15 m away).
 DEFAULT_PROJECTION_RADIUS_M = 5.0
 _COVERAGE_ELEVATION_RAD = np.deg2rad(75.0)  # candidate panorama extent searched for coverage
 

@@ -6,7 +6,7 @@
   enables, fed one :class:`~thermokit.apps.panotherm.PipelineResult` at a time.
 
 Pictures (panorama and radar MP4, Rerun) are drawn by the interface layer, which an app never
-imports (docs/architecture.md: imports only go downwards): the caller injects a :class:`PicturesFactory`
+imports (docs/architecture.md: imports go down only): the caller injects a :class:`PicturesFactory`
 — ``thermokit.viz.PanoThermPictures``, which ``thermokit run`` and ``thermokit demo`` pass.
 """
 
