@@ -1,7 +1,11 @@
 """thermokit — geometric thermal imaging.
 
-Core layer: :mod:`thermokit.geometry`, :mod:`thermokit.camera`, :mod:`thermokit.thermal`,
-:mod:`thermokit.io`. Every error raised on purpose derives from :class:`ThermokitError`.
+Four layers, imports only going down (``docs/architecture.md``): core (:mod:`thermokit.geometry`,
+:mod:`thermokit.camera`, :mod:`thermokit.thermal`, :mod:`thermokit.io`, :mod:`thermokit.boards`,
+:mod:`thermokit.vehicle`, :mod:`thermokit.sim`), capabilities (``calib``, ``pano``, ``detect``,
+``track``, ``localize``, ``sources``, ``rules``), apps (``apps.panotherm``) and interfaces
+(``cli``, ``viz``). Importing this package loads none of them: only the errors. Every error
+raised on purpose derives from :class:`ThermokitError`.
 """
 
 from importlib.metadata import PackageNotFoundError, version
