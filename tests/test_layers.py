@@ -4,6 +4,11 @@ Every module of ``src/thermokit`` is parsed (``ast``, nothing imported) and each
 ``import thermokit.X`` / ``from thermokit.X import …`` — at module level, inside functions and
 under ``TYPE_CHECKING`` alike — is checked against the importing module's layer. A module may
 import its own layer and any layer below; ``sim`` (core) uses core only.
+
+Two rules hold inside the apps layer: an app never imports another app (apps share code only
+through a capability), and an app imports ``sim`` only from its demo (a ``demo/`` package of
+the app or a ``_demo*.py`` module) — everywhere else simulated frames come through
+``thermokit.sources``.
 """
 
 from __future__ import annotations
@@ -19,8 +24,9 @@ SRC = Path(__file__).resolve().parents[1] / "src" / "thermokit"
 CORE, CAPABILITIES, APPS, INTERFACES = 0, 1, 2, 3
 LAYER_NAMES = {CORE: "core", CAPABILITIES: "capabilities", APPS: "apps", INTERFACES: "interfaces"}
 #: Top-level package / module of thermokit → layer (DESIGN.md "Layers"). ``_errors`` and
-#: ``_check`` are the foundation every layer uses; ``boards`` (board specs) is core: the
-#: simulator draws boards and calibration detects them.
+#: ``_check`` are the foundation every layer uses; ``boards`` (board specs) and ``vehicle``
+#: (the vehicle's body) are core: the simulator draws boards and calibration detects them,
+#: the simulator drives the vehicle and the apps mask it.
 LAYERS = {
     "_errors": CORE,
     "_check": CORE,
@@ -29,13 +35,19 @@ LAYERS = {
     "thermal": CORE,
     "io": CORE,
     "boards": CORE,
+    "vehicle": CORE,
     "sim": CORE,
+    "sources": CAPABILITIES,
+    "rules": CAPABILITIES,
     "calib": CAPABILITIES,
     "pano": CAPABILITIES,
     "detect": CAPABILITIES,
     "track": CAPABILITIES,
     "localize": CAPABILITIES,
     "stabilize": CAPABILITIES,
+    "fusion": CAPABILITIES,
+    "transport": CAPABILITIES,
+    "store": CAPABILITIES,
     "mapping": CAPABILITIES,
     "sar": CAPABILITIES,
     "node": CAPABILITIES,
@@ -44,8 +56,9 @@ LAYERS = {
     "viz": INTERFACES,
 }
 
-#: Known violations, each with who must fix it: (importing module, imported package).
-#: Empty today — add an entry only with a comment naming the owner and the issue.
+#: Known violations of the layer rule, each with who must fix it: (importing top-level
+#: package, imported package). Empty today — add an entry only with a comment naming the
+#: owner and the issue. The two apps rules below have no exceptions.
 ALLOWED: set[tuple[str, str]] = set()
 
 
@@ -72,8 +85,8 @@ def _imported(path: Path) -> list[tuple[int, str]]:
                 name = ".".join([*base, node.module] if node.module else base)
             else:
                 name = node.module or ""
-            if name == "thermokit":  # `from thermokit import X`: X may be a subpackage
-                out += [(node.lineno, f"thermokit.{a.name}") for a in node.names]
+            if name in ("thermokit", "thermokit.apps"):  # `from thermokit(.apps) import X`:
+                out += [(node.lineno, f"{name}.{a.name}") for a in node.names]  # a subpackage
             else:
                 out.append((node.lineno, name))
     return [(line, name) for line, name in out if name.startswith("thermokit.")]
@@ -100,6 +113,46 @@ def _violations() -> list[str]:
     return found
 
 
+def _app(path: Path) -> str | None:
+    """The app a module belongs to (``apps/<app>/…``); None outside the apps' folders."""
+    rel = path.relative_to(SRC).parts
+    return rel[1] if len(rel) > 2 and rel[0] == "apps" else None
+
+
+def _is_demo(path: Path) -> bool:
+    """An app's demo: under ``apps/<app>/demo/`` or a ``_demo*.py`` module of the app."""
+    rel = path.relative_to(SRC).parts
+    return (len(rel) > 3 and rel[2] == "demo") or rel[-1].startswith("_demo")
+
+
+#: The two apps rules (keys of :func:`_app_violations`).
+OTHER_APP, SIM_OUTSIDE_DEMO = "other app", "sim outside the demo"
+
+
+def _app_violations() -> list[tuple[str, str]]:
+    """(rule, where and what) of every app module importing another app, or importing
+    ``sim`` without being the app's demo."""
+    found = []
+    for path in _modules():
+        app = _app(path)
+        if app is None:
+            continue
+        where = path.relative_to(SRC.parent)
+        for line, name in _imported(path):
+            parts = name.split(".")
+            if parts[1] == "apps" and len(parts) > 2 and parts[2] != app:
+                found.append((OTHER_APP, f"{where}:{line} (app {app}) imports another app {name}"))
+            elif parts[1] == "sim" and not _is_demo(path):
+                found.append(
+                    (
+                        SIM_OUTSIDE_DEMO,
+                        f"{where}:{line} (app {app}, not its demo) imports {name}: get "
+                        "simulated frames through thermokit.sources",
+                    )
+                )
+    return found
+
+
 def test_every_package_has_a_layer() -> None:
     tops = {_top(p) for p in _modules()} - {"__init__"}
     assert tops - set(LAYERS) == set(), "add the new package to LAYERS (DESIGN.md 'Layers')"
@@ -107,6 +160,14 @@ def test_every_package_has_a_layer() -> None:
 
 def test_imports_only_go_downwards() -> None:
     assert _violations() == []
+
+
+def test_no_app_imports_another_app() -> None:
+    assert [what for rule, what in _app_violations() if rule == OTHER_APP] == []
+
+
+def test_apps_import_sim_only_from_the_demo() -> None:
+    assert [what for rule, what in _app_violations() if rule == SIM_OUTSIDE_DEMO] == []
 
 
 def test_the_top_level_package_imports_only_the_errors() -> None:
@@ -133,3 +194,51 @@ def test_the_check_catches_an_upward_import(
     monkeypatch.setattr(sys.modules[__name__], "SRC", fake)
     (found,) = _violations()
     assert expected in found and "_bad.py" in found
+
+
+@pytest.mark.parametrize(
+    ("module", "source", "expected"),
+    [
+        ("apps/node/_bad.py", "from thermokit.apps.panotherm import Zone\n", OTHER_APP),
+        ("apps/node/_bad.py", "from thermokit.apps import panotherm\n", OTHER_APP),
+        ("apps/node/sub/_bad.py", "from ...panotherm import _zones\n", OTHER_APP),
+        ("apps/node/_bad.py", "def f():\n    import thermokit.apps.sar\n", OTHER_APP),
+        ("apps/panotherm/_bad.py", "from thermokit.sim import build_scenario\n", SIM_OUTSIDE_DEMO),
+        ("apps/panotherm/_bad.py", "from thermokit import sim\n", SIM_OUTSIDE_DEMO),
+        ("apps/panotherm/_bad.py", "from ...sim import SCENARIOS\n", SIM_OUTSIDE_DEMO),
+        ("apps/panotherm/stages/_bad.py", "import thermokit.sim._render\n", SIM_OUTSIDE_DEMO),
+    ],
+)
+def test_the_check_catches_an_app_importing_another_app_or_sim(
+    tmp_path, monkeypatch, module, source, expected
+) -> None:
+    fake = tmp_path / "thermokit"
+    (fake / module).parent.mkdir(parents=True)
+    (fake / module).write_text(source)
+    monkeypatch.setattr(sys.modules[__name__], "SRC", fake)
+    ((rule, what),) = _app_violations()
+    assert rule == expected and "_bad.py" in what
+
+
+@pytest.mark.parametrize(
+    ("module", "source"),
+    [
+        ("apps/panotherm/_ok.py", "from thermokit.apps.panotherm._zones import Zone\n"),
+        ("apps/panotherm/_ok.py", "from . import _zones\nfrom thermokit.apps import panotherm\n"),
+        ("apps/panotherm/_ok.py", "from thermokit.sources import simulator_sources\n"),
+        ("apps/panotherm/_demo.py", "from thermokit.sim import simulate\n"),
+        ("apps/panotherm/_demo_calib.py", "from thermokit.sim import run\n"),
+        ("apps/panotherm/demo/__init__.py", "from thermokit.sim import simulate\n"),
+        ("apps/panotherm/demo/_evaluate.py", "from ....sim import build_scenario\n"),
+        ("apps/__init__.py", "from thermokit.apps import panotherm\n"),
+        ("sources/_ok.py", "from thermokit.sim import build_scenario\n"),
+    ],
+)
+def test_the_apps_rules_pass_own_app_demo_and_sources(
+    tmp_path, monkeypatch, module, source
+) -> None:
+    fake = tmp_path / "thermokit"
+    (fake / module).parent.mkdir(parents=True)
+    (fake / module).write_text(source)
+    monkeypatch.setattr(sys.modules[__name__], "SRC", fake)
+    assert _app_violations() == []
