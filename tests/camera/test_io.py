@@ -12,6 +12,7 @@ from thermokit.camera import (
     Rig,
     load,
     load_matrix,
+    load_rig,
     load_transform,
     save,
     save_ros_camera_info,
@@ -140,6 +141,25 @@ def test_rig_file_round_trip_and_opencv_reads_it(rng, tmp_path):
     assert node.at(2).getNode("camera_id").string() == "cam2"
     assert np.array_equal(node.at(2).getNode("rig_from_cam").mat(), rig.rig_from_cam["cam2"])
     assert np.array_equal(node.at(2).getNode("camera_matrix").mat(), rig["cam2"].K)
+
+
+def test_load_rig_reads_a_rig_and_refuses_a_camera_file(rng, tmp_path):
+    rig = panotherm_rig(rng)
+    assert load_rig(save(rig, tmp_path / "rig.yaml")) == rig
+    cam_path = save(rig["cam0"], tmp_path / "cam0.yaml", camera_id="cam0")
+    refused = r"cam0\.yaml describes one camera, not a rig: set --rig to the rig file \(kind: rig\)"
+    with pytest.raises(ThermokitIOError, match=refused):
+        load_rig(cam_path, what="--rig")
+    with pytest.raises(ThermokitIOError, match=r"not a rig: set the rig path to the rig file"):
+        load_rig(cam_path)
+
+
+def test_load_rig_missing_and_transform_files(tmp_path):
+    with pytest.raises(ThermokitIOError, match=r"calibration file .*nope\.yaml does not exist"):
+        load_rig(tmp_path / "nope.yaml", what="'rig:'")
+    p = save_transform(tmp_path / "reg.yaml", "vehicle_from_rig", panotherm_vehicle_from_rig())
+    with pytest.raises(ThermokitIOError, match=r"reg\.yaml is a transform file"):
+        load_rig(p)
 
 
 def test_cylindrical_and_transform_files(tmp_path):

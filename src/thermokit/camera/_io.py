@@ -208,6 +208,32 @@ def load(path: str | Path) -> PinholeCamera | CylindricalCamera | Rig:
     return _camera_from_doc(doc, f"calibration file {p}")
 
 
+def load_rig(path: str | Path, *, what: str = "the rig path") -> Rig:
+    """Read a rig file (:func:`load`), refusing a single-camera file with what to do.
+
+    Parameters
+    ----------
+    path : str or Path
+        The rig calibration file (``kind: rig``).
+    what : str
+        How the user gave ``path`` (``"'rig:'"`` in a configuration, ``"--rig"`` on the
+        command line), named in the error: "set {what} to the rig file …".
+
+    Raises
+    ------
+    ThermokitIOError
+        The file describes one camera, not a rig; or, from :func:`load`, it is missing,
+        unreadable or malformed.
+    """
+    rig = load(path)
+    if not isinstance(rig, Rig):
+        raise ThermokitIOError(
+            f"{path} describes one camera, not a rig: set {what} to the rig file (kind: rig) "
+            "written by the rig calibration (or groundtruth/rig.yaml of a simulated recording)"
+        )
+    return rig
+
+
 def load_transform(path: str | Path, name: str | None = None) -> np.ndarray:
     """Read a transform file (e.g. registration's ``vehicle_from_rig``): (4, 4) float64."""
     p = Path(path)

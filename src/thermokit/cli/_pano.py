@@ -10,23 +10,12 @@ import typer
 from rich.console import Console
 from rich.progress import Progress
 
-from thermokit._errors import InvalidInputError, ThermokitIOError
-from thermokit.camera import Rig, load
+from thermokit._errors import InvalidInputError
+from thermokit.camera import load_rig
 from thermokit.io import Recording
 from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M, RadiometricEqualizer, Stitcher
 from thermokit.thermal import PALETTES, agc, apply_palette
 from thermokit.viz import VideoWriter, render_panorama
-
-
-def load_rig(path: Path) -> Rig:
-    """Read a rig file; a single-camera file is refused with what to do."""
-    rig = load(path)
-    if not isinstance(rig, Rig):
-        raise ThermokitIOError(
-            f"{path} describes one camera, not a rig: pass the rig file (kind: rig) written "
-            "by the rig calibration (or groundtruth/rig.yaml of a simulated recording)"
-        )
-    return rig
 
 
 def _frame_period_s(recording: Recording) -> float:
@@ -74,7 +63,7 @@ def register(app: typer.Typer) -> None:
             )
         console = Console()
         rec = Recording.open(recording)
-        rig = load_rig(rig_path)
+        rig = load_rig(rig_path, what="--rig")
         missing = [c for c in rig.names if c not in rec.camera_ids]
         if missing:
             raise InvalidInputError(

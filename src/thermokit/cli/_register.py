@@ -19,7 +19,7 @@ from thermokit.calib import (
     register_ground_points,
     register_marker,
 )
-from thermokit.cli._pano import load_rig
+from thermokit.camera import load_rig
 from thermokit.geometry import invert_transform, rotation_angle_rad
 from thermokit.io import Recording
 
@@ -121,7 +121,7 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Register the rig on the vehicle and write ``vehicle_from_rig``."""
         console = Console()
-        rig = load_rig(rig_path)
+        rig = load_rig(rig_path, what="--rig")
         rec = Recording.open(recording)
         if ground_points is not None:
             reg = _ground_points(rig, ground_points)
