@@ -42,15 +42,10 @@ import cv2
 import numpy as np
 
 from benchmarks._common import write_result
-from thermokit.apps.panotherm import (
-    GroundTruthBoxes,
-    OfflineSynchronizer,
-    PanoThermPipeline,
-    RunEvaluation,
-    recording_sources,
-)
+from thermokit.apps.panotherm import GroundTruthBoxes, PanoThermPipeline, RunEvaluation
 from thermokit.io import Recording
 from thermokit.sim import simulate
+from thermokit.sources import OfflineSynchronizer, recording_sources
 from thermokit.track import ByteTrack
 
 SEEDS = (1, 2, 3)

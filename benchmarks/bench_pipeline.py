@@ -30,10 +30,11 @@ import numpy as np
 
 from benchmarks._common import median_time_s, write_result
 from benchmarks.bench_pano import OpenCvStitching
-from thermokit.apps.panotherm import OfflineSynchronizer, PanoThermPipeline, recording_sources
+from thermokit.apps.panotherm import PanoThermPipeline
 from thermokit.detect import HotSpotDetector
 from thermokit.io import Recording
 from thermokit.sim import simulate
+from thermokit.sources import OfflineSynchronizer, recording_sources
 from thermokit.thermal import FrameSet, agc
 from thermokit.track import ByteTrack
 from thermokit.viz import PanoramaView, RadarView, VideoWriter

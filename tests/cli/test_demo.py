@@ -12,8 +12,9 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from thermokit.apps.panotherm import DemoResult, DemoSettings, PipelineStats, SyncStats
+from thermokit.apps.panotherm import DemoResult, DemoSettings, PipelineStats
 from thermokit.cli import _demo as demo_cli
+from thermokit.sources import SyncStats
 from thermokit.viz import PanoThermPictures
 
 WIDE = {"COLUMNS": "200"}

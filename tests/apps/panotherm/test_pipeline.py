@@ -17,7 +17,6 @@ from thermokit import InvalidInputError, ThermokitError
 from thermokit.apps.panotherm import (
     STAGES,
     TRACK_FIELDS,
-    OfflineSynchronizer,
     OutputsConfig,
     PanoThermPipeline,
     Reacquirer,
@@ -26,7 +25,6 @@ from thermokit.apps.panotherm import (
     VehicleShape,
     config_from_dict,
     default_detector,
-    recording_sources,
     track_records,
     vehicle_mask,
 )
@@ -36,6 +34,7 @@ from thermokit.detect import Detections, read_mot
 from thermokit.geometry import transform_from
 from thermokit.io import Recording
 from thermokit.sim import simulate
+from thermokit.sources import OfflineSynchronizer, recording_sources
 from thermokit.thermal import FrameSet
 from thermokit.track import ByteTrack
 from thermokit.viz import PanoramaView, PanoThermPictures, RadarView

@@ -1,14 +1,7 @@
 """PanoTherm: four roof cameras → 360° panorama → tracked people → radar and blind-spot alerts.
 
-- Frame sources (:class:`FrameSource`, one camera each): :class:`RecordingSource` /
-  :func:`recording_sources` (a recording folder), :class:`SimulatorSource` /
-  :func:`simulator_sources` (the simulated rig, rendered live), :class:`IterableSource` (any
-  iterable of frames) — as fast as possible or paced by a shared :class:`ReplayClock` —;
-  :class:`UvcSource` (V4L2, 16-bit Y16) and :class:`FlirpySource` (FLIR Lepton / Boson
-  through the optional ``flirpy``).
-- Synchronisation: :class:`LiveSynchronizer` (capture thread per camera, latest-frame slots,
-  poller) and :class:`OfflineSynchronizer` (nearest-timestamp matching), both reporting
-  :class:`SyncStats`.
+- Frames come from the capability :mod:`thermokit.sources` (frame sources, replay and the
+  live / offline synchronisers); the app configures and wires them.
 - Zones: :class:`Zone`, :func:`default_zones`, the :class:`ZoneMonitor` stage and its
   :class:`ZoneEvent`.
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
@@ -53,23 +46,8 @@ from thermokit.apps.panotherm._outputs import (
 )
 from thermokit.apps.panotherm._pipeline import STAGES, PanoThermPipeline, PipelineResult
 from thermokit.apps.panotherm._reacquire import Reacquirer
-from thermokit.apps.panotherm._replay import (
-    IterableSource,
-    RecordingSource,
-    ReplayClock,
-    SimulatorSource,
-    recording_sources,
-    simulator_sources,
-)
 from thermokit.apps.panotherm._runner import PanoThermRun, RunSummary, run_config
-from thermokit.apps.panotherm._sources import (
-    FlirpySource,
-    FrameSource,
-    UvcSource,
-    counts_from_capture,
-)
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
 from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
 from thermokit.apps.panotherm._zones import (
     Zone,
@@ -87,13 +65,8 @@ __all__ = [
     "ConfigError",
     "DemoResult",
     "DemoSettings",
-    "FlirpySource",
     "FlirpySourceConfig",
-    "FrameSource",
     "GroundTruthBoxes",
-    "IterableSource",
-    "LiveSynchronizer",
-    "OfflineSynchronizer",
     "OutputsConfig",
     "PanoThermConfig",
     "PanoThermPipeline",
@@ -103,35 +76,27 @@ __all__ = [
     "PipelineResult",
     "PipelineStats",
     "Reacquirer",
-    "RecordingSource",
     "RecordingSourceConfig",
-    "ReplayClock",
     "ResultSink",
     "RunEvaluation",
     "RunOutputs",
     "RunSummary",
-    "SimulatorSource",
     "SimulatorSourceConfig",
     "StageConfig",
     "SyncConfig",
-    "SyncStats",
     "TrackLog",
-    "UvcSource",
     "UvcSourceConfig",
     "VehicleShape",
     "Zone",
     "ZoneEvent",
     "ZoneMonitor",
     "config_from_dict",
-    "counts_from_capture",
     "default_detector",
     "default_tracker",
     "default_zones",
     "load_config",
-    "recording_sources",
     "run_config",
     "run_demo",
-    "simulator_sources",
     "track_records",
     "vehicle_mask",
     "zones_from_polygons",

@@ -22,7 +22,8 @@ from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOErro
 from thermokit.apps.panotherm._zones import Zone, default_zones
 from thermokit.detect import BlobConfig, HotSpotDetector, OnnxDetector
 from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M
-from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M, SCENARIOS
+from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M
+from thermokit.sources import SIMULATOR_SCENARIOS
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 from thermokit.track import ByteTrack, GroundTracker
 
@@ -89,8 +90,9 @@ class FlirpySourceConfig:
 
 @dataclass(frozen=True)
 class SimulatorSourceConfig:
-    """The simulated rig rendered live: ``scenario`` (a ``thermokit.sim.SCENARIOS`` name),
-    ``seed``, ``duration_s`` (None = the scenario's default), ``realtime`` pacing at ``speed``×."""
+    """The simulated rig rendered live: ``scenario`` (a name of
+    ``thermokit.sources.SIMULATOR_SCENARIOS``), ``seed``, ``duration_s`` (None = the scenario's
+    default), ``realtime`` pacing at ``speed``×."""
 
     scenario: str = "blindspot"
     seed: int = 0
@@ -386,12 +388,12 @@ def _sources(ctx: _Ctx, raw: object) -> SourceConfig:
     d = ctx.mapping(body, where, allow_none=True)
     ctx.keys(d, ("scenario", "seed", "duration_s", "realtime", "speed"), where)
     scenario = d.get("scenario", "blindspot")
-    if scenario not in SCENARIOS:
-        close = difflib.get_close_matches(str(scenario), SCENARIOS, n=1, cutoff=0.5)
+    if scenario not in SIMULATOR_SCENARIOS:
+        close = difflib.get_close_matches(str(scenario), SIMULATOR_SCENARIOS, n=1, cutoff=0.5)
         hint = f"did you mean '{close[0]}'? " if close else ""
         raise ctx.fail(
             f"{where}.scenario",
-            f"unknown scenario {scenario!r}; {hint}valid: {', '.join(SCENARIOS)}",
+            f"unknown scenario {scenario!r}; {hint}valid: {', '.join(SIMULATOR_SCENARIOS)}",
         )
     duration = d.get("duration_s")
     return SimulatorSourceConfig(

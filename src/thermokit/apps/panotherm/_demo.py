@@ -33,16 +33,15 @@ from thermokit.apps.panotherm._config import OutputsConfig
 from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline
-from thermokit.apps.panotherm._replay import recording_sources
 from thermokit.apps.panotherm._report import write_report
 from thermokit.apps.panotherm._runner import OFFLINE_TOLERANCE_PERIODS
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import OfflineSynchronizer, SyncStats
 from thermokit.apps.panotherm._vehicle import VehicleShape
-from thermokit.camera import Rig, load
+from thermokit.camera import Rig, load_rig
 from thermokit.geometry import invert_transform, rotation_angle_rad
 from thermokit.io import Recording
 from thermokit.sim import simulate
+from thermokit.sources import OfflineSynchronizer, SyncStats, recording_sources
 
 #: Progress callback: ``progress(stage, done, total)``; stages ``simulate drive``,
 #: ``simulate calibration``, ``detect boards``, ``calibrate``, ``register``, ``pipeline``.
@@ -375,9 +374,7 @@ def run_demo(
         raise ThermokitError(f"the calibration worker failed: {text}\n{message[2]}")
     calibration = message[1]
     rig_path = Path(calibration["rig_path"])
-    rig = load(rig_path)
-    if not isinstance(rig, Rig):
-        raise ThermokitError(f"{rig_path} is not a rig file")
+    rig = load_rig(rig_path)
     t0 = time.perf_counter()
     if progress is not None:
         progress("register", 0, 1)

@@ -47,7 +47,7 @@ from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
 from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
 from thermokit.apps.panotherm._zones import Zone, ZoneEvent, ZoneMonitor, default_zones
-from thermokit.camera import Rig, load, load_transform
+from thermokit.camera import Rig, load_rig, load_transform
 from thermokit.detect import Detections, HotSpotDetector
 from thermokit.geometry import check_transform
 from thermokit.localize import Localizer
@@ -240,13 +240,7 @@ class PanoThermPipeline:
         if rig is None and stitcher is not None:
             rig = stitcher.rig
         if rig is None and config is not None and config.rig is not None:
-            loaded = load(config.rig)
-            if not isinstance(loaded, Rig):
-                raise ThermokitError(
-                    f"{config.rig} describes one camera, not a rig: give the rig file written "
-                    "by the rig calibration"
-                )
-            rig = loaded
+            rig = load_rig(config.rig, what="'rig:'")
         if rig is None:
             raise ThermokitError(
                 "no rig: set 'rig:' in the configuration (a rig calibration file) or pass rig="

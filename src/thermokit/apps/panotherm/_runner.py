@@ -23,20 +23,23 @@ from thermokit.apps.panotherm._config import (
 )
 from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
-from thermokit.apps.panotherm._replay import recording_sources, simulator_sources
-from thermokit.apps.panotherm._sources import FlirpySource, FrameSource, UvcSource
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import (
+from thermokit.apps.panotherm._vehicle import VehicleShape
+from thermokit.apps.panotherm._zones import ZoneEvent
+from thermokit.camera import Rig, load_rig, load_transform
+from thermokit.io import Recording
+from thermokit.sources import (
     DEFAULT_TOLERANCE_PERIODS,
+    FlirpySource,
+    FrameSource,
     LiveSynchronizer,
     OfflineSynchronizer,
     SyncStats,
+    UvcSource,
+    recording_sources,
+    simulator_scenario,
+    simulator_sources,
 )
-from thermokit.apps.panotherm._vehicle import VehicleShape
-from thermokit.apps.panotherm._zones import ZoneEvent
-from thermokit.camera import Rig, load, load_transform
-from thermokit.io import Recording
-from thermokit.sim import build_scenario
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 
 #: Offline matching window, in frame periods (the synchroniser's default; kept for callers).
@@ -76,16 +79,6 @@ class RunSummary:
     wall_s: float = 0.0
     output_s: dict[str, float] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
-
-
-def _load_rig(path: Path) -> Rig:
-    rig = load(path)
-    if not isinstance(rig, Rig):
-        raise ThermokitError(
-            f"{path} describes one camera, not a rig: set 'rig:' to the rig file written by the "
-            "rig calibration (or groundtruth/rig.yaml of a simulated recording)"
-        )
-    return rig
 
 
 def _radiometry_note(what: str, radiometry: LeptonRadiometry | LinearRadiometry | None) -> str:
@@ -164,7 +157,7 @@ class PanoThermRun:
         self.config = config
         self.notes: list[str] = []
         src = config.sources
-        rig = _load_rig(config.rig) if config.rig is not None else None
+        rig = load_rig(config.rig, what="'rig:'") if config.rig is not None else None
         vehicle_from_rig = (
             load_transform(config.registration, "vehicle_from_rig")
             if config.registration is not None
@@ -208,7 +201,7 @@ class PanoThermRun:
             live = src.realtime
             where = f"recording {src.folder}"
         elif isinstance(src, SimulatorSourceConfig):
-            scenario = build_scenario(src.scenario, seed=src.seed, duration_s=src.duration_s)
+            scenario = simulator_scenario(src.scenario, seed=src.seed, duration_s=src.duration_s)
             if rig is None:
                 rig = scenario.rig
                 self.notes.append(

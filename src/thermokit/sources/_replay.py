@@ -1,6 +1,6 @@
 """Replayed and generated streams: iterables, recording folders and the live simulator.
 
-All of them deliver frames of one camera each (:class:`~thermokit.apps.panotherm.FrameSource`)
+All of them deliver frames of one camera each (:class:`~thermokit.sources.FrameSource`)
 either as fast as possible or paced in real time by a shared :class:`ReplayClock`.
 """
 
@@ -14,10 +14,10 @@ from pathlib import Path
 
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError, ThermokitIOError
-from thermokit.apps.panotherm._sources import Clock, FrameSource, check_camera_id
 from thermokit.io import Recording
-from thermokit.sim import Scenario, SimFrame, build_scenario
+from thermokit.sim import SCENARIOS, Scenario, SimFrame, build_scenario
 from thermokit.sim import frames as simulated_frames
+from thermokit.sources._sources import Clock, FrameSource, check_camera_id
 from thermokit.thermal import ThermalFrame
 
 
@@ -221,6 +221,35 @@ class SimulatorSource(FrameSource):
         self._stream = None
 
 
+#: The scenario names :func:`simulator_scenario` and :func:`simulator_sources` accept
+#: (``thermokit.sim.SCENARIOS``).
+SIMULATOR_SCENARIOS: tuple[str, ...] = SCENARIOS
+
+
+def simulator_scenario(
+    name: str = "blindspot", *, seed: int = 0, duration_s: float | None = None
+) -> Scenario:
+    """The named simulated scenario that :func:`simulator_sources` renders.
+
+    Build it first when the rig, the true ``vehicle_from_rig`` or the duration are needed
+    before the frames (then pass it to :func:`simulator_sources`).
+
+    Parameters
+    ----------
+    name : one of :data:`SIMULATOR_SCENARIOS`
+    seed : int
+        Everything random derives from it (same seed → identical frames).
+    duration_s : float, optional
+        Length of the scenario, seconds (default: the simulator's).
+
+    Raises
+    ------
+    InvalidInputError
+        Unknown scenario name or impossible values.
+    """
+    return build_scenario(name, seed=seed, duration_s=duration_s)
+
+
 def simulator_sources(
     scenario: str | Scenario = "blindspot",
     *,
@@ -234,8 +263,8 @@ def simulator_sources(
     Parameters
     ----------
     scenario : str or Scenario
-        A name of ``thermokit.sim.SCENARIOS`` (built with ``seed`` and ``duration_s``) or a
-        ready :class:`thermokit.sim.Scenario`.
+        A name of :data:`SIMULATOR_SCENARIOS` (built with ``seed`` and ``duration_s`` by
+        :func:`simulator_scenario`) or a ready :class:`thermokit.sim.Scenario`.
     realtime, speed : pace the frames at their capture times (when rendering keeps up).
 
     Returns
@@ -244,7 +273,7 @@ def simulator_sources(
         Keyed by camera id in the rig's order.
     """
     if isinstance(scenario, str):
-        scenario = build_scenario(scenario, seed=seed, duration_s=duration_s)
+        scenario = simulator_scenario(scenario, seed=seed, duration_s=duration_s)
     stream = _SimStream(scenario)
     replay = ReplayClock(speed) if realtime else None
     return {cam: SimulatorSource(stream, cam, replay) for cam in scenario.rig.names}

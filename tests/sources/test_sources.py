@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from thermokit import InvalidInputError, ThermokitError, ThermokitIOError
-from thermokit.apps.panotherm import (
+from thermokit.io import Recording
+from thermokit.sim import build_scenario
+from thermokit.sources import (
     FlirpySource,
     FrameSource,
     IterableSource,
@@ -24,9 +26,7 @@ from thermokit.apps.panotherm import (
     recording_sources,
     simulator_sources,
 )
-from thermokit.apps.panotherm import _sources as sources_module
-from thermokit.io import Recording
-from thermokit.sim import build_scenario
+from thermokit.sources import _sources as sources_module
 from thermokit.thermal import ThermalFrame
 
 W, H = 8, 6

@@ -12,7 +12,7 @@ from rich.table import Table
 from thermokit.thermal import FrameSet, ThermalFrame
 
 # the synchronisers' logger: stale warnings come from the module users configure
-log = logging.getLogger("thermokit.apps.panotherm._sync")
+log = logging.getLogger("thermokit.sources._sync")
 
 
 @dataclass(frozen=True)

@@ -13,7 +13,9 @@ import pytest
 from rich.console import Console
 
 from thermokit import InvalidInputError, ThermokitError
-from thermokit.apps.panotherm import (
+from thermokit.io import Recording
+from thermokit.sources import (
+    DEFAULT_TOLERANCE_PERIODS,
     FrameSource,
     IterableSource,
     LiveSynchronizer,
@@ -21,11 +23,9 @@ from thermokit.apps.panotherm import (
     SyncStats,
     recording_sources,
 )
-from thermokit.apps.panotherm._sync import DEFAULT_TOLERANCE_PERIODS
-from thermokit.io import Recording
 from thermokit.thermal import ThermalFrame
 
-SYNC_LOGGER = "thermokit.apps.panotherm._sync"
+SYNC_LOGGER = "thermokit.sources._sync"
 
 
 def frame(cam: str, index: int, t: float, nuc: bool = False) -> ThermalFrame:

@@ -23,8 +23,8 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError, ThermokitError
-from thermokit.apps.panotherm._sources import FrameSource
-from thermokit.apps.panotherm._sync_stats import SetStats, SyncStats
+from thermokit.sources._sources import FrameSource
+from thermokit.sources._sync_stats import SetStats, SyncStats
 from thermokit.thermal import FrameSet, ThermalFrame
 
 log = logging.getLogger(__name__)
