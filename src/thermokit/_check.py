@@ -66,6 +66,13 @@ def check_positive(value: float, name: str) -> float:
     return v
 
 
+def check_camera_id(value: object, name: str = "camera_id") -> str:
+    """A camera's name in its rig: a non-empty ``str`` (returned as given)."""
+    if not isinstance(value, str) or not value:
+        raise InvalidInputError(f"{name} must be a non-empty string, got {value!r}")
+    return value
+
+
 def check_image(
     value: object, name: str = "image", *, channels: Sequence[int] = (1,)
 ) -> np.ndarray:

@@ -66,8 +66,10 @@ def test_iterable_source_refuses_other_cameras() -> None:
     src = IterableSource("cam0", [frame("cam1", 0, 0.0)])
     with pytest.raises(InvalidInputError, match="got a frame of 'cam1'"):
         src.read()
-    with pytest.raises(InvalidInputError, match="camera_id"):
+    with pytest.raises(InvalidInputError, match="camera_id must be a non-empty string, got ''"):
         IterableSource("", [])
+    with pytest.raises(InvalidInputError, match="camera_id must be a non-empty string, got 3"):
+        RecordingSource("anywhere", 3)  # type: ignore[arg-type]
 
 
 def test_replay_clock_paces_at_recorded_times() -> None:

@@ -12,12 +12,12 @@ from collections import deque
 from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 
-from thermokit._check import check_positive
+from thermokit._check import check_camera_id, check_positive
 from thermokit._errors import InvalidInputError, ThermokitIOError
 from thermokit.io import Recording
 from thermokit.sim import SCENARIOS, Scenario, SimFrame, build_scenario
 from thermokit.sim import frames as simulated_frames
-from thermokit.sources._sources import Clock, FrameSource, check_camera_id
+from thermokit.sources._sources import Clock, FrameSource
 from thermokit.thermal import ThermalFrame
 
 

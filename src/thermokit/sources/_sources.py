@@ -19,7 +19,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
-from thermokit._check import check_positive
+from thermokit._check import check_camera_id, check_positive
 from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
 from thermokit.thermal import Radiometry, ThermalFrame
 
@@ -67,12 +67,6 @@ class FrameSource(ABC):
         tb: TracebackType | None,
     ) -> None:
         self.close()
-
-
-def check_camera_id(camera_id: object) -> str:
-    if not isinstance(camera_id, str) or not camera_id:
-        raise InvalidInputError(f"camera_id must be a non-empty string, got {camera_id!r}")
-    return camera_id
 
 
 def counts_from_capture(

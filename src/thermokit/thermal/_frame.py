@@ -7,6 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from thermokit._check import check_camera_id
 from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.thermal._radiometry import Radiometry
 
@@ -69,8 +70,7 @@ class ThermalFrame:
                 "radiometry must be a LinearRadiometry, PlanckRadiometry, LeptonRadiometry (or "
                 f"provide celsius_from_counts / counts_from_celsius), got {self.radiometry!r}"
             )
-        if not isinstance(self.camera_id, str) or not self.camera_id:
-            raise InvalidInputError(f"camera_id must be a non-empty string, got {self.camera_id!r}")
+        check_camera_id(self.camera_id)
         if isinstance(self.frame_index, bool | np.bool_) or not isinstance(
             self.frame_index, int | np.integer
         ):
