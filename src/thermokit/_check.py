@@ -6,7 +6,8 @@ Each helper returns the validated array (converted where that is lossless) and r
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
+from typing import SupportsInt
 
 import numpy as np
 
@@ -64,6 +65,14 @@ def check_positive(value: float, name: str) -> float:
     if not np.isfinite(v) or v <= 0:
         raise InvalidInputError(f"{name} must be a finite number > 0, got {value!r}")
     return v
+
+
+def check_resolution(value: Iterable[SupportsInt], name: str = "resolution_wh") -> tuple[int, int]:
+    """A (width, height) in pixels, both > 0, returned as a tuple of ``int``."""
+    w, h = (int(v) for v in value)
+    if w <= 0 or h <= 0:
+        raise InvalidInputError(f"{name} must be positive, got {value}")
+    return w, h
 
 
 def check_camera_id(value: object, name: str = "camera_id") -> str:

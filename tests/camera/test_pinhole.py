@@ -128,7 +128,7 @@ def test_bad_input():
         PinholeCamera(np.array([[100.0, 1, 50], [0, 100, 40], [0, 0, 1]]), (100, 80))
     with pytest.raises(InvalidInputError, match="fx"):
         PinholeCamera(np.array([[-100.0, 0, 50], [0, 100, 40], [0, 0, 1]]), (100, 80))
-    with pytest.raises(InvalidInputError, match="resolution_wh"):
+    with pytest.raises(InvalidInputError, match=r"resolution_wh must be positive, got \(0, 10\)"):
         PinholeCamera(np.eye(3), (0, 10))
     with pytest.raises(InvalidInputError, match=r"shape \(3, 3\)"):
         PinholeCamera(np.eye(4), (10, 10))

@@ -131,6 +131,8 @@ def test_uvc_missing_device_fails_before_opening(tmp_path: Path) -> None:
             UvcSource("cam0", 97)
     with pytest.raises(InvalidInputError, match="index"):
         UvcSource("cam0", -1)
+    with pytest.raises(InvalidInputError, match=r"resolution_wh must be positive, got \(320, 0\)"):
+        UvcSource("cam0", str(tmp_path / "video9"), resolution_wh=(320, 0))  # before the device
 
 
 class FakeCapture:

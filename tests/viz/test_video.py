@@ -78,5 +78,7 @@ def test_cannot_open(tmp_path: Path) -> None:
         VideoWriter(tmp_path, 10.0)
     with pytest.raises(InvalidInputError, match="fps"):
         VideoWriter(tmp_path / "v.mp4", 0.0)
+    with pytest.raises(InvalidInputError, match=r"size_wh must be positive, got \(0, 32\)"):
+        VideoWriter(tmp_path / "v.mp4", 10.0, size_wh=(0, 32))
     with pytest.raises(InvalidInputError, match="fourcc"):
         VideoWriter(tmp_path / "v.mp4", 10.0, fourcc="mp4")

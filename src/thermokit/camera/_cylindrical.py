@@ -14,7 +14,7 @@ from typing import Literal, overload
 
 import numpy as np
 
-from thermokit._check import check_points, check_positive
+from thermokit._check import check_points, check_positive, check_resolution
 from thermokit._errors import InvalidInputError
 from thermokit.camera._grid import pixel_grid
 
@@ -45,9 +45,7 @@ class CylindricalCamera:
         cy: float | None = None,
         azimuth_origin_rad: float = float(np.pi),
     ) -> None:
-        w, h = (int(v) for v in resolution_wh)
-        if w <= 0 or h <= 0:
-            raise InvalidInputError(f"resolution_wh must be positive, got {resolution_wh}")
+        w, h = check_resolution(resolution_wh)
         object.__setattr__(self, "resolution_wh", (w, h))
         f = w / (2 * np.pi) if focal_px is None else check_positive(focal_px, "focal_px")
         object.__setattr__(self, "focal_px", float(f))

@@ -7,7 +7,7 @@ from typing import Literal, overload
 
 import numpy as np
 
-from thermokit._check import check_array, check_points, check_positive
+from thermokit._check import check_array, check_points, check_positive, check_resolution
 from thermokit._errors import InvalidInputError
 from thermokit.camera._fisheye import FisheyeDistortion
 from thermokit.camera._grid import pixel_grid
@@ -65,9 +65,7 @@ class PinholeCamera:
             )
         check_positive(k[0, 0], "fx")
         check_positive(k[1, 1], "fy")
-        w, h = (int(v) for v in self.resolution_wh)
-        if w <= 0 or h <= 0:
-            raise InvalidInputError(f"resolution_wh must be positive, got {self.resolution_wh}")
+        w, h = check_resolution(self.resolution_wh)
         k.flags.writeable = False
         object.__setattr__(self, "K", k)
         object.__setattr__(self, "resolution_wh", (w, h))

@@ -19,7 +19,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
-from thermokit._check import check_camera_id, check_positive
+from thermokit._check import check_camera_id, check_positive, check_resolution
 from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
 from thermokit.thermal import Radiometry, ThermalFrame
 
@@ -161,9 +161,7 @@ class UvcSource(FrameSource):
         backend: int = cv2.CAP_V4L2,
     ) -> None:
         self.camera_id = check_camera_id(camera_id)
-        w, h = (int(v) for v in resolution_wh)
-        if w <= 0 or h <= 0:
-            raise InvalidInputError(f"resolution_wh must be positive, got {resolution_wh}")
+        w, h = check_resolution(resolution_wh)
         _check_device_exists(device)
         self.device, self.resolution_wh = device, (w, h)
         self.radiometry, self._clock = radiometry, clock

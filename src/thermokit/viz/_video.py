@@ -9,7 +9,7 @@ from types import TracebackType
 import cv2
 import numpy as np
 
-from thermokit._check import check_positive
+from thermokit._check import check_positive, check_resolution
 from thermokit._errors import InvalidInputError, ThermokitIOError
 
 
@@ -67,10 +67,7 @@ class VideoWriter:
         self.frames_written = 0
         self._closed = False
         if size_wh is not None:
-            w, h = (int(v) for v in size_wh)
-            if w <= 0 or h <= 0:
-                raise InvalidInputError(f"size_wh must be positive, got {size_wh}")
-            self._open((w, h))
+            self._open(check_resolution(size_wh, "size_wh"))
 
     @property
     def size_wh(self) -> tuple[int, int] | None:
