@@ -13,7 +13,9 @@ import numpy as np
 import pytest
 
 from thermokit import InvalidInputError, ThermokitError, ThermokitIOError
-from thermokit.apps.panotherm import (
+from thermokit.io import Recording
+from thermokit.sim import build_scenario
+from thermokit.sources import (
     FlirpySource,
     FrameSource,
     IterableSource,
@@ -24,9 +26,7 @@ from thermokit.apps.panotherm import (
     recording_sources,
     simulator_sources,
 )
-from thermokit.apps.panotherm import _sources as sources_module
-from thermokit.io import Recording
-from thermokit.sim import build_scenario
+from thermokit.sources import _sources as sources_module
 from thermokit.thermal import ThermalFrame
 
 W, H = 8, 6
@@ -66,8 +66,10 @@ def test_iterable_source_refuses_other_cameras() -> None:
     src = IterableSource("cam0", [frame("cam1", 0, 0.0)])
     with pytest.raises(InvalidInputError, match="got a frame of 'cam1'"):
         src.read()
-    with pytest.raises(InvalidInputError, match="camera_id"):
+    with pytest.raises(InvalidInputError, match="camera_id must be a non-empty string, got ''"):
         IterableSource("", [])
+    with pytest.raises(InvalidInputError, match="camera_id must be a non-empty string, got 3"):
+        RecordingSource("anywhere", 3)  # type: ignore[arg-type]
 
 
 def test_replay_clock_paces_at_recorded_times() -> None:
@@ -129,6 +131,8 @@ def test_uvc_missing_device_fails_before_opening(tmp_path: Path) -> None:
             UvcSource("cam0", 97)
     with pytest.raises(InvalidInputError, match="index"):
         UvcSource("cam0", -1)
+    with pytest.raises(InvalidInputError, match=r"resolution_wh must be positive, got \(320, 0\)"):
+        UvcSource("cam0", str(tmp_path / "video9"), resolution_wh=(320, 0))  # before the device
 
 
 class FakeCapture:
