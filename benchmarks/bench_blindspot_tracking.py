@@ -23,7 +23,7 @@ on a calibrated rig). Variants in the same run:
 - ``wrap, no reacquirer``: ByteTrack with ``wrap_width`` alone;
 - ``baseline``: ByteTrack without ``wrap_width`` and without the Reacquirer.
 
-Ground truth: :class:`~thermokit.apps.panotherm.GroundTruthBoxes` (the true people projected
+Ground truth: :class:`~thermokit.apps.panotherm.demo.GroundTruthBoxes` (the true people projected
 into the panorama through the true cameras, visible extent; cyclists and people beyond 15 m
 are ignore regions); metrics :func:`thermokit.track.evaluate_mot` (IoU 0.5). Writes
 ``benchmarks/results/bench_blindspot_tracking.json``.
@@ -42,13 +42,8 @@ import cv2
 import numpy as np
 
 from benchmarks._common import write_result
-from thermokit.apps.panotherm import (
-    GroundTruthBoxes,
-    OfflineSynchronizer,
-    PanoThermPipeline,
-    RunEvaluation,
-    recording_sources,
-)
+from thermokit.apps.panotherm import OfflineSynchronizer, PanoThermPipeline, recording_sources
+from thermokit.apps.panotherm.demo import GroundTruthBoxes, RunEvaluation
 from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.track import ByteTrack

@@ -70,7 +70,7 @@ RIG_TRANSLATION_M = 0.002  # cam0_from_cam_i translation vs truth
 RIG_LOOP_CLOSURE_DEG = 0.05  # ring loop closure after the joint optimisation
 RIG_RMS_NOISE_REL = 0.15  # joint RMS vs the noise RMS sqrt(2)·σ, relative
 
-# --- PanoTherm pipeline and demo (tests/apps/panotherm/test_pipeline.py, test_demo.py) ---
+# --- PanoTherm pipeline and demo (tests/apps/panotherm/test_pipeline.py, demo/) ---
 PIPELINE_LOCALIZATION_REL = 0.04  # median |xy − truth| / distance, detector boxes, true rig
 VEHICLE_MASK_ROW_PX = 1.0  # vehicle mask boundary vs the bonnet edge computed by hand
 

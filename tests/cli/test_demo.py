@@ -1,6 +1,6 @@
 """``thermokit demo``: options, the printed summary, errors.
 
-The demo itself runs end to end in ``tests/apps/panotherm/test_demo.py`` (small) and in the
+The demo itself runs end to end in ``tests/apps/panotherm/demo/test_demo.py`` (small) and in the
 slow case here (the ``make demo`` settings through the command line).
 """
 
@@ -12,7 +12,8 @@ import pytest
 import typer
 from typer.testing import CliRunner
 
-from thermokit.apps.panotherm import DemoResult, DemoSettings, PipelineStats, SyncStats
+from thermokit.apps.panotherm import PipelineStats, SyncStats
+from thermokit.apps.panotherm.demo import DemoResult, DemoSettings
 from thermokit.cli import _demo as demo_cli
 from thermokit.viz import PanoThermPictures
 

@@ -18,7 +18,7 @@ from rich.progress import (
 )
 from rich.table import Table
 
-from thermokit.apps.panotherm import DemoResult, DemoSettings, run_demo
+from thermokit.apps.panotherm.demo import DemoResult, DemoSettings, run_demo
 from thermokit.viz import PanoThermPictures
 
 

@@ -188,7 +188,7 @@ class PanoThermPictures:
     Matches :class:`thermokit.apps.panotherm.PicturesFactory`: pass the class itself as
     ``pictures=`` to :class:`~thermokit.apps.panotherm.RunOutputs`,
     :class:`~thermokit.apps.panotherm.PanoThermRun` or
-    :func:`~thermokit.apps.panotherm.run_demo`.
+    :func:`~thermokit.apps.panotherm.demo.run_demo`.
 
     Parameters
     ----------

@@ -19,9 +19,10 @@
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
   ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
-- Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``), :func:`run_demo`
-  (``thermokit demo``); scoring against simulated ground truth: :class:`GroundTruthBoxes`,
-  :class:`RunEvaluation`.
+- Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``).
+
+The demo (``thermokit demo``) and the scoring against simulated ground truth live apart from
+the product pipeline, in :mod:`thermokit.apps.panotherm.demo`.
 """
 
 from thermokit.apps.panotherm._config import (
@@ -41,8 +42,6 @@ from thermokit.apps.panotherm._config import (
     load_config,
 )
 from thermokit.apps.panotherm._defaults import default_detector, default_tracker
-from thermokit.apps.panotherm._demo import DemoResult, DemoSettings, run_demo
-from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm._outputs import (
     TRACK_FIELDS,
     PicturesFactory,
@@ -85,12 +84,9 @@ __all__ = [
     "STAGES",
     "TRACK_FIELDS",
     "ConfigError",
-    "DemoResult",
-    "DemoSettings",
     "FlirpySource",
     "FlirpySourceConfig",
     "FrameSource",
-    "GroundTruthBoxes",
     "IterableSource",
     "LiveSynchronizer",
     "OfflineSynchronizer",
@@ -107,7 +103,6 @@ __all__ = [
     "RecordingSourceConfig",
     "ReplayClock",
     "ResultSink",
-    "RunEvaluation",
     "RunOutputs",
     "RunSummary",
     "SimulatorSource",
@@ -130,7 +125,6 @@ __all__ = [
     "load_config",
     "recording_sources",
     "run_config",
-    "run_demo",
     "simulator_sources",
     "track_records",
     "vehicle_mask",

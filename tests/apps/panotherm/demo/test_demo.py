@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from thermokit import InvalidInputError
-from thermokit.apps.panotherm import DemoSettings, load_config, run_config, run_demo
+from thermokit.apps.panotherm import load_config, run_config
+from thermokit.apps.panotherm.demo import DemoSettings, run_demo
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
 from thermokit.viz import PanoThermPictures

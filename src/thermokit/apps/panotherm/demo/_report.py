@@ -7,15 +7,13 @@ import html
 import io
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
 
-from thermokit.apps.panotherm._evaluate import RunEvaluation
-
-if TYPE_CHECKING:
-    from thermokit.apps.panotherm._demo import DemoResult, DemoSettings
+from thermokit.apps.panotherm.demo._evaluate import RunEvaluation
+from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings
 
 _CSS = """
 body{font-family:system-ui,-apple-system,Segoe UI,Roboto,sans-serif;margin:2em auto;

@@ -1,6 +1,6 @@
 """``thermokit demo``: PanoTherm end to end on the simulator, scored against ground truth.
 
-1. **simulate** a calibration session (worker process, see :mod:`._demo_calib`) and, at the
+1. **simulate** a calibration session (worker process, see :mod:`._calib`) and, at the
    same time, a blind-spot drive (``thermokit.sim`` ``blindspot``: parked, then driving);
 2. **calibrate** every camera's intrinsics and the rig from the session's board images
    (:mod:`thermokit.calib`), in the worker;
@@ -21,112 +21,29 @@ from __future__ import annotations
 import multiprocessing
 import queue as queue_module
 import time
-from collections.abc import Callable
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from thermokit._errors import CalibrationError, InvalidInputError, ThermokitError
+from thermokit._errors import CalibrationError, ThermokitError
 from thermokit.apps.panotherm._config import OutputsConfig
-from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline
 from thermokit.apps.panotherm._replay import recording_sources
-from thermokit.apps.panotherm._report import write_report
 from thermokit.apps.panotherm._runner import OFFLINE_TOLERANCE_PERIODS
-from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import OfflineSynchronizer, SyncStats
+from thermokit.apps.panotherm._sync import OfflineSynchronizer
 from thermokit.apps.panotherm._vehicle import VehicleShape
+from thermokit.apps.panotherm.demo._evaluate import GroundTruthBoxes, RunEvaluation
+from thermokit.apps.panotherm.demo._report import write_report
+from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings, Progress
 from thermokit.camera import Rig, load
 from thermokit.geometry import invert_transform, rotation_angle_rad
 from thermokit.io import Recording
 from thermokit.sim import simulate
 
-#: Progress callback: ``progress(stage, done, total)``; stages ``simulate drive``,
-#: ``simulate calibration``, ``detect boards``, ``calibrate``, ``register``, ``pipeline``.
-Progress = Callable[[str, int, int | None], None]
 _RATE_HZ = 27.0
 _REGISTRATION_SETS = 8
-
-
-@dataclass(frozen=True)
-class DemoSettings:
-    """What the demo simulates.
-
-    Parameters
-    ----------
-    seed : int
-        Seed of both simulations.
-    views : int
-        Calibration views per camera (≥ 6, the fewest the intrinsic calibration accepts).
-    overlap_views : int
-        Calibration views per neighbouring pair (both cameras see the board).
-    duration_s : float
-        Length of the blind-spot drive, seconds.
-    """
-
-    seed: int = 0
-    views: int = 15
-    overlap_views: int = 10
-    duration_s: float = 16.0
-
-    def __post_init__(self) -> None:
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise InvalidInputError(f"seed must be an int >= 0, got {self.seed!r}")
-        if not isinstance(self.views, int) or self.views < 6:
-            raise InvalidInputError(f"views must be an int >= 6, got {self.views!r}")
-        if not isinstance(self.overlap_views, int) or self.overlap_views < 1:
-            raise InvalidInputError(
-                f"overlap_views must be an int >= 1, got {self.overlap_views!r}"
-            )
-        if not 1.0 <= float(self.duration_s) <= 120.0:
-            raise InvalidInputError(f"duration_s must be within 1 … 120 s, got {self.duration_s}")
-
-
-@dataclass
-class DemoResult:
-    """Everything the demo measured (all numbers also in ``report.html``).
-
-    Attributes
-    ----------
-    out : Path
-    files : dict[str, Path]
-        Output name → file.
-    calibration : dict
-        Intrinsics per camera, rig pairs, RMS and loop closure (see :mod:`._demo_calib`).
-    registration : dict
-        ``rms_residual_deg``, ``views``, ``camera``, and the errors of every camera's
-        ``vehicle_from_cam`` against the truth: ``max_rotation_error_deg``,
-        ``max_translation_error_mm``.
-    tracking : dict
-        :meth:`RunEvaluation.summary` (HOTA, MOTA, IDF1 …, seam crossings, localisation).
-    pipeline : PipelineStats
-    sync : SyncStats
-    rates : dict[str, float]
-        ``pipeline_sets_per_s`` (stages only) and ``with_video_sets_per_s`` (stages +
-        rendering + encoding).
-    stage_seconds : dict[str, float]
-        Wall time of the demo's own steps.
-    events : list of dict
-        Zone events (time, kind, zone, track).
-    wall_s : float
-    notes : list of str
-    """
-
-    out: Path
-    files: dict[str, Path]
-    calibration: dict[str, Any]
-    registration: dict[str, Any]
-    tracking: dict[str, Any]
-    pipeline: PipelineStats
-    sync: SyncStats
-    rates: dict[str, float]
-    stage_seconds: dict[str, float]
-    events: list[dict[str, Any]] = field(default_factory=list)
-    wall_s: float = 0.0
-    notes: list[str] = field(default_factory=list)
 
 
 def _pump(messages: Any, progress: Progress | None, state: dict[str, Any]) -> None:
@@ -329,7 +246,7 @@ def run_demo(
     start = time.perf_counter()
     steps: dict[str, float] = {}
     # imported here: the calibration modules load in the worker only
-    from thermokit.apps.panotherm._demo_calib import calibration_worker
+    from thermokit.apps.panotherm.demo._calib import calibration_worker
 
     context = multiprocessing.get_context("spawn")
     messages = context.Queue()
