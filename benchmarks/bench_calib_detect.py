@@ -3,7 +3,7 @@ with one faster too), for every board kind, without losing a detection or accura
 
 Data: the ``thermokit.sim`` calibration recordings of ``bench_calib_rig`` (PanoTherm rig,
 4 cameras × 148 frames, of which 25–35 per camera show the whole board), one per board kind
-of ``bench_calib_intrinsics.BOARDS``, cached in a temporary folder or ``--cache DIR``.
+of ``benchmarks._calib_common.BOARDS``, cached in a temporary folder or ``--cache DIR``.
 
 Two variants in the same run, on the same frames:
 
@@ -34,9 +34,8 @@ from typing import Any
 
 import numpy as np
 
+from benchmarks._calib_common import BOARDS, merged_boards, simulated_recording
 from benchmarks._common import median_time_s, write_result
-from benchmarks.bench_calib_intrinsics import BOARDS, merged_boards
-from benchmarks.bench_calib_rig import simulated_recording
 from thermokit.boards import BoardSpec
 from thermokit.calib import _detect_circles, _detection, board_symmetries, detect_views, find_board
 from thermokit.io import Recording

@@ -3,7 +3,8 @@ principal point ≤ 1 px, RMS ≤ 0.15 px, dense-grid reprojection (estimated vs
 px over the whole image.
 
 Data: the ``thermokit.sim`` calibration recordings of ``bench_calib_rig`` (seeds 0, 1, 2; all
-4 cameras → 12 calibrations per board), for every board kind (:data:`BOARDS`: the
+4 cameras → 12 calibrations per board; ``benchmarks._calib_common``), for every board kind
+(``benchmarks._calib_common.BOARDS``: the
 simulator's default ``acircles:4x11:30mm``, ``circles:5x6:50mm`` light bulbs,
 ``chess:9x6:30mm`` heated checkerboard, ``mask:6x4:40mm`` hole mask, and ``chess:5x4:50mm``, a
 checkerboard of about the same size with fewer, larger squares: in the rig's 15° overlaps, where
@@ -42,7 +43,6 @@ solver (the test suite checks the prediction against repeated calibrations).
 from __future__ import annotations
 
 import argparse
-import json
 import tempfile
 import time
 from pathlib import Path
@@ -51,25 +51,17 @@ from typing import Any
 import cv2
 import numpy as np
 
-from benchmarks._common import RESULTS, write_result
-from benchmarks.bench_calib_rig import result_name, simulated_recording
+from benchmarks._calib_common import BOARDS, merged_boards, result_name, simulated_recording
+from benchmarks._common import write_result
 from thermokit.boards import BoardSpec
 from thermokit.calib import BoardDetection, uncertainty_grid
 from thermokit.calib._uncertainty import grid_uv
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import PinholeCamera, RadTanDistortion
 from thermokit.io import Recording
-from thermokit.sim import DEFAULT_BOARD, PLACEMENTS
+from thermokit.sim import PLACEMENTS
 
 TARGETS = {"focal_error_pct": 0.3, "principal_point_px": 1.0, "rms_px": 0.15, "dense_max_px": 0.2}
-#: One board per kind, sized for the PanoTherm camera at the scenario's 0.5 … 2 m.
-BOARDS = {
-    "acircles": DEFAULT_BOARD,
-    "circles": "circles:5x6:50mm",
-    "chess": "chess:9x6:30mm",
-    "chess_large": "chess:5x4:50mm",  # squares resolved in the rig's overlaps (docstring)
-    "mask": "mask:6x4:40mm",
-}
 GRID_STEP_PX = 8
 NOISE_PX = 0.1
 
@@ -232,17 +224,6 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         if vals:
             out[m] = {"mean": float(np.mean(vals)), "worst": float(np.max(vals))}
     return out
-
-
-def merged_boards(name: str, results: dict[str, Any]) -> dict[str, Any]:
-    """This run's boards merged into those already in ``results/<name>.json`` (a run with
-    ``--boards chess`` updates the chess entry and keeps the others)."""
-    path = RESULTS / f"{name}.json"
-    try:
-        old = json.loads(path.read_text()).get("boards", {})
-    except (OSError, ValueError):
-        old = {}
-    return {**(old if isinstance(old, dict) else {}), **results}
 
 
 def _line(row: dict[str, Any]) -> str:

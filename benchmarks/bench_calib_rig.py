@@ -3,7 +3,7 @@ cam0), loop closure after the joint step ≤ 0.05°, in ≤ 60 s on 2 cores (exc
 
 Data: ``thermokit.sim`` calibration recordings (PanoTherm lens and noise, 25 views per
 camera, 12 overlap views per pair), seeds 0, 1, 2, for every board kind (the boards of
-``bench_calib_intrinsics.BOARDS``), simulated once into a temporary folder (or
+``benchmarks._calib_common.BOARDS``), simulated once into a temporary folder (or
 ``--cache DIR``, reused when present).
 
 Ours, two ways: (a) ``calibrate_rig`` with the *true* intrinsics (isolates the extrinsics
@@ -34,37 +34,17 @@ from typing import Any
 import cv2
 import numpy as np
 
+from benchmarks._calib_common import BOARDS, VIEWS, merged_boards, result_name, simulated_recording
 from benchmarks._common import median_time_s, write_result
 from thermokit.boards import BoardSpec
 from thermokit.calib import calibrate_rig, detect_instants
 from thermokit.camera import Rig
 from thermokit.geometry import invert_transform, rotation_angle_rad, transform_from
 from thermokit.io import Recording
-from thermokit.sim import DEFAULT_BOARD, PLACEMENTS, RENDER_MODEL_VERSION, simulate
+from thermokit.sim import PLACEMENTS
 
-VIEWS = 25
 TARGETS = {"rotation_deg": 0.1, "translation_mm": 2.0, "loop_closure_after_deg": 0.05,
            "wall_time_s": 60.0}  # fmt: skip
-
-
-def result_name(name: str, placement: str) -> str:
-    """The results file of a benchmark run on ``placement`` views (the default keeps ``name``)."""
-    return name if placement == "edges" else f"{name}_{placement}"
-
-
-def simulated_recording(
-    cache: Path, seed: int, board: str = DEFAULT_BOARD, placement: str = "edges"
-) -> Recording:
-    """The calibration recording of ``seed`` (simulated into ``cache`` unless present; the
-    folder name carries the renderer's model version, so an older render is not reused)."""
-    name = f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}"
-    folder = cache / f"{name}_r{RENDER_MODEL_VERSION}_s{seed}"
-    if not (folder / "frames.csv").is_file() or not (folder / "groundtruth").is_dir():
-        t0 = time.perf_counter()
-        simulate("calibration", folder, seed=seed, board=board, views=VIEWS,
-                 placement=placement, overwrite=True)  # fmt: skip
-        print(f"  simulated seed {seed} in {time.perf_counter() - t0:.0f} s -> {folder}")
-    return Recording.open(folder)
 
 
 def pose_errors(estimated: dict[str, np.ndarray], truth: Rig) -> dict[str, dict[str, float]]:
@@ -223,7 +203,6 @@ def _summary(per_seed: dict[int, dict[str, Any]], key: str) -> dict[str, Any]:
 
 
 def main() -> None:
-    from benchmarks.bench_calib_intrinsics import BOARDS, merged_boards
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2])

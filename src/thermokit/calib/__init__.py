@@ -15,11 +15,11 @@ from thermokit.calib._detection import BoardDetection, Rejection, detect_board, 
 from thermokit.calib._intrinsics import (
     MODELS,
     IntrinsicsPrior,
-    IntrinsicsResult,
     calibrate_detections,
     calibrate_intrinsics,
     load_intrinsics,
 )
+from thermokit.calib._intrinsics_result import IntrinsicsResult
 from thermokit.calib._orient import board_symmetries, canonical_order
 from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
 from thermokit.calib._registration import (  # rig ↔ vehicle registration

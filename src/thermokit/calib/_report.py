@@ -18,7 +18,7 @@ from thermokit.calib._uncertainty import uncertainty_grid
 from thermokit.camera import PinholeCamera
 
 if TYPE_CHECKING:  # imported for annotations only: the report reads the result's attributes
-    from thermokit.calib._intrinsics import IntrinsicsResult
+    from thermokit.calib._intrinsics_result import IntrinsicsResult
 
 _COVERAGE_CELLS_WH = (16, 12)
 

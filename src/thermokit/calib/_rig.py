@@ -53,7 +53,8 @@ from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.calib._circle_bias import CIRCLE_KINDS, circle_centre_bias_px
 from thermokit.calib._detection import Rejection
-from thermokit.calib._intrinsics import IntrinsicsPrior, IntrinsicsResult
+from thermokit.calib._intrinsics import IntrinsicsPrior
+from thermokit.calib._intrinsics_result import IntrinsicsResult
 from thermokit.calib._orient import board_symmetries
 from thermokit.calib._uncertainty import intrinsics_information
 from thermokit.calib._views import detect_instants  # noqa: F401  (re-exported)

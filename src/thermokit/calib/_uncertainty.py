@@ -28,7 +28,7 @@ from thermokit.camera import PinholeCamera
 from thermokit.geometry import rvec_tvec_from_transform
 
 if TYPE_CHECKING:
-    from thermokit.calib._intrinsics import IntrinsicsResult
+    from thermokit.calib._intrinsics_result import IntrinsicsResult
 
 #: Worst projection uncertainty (1σ, px) above which a calibration carries a warning.
 MAX_PROJECTION_SIGMA_PX = 1.0

@@ -29,7 +29,7 @@ from thermokit.io import Recording, read_image
 from thermokit.thermal import ThermalFrame
 
 if TYPE_CHECKING:
-    from thermokit.calib._intrinsics import IntrinsicsResult
+    from thermokit.calib._intrinsics_result import IntrinsicsResult
 
 calibrate_app = typer.Typer(
     help="Calibrate camera intrinsics (board images) and rig extrinsics (a recording).",
