@@ -33,8 +33,8 @@ from matplotlib.patches import Circle, Polygon, Rectangle
 from benchmarks._common import write_result
 from thermokit.apps.panotherm import default_zones
 from thermokit.detect import Detections
-from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M
 from thermokit.thermal import colorize
+from thermokit.vehicle import DEFAULT_VEHICLE
 from thermokit.viz import VideoWriter, render_panorama, render_radar
 
 PANO_WH = (1440, 240)
@@ -63,7 +63,7 @@ class Scene:
         self.pano_rgb = colorize(temp)
         self.invalid = np.zeros((h, w), bool)
         self.invalid[:, 700:760] = True
-        self.zones = default_zones(CAR_LENGTH_M, CAR_WIDTH_M)
+        self.zones = default_zones(DEFAULT_VEHICLE.length_m, DEFAULT_VEHICLE.width_m)
         self.radius_m = rng.uniform(3.0, 18.0, N_TRACKS)
         self.phase = rng.uniform(0.0, 2 * np.pi, N_TRACKS)
         self.speed = rng.uniform(0.2, 0.8, N_TRACKS) * rng.choice([-1, 1], N_TRACKS)
@@ -118,7 +118,8 @@ class MatplotlibRadar:
         for r in (5, 10, 15, 20):
             ax.add_patch(Circle((0, 0), r, fill=False, color="#3a465a"))
             ax.text(r * 0.57, r * 0.82, f"{r} m", color="#96a2b6", fontsize=8)
-        ax.add_patch(Rectangle((-CAR_WIDTH_M / 2, -CAR_LENGTH_M / 2), CAR_WIDTH_M, CAR_LENGTH_M,
+        length, width = DEFAULT_VEHICLE.length_m, DEFAULT_VEHICLE.width_m
+        ax.add_patch(Rectangle((-width / 2, -length / 2), width, length,
                                facecolor="#3e4452", edgecolor="white"))  # fmt: skip
         # plot axes: horizontal = -y (left is left), vertical = x (forward is up)
         self.zone_patches = []

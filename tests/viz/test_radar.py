@@ -9,7 +9,7 @@ import pytest
 from tests.tolerances import RADAR_DOT_PX
 from thermokit import InvalidInputError
 from thermokit.apps.panotherm import Zone, default_zones
-from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M
+from thermokit.vehicle import DEFAULT_VEHICLE
 from thermokit.viz import radar_scale_px_per_m, render_radar, track_rgb
 
 SIZE, RANGE = 640, 20.0
@@ -44,7 +44,7 @@ def test_smoke_no_tracks_no_zones() -> None:
     again = render_radar(np.zeros((0, 2)), [])
     assert again.max() > 0
     # the car is drawn to scale: its front edge (bright outline) at x = L/2 on the axis
-    front = expected_uv(CAR_LENGTH_M / 2, 0.0)
+    front = expected_uv(DEFAULT_VEHICLE.length_m / 2, 0.0)
     column = again[:, round(front[0]), :].astype(int).sum(axis=1)
     edge_rows = np.flatnonzero(column > 500)
     assert abs(edge_rows.min() - front[1]) <= 1.5
@@ -55,7 +55,7 @@ def test_track_ahead_at_five_metres() -> None:
     uv = dot_centroid(img, track_rgb(1))
     assert np.allclose(uv, expected_uv(5.0, 0.0), atol=RADAR_DOT_PX)
     scale = (SIZE / 2 - MARGIN) / RANGE
-    assert uv[1] < SIZE / 2 - (CAR_LENGTH_M / 2) * scale  # ahead of the car's front
+    assert uv[1] < SIZE / 2 - (DEFAULT_VEHICLE.length_m / 2) * scale  # ahead of the car's front
     assert radar_scale_px_per_m(SIZE, RANGE, MARGIN) == pytest.approx(scale)
 
 
@@ -86,7 +86,7 @@ def test_occupied_zone_is_filled_red() -> None:
 
 
 def test_default_zones_render_with_tracks_and_labels() -> None:
-    zones = default_zones(CAR_LENGTH_M, CAR_WIDTH_M)
+    zones = default_zones(DEFAULT_VEHICLE.length_m, DEFAULT_VEHICLE.width_m)
     img = render_radar(
         np.array([[-1.0, 2.0], [6.0, -3.0]]),
         np.array([3, 8]),
@@ -95,8 +95,8 @@ def test_default_zones_render_with_tracks_and_labels() -> None:
         distances_m=np.array([2.2, 6.7]),
         title="PanoTherm",
     )
-    left = patch(img, expected_uv(-3.5, CAR_WIDTH_M / 2 + 2.5), 2).mean(axis=(0, 1))
-    right = patch(img, expected_uv(-3.5, -CAR_WIDTH_M / 2 - 2.5), 2).mean(axis=(0, 1))
+    left = patch(img, expected_uv(-3.5, DEFAULT_VEHICLE.width_m / 2 + 2.5), 2).mean(axis=(0, 1))
+    right = patch(img, expected_uv(-3.5, -DEFAULT_VEHICLE.width_m / 2 - 2.5), 2).mean(axis=(0, 1))
     assert left[0] > 2 * right[0]  # only the occupied one is filled
 
 

@@ -22,8 +22,7 @@ from thermokit.calib import (
 from thermokit.cli._pano import load_rig
 from thermokit.geometry import invert_transform, rotation_angle_rad
 from thermokit.io import Recording
-
-_DEFAULT_VEHICLE_LENGTH_M = 4.5
+from thermokit.vehicle import DEFAULT_HOOD_MARKER, DEFAULT_VEHICLE
 
 
 def _marker_from_options(
@@ -44,9 +43,9 @@ def _marker_from_options(
             "the recording does not describe its hood marker: pass --marker SIZE_M, "
             "--marker-height H_M and --marker-offset X_M"
         )
-    mid = marker_id if marker_id is not None else described.get("id", 7)
-    dic = dictionary or described.get("dictionary", "DICT_4X4_50")
-    length = vehicle_length_m or metadata.get("car_length_m") or _DEFAULT_VEHICLE_LENGTH_M
+    mid = marker_id if marker_id is not None else described.get("id", DEFAULT_HOOD_MARKER.marker_id)
+    dic = dictionary or described.get("dictionary", DEFAULT_HOOD_MARKER.dictionary)
+    length = vehicle_length_m or metadata.get("car_length_m") or DEFAULT_VEHICLE.length_m
     if offset_m is not None:
         return HoodMarker.from_front_offset(
             float(size), float(height), offset_m, float(length) / 2, dictionary=dic,

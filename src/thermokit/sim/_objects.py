@@ -27,6 +27,7 @@ from thermokit.sim._scene import (
     Sky,
     Sphere,
 )
+from thermokit.vehicle import BELT_HEIGHT_FRACTION, CABIN_INSET_M, DEFAULT_VEHICLE
 
 
 def _translation(x: float, y: float, z: float) -> np.ndarray:
@@ -186,9 +187,9 @@ def car(
     object_id: int,
     trajectory: Trajectory,
     *,
-    length_m: float = 4.5,
-    width_m: float = 1.8,
-    height_m: float = 1.45,
+    length_m: float = DEFAULT_VEHICLE.length_m,
+    width_m: float = DEFAULT_VEHICLE.width_m,
+    height_m: float = DEFAULT_VEHICLE.height_m,
     body_c: float = 12.0,
     hood_c: float = 38.0,
     engine_running: bool = True,
@@ -197,13 +198,14 @@ def car(
     cabin_front_m: float | None = None,
 ) -> SceneObject:
     """A car: lower body with a warm hood and engine front, cabin, four warm tyres and a hot
-    exhaust; x forward, origin on the ground at the footprint centre. ``cabin_front_m``
-    moves the windscreen (default 0.2 m behind the hood)."""
+    exhaust; x forward, origin on the ground at the footprint centre. The default size, the
+    belt line and the cabin inset are :mod:`thermokit.vehicle`'s (:data:`DEFAULT_VEHICLE`).
+    ``cabin_front_m`` moves the windscreen (default 0.2 m behind the hood)."""
     for name, v in (("length_m", length_m), ("width_m", width_m), ("height_m", height_m)):
         if not v > 0:
             raise InvalidInputError(f"car {name} must be > 0, got {v}")
     hl, hw = length_m / 2, width_m / 2
-    belt = 0.69 * height_m
+    belt = BELT_HEIGHT_FRACTION * height_m
     hood_x0 = hl - 0.3 * length_m
     zones = [((hood_x0, -hw, belt - 0.05), (hl, hw, belt + 0.01), hood_c)]
     if engine_running:
@@ -214,7 +216,7 @@ def car(
     parts = [
         Part(Box((-hl, -hw, 0.25), (hl, hw, belt)), body),
         Part(
-            Box((cabin_x0, -hw + 0.08, belt), (cabin_x1, hw - 0.08, height_m)),
+            Box((cabin_x0, -hw + CABIN_INSET_M, belt), (cabin_x1, hw - CABIN_INSET_M, height_m)),
             Material(body_c - 4.0, 0.8),
         ),
     ]

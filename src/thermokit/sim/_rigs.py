@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from thermokit.camera import PinholeCamera, RadTanDistortion, Rig
 from thermokit.geometry import transform_from
+from thermokit.vehicle import DEFAULT_VEHICLE
 
 #: PanoTherm lens: 320×240, 105° HFOV, strong barrel distortion (radtan5, OpenCV order).
 PANOTHERM_RESOLUTION_WH = (320, 240)
@@ -18,7 +19,9 @@ PANOTHERM_YAWS_DEG = (0.0, 90.0, 180.0, 270.0)
 PANOTHERM_PITCH_DOWN_DEG = 10.0
 PANOTHERM_ARM_M = 0.08  # camera centre distance from the rig axis
 PANOTHERM_RIG_HEIGHT_M = 1.85  # rig origin above the ground
-CAR_LENGTH_M, CAR_WIDTH_M = 4.5, 1.8
+#: The car's footprint: aliases of :data:`thermokit.vehicle.DEFAULT_VEHICLE` (kept for
+#: compatibility; the vehicle is described in :mod:`thermokit.vehicle`).
+CAR_LENGTH_M, CAR_WIDTH_M = DEFAULT_VEHICLE.length_m, DEFAULT_VEHICLE.width_m
 
 # camera axes (x right, y down, z forward) expressed in a forward-looking z-up body frame
 _BODY_FROM_OPENCV = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])

@@ -24,13 +24,18 @@ from thermokit.sim._scenarios import Scenario, check_duration
 from thermokit.sim._scene import GroundTexture, Material, Sky
 from thermokit.sim._sensor import SensorParams, ThermalSensor
 from thermokit.sim._targets import marker_target
+from thermokit.vehicle import DEFAULT_HOOD_MARKER, DEFAULT_VEHICLE
 
-#: Hood marker: black-border side, centre in the vehicle frame, height of the plate.
-HOOD_MARKER_SIZE_M = 0.4
-HOOD_MARKER_CENTRE_M = (1.75, 0.0)
-EGO_HEIGHT_M = 1.45
-_EGO_BELT_M = 0.69 * EGO_HEIGHT_M  # hood height of :func:`car`
-HOOD_MARKER_HEIGHT_M = _EGO_BELT_M + 0.003
+#: The ego car and its hood marker (black-border side, centre in the vehicle frame, height
+#: of the plate) are :mod:`thermokit.vehicle`'s; these names are kept as aliases.
+HOOD_MARKER_SIZE_M = DEFAULT_HOOD_MARKER.size_m
+HOOD_MARKER_CENTRE_M = DEFAULT_HOOD_MARKER.centre_xy_m
+EGO_HEIGHT_M = DEFAULT_VEHICLE.height_m
+HOOD_MARKER_HEIGHT_M = DEFAULT_HOOD_MARKER.height_m
+#: Where the rendered ego car's windscreen starts (x, metres). The vehicle description's
+#: cabin ends at 0.07 · length = 0.315 m (what PanoTherm masks); the simulated body has
+#: always been drawn 1.5 cm shorter, and stays so, so that renders do not change.
+_EGO_CABIN_FRONT_M = 0.3
 _DEFAULT_SENSOR = SensorParams(drop_probability=0.002)
 
 
@@ -74,16 +79,16 @@ def blindspot_scenario(
     tex = GroundTexture(16.0, 0.95, tuple(patches), 0.6, int(rng.integers(1 << 31)))
     scene.add(ground(Material(texture=tex)))
     ego_path = _path([(0.0, 0.0), (200.0, 0.0)], 1.5, dwell_s=(0.4 * duration_s, 0.0))
-    ego = scene.add(car(scene.next_id(), ego_path, height_m=EGO_HEIGHT_M, tracked=False,
-                        cabin_front_m=0.3))  # fmt: skip
+    ego = scene.add(car(scene.next_id(), ego_path, length_m=DEFAULT_VEHICLE.length_m,
+                        width_m=DEFAULT_VEHICLE.width_m, height_m=EGO_HEIGHT_M, tracked=False,
+                        cabin_front_m=_EGO_CABIN_FRONT_M))  # fmt: skip
     world_from_vehicle = ego.world_from_object
     cx, cy = HOOD_MARKER_CENTRE_M
     s = HOOD_MARKER_SIZE_M
-    vehicle_from_marker = np.array(
-        [[0.0, -1, 0, cx + s / 2], [-1, 0, 0, cy + s / 2], [0, 0, -1, HOOD_MARKER_HEIGHT_M],
-         [0, 0, 0, 1]]
-    )  # fmt: skip
-    marker = marker_target(scene.next_id(), s, ego, vehicle_from_marker)
+    vehicle_from_marker = DEFAULT_HOOD_MARKER.vehicle_from_marker()
+    marker = marker_target(
+        scene.next_id(), s, ego, vehicle_from_marker, marker_id=DEFAULT_HOOD_MARKER.marker_id
+    )
     scene.add(marker.obj)
     scene.add(building(scene.next_id(), (40.0, 0.0), (8.0, 30.0, 9.0), window_rows=2))
     scene.add(building(scene.next_id(), (-5.0, 22.0), (30.0, 6.0, 6.0), wall_c=6.0))
@@ -120,8 +125,8 @@ def blindspot_scenario(
         "car_height_m": EGO_HEIGHT_M,
         "ego_motion": "parked until 40 % of the duration, then 1.5 m/s forward",
         "hood_marker": {
-            "dictionary": "DICT_4X4_50",
-            "id": 7,
+            "dictionary": DEFAULT_HOOD_MARKER.dictionary,
+            "id": DEFAULT_HOOD_MARKER.marker_id,
             "size_m": s,
             "height_m": HOOD_MARKER_HEIGHT_M,
             "centre_vehicle_m": [cx, cy],

@@ -22,10 +22,10 @@ from typing import TYPE_CHECKING
 import cv2
 import numpy as np
 
-from thermokit.apps.panotherm import VehicleShape
 from thermokit.detect import Detections
 from thermokit.thermal import agc as agc_u8
 from thermokit.thermal import apply_palette, auto_range
+from thermokit.vehicle import VehicleShape
 from thermokit.viz._panorama import render_panorama
 from thermokit.viz._radar import render_radar
 from thermokit.viz._rerun import RerunLogger

@@ -21,7 +21,7 @@ import numpy as np
 
 from thermokit._check import check_array, check_points, check_positive
 from thermokit._errors import InvalidInputError
-from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M
+from thermokit.vehicle import DEFAULT_VEHICLE
 from thermokit.viz._style import ALERT_RGB, TEXT_RGB, put_text, text_size, track_rgb
 
 _BG_RGB = (14, 18, 26)
@@ -68,8 +68,8 @@ def render_radar(
     range_m: float = 20.0,
     ring_step_m: float = 5.0,
     margin_px: int | None = None,
-    car_length_m: float = CAR_LENGTH_M,
-    car_width_m: float = CAR_WIDTH_M,
+    car_length_m: float = DEFAULT_VEHICLE.length_m,
+    car_width_m: float = DEFAULT_VEHICLE.width_m,
     sector_origin_xy_m: tuple[float, float] = (0.0, 0.0),
     title: str | None = None,
 ) -> np.ndarray:

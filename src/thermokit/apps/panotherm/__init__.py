@@ -14,7 +14,8 @@
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
-  (:class:`VehicleShape`, :func:`vehicle_mask`), id bridging over blind spells
+  (:func:`vehicle_mask`; :class:`VehicleShape` is :class:`thermokit.vehicle.VehicleShape`,
+  re-exported), id bridging over blind spells
   (:class:`Reacquirer`), :class:`PipelineStats`.
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
@@ -69,7 +70,7 @@ from thermokit.apps.panotherm._sources import (
 )
 from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
-from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
+from thermokit.apps.panotherm._vehicle import vehicle_mask
 from thermokit.apps.panotherm._zones import (
     Zone,
     ZoneEvent,
@@ -77,6 +78,7 @@ from thermokit.apps.panotherm._zones import (
     default_zones,
     zones_from_polygons,
 )
+from thermokit.vehicle import VehicleShape
 
 __all__ = [
     "SCHEMA_VERSION",

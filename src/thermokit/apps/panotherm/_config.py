@@ -22,9 +22,10 @@ from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOErro
 from thermokit.apps.panotherm._zones import Zone, default_zones
 from thermokit.detect import BlobConfig, HotSpotDetector, OnnxDetector
 from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M
-from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M, SCENARIOS
+from thermokit.sim import SCENARIOS
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 from thermokit.track import ByteTrack, GroundTracker
+from thermokit.vehicle import DEFAULT_VEHICLE
 
 SCHEMA_VERSION = 1
 SOURCE_KINDS = ("recording", "uvc", "flirpy", "simulator")
@@ -540,7 +541,7 @@ def _stage(
 
 def _zones(ctx: _Ctx, raw: object) -> tuple[Zone, ...]:
     if raw == "default":
-        return tuple(default_zones(CAR_LENGTH_M, CAR_WIDTH_M))
+        return tuple(default_zones(DEFAULT_VEHICLE.length_m, DEFAULT_VEHICLE.width_m))
     if raw is None or raw == []:
         return ()
     if isinstance(raw, Mapping):
@@ -551,8 +552,8 @@ def _zones(ctx: _Ctx, raw: object) -> tuple[Zone, ...]:
         kwargs = ctx.mapping(d["default"], "zones.default", allow_none=True)
         valid = [p for p in inspect.signature(default_zones).parameters]
         ctx.keys(kwargs, valid, "zones.default")
-        kwargs.setdefault("car_length_m", CAR_LENGTH_M)
-        kwargs.setdefault("car_width_m", CAR_WIDTH_M)
+        kwargs.setdefault("car_length_m", DEFAULT_VEHICLE.length_m)
+        kwargs.setdefault("car_width_m", DEFAULT_VEHICLE.width_m)
         try:
             return tuple(default_zones(**kwargs))
         except InvalidInputError as exc:

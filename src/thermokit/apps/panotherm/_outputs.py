@@ -26,9 +26,9 @@ import numpy as np
 from thermokit._errors import ThermokitError, ThermokitIOError
 from thermokit.apps.panotherm._config import OutputsConfig
 from thermokit.apps.panotherm._pipeline import PipelineResult
-from thermokit.apps.panotherm._vehicle import VehicleShape
 from thermokit.apps.panotherm._zones import Zone
 from thermokit.detect import Detections, write_mot
+from thermokit.vehicle import VehicleShape
 
 #: Columns of the track table (CSV header, JSON keys). Positions are the vehicle frame
 #: (x forward, y left), metres; ``heading_rad`` = ``atan2(y, x)``, the bearing from the

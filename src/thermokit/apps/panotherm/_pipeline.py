@@ -45,7 +45,7 @@ from thermokit.apps.panotherm._defaults import (
 )
 from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
-from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
+from thermokit.apps.panotherm._vehicle import vehicle_mask
 from thermokit.apps.panotherm._zones import Zone, ZoneEvent, ZoneMonitor, default_zones
 from thermokit.camera import Rig, load, load_transform
 from thermokit.detect import Detections, HotSpotDetector
@@ -59,6 +59,7 @@ from thermokit.pano import (
 )
 from thermokit.thermal import FrameSet, agc
 from thermokit.track import ByteTrack
+from thermokit.vehicle import VehicleShape
 
 log = logging.getLogger(__name__)
 

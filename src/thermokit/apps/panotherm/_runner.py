@@ -32,12 +32,12 @@ from thermokit.apps.panotherm._sync import (
     OfflineSynchronizer,
     SyncStats,
 )
-from thermokit.apps.panotherm._vehicle import VehicleShape
 from thermokit.apps.panotherm._zones import ZoneEvent
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
 from thermokit.sim import build_scenario
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
+from thermokit.vehicle import VehicleShape
 
 #: Offline matching window, in frame periods (the synchroniser's default; kept for callers).
 OFFLINE_TOLERANCE_PERIODS = DEFAULT_TOLERANCE_PERIODS

@@ -33,7 +33,6 @@ from thermokit.apps.panotherm._pipeline import PanoThermPipeline
 from thermokit.apps.panotherm._replay import recording_sources
 from thermokit.apps.panotherm._runner import OFFLINE_TOLERANCE_PERIODS
 from thermokit.apps.panotherm._sync import OfflineSynchronizer
-from thermokit.apps.panotherm._vehicle import VehicleShape
 from thermokit.apps.panotherm.demo._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm.demo._report import write_report
 from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings, Progress
@@ -41,6 +40,7 @@ from thermokit.camera import Rig, load
 from thermokit.geometry import invert_transform, rotation_angle_rad
 from thermokit.io import Recording
 from thermokit.sim import simulate
+from thermokit.vehicle import DEFAULT_VEHICLE, VehicleShape
 
 _RATE_HZ = 27.0
 _REGISTRATION_SETS = 8
@@ -133,7 +133,9 @@ def _run_pipeline(
 ) -> tuple[dict[str, Any], list[dict[str, Any]]]:
     md = drive.metadata
     vehicle = VehicleShape(
-        md.get("car_length_m", 4.5), md.get("car_width_m", 1.8), md.get("car_height_m", 1.45)
+        md.get("car_length_m", DEFAULT_VEHICLE.length_m),
+        md.get("car_width_m", DEFAULT_VEHICLE.width_m),
+        md.get("car_height_m", DEFAULT_VEHICLE.height_m),
     )
     pipeline = PanoThermPipeline(rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle)
     outputs = RunOutputs(
