@@ -7,14 +7,15 @@
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
-  (:class:`VehicleShape`, :func:`vehicle_mask`), id bridging over blind spells
+  (:func:`vehicle_mask` of a :class:`thermokit.vehicle.VehicleShape`), id bridging over blind spells
   (:class:`Reacquirer`), :class:`PipelineStats`.
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
   ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
-- Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``), :func:`run_demo`
-  (``thermokit demo``); scoring against simulated ground truth: :class:`GroundTruthBoxes`,
-  :class:`RunEvaluation`.
+- Runs: :class:`PanoThermRun` / :func:`run_config` (``thermokit run``).
+
+The demo (``thermokit demo``) and the scoring against simulated ground truth live apart from
+the product pipeline, in :mod:`thermokit.apps.panotherm.demo`.
 """
 
 from thermokit.apps.panotherm._config import (
@@ -34,8 +35,6 @@ from thermokit.apps.panotherm._config import (
     load_config,
 )
 from thermokit.apps.panotherm._defaults import default_detector, default_tracker
-from thermokit.apps.panotherm._demo import DemoResult, DemoSettings, run_demo
-from thermokit.apps.panotherm._evaluate import GroundTruthBoxes, RunEvaluation
 from thermokit.apps.panotherm._outputs import (
     TRACK_FIELDS,
     PicturesFactory,
@@ -48,7 +47,7 @@ from thermokit.apps.panotherm._pipeline import STAGES, PanoThermPipeline, Pipeli
 from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._runner import PanoThermRun, RunSummary, run_config
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
+from thermokit.apps.panotherm._vehicle import vehicle_mask
 from thermokit.apps.panotherm._zones import (
     Zone,
     ZoneEvent,
@@ -63,10 +62,7 @@ __all__ = [
     "STAGES",
     "TRACK_FIELDS",
     "ConfigError",
-    "DemoResult",
-    "DemoSettings",
     "FlirpySourceConfig",
-    "GroundTruthBoxes",
     "OutputsConfig",
     "PanoThermConfig",
     "PanoThermPipeline",
@@ -78,7 +74,6 @@ __all__ = [
     "Reacquirer",
     "RecordingSourceConfig",
     "ResultSink",
-    "RunEvaluation",
     "RunOutputs",
     "RunSummary",
     "SimulatorSourceConfig",
@@ -86,7 +81,6 @@ __all__ = [
     "SyncConfig",
     "TrackLog",
     "UvcSourceConfig",
-    "VehicleShape",
     "Zone",
     "ZoneEvent",
     "ZoneMonitor",
@@ -96,7 +90,6 @@ __all__ = [
     "default_zones",
     "load_config",
     "run_config",
-    "run_demo",
     "track_records",
     "vehicle_mask",
     "zones_from_polygons",

@@ -24,7 +24,6 @@ from thermokit.apps.panotherm._config import (
 from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._vehicle import VehicleShape
 from thermokit.apps.panotherm._zones import ZoneEvent
 from thermokit.camera import Rig, load_rig, load_transform
 from thermokit.io import Recording
@@ -41,6 +40,7 @@ from thermokit.sources import (
     simulator_sources,
 )
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
+from thermokit.vehicle import VehicleShape
 
 #: Offline matching window, in frame periods (the synchroniser's default; kept for callers).
 OFFLINE_TOLERANCE_PERIODS = DEFAULT_TOLERANCE_PERIODS
