@@ -5,8 +5,8 @@ One description read by everything that needs the car: the simulator draws it
 out of the panorama (``thermokit.apps.panotherm.vehicle_mask``), the radar view draws its
 footprint and ``thermokit register`` falls back on it when a recording does not say.
 
-Vehicle frame (DESIGN.md): x forward, y left, z up, origin on the ground at the centre of the
-car's footprint; metres.
+Vehicle frame (docs/conventions.md): x forward, y left, z up, origin on the ground at the
+centre of the car's footprint; metres.
 
 - :class:`VehicleShape` — footprint, roof height, belt line (top of the bonnet, boot and
   window line) and cabin; :meth:`VehicleShape.boxes` gives the body as two boxes.

@@ -13,7 +13,7 @@ from typing import Any
 
 from thermokit._errors import InvalidInputError
 from thermokit.apps.panotherm._stats import PipelineStats
-from thermokit.apps.panotherm._sync import SyncStats
+from thermokit.sources import SyncStats
 
 #: Progress callback: ``progress(stage, done, total)``; stages ``simulate drive``,
 #: ``simulate calibration``, ``detect boards``, ``calibrate``, ``register``, ``pipeline``.
