@@ -35,6 +35,7 @@ LAYERS = {
     "detect": CAPABILITIES,
     "track": CAPABILITIES,
     "localize": CAPABILITIES,
+    "rules": CAPABILITIES,
     "stabilize": CAPABILITIES,
     "mapping": CAPABILITIES,
     "sar": CAPABILITIES,
