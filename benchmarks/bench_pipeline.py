@@ -34,7 +34,7 @@ from thermokit.apps.panotherm import OfflineSynchronizer, PanoThermPipeline, rec
 from thermokit.detect import HotSpotDetector
 from thermokit.io import Recording
 from thermokit.sim import simulate
-from thermokit.thermal import FrameSet, agc
+from thermokit.thermal import FrameInfo, FrameSet, agc
 from thermokit.track import ByteTrack
 from thermokit.viz import PanoramaView, RadarView, VideoWriter
 
@@ -65,7 +65,7 @@ class NaivePipeline:
         pano8 = self.module.compose(frames8)
         dets = self.localizer.update(self.detector(pano8, self.mask))
         tracked = self.tracker.update(dets)
-        self.zones.update(tracked, frame_set.timestamp_s)
+        self.zones.update(tracked, FrameInfo(frame_set.index, frame_set.timestamp_s))
         return len(tracked)
 
 

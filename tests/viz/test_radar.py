@@ -8,7 +8,8 @@ import pytest
 
 from tests.tolerances import RADAR_DOT_PX
 from thermokit import InvalidInputError
-from thermokit.apps.panotherm import Zone, default_zones
+from thermokit.apps.panotherm import default_zones
+from thermokit.rules import Zone
 from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M
 from thermokit.viz import radar_scale_px_per_m, render_radar, track_rgb
 

@@ -40,7 +40,7 @@ def _summary_table(summary: RunSummary) -> Table:
         table.add_row("outputs", ", ".join(f"{k} {v:.2f} ms" for k, v in out_ms.items()))
     table.add_row("tracks", f"{stats.track_ids} ids, {stats.tracked_rows} tracked boxes")
     enters = [e for e in summary.events if e.kind == "enter"]
-    zones = sorted({e.zone for e in enters})
+    zones = sorted({e.rule for e in enters})
     table.add_row(
         "zone alerts",
         f"{len(enters)} enter / {stats.leave_events} leave"
@@ -117,8 +117,8 @@ def register(app: typer.Typer) -> None:
                         )
                         colour = "red" if e.kind == "enter" else "green"
                         bar.console.print(
-                            f"[{colour}]{e.time_s:7.2f} s  track #{e.tracker_id} {e.kind}s "
-                            f"{e.zone}{where}[/]"
+                            f"[{colour}]{e.time_s:7.2f} s  track #{e.track_id} {e.kind}s "
+                            f"{e.rule}{where}[/]"
                         )
 
                 summary = prepared.run(max_sets=max_sets, progress=advance)

@@ -32,7 +32,8 @@ from thermokit.viz._rerun import RerunLogger
 from thermokit.viz._video import VideoWriter
 
 if TYPE_CHECKING:
-    from thermokit.apps.panotherm import OutputsConfig, PipelineResult, Zone
+    from thermokit.apps.panotherm import OutputsConfig, PipelineResult
+    from thermokit.rules import Zone
 
 
 def track_labels(detections: Detections) -> list[str]:

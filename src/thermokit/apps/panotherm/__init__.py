@@ -9,8 +9,8 @@
 - Synchronisation: :class:`LiveSynchronizer` (capture thread per camera, latest-frame slots,
   poller) and :class:`OfflineSynchronizer` (nearest-timestamp matching), both reporting
   :class:`SyncStats`.
-- Zones: :class:`Zone`, :func:`default_zones`, the :class:`ZoneMonitor` stage and its
-  :class:`ZoneEvent`.
+- Blind-spot alerts: :func:`default_zones` (the car's four zones, built from
+  :mod:`thermokit.rules`, whose ``ZoneMonitor`` stage turns tracks into ``Event`` s).
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
@@ -24,6 +24,7 @@
   :class:`RunEvaluation`.
 """
 
+from thermokit.apps.panotherm._alerts import default_zones
 from thermokit.apps.panotherm._config import (
     SCHEMA_VERSION,
     SOURCE_KINDS,
@@ -71,13 +72,6 @@ from thermokit.apps.panotherm._sources import (
 from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._sync import LiveSynchronizer, OfflineSynchronizer, SyncStats
 from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
-from thermokit.apps.panotherm._zones import (
-    Zone,
-    ZoneEvent,
-    ZoneMonitor,
-    default_zones,
-    zones_from_polygons,
-)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -119,9 +113,6 @@ __all__ = [
     "UvcSource",
     "UvcSourceConfig",
     "VehicleShape",
-    "Zone",
-    "ZoneEvent",
-    "ZoneMonitor",
     "config_from_dict",
     "counts_from_capture",
     "default_detector",
@@ -134,5 +125,4 @@ __all__ = [
     "simulator_sources",
     "track_records",
     "vehicle_mask",
-    "zones_from_polygons",
 ]

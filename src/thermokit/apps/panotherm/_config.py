@@ -19,9 +19,10 @@ import numpy as np
 import yaml
 
 from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
-from thermokit.apps.panotherm._zones import Zone, default_zones
+from thermokit.apps.panotherm._alerts import default_zones
 from thermokit.detect import BlobConfig, HotSpotDetector, OnnxDetector
 from thermokit.pano import DEFAULT_PROJECTION_RADIUS_M
+from thermokit.rules import Zone
 from thermokit.sim import CAR_LENGTH_M, CAR_WIDTH_M, SCENARIOS
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 from thermokit.track import ByteTrack, GroundTracker

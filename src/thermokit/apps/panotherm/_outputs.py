@@ -27,8 +27,8 @@ from thermokit._errors import ThermokitError, ThermokitIOError
 from thermokit.apps.panotherm._config import OutputsConfig
 from thermokit.apps.panotherm._pipeline import PipelineResult
 from thermokit.apps.panotherm._vehicle import VehicleShape
-from thermokit.apps.panotherm._zones import Zone
 from thermokit.detect import Detections, write_mot
+from thermokit.rules import Zone
 
 #: Columns of the track table (CSV header, JSON keys). Positions are the vehicle frame
 #: (x forward, y left), metres; ``heading_rad`` = ``atan2(y, x)``, the bearing from the
@@ -143,7 +143,7 @@ class TrackLog:
         if self._event_writer is not None and result.events:
             for e in result.events:
                 x, y = e.position_xy_m if e.position_xy_m is not None else (None, None)
-                row = (e.time_s, e.kind, e.zone, e.tracker_id, x, y)
+                row = (e.time_s, e.kind, e.rule, e.track_id, x, y)
                 self._event_writer.writerow([self._cell(v) for v in row])
             self._events.flush()  # type: ignore[union-attr]
         self.rows += len(records)

@@ -18,7 +18,7 @@ azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
    :class:`~thermokit.apps.panotherm.Reacquirer` gives it the old id; through a camera's
    blind spell the tracks there are shown on their Kalman prediction (localised with the
    detections, ``data["coasted"]`` True);
-5. **zones** — :class:`~thermokit.apps.panotherm.ZoneMonitor` enter / leave events.
+5. **zones** — :class:`thermokit.rules.ZoneMonitor` enter / leave events.
 
 Robustness: a camera without a frame (dropped, stale, unplugged) leaves its sector blind in
 the panorama and in :attr:`PipelineResult.blind_sectors_rad`; the first time it happens a
@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from thermokit._errors import CalibrationError, InvalidInputError, ThermokitError
+from thermokit.apps.panotherm._alerts import default_zones
 from thermokit.apps.panotherm._config import PanoThermConfig
 from thermokit.apps.panotherm._defaults import (
     default_detector,
@@ -46,7 +47,6 @@ from thermokit.apps.panotherm._defaults import (
 from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
 from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
-from thermokit.apps.panotherm._zones import Zone, ZoneEvent, ZoneMonitor, default_zones
 from thermokit.camera import Rig, load, load_transform
 from thermokit.detect import Detections, HotSpotDetector
 from thermokit.geometry import check_transform
@@ -57,7 +57,8 @@ from thermokit.pano import (
     Stitcher,
     panorama_camera_for_rig,
 )
-from thermokit.thermal import FrameSet, agc
+from thermokit.rules import Event, Zone, ZoneMonitor
+from thermokit.thermal import FrameInfo, FrameSet, agc
 from thermokit.track import ByteTrack
 
 log = logging.getLogger(__name__)
@@ -90,7 +91,7 @@ class PipelineResult:
         ``fallback_height``, ``valid`` …) plus the detector's statistics, and
         ``coasted`` (N,) bool: the track is in a blind sector (NUC, dropped camera) and
         shown on its predicted box (the detector's statistics are NaN there).
-    events : tuple of ZoneEvent
+    events : tuple of thermokit.rules.Event
         Zone enter / leave events confirmed by this frame set.
     occupied : tuple of str
         Zones holding a track after this frame set.
@@ -113,7 +114,7 @@ class PipelineResult:
     time_s: float
     panorama: Panorama
     detections: Detections
-    events: tuple[ZoneEvent, ...]
+    events: tuple[Event, ...]
     occupied: tuple[str, ...]
     detector_mask: np.ndarray
     missing_cameras: tuple[str, ...]
@@ -516,7 +517,8 @@ class PanoThermPipeline:
         self._frame += 1
         t5 = time.perf_counter()
         timings["track"] = t5 - t3
-        events = tuple(self.zone_monitor.update(self._zone_input(located), frame_set.timestamp_s))
+        zone_frame = FrameInfo(frame_set.index, frame_set.timestamp_s)
+        events = tuple(self.zone_monitor.update(self._zone_input(located), zone_frame))
         timings["zones"] = time.perf_counter() - t5
         blind = self._sector_list(~pano.valid_mask[row])
         nuc_sectors = self._sector_list(pano.valid_mask[row] & ~mask[row]) if nuc else ()

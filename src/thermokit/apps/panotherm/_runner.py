@@ -33,9 +33,9 @@ from thermokit.apps.panotherm._sync import (
     SyncStats,
 )
 from thermokit.apps.panotherm._vehicle import VehicleShape
-from thermokit.apps.panotherm._zones import ZoneEvent
 from thermokit.camera import Rig, load, load_transform
 from thermokit.io import Recording
+from thermokit.rules import Event
 from thermokit.sim import build_scenario
 from thermokit.thermal import LeptonRadiometry, LinearRadiometry
 
@@ -55,7 +55,7 @@ class RunSummary:
         Frame-set assembly statistics.
     written : dict[str, Path]
         Output name → file.
-    events : list of ZoneEvent
+    events : list of thermokit.rules.Event
         Every zone enter / leave event, in order.
     unreadable_frames : list of (file, reason)
         Frame files the recording could not read (skipped).
@@ -71,7 +71,7 @@ class RunSummary:
     pipeline: PipelineStats
     sync: SyncStats
     written: dict[str, Path]
-    events: list[ZoneEvent] = field(default_factory=list)
+    events: list[Event] = field(default_factory=list)
     unreadable_frames: list[tuple[str, str]] = field(default_factory=list)
     wall_s: float = 0.0
     output_s: dict[str, float] = field(default_factory=dict)
@@ -304,7 +304,7 @@ class PanoThermRun:
         """
         start = time.perf_counter()
         cfg = self.config.sync
-        events: list[ZoneEvent] = []
+        events: list[Event] = []
         if self.live:
             live_sync = LiveSynchronizer(
                 self.sources, camera_rate_hz=cfg.rate_hz, stale_periods=cfg.stale_periods

@@ -10,7 +10,7 @@ import numpy as np
 from rich import box
 from rich.table import Table
 
-from thermokit.apps.panotherm._zones import ZoneEvent
+from thermokit.rules import Event
 
 # the pipeline's logger: its warnings come from the module users configure
 log = logging.getLogger("thermokit.apps.panotherm._pipeline")
@@ -120,7 +120,7 @@ class StatsCounter:
         timings: dict[str, float],
         rows: int,
         ids: np.ndarray,
-        events: Sequence[ZoneEvent],
+        events: Sequence[Event],
         nuc: Sequence[str],
     ) -> None:
         self._sets += 1
@@ -131,7 +131,7 @@ class StatsCounter:
         for e in events:
             if e.kind == "enter":
                 self._enter += 1
-            else:
+            elif e.kind == "leave":
                 self._leave += 1
         for cam in nuc:
             self._nuc[cam] += 1
