@@ -183,3 +183,10 @@ def test_line_rejects_bad_name_and_frame() -> None:
         Line("", np.array([[0.0, 0.0], [1.0, 0.0]]))
     with pytest.raises(InvalidInputError, match="frame name"):
         Line("l", np.array([[0.0, 0.0], [1.0, 0.0]]), frame="")
+
+
+def test_line_crossings_rejects_bad_positions() -> None:
+    with pytest.raises(InvalidInputError, match=r"start_xy_m must have shape \(2\)"):
+        X_AXIS.crossings((1.0, 2.0, 3.0), (1.0, 1.0))
+    with pytest.raises(InvalidInputError, match="end_xy_m contains 1 non-finite"):
+        X_AXIS.crossings((1.0, -1.0), (1.0, np.nan))

@@ -133,7 +133,7 @@ class ZoneMonitor:
         self.zones: tuple[Zone, ...] = tuple(zones)
         self.lines: tuple[Line, ...] = tuple(lines)
         self._state: dict[tuple[int, str], _Membership] = {}
-        self._previous_xy: dict[int, tuple[float, float]] = {}
+        self._previous_xy: dict[int, np.ndarray] = {}  # (2,) per track seen last update
 
     @property
     def occupied(self) -> tuple[str, ...]:
@@ -208,16 +208,18 @@ class ZoneMonitor:
         events: list[Event] = []
         for zone in self.zones:
             events += self._zone_events(zone, ids, xy, time_s)
-        observed = {int(t): (float(p[0]), float(p[1])) for t, p in zip(ids, xy, strict=True)}
-        for line in self.lines:
-            for tid in sorted(observed):
-                start = self._previous_xy.get(tid)
-                if start is None:
-                    continue
-                for x, y, direction in line.crossings(start, observed[tid]):
-                    attrs = {"direction": direction}
-                    events.append(Event("cross", time_s, tid, line.name, (x, y), self.frame, attrs))
-        self._previous_xy = observed
+        if self.lines:
+            observed = {int(t): xy[i] for i, t in enumerate(ids)}
+            for line in self.lines:
+                for tid in sorted(observed):
+                    start = self._previous_xy.get(tid)
+                    if start is None:
+                        continue
+                    for x, y, direction in line._crossings(start, observed[tid]):
+                        attrs = {"direction": direction}
+                        cross = Event("cross", time_s, tid, line.name, (x, y), self.frame, attrs)
+                        events.append(cross)
+            self._previous_xy = observed
         return events
 
     def _zone_events(

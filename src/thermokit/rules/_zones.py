@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from thermokit._check import check_points
+from thermokit._check import check_array, check_points
 from thermokit._errors import InvalidInputError
 
 #: Polygons with an area below this (m²) are refused as degenerate (collinear / repeated points).
@@ -156,9 +156,7 @@ class Line:
         """Total length along the polyline, metres."""
         return float(np.linalg.norm(np.diff(self.points_xy_m, axis=0), axis=1).sum())
 
-    def crossings(
-        self, start_xy_m: tuple[float, float], end_xy_m: tuple[float, float]
-    ) -> list[tuple[float, float, str]]:
+    def crossings(self, start_xy_m: object, end_xy_m: object) -> list[tuple[float, float, str]]:
         """Where a movement from ``start_xy_m`` to ``end_xy_m`` crosses the line.
 
         A point exactly on the line counts as being on its *out* (right) side: a track that
@@ -167,8 +165,8 @@ class Line:
 
         Parameters
         ----------
-        start_xy_m, end_xy_m : (float, float), metres, in the line's frame
-            Finite positions at two consecutive updates (trusted: checked by the caller).
+        start_xy_m, end_xy_m : (2,) float64, metres, in the line's frame
+            Finite positions at two consecutive updates.
 
         Returns
         -------
@@ -176,8 +174,12 @@ class Line:
             The crossing points in the order the movement meets them, with ``"in"``
             (right → left) or ``"out"`` (left → right).
         """
-        p0 = np.asarray(start_xy_m, dtype=np.float64)
-        p1 = np.asarray(end_xy_m, dtype=np.float64)
+        p0 = check_array(start_xy_m, "start_xy_m", (2,))
+        p1 = check_array(end_xy_m, "end_xy_m", (2,))
+        return self._crossings(p0, p1)
+
+    def _crossings(self, p0: np.ndarray, p1: np.ndarray) -> list[tuple[float, float, str]]:
+        """:meth:`crossings` on trusted (2,) float64 finite positions."""
         found: list[tuple[float, float, float, str]] = []
         last = len(self.points_xy_m) - 2
         for i, (a, b) in enumerate(zip(self.points_xy_m[:-1], self.points_xy_m[1:], strict=True)):
