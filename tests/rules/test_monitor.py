@@ -304,8 +304,9 @@ def test_monitor_construction_errors() -> None:
         ZoneMonitor([], [SQUARE])  # type: ignore[list-item]
     with pytest.raises(InvalidInputError, match="dwell_s must be a number > 0"):
         ZoneMonitor([], dwell_s=0.0)
-    with pytest.raises(InvalidInputError, match="dwell_s"):
-        ZoneMonitor([], dwell_s=float("nan"))
+    for bad in (float("nan"), -1.0, "2 s", True):
+        with pytest.raises(InvalidInputError, match="dwell_s must be a number > 0 seconds"):
+            ZoneMonitor([], dwell_s=bad)  # type: ignore[arg-type]
     with pytest.raises(InvalidInputError, match="count_threshold must be an int >= 1"):
         ZoneMonitor([], count_threshold=0)
 

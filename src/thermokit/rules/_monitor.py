@@ -9,6 +9,7 @@ of consecutive updates.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
@@ -39,6 +40,16 @@ def _check_count(value: object, name: str) -> int:
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
         raise InvalidInputError(f"{name} must be an int >= 1, got {value!r}")
     return int(value)
+
+
+def _check_seconds(value: object, name: str) -> float:
+    try:
+        seconds = math.nan if isinstance(value, bool) else float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        seconds = math.nan
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise InvalidInputError(f"{name} must be a number > 0 seconds, got {value!r}")
+    return seconds
 
 
 class ZoneMonitor:
@@ -121,11 +132,7 @@ class ZoneMonitor:
             )
         self.enter_frames = _check_count(enter_frames, "enter_frames")
         self.leave_frames = _check_count(leave_frames, "leave_frames")
-        if dwell_s is not None:
-            if isinstance(dwell_s, bool) or not np.isfinite(dwell_s) or dwell_s <= 0:
-                raise InvalidInputError(f"dwell_s must be a number > 0 seconds, got {dwell_s!r}")
-            dwell_s = float(dwell_s)
-        self.dwell_s: float | None = dwell_s
+        self.dwell_s: float | None = None if dwell_s is None else _check_seconds(dwell_s, "dwell_s")
         self.count_threshold: int | None = (
             None if count_threshold is None else _check_count(count_threshold, "count_threshold")
         )
