@@ -27,6 +27,7 @@ MODULES = (
     "thermokit.detect._hotspot",  # HotSpotDetector
     "thermokit.track._bytetrack",  # ByteTrack across the panorama seam
     "thermokit.io._recording",  # Recording: write, read, frame sets
+    "thermokit.rules._monitor",  # ZoneMonitor: enter / leave events
 )
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -2,8 +2,8 @@
 
 - Frames come from the capability :mod:`thermokit.sources` (frame sources, replay and the
   live / offline synchronisers); the app configures and wires them.
-- Zones: :class:`Zone`, :func:`default_zones`, the :class:`ZoneMonitor` stage and its
-  :class:`ZoneEvent`.
+- Blind-spot alerts: :func:`default_zones` (the car's four zones, built from
+  :mod:`thermokit.rules`, whose ``ZoneMonitor`` stage turns tracks into ``Event`` s).
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
@@ -18,6 +18,7 @@ The demo (``thermokit demo``) and the scoring against simulated ground truth liv
 the product pipeline, in :mod:`thermokit.apps.panotherm.demo`.
 """
 
+from thermokit.apps.panotherm._alerts import default_zones
 from thermokit.apps.panotherm._config import (
     SCHEMA_VERSION,
     SOURCE_KINDS,
@@ -48,13 +49,6 @@ from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._runner import PanoThermRun, RunSummary, run_config
 from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._vehicle import vehicle_mask
-from thermokit.apps.panotherm._zones import (
-    Zone,
-    ZoneEvent,
-    ZoneMonitor,
-    default_zones,
-    zones_from_polygons,
-)
 
 __all__ = [
     "SCHEMA_VERSION",
@@ -81,9 +75,6 @@ __all__ = [
     "SyncConfig",
     "TrackLog",
     "UvcSourceConfig",
-    "Zone",
-    "ZoneEvent",
-    "ZoneMonitor",
     "config_from_dict",
     "default_detector",
     "default_tracker",
@@ -92,5 +83,4 @@ __all__ = [
     "run_config",
     "track_records",
     "vehicle_mask",
-    "zones_from_polygons",
 ]
