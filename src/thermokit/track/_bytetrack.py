@@ -23,6 +23,7 @@ from scipy.optimize import linear_sum_assignment
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
+from thermokit.thermal import FrameInfo
 from thermokit.track import _kalman as kf
 from thermokit.track._iou import iou_matrix
 
@@ -217,13 +218,16 @@ class ByteTrack:
 
     # -- the algorithm -------------------------------------------------------------------
 
-    def update(self, detections: Detections) -> Detections:
+    def update(self, detections: Detections, frame: FrameInfo | None = None) -> Detections:
         """Advance one frame.
 
         Parameters
         ----------
         detections : Detections
             This frame's detections (any N, including 0); ``confidence`` in [0, 1].
+        frame : FrameInfo, optional
+            Ignored (ByteTrack counts its own frames: every call is one frame); accepted so
+            that every stage has the same ``update(x, frame)`` signature.
 
         Returns
         -------
@@ -237,7 +241,7 @@ class ByteTrack:
                 f"update() takes thermokit.detect.Detections, got {type(detections).__name__}"
             )
         self.frame_id += 1
-        frame = self.frame_id
+        frame_id = self.frame_id
         wrap = self.wrap_width
         boxes = detections.xyxy.astype(np.float64)
         scores = detections.confidence.astype(np.float64)
@@ -307,7 +311,7 @@ class ByteTrack:
             self._mean[upd], self._cov[upd] = mean, cov
             state[upd] = _TRACKED
             activated[upd] = True
-            self._last_frame[upd] = frame
+            self._last_frame[upd] = frame_id
             self._score[upd] = scores[det_of_track[upd]]
         state[newly_lost] = _LOST
 
@@ -316,10 +320,10 @@ class ByteTrack:
         # Step 5: lost too long -> removed. The reference marks such a track removed but
         # purges it from its lost list one frame later, so it can still be re-found in that
         # frame; ``+ 1`` reproduces that observable behaviour exactly.
-        too_old = frame - self._last_frame > self.max_time_lost + 1
+        too_old = frame_id - self._last_frame > self.max_time_lost + 1
         remove |= was_lost & (state == _LOST) & too_old
         if new.size:
-            self._append(new, meas, scores, frame)
+            self._append(new, meas, scores, frame_id)
             det_of_track = np.concatenate([det_of_track, new])
             remove = np.concatenate([remove, np.zeros(len(new), bool)])
         remove |= self._duplicates(remove)

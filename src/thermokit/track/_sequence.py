@@ -7,12 +7,17 @@ from typing import Protocol
 
 from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
+from thermokit.thermal import FrameInfo
 
 
 class BoxTracker(Protocol):
-    """A stage with ``update(detections) -> detections`` (e.g. :class:`ByteTrack`)."""
+    """A stage with ``update(detections, frame=None) -> detections`` (e.g. :class:`ByteTrack`).
 
-    def update(self, detections: Detections) -> Detections: ...
+    ``frame`` is the frame set's :class:`~thermokit.thermal.FrameInfo`; a tracker that does
+    not need it ignores it, one that does raises when it is missing.
+    """
+
+    def update(self, detections: Detections, frame: FrameInfo | None = None) -> Detections: ...
 
 
 def track_sequence(
