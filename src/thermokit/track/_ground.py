@@ -10,6 +10,7 @@ from scipy.stats import chi2
 
 from thermokit._check import check_array, check_positive
 from thermokit._errors import InvalidInputError
+from thermokit.thermal import FrameInfo
 from thermokit.track._tracks import Tracks, TrackState
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
@@ -83,19 +84,20 @@ class GroundTracker:
     def update(
         self,
         positions_xy_m: np.ndarray,
-        timestamp_s: float,
-        covariances_m2: np.ndarray | None = None,
+        frame: FrameInfo | None = None,
         *,
+        covariances_m2: np.ndarray | None = None,
         include_tentative: bool = False,
     ) -> Tracks:
-        """Advance to ``timestamp_s`` and take this time's detections.
+        """Advance to ``frame.time_s`` and take this time's detections.
 
         Parameters
         ----------
         positions_xy_m : (N, 2) float64, metres
             Fused detections on the ground plane (N may be 0).
-        timestamp_s : float
-            Time of the detections, seconds; never earlier than the previous call.
+        frame : FrameInfo
+            Required: ``time_s`` is the time of the detections, seconds, never earlier than
+            the previous call's (``index`` and ``blind_columns`` are not used).
         covariances_m2 : (N, 2, 2) float64, m², optional
             Per-detection position covariance (default ``measurement_std_m²·I``).
         include_tentative : bool
@@ -104,8 +106,18 @@ class GroundTracker:
         Returns
         -------
         Tracks
-            Confirmed tracks (updated or coasting) at ``timestamp_s``.
+            Confirmed tracks (updated or coasting) at ``frame.time_s``.
+
+        Raises
+        ------
+        InvalidInputError
+            No ``frame``, a time earlier than the previous one, or arrays of the wrong shape.
         """
+        if not isinstance(frame, FrameInfo):
+            raise InvalidInputError(
+                "GroundTracker.update() needs the detections' time: pass "
+                f"frame=thermokit.thermal.FrameInfo(index, time_s), got {type(frame).__name__}"
+            )
         z = check_array(positions_xy_m, "positions_xy_m", (None, 2))
         n = len(z)
         if covariances_m2 is None:
@@ -114,12 +126,10 @@ class GroundTracker:
             r = check_array(covariances_m2, "covariances_m2", (n, 2, 2))
             if np.any(np.linalg.eigvalsh(0.5 * (r + r.transpose(0, 2, 1)))[:, 0] <= 0):
                 raise InvalidInputError("covariances_m2 must be symmetric positive definite")
-        t = float(timestamp_s)
-        if not np.isfinite(t):
-            raise InvalidInputError(f"timestamp_s must be finite, got {timestamp_s}")
+        t = frame.time_s  # finite (FrameInfo checks it)
         if self._time is not None and t < self._time:
             raise InvalidInputError(
-                f"timestamp_s {t} is earlier than the previous update ({self._time}): feed "
+                f"frame.time_s {t} is earlier than the previous update ({self._time}): feed "
                 "detections in time order"
             )
         dt = 0.0 if self._time is None else t - self._time
