@@ -1,24 +1,36 @@
 """Tracking: ByteTrack on image boxes (planar or 360°), ground-plane tracking in metres, metrics.
 
 - :class:`ByteTrack` — BYTE association + Kalman filter on boxes, ``wrap_width`` for panoramas.
+- :class:`CoastingTracker` — one stage for a sensor with blind spells: a box tracker, id
+  bridging (:class:`Reacquirer`) and tracks shown on their prediction while their sector is
+  blind (``data["coasted"]``).
+- :class:`Reacquirer` — gives a new track the id of a person the tracker just lost.
 - :func:`box_iou` — pairwise IoU, cyclic across a panorama seam with ``wrap_width``.
 - :func:`track_sequence` — run a box tracker over recorded frames.
 - :class:`GroundTracker` — constant-velocity Kalman + gated Mahalanobis assignment in metres.
 - :class:`Track` / :class:`Tracks` / :class:`TrackState` — the ground-plane track currency.
 - :func:`evaluate_mot` — HOTA / MOTA / IDF1 with trackeval's metric classes.
+
+Every stage here has one method ``update(x, frame=None)``; ``frame`` is the frame set's
+:class:`thermokit.thermal.FrameInfo`, required by the stages that need it (Reacquirer,
+CoastingTracker with a reacquirer, GroundTracker), ignored by ByteTrack.
 """
 
 from thermokit.track._bytetrack import ByteTrack
+from thermokit.track._coasting import CoastingTracker
 from thermokit.track._eval import evaluate_mot
 from thermokit.track._ground import GroundTracker
 from thermokit.track._iou import box_iou
+from thermokit.track._reacquire import Reacquirer
 from thermokit.track._sequence import BoxTracker, track_sequence
 from thermokit.track._tracks import Track, Tracks, TrackState
 
 __all__ = [
     "BoxTracker",
     "ByteTrack",
+    "CoastingTracker",
     "GroundTracker",
+    "Reacquirer",
     "Track",
     "TrackState",
     "Tracks",

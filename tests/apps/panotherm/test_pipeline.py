@@ -20,7 +20,6 @@ from thermokit.apps.panotherm import (
     OfflineSynchronizer,
     OutputsConfig,
     PanoThermPipeline,
-    Reacquirer,
     RunEvaluation,
     RunOutputs,
     VehicleShape,
@@ -207,7 +206,7 @@ def test_bad_input_is_refused(clip, frame_sets) -> None:
         PanoThermPipeline(ground, rig=gt.rig, vehicle_from_rig=gt.registration)
 
 
-# -- the seam, re-acquisition and the car ---------------------------------------------------------
+# -- the seam and the car ----------------------------------------------------------------------
 
 
 def _seam_walk(tracker: ByteTrack, width: int = 776, rows: int = 189) -> set[int]:
@@ -227,108 +226,6 @@ def _seam_walk(tracker: ByteTrack, width: int = 776, rows: int = 189) -> set[int
 def test_seam_crossing_keeps_the_id_only_with_wrap() -> None:
     assert len(_seam_walk(ByteTrack(wrap_width=776, frame_rate=27.0))) == 1
     assert len(_seam_walk(ByteTrack(frame_rate=27.0))) >= 2  # the baseline switches
-
-
-def _det(ids: list[int], boxes: list[list[float]], xy: list[list[float]] | None = None):
-    data = {} if xy is None else {"ground_xy_m": np.array(xy, float).reshape(-1, 2)}
-    return Detections(np.array(boxes, np.float32).reshape(-1, 4), None, None, ids, data)
-
-
-def test_reacquirer_bridges_a_track_lost_in_a_blind_sector_only() -> None:
-    width = 400
-    blind = np.zeros(width, bool)
-    re = Reacquirer(width, 27.0, blind_only=True)
-    box = [100.0, 50.0, 110.0, 90.0]
-    for f in range(5):
-        assert re.update(_det([7], [box]), blind, f).tracker_id.tolist() == [7]
-    blind[95:130] = True  # the camera freezes: the track vanishes there
-    for f in range(5, 15):
-        assert len(re.update(_det([], []), blind, f)) == 0
-    assert re.coasting()[0].tolist() == [7]
-    blind[:] = False
-    moved = [112.0, 50.0, 122.0, 90.0]  # re-found 12 px further under a new raw id
-    assert re.update(_det([9], [moved]), blind, 15).tracker_id.tolist() == [7]
-    assert re.update(_det([9], [moved]), blind, 16).tracker_id.tolist() == [7]
-    far = [300.0, 50.0, 310.0, 90.0]  # a new person elsewhere keeps its own id
-    assert re.update(_det([9, 11], [moved, far]), blind, 17).tracker_id.tolist() == [7, 11]
-    # lost where the camera could see, re-found 5 frame sets later: left to the tracker
-    for f in range(18, 30):
-        re.update(_det([11], [far]), blind, f)
-    for f in range(30, 35):
-        re.update(_det([], []), blind, f)
-    again = _det([12], [[301.0, 50.0, 311.0, 90.0]])
-    assert re.update(again, blind, 35).tracker_id.tolist() == [12]
-    # …but a track replaced by another in the same frame set keeps its id (a duplicate)
-    re.update(_det([12], [[301.0, 50.0, 311.0, 90.0]]), blind, 36)
-    assert re.update(_det([13], [[302.0, 50.0, 312.0, 90.0]]), blind, 37).tracker_id.tolist() == [
-        12
-    ]
-
-
-def test_reacquirer_bridges_a_track_lost_anywhere_by_default() -> None:
-    # a person hidden behind another (or merged with a passing cyclist) comes back as a new
-    # ByteTrack track where the camera could see all along
-    width = 400
-    blind = np.zeros(width, bool)
-    re = Reacquirer(width, 27.0)
-    box = [300.0, 50.0, 310.0, 90.0]
-    for f in range(10):
-        re.update(_det([11], [box]), blind, f)
-    for f in range(10, 20):
-        re.update(_det([], []), blind, f)
-    assert re.coasting()[0].tolist() == []  # not blind: no held position for the zones
-    back = _det([12], [[304.0, 50.0, 314.0, 90.0]])
-    assert re.update(back, blind, 20).tracker_id.tolist() == [11]
-    # beyond max_gap_s it is a new person
-    for f in range(21, 70):
-        re.update(_det([], []), blind, f)
-    assert re.update(_det([13], [box]), blind, 70).tracker_id.tolist() == [13]
-
-
-def test_reacquirer_prefers_the_track_lost_just_now_nearby() -> None:
-    # track 1 vanished 30 frame sets ago 4 px away (its reach now covers everything near),
-    # track 2 vanished 3 frame sets ago 8 px away: the new track is track 2 (likelier)
-    width = 400
-    blind = np.zeros(width, bool)
-    re = Reacquirer(width, 27.0)
-    re.update(_det([1, 2], [[100.0, 50.0, 105.0, 70.0], [112.0, 50.0, 117.0, 70.0]]), blind, 0)
-    re.update(_det([2], [[112.0, 50.0, 117.0, 70.0]]), blind, 1)
-    for f in range(2, 28):
-        re.update(_det([2], [[112.0, 50.0, 117.0, 70.0]]), blind, f)
-    for f in range(28, 31):
-        re.update(_det([], []), blind, f)
-    new = _det([3], [[104.0, 50.0, 109.0, 70.0]])
-    assert re.update(new, blind, 31).tracker_id.tolist() == [2]
-
-
-def test_reacquirer_coasts_only_while_the_prediction_is_blind() -> None:
-    width = 400
-    blind = np.zeros(width, bool)
-    re = Reacquirer(width, 27.0, max_coast_s=0.5)
-    box = [100.0, 50.0, 110.0, 90.0]
-    for f in range(5):
-        re.update(_det([7, 8], [box, [300.0, 50.0, 310.0, 90.0]]), blind, f)
-    blind[90:130] = True  # NUC freeze: both vanish, only track 7 in the blind sector
-    re.update(_det([], []), blind, 5)
-    predicted = np.array([[302.0, 50.0, 312.0, 90.0], [104.0, 50.0, 114.0, 90.0]])
-    none = np.array([], int)
-    ids, index = re.coast(np.array([8, 7]), predicted, blind, 5, none)
-    assert ids.tolist() == [7] and index.tolist() == [1]
-    # an id already shown in this frame set is not repeated
-    assert len(re.coast(np.array([7]), predicted[1:], blind, 5, np.array([7]))[0]) == 0
-    # a prediction that leaves the blind sector is not shown (the detector sees there)
-    outside = np.array([[140.0, 50.0, 150.0, 90.0]])
-    assert len(re.coast(np.array([7]), outside, blind, 6, none)[0]) == 0
-    # at most max_coast_s after it vanished (0.5 s = 14 frame sets)
-    assert len(re.coast(np.array([7]), predicted[1:], blind, 4 + 14, none)[0]) == 1
-    assert len(re.coast(np.array([7]), predicted[1:], blind, 4 + 15, none)[0]) == 0
-    # a prediction across the seam (centre at column 2 = 402)
-    blind[:] = False
-    blind[390:] = blind[:10] = True
-    re2 = Reacquirer(width, 27.0)
-    re2.update(_det([4], [[395.0, 50.0, 405.0, 90.0]]), np.zeros(width, bool), 0)
-    re2.update(_det([], []), blind, 1)
-    assert re2.coast(np.array([4]), np.array([[397.0, 50, 407.0, 90]]), blind, 1, none)[0] == [4]
 
 
 def test_default_detector_keeps_a_head_seen_over_a_parked_car() -> None:

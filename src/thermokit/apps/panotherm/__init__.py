@@ -14,8 +14,8 @@
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
-  (:class:`VehicleShape`, :func:`vehicle_mask`), id bridging over blind spells
-  (:class:`Reacquirer`), :class:`PipelineStats`.
+  (:class:`VehicleShape`, :func:`vehicle_mask`), :class:`PipelineStats`; its tracking
+  stage is :class:`thermokit.track.CoastingTracker` (id bridging over blind spells).
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
   ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
@@ -52,7 +52,6 @@ from thermokit.apps.panotherm._outputs import (
     track_records,
 )
 from thermokit.apps.panotherm._pipeline import STAGES, PanoThermPipeline, PipelineResult
-from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._replay import (
     IterableSource,
     RecordingSource,
@@ -102,7 +101,6 @@ __all__ = [
     "PicturesFactory",
     "PipelineResult",
     "PipelineStats",
-    "Reacquirer",
     "RecordingSource",
     "RecordingSourceConfig",
     "ReplayClock",

@@ -12,12 +12,12 @@ azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
    in NUC) is cut by it and dropped;
 3. **localise** — :class:`thermokit.localize.Localizer` with the stitcher's exact rays;
    detections localised on the vehicle's own footprint (warm car parts) are dropped;
-4. **track** — :class:`thermokit.track.ByteTrack` with ``wrap_width`` = panorama width (ids
-   survive the seam; the metric columns travel with each box). When ByteTrack starts a new
-   track for a person it lost (after a NUC freeze, an occlusion, a merge with a passer-by),
-   :class:`~thermokit.apps.panotherm.Reacquirer` gives it the old id; through a camera's
-   blind spell the tracks there are shown on their Kalman prediction (localised with the
-   detections, ``data["coasted"]`` True);
+4. **track** — :class:`thermokit.track.CoastingTracker`: :class:`thermokit.track.ByteTrack`
+   with ``wrap_width`` = panorama width (ids survive the seam; the metric columns travel
+   with each box). When ByteTrack starts a new track for a person it lost (after a NUC
+   freeze, an occlusion, a merge with a passer-by), :class:`thermokit.track.Reacquirer`
+   gives it the old id; through a camera's blind spell the tracks there are shown on their
+   Kalman prediction (localised by the Localizer, ``data["coasted"]`` True);
 5. **zones** — :class:`~thermokit.apps.panotherm.ZoneMonitor` enter / leave events.
 
 Robustness: a camera without a frame (dropped, stale, unplugged) leaves its sector blind in
@@ -43,7 +43,6 @@ from thermokit.apps.panotherm._defaults import (
     default_tracker,
     panorama_camera_from_config,
 )
-from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
 from thermokit.apps.panotherm._vehicle import VehicleShape, vehicle_mask
 from thermokit.apps.panotherm._zones import Zone, ZoneEvent, ZoneMonitor, default_zones
@@ -57,8 +56,8 @@ from thermokit.pano import (
     Stitcher,
     panorama_camera_for_rig,
 )
-from thermokit.thermal import FrameSet, agc
-from thermokit.track import ByteTrack
+from thermokit.thermal import FrameInfo, FrameSet, agc
+from thermokit.track import ByteTrack, CoastingTracker, Reacquirer
 
 log = logging.getLogger(__name__)
 
@@ -157,7 +156,13 @@ class PanoThermPipeline:
         Zone hysteresis (:class:`ZoneMonitor`).
     reacquire : bool
         Keep a track's id when it is re-found after its sector was blind (NUC, camera down;
-        :class:`~thermokit.apps.panotherm.Reacquirer`).
+        :class:`thermokit.track.Reacquirer`).
+
+    Attributes
+    ----------
+    tracking : CoastingTracker
+        The tracking stage: :attr:`tracker` (the ByteTrack) + :attr:`reacquirer` (None
+        without ``reacquire``) + the :attr:`localizer` for the coasting tracks' boxes.
 
     Raises
     ------
@@ -231,7 +236,10 @@ class PanoThermPipeline:
         self._blind: dict[tuple[frozenset[int], frozenset[int]], np.ndarray | None] = {}
         self._sectors: dict[bytes, tuple[Sector, ...]] = {}
         self.reacquirer = Reacquirer(self.camera.width, self.frame_rate_hz) if reacquire else None
-        self._frame = 0
+        self.tracking = CoastingTracker(
+            self.tracker, self.reacquirer, localize=self.localizer.update
+        )
+        self._frame = 0  # frame sets processed: the tracking stage's frame index
         self._counter = StatsCounter(tuple(self.rig.names), STAGES)
 
     # -- construction --------------------------------------------------------------------
@@ -358,64 +366,6 @@ class PanoThermPipeline:
                 keep[i] = False
         return dets if keep.all() else dets[keep]
 
-    def _localize(
-        self, detections: Detections, blind_columns: np.ndarray
-    ) -> tuple[Detections, Detections | None]:
-        """Localise the detections and, in one call, the boxes where the tracker will
-        predict its tracks that are in a blind sector (:meth:`ByteTrack.forecast_xyxy`):
-        those it may have to show while they coast (:meth:`_with_coasted`).
-
-        Returns the localised detections (``data["coasted"]`` False) and the localised
-        forecasts (``tracker_id`` = the tracker's own id, ``data["coasted"]`` True), or None.
-        """
-        n = len(detections)
-        data = {**detections.data, "coasted": np.zeros(n, bool)}
-        dets = Detections._trusted(
-            detections.xyxy, detections.confidence, detections.class_id, detections.tracker_id, data
-        )
-        ahead = None
-        if self.reacquirer is not None and blind_columns.any():
-            ids, xyxy = self.tracker.forecast_xyxy()
-            w = self.camera.width
-            centre = np.floor(0.5 * (xyxy[:, 0] + xyxy[:, 2]) + 0.5).astype(np.int64) % w
-            keep = blind_columns[centre]
-            if keep.any():
-                xyxy = xyxy[keep]
-                xyxy[:, [0, 2]] -= (np.floor((xyxy[:, 0] + 0.5) / w) * w)[:, None]
-                m = len(xyxy)
-                fill = {
-                    k: np.full((m, *v.shape[1:]), np.nan if v.dtype.kind == "f" else 0, v.dtype)
-                    for k, v in data.items()
-                }
-                fill["coasted"] = np.ones(m, bool)
-                ahead = Detections._trusted(
-                    xyxy.astype(np.float32),
-                    np.zeros(m, np.float32),
-                    np.zeros(m, np.int64),
-                    ids[keep],
-                    fill,
-                )
-        if ahead is None:
-            return self.localizer.update(dets), None
-        both = self.localizer.update(Detections.merge([dets, ahead]))
-        return both[np.arange(n)], both[np.arange(n, len(both))]
-
-    def _with_coasted(
-        self, located: Detections, blind_columns: np.ndarray, ahead: Detections | None
-    ) -> Detections:
-        """Add the tracks coasting through a blind spell on their predicted, localised boxes
-        (``ahead`` from :meth:`_localize`; :meth:`Reacquirer.coast` decides which)."""
-        if self.reacquirer is None or ahead is None:
-            return located
-        lost_ids, _, _ = self.tracker.lost_xyxy()
-        ahead = ahead[np.isin(ahead.tracker_id, lost_ids)]
-        ids, index = self.reacquirer.coast(
-            ahead.tracker_id, ahead.xyxy, blind_columns, self._frame, located.tracker_id
-        )
-        if not len(ids):
-            return located
-        return Detections.merge([located, ahead[index].with_tracker_id(ids)])
-
     def _sector_list(self, row_invalid: np.ndarray) -> tuple[Sector, ...]:
         """Runs of invalid columns of the horizon row → vehicle-frame azimuth intervals."""
         key = np.packbits(row_invalid).tobytes()
@@ -505,14 +455,12 @@ class PanoThermPipeline:
         timings["detect"] = t2 - t1
         row = int(np.clip(round(self.camera.cy), 0, self.camera.height - 1))
         blind_columns = ~mask[row]
-        located, ahead = self._localize(detections, blind_columns)
-        located = self._outside_vehicle(located)
+        located = self._outside_vehicle(self.localizer.update(detections))
         t3 = time.perf_counter()
         timings["localize"] = t3 - t2
-        located = self.tracker.update(located)
-        if self.reacquirer is not None:
-            located = self.reacquirer.update(located, blind_columns, self._frame)
-        located = self._with_coasted(located, blind_columns, ahead)
+        blind_now = blind_columns if blind_columns.any() else None  # None: nothing blind
+        frame = FrameInfo(self._frame, frame_set.timestamp_s, blind_now)
+        located = self.tracking.update(located, frame)
         self._frame += 1
         t5 = time.perf_counter()
         timings["track"] = t5 - t3
@@ -557,7 +505,7 @@ class PanoThermPipeline:
         ids = located.tracker_id
         xy = located.data["ground_xy_m"]
         if self.reacquirer is not None:
-            c_ids, c_xy = self.reacquirer.coasting()
+            c_ids, c_xy = self.tracking.coasting()
             fresh = ~np.isin(c_ids, ids)
             ids = np.concatenate([ids, c_ids[fresh]])
             xy = np.concatenate([xy, c_xy[fresh]])

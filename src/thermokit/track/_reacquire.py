@@ -20,12 +20,30 @@ from dataclasses import dataclass
 import numpy as np
 
 from thermokit._check import check_positive
+from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
+from thermokit.thermal import FrameInfo
 
 #: Output ids given to a ByteTrack id that reappears after its id was handed to another
 #: track (rare); far above ByteTrack's own counter.
 _FRESH_ID_BASE = 1_000_000
 _PERSON_HEIGHT_M = 1.7  # turns a box height into pixels per metre at the person's distance
+
+
+def checked_frame(frame: FrameInfo | None, width: int, who: str) -> FrameInfo:
+    """``frame``, checked: a FrameInfo whose blind columns (if any) are ``width`` wide."""
+    if not isinstance(frame, FrameInfo):
+        raise InvalidInputError(
+            f"{who} needs the frame set's counter and blind columns: pass "
+            "frame=thermokit.thermal.FrameInfo(index, time_s, blind_columns), got "
+            f"{type(frame).__name__}"
+        )
+    cols = frame.blind_columns
+    if cols is not None and cols.shape != (width,):
+        raise InvalidInputError(
+            f"frame.blind_columns must have shape ({width},) (the panorama width), got {cols.shape}"
+        )
+    return frame
 
 
 @dataclass
@@ -39,7 +57,11 @@ class _Last:
 
 
 class Reacquirer:
-    """Stage: ``update(tracked, blind_columns, frame) -> tracked`` with bridged ids.
+    """Stage: ``update(tracked, frame) -> tracked`` with bridged ids.
+
+    Usually run inside :class:`~thermokit.track.CoastingTracker`, right after the box
+    tracker; ``frame`` (:class:`~thermokit.thermal.FrameInfo`) gives the frame-set counter
+    (``index``) and the columns nobody saw (``blind_columns``, None = none).
 
     Parameters
     ----------
@@ -95,8 +117,10 @@ class Reacquirer:
         self._next_fresh = _FRESH_ID_BASE
         self.bridged = 0
 
-    def _blind_at(self, box: np.ndarray, blind_columns: np.ndarray) -> bool:
+    def _blind_at(self, box: np.ndarray, blind_columns: np.ndarray | None) -> bool:
         """Does the box (with a margin of half its width) reach into a blind column?"""
+        if blind_columns is None:
+            return False
         w = box[2] - box[0]
         cols = np.arange(np.floor(box[0] - w / 2), np.ceil(box[2] + w / 2) + 1).astype(np.int64)
         return bool(blind_columns[np.mod(cols, self.width)].any())
@@ -138,22 +162,27 @@ class Reacquirer:
             return np.inf
         return 0.5 * (du / gate_px) ** 2 + float(np.log(gate_px))
 
-    def update(self, tracked: Detections, blind_columns: np.ndarray, frame: int) -> Detections:
+    def update(self, tracked: Detections, frame: FrameInfo | None = None) -> Detections:
         """Advance one frame set.
 
         Parameters
         ----------
         tracked : Detections
             The tracker's output (``tracker_id`` ≥ 1; ``data["ground_xy_m"]`` optional).
-        blind_columns : (W,) bool
-            Panorama columns the detector could not search in this frame set.
-        frame : int
-            Increasing frame-set counter.
+        frame : FrameInfo
+            Required. ``index``: increasing frame-set counter (gaps count as frames);
+            ``blind_columns``: (W,) bool, panorama columns the detector could not search in
+            this frame set (None = none).
 
         Returns
         -------
         Detections
             ``tracked`` with ``tracker_id`` replaced by the bridged ids.
+
+        Raises
+        ------
+        InvalidInputError
+            No ``frame``, or ``blind_columns`` that is not W wide.
 
         Notes
         -----
@@ -165,6 +194,8 @@ class Reacquirer:
         (only in a blind sector with ``blind_only``); with none, a new track keeps its own id
         and an implausible return gets a fresh one.
         """
+        frame = checked_frame(frame, self.width, "Reacquirer.update()")
+        blind_columns, now = frame.blind_columns, frame.index
         raw = tracked.tracker_id
         xy_all = tracked.data.get("ground_xy_m")
         sig_all = tracked.data.get("position_sigma_m")
@@ -172,7 +203,7 @@ class Reacquirer:
         for i, tid in enumerate(raw):
             xy = None if xy_all is None or not np.all(np.isfinite(xy_all[i])) else xy_all[i]
             sig = 0.0 if sig_all is None or not np.isfinite(sig_all[i]) else float(sig_all[i])
-            current[int(tid)] = _Last(frame, tracked.xyxy[i].astype(np.float64), xy, sig, int(tid))
+            current[int(tid)] = _Last(now, tracked.xyxy[i].astype(np.float64), xy, sig, int(tid))
         vanished = {self._alias.get(t, t): self._last[t] for t in self._prev if t not in current}
         for out, last in vanished.items():
             last.blind = self._blind_at(last.box, blind_columns)
@@ -186,9 +217,7 @@ class Reacquirer:
             if tid not in self._prev:  # appears: new, or back after a gap
                 own = self._last.get(tid)
                 back = own is not None and np.isfinite(
-                    self._distance(
-                        own, obs.box, obs.xy_m, obs.sigma_m, frame - own.frame, slack=2.0
-                    )
+                    self._distance(own, obs.box, obs.xy_m, obs.sigma_m, now - own.frame, slack=2.0)
                 )
                 if back:
                     self._orphans.pop(self._alias.get(tid, tid), None)
@@ -196,9 +225,7 @@ class Reacquirer:
                     candidates = {**self._orphans, **vanished}
                     candidates = {k: v for k, v in candidates.items() if k not in taken}
                     scores = {
-                        k: self._distance(
-                            v, obs.box, obs.xy_m, obs.sigma_m, max(frame - v.frame, 1)
-                        )
+                        k: self._distance(v, obs.box, obs.xy_m, obs.sigma_m, max(now - v.frame, 1))
                         for k, v in candidates.items()
                     }
                     best = min(scores, key=scores.__getitem__, default=None)
@@ -215,9 +242,9 @@ class Reacquirer:
             taken.add(out)
             out_ids[i] = out
         self._last.update(current)
-        self._last = {k: v for k, v in self._last.items() if frame - v.frame <= self.max_gap_frames}
+        self._last = {k: v for k, v in self._last.items() if now - v.frame <= self.max_gap_frames}
         self._orphans = {
-            k: v for k, v in self._orphans.items() if frame - v.frame <= self.max_gap_frames
+            k: v for k, v in self._orphans.items() if now - v.frame <= self.max_gap_frames
         }
         self._prev = set(current)
         return tracked.with_tracker_id(out_ids)
@@ -244,8 +271,7 @@ class Reacquirer:
         self,
         lost_ids: np.ndarray,
         lost_xyxy: np.ndarray,
-        blind_columns: np.ndarray,
-        frame: int,
+        frame: FrameInfo,
         taken: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Which of the tracker's lost tracks to show while they coast through a blind spell.
@@ -261,10 +287,8 @@ class Reacquirer:
         lost_ids, lost_xyxy : (K,) int, (K, 4) float
             The tracker's lost tracks and their predicted boxes for this frame set (e.g.
             :meth:`thermokit.track.ByteTrack.lost_xyxy`, after this frame set's update).
-        blind_columns : (W,) bool
-            As given to :meth:`update` for this frame set.
-        frame : int
-            This frame set's counter (as given to :meth:`update`).
+        frame : FrameInfo
+            This frame set's, as given to :meth:`update` (required).
         taken : (N,) int
             Output ids already shown in this frame set (never repeated).
 
@@ -275,6 +299,10 @@ class Reacquirer:
         index : (M,) intp
             Their rows in ``lost_ids`` / ``lost_xyxy``.
         """
+        frame = checked_frame(frame, self.width, "Reacquirer.coast()")
+        blind_columns, now = frame.blind_columns, frame.index
+        if blind_columns is None:  # nothing blind: nothing coasts
+            return np.zeros(0, np.int64), np.zeros(0, np.intp)
         rows = {int(t): k for k, t in enumerate(lost_ids)}
         busy = {int(t) for t in taken}
         ids, index = [], []
@@ -284,7 +312,7 @@ class Reacquirer:
                 k is None
                 or not last.blind
                 or out in busy
-                or frame - last.frame > self.max_coast_frames
+                or now - last.frame > self.max_coast_frames
             ):
                 continue
             x1, _, x2, _ = lost_xyxy[k]
