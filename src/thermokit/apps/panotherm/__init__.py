@@ -7,8 +7,9 @@
 - Configuration: :func:`load_config` → :class:`PanoThermConfig` (YAML, checked up front).
 - Pipeline: :class:`PanoThermPipeline` (``process(frame_set) -> PipelineResult``: stitch,
   detect, track across the seam, localise, zone events), the vehicle's own body
-  (:func:`vehicle_mask` of a :class:`thermokit.vehicle.VehicleShape`), id bridging over blind spells
-  (:class:`Reacquirer`), :class:`PipelineStats`.
+  (:func:`vehicle_mask` of a :class:`thermokit.vehicle.VehicleShape`), :class:`PipelineStats`;
+  its tracking stage is :class:`thermokit.track.CoastingTracker` (id bridging over blind
+  spells).
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
   ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
@@ -45,7 +46,6 @@ from thermokit.apps.panotherm._outputs import (
     track_records,
 )
 from thermokit.apps.panotherm._pipeline import STAGES, PanoThermPipeline, PipelineResult
-from thermokit.apps.panotherm._reacquire import Reacquirer
 from thermokit.apps.panotherm._runner import PanoThermRun, RunSummary, run_config
 from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._vehicle import vehicle_mask
@@ -65,7 +65,6 @@ __all__ = [
     "PicturesFactory",
     "PipelineResult",
     "PipelineStats",
-    "Reacquirer",
     "RecordingSourceConfig",
     "ResultSink",
     "RunOutputs",
