@@ -82,6 +82,22 @@ def check_camera_id(value: object, name: str = "camera_id") -> str:
     return value
 
 
+def check_rig_cameras(
+    given: Iterable[str], rig_names: Sequence[str], what: str, hint: str = "is it from another rig?"
+) -> None:
+    """Raise when ``given`` names a camera that ``rig_names`` does not have.
+
+    ``what`` names the holder of the cameras in the message ("frame set", "frames", a
+    recording's folder); ``hint`` says what to check.
+    """
+    unknown = [c for c in given if c not in rig_names]
+    if unknown:
+        raise InvalidInputError(
+            f"{what} has camera(s) {unknown} that are not in the rig "
+            f"({', '.join(rig_names)}): {hint}"
+        )
+
+
 def check_image(
     value: object, name: str = "image", *, channels: Sequence[int] = (1,)
 ) -> np.ndarray:

@@ -131,7 +131,8 @@ def test_cameras_that_do_not_match_the_rig_are_refused(recording, tmp_path) -> N
     three = Rig({c: rig[c] for c in rig.names[:3]}, {c: rig.rig_from_cam[c] for c in rig.names[:3]})
     save(three, tmp_path / "three.yaml")
     _refused(_config(tmp_path, recording, rig=str(tmp_path / "three.yaml")), ThermokitError,
-             r"camera\(s\) \['cam3'\] that the rig .* does not have", tmp_path / "out")  # fmt: skip
+             r"camera\(s\) \[.cam3.\] that are not in the rig \(cam0, cam1, cam2\): is the rig",
+             tmp_path / "out")  # fmt: skip
     half = np.diag([0.5, 0.5, 1.0])
     small = Rig(
         {c: PinholeCamera(half @ rig[c].K, (160, 120), rig[c].distortion) for c in rig.names},

@@ -17,6 +17,7 @@ from collections.abc import Callable, Mapping
 import cv2
 import numpy as np
 
+from thermokit._check import check_rig_cameras
 from thermokit._errors import InvalidInputError
 from thermokit.camera import Rig
 from thermokit.pano._tables import StitchTables, _StackedTables, _StripRun
@@ -45,12 +46,7 @@ def images_from_frames(
             "frames must be a FrameSet or a dict {camera_id: ThermalFrame | array | None}, "
             f"got {type(frames).__name__}"
         )
-    unknown = [k for k in frames if k not in names]
-    if unknown:
-        raise InvalidInputError(
-            f"frames for camera(s) {unknown} that are not in the rig "
-            f"({', '.join(names)}): is this frame set from another rig?"
-        )
+    check_rig_cameras(frames, names, "frame set")
     images: list[np.ndarray | None] = []
     dtype = None
     for name in names:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from thermokit._check import check_rig_cameras
 from thermokit._errors import CalibrationError, InvalidInputError, ThermokitError
 from thermokit.apps.panotherm._alerts import default_zones
 from thermokit.apps.panotherm._config import PanoThermConfig
@@ -397,10 +398,9 @@ class PanoThermPipeline:
                 self._counter.missing(cam)
                 continue
             model = self.rig[cam]
-            if frame.image.shape != (model.height, model.width) or frame.image.dtype not in (
-                np.uint16,
-                np.float32,
-            ):
+            # ThermalFrame guarantees the dtype (uint16 counts or float32 °C); the size is the
+            # rig camera's business.
+            if frame.image.shape != (model.height, model.width):
                 self._counter.bad(cam, frame.image.shape, frame.image.dtype)
                 continue
             frames[cam] = frame
@@ -427,12 +427,7 @@ class PanoThermPipeline:
             raise InvalidInputError(
                 f"process() takes a thermokit.thermal.FrameSet, got {type(frame_set).__name__}"
             )
-        unknown = [c for c in frame_set.frames if c not in self.stitcher.names]
-        if unknown:
-            raise InvalidInputError(
-                f"frame set has camera(s) {unknown} that are not in the rig "
-                f"({', '.join(self.stitcher.names)}): is it from another rig?"
-            )
+        check_rig_cameras(frame_set.frames, self.stitcher.names, "frame set")
         timings: dict[str, float] = {}
         t0 = time.perf_counter()
         frames = self._frames(frame_set)

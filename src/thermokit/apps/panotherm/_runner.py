@@ -13,6 +13,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from thermokit._check import check_rig_cameras
 from thermokit._errors import ThermokitError
 from thermokit.apps.panotherm._config import (
     FlirpySourceConfig,
@@ -105,12 +106,9 @@ def _check_cameras(
     where: str,
     resolutions: dict[str, tuple[int, int]] | None,
 ) -> None:
-    unknown = [c for c in sources if c not in rig.names]
-    if unknown:
-        raise ThermokitError(
-            f"{where} has camera(s) {unknown} that the rig ({', '.join(rig.names)}) does not "
-            "have: is the rig file for this recording / these devices?"
-        )
+    check_rig_cameras(
+        sources, rig.names, where, "is the rig file for this recording / these devices?"
+    )
     missing = [c for c in rig.names if c not in sources]
     if missing:
         raise ThermokitError(
