@@ -37,7 +37,8 @@ def simulated_recording(
     cache: Path, seed: int, board: str = DEFAULT_BOARD, placement: str = "edges"
 ) -> Recording:
     """The calibration recording of ``seed`` (simulated into ``cache`` unless present; the
-    folder name carries the renderer's model version, so an older render is not reused)."""
+    folder name carries the renderer's model version, so an older render is not reused).
+    """
     name = f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}"
     folder = cache / f"{name}_r{RENDER_MODEL_VERSION}_s{seed}"
     if not (folder / "frames.csv").is_file() or not (folder / "groundtruth").is_dir():
@@ -50,7 +51,8 @@ def simulated_recording(
 
 def merged_boards(name: str, results: dict[str, Any]) -> dict[str, Any]:
     """This run's boards merged into those already in ``results/<name>.json`` (a run with
-    ``--boards chess`` updates the chess entry and keeps the others)."""
+    ``--boards chess`` updates the chess entry and keeps the others).
+    """
     path = RESULTS / f"{name}.json"
     try:
         old = json.loads(path.read_text()).get("boards", {})

@@ -131,7 +131,8 @@ OTHER_APP, SIM_OUTSIDE_DEMO = "other app", "sim outside the demo"
 
 def _app_violations() -> list[tuple[str, str]]:
     """(rule, where and what) of every app module importing another app, or importing
-    ``sim`` without being the app's demo."""
+    ``sim`` without being the app's demo.
+    """
     found = []
     for path in _modules():
         app = _app(path)

@@ -157,7 +157,8 @@ class BoardSpec:
     @property
     def pattern_extent_m(self) -> tuple[float, float, float, float]:
         """``(x_min, y_min, x_max, y_max)`` of the pattern's ink (circles, squares, holes),
-        metres, board frame."""
+        metres, board frame.
+        """
         p = self.pitch_m
         pts = self.object_points()
         if self.kind in ("acircles", "circles"):

@@ -1,5 +1,6 @@
 """Circle-centre bias: the prediction against an independent raster of the circle's image,
-and what correcting it does to a calibration."""
+and what correcting it does to a calibration.
+"""
 
 from __future__ import annotations
 
@@ -22,7 +23,8 @@ RASTER_STEP_PX = 0.04
 
 def _raster_centroid(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -> np.ndarray:
     """Area centroid of circle ``k``'s image: a fine raster of pixel positions, each
-    unprojected and intersected with the board plane, kept when it lands inside the circle."""
+    unprojected and intersected with the board plane, kept when it lands inside the circle.
+    """
     rad = BOARD.feature_diameter_m / 2
     centre = BOARD.object_points()[k]
     rim = centre + rad * np.stack([np.cos(t := np.linspace(0, 2 * np.pi, 16)),
@@ -68,7 +70,8 @@ def test_no_bias_for_a_frontal_board_on_a_distortion_free_camera() -> None:
 
 def _ellipse_centre(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -> np.ndarray:
     """Centre of circle ``k``'s image through a distortion-free camera: the exact conic
-    ``C = H⁻ᵀ Q H⁻¹`` (H the board-plane → image homography), centre ``−C₂ₓ₂⁻¹ c``."""
+    ``C = H⁻ᵀ Q H⁻¹`` (H the board-plane → image homography), centre ``−C₂ₓ₂⁻¹ c``.
+    """
     rad = BOARD.feature_diameter_m / 2
     x0, y0 = BOARD.object_points()[k, :2]
     q = np.array([[1, 0, -x0], [0, 1, -y0], [-x0, -y0, x0**2 + y0**2 - rad**2]])
@@ -82,7 +85,8 @@ def _ellipse_centre(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -
 def test_correcting_the_bias_recovers_the_focal_length_from_ellipse_centres() -> None:
     """Close, tilted views measured at their ellipse centres (what a centroid detector sees):
     the correction brings the calibration back to the truth; without it the focal length
-    and principal point are pulled off by many times the noise-free error."""
+    and principal point are pulled off by many times the noise-free error.
+    """
     camera = PinholeCamera(PANOTHERM.K, PANOTHERM.resolution_wh)
     rng = np.random.default_rng(5)
     views = []
@@ -113,7 +117,8 @@ def test_correcting_the_bias_recovers_the_focal_length_from_ellipse_centres() ->
 def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) -> None:
     """Close, oblique light bulbs (warmest in the middle on the board plane): the refined
     centres are the circles' area centroids, whatever the warmth inside; weighting by
-    intensity would pull them towards the warm middle."""
+    intensity would pull them towards the warm middle.
+    """
     from tests.calib._drawn import render_board
     from thermokit.calib import _detect_circles, find_board
 
@@ -139,7 +144,8 @@ def test_refined_centres_are_kept_on_close_oblique_bulbs_at_the_lens_edge(view, 
     """Views of the simulated light-bulb board close and oblique at the edge of the lens
     (circles of 2–4 px radius, centroid bias 0.8–1.1 px): the refined centroids leave a local
     residual a few thousandths of a pixel above the blob detector's (the distortion's), and
-    were dropped for them although the blob centres are 0.05–0.09 px RMS off against ~0.02."""
+    were dropped for them although the blob centres are 0.05–0.09 px RMS off against ~0.02.
+    """
     from thermokit.calib import board_symmetries, find_board
     from thermokit.sim import calibration_scenario, make_renderers
 

@@ -146,7 +146,8 @@ def test_bad_arguments() -> None:
 
 def test_found_true_is_never_trusted() -> None:
     """OpenCV's grid finder accepts a clutter blob in place of a missing circle (found=True,
-    wrong grid); the geometric validation rejects that grid."""
+    wrong grid); the geometric validation rejects that grid.
+    """
     board = BoardSpec.parse("circles:5x6:40mm")
     grid = np.stack(np.meshgrid(np.arange(5) * 12.0 + 50, np.arange(6) * 12.0 + 40), -1)
     pts = grid.reshape(-1, 2)
@@ -236,7 +237,8 @@ def test_flat_textured_frame_is_rejected_without_clahe_or_large_searches(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """A bare room (range ≈ 25 σ of texture and noise): no CLAHE pass, no search among the
-    hundreds of texture blobs; still a plain "no pattern found"."""
+    hundreds of texture blobs; still a plain "no pattern found".
+    """
     rng = np.random.default_rng(7)
     texture = cv2.GaussianBlur(rng.normal(0, 1, (240, 320)), (0, 0), 1.0)
     frame = 6000 + 60 * texture / texture.std() + rng.normal(0, 10, texture.shape)

@@ -35,7 +35,8 @@ CAMERA = panotherm_camera()
 def _pose(board: BoardSpec, uv: tuple[float, float], distance_m: float, yaw_deg: float,
           pitch_deg: float = 0.0) -> np.ndarray:  # fmt: skip
     """``cam_from_board``: the board centre on the ray of pixel ``uv``, turned about its
-    y axis by ``yaw_deg`` (and its x axis by ``pitch_deg``)."""
+    y axis by ``yaw_deg`` (and its x axis by ``pitch_deg``).
+    """
     ray = CAMERA.unproject(np.array([uv], dtype=np.float64))[0]
     rot = Rotation.from_euler("xyz", [pitch_deg, yaw_deg, 0.0], degrees=True).as_matrix()
     return transform_from(rot, ray * distance_m - rot @ board.center_m)
@@ -52,7 +53,8 @@ def _assert_found_accurately(
     board: BoardSpec, pose: np.ndarray, margin_px: float, source: str
 ) -> BoardDetection:
     """Draw ``board`` at ``pose`` (wholly ``margin_px`` inside the image), detect it, and
-    check its centres against the truth (RMS and worst point)."""
+    check its centres against the truth (RMS and worst point).
+    """
     image, truth = render_board(CAMERA, board, pose, np.random.default_rng(3))
     assert CAMERA.in_image(truth, margin_px).all()
     det = detect_board(image, board, source=source)
@@ -98,7 +100,8 @@ def _spot_grid(step_px: float = 3.2) -> np.ndarray:
 
 def test_recentring_undoes_the_pull_towards_a_neighbour() -> None:
     """A centre 1.2 px off towards its neighbour (what the blob detector reports for a small
-    crowded circle) goes back onto its own spot; the others stay where they are."""
+    crowded circle) goes back onto its own spot; the others stay where they are.
+    """
     centres = _spot_grid()
     u8 = _spots((40, 40), centres)
     start = centres.copy()
@@ -122,7 +125,8 @@ def test_a_missed_circle_is_added_but_not_one_cut_by_the_border() -> None:
 
 def test_the_lattice_walk_orders_a_grid_the_opencv_finder_cannot() -> None:
     """An asymmetric grid seen steeply from the side near the image corner (perspective and
-    lens distortion together), with clutter next to it."""
+    lens distortion together), with clutter next to it.
+    """
     board = BoardSpec.parse("acircles:4x11:30mm")
     pose = _pose(board, (260.0, 60.0), 0.7, -50.0, pitch_deg=50.0)
     truth = CAMERA.project(apply_transform(pose, board.object_points()))
@@ -168,7 +172,8 @@ def test_the_lattice_walk_completes_the_corner_circles_its_step_prediction_misse
 ) -> None:
     """Exact points of the corner views: repeating the last step labels 40–43 of the 44
     circles from every seed; the local homographies of the labelled neighbours reach the
-    rest, in the right order."""
+    rest, in the right order.
+    """
     board = BoardSpec.parse("acircles:4x11:30mm")
     pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))
     truth = CAMERA.project(apply_transform(pose, board.object_points()))

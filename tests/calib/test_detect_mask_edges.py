@@ -73,7 +73,8 @@ def test_small_oblique_board_at_the_image_edge_is_detected_accurately(view) -> N
 
 def test_holes_inside_a_board_sized_region_are_all_candidates() -> None:
     """A distant board is one bright convex quadrilateral itself; it must not swallow the
-    holes near its centre as nested duplicates."""
+    holes near its centre as nested duplicates.
+    """
     cam_from_board = _pose(*EDGE_VIEWS[1])
     image, _ = render_board(CAMERA, BOARD, cam_from_board, np.random.default_rng(1), **LEVELS)
     centres_m = _hole_centres_m().reshape(-1, 3)
@@ -86,7 +87,8 @@ def test_holes_inside_a_board_sized_region_are_all_candidates() -> None:
 @pytest.mark.parametrize("lens", ["ideal", "panotherm"])
 def test_corners_from_hole_centres_follow_the_perspective(lens: str) -> None:
     """The local homography of the hole centres puts the corners where the camera sees them:
-    exactly for a pinhole, to a small fraction of a pixel through the 105° lens's edge."""
+    exactly for a pinhole, to a small fraction of a pixel through the 105° lens's edge.
+    """
     camera = CAMERA if lens == "panotherm" else PinholeCamera(CAMERA.K, CAMERA.resolution_wh)
     cam_from_board = _pose(*EDGE_VIEWS[0])
     centres_m = _hole_centres_m()
@@ -107,7 +109,8 @@ def test_corners_from_hole_centres_follow_the_perspective(lens: str) -> None:
 )
 def test_board_cut_by_the_image_edge_is_not_detected(view) -> None:
     """More recall must not turn a partly visible board into a detection: a hole the image
-    edge cuts would be fitted to its visible part, its outer corners extrapolated."""
+    edge cuts would be fitted to its visible part, its outer corners extrapolated.
+    """
     image, uv_true = render_board(CAMERA, BOARD, _pose(*view), np.random.default_rng(0), **LEVELS)
     inside = CAMERA.in_image(uv_true)
     assert 0.5 < inside.mean() < 1.0
@@ -127,7 +130,8 @@ def _radial_bias(det: BoardDetection, uv_true: np.ndarray) -> float:
 def test_large_holes_at_the_image_corner_have_bent_sides(monkeypatch) -> None:
     """A close board in the image corner: the lens bends each hole's sides, and corners
     taken from straight side lines move along the image radius (noise-free frame). Letting
-    the sides bend removes that bias."""
+    the sides bend removes that bias.
+    """
     from thermokit.calib import _detect_mask
 
     cam_from_board = _pose((85.0, 70.0), 0.45, -25.0, 10.0)

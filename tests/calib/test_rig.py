@@ -109,7 +109,8 @@ def _single_views(
     camera: PinholeCamera, rng: np.random.Generator, n: int, prefix: str
 ) -> list[BoardDetection]:
     """``n`` single-camera views of BOARD at 0.6–1.6 m, exact projections + NOISE_PX noise,
-    sources ``prefix0``, ``prefix1``, …"""
+    sources ``prefix0``, ``prefix1``, …
+    """
     out = []
     for k in range(n):
         pose = random_pose(camera, BOARD, rng, distance_m=(0.6, 1.6))
@@ -255,7 +256,8 @@ def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
     """Intrinsics from 15 single-camera views each (0.1 px noise) are off (σ(fx) ≈ 0.5 %,
     edges poorly constrained); fixed, their error goes into the extrinsics (and some edge
     views fail PnP). Refined with the rig under a prior from their own covariance, the
-    overlap views pull them back: extrinsics and lens models come out closer to the truth."""
+    overlap views pull them back: extrinsics and lens models come out closer to the truth.
+    """
     rng = np.random.default_rng(21)
     truth = panotherm_rig(rng)
     results = {
@@ -291,7 +293,8 @@ def test_cameras_of_an_instant_agree_on_a_symmetric_board(per_pair: int) -> None
     """A symmetric circle grid maps onto itself under a half turn; when a camera labels it
     the other way round in some instants (a board rolled ≈ 90° in the image), the rig must
     still come out right — by consensus over instants, or for a single shared view by the
-    closer camera pair."""
+    closer camera pair.
+    """
     board = BoardSpec.parse("circles:5x6:50mm")
     rng = np.random.default_rng(5)
     truth = panotherm_rig(rng)
@@ -320,7 +323,8 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
 ) -> None:
     """When a camera's intrinsics were calibrated on views that are also overlap views of the
     rig, the prior holds only the information of its other views (no view counts twice);
-    intrinsics calibrated on other views keep their covariance as the prior."""
+    intrinsics calibrated on other views keep their covariance as the prior.
+    """
     from thermokit.calib import _rig
     from thermokit.calib._uncertainty import intrinsics_information
 

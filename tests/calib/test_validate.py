@@ -93,7 +93,8 @@ def test_duplicate_points_and_tiny_boards() -> None:
                                                ("circles:5x6:40mm", False)])  # fmt: skip
 def test_checkerboard_corners_may_be_closer_than_circles(spec: str, accepted: bool) -> None:
     """Saddle points 1.8 px apart are still located (a checkerboard in the narrow overlap of
-    two PanoTherm cameras); circles that close are not."""
+    two PanoTherm cameras); circles that close are not.
+    """
     board, (uv,) = _exact_views(spec, 1)
     d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
     np.fill_diagonal(d, np.inf)
@@ -132,7 +133,8 @@ def test_symmetry_groups() -> None:
 @pytest.mark.parametrize("spec", list(BOARDS))
 def test_canonical_order_undoes_detector_symmetries(spec: str) -> None:
     """Whatever symmetric order a detector returns, the canonical order is the true one
-    (front-facing boards with little roll, as random_pose draws them)."""
+    (front-facing boards with little roll, as random_pose draws them).
+    """
     board, views = _exact_views(spec, 5, seed=3)
     for uv in views:
         for perm in board_symmetries(board):
@@ -154,7 +156,8 @@ def test_lattice_continues() -> None:
 @pytest.mark.parametrize("spec", list(BOARDS))
 def test_local_fits_at_once_equal_one_fit_per_neighbourhood(spec: str) -> None:
     """The stacked local homographies reproduce one DLT per neighbourhood (also for a grid
-    with a displaced point and a degenerate, collinear one)."""
+    with a displaced point and a degenerate, collinear one).
+    """
     board, [uv] = _exact_views(spec, 1, seed=5)
     obj = board.object_points()[:, :2] / board.pitch_m
     lat = _lattice(board)
@@ -188,7 +191,8 @@ def test_a_marginal_rejection_says_what_to_do_and_a_farther_board_passes(
     rvec: tuple[float, ...], tvec: tuple[float, ...]
 ) -> None:
     """A known limit of the check, stated to the user: a correct close board in a corner can
-    score just above the limit; the message says to take it farther, and that works."""
+    score just above the limit; the message says to take it farther, and that works.
+    """
     board = BoardSpec.parse("mask:6x4:40mm")
     cam = panotherm_camera()
     pose = transform_from_rvec_tvec(np.array(rvec), np.array(tvec))

@@ -34,7 +34,8 @@ def _person_box(
 ):  # fmt: skip
     """Exact box (x1, y1, x2, y2) of a person standing at ``centre_xy`` (vehicle frame):
     bottom = the nearest foot point, top = the head top, both through the stitch geometry;
-    the box is centred on the foot's (or the head's) column."""
+    the box is centred on the foot's (or the head's) column.
+    """
     rig_from_vehicle = invert_transform(VEHICLE_FROM_RIG)
     centre_v = np.array([centre_xy[0], centre_xy[1], 0.0])
     uv_c, ok = stitcher.project(

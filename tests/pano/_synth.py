@@ -29,7 +29,8 @@ def coordinate_frames(
     rig: Rig, pano: CylindricalCamera, radius_m: float
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per camera two float32 images: the panorama (u, v) at which a perfect stitch shows
-    each pixel. ``u`` is stored relative to the camera's own centre column (continuous)."""
+    each pixel. ``u`` is stored relative to the camera's own centre column (continuous).
+    """
     out = {}
     for name in rig.names:
         cam = rig[name]

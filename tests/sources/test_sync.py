@@ -394,7 +394,8 @@ def test_threads_do_not_leak() -> None:
 
 def test_offline_default_tolerance_keeps_a_camera_at_the_phase_boundary() -> None:
     """A camera half a period off the grid, with ±4 % jitter: half a period would drop it in
-    every other set (both neighbouring frames just outside), the 0.6-period default never."""
+    every other set (both neighbouring frames just outside), the 0.6-period default never.
+    """
     period = 0.1
     jitter = 0.04 * period
     streams = {

@@ -137,7 +137,8 @@ def test_zero_detections() -> None:
 def _scene(num_frames: int, rng: np.random.Generator) -> list[tuple[Detections, np.ndarray]]:
     """Four people (one crossing the seam, one stopping in a blind spell), noisy boxes,
     random misses, three blind spells (one longer than max_coast_s). Per frame set: the
-    detector's output and the blind columns."""
+    detector's output and the blind columns.
+    """
     spells = [(30, 46, 95, 170), (60, 72, 280, 350), (80, 118, 470, 530)]  # frames, columns
     frames = []
     for f in range(num_frames):
@@ -165,7 +166,8 @@ def _reference(
 ) -> Detections:
     """The manual sequence the PanoTherm pipeline ran before the stage existed (the spec):
     forecast, one joint localisation of detections + forecasts in blind columns, update,
-    reacquire, coast the lost ones."""
+    reacquire, coast the lost ones.
+    """
     blind = frame.blind_columns
     n = len(dets)
     data = {**dets.data, "coasted": np.zeros(n, bool)}

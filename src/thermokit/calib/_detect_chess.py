@@ -90,7 +90,8 @@ def refine_corners(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarr
 
 def _x_junction(img: np.ndarray, p: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> bool:
     """Whether pixel ``p`` looks like a checkerboard X-junction with local axes e1, e2:
-    diagonally opposite quadrants alike, neighbouring quadrants different."""
+    diagonally opposite quadrants alike, neighbouring quadrants different.
+    """
     offsets = ((-1, -1), (1, -1), (1, 1), (-1, 1))
     pts = np.array([p + 0.3 * (a * e1 + b * e2) for a, b in offsets], dtype=np.float32)
     h, w = img.shape
@@ -106,7 +107,8 @@ def chessboard_continues(u8: np.ndarray, corners: np.ndarray, board: BoardSpec) 
     """Whether the checkerboard has more inner corners than the spec (see
     :func:`thermokit.calib._validate.lattice_continues`): one step beyond each side of the
     corner grid there are X-junctions on a larger board, the plain margin on the right one;
-    and a grid at twice the pitch has X-junctions half-way between its corners."""
+    and a grid at twice the pitch has X-junctions half-way between its corners.
+    """
     cols, rows = board.pattern_size
     grid = corners.reshape(rows, cols, 2)
     img = u8
@@ -160,7 +162,8 @@ def _refined(image: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
 def _prediction_weights(rows: int, cols: int) -> np.ndarray:
     """(N, N) weights: row k predicts corner k (row-major grid) from the others in its 5 × 5
     neighbourhood — the value at k of the least-squares quadratic map from grid to image
-    coordinates fitted without k. A row of NaN: too few neighbours pin the quadratic."""
+    coordinates fitted without k. A row of NaN: too few neighbours pin the quadratic.
+    """
     n = rows * cols
     weights = np.full((n, n), np.nan)
     for i in range(rows):
@@ -339,7 +342,8 @@ def _crowd_regions(
     pts: np.ndarray, shape_hw: tuple[int, ...], min_saddles: int
 ) -> list[tuple[int, int, int, int]]:
     """:func:`saddle_regions` from the strong saddles ``pts`` (M, 2) of a frame of shape
-    ``shape_hw``."""
+    ``shape_hw``.
+    """
     if len(pts) < max(min_saddles, 1):
         return []
     h, w = shape_hw[:2]
@@ -370,7 +374,8 @@ def chessboard_regions(
 ) -> list[tuple[int, int, int, int]] | None:
     """Where :func:`find_chessboard` searches a frame first (:func:`saddle_regions` for half
     the board's corners), or None when the frame has too few strong saddles for the board
-    (:func:`strong_saddles`). Depends on the original frame only, not its preprocessing."""
+    (:func:`strong_saddles`). Depends on the original frame only, not its preprocessing.
+    """
     pts = _saddle_points(image)
     if len(pts) < 0.5 * board.n_points:
         return None
@@ -435,7 +440,8 @@ def _find_in_region(
     classic: bool,
 ) -> tuple[np.ndarray, str] | None:
     """The sector detector (``sb_flags``), then the classic one when ``classic``, on the
-    part ``region`` = (x0, y0, x1, y1) of the frame; corners in frame pixels."""
+    part ``region`` = (x0, y0, x1, y1) of the frame; corners in frame pixels.
+    """
     size = board.pattern_size
     x0, y0, x1, y1 = region
     crop = np.ascontiguousarray(u8[y0:y1, x0:x1])

@@ -218,7 +218,8 @@ def grid_from_candidates(
 @lru_cache(maxsize=16)
 def _board_lattice(board: BoardSpec) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
     """The board's points in integer pitch units (N, 2), and every (2, 2) integer matrix
-    whose columns are two shortest-step vectors forming a basis of the board's lattice."""
+    whose columns are two shortest-step vectors forming a basis of the board's lattice.
+    """
     grid = np.rint(board.object_points()[:, :2] / board.pitch_m).astype(int)
     if board.kind == "acircles":  # points (x, y) with x + y even: steps (±1, ±1), (±2, 0)…
         steps, det = [(1, 1), (1, -1), (-1, 1), (-1, -1), (2, 0), (-2, 0), (0, 2), (0, -2)], 2
@@ -321,7 +322,8 @@ def _complete_once(
     moves: tuple[tuple[int, int], ...],
 ) -> bool:
     """One round of :func:`_complete` over the free sites one of ``moves`` away from a
-    labelled site; ``label`` and ``free`` are updated in place. True if a site was filled."""
+    labelled site; ``label`` and ``free`` are updated in place. True if a site was filled.
+    """
     sites = np.array(list(label.keys()), dtype=np.float64)
     index = np.array(list(label.values()))
     known = set(label)
@@ -415,7 +417,8 @@ def _adaptive(u8: np.ndarray) -> np.ndarray:
 
 def crowd_radius_px(sizes: np.ndarray) -> np.ndarray:
     """(M,) float64 the distance within which a blob of diameter ``sizes`` (M,) px has its
-    grid neighbours: :data:`_CROWD_DIAMETERS` diameters (at least 2 px)."""
+    grid neighbours: :data:`_CROWD_DIAMETERS` diameters (at least 2 px).
+    """
     return _CROWD_DIAMETERS * np.maximum(sizes, 2.0)
 
 
@@ -482,7 +485,8 @@ def recentre_blobs(u8: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
     """:func:`recentre_blobs` for blobs with windows of similar size (``dark`` padded by
-    ``pad`` NaN pixels)."""
+    ``pad`` NaN pixels).
+    """
     m = len(points)
     half = int(np.ceil(radius.max())) + 2
     offs = np.arange(-half, half + 1)
@@ -518,7 +522,8 @@ def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarr
 def _ring_contrast(dark: np.ndarray, rc: np.ndarray, r_in: float, r_out: float) -> np.ndarray:
     """(M,) float64 ``dark`` at integer pixels ``rc`` (M, 2) (row, col) minus the upper
     quartile of ``dark`` over the ring ``r_in`` … ``r_out`` around them (pixels outside the
-    image ignored): high for a blob, low for a point on the edge of a larger dark region."""
+    image ignored): high for a blob, low for a point on the edge of a larger dark region.
+    """
     h, w = dark.shape
     half = int(np.ceil(r_out))
     offs = np.arange(-half, half + 1)
@@ -585,14 +590,16 @@ def missed_blobs(u8: np.ndarray, points: np.ndarray, spacing: np.ndarray) -> np.
 def _lattice_scale(points: np.ndarray) -> np.ndarray:
     """(M,) float64 distance of each point to its third nearest other point, pixels: 1 … 1.4
     lattice steps for every point of a grid, corners included, and not fooled by a blob
-    reported twice."""
+    reported twice.
+    """
     k = min(3, len(points) - 1)
     return cKDTree(points).query(points, k=k + 1)[0][:, k]
 
 
 def _unique(points: np.ndarray, spacing: np.ndarray) -> np.ndarray:
     """(M,) bool: the first of each cluster of points chained closer than
-    :data:`_DUPLICATE_NN` × ``spacing`` (one circle found twice)."""
+    :data:`_DUPLICATE_NN` × ``spacing`` (one circle found twice).
+    """
     pairs = cKDTree(points).query_pairs(float(_DUPLICATE_NN * spacing.max()), output_type="ndarray")
     d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
     close = d < _DUPLICATE_NN * np.minimum(spacing[pairs[:, 0]], spacing[pairs[:, 1]])
@@ -710,7 +717,8 @@ def _windows(
     shape: tuple[int, int], uv: np.ndarray, radius: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Pixel centres (M, 2) within ``radius[k]`` of ``uv[k]``, their owner k (M,), and the
-    start of each circle's run in the concatenation (K,)."""
+    start of each circle's run in the concatenation (K,).
+    """
     h, w = shape
     pix, owner = [], []
     for k, (c, r) in enumerate(zip(uv, radius, strict=True)):
@@ -730,7 +738,8 @@ def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
     metre. A homography is fitted to the point and its ``k`` nearest board neighbours and
     differentiated at the point, so that a point on the pattern's border, whose neighbours
     are all on one side, gets its own scale and not its neighbours' average (``uv`` in board
-    order)."""
+    order).
+    """
     obj = board.object_points()[:, :2]
     k = min(k, len(obj) - 1)
     idx = cKDTree(obj).query(obj, k + 1)[1]  # the point itself first
@@ -758,7 +767,8 @@ def _centroids(
     :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an intensity-weighted
     centroid would follow a bulb's warm middle or the lens's shading instead of the circle's
     shape. Smaller circles are all blurred edge: their contrast is the weight. ``affines``
-    (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`)."""
+    (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`).
+    """
     out = uv.copy()
     h, w = img.shape
     affines = local_affines(uv, board) if affines is None else affines
@@ -892,7 +902,8 @@ def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
 
 def circle_radii_px(uv: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
     """Each circle's approximate image radius and its nearest-neighbour distance, pixels
-    (from the spacing of the centres ``uv`` (N, 2) and the board's diameter / pitch)."""
+    (from the spacing of the centres ``uv`` (N, 2) and the board's diameter / pitch).
+    """
     dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
     np.fill_diagonal(dist, np.inf)
     nn = dist.min(axis=1)
@@ -950,6 +961,7 @@ def remeasure_centres(
     axis by up to a quarter), and a window that cuts the circle's image holds the centroid
     near where it started. Also for circles under :data:`SPOT_RADIUS_PX` when there is room
     between them (see :mod:`._remeasure`): with a known map their window fits the circle and
-    its blur. ``uv`` (N, 2) in board order, starting points."""
+    its blur. ``uv`` (N, 2) in board order, starting points.
+    """
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
     return _centroids(img, uv, board, affines)

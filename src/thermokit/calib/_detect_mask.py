@@ -266,7 +266,8 @@ def _corners_from_lines(theta: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 def _corners_from_sides(params: np.ndarray) -> np.ndarray:
     """(K, 4, 2) corners where the (possibly curved) sides ``k − 1`` and ``k`` meet: the line
-    intersection, then Newton steps on the two side equations."""
+    intersection, then Newton steps on the two side equations.
+    """
     theta, c, kappa = params[:, :4], params[:, 4:8], params[:, 11:15]
     p = _corners_from_lines(theta, c)
     if not np.any(kappa):
@@ -306,7 +307,8 @@ def _bivariate_cdf(a: np.ndarray, b: np.ndarray, rho: np.ndarray, near: np.ndarr
     """``P(X < a, Y < b)`` for standard normals with correlation ``rho`` (|rho| ≤ 0.95):
     ``Φ(a) Φ(b) + ∫₀^ρ φ₂(a, b; r) dr`` (Plackett's identity), the integral by
     Gauss–Legendre quadrature where it is not negligible (``near``: ``a² + b²`` below
-    :data:`_CORNER_REACH_SQ`)."""
+    :data:`_CORNER_REACH_SQ`).
+    """
     out = ndtr(a) * ndtr(b)
     an, bn, rn = a[near], b[near], rho[near]
     r = rn[:, None] * (1.0 + _GL_NODES) / 2
@@ -382,7 +384,8 @@ def _model(
 
 def _exact_corners(z: np.ndarray, theta: np.ndarray, jacobian: bool):
     """``P`` of :func:`_model` (M,) and, with ``jacobian``, ``∂P/∂z`` and ``∂P/∂θ`` through the
-    corners' correlations (M, 4) each (else None, None)."""
+    corners' correlations (M, 4) each (else None, None).
+    """
     turn = np.roll(theta, 1, axis=1) - theta  # corner k: from side k − 1 to side k
     rho_raw = np.cos(turn)
     rho = np.clip(rho_raw, -_MAX_SIDE_CORRELATION, _MAX_SIDE_CORRELATION)

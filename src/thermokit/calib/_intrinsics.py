@@ -197,7 +197,8 @@ def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
     """radtan5 from a guess, or multi-start: OpenCV's own initialisation (direct and staged)
     and staged solves from focal lengths of 0.4 … 1.3 × the image width (wide-angle thermal
     lenses sit far from OpenCV's distortion-free start and a single start can end in a
-    false minimum with k1 too negative); the lowest RMS wins."""
+    false minimum with k1 too negative); the lowest RMS wins.
+    """
     if guess is not None:
         return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, guess.k, guess.dist[:5])
     w, h = size

@@ -85,7 +85,8 @@ class IntrinsicsResult:
         """Write the camera as thermokit calibration YAML with the metadata above and, when
         computed, the parameters' covariance (``intrinsics_covariance``, in the order of
         :attr:`std`; :func:`load_intrinsics` reads it back, so that ``thermokit calibrate
-        rig --intrinsics`` can refine the intrinsics under it)."""
+        rig --intrinsics`` can refine the intrinsics under it).
+        """
         meta: dict[str, float | int | str] = dict(self.metadata())
         matrices = {}
         if self.covariance is not None and np.all(np.isfinite(self.covariance)):

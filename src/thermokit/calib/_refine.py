@@ -161,7 +161,8 @@ def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int)
     """Minimise ``Σ_v |r_v(x)|² / σ_v²`` from ``x`` = (intrinsics, 6 per view) by
     Levenberg–Marquardt with Marquardt's diagonal damping, each step solved through the
     Schur complement of the pose blocks. ``evaluate(x, True)`` gives per view the residuals
-    (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose."""
+    (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose.
+    """
 
     def cost_of(res: list[np.ndarray]) -> float:
         return float(sum(float(r @ r) / s**2 for r, s in zip(res, sigma, strict=True)))

@@ -110,7 +110,8 @@ class HoodMarker:
 
     def pattern_to_vehicle(self, cells_xy: np.ndarray) -> np.ndarray:
         """Pattern coordinates (N, 2) in cells (x along the rows, y down the pattern, the
-        black border spans [0, 6]²) → (N, 3) float64 vehicle-frame points, metres."""
+        black border spans [0, 6]²) → (N, 3) float64 vehicle-frame points, metres.
+        """
         cells = np.asarray(cells_xy, np.float64).reshape(-1, 2)
         c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
         ex = np.array([s, -c, 0.0])  # pattern x in the vehicle frame (yaw 0: −y)
@@ -121,7 +122,8 @@ class HoodMarker:
 
     def corners_vehicle(self) -> np.ndarray:
         """(4, 3) float64, metres, vehicle frame: outer corners of the black border in
-        ArUco order (TL, TR, BR, BL of the printed pattern)."""
+        ArUco order (TL, TR, BR, BL of the printed pattern).
+        """
         return self.pattern_to_vehicle(np.array([[0, 0], [6, 0], [6, 6], [0, 6]]))
 
 
@@ -187,7 +189,8 @@ def _aruco_find(
 
 def _pattern_edges(dictionary: str, marker_id: int) -> tuple[np.ndarray, np.ndarray]:
     """Unit cell edges between dark and bright cells: segments (S, 2, 2) and the unit
-    normal (S, 2) pointing to the bright side, pattern coordinates (cells)."""
+    normal (S, 2) pointing to the bright side, pattern coordinates (cells).
+    """
     aruco = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
     bits = cv2.aruco.generateImageMarker(aruco, marker_id, 6) > 127
     grid = np.ones((8, 8), bool)  # one-cell bright quiet zone around the 6 × 6 pattern

@@ -157,7 +157,8 @@ class RigResult:
 
     def heading_deg(self) -> dict[str, float]:
         """Each camera's heading in the top-down plane, degrees (:meth:`Rig.heading_deg`:
-        about the reference camera's vertical in its frame, the vehicle's yaw otherwise)."""
+        about the reference camera's vertical in its frame, the vehicle's yaw otherwise).
+        """
         return self.rig.heading_deg()
 
     def metadata(self) -> dict[str, float | int | str]:
@@ -259,7 +260,8 @@ def loop_closure_rad(
 ) -> float | None:
     """Rotation angle (radians) of ``ring[0]_from_ring[1] · ring[1]_from_ring[2] · … ·
     ring[-1]_from_ring[0]``, or None when an edge is missing (``cam_from_cam[(a, b)]`` is
-    ``a_from_b``)."""
+    ``a_from_b``).
+    """
     total = np.eye(4)
     for k in range(len(ring)):
         a, b = ring[k], ring[(k + 1) % len(ring)]
@@ -528,7 +530,8 @@ def calibrate_rig(
 def _few_shared_warning(a: str, b: str, n: int, kept: list[dict[str, np.ndarray]]) -> str:
     """The warning for an overlap with few shared views; when the board is small in that
     overlap (points closer than :data:`RESOLVED_SPACING_PX`), say so: such views are often
-    missed, and a board with fewer, larger features is found more often."""
+    missed, and a board with fewer, larger features is found more often.
+    """
     msg = f"overlap {a}–{b} has only {n} shared board view(s)"
     spacing = [_nearest_spacing_px(inst[c]) for inst in kept if a in inst and b in inst
                for c in (a, b)]  # fmt: skip
@@ -556,7 +559,8 @@ def _camera_params(camera: PinholeCamera) -> np.ndarray:
 def _soft_l1_then_linear(n_robust: int):
     """A ``least_squares`` loss: soft-L1 on the first ``n_robust`` residuals (detections),
     plain squares on the rest (prior rows, which a robust loss would weaken exactly when they
-    matter)."""
+    matter).
+    """
 
     def loss(z: np.ndarray) -> np.ndarray:
         out = np.empty((3, len(z)))
@@ -573,7 +577,8 @@ def _soft_l1_then_linear(n_robust: int):
 
 def _last_call(fn):
     """``fn`` remembering its last argument and result (``least_squares`` evaluates the
-    residuals and then the Jacobian at the same point; one call computes both)."""
+    residuals and then the Jacobian at the same point; one call computes both).
+    """
     last: list = [None, None]
 
     def call(x: np.ndarray):
@@ -599,7 +604,8 @@ def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
 
 def _same_view(a: Any, b: Any) -> bool:
     """The same detection: the same object, or the same source and points (up to the
-    circle-centre bias correction an intrinsic calibration applies to its views)."""
+    circle-centre bias correction an intrinsic calibration applies to its views).
+    """
     if a is b:
         return True
     pa, pb = np.asarray(a.image_points), np.asarray(b.image_points)
@@ -617,7 +623,8 @@ def _priors(
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Per camera: (θ₀, W) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``, Λ the
     information of the calibration's views that are not in the rig (``in_rig``: camera id →
-    its views in the joint optimisation), or ``Σ⁻¹`` when they all are not."""
+    its views in the joint optimisation), or ``Σ⁻¹`` when they all are not.
+    """
     out = {}
     for cid, res in intrinsics.items():
         if cid not in cameras:
@@ -657,7 +664,8 @@ def _priors(
 
 def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debias) -> dict:
     """Joint least squares over camera poses (all but the reference), board poses and the
-    intrinsics of the cameras in ``priors``."""
+    intrinsics of the cameras in ``priors``.
+    """
     obj_board = spec.object_points()
     free = [c for c in names if c != reference]
     n_cam = len(free)
@@ -716,7 +724,8 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
 
     def pose_mats(x: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
         """(cam_from_ref of every camera, the reference's the identity; ref_from_board of the
-        instants) at ``x``."""
+        instants) at ``x``.
+        """
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
         cam_from_ref = {c: cams[cam_index[c]] if c in cam_index else np.eye(4) for c in names}
         return cam_from_ref, _mats(x[6 * n_cam : n_pose].reshape(-1, 6))
@@ -748,7 +757,8 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
 
     def residuals_and_jacobian(x: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, csr_matrix]:
         """Scaled residuals and their analytic Jacobian (OpenCV's projection derivatives
-        chained through ``cv2.composeRT``) — radial-tangential cameras only."""
+        chained through ``cv2.composeRT``) — radial-tangential cameras only.
+        """
         res, data, rows, cols = [], [], [], []
         for k, (i, cid, _) in enumerate(obs):
             uv_obs = img[k]

@@ -63,7 +63,8 @@ def projection_uncertainty_px(result: IntrinsicsResult, uv: np.ndarray) -> np.nd
 def projection_sigma_px(camera: PinholeCamera, model: str, cov: np.ndarray, uv: np.ndarray
                         ) -> np.ndarray:  # fmt: skip
     """:func:`projection_uncertainty_px` from its parts (``cov`` : (P, P) in the order fx, fy,
-    cx, cy, distortion coefficients; ``uv`` : (M, 2) checked pixels)."""
+    cx, cy, distortion coefficients; ``uv`` : (M, 2) checked pixels).
+    """
     out = np.full(len(uv), np.nan)
     if len(uv) == 0:
         return out
@@ -113,7 +114,8 @@ def uncertainty_grid(result: IntrinsicsResult, step_px: float = 8.0
 
 def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """View ``v`` of a calibration: residuals (2N,), their derivatives by the intrinsics
-    (2N, P) and by the board pose (rvec, tvec) (2N, 6), at the calibration's solution."""
+    (2N, P) and by the board pose (rvec, tvec) (2N, 6), at the calibration's solution.
+    """
     mask = result.point_masks[v]
     obj = np.ascontiguousarray(result.board.object_points()[mask], dtype=np.float64)
     pose6 = np.concatenate(rvec_tvec_from_transform(result.cam_from_board[v]))

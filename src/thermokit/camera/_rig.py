@@ -84,7 +84,8 @@ class Rig:
     def plan_axes(self) -> tuple[int, int]:
         """The rig frame's horizontal axes (a, b) for a top-down view: x, z when the rig
         frame is one of its cameras' frames (x right, y down; a calibration's rig before
-        registration), else x, y (a vehicle frame, z up)."""
+        registration), else x, y (a vehicle frame, z up).
+        """
         if any(np.allclose(p, np.eye(4)) for p in self.rig_from_cam.values()):
             return 0, 2
         return 0, 1
@@ -92,7 +93,8 @@ class Rig:
     def heading_deg(self) -> dict[str, float]:
         """Each camera's optical axis as a heading in the top-down plane (:meth:`plan_axes`),
         degrees: in a camera frame ``atan2(x, z)`` (0 = that camera's view, positive to its
-        right), in a vehicle frame :meth:`yaw_deg`."""
+        right), in a vehicle frame :meth:`yaw_deg`.
+        """
         a, b = self.plan_axes()
         if b == 1:
             return self.yaw_deg()

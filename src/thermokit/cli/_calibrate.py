@@ -148,7 +148,8 @@ def _load_intrinsics(
     spec: str, camera_ids: list[str]
 ) -> tuple[dict[str, PinholeCamera], dict[str, IntrinsicsPrior]]:
     """A folder with ``<camera_id>.yaml`` files, or comma-separated files named by camera:
-    the cameras, and the priors of those whose file holds the intrinsics' covariance."""
+    the cameras, and the priors of those whose file holds the intrinsics' covariance.
+    """
     path = Path(spec)
     files = (
         {c: path / f"{c}.yaml" for c in camera_ids}
@@ -225,7 +226,8 @@ def rig(
 ) -> None:
     """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
     then all camera poses jointly, with the intrinsics refined under their own uncertainty
-    (files from `thermokit calibrate intrinsics` keep it) unless --fixed-intrinsics."""
+    (files from `thermokit calibrate intrinsics` keep it) unless --fixed-intrinsics.
+    """
     from thermokit.calib._intrinsics import calibrate_detections
 
     console = Console()

@@ -55,6 +55,7 @@ def fit_homography(
     Parameters
     ----------
     src_xy, dst_xy : (N, 2) float64, N ≥ 4
+
     Returns
     -------
     homography : (3, 3) float64, normalised so ``H[2, 2] = 1`` when possible

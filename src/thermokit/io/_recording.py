@@ -101,7 +101,8 @@ class GroundTruth:
     @property
     def boxes(self) -> dict[str, dict[str, np.ndarray]] | None:
         """Per camera: ``frame_index`` (0-based), ``object_id``, ``xyxy`` (N, 4) float64 pixels,
-        ``class_id``, ``visibility``."""
+        ``class_id``, ``visibility``.
+        """
         d = self.folder / "boxes"
         if not d.is_dir():
             return None
@@ -322,7 +323,8 @@ class Recording:
         visibility: Sequence[Any] | np.ndarray,
     ) -> Path:
         """MOTChallenge ground truth ``frame, id, left, top, width, height, 1, class,
-        visibility`` (frame = frame_index + 1; pixel coordinates as thermokit ``uv``)."""
+        visibility`` (frame = frame_index + 1; pixel coordinates as thermokit ``uv``).
+        """
         path = self.folder / "groundtruth" / "boxes" / f"{camera_id}.txt"
         path.parent.mkdir(parents=True, exist_ok=True)
         xyxy = np.asarray(xyxy, float).reshape(-1, 4)
@@ -465,7 +467,8 @@ class Recording:
 
     def frames(self, camera_id: str | None = None) -> Iterator[ThermalFrame]:
         """Frames in time order (all cameras, or one); unreadable PNGs are skipped and
-        listed in :attr:`skipped`."""
+        listed in :attr:`skipped`.
+        """
         if camera_id is not None and camera_id not in self.config["cameras"]:
             raise InvalidInputError(
                 f"camera {camera_id!r} is not in this recording ({', '.join(self.camera_ids)})"

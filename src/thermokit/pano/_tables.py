@@ -267,7 +267,8 @@ def _stacked_tables(
 
 def masks_for(dist: np.ndarray, present: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
     """Validity mask (H, W) bool and source camera (H, W) int8 (−1 = none) for a set of
-    present cameras (indices into ``dist``), both read-only."""
+    present cameras (indices into ``dist``), both read-only.
+    """
     h, w = dist.shape[1:]
     if present:
         idx = np.array(sorted(present))

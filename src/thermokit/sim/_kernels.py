@@ -185,7 +185,8 @@ _LIST_CYLINDER = _list_loop(_hit_cylinder)
 def trace_list(rays, rows, cols, kinds, params, rot, origin, rects, depth, index):
     """Z-buffer every part against a list of camera-frame rays (N, 3) whose parent pixel
     ``(rows, cols)`` lies inside the part's rectangle. ``rows`` must be sorted ascending;
-    ``cols < 0`` disables the culling for that ray."""
+    ``cols < 0`` disables the culling for that ray.
+    """
     for p in range(kinds.shape[0]):
         if rects[p, 0] < 0:
             continue

@@ -161,7 +161,8 @@ class WindShake:
 @dataclass(frozen=True)
 class KeyframePoses:
     """Piecewise-constant 6-DoF poses: ``poses[k]`` from ``times_s[k]`` until the next key
-    (a calibration board held still for each view). Before the first key: the first pose."""
+    (a calibration board held still for each view). Before the first key: the first pose.
+    """
 
     times_s: np.ndarray
     poses: np.ndarray  # (K, 4, 4) world_from_object

@@ -200,7 +200,8 @@ def car(
     """A car: lower body with a warm hood and engine front, cabin, four warm tyres and a hot
     exhaust; x forward, origin on the ground at the footprint centre. The default size, the
     belt line and the cabin inset are :mod:`thermokit.vehicle`'s (:data:`DEFAULT_VEHICLE`).
-    ``cabin_front_m`` moves the windscreen (default 0.2 m behind the hood)."""
+    ``cabin_front_m`` moves the windscreen (default 0.2 m behind the hood).
+    """
     for name, v in (("length_m", length_m), ("width_m", width_m), ("height_m", height_m)):
         if not v > 0:
             raise InvalidInputError(f"car {name} must be > 0, got {v}")

@@ -146,7 +146,8 @@ def parking_scenario(
 ) -> Scenario:
     """The mast camera (10 m, 60° down) over a parking lot: a car arrives and parks, its
     driver walks away; a parked car's driver walks to it and it leaves; a pedestrian crosses;
-    the mast shakes in the wind (ground truth in ``camera_poses.csv``)."""
+    the mast shakes in the wind (ground truth in ``camera_poses.csv``).
+    """
     duration_s = check_duration(duration_s)
     seeds = np.random.SeedSequence(seed).spawn(4)
     rng = np.random.default_rng(seeds[0])

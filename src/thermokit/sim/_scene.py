@@ -84,7 +84,8 @@ class Rect:
 @dataclass(frozen=True)
 class Box:
     """The axis-aligned box ``lo ≤ p ≤ hi`` of its local frame. From inside, rays hit the far
-    walls (a room)."""
+    walls (a room).
+    """
 
     lo: tuple[float, float, float]
     hi: tuple[float, float, float]
@@ -255,7 +256,8 @@ class Material:
 @dataclass(frozen=True)
 class HotZones:
     """Uniform base with warmer/colder axis-aligned zones in the local frame (vehicles: hood,
-    engine, exhaust, tyres). Later zones win where zones overlap."""
+    engine, exhaust, tyres). Later zones win where zones overlap.
+    """
 
     base_c: float
     zones: tuple[tuple[tuple[float, float, float], tuple[float, float, float], float], ...]
@@ -275,7 +277,8 @@ class HotZones:
 @dataclass(frozen=True)
 class HeightProfile:
     """Temperature interpolated over local height z from ``(z_m, °C)`` knots (people: legs,
-    clothed torso, warm neck/face)."""
+    clothed torso, warm neck/face).
+    """
 
     knots: tuple[tuple[float, float], ...]
     emissivity: float = 0.98

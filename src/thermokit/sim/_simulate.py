@@ -78,7 +78,8 @@ def simulate(
     on_frame: Callable[[SimFrame], None] | None = None,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth
-    (see :func:`build_scenario` for the parameters and ``docs/recording-format.md``)."""
+    (see :func:`build_scenario` for the parameters and ``docs/recording-format.md``).
+    """
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
                               placement=placement)  # fmt: skip
     return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame)

@@ -146,7 +146,8 @@ class CoastingTracker:
 
     def _forecast_in(self, blind: np.ndarray, data: dict[str, np.ndarray]) -> Detections | None:
         """The tracker's forecast boxes whose centre column is blind (``tracker_id`` = the
-        tracker's own id, ``data`` NaN / 0 with ``coasted`` True), or None."""
+        tracker's own id, ``data`` NaN / 0 with ``coasted`` True), or None.
+        """
         if not blind.any():
             return None
         ids, xyxy = self.tracker.forecast_xyxy()

@@ -38,7 +38,8 @@ if TYPE_CHECKING:
 
 def track_labels(detections: Detections) -> list[str]:
     """``#id d.d m`` per detection; ``*`` marks a distance from the fallback height (feet
-    hidden: the person is assumed 1.7 m tall)."""
+    hidden: the person is assumed 1.7 m tall).
+    """
     dist = detections.data.get("distance_m")
     fallback = detections.data.get("fallback_height")
     out = []
@@ -102,7 +103,8 @@ class PanoramaView:
 
 def _outlined(image: np.ndarray, text: str, org: tuple[int, int], scale: float = 0.42) -> None:
     """White text with a black outline drawn as offset copies of the thin stroke (a thicker
-    Hershey stroke advances its glyphs further and would not line up with the text)."""
+    Hershey stroke advances its glyphs further and would not line up with the text).
+    """
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):
             if dx or dy:

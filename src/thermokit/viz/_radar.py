@@ -40,7 +40,8 @@ _TRAIL_STEPS = 6  # brightness steps of a fading trail
 class ZoneLike(Protocol):
     """Anything with a ``name`` and a ``polygon_xy_m`` (K, 2) in metres (e.g. a ``Zone``).
 
-    Read-only members, so a frozen dataclass such as ``Zone`` matches."""
+    Read-only members, so a frozen dataclass such as ``Zone`` matches.
+    """
 
     @property
     def name(self) -> str: ...
@@ -220,7 +221,8 @@ def _static_layer(
     car_width_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Background, rings, heading ticks and the car, and its blind-sector version: drawn once
-    per setting (read-only)."""
+    per setting (read-only).
+    """
     img = np.empty((size_px, size_px, 3), np.uint8)
     img[:] = _BG_RGB
     scale = radar_scale_px_per_m(size_px, range_m, margin_px)
@@ -388,7 +390,8 @@ def _draw_trail(
     img: np.ndarray, uv: np.ndarray, rgb: tuple[int, int, int], centre: float, rim: float
 ) -> None:
     """Oldest part faint, newest in full colour (a few polylines of stepped brightness);
-    points beyond the outer ring are left out."""
+    points beyond the outer ring are left out.
+    """
     k = len(uv)
     if k < 2:
         return

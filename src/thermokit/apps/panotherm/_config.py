@@ -53,7 +53,8 @@ class ConfigError(ThermokitError):
 @dataclass(frozen=True)
 class RecordingSourceConfig:
     """Replay a recording folder: ``folder`` (exists), ``realtime`` pacing at ``speed``×,
-    optionally only ``cameras``."""
+    optionally only ``cameras``.
+    """
 
     folder: Path
     realtime: bool = False
@@ -68,7 +69,8 @@ class UvcSourceConfig:
     ``resolution_wh`` pixels; ``fps`` requested rate (None = the camera's default);
     ``radiometry`` turns the 16-bit counts into °C (YAML ``radiometry:``, see
     :data:`RADIOMETRY_KINDS`): default FLIR Lepton TLinear (0.01 K per count, PureThermal
-    boards), a linear gain / offset, or None (raw counts, no temperatures)."""
+    boards), a linear gain / offset, or None (raw counts, no temperatures).
+    """
 
     devices: dict[str, int | str]
     resolution_wh: tuple[int, int] = (320, 240)
@@ -81,7 +83,8 @@ class UvcSourceConfig:
 class FlirpySourceConfig:
     """FLIR cameras through flirpy: ``model`` (``lepton`` | ``boson``), ``devices`` maps camera
     id → device index / port (None = the first found); ``radiometry`` as for
-    :class:`UvcSourceConfig` (default Lepton TLinear)."""
+    :class:`UvcSourceConfig` (default Lepton TLinear).
+    """
 
     devices: dict[str, int | str | None]
     model: str = "lepton"
@@ -93,7 +96,8 @@ class FlirpySourceConfig:
 class SimulatorSourceConfig:
     """The simulated rig rendered live: ``scenario`` (a name of
     ``thermokit.sources.SIMULATOR_SCENARIOS``), ``seed``, ``duration_s`` (None = the scenario's
-    default), ``realtime`` pacing at ``speed``×."""
+    default), ``realtime`` pacing at ``speed``×.
+    """
 
     scenario: str = "blindspot"
     seed: int = 0
@@ -111,7 +115,8 @@ class SyncConfig:
     """Frame-set assembly: ``rate_hz`` poll rate, ``tolerance_s`` max |Δt| to the set's time
     for recordings and the simulator (None = 0.6 of a period, ``DEFAULT_TOLERANCE_PERIODS``:
     half a period drops cameras at the phase boundary), ``stale_periods`` periods without a
-    frame before a camera is stale."""
+    frame before a camera is stale.
+    """
 
     rate_hz: float = 27.0
     tolerance_s: float | None = None
@@ -126,7 +131,8 @@ class PanoramaConfig:
     ``width`` None = the rig's own resolution (:func:`thermokit.pano.panorama_camera_for_rig`:
     776 px for four 320 px, 105° cameras — what ``thermokit demo`` uses; 1440 px costs about
     twice as much per frame set); ``rows`` None = the rows the cameras see at that width. The
-    default radius is :data:`thermokit.pano.DEFAULT_PROJECTION_RADIUS_M` (5 m)."""
+    default radius is :data:`thermokit.pano.DEFAULT_PROJECTION_RADIUS_M` (5 m).
+    """
 
     width: int | None = None
     rows: int | None = None

@@ -49,7 +49,8 @@ def panorama_camera_from_config(
     """The rig's default panorama (:func:`~thermokit.pano.panorama_camera_for_rig`) at
     ``width`` columns, cropped or padded to ``rows`` rows keeping the horizon's relative
     position (the vertical focal length stays ``width / 2π``). None = the rig's own width
-    (the cameras' angular resolution) / the rows its cameras see."""
+    (the cameras' angular resolution) / the rows its cameras see.
+    """
     natural = panorama_camera_for_rig(
         rig,
         width_px=width,

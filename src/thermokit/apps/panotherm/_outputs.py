@@ -270,7 +270,8 @@ class RunOutputs:
     @property
     def timings_s(self) -> dict[str, float]:
         """Seconds spent rendering (``render``), encoding video (``encode``) and writing
-        files (``files``: tables, MOT, Rerun)."""
+        files (``files``: tables, MOT, Rerun).
+        """
         out = {"render": 0.0, "encode": 0.0, "files": self._files_s}
         if self.pictures is not None:
             for key, value in self.pictures.timings_s.items():

@@ -273,7 +273,8 @@ class PanoThermPipeline:
     def _stitcher(self, config: PanoThermConfig | None) -> Stitcher:
         """The config's panorama, or the rig's default one. A rig that leaves a gap in azimuth
         (a poor calibration) still gets a panorama: the gap is a permanently blind sector,
-        and one warning says so."""
+        and one warning says so.
+        """
         p = config.panorama if config is not None else None
         radius = p.projection_radius_m if p is not None else DEFAULT_PROJECTION_RADIUS_M
         for full_circle in (True, False):
@@ -332,7 +333,8 @@ class PanoThermPipeline:
 
     def _blind_pixels(self, mask: np.ndarray, key: tuple) -> np.ndarray | None:
         """(H, W) bool: pixels the rig normally sees that are blind in this frame set (camera
-        missing or in NUC; not the car body), or None when there are none."""
+        missing or in NUC; not the car body), or None when there are none.
+        """
         if key not in self._blind:
             blind = self.stitcher.valid_mask & ~self.vehicle_pixels & ~mask
             self._blind[key] = blind if blind.any() else None
@@ -488,7 +490,8 @@ class PanoThermPipeline:
 
     def _outside_vehicle(self, located: Detections) -> Detections:
         """Drop detections localised on the vehicle's own footprint (nobody stands there:
-        they are warm parts of the car the mask missed)."""
+        they are warm parts of the car the mask missed).
+        """
         if len(located) == 0:
             return located
         xy = located.data["ground_xy_m"]
@@ -499,7 +502,8 @@ class PanoThermPipeline:
 
     def _zone_input(self, located: Detections) -> Detections:
         """Tracked positions plus the held last positions of tracks coasting through a blind
-        spell, so that a NUC freeze does not make a zone alert flicker."""
+        spell, so that a NUC freeze does not make a zone alert flicker.
+        """
         ids = located.tracker_id
         xy = located.data["ground_xy_m"]
         if self.reacquirer is not None:

@@ -11,7 +11,8 @@ from thermokit.detect import Detections
 
 def _walk_through_seam(switch_at: int | None, width: int = 100) -> tuple[int, int, float]:
     """Ground truth and predictions of one person crossing column 0; the predicted id changes
-    at frame ``switch_at`` (None: never). Returns seam (crossings, switches) and IDF1."""
+    at frame ``switch_at`` (None: never). Returns seam (crossings, switches) and IDF1.
+    """
     ev = RunEvaluation(width)
     for f in range(1, 41):
         centre = (30.0 - 1.5 * f) % width

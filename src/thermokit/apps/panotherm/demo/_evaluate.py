@@ -232,7 +232,8 @@ class GroundTruthBoxes:
 
 def _thinned(samples: np.ndarray) -> np.ndarray:
     """Every second surface sample of a densely sampled shape (a cylinder's 48 azimuths →
-    24: its silhouette edge moves by < 1 % of the radius; the ray casting halves)."""
+    24: its silhouette edge moves by < 1 % of the radius; the ray casting halves).
+    """
     return samples[::2] if len(samples) > 100 else samples
 
 
@@ -283,7 +284,8 @@ def _covered(a: np.ndarray, b: np.ndarray, width: float) -> np.ndarray:
 
 def _aligned(pred: Detections, gt: Detections, width: float) -> Detections:
     """``pred`` with each box shifted by ±W to the copy nearest its best ground-truth box,
-    so that the planar IoU of the MOT metrics sees the overlap across the seam."""
+    so that the planar IoU of the MOT metrics sees the overlap across the seam.
+    """
     if len(pred) == 0 or len(gt) == 0:
         return pred
     iou = box_iou(pred.xyxy, gt.xyxy, wrap_width=width)
@@ -319,7 +321,8 @@ class RunEvaluation:
     def add(self, frame: int, gt: Detections, pred: Detections) -> None:
         """One frame set: ground truth (:meth:`GroundTruthBoxes.for_frame_set`) and the tracked
         detections (``tracker_id`` ≥ 0; ``data`` of the Localizer when present). ``frame`` is
-        1-based and increasing."""
+        1-based and increasing.
+        """
         ignore = gt[gt.confidence == 0]
         keep = gt[gt.confidence != 0]
         pred = pred[pred.tracker_id >= 0]
@@ -396,7 +399,8 @@ class RunEvaluation:
 
     def localization_samples(self) -> dict[str, np.ndarray]:
         """Per matched track and frame set in range: ``relative_error`` (N,) (fraction of the
-        distance), ``distance_m`` (N,) true distance, ``fallback`` (N,) bool."""
+        distance), ``distance_m`` (N,) true distance, ``fallback`` (N,) bool.
+        """
         e = np.array(self._errors, dtype=np.float64).reshape(-1, 3)
         return {"relative_error": e[:, 0], "fallback": e[:, 1].astype(bool), "distance_m": e[:, 2]}
 
