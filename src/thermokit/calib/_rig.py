@@ -590,7 +590,7 @@ def _last_call(fn):
 
 
 def _k_dist(theta: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(K, distortion coefficients) from fx, fy, cx, cy, coefficients…"""
+    """(K, distortion coefficients) from ``theta`` = (fx, fy, cx, cy, coefficients…)."""
     k = np.array([[theta[0], 0.0, theta[2]], [0.0, theta[1], theta[3]], [0.0, 0.0, 1.0]])
     return k, np.asarray(theta[4:], dtype=np.float64)
 

@@ -49,7 +49,7 @@ class Equalization:
     n_pairs: int
 
     def as_dict(self) -> dict[str, tuple[float, float]]:
-        """camera id → (gain, offset)."""
+        """Camera id → (gain, offset)."""
         return {
             c: (float(g), float(o))
             for c, g, o in zip(self.camera_ids, self.gains, self.offsets, strict=True)

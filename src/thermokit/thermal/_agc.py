@@ -290,7 +290,7 @@ class Agc:
         return self._last_range
 
     def __call__(self, image: np.ndarray) -> np.ndarray:
-        """image : (H, W) uint8, uint16 or float32/64 -> (H, W) uint8 (see :func:`agc`)."""
+        """Map ``image`` : (H, W) uint8, uint16 or float32/64 -> (H, W) uint8 (see :func:`agc`)."""
         image = check_image(image)
         fixed = self._range
         if fixed is None and self._smoothing > 0:

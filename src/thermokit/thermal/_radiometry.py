@@ -104,12 +104,12 @@ class LinearRadiometry:
         object.__setattr__(self, "offset_c", _finite_param(self.offset_c, "offset_c"))
 
     def celsius_from_counts(self, counts: object) -> np.ndarray:
-        """counts : (...) raw counts, any real dtype -> (...) float32 °C."""
+        """Convert ``counts`` : (...) raw counts, any real dtype -> (...) float32 °C."""
         c = _as_values(counts, "counts")
         return (self.gain_c_per_count * c + self.offset_c).astype(np.float32)
 
     def counts_from_celsius(self, temperature_c: object) -> np.ndarray:
-        """temperature_c : (...) °C -> (...) float64 counts (not rounded)."""
+        """Convert ``temperature_c`` : (...) °C -> (...) float64 counts (not rounded)."""
         t_c = _as_values(temperature_c, "temperature_c")
         return (t_c - self.offset_c) / self.gain_c_per_count
 
@@ -147,13 +147,13 @@ class LeptonRadiometry:
         object.__setattr__(self, "resolution_k", r)
 
     def celsius_from_counts(self, counts: object) -> np.ndarray:
-        """counts : (...) TLinear counts, ≥ 0 -> (...) float32 °C."""
+        """Convert ``counts`` : (...) TLinear counts, ≥ 0 -> (...) float32 °C."""
         c = _as_values(counts, "counts")
         _check_range(c, "counts", 0.0, math.inf, "Lepton TLinear counts", closed_lo=True)
         return (c * self.resolution_k - ZERO_C_IN_K).astype(np.float32)
 
     def counts_from_celsius(self, temperature_c: object) -> np.ndarray:
-        """temperature_c : (...) °C, ≥ −273.15 -> (...) float64 counts (not rounded)."""
+        """Convert ``temperature_c`` : (...) °C, ≥ −273.15 -> (...) float64 counts (not rounded)."""
         t_c = _as_values(temperature_c, "temperature_c")
         _check_range(t_c, "temperature_c", -ZERO_C_IN_K, math.inf, "°C", closed_lo=True)
         return (t_c + ZERO_C_IN_K) / self.resolution_k
@@ -258,7 +258,7 @@ class PlanckRadiometry:
         return -ZERO_C_IN_K, self.b / math.log(self.f) - ZERO_C_IN_K
 
     def celsius_from_counts(self, counts: object) -> np.ndarray:
-        """counts : (...) raw counts in :attr:`valid_counts` -> (...) float32 °C."""
+        """Convert ``counts`` : (...) raw counts in :attr:`valid_counts` -> (...) float32 °C."""
         c = _as_values(counts, "counts")
         lo, hi = self.valid_counts
         _check_range(c, "counts", lo, hi, "this Planck model's counts")
@@ -268,7 +268,10 @@ class PlanckRadiometry:
         return (temperature_k - ZERO_C_IN_K).astype(np.float32)
 
     def counts_from_celsius(self, temperature_c: object) -> np.ndarray:
-        """temperature_c : (...) °C in :attr:`valid_temperature_c` -> (...) float64 counts."""
+        """Convert ``temperature_c`` : (...) °C -> (...) float64 counts.
+
+        ``temperature_c`` must lie in :attr:`valid_temperature_c`.
+        """
         t_c = _as_values(temperature_c, "temperature_c")
         lo, hi = self.valid_temperature_c
         _check_range(t_c, "temperature_c", lo, hi, "°C for this Planck model")

@@ -111,7 +111,7 @@ def evaluate_mot(
 def _sequence_data(
     gt: Mapping[int, Detections], pred: Mapping[int, Detections], t_count: int
 ) -> dict:
-    """trackeval's per-sequence dict (what ``get_preprocessed_seq_data`` returns)."""
+    """Per-sequence data in trackeval's format (what ``get_preprocessed_seq_data`` returns)."""
     empty = Detections.empty()
     gt_ids, tr_ids, sims = [], [], []
     for t in range(1, t_count + 1):

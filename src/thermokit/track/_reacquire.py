@@ -118,7 +118,7 @@ class Reacquirer:
         self.bridged = 0
 
     def _blind_at(self, box: np.ndarray, blind_columns: np.ndarray | None) -> bool:
-        """Does the box (with a margin of half its width) reach into a blind column?"""
+        """Whether the box (with a margin of half its width) reaches into a blind column."""
         if blind_columns is None:
             return False
         w = box[2] - box[0]
