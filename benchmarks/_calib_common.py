@@ -1,5 +1,6 @@
-"""What the calibration benchmarks share: the board kinds, the cached simulated recordings,
-result file names and merging.
+"""What the calibration benchmarks share.
+
+The board kinds, the cached simulated recordings, result file names and merging.
 
 ``bench_calib_intrinsics``, ``bench_calib_rig`` and ``bench_calib_detect`` import it; it
 imports none of them (no import circle between the benchmarks).
@@ -36,8 +37,9 @@ def result_name(name: str, placement: str) -> str:
 def simulated_recording(
     cache: Path, seed: int, board: str = DEFAULT_BOARD, placement: str = "edges"
 ) -> Recording:
-    """The calibration recording of ``seed`` (simulated into ``cache`` unless present; the
-    folder name carries the renderer's model version, so an older render is not reused).
+    """The calibration recording of ``seed``, simulated into ``cache`` unless present.
+
+    The folder name carries the renderer's model version, so an older render is not reused.
     """
     name = f"calibration_{board.replace(':', '_')}_v{VIEWS}_{placement}"
     folder = cache / f"{name}_r{RENDER_MODEL_VERSION}_s{seed}"
@@ -50,8 +52,9 @@ def simulated_recording(
 
 
 def merged_boards(name: str, results: dict[str, Any]) -> dict[str, Any]:
-    """This run's boards merged into those already in ``results/<name>.json`` (a run with
-    ``--boards chess`` updates the chess entry and keeps the others).
+    """Merge this run's boards into those already in ``results/<name>.json``.
+
+    A run with ``--boards chess`` updates the chess entry and keeps the others.
     """
     path = RESULTS / f"{name}.json"
     try:

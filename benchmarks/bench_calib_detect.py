@@ -1,5 +1,6 @@
-"""Claim: board detection's early exits make frames without a board ≥ 3× faster (and frames
-with one faster too), for every board kind, without losing a detection or accuracy.
+"""Claim: board detection's early exits make frames without a board ≥ 3× faster.
+
+Frames with one are faster too, for every board kind, without losing a detection or accuracy.
 
 Data: the ``thermokit.sim`` calibration recordings of ``bench_calib_rig`` (PanoTherm rig,
 4 cameras × 148 frames, of which 25–35 per camera show the whole board), one per board kind

@@ -1,6 +1,7 @@
-"""Claim: PanoTherm intrinsics from 25 simulated views per camera reach focal error ≤ 0.3 %,
-principal point ≤ 1 px, RMS ≤ 0.15 px, dense-grid reprojection (estimated vs true model) ≤ 0.2
-px over the whole image.
+"""Claim: PanoTherm intrinsics from 25 simulated views per camera meet the accuracy targets.
+
+Focal error ≤ 0.3 %, principal point ≤ 1 px, RMS ≤ 0.15 px, dense-grid reprojection (estimated
+vs true model) ≤ 0.2 px over the whole image.
 
 Data: the ``thermokit.sim`` calibration recordings of ``bench_calib_rig`` (seeds 0, 1, 2; all
 4 cameras → 12 calibrations per board; ``benchmarks._calib_common``), for every board kind

@@ -1,5 +1,6 @@
-"""Claim: the 4-camera PanoTherm rig is recovered to ≤ 0.1° / ≤ 2 mm per camera (relative to
-cam0), loop closure after the joint step ≤ 0.05°, in ≤ 60 s on 2 cores (excluding simulation).
+"""Claim: the 4-camera PanoTherm rig is recovered to ≤ 0.1° / ≤ 2 mm per camera (relative to cam0).
+
+Loop closure after the joint step ≤ 0.05°, in ≤ 60 s on 2 cores (excluding simulation).
 
 Data: ``thermokit.sim`` calibration recordings (PanoTherm lens and noise, 25 views per
 camera, 12 overlap views per pair), seeds 0, 1, 2, for every board kind (the boards of

@@ -140,8 +140,9 @@ class NumpyLut:
 
 
 def blob_image(rig: Rig, name: str, point_rig: np.ndarray, sigma_px: float = 1.2):
-    """Camera ``name``'s image of one point: a Gaussian blob at its exact projection (None
-    when the camera does not see it at least 6 px inside the image).
+    """Camera ``name``'s image of one point: a Gaussian blob at its exact projection.
+
+    None when the camera does not see it at least 6 px inside the image.
     """
     cam = rig[name]
     cam_from_rig = rig.cam_from_rig(name)

@@ -127,8 +127,9 @@ def test_str_parse_round_trip(kind: str, cols: int, rows: int, pitch_mm: float) 
 
 
 def _draw_board(spec: BoardSpec, px_per_pitch: int = 20, margin_px: int = 60):
-    """A fronto-parallel anti-aliased drawing of ``spec`` (black ink on white) and the pixel
-    positions of its object points (drawn independently of the detectors).
+    """A fronto-parallel anti-aliased drawing of ``spec`` and its object points' pixel positions.
+
+    Black ink on white, drawn independently of the detectors.
     """
     shift = 16
     pts = spec.object_points()[:, :2] / spec.pitch_m

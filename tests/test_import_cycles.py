@@ -81,8 +81,9 @@ def import_graph(trees: tuple[tuple[Path, str], ...]) -> dict[str, set[str]]:
 
 
 def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
-    """Every circle: one list per strongly connected component of > 1 module (Tarjan), each
-    ordered along one closed walk through it.
+    """Every circle: one list per strongly connected component of > 1 module (Tarjan).
+
+    Each list is ordered along one closed walk through its component.
     """
     index: dict[str, int] = {}
     low: dict[str, int] = {}

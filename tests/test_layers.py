@@ -130,8 +130,9 @@ OTHER_APP, SIM_OUTSIDE_DEMO = "other app", "sim outside the demo"
 
 
 def _app_violations() -> list[tuple[str, str]]:
-    """(rule, where and what) of every app module importing another app, or importing
-    ``sim`` without being the app's demo.
+    """(rule, where and what) of every app module importing another app, or ``sim``.
+
+    Importing ``sim`` is allowed only in the app's demo.
     """
     found = []
     for path in _modules():

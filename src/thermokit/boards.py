@@ -96,8 +96,9 @@ class BoardSpec:
     # -- text ----------------------------------------------------------------------------
     @classmethod
     def parse(cls, text: str) -> BoardSpec:
-        """Parse ``KIND:COLSxROWS:PITCH`` (pitch in ``mm``, ``cm`` or ``m``), e.g.
-        ``acircles:4x11:20mm``.
+        """Parse ``KIND:COLSxROWS:PITCH`` (pitch in ``mm``, ``cm`` or ``m``).
+
+        For example ``acircles:4x11:20mm``.
 
         Raises
         ------
@@ -156,8 +157,9 @@ class BoardSpec:
 
     @property
     def pattern_extent_m(self) -> tuple[float, float, float, float]:
-        """``(x_min, y_min, x_max, y_max)`` of the pattern's ink (circles, squares, holes),
-        metres, board frame.
+        """``(x_min, y_min, x_max, y_max)`` of the pattern's ink, metres, board frame.
+
+        The ink is the circles, squares or holes.
         """
         p = self.pitch_m
         pts = self.object_points()

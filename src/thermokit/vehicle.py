@@ -118,8 +118,9 @@ class VehicleShape:
         return self.belt_height_m
 
     def hood_xyxy_m(self) -> tuple[float, float, float, float]:
-        """The bonnet's top face, ahead of the cabin: ``(x_rear, y_right, x_front, y_left)``,
-        metres, vehicle frame, at height :attr:`belt_height_m`.
+        """The bonnet's top face, ahead of the cabin: ``(x_rear, y_right, x_front, y_left)``.
+
+        Metres, vehicle frame, at height :attr:`belt_height_m`.
         """
         assert self.cabin_x_m is not None  # __post_init__
         return (self.cabin_x_m[1], -self.width_m / 2, self.length_m / 2, self.width_m / 2)
@@ -190,8 +191,10 @@ class HoodMarkerPlacement:
         )
 
     def check_on_hood(self, vehicle: VehicleShape) -> None:
-        """Raise :class:`InvalidInputError` unless the marker lies within ``vehicle``'s bonnet
-        (:meth:`VehicleShape.hood_xyxy_m`) and not below its belt line.
+        """Raise :class:`InvalidInputError` unless the marker lies within ``vehicle``'s bonnet.
+
+        The bonnet as :meth:`VehicleShape.hood_xyxy_m` gives it; the marker must also not lie
+        below its belt line.
         """
         x0, y0, x1, y1 = vehicle.hood_xyxy_m()
         xy = self.corners_vehicle_m()[:, :2]

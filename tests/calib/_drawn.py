@@ -66,9 +66,10 @@ def _fine_rays_cached(key: tuple, camera: PinholeCamera) -> tuple[np.ndarray, np
 
 
 def _pattern_mask(board: BoardSpec, xy_m: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(on_board, feature) boolean masks for board-frame points (M, 2) metres, and each
-    point's squared distance to the nearest circle centre over the squared radius (circle
-    boards; zeros otherwise).
+    """(on_board, feature) boolean masks for board-frame points (M, 2) metres, and circle distances.
+
+    The circle distance is each point's squared distance to the nearest circle centre over the
+    squared radius (circle boards; zeros otherwise).
     """
     x0, y0, x1, y1 = board.outline_m[[0, 2], :2].ravel()
     on_board = (xy_m[:, 0] >= x0) & (xy_m[:, 0] <= x1) & (xy_m[:, 1] >= y0) & (xy_m[:, 1] <= y1)
@@ -118,8 +119,9 @@ def render_board(
     gradient_counts: float = 300.0,
     dome: float = 0.0,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Ray-cast one view of ``board`` (circle features ``dome`` × their contrast cooler at
-    the rim than at the centre).
+    """Ray-cast one view of ``board``.
+
+    Circle features are ``dome`` × their contrast cooler at the rim than at the centre.
 
     Returns
     -------

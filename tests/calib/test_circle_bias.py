@@ -1,5 +1,6 @@
-"""Circle-centre bias: the prediction against an independent raster of the circle's image,
-and what correcting it does to a calibration.
+"""Circle-centre bias: the prediction against an independent raster of the circle's image.
+
+It also checks what correcting it does to a calibration.
 """
 
 from __future__ import annotations
@@ -22,8 +23,10 @@ RASTER_STEP_PX = 0.04
 
 
 def _raster_centroid(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -> np.ndarray:
-    """Area centroid of circle ``k``'s image: a fine raster of pixel positions, each
-    unprojected and intersected with the board plane, kept when it lands inside the circle.
+    """Area centroid of circle ``k``'s image from a fine raster of pixel positions.
+
+    Each position is unprojected and intersected with the board plane, and kept when it lands
+    inside the circle.
     """
     rad = BOARD.feature_diameter_m / 2
     centre = BOARD.object_points()[k]
@@ -69,8 +72,10 @@ def test_no_bias_for_a_frontal_board_on_a_distortion_free_camera() -> None:
 
 
 def _ellipse_centre(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -> np.ndarray:
-    """Centre of circle ``k``'s image through a distortion-free camera: the exact conic
-    ``C = H⁻ᵀ Q H⁻¹`` (H the board-plane → image homography), centre ``−C₂ₓ₂⁻¹ c``.
+    """Centre of circle ``k``'s image through a distortion-free camera, from the exact conic.
+
+    The conic is ``C = H⁻ᵀ Q H⁻¹`` (H the board-plane → image homography), its centre
+    ``−C₂ₓ₂⁻¹ c``.
     """
     rad = BOARD.feature_diameter_m / 2
     x0, y0 = BOARD.object_points()[k, :2]
@@ -83,9 +88,11 @@ def _ellipse_centre(camera: PinholeCamera, cam_from_board: np.ndarray, k: int) -
 
 
 def test_correcting_the_bias_recovers_the_focal_length_from_ellipse_centres() -> None:
-    """Close, tilted views measured at their ellipse centres (what a centroid detector sees):
-    the correction brings the calibration back to the truth; without it the focal length
-    and principal point are pulled off by many times the noise-free error.
+    """Close, tilted views measured at their ellipse centres: the correction restores the truth.
+
+    Ellipse centres are what a centroid detector sees. The correction brings the calibration
+    back to the truth; without it the focal length and principal point are pulled off by many
+    times the noise-free error.
     """
     camera = PinholeCamera(PANOTHERM.K, PANOTHERM.resolution_wh)
     rng = np.random.default_rng(5)
@@ -115,9 +122,11 @@ def test_correcting_the_bias_recovers_the_focal_length_from_ellipse_centres() ->
 
 
 def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) -> None:
-    """Close, oblique light bulbs (warmest in the middle on the board plane): the refined
-    centres are the circles' area centroids, whatever the warmth inside; weighting by
-    intensity would pull them towards the warm middle.
+    """Close, oblique light bulbs: the refined centres are the circles' area centroids.
+
+    The bulbs are warmest in the middle on the board plane; the refined centres are the area
+    centroids whatever the warmth inside; weighting by intensity would pull them towards the
+    warm middle.
     """
     from tests.calib._drawn import render_board
     from thermokit.calib import _detect_circles, find_board
@@ -141,10 +150,12 @@ def test_centres_of_large_domed_circles_are_their_area_centroids(monkeypatch) ->
 
 @pytest.mark.parametrize(("view", "cid"), [(77, "cam3"), (24, "cam0")])
 def test_refined_centres_are_kept_on_close_oblique_bulbs_at_the_lens_edge(view, cid) -> None:
-    """Views of the simulated light-bulb board close and oblique at the edge of the lens
-    (circles of 2–4 px radius, centroid bias 0.8–1.1 px): the refined centroids leave a local
-    residual a few thousandths of a pixel above the blob detector's (the distortion's), and
-    were dropped for them although the blob centres are 0.05–0.09 px RMS off against ~0.02.
+    """Close, oblique light bulbs at the edge of the lens keep their refined centroids.
+
+    Views of the simulated light-bulb board close and oblique at the edge of the lens (circles
+    of 2–4 px radius, centroid bias 0.8–1.1 px): the refined centroids leave a local residual a
+    few thousandths of a pixel above the blob detector's (the distortion's), and were dropped
+    for them although the blob centres are 0.05–0.09 px RMS off against ~0.02.
     """
     from thermokit.calib import board_symmetries, find_board
     from thermokit.sim import calibration_scenario, make_renderers

@@ -145,8 +145,9 @@ def test_bad_arguments() -> None:
 
 
 def test_found_true_is_never_trusted() -> None:
-    """OpenCV's grid finder accepts a clutter blob in place of a missing circle (found=True,
-    wrong grid); the geometric validation rejects that grid.
+    """OpenCV's grid finder takes a clutter blob for a missing circle; the validation rejects it.
+
+    OpenCV returns found=True with the wrong grid; the geometric validation rejects that grid.
     """
     board = BoardSpec.parse("circles:5x6:40mm")
     grid = np.stack(np.meshgrid(np.arange(5) * 12.0 + 50, np.arange(6) * 12.0 + 40), -1)
@@ -236,8 +237,10 @@ def test_a_clutter_crowd_is_not_searched_but_a_separate_board_is(
 def test_flat_textured_frame_is_rejected_without_clahe_or_large_searches(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """A bare room (range ≈ 25 σ of texture and noise): no CLAHE pass, no search among the
-    hundreds of texture blobs; still a plain "no pattern found".
+    """A bare room: no CLAHE pass, no search among texture blobs; still a plain "no pattern found".
+
+    The room's range is ≈ 25 σ of texture and noise; the search skipped is the one among its
+    hundreds of texture blobs.
     """
     rng = np.random.default_rng(7)
     texture = cv2.GaussianBlur(rng.normal(0, 1, (240, 320)), (0, 0), 1.0)

@@ -1,5 +1,6 @@
-"""Checkerboard detection: the detectors search the crowds of strong saddles first, then the
-whole frame (thermokit.calib._detect_chess).
+"""Checkerboard detection: the detectors search the crowds of strong saddles first.
+
+Then they search the whole frame (thermokit.calib._detect_chess).
 """
 
 from __future__ import annotations
@@ -19,8 +20,9 @@ BOARD = BoardSpec.parse("chess:9x6:25mm")
 
 
 def _view_with_clutter(seed: int) -> tuple[np.ndarray, np.ndarray]:
-    """A drawn checkerboard view, and a warm textured panel (a crowd of noise saddles, like
-    a heater or a sunlit wall) in the half of the frame the board is not in.
+    """A drawn checkerboard view, and a warm textured panel in the half of the frame it is not in.
+
+    The panel is a crowd of noise saddles, like a heater or a sunlit wall.
     """
     rng = np.random.default_rng(seed)
     pose = random_pose(CAMERA, BOARD, rng, distance_m=(0.35, 0.45), max_tilt_deg=25)
@@ -131,9 +133,10 @@ def _small_board_view(seed: int) -> tuple[np.ndarray, np.ndarray, float]:
 
 @pytest.mark.parametrize("which", ["detector", "refinement"])
 def test_one_corner_on_the_wrong_feature_is_repaired(which: str) -> None:
-    """A detector corner on the wrong feature (the refinement keeps it: it moves > 1 px), or
-    a good detector corner that the refinement pulled away: the corner is replaced by a
-    measurement that agrees with its neighbours; the others are untouched.
+    """A bad detector corner is replaced by a measurement that agrees with its neighbours.
+
+    Bad: a detector corner on the wrong feature (the refinement keeps it: it moves > 1 px), or
+    a good detector corner that the refinement pulled away. The other corners are untouched.
     """
     image, uv_true, half = _small_board_view(4)
     k = 22  # an inner corner (row 2, column 4)
@@ -152,8 +155,9 @@ def test_one_corner_on_the_wrong_feature_is_repaired(which: str) -> None:
 
 
 def test_a_corner_without_an_agreeing_measurement_is_left() -> None:
-    """Nothing is invented: with no saddle in the image and the detector's own corner as far
-    off, the corner stays where it was (validation then judges the view).
+    """Nothing is invented: with no saddle in the image, the corner stays where it was.
+
+    The detector's own corner is just as far off; validation then judges the view.
     """
     image, uv_true, half = _small_board_view(4)
     blank = np.full_like(image, int(np.median(image)))
@@ -170,9 +174,10 @@ SADDLE_BIAS_PX = 0.015
 
 @pytest.mark.parametrize("half", [2.0, 2.7, 3.22])
 def test_saddle_refinement_has_no_bias_for_any_window(half: float) -> None:
-    """Starting at the true corners, the refined corners of a close board have no common
-    shift, whatever the half-window (one that is not a multiple of the 0.5 px sampling used
-    to be sampled off-centre and moved every corner up and left by 0.05–0.1 px).
+    """Started at the true corners, the refined corners of a close board have no common shift.
+
+    Whatever the half-window: one that is not a multiple of the 0.5 px sampling used to be
+    sampled off-centre and moved every corner up and left by 0.05–0.1 px.
     """
     rng = np.random.default_rng(11)
     pose = random_pose(CAMERA, BOARD, rng, distance_m=(0.35, 0.4), max_tilt_deg=10)

@@ -34,8 +34,9 @@ CAMERA = panotherm_camera()
 
 def _pose(board: BoardSpec, uv: tuple[float, float], distance_m: float, yaw_deg: float,
           pitch_deg: float = 0.0) -> np.ndarray:  # fmt: skip
-    """``cam_from_board``: the board centre on the ray of pixel ``uv``, turned about its
-    y axis by ``yaw_deg`` (and its x axis by ``pitch_deg``).
+    """``cam_from_board``: the board centre on the ray of pixel ``uv``, turned by ``yaw_deg``.
+
+    Turned about its y axis by ``yaw_deg`` (and about its x axis by ``pitch_deg``).
     """
     ray = CAMERA.unproject(np.array([uv], dtype=np.float64))[0]
     rot = Rotation.from_euler("xyz", [pitch_deg, yaw_deg, 0.0], degrees=True).as_matrix()
@@ -52,8 +53,10 @@ def _rms_vs_truth(board: BoardSpec, uv: np.ndarray, truth: np.ndarray) -> tuple[
 def _assert_found_accurately(
     board: BoardSpec, pose: np.ndarray, margin_px: float, source: str
 ) -> BoardDetection:
-    """Draw ``board`` at ``pose`` (wholly ``margin_px`` inside the image), detect it, and
-    check its centres against the truth (RMS and worst point).
+    """Draw ``board`` at ``pose``, detect it, and check its centres against the truth.
+
+    The board lies wholly ``margin_px`` inside the image; the check is on the RMS and the worst
+    point.
     """
     image, truth = render_board(CAMERA, board, pose, np.random.default_rng(3))
     assert CAMERA.in_image(truth, margin_px).all()
@@ -99,8 +102,10 @@ def _spot_grid(step_px: float = 3.2) -> np.ndarray:
 
 
 def test_recentring_undoes_the_pull_towards_a_neighbour() -> None:
-    """A centre 1.2 px off towards its neighbour (what the blob detector reports for a small
-    crowded circle) goes back onto its own spot; the others stay where they are.
+    """A centre 1.2 px off towards its neighbour goes back onto its own spot.
+
+    That offset is what the blob detector reports for a small crowded circle; the other centres
+    stay where they are.
     """
     centres = _spot_grid()
     u8 = _spots((40, 40), centres)
@@ -124,8 +129,9 @@ def test_a_missed_circle_is_added_but_not_one_cut_by_the_border() -> None:
 
 
 def test_the_lattice_walk_orders_a_grid_the_opencv_finder_cannot() -> None:
-    """An asymmetric grid seen steeply from the side near the image corner (perspective and
-    lens distortion together), with clutter next to it.
+    """An asymmetric grid seen steeply from the side near the image corner, with clutter next to it.
+
+    Perspective and lens distortion together.
     """
     board = BoardSpec.parse("acircles:4x11:30mm")
     pose = _pose(board, (260.0, 60.0), 0.7, -50.0, pitch_deg=50.0)
@@ -170,8 +176,9 @@ def test_a_close_board_in_the_image_corner_is_ordered_and_found(
 def test_the_lattice_walk_completes_the_corner_circles_its_step_prediction_misses(
     rvec: tuple[float, ...], tvec: tuple[float, ...]
 ) -> None:
-    """Exact points of the corner views: repeating the last step labels 40–43 of the 44
-    circles from every seed; the local homographies of the labelled neighbours reach the
+    """Exact points of the corner views: the last step, repeated, labels 40–43 of the 44 circles.
+
+    That holds from every seed; the local homographies of the labelled neighbours reach the
     rest, in the right order.
     """
     board = BoardSpec.parse("acircles:4x11:30mm")

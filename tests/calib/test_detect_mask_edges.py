@@ -72,8 +72,9 @@ def test_small_oblique_board_at_the_image_edge_is_detected_accurately(view) -> N
 
 
 def test_holes_inside_a_board_sized_region_are_all_candidates() -> None:
-    """A distant board is one bright convex quadrilateral itself; it must not swallow the
-    holes near its centre as nested duplicates.
+    """A distant board is one bright convex quadrilateral itself.
+
+    It must not swallow the holes near its centre as nested duplicates.
     """
     cam_from_board = _pose(*EDGE_VIEWS[1])
     image, _ = render_board(CAMERA, BOARD, cam_from_board, np.random.default_rng(1), **LEVELS)
@@ -86,8 +87,9 @@ def test_holes_inside_a_board_sized_region_are_all_candidates() -> None:
 
 @pytest.mark.parametrize("lens", ["ideal", "panotherm"])
 def test_corners_from_hole_centres_follow_the_perspective(lens: str) -> None:
-    """The local homography of the hole centres puts the corners where the camera sees them:
-    exactly for a pinhole, to a small fraction of a pixel through the 105° lens's edge.
+    """The local homography of the hole centres puts the corners where the camera sees them.
+
+    Exactly for a pinhole, to a small fraction of a pixel through the 105° lens's edge.
     """
     camera = CAMERA if lens == "panotherm" else PinholeCamera(CAMERA.K, CAMERA.resolution_wh)
     cam_from_board = _pose(*EDGE_VIEWS[0])
@@ -108,8 +110,10 @@ def test_corners_from_hole_centres_follow_the_perspective(lens: str) -> None:
     ],
 )
 def test_board_cut_by_the_image_edge_is_not_detected(view) -> None:
-    """More recall must not turn a partly visible board into a detection: a hole the image
-    edge cuts would be fitted to its visible part, its outer corners extrapolated.
+    """More recall must not turn a partly visible board into a detection.
+
+    A hole the image edge cuts would be fitted to its visible part, its outer corners
+    extrapolated.
     """
     image, uv_true = render_board(CAMERA, BOARD, _pose(*view), np.random.default_rng(0), **LEVELS)
     inside = CAMERA.in_image(uv_true)
@@ -128,9 +132,10 @@ def _radial_bias(det: BoardDetection, uv_true: np.ndarray) -> float:
 
 
 def test_large_holes_at_the_image_corner_have_bent_sides(monkeypatch) -> None:
-    """A close board in the image corner: the lens bends each hole's sides, and corners
-    taken from straight side lines move along the image radius (noise-free frame). Letting
-    the sides bend removes that bias.
+    """A close board in the image corner: letting the sides bend removes the corners' radial bias.
+
+    The lens bends each hole's sides, and corners taken from straight side lines move along the
+    image radius (noise-free frame).
     """
     from thermokit.calib import _detect_mask
 

@@ -1,5 +1,6 @@
-"""The mask detector's blurred-quadrilateral model (thermokit.calib._detect_mask): exact for
-corners of any angle, with a Jacobian that matches the model.
+"""The mask detector's blurred-quadrilateral model (thermokit.calib._detect_mask).
+
+Exact for corners of any angle, with a Jacobian that matches the model.
 """
 
 from __future__ import annotations
@@ -41,8 +42,9 @@ def _draw(quads: list[np.ndarray], shape: tuple[int, int]) -> np.ndarray:
 
 
 def _oblique_holes(shear: float, side_px: float) -> tuple[np.ndarray, np.ndarray]:
-    """A 2 × 2 hole grid seen obliquely (corners of 90° ± the shear's angle): the frame and
-    the (4, 4, 2) true corner grid.
+    """A 2 × 2 hole grid seen obliquely: the frame and the (4, 4, 2) true corner grid.
+
+    The corners are of 90° ± the shear's angle.
     """
     m = np.array([[1.0, shear], [0.0, 0.85]])
     unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float64) * side_px
@@ -71,9 +73,10 @@ def test_hole_corners_of_any_angle_are_exact(shear: float) -> None:
 
 @pytest.mark.parametrize("exact", [True, False])
 def test_model_jacobian_matches_the_model(exact: bool) -> None:
-    """The analytic derivatives (side angles, also through the corners' correlations,
-    offsets, levels, blur, curvatures) agree with central differences, for the exact model
-    and the first pass's product of edge profiles.
+    """The analytic derivatives agree with central differences.
+
+    Derivatives by side angles, also through the corners' correlations, offsets, levels, blur,
+    curvatures; for the exact model and the first pass's product of edge profiles.
     """
     rng = np.random.default_rng(0)
     quads = np.array([[[-3, -3], [3.5, -2.5], [3, 3.2], [-2.8, 2.6]]] * 3, dtype=np.float64)

@@ -116,9 +116,10 @@ def test_radtan5_recovers_the_panotherm_lens(radtan: IntrinsicsResult) -> None:
 
 @pytest.mark.parametrize("model", ["radtan5", "fisheye"])
 def test_uncertainties_agree_with_an_independent_computation(model: str) -> None:
-    """Our Jacobian-based σ (weighted refinement) vs OpenCV's stdDeviationsIntrinsics
-    (radtan5, computed here from OpenCV's own solution), or vs the plain fisheye Jacobian
-    without weights (fisheye).
+    """Our Jacobian-based σ (weighted refinement) against an independent σ.
+
+    radtan5: OpenCV's stdDeviationsIntrinsics (computed here from OpenCV's own solution);
+    fisheye: the plain fisheye Jacobian without weights.
     """
     truth = PANOTHERM if model == "radtan5" else FISHEYE
     views = _views(truth, 20, seed=1)
@@ -248,9 +249,10 @@ def test_reprojection_difference() -> None:
 
 
 def test_board_poses_do_not_stay_in_the_planar_ambiguity() -> None:
-    """The simulator's calibration session (seed 1, cam0): OpenCV's homography start puts
-    one tilted view on the wrong side of the planar pose ambiguity (≈ 60° off), which
-    alone pulls the focal length 0.4 % off; no pose may stay flipped.
+    """The simulator's calibration session (seed 1, cam0): no pose may stay flipped.
+
+    OpenCV's homography start puts one tilted view on the wrong side of the planar pose
+    ambiguity (≈ 60° off), which alone pulls the focal length 0.4 % off.
     """
     from thermokit.sim import calibration_scenario
 
@@ -281,8 +283,10 @@ def test_board_poses_do_not_stay_in_the_planar_ambiguity() -> None:
 
 
 def test_projection_uncertainty_predicts_the_scatter_of_repeated_calibrations() -> None:
-    """Same 12 board poses, 16 noise draws: the RMS over draws of |estimated − true| model at
-    each grid pixel matches the predicted 1-σ uncertainty of each single calibration.
+    """Same 12 board poses, 16 noise draws: the model's error matches the predicted uncertainty.
+
+    The RMS over draws of |estimated − true| model at each grid pixel matches the predicted 1-σ
+    uncertainty of each single calibration.
     """
     rng = np.random.default_rng(11)
     poses = [random_pose(PANOTHERM, BOARD, rng, distance_m=(0.2, 0.45), max_tilt_deg=40)
@@ -323,7 +327,9 @@ def test_projection_uncertainty_needs_a_covariance(radtan: IntrinsicsResult) -> 
 
 
 def test_intrinsics_information_per_view() -> None:
-    """All views: the inverse of the calibration's covariance. Some views left out: the
+    """The information of a calibration's intrinsics, from all views or with some left out.
+
+    All views: the inverse of the calibration's covariance. Some views left out: the
     information of a calibration on the others alone (to the linearisation, a few %).
     """
     views = _views(PANOTHERM, 20, seed=8)
@@ -344,10 +350,11 @@ def test_intrinsics_information_per_view() -> None:
 
 
 def test_weighted_refinement_reaches_the_minimum() -> None:
-    """An independent solver (MINPACK's Levenberg–Marquardt on the same weighted residuals,
-    started at our solution) finds nothing better: every parameter moves < 0.001 σ. (The
-    earlier LSMR-based refinement stopped 0.002–0.006 σ short here, 0.6 σ on a real-size
-    checkerboard calibration.)
+    """An independent solver finds nothing better: every parameter moves < 0.001 σ.
+
+    The solver is MINPACK's Levenberg–Marquardt on the same weighted residuals, started at our
+    solution. (The earlier LSMR-based refinement stopped 0.002–0.006 σ short here, 0.6 σ on a
+    real-size checkerboard calibration.)
     """
     from scipy.optimize import least_squares
 

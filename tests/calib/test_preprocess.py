@@ -43,9 +43,10 @@ def test_stretch_is_uint8_and_inversion_is_exact() -> None:
 
 
 def test_wide_stretch_keeps_a_small_hot_board_contrasty() -> None:
-    """Hot holes covering 0.3 % of the frame on a board just below the ceiling's temperature
-    (the simulator's calibration room): the 0.1–99.9 % stretch keeps the board-vs-hole
-    contrast, a 1–99 % display stretch squeezes it.
+    """Hot holes covering 0.3 % of the frame: the 0.1–99.9 % stretch keeps their contrast.
+
+    The board is just below the ceiling's temperature (the simulator's calibration room): the
+    0.1–99.9 % stretch keeps the board-vs-hole contrast, a 1–99 % display stretch squeezes it.
     """
     rng = np.random.default_rng(0)
     room = 2000 + rng.normal(0, 3, (240, 320))

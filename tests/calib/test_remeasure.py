@@ -29,8 +29,9 @@ def test_projection_jacobian_of_a_frontal_board_on_a_pinhole() -> None:
 
 @pytest.fixture(scope="module")
 def corner_views():
-    """Detections of cam3's single-camera views of the simulated light-bulb board (seed 2),
-    through the simulated sensor (14-bit counts, noise, AGC), with the true camera and poses.
+    """Detections of cam3's single-camera views of the simulated light-bulb board (seed 2).
+
+    Through the simulated sensor (14-bit counts, noise, AGC), with the true camera and poses.
     """
     from thermokit.sim import calibration_scenario, make_renderers
 
@@ -56,9 +57,10 @@ def corner_views():
 
 
 def test_the_corner_circle_is_remeasured_with_the_true_projection(corner_views) -> None:
-    """The circle nearest the image corner, started where the blob detector put it on the
-    recording's frame (0.23 px off): windows from the neighbours' homography hold it there,
-    windows from the true projection bring it onto its centroid.
+    """The circle nearest the image corner, started where the blob detector put it (0.23 px off).
+
+    On the recording's frame, windows from the neighbours' homography hold it there, windows
+    from the true projection bring it onto its centroid.
     """
     views, poses, camera = corner_views
     det, pose = views[CORNER_VIEW], poses[CORNER_VIEW]

@@ -108,8 +108,9 @@ def _detection(camera: PinholeCamera, uv: np.ndarray, source: str) -> BoardDetec
 def _single_views(
     camera: PinholeCamera, rng: np.random.Generator, n: int, prefix: str
 ) -> list[BoardDetection]:
-    """``n`` single-camera views of BOARD at 0.6–1.6 m, exact projections + NOISE_PX noise,
-    sources ``prefix0``, ``prefix1``, …
+    """``n`` single-camera views of BOARD at 0.6–1.6 m, sources ``prefix0``, ``prefix1``, ….
+
+    Exact projections + NOISE_PX noise.
     """
     out = []
     for k in range(n):
@@ -253,10 +254,12 @@ def test_distortion_field_of_report() -> None:
 
 
 def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
-    """Intrinsics from 15 single-camera views each (0.1 px noise) are off (σ(fx) ≈ 0.5 %,
-    edges poorly constrained); fixed, their error goes into the extrinsics (and some edge
-    views fail PnP). Refined with the rig under a prior from their own covariance, the
-    overlap views pull them back: extrinsics and lens models come out closer to the truth.
+    """Rough intrinsics refined with the rig under their own covariance end up closer to the truth.
+
+    Intrinsics from 15 single-camera views each (0.1 px noise) are off (σ(fx) ≈ 0.5 %, edges
+    poorly constrained); fixed, their error goes into the extrinsics (and some edge views fail
+    PnP). Refined with the rig under a prior from their own covariance, the overlap views pull
+    them back: extrinsics and lens models come out closer to the truth.
     """
     rng = np.random.default_rng(21)
     truth = panotherm_rig(rng)
@@ -290,10 +293,11 @@ def test_intrinsics_refined_with_the_rig_under_their_own_prior() -> None:
 
 @pytest.mark.parametrize("per_pair", [6, 1])
 def test_cameras_of_an_instant_agree_on_a_symmetric_board(per_pair: int) -> None:
-    """A symmetric circle grid maps onto itself under a half turn; when a camera labels it
-    the other way round in some instants (a board rolled ≈ 90° in the image), the rig must
-    still come out right — by consensus over instants, or for a single shared view by the
-    closer camera pair.
+    """A symmetric circle grid labelled the other way round in some instants: the rig is right.
+
+    The grid maps onto itself under a half turn; when a camera labels it the other way round in
+    some instants (a board rolled ≈ 90° in the image), the rig must still come out right — by
+    consensus over instants, or for a single shared view by the closer camera pair.
     """
     board = BoardSpec.parse("circles:5x6:50mm")
     rng = np.random.default_rng(5)
@@ -321,9 +325,11 @@ def test_cameras_of_an_instant_agree_on_a_symmetric_board(per_pair: int) -> None
 def test_the_prior_leaves_out_the_views_the_rig_uses_again(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """When a camera's intrinsics were calibrated on views that are also overlap views of the
-    rig, the prior holds only the information of its other views (no view counts twice);
-    intrinsics calibrated on other views keep their covariance as the prior.
+    """An intrinsics prior holds only the information of the views that are not in the rig.
+
+    When a camera's intrinsics were calibrated on views that are also overlap views of the rig,
+    the prior holds only the information of its other views (no view counts twice); intrinsics
+    calibrated on other views keep their covariance as the prior.
     """
     from thermokit.calib import _rig
     from thermokit.calib._uncertainty import intrinsics_information

@@ -92,8 +92,9 @@ def test_duplicate_points_and_tiny_boards() -> None:
 @pytest.mark.parametrize(("spec", "accepted"), [("chess:9x6:25mm", True),
                                                ("circles:5x6:40mm", False)])  # fmt: skip
 def test_checkerboard_corners_may_be_closer_than_circles(spec: str, accepted: bool) -> None:
-    """Saddle points 1.8 px apart are still located (a checkerboard in the narrow overlap of
-    two PanoTherm cameras); circles that close are not.
+    """Saddle points 1.8 px apart are still located; circles that close are not.
+
+    1.8 px: a checkerboard in the narrow overlap of two PanoTherm cameras.
     """
     board, (uv,) = _exact_views(spec, 1)
     d = np.linalg.norm(uv[:, None] - uv[None], axis=2)
@@ -132,8 +133,9 @@ def test_symmetry_groups() -> None:
 
 @pytest.mark.parametrize("spec", list(BOARDS))
 def test_canonical_order_undoes_detector_symmetries(spec: str) -> None:
-    """Whatever symmetric order a detector returns, the canonical order is the true one
-    (front-facing boards with little roll, as random_pose draws them).
+    """Whatever symmetric order a detector returns, the canonical order is the true one.
+
+    For front-facing boards with little roll, as random_pose draws them.
     """
     board, views = _exact_views(spec, 5, seed=3)
     for uv in views:
@@ -155,8 +157,9 @@ def test_lattice_continues() -> None:
 
 @pytest.mark.parametrize("spec", list(BOARDS))
 def test_local_fits_at_once_equal_one_fit_per_neighbourhood(spec: str) -> None:
-    """The stacked local homographies reproduce one DLT per neighbourhood (also for a grid
-    with a displaced point and a degenerate, collinear one).
+    """The stacked local homographies reproduce one DLT per neighbourhood.
+
+    Also for a grid with a displaced point and a degenerate, collinear one.
     """
     board, [uv] = _exact_views(spec, 1, seed=5)
     obj = board.object_points()[:, :2] / board.pitch_m
@@ -190,8 +193,10 @@ CLOSE_CORNER_MASKS = [
 def test_a_marginal_rejection_says_what_to_do_and_a_farther_board_passes(
     rvec: tuple[float, ...], tvec: tuple[float, ...]
 ) -> None:
-    """A known limit of the check, stated to the user: a correct close board in a corner can
-    score just above the limit; the message says to take it farther, and that works.
+    """A known limit of the check, stated to the user: a correct close board in a corner.
+
+    Such a board can score just above the limit; the message says to take it farther, and that
+    works.
     """
     board = BoardSpec.parse("mask:6x4:40mm")
     cam = panotherm_camera()

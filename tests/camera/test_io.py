@@ -230,8 +230,9 @@ def test_save_refuses_non_finite_and_unknown(tmp_path):
 
 
 def test_extra_matrices_round_trip_and_opencv_reads_them(rng, tmp_path):
-    """A camera file can carry named matrices (e.g. the intrinsics' covariance): they read
-    back bit-identical, OpenCV reads them too, and a file without one gives None.
+    """A camera file can carry named matrices (e.g. the intrinsics' covariance).
+
+    They read back bit-identical, OpenCV reads them too, and a file without one gives None.
     """
     cam = all_cameras()["ideal"]
     cov = rng.normal(size=(4, 4))

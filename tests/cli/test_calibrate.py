@@ -117,9 +117,10 @@ def test_rig_with_given_intrinsics(drawn: tuple[Path, Rig], tmp_path: Path) -> N
 def test_rig_refines_saved_intrinsics_under_their_covariance(
     drawn: tuple[Path, Rig], tmp_path: Path
 ) -> None:
-    """Intrinsics saved by `calibrate intrinsics` keep their covariance: `calibrate rig
-    --intrinsics` refines them with the rig (close to, not equal to the files), and
-    --fixed-intrinsics keeps them exactly.
+    """Intrinsics saved by `calibrate intrinsics` keep their covariance.
+
+    `calibrate rig --intrinsics` refines them with the rig (close to, not equal to the files),
+    and --fixed-intrinsics keeps them exactly.
     """
     folder, truth = drawn
     cams = tmp_path / "intrinsics"
@@ -204,8 +205,9 @@ def test_cli_errors(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
 def test_no_circle_bias_reaches_every_solver(
     drawn: tuple[Path, Rig], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    """``--no-circle-bias`` (features that are not flat disks) turns the centre correction off
-    in the per-camera intrinsics and in the joint rig step; the default keeps it on.
+    """``--no-circle-bias`` (features that are not flat disks) turns the centre correction off.
+
+    Off in the per-camera intrinsics and in the joint rig step; the default keeps it on.
     """
     import thermokit.calib._intrinsics as intr
     import thermokit.cli._calibrate as cli

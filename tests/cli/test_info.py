@@ -40,8 +40,10 @@ def test_info_rig_pano_transform(tmp_path, rng):
 
 
 def test_info_rig_headings_in_either_frame(tmp_path):
-    """A calibrated rig (frame = cam0's) shows the ring's 90° steps about cam0's vertical, as
-    a vehicle-frame rig shows its yaws (to the cameras' 10° downward tilt, a few degrees).
+    """A calibrated rig (frame = cam0's) shows the ring's 90° steps about cam0's vertical.
+
+    Just as a vehicle-frame rig shows its yaws (to the cameras' 10° downward tilt, a few
+    degrees).
     """
     import re
 

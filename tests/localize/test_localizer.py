@@ -32,9 +32,10 @@ def _person_box(
     centre_xy: np.ndarray, height_m: float, radius_m: float = RADIUS_M,
     centre_on: str = "foot",
 ):  # fmt: skip
-    """Exact box (x1, y1, x2, y2) of a person standing at ``centre_xy`` (vehicle frame):
-    bottom = the nearest foot point, top = the head top, both through the stitch geometry;
-    the box is centred on the foot's (or the head's) column.
+    """Exact box (x1, y1, x2, y2) of a person standing at ``centre_xy`` (vehicle frame).
+
+    Bottom = the nearest foot point, top = the head top, both through the stitch geometry; the
+    box is centred on the foot's (or the head's) column.
     """
     rig_from_vehicle = invert_transform(VEHICLE_FROM_RIG)
     centre_v = np.array([centre_xy[0], centre_xy[1], 0.0])

@@ -28,8 +28,9 @@ def cylinder_hits(rig: Rig, name: str, radius_m: float) -> np.ndarray:
 def coordinate_frames(
     rig: Rig, pano: CylindricalCamera, radius_m: float
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per camera two float32 images: the panorama (u, v) at which a perfect stitch shows
-    each pixel. ``u`` is stored relative to the camera's own centre column (continuous).
+    """Per camera two float32 images: the panorama (u, v) where a perfect stitch shows each pixel.
+
+    ``u`` is stored relative to the camera's own centre column (continuous).
     """
     out = {}
     for name in rig.names:

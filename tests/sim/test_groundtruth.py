@@ -1,5 +1,7 @@
-"""Ground truth is right: GT points projected with the GT camera land on the rendered
-features (measured on noise-free renders), GT boxes enclose the rendered objects.
+"""Ground truth is right: GT points land on the rendered features, GT boxes enclose the objects.
+
+GT points are projected with the GT camera and measured on noise-free renders; GT boxes enclose
+the rendered objects.
 """
 
 from __future__ import annotations
@@ -101,9 +103,10 @@ def test_chessboard_corners_subpix(euler_deg, offset_m) -> None:
 
 
 def _edge_line_corners(image, quad_uv, inside_c, outside_c):
-    """Corners of a dark/bright quadrilateral measured from its edges: half-level crossings
-    along each side (25–75 %), lines fitted in undistorted coordinates, intersected.
-    (cornerSubPix is biased on L-shaped corners by ~0.2 px under blur.)
+    """Corners of a dark/bright quadrilateral measured from its edges.
+
+    Half-level crossings along each side (25–75 %), lines fitted in undistorted coordinates,
+    intersected. (cornerSubPix is biased on L-shaped corners by ~0.2 px under blur.)
     """
     mid = 0.5 * (inside_c + outside_c)
     centre = quad_uv.mean(0)

@@ -138,8 +138,10 @@ def _single_view_points(scenario, cid: str) -> tuple[np.ndarray, list[float]]:
 
 
 def test_edge_placement_reaches_the_image_border() -> None:
-    """ "edges" views bring pattern points close to every image corner and edge and hold the
-    board close; "centres" views (the casual session) leave the border empty.
+    """The "edges" views bring pattern points close to every image corner and edge.
+
+    They also hold the board close; "centres" views (the casual session) leave the border
+    empty.
     """
     border = {}
     for placement in ("edges", "centres"):

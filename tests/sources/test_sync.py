@@ -393,8 +393,9 @@ def test_threads_do_not_leak() -> None:
 
 
 def test_offline_default_tolerance_keeps_a_camera_at_the_phase_boundary() -> None:
-    """A camera half a period off the grid, with ±4 % jitter: half a period would drop it in
-    every other set (both neighbouring frames just outside), the 0.6-period default never.
+    """A camera half a period off the grid, with ±4 % jitter: the 0.6-period default never drops it.
+
+    Half a period would drop it in every other set (both neighbouring frames just outside).
     """
     period = 0.1
     jitter = 0.04 * period

@@ -135,9 +135,10 @@ def test_zero_detections() -> None:
 
 
 def _scene(num_frames: int, rng: np.random.Generator) -> list[tuple[Detections, np.ndarray]]:
-    """Four people (one crossing the seam, one stopping in a blind spell), noisy boxes,
-    random misses, three blind spells (one longer than max_coast_s). Per frame set: the
-    detector's output and the blind columns.
+    """Four people, noisy boxes, random misses, three blind spells: per frame set, the inputs.
+
+    One person crosses the seam, one stops in a blind spell; one spell is longer than
+    max_coast_s. Per frame set: the detector's output and the blind columns.
     """
     spells = [(30, 46, 95, 170), (60, 72, 280, 350), (80, 118, 470, 530)]  # frames, columns
     frames = []
@@ -164,8 +165,9 @@ def _scene(num_frames: int, rng: np.random.Generator) -> list[tuple[Detections, 
 def _reference(
     tracker: ByteTrack, re: Reacquirer, loc: Localizer, dets: Detections, frame: FrameInfo
 ) -> Detections:
-    """The manual sequence the PanoTherm pipeline ran before the stage existed (the spec):
-    forecast, one joint localisation of detections + forecasts in blind columns, update,
+    """The manual sequence the PanoTherm pipeline ran before the stage existed (the spec).
+
+    Forecast, one joint localisation of detections + forecasts in blind columns, update,
     reacquire, coast the lost ones.
     """
     blind = frame.blind_columns

@@ -18,8 +18,9 @@ MARGIN = max(36, SIZE // 16)  # the documented default
 
 
 def expected_uv(x_m: float, y_m: float, size: int = SIZE, range_m: float = RANGE) -> np.ndarray:
-    """The documented mapping: x forward = up, y left = left, (size/2 - margin)/range px/m
-    with the default margin max(36, size // 16).
+    """The documented mapping: x forward = up, y left = left, (size/2 - margin)/range px/m.
+
+    With the default margin max(36, size // 16).
     """
     s = (size / 2 - max(36, size // 16)) / range_m
     return np.array([size / 2 - y_m * s, size / 2 - x_m * s])

@@ -1,5 +1,7 @@
-"""Heated checkerboards (``chess``): ``findChessboardCornersSB`` on an upsampled frame, the
-classic detector with ``cornerSubPix`` as the fallback, then saddle-point refinement.
+"""Heated checkerboards (``chess``).
+
+``findChessboardCornersSB`` on an upsampled frame, the classic detector with ``cornerSubPix``
+as the fallback, then saddle-point refinement.
 
 A 320×240 thermal frame shows the squares only 3–8 px wide, and blurred: the sector-based
 detector needs the frame upsampled (×3 for 320-px frames, so that a square spans ≥ 10 px;
@@ -89,8 +91,9 @@ def refine_corners(u8: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarr
 
 
 def _x_junction(img: np.ndarray, p: np.ndarray, e1: np.ndarray, e2: np.ndarray) -> bool:
-    """Whether pixel ``p`` looks like a checkerboard X-junction with local axes e1, e2:
-    diagonally opposite quadrants alike, neighbouring quadrants different.
+    """Whether pixel ``p`` looks like a checkerboard X-junction with local axes e1, e2.
+
+    Diagonally opposite quadrants alike, neighbouring quadrants different.
     """
     offsets = ((-1, -1), (1, -1), (1, 1), (-1, 1))
     pts = np.array([p + 0.3 * (a * e1 + b * e2) for a, b in offsets], dtype=np.float32)
@@ -104,10 +107,11 @@ def _x_junction(img: np.ndarray, p: np.ndarray, e1: np.ndarray, e2: np.ndarray) 
 
 
 def chessboard_continues(u8: np.ndarray, corners: np.ndarray, board: BoardSpec) -> str | None:
-    """Whether the checkerboard has more inner corners than the spec (see
-    :func:`thermokit.calib._validate.lattice_continues`): one step beyond each side of the
-    corner grid there are X-junctions on a larger board, the plain margin on the right one;
-    and a grid at twice the pitch has X-junctions half-way between its corners.
+    """Whether the checkerboard has more inner corners than the spec.
+
+    See :func:`thermokit.calib._validate.lattice_continues`: one step beyond each side of the
+    corner grid there are X-junctions on a larger board, the plain margin on the right one; and
+    a grid at twice the pitch has X-junctions half-way between its corners.
     """
     cols, rows = board.pattern_size
     grid = corners.reshape(rows, cols, 2)
@@ -160,9 +164,11 @@ def _refined(image: np.ndarray, uv: np.ndarray, board: BoardSpec) -> np.ndarray:
 
 @functools.lru_cache(maxsize=16)
 def _prediction_weights(rows: int, cols: int) -> np.ndarray:
-    """(N, N) weights: row k predicts corner k (row-major grid) from the others in its 5 × 5
-    neighbourhood — the value at k of the least-squares quadratic map from grid to image
-    coordinates fitted without k. A row of NaN: too few neighbours pin the quadratic.
+    """(N, N) weights: row k predicts corner k (row-major grid) from its 5 × 5 neighbourhood.
+
+    Row k gives the value at k of the least-squares quadratic map from grid to image
+    coordinates fitted to the other corners of the neighbourhood, without k. A row of NaN: too
+    few neighbours pin the quadratic.
     """
     n = rows * cols
     weights = np.full((n, n), np.nan)
@@ -341,8 +347,9 @@ def saddle_regions(image: np.ndarray, min_saddles: int) -> list[tuple[int, int, 
 def _crowd_regions(
     pts: np.ndarray, shape_hw: tuple[int, ...], min_saddles: int
 ) -> list[tuple[int, int, int, int]]:
-    """:func:`saddle_regions` from the strong saddles ``pts`` (M, 2) of a frame of shape
-    ``shape_hw``.
+    """:func:`saddle_regions` from the strong saddles ``pts`` (M, 2) of a frame.
+
+    The frame's shape is ``shape_hw``.
     """
     if len(pts) < max(min_saddles, 1):
         return []
@@ -372,9 +379,11 @@ def _crowd_regions(
 def chessboard_regions(
     image: np.ndarray, board: BoardSpec
 ) -> list[tuple[int, int, int, int]] | None:
-    """Where :func:`find_chessboard` searches a frame first (:func:`saddle_regions` for half
-    the board's corners), or None when the frame has too few strong saddles for the board
-    (:func:`strong_saddles`). Depends on the original frame only, not its preprocessing.
+    """Where :func:`find_chessboard` searches a frame first, or None.
+
+    The :func:`saddle_regions` for half the board's corners, or None when the frame has too few
+    strong saddles for the board (:func:`strong_saddles`). Depends on the original frame only,
+    not its preprocessing.
     """
     pts = _saddle_points(image)
     if len(pts) < 0.5 * board.n_points:
@@ -439,8 +448,9 @@ def _find_in_region(
     *,
     classic: bool,
 ) -> tuple[np.ndarray, str] | None:
-    """The sector detector (``sb_flags``), then the classic one when ``classic``, on the
-    part ``region`` = (x0, y0, x1, y1) of the frame; corners in frame pixels.
+    """Run the sector detector (``sb_flags``), then the classic one when ``classic``.
+
+    On the part ``region`` = (x0, y0, x1, y1) of the frame; corners in frame pixels.
     """
     size = board.pattern_size
     x0, y0, x1, y1 = region

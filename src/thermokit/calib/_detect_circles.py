@@ -217,8 +217,10 @@ def grid_from_candidates(
 
 @lru_cache(maxsize=16)
 def _board_lattice(board: BoardSpec) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
-    """The board's points in integer pitch units (N, 2), and every (2, 2) integer matrix
-    whose columns are two shortest-step vectors forming a basis of the board's lattice.
+    """The board's points in integer pitch units (N, 2), and every short-step basis of its lattice.
+
+    The bases are every (2, 2) integer matrix whose columns are two shortest-step vectors
+    forming a basis of the board's lattice.
     """
     grid = np.rint(board.object_points()[:, :2] / board.pitch_m).astype(int)
     if board.kind == "acircles":  # points (x, y) with x + y even: steps (±1, ±1), (±2, 0)…
@@ -321,8 +323,9 @@ def _complete_once(
     free: set[int],
     moves: tuple[tuple[int, int], ...],
 ) -> bool:
-    """One round of :func:`_complete` over the free sites one of ``moves`` away from a
-    labelled site; ``label`` and ``free`` are updated in place. True if a site was filled.
+    """One round of :func:`_complete` over the free sites one of ``moves`` from a labelled site.
+
+    ``label`` and ``free`` are updated in place. True if a site was filled.
     """
     sites = np.array(list(label.keys()), dtype=np.float64)
     index = np.array(list(label.values()))
@@ -416,8 +419,10 @@ def _adaptive(u8: np.ndarray) -> np.ndarray:
 
 
 def crowd_radius_px(sizes: np.ndarray) -> np.ndarray:
-    """(M,) float64 the distance within which a blob of diameter ``sizes`` (M,) px has its
-    grid neighbours: :data:`_CROWD_DIAMETERS` diameters (at least 2 px).
+    """(M,) float64: the reach of each blob's grid neighbours, pixels.
+
+    The distance within which a blob of diameter ``sizes`` (M,) px has its grid neighbours:
+    :data:`_CROWD_DIAMETERS` diameters (at least 2 px).
     """
     return _CROWD_DIAMETERS * np.maximum(sizes, 2.0)
 
@@ -484,8 +489,9 @@ def recentre_blobs(u8: np.ndarray, points: np.ndarray) -> np.ndarray:
 
 
 def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarray) -> np.ndarray:
-    """:func:`recentre_blobs` for blobs with windows of similar size (``dark`` padded by
-    ``pad`` NaN pixels).
+    """:func:`recentre_blobs` for blobs with windows of similar size.
+
+    ``dark`` is padded by ``pad`` NaN pixels.
     """
     m = len(points)
     half = int(np.ceil(radius.max())) + 2
@@ -520,9 +526,11 @@ def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarr
 
 
 def _ring_contrast(dark: np.ndarray, rc: np.ndarray, r_in: float, r_out: float) -> np.ndarray:
-    """(M,) float64 ``dark`` at integer pixels ``rc`` (M, 2) (row, col) minus the upper
-    quartile of ``dark`` over the ring ``r_in`` … ``r_out`` around them (pixels outside the
-    image ignored): high for a blob, low for a point on the edge of a larger dark region.
+    """(M,) float64 blob contrast: ``dark`` at ``rc`` minus the upper quartile of its ring.
+
+    ``dark`` at integer pixels ``rc`` (M, 2) (row, col) minus the upper quartile of ``dark``
+    over the ring ``r_in`` … ``r_out`` around them (pixels outside the image ignored): high for
+    a blob, low for a point on the edge of a larger dark region.
     """
     h, w = dark.shape
     half = int(np.ceil(r_out))
@@ -588,8 +596,9 @@ def missed_blobs(u8: np.ndarray, points: np.ndarray, spacing: np.ndarray) -> np.
 
 
 def _lattice_scale(points: np.ndarray) -> np.ndarray:
-    """(M,) float64 distance of each point to its third nearest other point, pixels: 1 … 1.4
-    lattice steps for every point of a grid, corners included, and not fooled by a blob
+    """(M,) float64 distance of each point to its third nearest other point, pixels.
+
+    1 … 1.4 lattice steps for every point of a grid, corners included, and not fooled by a blob
     reported twice.
     """
     k = min(3, len(points) - 1)
@@ -597,8 +606,9 @@ def _lattice_scale(points: np.ndarray) -> np.ndarray:
 
 
 def _unique(points: np.ndarray, spacing: np.ndarray) -> np.ndarray:
-    """(M,) bool: the first of each cluster of points chained closer than
-    :data:`_DUPLICATE_NN` × ``spacing`` (one circle found twice).
+    """(M,) bool: the first of each cluster of duplicate points (one circle found twice).
+
+    A cluster is points chained closer than :data:`_DUPLICATE_NN` × ``spacing``.
     """
     pairs = cKDTree(points).query_pairs(float(_DUPLICATE_NN * spacing.max()), output_type="ndarray")
     d = np.linalg.norm(points[pairs[:, 0]] - points[pairs[:, 1]], axis=1)
@@ -716,8 +726,10 @@ def _gaussian(xy: np.ndarray, centre: np.ndarray, amp: np.ndarray, log_s: np.nda
 def _windows(
     shape: tuple[int, int], uv: np.ndarray, radius: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Pixel centres (M, 2) within ``radius[k]`` of ``uv[k]``, their owner k (M,), and the
-    start of each circle's run in the concatenation (K,).
+    """Pixel centres near each circle, their owners, and the start of each circle's run.
+
+    Pixel centres (M, 2) within ``radius[k]`` of ``uv[k]``, their owner k (M,), and the start
+    of each circle's run in the concatenation (K,).
     """
     h, w = shape
     pix, owner = [], []
@@ -734,10 +746,11 @@ def _windows(
 
 
 def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
-    """Each point's local board → image map, linearised at the point: (N, 2, 2) pixels per
-    metre. A homography is fitted to the point and its ``k`` nearest board neighbours and
-    differentiated at the point, so that a point on the pattern's border, whose neighbours
-    are all on one side, gets its own scale and not its neighbours' average (``uv`` in board
+    """Each point's local board → image map, linearised at the point: (N, 2, 2) pixels per metre.
+
+    A homography is fitted to the point and its ``k`` nearest board neighbours and
+    differentiated at the point, so that a point on the pattern's border, whose neighbours are
+    all on one side, gets its own scale and not its neighbours' average (``uv`` in board
     order).
     """
     obj = board.object_points()[:, :2]
@@ -758,16 +771,17 @@ def local_affines(uv: np.ndarray, board: BoardSpec, k: int = 8) -> np.ndarray:
 def _centroids(
     img: np.ndarray, uv: np.ndarray, board: BoardSpec, affines: np.ndarray | None = None
 ) -> np.ndarray:
-    """Area centroids of the circles (≥ 2 px in radius at detection) over windows shaped like each
-    circle's image: the disk and the background ring are laid out on the board and mapped
-    through the point's local affine map, so an oblique circle's elongated image is covered
-    whole (its area centroid is what :mod:`._circle_bias` predicts) and the ring stays clear
-    of the neighbours. On circles of :data:`AREA_MIN_RADIUS_PX` or more each pixel weighs
-    its contrast over the ring's median relative to the circle's peak, mapped linearly from
-    :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an intensity-weighted
-    centroid would follow a bulb's warm middle or the lens's shading instead of the circle's
-    shape. Smaller circles are all blurred edge: their contrast is the weight. ``affines``
-    (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`).
+    """Area centroids of the circles over windows shaped like each circle's image.
+
+    For circles ≥ 2 px in radius at detection: the disk and the background ring are laid out on
+    the board and mapped through the point's local affine map, so an oblique circle's elongated
+    image is covered whole (its area centroid is what :mod:`._circle_bias` predicts) and the
+    ring stays clear of the neighbours. On circles of :data:`AREA_MIN_RADIUS_PX` or more each
+    pixel weighs its contrast over the ring's median relative to the circle's peak, mapped
+    linearly from :data:`_FLOOR_LEVEL` (0) to :data:`_AREA_LEVEL` (1) and clipped: an
+    intensity-weighted centroid would follow a bulb's warm middle or the lens's shading instead
+    of the circle's shape. Smaller circles are all blurred edge: their contrast is the weight.
+    ``affines`` (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`).
     """
     out = uv.copy()
     h, w = img.shape
@@ -901,8 +915,9 @@ def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarr
 
 
 def circle_radii_px(uv: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
-    """Each circle's approximate image radius and its nearest-neighbour distance, pixels
-    (from the spacing of the centres ``uv`` (N, 2) and the board's diameter / pitch).
+    """Each circle's approximate image radius and its nearest-neighbour distance, pixels.
+
+    From the spacing of the centres ``uv`` (N, 2) and the board's diameter / pitch.
     """
     dist = np.linalg.norm(uv[:, None, :] - uv[None, :, :], axis=2)
     np.fill_diagonal(dist, np.inf)
@@ -953,15 +968,16 @@ def refine_centres(
 def remeasure_centres(
     image: np.ndarray, uv: np.ndarray, board: BoardSpec, affines: np.ndarray, *, bright: bool
 ) -> np.ndarray:
-    """The centroids of :func:`refine_centres` again, over windows shaped by known local
-    board → image maps ``affines`` (N, 2, 2) pixels per metre (e.g. from a calibration: the
-    derivative of the projection at each circle) instead of maps fitted to the neighbouring
-    centres. A homography through a circle's neighbours misjudges the image of a circle at
-    the grid's corner near the image corner, where the distortion changes fastest (its long
-    axis by up to a quarter), and a window that cuts the circle's image holds the centroid
-    near where it started. Also for circles under :data:`SPOT_RADIUS_PX` when there is room
-    between them (see :mod:`._remeasure`): with a known map their window fits the circle and
-    its blur. ``uv`` (N, 2) in board order, starting points.
+    """The centroids of :func:`refine_centres` again, over windows shaped by known local maps.
+
+    The maps are board → image maps ``affines`` (N, 2, 2) pixels per metre (e.g. from a
+    calibration: the derivative of the projection at each circle), used instead of maps fitted
+    to the neighbouring centres. A homography through a circle's neighbours misjudges the image
+    of a circle at the grid's corner near the image corner, where the distortion changes
+    fastest (its long axis by up to a quarter), and a window that cuts the circle's image holds
+    the centroid near where it started. Also for circles under :data:`SPOT_RADIUS_PX` when
+    there is room between them (see :mod:`._remeasure`): with a known map their window fits the
+    circle and its blur. ``uv`` (N, 2) in board order, starting points.
     """
     img = np.asarray(image, dtype=np.float64) * (1.0 if bright else -1.0)
     return _centroids(img, uv, board, affines)

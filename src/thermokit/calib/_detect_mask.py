@@ -1,5 +1,7 @@
-"""Mask boards (``mask``): a plate with ``cols × rows`` square holes in front of a warm (or
-cold) background — the board thermal cameras see best, because the holes need no heating.
+"""Mask boards (``mask``): a plate with ``cols × rows`` square holes in front of a background.
+
+The background is warm (or cold). Thermal cameras see this board best, because the holes need
+no heating.
 
 1. ``cv2.MSER.create`` finds stable bright regions (holes bright in the 8-bit image; cold
    holes are found on the inverted preprocessing). MSER finds the same regions, dark and
@@ -265,8 +267,9 @@ def _corners_from_lines(theta: np.ndarray, c: np.ndarray) -> np.ndarray:
 
 
 def _corners_from_sides(params: np.ndarray) -> np.ndarray:
-    """(K, 4, 2) corners where the (possibly curved) sides ``k − 1`` and ``k`` meet: the line
-    intersection, then Newton steps on the two side equations.
+    """(K, 4, 2) corners where the (possibly curved) sides ``k − 1`` and ``k`` meet.
+
+    The line intersection, then Newton steps on the two side equations.
     """
     theta, c, kappa = params[:, :4], params[:, 4:8], params[:, 11:15]
     p = _corners_from_lines(theta, c)
@@ -304,9 +307,10 @@ def _bivariate_density(a: np.ndarray, b: np.ndarray, rho: np.ndarray) -> np.ndar
 
 
 def _bivariate_cdf(a: np.ndarray, b: np.ndarray, rho: np.ndarray, near: np.ndarray) -> np.ndarray:
-    """``P(X < a, Y < b)`` for standard normals with correlation ``rho`` (|rho| ≤ 0.95):
-    ``Φ(a) Φ(b) + ∫₀^ρ φ₂(a, b; r) dr`` (Plackett's identity), the integral by
-    Gauss–Legendre quadrature where it is not negligible (``near``: ``a² + b²`` below
+    """``P(X < a, Y < b)`` for standard normals with correlation ``rho`` (|rho| ≤ 0.95).
+
+    ``Φ(a) Φ(b) + ∫₀^ρ φ₂(a, b; r) dr`` (Plackett's identity), the integral by Gauss–Legendre
+    quadrature where it is not negligible (``near``: ``a² + b²`` below
     :data:`_CORNER_REACH_SQ`).
     """
     out = ndtr(a) * ndtr(b)
@@ -383,8 +387,10 @@ def _model(
 
 
 def _exact_corners(z: np.ndarray, theta: np.ndarray, jacobian: bool):
-    """``P`` of :func:`_model` (M,) and, with ``jacobian``, ``∂P/∂z`` and ``∂P/∂θ`` through the
-    corners' correlations (M, 4) each (else None, None).
+    """``P`` of :func:`_model` (M,) and, with ``jacobian``, its derivatives.
+
+    The derivatives are ``∂P/∂z`` and ``∂P/∂θ`` through the corners' correlations (M, 4) each
+    (else None, None).
     """
     turn = np.roll(theta, 1, axis=1) - theta  # corner k: from side k − 1 to side k
     rho_raw = np.cos(turn)

@@ -102,9 +102,10 @@ _PARAM_NAMES = {
 
 @dataclass(frozen=True)
 class IntrinsicsPrior:
-    """A camera's intrinsics and their covariance, e.g. read from a calibration file
-    (:func:`load_intrinsics`): what :func:`thermokit.calib.calibrate_rig` needs to refine
-    them under their own uncertainty (``intrinsics={camera_id: prior}``).
+    """A camera's intrinsics and their covariance, e.g. read from a calibration file.
+
+    Read with :func:`load_intrinsics`: what :func:`thermokit.calib.calibrate_rig` needs to
+    refine them under their own uncertainty (``intrinsics={camera_id: prior}``).
 
     Attributes
     ----------
@@ -122,9 +123,10 @@ class IntrinsicsPrior:
 
 
 def load_intrinsics(path: str | Path) -> tuple[PinholeCamera, IntrinsicsPrior | None]:
-    """A camera calibration file and, when it holds one (files written by
-    :meth:`IntrinsicsResult.save`), its intrinsics' covariance as an
-    :class:`IntrinsicsPrior` (None otherwise, e.g. files written by other tools).
+    """A camera calibration file and, when it holds one, its intrinsics' covariance.
+
+    The covariance (in files written by :meth:`IntrinsicsResult.save`) comes as an
+    :class:`IntrinsicsPrior`; None otherwise, e.g. files written by other tools.
 
     Raises
     ------
@@ -194,10 +196,11 @@ def _staged(obj, img, size, k0: np.ndarray | None) -> _Solution:
 
 
 def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
-    """radtan5 from a guess, or multi-start: OpenCV's own initialisation (direct and staged)
-    and staged solves from focal lengths of 0.4 … 1.3 × the image width (wide-angle thermal
-    lenses sit far from OpenCV's distortion-free start and a single start can end in a
-    false minimum with k1 too negative); the lowest RMS wins.
+    """Calibrate radtan5 from a guess, or by multi-start; the lowest RMS wins.
+
+    Multi-start: OpenCV's own initialisation (direct and staged) and staged solves from focal
+    lengths of 0.4 … 1.3 × the image width (wide-angle thermal lenses sit far from OpenCV's
+    distortion-free start and a single start can end in a false minimum with k1 too negative).
     """
     if guess is not None:
         return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, guess.k, guess.dist[:5])

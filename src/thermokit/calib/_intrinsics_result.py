@@ -82,10 +82,11 @@ class IntrinsicsResult:
         }
 
     def save(self, path: str | Path, *, camera_id: str | None = None) -> Path:
-        """Write the camera as thermokit calibration YAML with the metadata above and, when
-        computed, the parameters' covariance (``intrinsics_covariance``, in the order of
-        :attr:`std`; :func:`load_intrinsics` reads it back, so that ``thermokit calibrate
-        rig --intrinsics`` can refine the intrinsics under it).
+        """Write the camera as thermokit calibration YAML with the metadata above.
+
+        When computed, the parameters' covariance is written too (``intrinsics_covariance``, in
+        the order of :attr:`std`; :func:`load_intrinsics` reads it back, so that
+        ``thermokit calibrate rig --intrinsics`` can refine the intrinsics under it).
         """
         meta: dict[str, float | int | str] = dict(self.metadata())
         matrices = {}

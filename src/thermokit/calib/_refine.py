@@ -158,9 +158,10 @@ def refine_intrinsics(
 
 
 def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int) -> np.ndarray:
-    """Minimise ``Σ_v |r_v(x)|² / σ_v²`` from ``x`` = (intrinsics, 6 per view) by
-    Levenberg–Marquardt with Marquardt's diagonal damping, each step solved through the
-    Schur complement of the pose blocks. ``evaluate(x, True)`` gives per view the residuals
+    """Minimise ``Σ_v |r_v(x)|² / σ_v²`` by Levenberg–Marquardt from ``x``.
+
+    ``x`` = (intrinsics, 6 per view); Marquardt's diagonal damping, each step solved through
+    the Schur complement of the pose blocks. ``evaluate(x, True)`` gives per view the residuals
     (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose.
     """
 

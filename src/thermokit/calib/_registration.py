@@ -109,8 +109,9 @@ class HoodMarker:
         return cls(size_m, centre, **kwargs)
 
     def pattern_to_vehicle(self, cells_xy: np.ndarray) -> np.ndarray:
-        """Pattern coordinates (N, 2) in cells (x along the rows, y down the pattern, the
-        black border spans [0, 6]²) → (N, 3) float64 vehicle-frame points, metres.
+        """Pattern coordinates (N, 2) in cells → (N, 3) float64 vehicle-frame points, metres.
+
+        Cells: x along the rows, y down the pattern, the black border spans [0, 6]².
         """
         cells = np.asarray(cells_xy, np.float64).reshape(-1, 2)
         c, s = np.cos(self.yaw_rad), np.sin(self.yaw_rad)
@@ -121,8 +122,9 @@ class HoodMarker:
         return top_left + cell * (cells[:, :1] * ex + cells[:, 1:] * ey)
 
     def corners_vehicle(self) -> np.ndarray:
-        """(4, 3) float64, metres, vehicle frame: outer corners of the black border in
-        ArUco order (TL, TR, BR, BL of the printed pattern).
+        """(4, 3) float64, metres, vehicle frame: outer corners of the black border.
+
+        In ArUco order (TL, TR, BR, BL of the printed pattern).
         """
         return self.pattern_to_vehicle(np.array([[0, 0], [6, 0], [6, 6], [0, 6]]))
 
@@ -188,8 +190,9 @@ def _aruco_find(
 
 
 def _pattern_edges(dictionary: str, marker_id: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unit cell edges between dark and bright cells: segments (S, 2, 2) and the unit
-    normal (S, 2) pointing to the bright side, pattern coordinates (cells).
+    """Unit cell edges between dark and bright cells, pattern coordinates (cells).
+
+    Segments (S, 2, 2) and the unit normal (S, 2) pointing to the bright side.
     """
     aruco = cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, dictionary))
     bits = cv2.aruco.generateImageMarker(aruco, marker_id, 6) > 127

@@ -43,8 +43,9 @@ _STEP_M = 1e-4
 def projection_jacobians(
     camera: PinholeCamera, cam_from_board: np.ndarray, points_m: np.ndarray
 ) -> np.ndarray:
-    """d(u, v) / d(x, y) of board points (N, 3) on the board plane: (N, 2, 2) pixels per
-    metre (central differences).
+    """d(u, v) / d(x, y) of board points (N, 3) on the board plane: (N, 2, 2) pixels per metre.
+
+    By central differences.
     """
     cols = []
     for axis in (0, 1):
@@ -62,10 +63,11 @@ def remeasured_views(
     cam_from_board: Sequence[np.ndarray],
     camera: PinholeCamera,
 ) -> list[BoardDetection] | None:
-    """``detections`` with the centroid-measured circle views that a calibration used
-    (``used``, matched by ``source``, with their poses ``cam_from_board``) measured again
-    (see the module docstring); None when none could be (other boards, no frames kept,
-    sources not unique, spot-fitted views only).
+    """``detections`` with a calibration's centroid-measured circle views measured again.
+
+    The views are those the calibration used (``used``, matched by ``source``, with their poses
+    ``cam_from_board``); see the module docstring. None when none could be (other boards, no
+    frames kept, sources not unique, spot-fitted views only).
     """
     if not detections or detections[0].board.kind not in CIRCLE_KINDS:
         return None
@@ -98,11 +100,12 @@ def remeasured_views(
 
 
 def _measurable(det: BoardDetection) -> bool:
-    """Whether a view's circles are measured by centroids once the lens is known: circles of
-    :data:`SPOT_RADIUS_PX` or more (measured so already), and smaller ones with room between
-    them: at least :data:`MIN_CLEARANCE_MARGINS` × the blur's reach (:data:`BLUR_MARGIN_PX`)
-    from edge to edge. Crowded ones keep their Gaussian spot fits, which subtract the
-    neighbours.
+    """Whether a view's circles are measured by centroids once the lens is known.
+
+    Circles of :data:`SPOT_RADIUS_PX` or more (measured so already), and smaller ones with room
+    between them: at least :data:`MIN_CLEARANCE_MARGINS` × the blur's reach
+    (:data:`BLUR_MARGIN_PX`) from edge to edge. Crowded ones keep their Gaussian spot fits,
+    which subtract the neighbours.
     """
     radius, gap = (float(np.median(x)) for x in circle_radii_px(det.image_points, det.board))
     return radius >= SPOT_RADIUS_PX or gap - 2 * radius >= MIN_CLEARANCE_MARGINS * BLUR_MARGIN_PX

@@ -156,8 +156,10 @@ class RigResult:
         return self.rig.plan_axes()
 
     def heading_deg(self) -> dict[str, float]:
-        """Each camera's heading in the top-down plane, degrees (:meth:`Rig.heading_deg`:
-        about the reference camera's vertical in its frame, the vehicle's yaw otherwise).
+        """Each camera's heading in the top-down plane, degrees.
+
+        See :meth:`Rig.heading_deg`: about the reference camera's vertical in its frame, the
+        vehicle's yaw otherwise.
         """
         return self.rig.heading_deg()
 
@@ -258,9 +260,10 @@ def _average_transforms(mats: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray,
 def loop_closure_rad(
     cam_from_cam: Mapping[tuple[str, str], np.ndarray], ring: Sequence[str]
 ) -> float | None:
-    """Rotation angle (radians) of ``ring[0]_from_ring[1] · ring[1]_from_ring[2] · … ·
-    ring[-1]_from_ring[0]``, or None when an edge is missing (``cam_from_cam[(a, b)]`` is
-    ``a_from_b``).
+    """Rotation angle (radians) of the chained relative rotations around ``ring``, or None.
+
+    The chain is ``ring[0]_from_ring[1] · ring[1]_from_ring[2] · … · ring[-1]_from_ring[0]``;
+    None when an edge is missing (``cam_from_cam[(a, b)]`` is ``a_from_b``).
     """
     total = np.eye(4)
     for k in range(len(ring)):
@@ -528,9 +531,11 @@ def calibrate_rig(
 
 
 def _few_shared_warning(a: str, b: str, n: int, kept: list[dict[str, np.ndarray]]) -> str:
-    """The warning for an overlap with few shared views; when the board is small in that
-    overlap (points closer than :data:`RESOLVED_SPACING_PX`), say so: such views are often
-    missed, and a board with fewer, larger features is found more often.
+    """The warning for an overlap with few shared views.
+
+    When the board is small in that overlap (points closer than :data:`RESOLVED_SPACING_PX`),
+    say so: such views are often missed, and a board with fewer, larger features is found more
+    often.
     """
     msg = f"overlap {a}–{b} has only {n} shared board view(s)"
     spacing = [_nearest_spacing_px(inst[c]) for inst in kept if a in inst and b in inst
@@ -557,9 +562,10 @@ def _camera_params(camera: PinholeCamera) -> np.ndarray:
 
 
 def _soft_l1_then_linear(n_robust: int):
-    """A ``least_squares`` loss: soft-L1 on the first ``n_robust`` residuals (detections),
-    plain squares on the rest (prior rows, which a robust loss would weaken exactly when they
-    matter).
+    """A ``least_squares`` loss: soft-L1 on the first ``n_robust`` residuals, squares on the rest.
+
+    The first ``n_robust`` residuals are the detections; the rest are prior rows, kept as plain
+    squares: a robust loss would weaken them exactly when they matter.
     """
 
     def loss(z: np.ndarray) -> np.ndarray:
@@ -576,8 +582,10 @@ def _soft_l1_then_linear(n_robust: int):
 
 
 def _last_call(fn):
-    """``fn`` remembering its last argument and result (``least_squares`` evaluates the
-    residuals and then the Jacobian at the same point; one call computes both).
+    """``fn`` remembering its last argument and result.
+
+    ``least_squares`` evaluates the residuals and then the Jacobian at the same point; one call
+    computes both.
     """
     last: list = [None, None]
 
@@ -603,8 +611,10 @@ def _with_params(camera: PinholeCamera, theta: np.ndarray) -> PinholeCamera:
 
 
 def _same_view(a: Any, b: Any) -> bool:
-    """The same detection: the same object, or the same source and points (up to the
-    circle-centre bias correction an intrinsic calibration applies to its views).
+    """The same detection: the same object, or the same source and points.
+
+    The points are compared up to the circle-centre bias correction an intrinsic calibration
+    applies to its views.
     """
     if a is b:
         return True
@@ -621,9 +631,10 @@ def _priors(
     cameras: Mapping[str, PinholeCamera],
     in_rig: Mapping[str, Sequence[Any]],
 ) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``, Λ the
-    information of the calibration's views that are not in the rig (``in_rig``: camera id →
-    its views in the joint optimisation), or ``Σ⁻¹`` when they all are not.
+    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``.
+
+    Λ is the information of the calibration's views that are not in the rig (``in_rig``: camera
+    id → its views in the joint optimisation), or ``Σ⁻¹`` when they all are not.
     """
     out = {}
     for cid, res in intrinsics.items():
@@ -663,8 +674,9 @@ def _priors(
 
 
 def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debias) -> dict:
-    """Joint least squares over camera poses (all but the reference), board poses and the
-    intrinsics of the cameras in ``priors``.
+    """Joint least squares over camera poses, board poses and the intrinsics of some cameras.
+
+    The poses of all cameras but the reference; the intrinsics of the cameras in ``priors``.
     """
     obj_board = spec.object_points()
     free = [c for c in names if c != reference]
@@ -723,8 +735,9 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     img = list(raw)  # the centres the residuals use (circle boards: bias-corrected)
 
     def pose_mats(x: np.ndarray) -> tuple[dict[str, np.ndarray], np.ndarray]:
-        """(cam_from_ref of every camera, the reference's the identity; ref_from_board of the
-        instants) at ``x``.
+        """(cam_from_ref of every camera, ref_from_board of the instants) at ``x``.
+
+        The reference's cam_from_ref is the identity.
         """
         cams = _mats(x[: 6 * n_cam].reshape(-1, 6)) if n_cam else np.zeros((0, 4, 4))
         cam_from_ref = {c: cams[cam_index[c]] if c in cam_index else np.eye(4) for c in names}
@@ -756,8 +769,9 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
                for c in by_camera}  # fmt: skip
 
     def residuals_and_jacobian(x: np.ndarray, scale: np.ndarray) -> tuple[np.ndarray, csr_matrix]:
-        """Scaled residuals and their analytic Jacobian (OpenCV's projection derivatives
-        chained through ``cv2.composeRT``) — radial-tangential cameras only.
+        """Scaled residuals and their analytic Jacobian — radial-tangential cameras only.
+
+        OpenCV's projection derivatives chained through ``cv2.composeRT``.
         """
         res, data, rows, cols = [], [], [], []
         for k, (i, cid, _) in enumerate(obs):

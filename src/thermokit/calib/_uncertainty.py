@@ -62,8 +62,10 @@ def projection_uncertainty_px(result: IntrinsicsResult, uv: np.ndarray) -> np.nd
 
 def projection_sigma_px(camera: PinholeCamera, model: str, cov: np.ndarray, uv: np.ndarray
                         ) -> np.ndarray:  # fmt: skip
-    """:func:`projection_uncertainty_px` from its parts (``cov`` : (P, P) in the order fx, fy,
-    cx, cy, distortion coefficients; ``uv`` : (M, 2) checked pixels).
+    """:func:`projection_uncertainty_px` from its parts.
+
+    ``cov`` : (P, P) in the order fx, fy, cx, cy, distortion coefficients; ``uv`` : (M, 2)
+    checked pixels.
     """
     out = np.full(len(uv), np.nan)
     if len(uv) == 0:
@@ -113,8 +115,10 @@ def uncertainty_grid(result: IntrinsicsResult, step_px: float = 8.0
 
 
 def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """View ``v`` of a calibration: residuals (2N,), their derivatives by the intrinsics
-    (2N, P) and by the board pose (rvec, tvec) (2N, 6), at the calibration's solution.
+    """View ``v`` of a calibration: residuals and their derivatives, at the calibration's solution.
+
+    Residuals (2N,), their derivatives by the intrinsics (2N, P) and by the board pose (rvec,
+    tvec) (2N, 6).
     """
     mask = result.point_masks[v]
     obj = np.ascontiguousarray(result.board.object_points()[mask], dtype=np.float64)
@@ -129,15 +133,15 @@ def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.nd
 
 
 def intrinsics_information(result: IntrinsicsResult, exclude: Sequence[int] = ()) -> np.ndarray:
-    """Information (inverse covariance) of a calibration's intrinsics from its views except
-    ``exclude``.
+    """Information of a calibration's intrinsics from its views except ``exclude``.
 
-    Each view contributes ``(A − B C⁻¹ Bᵀ) / σ_v²`` — its Gauss–Newton block with its own
-    board pose marginalised (``A = JθᵀJθ``, ``B = JθᵀJp``, ``C = JpᵀJp``) — and the sum is
-    scaled by the reduced χ² of all views, as :attr:`IntrinsicsResult.covariance` is: without
-    ``exclude`` the result is the inverse of that covariance. The views are independent given
-    the intrinsics, so leaving some out gives the information of the others alone (what a
-    joint optimisation that uses those views again may take as a prior).
+    Information is the inverse covariance. Each view contributes ``(A − B C⁻¹ Bᵀ) / σ_v²`` —
+    its Gauss–Newton block with its own board pose marginalised (``A = JθᵀJθ``, ``B = JθᵀJp``,
+    ``C = JpᵀJp``) — and the sum is scaled by the reduced χ² of all views, as
+    :attr:`IntrinsicsResult.covariance` is: without ``exclude`` the result is the inverse of
+    that covariance. The views are independent given the intrinsics, so leaving some out gives
+    the information of the others alone (what a joint optimisation that uses those views again
+    may take as a prior).
 
     Parameters
     ----------

@@ -375,8 +375,9 @@ def save(
 
 
 def load_matrix(path: str | Path, key: str) -> np.ndarray | None:
-    """A named extra matrix of a camera file (see :func:`save`), or None when the file has
-    none by that name (e.g. a calibration written by another tool).
+    """A named extra matrix of a camera file (see :func:`save`), or None.
+
+    None when the file has none by that name (e.g. a calibration written by another tool).
 
     Raises
     ------

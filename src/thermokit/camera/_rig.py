@@ -82,18 +82,20 @@ class Rig:
         return out
 
     def plan_axes(self) -> tuple[int, int]:
-        """The rig frame's horizontal axes (a, b) for a top-down view: x, z when the rig
-        frame is one of its cameras' frames (x right, y down; a calibration's rig before
-        registration), else x, y (a vehicle frame, z up).
+        """The rig frame's horizontal axes (a, b) for a top-down view.
+
+        x, z when the rig frame is one of its cameras' frames (x right, y down; a calibration's
+        rig before registration), else x, y (a vehicle frame, z up).
         """
         if any(np.allclose(p, np.eye(4)) for p in self.rig_from_cam.values()):
             return 0, 2
         return 0, 1
 
     def heading_deg(self) -> dict[str, float]:
-        """Each camera's optical axis as a heading in the top-down plane (:meth:`plan_axes`),
-        degrees: in a camera frame ``atan2(x, z)`` (0 = that camera's view, positive to its
-        right), in a vehicle frame :meth:`yaw_deg`.
+        """Each camera's optical axis as a heading in the top-down plane, degrees.
+
+        In the plane of :meth:`plan_axes`: in a camera frame ``atan2(x, z)`` (0 = that camera's
+        view, positive to its right), in a vehicle frame :meth:`yaw_deg`.
         """
         a, b = self.plan_axes()
         if b == 1:

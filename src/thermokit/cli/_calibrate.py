@@ -147,8 +147,10 @@ def _rig_table(result: RigResult) -> Table:
 def _load_intrinsics(
     spec: str, camera_ids: list[str]
 ) -> tuple[dict[str, PinholeCamera], dict[str, IntrinsicsPrior]]:
-    """A folder with ``<camera_id>.yaml`` files, or comma-separated files named by camera:
-    the cameras, and the priors of those whose file holds the intrinsics' covariance.
+    """The cameras in ``spec``, and the priors of those whose file holds the intrinsics' covariance.
+
+    ``spec`` is a folder with ``<camera_id>.yaml`` files, or comma-separated files named by
+    camera.
     """
     path = Path(spec)
     files = (
@@ -224,9 +226,11 @@ def rig(
     ] = False,
     circle_bias: CircleBiasOpt = True,
 ) -> None:
-    """Calibrate a rig: per-camera intrinsics from the recording (unless --intrinsics),
-    then all camera poses jointly, with the intrinsics refined under their own uncertainty
-    (files from `thermokit calibrate intrinsics` keep it) unless --fixed-intrinsics.
+    """Calibrate a rig: per-camera intrinsics, then all camera poses jointly.
+
+    The intrinsics come from the recording unless --intrinsics; the joint step refines them
+    under their own uncertainty (files from `thermokit calibrate intrinsics` keep it) unless
+    --fixed-intrinsics.
     """
     from thermokit.calib._intrinsics import calibrate_detections
 

@@ -100,8 +100,10 @@ class GroundTruth:
 
     @property
     def boxes(self) -> dict[str, dict[str, np.ndarray]] | None:
-        """Per camera: ``frame_index`` (0-based), ``object_id``, ``xyxy`` (N, 4) float64 pixels,
-        ``class_id``, ``visibility``.
+        """The recorded boxes, per camera.
+
+        ``frame_index`` (0-based), ``object_id``, ``xyxy`` (N, 4) float64 pixels, ``class_id``,
+        ``visibility``.
         """
         d = self.folder / "boxes"
         if not d.is_dir():
@@ -322,8 +324,9 @@ class Recording:
         class_id: Sequence[Any] | np.ndarray,
         visibility: Sequence[Any] | np.ndarray,
     ) -> Path:
-        """MOTChallenge ground truth ``frame, id, left, top, width, height, 1, class,
-        visibility`` (frame = frame_index + 1; pixel coordinates as thermokit ``uv``).
+        """MOTChallenge ground truth ``frame, id, left, top, width, height, 1, class, visibility``.
+
+        frame = frame_index + 1; pixel coordinates as thermokit ``uv``.
         """
         path = self.folder / "groundtruth" / "boxes" / f"{camera_id}.txt"
         path.parent.mkdir(parents=True, exist_ok=True)
@@ -466,8 +469,9 @@ class Recording:
         )  # fmt: skip
 
     def frames(self, camera_id: str | None = None) -> Iterator[ThermalFrame]:
-        """Frames in time order (all cameras, or one); unreadable PNGs are skipped and
-        listed in :attr:`skipped`.
+        """Frames in time order (all cameras, or one).
+
+        Unreadable PNGs are skipped and listed in :attr:`skipped`.
         """
         if camera_id is not None and camera_id not in self.config["cameras"]:
             raise InvalidInputError(

@@ -266,8 +266,9 @@ def _stacked_tables(
 
 
 def masks_for(dist: np.ndarray, present: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
-    """Validity mask (H, W) bool and source camera (H, W) int8 (−1 = none) for a set of
-    present cameras (indices into ``dist``), both read-only.
+    """Validity mask (H, W) bool and source camera (H, W) int8 (−1 = none) for present cameras.
+
+    The present cameras are indices into ``dist``; both arrays are read-only.
     """
     h, w = dist.shape[1:]
     if present:

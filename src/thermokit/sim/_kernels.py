@@ -183,9 +183,11 @@ _LIST_CYLINDER = _list_loop(_hit_cylinder)
 
 @numba.njit(cache=True)
 def trace_list(rays, rows, cols, kinds, params, rot, origin, rects, depth, index):
-    """Z-buffer every part against a list of camera-frame rays (N, 3) whose parent pixel
-    ``(rows, cols)`` lies inside the part's rectangle. ``rows`` must be sorted ascending;
-    ``cols < 0`` disables the culling for that ray.
+    """Z-buffer every part against a list of camera-frame rays (N, 3).
+
+    A ray is tested against a part when its parent pixel ``(rows, cols)`` lies inside the
+    part's rectangle. ``rows`` must be sorted ascending; ``cols < 0`` disables the culling for
+    that ray.
     """
     for p in range(kinds.shape[0]):
         if rects[p, 0] < 0:

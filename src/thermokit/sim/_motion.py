@@ -130,8 +130,10 @@ class WaypointPath:
 
 @dataclass(frozen=True)
 class WindShake:
-    """Small rotations of a mast-mounted camera in the wind: per axis a sum of three
-    sinusoids (0.3 … 3 Hz) with random phases, ``amplitude_rad`` RMS per axis.
+    """Small rotations of a mast-mounted camera in the wind.
+
+    Per axis a sum of three sinusoids (0.3 … 3 Hz) with random phases, ``amplitude_rad`` RMS
+    per axis.
 
     ``rotation(t_s)`` is a (3, 3) ``nominal_from_shaken`` rotation applied in the camera frame.
     """
@@ -160,8 +162,9 @@ class WindShake:
 
 @dataclass(frozen=True)
 class KeyframePoses:
-    """Piecewise-constant 6-DoF poses: ``poses[k]`` from ``times_s[k]`` until the next key
-    (a calibration board held still for each view). Before the first key: the first pose.
+    """Piecewise-constant 6-DoF poses: ``poses[k]`` from ``times_s[k]`` until the next key.
+
+    A calibration board held still for each view. Before the first key: the first pose.
     """
 
     times_s: np.ndarray

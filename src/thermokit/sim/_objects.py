@@ -197,9 +197,10 @@ def car(
     tracked: bool = True,
     cabin_front_m: float | None = None,
 ) -> SceneObject:
-    """A car: lower body with a warm hood and engine front, cabin, four warm tyres and a hot
-    exhaust; x forward, origin on the ground at the footprint centre. The default size, the
-    belt line and the cabin inset are :mod:`thermokit.vehicle`'s (:data:`DEFAULT_VEHICLE`).
+    """A car: lower body with a warm hood and engine front, cabin, four warm tyres, hot exhaust.
+
+    Frame: x forward, origin on the ground at the footprint centre. The default size, the belt
+    line and the cabin inset are :mod:`thermokit.vehicle`'s (:data:`DEFAULT_VEHICLE`).
     ``cabin_front_m`` moves the windscreen (default 0.2 m behind the hood).
     """
     for name, v in (("length_m", length_m), ("width_m", width_m), ("height_m", height_m)):

@@ -288,8 +288,9 @@ class Renderer:
         temp: np.ndarray,
         index: np.ndarray,
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """Sub-pixel values of the pixels on or next to an edge: ``(rows, cols, values)``,
-        values (M, n, n) indexed [v, u] like :func:`subpixel_offsets` (None: no edges).
+        """Sub-pixel values of the pixels on or next to an edge: ``(rows, cols, values)``.
+
+        ``values`` (M, n, n) indexed [v, u] like :func:`subpixel_offsets` (None: no edges).
         """
         edge = np.zeros(index.shape, np.bool_)
         edge_mask(index, temp, _EDGE_THRESHOLD_C, edge)
@@ -319,8 +320,10 @@ class Renderer:
     def _pixel_response(
         self, temp: np.ndarray, sub: tuple[np.ndarray, np.ndarray, np.ndarray] | None
     ) -> np.ndarray:
-        """Pixel values from the per-pixel values ``temp`` (H, W) and the edge pixels'
-        sub-pixel values ``sub`` (see the module docstring, step 5).
+        """Pixel values from the per-pixel values and the edge pixels' sub-pixel values.
+
+        ``temp`` (H, W): the per-pixel values; ``sub``: the edge pixels' sub-pixel values (see
+        the module docstring, step 5).
         """
         sigma = self.psf_sigma_px
         if sub is None and sigma == 0:
@@ -413,16 +416,18 @@ class _Packed:
 
 
 def _box_gaussian(d: np.ndarray, sigma: float) -> np.ndarray:
-    """1-D response of a pixel centred at ``d`` (px) to a point at 0: the Gaussian of
-    ``sigma`` integrated over the pixel's width.
+    """1-D response of a pixel centred at ``d`` (px) to a point at 0.
+
+    The Gaussian of ``sigma`` integrated over the pixel's width.
     """
     s = np.sqrt(2.0) * sigma
     return 0.5 * (erf((d + 0.5) / s) - erf((d - 0.5) / s))
 
 
 def _pixel_kernel(taps: np.ndarray, sigma: float) -> np.ndarray:
-    """1-D pixel-to-pixel kernel at integer offsets ``taps``: a pixel-wide uniform source
-    seen by a pixel through the Gaussian (Gaussian ⊗ box ⊗ box), normalised.
+    """1-D pixel-to-pixel kernel at integer offsets ``taps``, normalised.
+
+    A pixel-wide uniform source seen by a pixel through the Gaussian (Gaussian ⊗ box ⊗ box).
     """
     u = _subpixel_grid(64)  # midpoint rule over the source pixel
     k = _box_gaussian(taps[:, None] - u[None, :], sigma).mean(axis=1)
@@ -435,8 +440,9 @@ def _subpixel_grid(n: int) -> np.ndarray:
 
 
 def subpixel_offsets(n: int) -> np.ndarray:
-    """(n², 2) sub-pixel offsets (u, v): the centres of an n × n grid over the pixel,
-    symmetric about 0 (edges are resolved to 1/n px; the calibration scenario uses n = 8).
+    """(n², 2) sub-pixel offsets (u, v): the centres of an n × n grid over the pixel.
+
+    Symmetric about 0 (edges are resolved to 1/n px; the calibration scenario uses n = 8).
     """
     off = _subpixel_grid(n)
     ou, ov = np.meshgrid(off, off)
@@ -478,8 +484,9 @@ def _shade(
     t: np.ndarray,
     reflected_c: float,
 ) -> np.ndarray:
-    """Apparent temperature (float32 °C) of part ``k``'s hits at distance ``t`` along the
-    camera-frame rays ``d_cam``.
+    """Apparent temperature (float32 °C) of part ``k``'s hits.
+
+    The hits at distance ``t`` along the camera-frame rays ``d_cam``.
     """
     mat = part.material
     if mat.texture is None:  # uniform: no hit point needed

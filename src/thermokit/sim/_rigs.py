@@ -28,8 +28,10 @@ _BODY_FROM_OPENCV = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0
 
 
 def look_rotation(yaw_rad: float, pitch_down_rad: float, roll_rad: float = 0.0) -> np.ndarray:
-    """Rotation ``body_from_cam`` of a camera looking along azimuth ``yaw`` (z-up body frame),
-    tilted down by ``pitch_down`` and rolled about its optical axis by ``roll``: (3, 3).
+    """Rotation ``body_from_cam`` (3, 3) of a camera looking along azimuth ``yaw``.
+
+    In a z-up body frame, tilted down by ``pitch_down`` and rolled about its optical axis by
+    ``roll``.
     """
     r = Rotation.from_euler("z", yaw_rad) * Rotation.from_euler("y", pitch_down_rad)
     return r.as_matrix() @ _BODY_FROM_OPENCV @ Rotation.from_euler("z", roll_rad).as_matrix()

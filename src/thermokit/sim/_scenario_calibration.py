@@ -68,8 +68,9 @@ def _pattern_check_points(spec: BoardSpec) -> np.ndarray:
 
 
 def _facing_rotation(direction: np.ndarray, up: np.ndarray) -> np.ndarray:
-    """rig_from_board with board z along ``direction`` (away from the camera) and board y
-    (down the pattern) roughly along −``up``.
+    """Pose ``rig_from_board`` with board z along ``direction`` (away from the camera).
+
+    Board y (down the pattern) roughly along −``up``.
     """
     z = direction / np.linalg.norm(direction)
     x = np.cross(-up, z)
@@ -170,8 +171,9 @@ def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 def _edge_pose(
     rng: np.random.Generator, spec: BoardSpec, rig: Rig, cid: str, cell: tuple[int, int]
 ) -> np.ndarray | None:
-    """A close, tilted single-camera view whose pattern reaches the image border of ``cell``
-    (column, row in 0 … 2; see the module docstring).
+    """A close, tilted single-camera view whose pattern reaches the image border of ``cell``.
+
+    ``cell``: column, row in 0 … 2; see the module docstring.
     """
     cam = _pinhole(rig, cid)
     w, h = cam.resolution_wh

@@ -62,8 +62,9 @@ def _path(points: list[tuple[float, float]], speed: float, **kw: Unpack[_PathKw]
 def blindspot_scenario(
     seed: int, duration_s: float = 20.0, *, sensor_params: SensorParams | None = None
 ) -> Scenario:
-    """The rig on a car: parked for the first 40 % of the time, then driving at 1.5 m/s;
-    pedestrians at 2–15 m through the blind spots and across the wrap seam behind the car,
+    """The rig on a car: parked for the first 40 % of the time, then driving at 1.5 m/s.
+
+    Pedestrians at 2–15 m through the blind spots and across the wrap seam behind the car,
     people crossing each other, a standing person, a cyclist, another car, the hood marker.
     """
     duration_s = check_duration(duration_s)
@@ -144,9 +145,11 @@ def blindspot_scenario(
 def parking_scenario(
     seed: int, duration_s: float = 30.0, *, sensor_params: SensorParams | None = None
 ) -> Scenario:
-    """The mast camera (10 m, 60° down) over a parking lot: a car arrives and parks, its
-    driver walks away; a parked car's driver walks to it and it leaves; a pedestrian crosses;
-    the mast shakes in the wind (ground truth in ``camera_poses.csv``).
+    """The mast camera (10 m, 60° down) over a parking lot.
+
+    A car arrives and parks, its driver walks away; a parked car's driver walks to it and it
+    leaves; a pedestrian crosses; the mast shakes in the wind (ground truth in
+    ``camera_poses.csv``).
     """
     duration_s = check_duration(duration_s)
     seeds = np.random.SeedSequence(seed).spawn(4)

@@ -111,8 +111,9 @@ _SAMPLES: dict[object, np.ndarray] = {}
 def _object_box(
     renderer: Renderer, obj: SceneObject, cam_from_world: np.ndarray, t_s: float
 ) -> np.ndarray | None:
-    """(4,) xyxy box of the object's projected surface samples, clipped to the image (a
-    conservative search window: it may be larger than the in-image silhouette).
+    """(4,) xyxy box of the object's projected surface samples, clipped to the image.
+
+    A conservative search window: it may be larger than the in-image silhouette.
     """
     cam = renderer.camera
     world_from_object = obj.world_from_object(t_s)
@@ -142,8 +143,10 @@ def _silhouette(
     renderer: Renderer, scenario: Scenario, obj_index: int, box: np.ndarray,
     world_from_cam: np.ndarray, object_map: np.ndarray, t_s: float,
 ) -> tuple[np.ndarray | None, float]:  # fmt: skip
-    """The object rendered alone inside its projected box: its tight pixel box (xyxy, pixel
-    edges) and its visible fraction (pixels in the full render / pixels alone).
+    """The object rendered alone inside its projected box: its tight pixel box and visible fraction.
+
+    The box is xyxy, pixel edges; the visible fraction is pixels in the full render / pixels
+    alone.
     """
     c0, r0 = (int(np.ceil(v)) for v in box[:2])
     c1, r1 = (int(np.floor(v)) for v in box[2:])

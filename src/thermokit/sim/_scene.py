@@ -83,8 +83,9 @@ class Rect:
 
 @dataclass(frozen=True)
 class Box:
-    """The axis-aligned box ``lo ≤ p ≤ hi`` of its local frame. From inside, rays hit the far
-    walls (a room).
+    """The axis-aligned box ``lo ≤ p ≤ hi`` of its local frame.
+
+    From inside, rays hit the far walls (a room).
     """
 
     lo: tuple[float, float, float]
@@ -255,8 +256,9 @@ class Material:
 
 @dataclass(frozen=True)
 class HotZones:
-    """Uniform base with warmer/colder axis-aligned zones in the local frame (vehicles: hood,
-    engine, exhaust, tyres). Later zones win where zones overlap.
+    """Uniform base with warmer/colder axis-aligned zones in the local frame.
+
+    For vehicles: hood, engine, exhaust, tyres. Later zones win where zones overlap.
     """
 
     base_c: float
@@ -276,8 +278,9 @@ class HotZones:
 
 @dataclass(frozen=True)
 class HeightProfile:
-    """Temperature interpolated over local height z from ``(z_m, °C)`` knots (people: legs,
-    clothed torso, warm neck/face).
+    """Temperature interpolated over local height z from ``(z_m, °C)`` knots.
+
+    For people: legs, clothed torso, warm neck/face.
     """
 
     knots: tuple[tuple[float, float], ...]
@@ -290,8 +293,9 @@ class HeightProfile:
 
 @dataclass(frozen=True)
 class GroundTexture:
-    """Ground z = 0: a base surface with rectangular patches (asphalt, grass) and painted
-    lines, plus a smooth low-frequency temperature variation (seeded).
+    """Ground z = 0: a base surface with rectangular patches (asphalt, grass) and painted lines.
+
+    A smooth low-frequency temperature variation (seeded) is added.
 
     Parameters
     ----------

@@ -77,8 +77,9 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     on_frame: Callable[[SimFrame], None] | None = None,
 ) -> Recording:
-    """Build the scenario and write it to ``out`` as a recording with ground truth
-    (see :func:`build_scenario` for the parameters and ``docs/recording-format.md``).
+    """Build the scenario and write it to ``out`` as a recording with ground truth.
+
+    See :func:`build_scenario` for the parameters and ``docs/recording-format.md``.
     """
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
                               placement=placement)  # fmt: skip

@@ -112,8 +112,10 @@ def board_target(
     board_c: float | None = None,
     feature_c: float | None = None,
 ) -> Target:
-    """A board as a two-sided rectangle (its outline) with the kind's texture; its pose is
-    fixed ((4, 4) ``world_from_board``) or changes per view (:class:`KeyframePoses`).
+    """A board as a two-sided rectangle (its outline) with the kind's texture.
+
+    Its pose is fixed ((4, 4) ``world_from_board``) or changes per view
+    (:class:`KeyframePoses`).
     """
     b_c, f_c = BOARD_TEMPERATURES_C[spec.kind]
     tex = BoardTexture(spec, b_c if board_c is None else board_c, f_c if feature_c is None

@@ -22,8 +22,10 @@ from thermokit.thermal import ThermalFrame
 
 
 class ReplayClock:
-    """Shared pacing of several replayed streams: recorded time ``t`` is played at wall-clock
-    ``start + (t − t0) / speed``, with ``t0`` the first timestamp any stream asks for.
+    """Shared pacing of several replayed streams.
+
+    Recorded time ``t`` is played at wall-clock ``start + (t − t0) / speed``, with ``t0`` the
+    first timestamp any stream asks for.
 
     Parameters
     ----------

@@ -186,8 +186,10 @@ class LiveSynchronizer:
                 slot.arrived.notify_all()
 
     def wait_for_frames(self, counts: Mapping[str, int] | int = 1, timeout_s: float = 2.0) -> bool:
-        """Block until cameras have received at least ``counts`` frames (all cameras when an
-        int; cameras that ended count as done). Returns False on timeout.
+        """Block until cameras have received at least ``counts`` frames.
+
+        An int ``counts`` applies to all cameras; cameras that ended count as done. Returns
+        False on timeout.
         """
         wanted = dict.fromkeys(self.camera_ids, counts) if isinstance(counts, int) else counts
         deadline = time.monotonic() + timeout_s

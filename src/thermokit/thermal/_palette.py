@@ -96,8 +96,9 @@ def palette_lut(name: str) -> np.ndarray:
 
 @functools.lru_cache(maxsize=64)
 def _named_lut(name: str) -> np.ndarray:
-    """The (256, 3) table of a palette name, built once (read-only; unknown names raise and
-    are not cached).
+    """The (256, 3) table of a palette name, built once.
+
+    Read-only; unknown names raise and are not cached.
     """
     lut = _lut_from_anchors(_ANCHORS[name]) if name in _ANCHORS else _matplotlib_lut(name)
     if lut is None:

@@ -145,8 +145,9 @@ class CoastingTracker:
         return Detections.merge([tracked, shown])
 
     def _forecast_in(self, blind: np.ndarray, data: dict[str, np.ndarray]) -> Detections | None:
-        """The tracker's forecast boxes whose centre column is blind (``tracker_id`` = the
-        tracker's own id, ``data`` NaN / 0 with ``coasted`` True), or None.
+        """The tracker's forecast boxes whose centre column is blind, or None.
+
+        ``tracker_id`` = the tracker's own id, ``data`` NaN / 0 with ``coasted`` True.
         """
         if not blind.any():
             return None

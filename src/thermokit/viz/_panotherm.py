@@ -37,8 +37,9 @@ if TYPE_CHECKING:
 
 
 def track_labels(detections: Detections) -> list[str]:
-    """``#id d.d m`` per detection; ``*`` marks a distance from the fallback height (feet
-    hidden: the person is assumed 1.7 m tall).
+    """``#id d.d m`` per detection; ``*`` marks a distance from the fallback height.
+
+    The fallback is used when the feet are hidden: the person is assumed 1.7 m tall.
     """
     dist = detections.data.get("distance_m")
     fallback = detections.data.get("fallback_height")
@@ -102,8 +103,9 @@ class PanoramaView:
 
 
 def _outlined(image: np.ndarray, text: str, org: tuple[int, int], scale: float = 0.42) -> None:
-    """White text with a black outline drawn as offset copies of the thin stroke (a thicker
-    Hershey stroke advances its glyphs further and would not line up with the text).
+    """White text with a black outline drawn as offset copies of the thin stroke.
+
+    A thicker Hershey stroke advances its glyphs further and would not line up with the text.
     """
     for dx in (-1, 0, 1):
         for dy in (-1, 0, 1):

@@ -220,8 +220,9 @@ def _static_layer(
     car_length_m: float,
     car_width_m: float,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Background, rings, heading ticks and the car, and its blind-sector version: drawn once
-    per setting (read-only).
+    """Background, rings, heading ticks and the car, and its blind-sector version.
+
+    Drawn once per setting (read-only).
     """
     img = np.empty((size_px, size_px, 3), np.uint8)
     img[:] = _BG_RGB
@@ -389,8 +390,9 @@ def _zone_alert_label(img: np.ndarray, name: str, uv: np.ndarray, c: float) -> N
 def _draw_trail(
     img: np.ndarray, uv: np.ndarray, rgb: tuple[int, int, int], centre: float, rim: float
 ) -> None:
-    """Oldest part faint, newest in full colour (a few polylines of stepped brightness);
-    points beyond the outer ring are left out.
+    """Oldest part faint, newest in full colour (a few polylines of stepped brightness).
+
+    Points beyond the outer ring are left out.
     """
     k = len(uv)
     if k < 2:

@@ -30,8 +30,9 @@ EXAMPLE = Path(__file__).resolve().parents[3] / "examples" / "panotherm.yaml"
 
 @pytest.fixture
 def workdir(tmp_path: Path) -> Path:
-    """A folder holding a recording folder with rig and registration files, as the example
-    expects (a simulated recording keeps its true ones in groundtruth/).
+    """A folder holding a recording folder with rig and registration files, as the example expects.
+
+    A simulated recording keeps its true ones in groundtruth/.
     """
     truth = tmp_path / "panotherm_sim" / "groundtruth"
     truth.mkdir(parents=True)
@@ -92,8 +93,10 @@ def test_defaults_of_a_minimal_file(workdir: Path) -> None:
 
 
 def test_default_panorama_is_the_rigs_own(workdir: Path) -> None:
-    """No panorama width / rows: the pipeline's panorama is the rig's natural one (776 px for
-    the simulated rig), the same as ``thermokit demo`` and ``PanoThermPipeline()`` use.
+    """No panorama width / rows: the pipeline's panorama is the rig's natural one.
+
+    776 px for the simulated rig, the same as ``thermokit demo`` and ``PanoThermPipeline()``
+    use.
     """
     rig = panotherm_rig()
     natural = panorama_camera_for_rig(rig)

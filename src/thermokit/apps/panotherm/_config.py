@@ -52,8 +52,9 @@ class ConfigError(ThermokitError):
 
 @dataclass(frozen=True)
 class RecordingSourceConfig:
-    """Replay a recording folder: ``folder`` (exists), ``realtime`` pacing at ``speed``×,
-    optionally only ``cameras``.
+    """Replay a recording folder.
+
+    ``folder`` (exists), ``realtime`` pacing at ``speed``×, optionally only ``cameras``.
     """
 
     folder: Path
@@ -65,11 +66,13 @@ class RecordingSourceConfig:
 
 @dataclass(frozen=True)
 class UvcSourceConfig:
-    """UVC (V4L2) cameras: ``devices`` maps camera id → device index or path (``/dev/video0``);
-    ``resolution_wh`` pixels; ``fps`` requested rate (None = the camera's default);
-    ``radiometry`` turns the 16-bit counts into °C (YAML ``radiometry:``, see
-    :data:`RADIOMETRY_KINDS`): default FLIR Lepton TLinear (0.01 K per count, PureThermal
-    boards), a linear gain / offset, or None (raw counts, no temperatures).
+    """UVC (V4L2) cameras.
+
+    ``devices`` maps camera id → device index or path (``/dev/video0``); ``resolution_wh``
+    pixels; ``fps`` requested rate (None = the camera's default); ``radiometry`` turns the
+    16-bit counts into °C (YAML ``radiometry:``, see :data:`RADIOMETRY_KINDS`): default FLIR
+    Lepton TLinear (0.01 K per count, PureThermal boards), a linear gain / offset, or None (raw
+    counts, no temperatures).
     """
 
     devices: dict[str, int | str]
@@ -81,9 +84,11 @@ class UvcSourceConfig:
 
 @dataclass(frozen=True)
 class FlirpySourceConfig:
-    """FLIR cameras through flirpy: ``model`` (``lepton`` | ``boson``), ``devices`` maps camera
-    id → device index / port (None = the first found); ``radiometry`` as for
-    :class:`UvcSourceConfig` (default Lepton TLinear).
+    """FLIR cameras through flirpy.
+
+    ``model`` (``lepton`` | ``boson``), ``devices`` maps camera id → device index / port (None
+    = the first found); ``radiometry`` as for :class:`UvcSourceConfig` (default Lepton
+    TLinear).
     """
 
     devices: dict[str, int | str | None]
@@ -94,9 +99,10 @@ class FlirpySourceConfig:
 
 @dataclass(frozen=True)
 class SimulatorSourceConfig:
-    """The simulated rig rendered live: ``scenario`` (a name of
-    ``thermokit.sources.SIMULATOR_SCENARIOS``), ``seed``, ``duration_s`` (None = the scenario's
-    default), ``realtime`` pacing at ``speed``×.
+    """The simulated rig rendered live.
+
+    ``scenario`` (a name of ``thermokit.sources.SIMULATOR_SCENARIOS``), ``seed``,
+    ``duration_s`` (None = the scenario's default), ``realtime`` pacing at ``speed``×.
     """
 
     scenario: str = "blindspot"
@@ -112,10 +118,12 @@ SourceConfig = RecordingSourceConfig | UvcSourceConfig | FlirpySourceConfig | Si
 
 @dataclass(frozen=True)
 class SyncConfig:
-    """Frame-set assembly: ``rate_hz`` poll rate, ``tolerance_s`` max |Δt| to the set's time
-    for recordings and the simulator (None = 0.6 of a period, ``DEFAULT_TOLERANCE_PERIODS``:
-    half a period drops cameras at the phase boundary), ``stale_periods`` periods without a
-    frame before a camera is stale.
+    """Frame-set assembly.
+
+    ``rate_hz`` poll rate, ``tolerance_s`` max |Δt| to the set's time for recordings and the
+    simulator (None = 0.6 of a period, ``DEFAULT_TOLERANCE_PERIODS``: half a period drops
+    cameras at the phase boundary), ``stale_periods`` periods without a frame before a camera
+    is stale.
     """
 
     rate_hz: float = 27.0
@@ -125,7 +133,9 @@ class SyncConfig:
 
 @dataclass(frozen=True)
 class PanoramaConfig:
-    """``width`` × ``rows`` pixels; ``projection_radius_m``: radius of the cylinder the camera
+    """Panorama size and projection radius.
+
+    ``width`` × ``rows`` pixels; ``projection_radius_m``: radius of the cylinder the camera
     images are projected on (where parallax between cameras vanishes), metres.
 
     ``width`` None = the rig's own resolution (:func:`thermokit.pano.panorama_camera_for_rig`:

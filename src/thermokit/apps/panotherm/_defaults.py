@@ -46,10 +46,12 @@ def panorama_camera_from_config(
     *,
     require_full_circle: bool = True,
 ) -> CylindricalCamera:
-    """The rig's default panorama (:func:`~thermokit.pano.panorama_camera_for_rig`) at
-    ``width`` columns, cropped or padded to ``rows`` rows keeping the horizon's relative
-    position (the vertical focal length stays ``width / 2π``). None = the rig's own width
-    (the cameras' angular resolution) / the rows its cameras see.
+    """The rig's default panorama at ``width`` columns and ``rows`` rows.
+
+    As :func:`~thermokit.pano.panorama_camera_for_rig` makes it, cropped or padded to ``rows``
+    rows keeping the horizon's relative position (the vertical focal length stays
+    ``width / 2π``). None = the rig's own width (the cameras' angular resolution) / the rows
+    its cameras see.
     """
     natural = panorama_camera_for_rig(
         rig,

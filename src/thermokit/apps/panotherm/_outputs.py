@@ -269,8 +269,9 @@ class RunOutputs:
 
     @property
     def timings_s(self) -> dict[str, float]:
-        """Seconds spent rendering (``render``), encoding video (``encode``) and writing
-        files (``files``: tables, MOT, Rerun).
+        """Seconds spent rendering, encoding video and writing files.
+
+        Keys ``render``, ``encode`` and ``files`` (tables, MOT, Rerun).
         """
         out = {"render": 0.0, "encode": 0.0, "files": self._files_s}
         if self.pictures is not None:

@@ -271,9 +271,10 @@ class PanoThermPipeline:
         return check_transform(vehicle_from_rig, "vehicle_from_rig").copy()
 
     def _stitcher(self, config: PanoThermConfig | None) -> Stitcher:
-        """The config's panorama, or the rig's default one. A rig that leaves a gap in azimuth
-        (a poor calibration) still gets a panorama: the gap is a permanently blind sector,
-        and one warning says so.
+        """The config's panorama, or the rig's default one.
+
+        A rig that leaves a gap in azimuth (a poor calibration) still gets a panorama: the gap
+        is a permanently blind sector, and one warning says so.
         """
         p = config.panorama if config is not None else None
         radius = p.projection_radius_m if p is not None else DEFAULT_PROJECTION_RADIUS_M
@@ -332,8 +333,9 @@ class PanoThermPipeline:
         return mask
 
     def _blind_pixels(self, mask: np.ndarray, key: tuple) -> np.ndarray | None:
-        """(H, W) bool: pixels the rig normally sees that are blind in this frame set (camera
-        missing or in NUC; not the car body), or None when there are none.
+        """(H, W) bool: pixels the rig normally sees that are blind in this frame set, or None.
+
+        Blind: camera missing or in NUC; not the car body. None when there are none.
         """
         if key not in self._blind:
             blind = self.stitcher.valid_mask & ~self.vehicle_pixels & ~mask
@@ -489,8 +491,9 @@ class PanoThermPipeline:
     __call__ = process
 
     def _outside_vehicle(self, located: Detections) -> Detections:
-        """Drop detections localised on the vehicle's own footprint (nobody stands there:
-        they are warm parts of the car the mask missed).
+        """Drop detections localised on the vehicle's own footprint.
+
+        Nobody stands there: they are warm parts of the car the mask missed.
         """
         if len(located) == 0:
             return located
@@ -501,8 +504,9 @@ class PanoThermPipeline:
         return located[~inside] if inside.any() else located
 
     def _zone_input(self, located: Detections) -> Detections:
-        """Tracked positions plus the held last positions of tracks coasting through a blind
-        spell, so that a NUC freeze does not make a zone alert flicker.
+        """Tracked positions plus the held last positions of tracks coasting through a blind spell.
+
+        Holding them means a NUC freeze does not make a zone alert flicker.
         """
         ids = located.tracker_id
         xy = located.data["ground_xy_m"]

@@ -10,8 +10,10 @@ from thermokit.detect import Detections
 
 
 def _walk_through_seam(switch_at: int | None, width: int = 100) -> tuple[int, int, float]:
-    """Ground truth and predictions of one person crossing column 0; the predicted id changes
-    at frame ``switch_at`` (None: never). Returns seam (crossings, switches) and IDF1.
+    """Ground truth and predictions of one person crossing column 0.
+
+    The predicted id changes at frame ``switch_at`` (None: never). Returns seam (crossings,
+    switches) and IDF1.
     """
     ev = RunEvaluation(width)
     for f in range(1, 41):

@@ -231,8 +231,10 @@ class GroundTruthBoxes:
 
 
 def _thinned(samples: np.ndarray) -> np.ndarray:
-    """Every second surface sample of a densely sampled shape (a cylinder's 48 azimuths →
-    24: its silhouette edge moves by < 1 % of the radius; the ray casting halves).
+    """Every second surface sample of a densely sampled shape.
+
+    A cylinder's 48 azimuths → 24: its silhouette edge moves by < 1 % of the radius; the ray
+    casting halves.
     """
     return samples[::2] if len(samples) > 100 else samples
 
@@ -283,8 +285,9 @@ def _covered(a: np.ndarray, b: np.ndarray, width: float) -> np.ndarray:
 
 
 def _aligned(pred: Detections, gt: Detections, width: float) -> Detections:
-    """``pred`` with each box shifted by ±W to the copy nearest its best ground-truth box,
-    so that the planar IoU of the MOT metrics sees the overlap across the seam.
+    """``pred`` with each box shifted by ±W to the copy nearest its best ground-truth box.
+
+    This lets the planar IoU of the MOT metrics see the overlap across the seam.
     """
     if len(pred) == 0 or len(gt) == 0:
         return pred
@@ -319,9 +322,11 @@ class RunEvaluation:
     _errors: list[tuple[float, bool, float]] = field(default_factory=list)
 
     def add(self, frame: int, gt: Detections, pred: Detections) -> None:
-        """One frame set: ground truth (:meth:`GroundTruthBoxes.for_frame_set`) and the tracked
-        detections (``tracker_id`` ≥ 0; ``data`` of the Localizer when present). ``frame`` is
-        1-based and increasing.
+        """One frame set: ground truth and the tracked detections.
+
+        Ground truth from :meth:`GroundTruthBoxes.for_frame_set`; tracked detections have
+        ``tracker_id`` ≥ 0 (``data`` of the Localizer when present). ``frame`` is 1-based and
+        increasing.
         """
         ignore = gt[gt.confidence == 0]
         keep = gt[gt.confidence != 0]
@@ -398,8 +403,10 @@ class RunEvaluation:
         return crossings, switched
 
     def localization_samples(self) -> dict[str, np.ndarray]:
-        """Per matched track and frame set in range: ``relative_error`` (N,) (fraction of the
-        distance), ``distance_m`` (N,) true distance, ``fallback`` (N,) bool.
+        """Per matched track and frame set in range: relative error, true distance, fallback flag.
+
+        ``relative_error`` (N,) (fraction of the distance), ``distance_m`` (N,) true distance,
+        ``fallback`` (N,) bool.
         """
         e = np.array(self._errors, dtype=np.float64).reshape(-1, 3)
         return {"relative_error": e[:, 0], "fallback": e[:, 1].astype(bool), "distance_m": e[:, 2]}
