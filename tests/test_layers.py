@@ -6,9 +6,8 @@ under ``TYPE_CHECKING`` alike — is checked against the importing module's laye
 import its own layer and any layer below; ``sim`` (core) uses core only.
 
 Two rules hold inside the apps layer: an app never imports another app (apps share code only
-through a capability), and an app imports ``sim`` only from its demo (a ``demo/`` package of
-the app or a ``_demo*.py`` module) — everywhere else simulated frames come through
-``thermokit.sources``.
+through a capability), and an app imports ``sim`` only from its demo (the ``demo/`` package of
+the app) — everywhere else simulated frames come through ``thermokit.sources``.
 """
 
 from __future__ import annotations
@@ -120,9 +119,9 @@ def _app(path: Path) -> str | None:
 
 
 def _is_demo(path: Path) -> bool:
-    """An app's demo: under ``apps/<app>/demo/`` or a ``_demo*.py`` module of the app."""
+    """Tell whether a module is an app's demo: under ``apps/<app>/demo/``."""
     rel = path.relative_to(SRC).parts
-    return (len(rel) > 3 and rel[2] == "demo") or rel[-1].startswith("_demo")
+    return len(rel) > 3 and rel[2] == "demo"
 
 
 #: The two apps rules (keys of :func:`_app_violations`).
@@ -209,6 +208,7 @@ def test_the_check_catches_an_upward_import(
         ("apps/panotherm/_bad.py", "from thermokit import sim\n", SIM_OUTSIDE_DEMO),
         ("apps/panotherm/_bad.py", "from ...sim import SCENARIOS\n", SIM_OUTSIDE_DEMO),
         ("apps/panotherm/stages/_bad.py", "import thermokit.sim._render\n", SIM_OUTSIDE_DEMO),
+        ("apps/panotherm/_demo_bad.py", "from thermokit.sim import simulate\n", SIM_OUTSIDE_DEMO),
     ],
 )
 def test_the_check_catches_an_app_importing_another_app_or_sim(
@@ -228,8 +228,6 @@ def test_the_check_catches_an_app_importing_another_app_or_sim(
         ("apps/panotherm/_ok.py", "from thermokit.apps.panotherm._zones import Zone\n"),
         ("apps/panotherm/_ok.py", "from . import _zones\nfrom thermokit.apps import panotherm\n"),
         ("apps/panotherm/_ok.py", "from thermokit.sources import simulator_sources\n"),
-        ("apps/panotherm/_demo.py", "from thermokit.sim import simulate\n"),
-        ("apps/panotherm/_demo_calib.py", "from thermokit.sim import run\n"),
         ("apps/panotherm/demo/__init__.py", "from thermokit.sim import simulate\n"),
         ("apps/panotherm/demo/_evaluate.py", "from ....sim import build_scenario\n"),
         ("apps/__init__.py", "from thermokit.apps import panotherm\n"),
