@@ -108,11 +108,12 @@ def test_every_field_is_commented_and_named_with_a_unit() -> None:
     text = (ROOT / "proto" / "thermokit" / "node" / "v1" / "node.proto").read_text()
     lines = text.splitlines()
     field = re.compile(r"^\s+(?:optional |repeated )?([\w.<>, ]+?) (\w+) = \d+;")
-    uncommented, unitless = [], []
+    uncommented, unitless, seen = [], [], 0
     for i, line in enumerate(lines):
         m = field.match(line)
         if m is None:
             continue
+        seen += 1
         if not lines[i - 1].strip().startswith("//"):
             uncommented.append(line.strip())
         kind, name = m.groups()
@@ -123,5 +124,6 @@ def test_every_field_is_commented_and_named_with_a_unit() -> None:
             and not re.search(r"_(m|s|c|m2|px|deg|m_per_s)$", name)
         ):
             unitless.append(name)
+    assert seen > 80  # the pattern finds the fields (the schema has ~100)
     assert uncommented == []
     assert unitless == []

@@ -59,20 +59,42 @@ def _short(text: str) -> str:
     return repr(text if len(text) <= 40 else text[:37] + "...")
 
 
-def _check_scalar(fd: FieldDescriptor, value: Any, where: str) -> None:
-    if fd.type in _FLOATS:
+_SKIP, _FLOAT, _STRING, _BYTES, _MESSAGE, _MAP = range(6)
+#: Field descriptor → what :func:`check_fields` checks of it (filled on first sight).
+_KIND: dict[FieldDescriptor, int] = {}
+
+
+def _kind(fd: FieldDescriptor) -> int:
+    kind = _KIND.get(fd)
+    if kind is None:
+        if fd.type in _FLOATS:
+            kind = _FLOAT
+        elif fd.type == FieldDescriptor.TYPE_STRING:
+            kind = _STRING
+        elif fd.type == FieldDescriptor.TYPE_BYTES:
+            kind = _BYTES
+        elif fd.type == FieldDescriptor.TYPE_MESSAGE:
+            kind = _MAP if fd.message_type.GetOptions().map_entry else _MESSAGE
+        else:
+            kind = _SKIP  # integers, bools, enums: their ranges are the per-message checks'
+        _KIND[fd] = kind
+    return kind
+
+
+def _check_scalar(kind: int, value: Any, where: str) -> None:
+    if kind == _FLOAT:
         if not math.isfinite(value):
             raise _fail(
                 where,
                 f"is {value}: every number must be finite (leave a part out when it is unknown)",
             )
-    elif fd.type == FieldDescriptor.TYPE_STRING:
+    elif kind == _STRING:
         if len(value) > MAX_NAME_CHARS:
             raise _fail(
                 where,
                 f"has {len(value)} characters, more than {MAX_NAME_CHARS}: use a shorter name",
             )
-    elif fd.type == FieldDescriptor.TYPE_BYTES and len(value) > MAX_THUMBNAIL_BYTES:
+    elif kind == _BYTES and len(value) > MAX_THUMBNAIL_BYTES:
         raise _fail(
             where,
             f"has {len(value)} bytes, more than {MAX_THUMBNAIL_BYTES}: downscale the thumbnail",
@@ -81,28 +103,38 @@ def _check_scalar(fd: FieldDescriptor, value: Any, where: str) -> None:
 
 def check_fields(msg: Message, path: str) -> None:
     """Every set field of ``msg`` and its parts: floats finite, strings and bytes bounded."""
+    isfinite = math.isfinite
     for fd, value in msg.ListFields():
+        kind = _KIND.get(fd)
+        if kind is None:
+            kind = _kind(fd)
+        if kind == _SKIP:
+            continue
+        if kind == _FLOAT and not fd.is_repeated:  # the common case, kept short
+            if not isfinite(value):
+                _check_scalar(kind, value, f"{path}.{fd.name}" if path else fd.name)
+            continue
         where = f"{path}.{fd.name}" if path else fd.name
-        if fd.type != FieldDescriptor.TYPE_MESSAGE:
+        if kind == _MESSAGE:
             if fd.is_repeated:
                 for i, item in enumerate(value):
-                    _check_scalar(fd, item, f"{where}[{i}]")
+                    check_fields(item, f"{where}[{i}]")
             else:
-                _check_scalar(fd, value, where)
-        elif fd.message_type.GetOptions().map_entry:
-            key_fd = fd.message_type.fields_by_name["key"]
-            value_fd = fd.message_type.fields_by_name["value"]
+                check_fields(value, where)
+        elif kind == _MAP:
+            key_kind = _kind(fd.message_type.fields_by_name["key"])
+            value_kind = _kind(fd.message_type.fields_by_name["value"])
             for key, item in value.items():
-                _check_scalar(key_fd, key, f"{where} key {_short(key)}")
-                if value_fd.type == FieldDescriptor.TYPE_MESSAGE:
-                    check_fields(item, f"{where}[{_short(key)}]")
+                _check_scalar(key_kind, key, f"{where} key {_short(str(key))}")
+                if value_kind == _MESSAGE:
+                    check_fields(item, f"{where}[{_short(str(key))}]")
                 else:
-                    _check_scalar(value_fd, item, f"{where}[{_short(key)}]")
+                    _check_scalar(value_kind, item, f"{where}[{_short(str(key))}]")
         elif fd.is_repeated:
             for i, item in enumerate(value):
-                check_fields(item, f"{where}[{i}]")
+                _check_scalar(kind, item, f"{where}[{i}]")
         else:
-            check_fields(value, where)
+            _check_scalar(kind, value, where)
 
 
 def check_schema_version(version: int, where: str) -> None:
