@@ -445,6 +445,7 @@ def _decode_or_refuse(data: bytes) -> None:
 @example(data=b"\x08\x01")
 @example(data=b"\x0a\xff\xff\xff\xff\x0f")  # a length far past the end
 @example(data=b"\x12\x02\xff\xfe")  # node_id that is not UTF-8
+@example(data=b"\x0b" * 5000)  # groups nested deeper than any parser recursion limit
 def test_random_bytes_raise_only_message_error(data: bytes) -> None:
     _decode_or_refuse(data)
 
