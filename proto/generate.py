@@ -66,6 +66,7 @@ def generate(out: Path, proto_root: Path = PROTO_ROOT) -> list[Path]:
 
 
 def main() -> int:
+    """Regenerate into ``src/thermokit/transport/_pb`` and list the written files."""
     for path in generate(OUT):
         print(path.relative_to(ROOT))
     return 0
