@@ -96,7 +96,8 @@ def test_parity_with_trackeval_mot15_pipeline(shared_data: Path, tmp_path: Path)
     clear = trackeval.metrics.CLEAR(quiet).eval_sequence(data)
     ident = trackeval.metrics.Identity(quiet).eval_sequence(data)
     hota = trackeval.metrics.HOTA().eval_sequence(data)
-    ours = evaluate_mot(gt, read_mot(tmp_path / "trackers" / "ours" / "data" / f"{seq}.txt"))
+    ours_file = tmp_path / "trackers" / "ours" / "data" / f"{seq}.txt"
+    ours = evaluate_mot(gt, read_mot(ours_file), zero_marked="drop")  # trackeval's MOT15 rule
     assert ours["MOTA"] == pytest.approx(100 * clear["MOTA"], abs=MOT_PARITY)
     assert ours["IDF1"] == pytest.approx(100 * ident["IDF1"], abs=MOT_PARITY)
     assert ours["HOTA"] == pytest.approx(100 * np.mean(hota["HOTA"]), abs=MOT_PARITY)

@@ -9,11 +9,12 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from thermokit._errors import InvalidInputError
 from thermokit.detect import read_mot_report, write_mot
-from thermokit.track import ByteTrack, evaluate_mot, track_sequence
+from thermokit.track import ByteTrack, evaluate_mot, read_ignore_regions, track_sequence
 
 _METRICS_PCT = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDP", "IDR", "Recall", "Precision")
-_METRICS_COUNT = ("IDSW", "FP", "FN", "TP", "MT", "PT", "ML", "Frag")
+_METRICS_COUNT = ("IDSW", "FP", "FN", "TP", "MT", "PT", "ML", "Frag", "pred_removed", "gt_ignored")
 
 
 def track(
@@ -60,19 +61,50 @@ def eval_mot(
     num_frames: int | None = typer.Option(
         None, "--num-frames", help="Sequence length (default: last frame of GT or PRED)."
     ),
+    ignore: Path | None = typer.Option(
+        None,
+        "--ignore",
+        help="DontCare regions (MOTChallenge format): unmatched predictions at least half "
+        "inside one are removed.",
+    ),
+    classes: str | None = typer.Option(
+        None,
+        "--classes",
+        help="GT class ids (column 8, MOT16+) that are targets, e.g. 1,2; other classes are "
+        "distractors. Default: no class filter (MOT15).",
+    ),
+    zero_marked: str = typer.Option(
+        "ignore",
+        "--zero-marked",
+        help="Conf-0 GT rows: 'ignore' (predictions matched to them are removed too) or "
+        "'drop' (only the rows are dropped: trackeval's MOT15 path, such predictions are FP).",
+    ),
 ) -> None:
     """HOTA, MOTA, MOTP, IDF1, ID switches, FP, FN (trackeval metrics, IoU 0.5).
 
-    Ground-truth rows with conf 0 are ignored, as the MOTChallenge devkit does for MOT15;
-    no class / distractor filtering is applied (MOT15 ground truth has no classes).
+    Prepared as the MOTChallenge devkit does: predictions matched (Hungarian, IoU >= 0.5) to a
+    conf-0 GT row or to a GT row outside --classes are removed, as are unmatched predictions
+    at least half inside an --ignore region; only conf-1 target rows count as ground truth.
+    pred_removed / gt_ignored (and their pred_removed_* / gt_ignored_* parts) count them.
     """
     err = Console(stderr=True)
-    gt_frames, gt_report = read_mot_report(gt)
+    targets = _parse_classes(classes)
+    gt_frames, gt_report = read_mot_report(gt, class_column=targets is not None)
     pred_frames, pred_report = read_mot_report(pred, allow_empty=True)
     for report in (gt_report, pred_report):
         if report.skipped or report.out_of_order:
             err.print(f"[yellow]warning:[/] {report}", highlight=False, soft_wrap=True)
-    metrics = evaluate_mot(gt_frames, pred_frames, num_frames=num_frames)
+    regions = None if ignore is None else read_ignore_regions(ignore)
+    if zero_marked not in ("ignore", "drop"):
+        raise InvalidInputError(f"--zero-marked is 'ignore' or 'drop', got {zero_marked!r}")
+    metrics = evaluate_mot(
+        gt_frames,
+        pred_frames,
+        num_frames=num_frames,
+        zero_marked="ignore" if zero_marked == "ignore" else "drop",
+        classes=targets,
+        ignore_regions=regions,
+    )
     if as_json:
         typer.echo(json.dumps(metrics, indent=2))
         return
@@ -85,6 +117,21 @@ def eval_mot(
         table.add_row(key, str(metrics[key]))
     table.add_row("frames", str(metrics["num_frames"]))
     Console().print(table)
+
+
+def _parse_classes(text: str | None) -> list[int] | None:
+    """``"1,2"`` -> ``[1, 2]``; ``None`` stays ``None``."""
+    if text is None:
+        return None
+    try:
+        ids = [int(c) for c in text.split(",") if c.strip()]
+    except ValueError as exc:
+        raise InvalidInputError(
+            f"--classes takes integers separated by commas, got {text!r}"
+        ) from exc
+    if not ids:
+        raise InvalidInputError("--classes needs at least one class id")
+    return ids
 
 
 def register(app: typer.Typer) -> None:

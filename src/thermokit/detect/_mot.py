@@ -84,6 +84,7 @@ def read_mot_report(
     *,
     out_of_order: Literal["sort", "skip"] = "sort",
     allow_empty: bool = False,
+    class_column: bool = False,
 ) -> tuple[dict[int, Detections], MotReadReport]:
     """Read a MOTChallenge detection / ground-truth / result file, with a report of skips.
 
@@ -98,6 +99,9 @@ def read_mot_report(
         not by frame. ``"skip"`` drops it (for streams that must be monotonic).
     allow_empty : bool
         Return an empty dict for a file without usable lines instead of raising.
+    class_column : bool
+        Read the 8th field as the class id (MOT16+ ground truth: 1 = pedestrian, ...); a line
+        without an integer there is malformed. Default: ``class_id`` = 0.
 
     Returns
     -------
@@ -106,7 +110,8 @@ def read_mot_report(
         ``xyxy`` is the file's ``(x, y, x + w, y + h)`` in its own pixel coordinates (not
         shifted: ground truth and results share them and IoU is shift-invariant);
         ``tracker_id`` = the id column (``-1`` for detections), ``confidence`` = the conf
-        column (ground truth: 1 = evaluate, 0 = ignore), ``class_id`` = 0.
+        column (ground truth: 1 = evaluate, 0 = ignore), ``class_id`` = 0 (or the 8th field
+        with ``class_column``).
     report : MotReadReport
 
     Raises
@@ -123,7 +128,7 @@ def read_mot_report(
     except OSError as exc:
         raise ThermokitIOError(f"cannot read MOT file {path}: {exc.strerror or exc}") from exc
 
-    rows: list[tuple[int, int, float, float, float, float, float]] = []
+    rows: list[tuple[int, int, float, float, float, float, float, int]] = []
     seen: set[tuple[int, int]] = set()
     max_frame = 0
     for line_no, raw in enumerate(text.splitlines(), start=1):
@@ -155,6 +160,17 @@ def read_mot_report(
             report.nonpositive_size += 1
             report._note(line_no, f"box size {w:g} x {h:g}")
             continue
+        cls = 0
+        if class_column:
+            try:
+                cls_f = float(fields[7]) if len(fields) > 7 else math.nan
+            except ValueError:
+                cls_f = math.nan
+            if not math.isfinite(cls_f) or cls_f != int(cls_f):
+                report.malformed += 1
+                report._note(line_no, "8th field (class) must be an integer")
+                continue
+            cls = int(cls_f)
         frame, track_id = int(frame_f), int(id_f)
         if frame < max_frame:
             report.out_of_order += 1
@@ -168,7 +184,7 @@ def read_mot_report(
                 report._note(line_no, f"id {track_id} twice in frame {frame}")
                 continue
             seen.add((frame, track_id))
-        rows.append((frame, track_id, x, y, w, h, conf))
+        rows.append((frame, track_id, x, y, w, h, conf, cls))
 
     report.rows_used = len(rows)
     if not rows:
@@ -194,7 +210,7 @@ def read_mot_report(
         frames[int(frame_col[s])] = Detections._trusted(
             xyxy,
             block[:, 6].astype(np.float32),
-            np.zeros(e - s, np.int64),
+            block[:, 7].astype(np.int64),
             block[:, 1].astype(np.int64),
             {},
         )
@@ -206,12 +222,15 @@ def read_mot(
     *,
     out_of_order: Literal["sort", "skip"] = "sort",
     allow_empty: bool = False,
+    class_column: bool = False,
 ) -> dict[int, Detections]:
     """Read a MOTChallenge file; warns (:class:`MotReadWarning`) with counts when lines are skipped.
 
     See :func:`read_mot_report` for the parameters and the returned frames.
     """
-    frames, report = read_mot_report(path, out_of_order=out_of_order, allow_empty=allow_empty)
+    frames, report = read_mot_report(
+        path, out_of_order=out_of_order, allow_empty=allow_empty, class_column=class_column
+    )
     if report.skipped or report.out_of_order:
         warnings.warn(str(report), MotReadWarning, stacklevel=2)
     return frames

@@ -10,6 +10,7 @@
 - :class:`GroundTracker` — constant-velocity Kalman + gated Mahalanobis assignment in metres.
 - :class:`Track` / :class:`Tracks` / :class:`TrackState` — the ground-plane track currency.
 - :func:`evaluate_mot` — HOTA / MOTA / IDF1 with trackeval's metric classes.
+- :func:`read_ignore_regions` — DontCare boxes for ``evaluate_mot(ignore_regions=...)``.
 
 Every stage here has one method ``update(x, frame=None)``; ``frame`` is the frame set's
 :class:`thermokit.thermal.FrameInfo`, required by the stages that need it (Reacquirer,
@@ -18,7 +19,7 @@ CoastingTracker with a reacquirer, GroundTracker), ignored by ByteTrack.
 
 from thermokit.track._bytetrack import ByteTrack
 from thermokit.track._coasting import CoastingTracker
-from thermokit.track._eval import evaluate_mot
+from thermokit.track._eval import evaluate_mot, read_ignore_regions
 from thermokit.track._ground import GroundTracker
 from thermokit.track._iou import box_iou
 from thermokit.track._reacquire import Reacquirer
@@ -36,5 +37,6 @@ __all__ = [
     "Tracks",
     "box_iou",
     "evaluate_mot",
+    "read_ignore_regions",
     "track_sequence",
 ]
