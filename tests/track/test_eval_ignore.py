@@ -164,3 +164,64 @@ def test_pets09_gt_as_prediction_has_no_false_positive_from_zero_marked_rows(
     clear = trackeval.metrics.CLEAR({"PRINT_CONFIG": False}).eval_sequence(data)
     assert (clear["CLR_FP"], clear["CLR_FN"]) == (old["FP"], old["FN"])
     assert 100 * clear["MOTA"] == pytest.approx(old["MOTA"], abs=1e-9)
+
+
+@pytest.mark.parametrize("mode", ["classes", "zero_marked"])
+def test_parity_with_trackeval_mot17_distractor_preprocessing(
+    shared_data: Path, tmp_path: Path, mode: str
+) -> None:
+    """Same numbers as trackeval's MOT17 path (Hungarian, distractor removal) on real data.
+
+    ``classes``: every 5th row static person (7), every 11th distractor (8), every 7th conf 0
+    -> ``classes=[1], zero_marked="drop"``. ``zero_marked``: the conf-0 rows are distractors
+    (8) in trackeval's file and plain conf-0 rows for thermokit's default ``"ignore"``.
+    """
+    trackeval = pytest.importorskip("trackeval")
+    from thermokit.track import ByteTrack, track_sequence
+
+    seq = "TUD-Campus"
+    src = shared_data / "mot15" / seq
+    rows = [line.split(",") for line in (src / "gt.txt").read_text().splitlines()]
+    for i, r in enumerate(rows):
+        r[6] = "0" if i % 7 == 0 else "1"
+        if mode == "classes":
+            r[7] = "7" if i % 5 == 0 else ("8" if i % 11 == 0 else "1")
+        else:
+            r[7] = "8" if i % 7 == 0 else "1"
+        r[8] = "1"  # visibility
+    gt_file = tmp_path / "gt" / seq / "gt" / "gt.txt"
+    gt_file.parent.mkdir(parents=True)
+    gt_file.write_text("".join(",".join(r) + "\n" for r in rows))
+    pred = track_sequence(read_mot(src / "det.txt"), ByteTrack(frame_rate=25), num_frames=71)
+    pred_file = tmp_path / "trackers" / "ours" / "data" / f"{seq}.txt"
+    write_mot(pred_file, pred, decimals=6)
+    dataset = trackeval.datasets.MotChallenge2DBox(
+        {
+            "GT_FOLDER": str(tmp_path / "gt"),
+            "TRACKERS_FOLDER": str(tmp_path / "trackers"),
+            "BENCHMARK": "MOT17",
+            "SKIP_SPLIT_FOL": True,
+            "SEQ_INFO": {seq: 71},
+            "TRACKERS_TO_EVAL": ["ours"],
+            "PRINT_CONFIG": False,
+        }
+    )
+    data = dataset.get_preprocessed_seq_data(dataset.get_raw_seq_data("ours", seq), "pedestrian")
+    clear = trackeval.metrics.CLEAR({"PRINT_CONFIG": False}).eval_sequence(data)
+    if mode == "classes":
+        ours = evaluate_mot(
+            read_mot(gt_file, class_column=True),
+            read_mot(pred_file),
+            classes=[1],
+            zero_marked="drop",
+        )
+    else:
+        ours = evaluate_mot(read_mot(gt_file), read_mot(pred_file))
+    assert ours["pred_removed"] > 0
+    assert ours["MOTA"] == pytest.approx(100 * clear["MOTA"], abs=1e-9)
+    assert (ours["FP"], ours["FN"], ours["IDSW"], ours["num_pred_dets"]) == (
+        clear["CLR_FP"],
+        clear["CLR_FN"],
+        clear["IDSW"],
+        data["num_tracker_dets"],
+    )

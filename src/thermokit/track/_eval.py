@@ -76,8 +76,9 @@ def evaluate_mot(
 
     1. predictions are matched to *all* ground-truth rows of the frame (Hungarian on IoU,
        pairs with IoU >= 0.5); a prediction matched to a row that is not a target is
-       removed. Non-targets are rows of a class outside ``classes`` (the devkit's distractor
-       rule) and, with ``zero_marked="ignore"``, rows with ``confidence == 0``;
+       removed. Non-targets are rows of a class outside ``classes`` whatever their conf (the
+       devkit's MOT16+ distractor rule) and, with ``zero_marked="ignore"``, rows with
+       ``confidence == 0``;
     2. a prediction matched to no ground-truth row whose box lies at least half inside a
        DontCare region of the frame (intersection >= 50 % of the *prediction's* area, the
        devkit's crowd-ignore rule) is removed;
@@ -86,7 +87,9 @@ def evaluate_mot(
     The metrics are ``trackeval.metrics.HOTA``, ``CLEAR`` and ``Identity`` run on that data.
     Without conf-0 rows, ``classes`` and regions (every MOT15 sequence but PETS09-S2L1) the
     numbers are the devkit's MOT15 ones; ``zero_marked="drop"`` reproduces trackeval's MOT15
-    path on any file (conf-0 rows dropped, predictions on them counted as FP).
+    path on any file (conf-0 rows dropped, predictions on them counted as FP), and with
+    ``classes=[1]`` its MOT17 path when every non-pedestrian class in the file is a devkit
+    distractor (2, 7, 8, 12; the devkit counts predictions on e.g. cars as FP).
 
     Parameters
     ----------
@@ -267,8 +270,10 @@ def _sequence_data(
         off_class = (
             np.zeros(len(g_all), bool) if targets is None else ~np.isin(g_all.class_id, targets)
         )
-        distractor = off_class & ~zero
-        removable = distractor | zero if ignore_zero_marked else distractor
+        # devkit: a row of a distractor class is one whatever its conf; a conf-0 row of a
+        # target class is an ignore region with "ignore", only dropped with "drop"
+        zero_target = zero & ~off_class
+        removable = off_class | zero_target if ignore_zero_marked else off_class
         g_box, p_box = g_all.xyxy.astype(np.float64), p.xyxy.astype(np.float64)
         region = regions.get(t)
         drop = np.zeros(len(p), bool)
@@ -281,8 +286,8 @@ def _sequence_data(
             rows, cols = rows[ok], cols[ok]
             matched = np.zeros(len(p), bool)
             matched[cols] = True
-            removed["pred_removed_zero_marked"] += int(np.sum(removable[rows] & zero[rows]))
-            removed["pred_removed_class"] += int(np.sum(removable[rows] & ~zero[rows]))
+            removed["pred_removed_zero_marked"] += int(np.sum(removable[rows] & ~off_class[rows]))
+            removed["pred_removed_class"] += int(np.sum(off_class[rows]))
             drop[cols[removable[rows]]] = True
         else:
             matched = np.zeros(len(p), bool)
@@ -293,8 +298,8 @@ def _sequence_data(
             removed["pred_removed_dontcare"] += int(np.sum(dontcare))
             drop |= dontcare
         keep_gt = ~zero & ~off_class
-        removed["gt_ignored_zero_marked"] += int(np.sum(zero))
-        removed["gt_ignored_class"] += int(np.sum(distractor))
+        removed["gt_ignored_zero_marked"] += int(np.sum(zero_target))
+        removed["gt_ignored_class"] += int(np.sum(off_class))
         g, p = g_all[keep_gt], p[~drop]
         gt_ids.append(g.tracker_id)
         tr_ids.append(p.tracker_id)
