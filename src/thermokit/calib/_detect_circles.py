@@ -525,6 +525,16 @@ def _mean_shift(dark: np.ndarray, pad: int, points: np.ndarray, radius: np.ndarr
     return out
 
 
+def _ring_offsets(r_in: float, r_out: float) -> tuple[np.ndarray, np.ndarray, int]:
+    """The ring ``r_in`` … ``r_out`` as pixel offsets (dy, dx), row-major, and its half-width."""
+    half = int(np.ceil(r_out))
+    offs = np.arange(-half, half + 1)
+    dy, dx = (a.ravel() for a in np.meshgrid(offs, offs, indexing="ij"))
+    r = np.hypot(dy, dx)
+    sel = (r >= r_in) & (r <= r_out)
+    return dy[sel], dx[sel], half
+
+
 def _ring_contrast(dark: np.ndarray, rc: np.ndarray, r_in: float, r_out: float) -> np.ndarray:
     """(M,) float64 blob contrast: ``dark`` at ``rc`` minus the upper quartile of its ring.
 
@@ -532,17 +542,16 @@ def _ring_contrast(dark: np.ndarray, rc: np.ndarray, r_in: float, r_out: float) 
     over the ring ``r_in`` … ``r_out`` around them (pixels outside the image ignored): high for
     a blob, low for a point on the edge of a larger dark region.
     """
-    h, w = dark.shape
-    half = int(np.ceil(r_out))
-    offs = np.arange(-half, half + 1)
-    dy, dx = (a.ravel() for a in np.meshgrid(offs, offs, indexing="ij"))
-    r = np.hypot(dy, dx)
-    sel = (r >= r_in) & (r <= r_out)
-    yy, xx = rc[:, :1] + dy[sel][None], rc[:, 1:] + dx[sel][None]
-    inside = (yy >= 0) & (yy < h) & (xx >= 0) & (xx < w)
-    ring = np.where(inside, dark[np.clip(yy, 0, h - 1), np.clip(xx, 0, w - 1)], np.inf)
-    n = inside.sum(axis=1)
-    bg = np.sort(ring, axis=1)[np.arange(len(rc)), (3 * np.maximum(n - 1, 0)) // 4]
+    dy, dx, half = _ring_offsets(r_in, r_out)
+    # outside the image: +inf, which ranks after every pixel inside
+    padded = np.pad(dark, half, constant_values=np.inf)
+    ring = padded[rc[:, :1] + half + dy[None], rc[:, 1:] + half + dx[None]]
+    n = np.isfinite(ring).sum(axis=1)
+    rank = (3 * np.maximum(n - 1, 0)) // 4
+    bg = np.empty(len(rc))
+    for k in np.unique(rank):  # rows with as many pixels inside: one selection each
+        rows = rank == k
+        bg[rows] = np.partition(ring[rows], k, axis=1)[:, k]
     return np.where(n >= 3, dark[rc[:, 0], rc[:, 1]] - bg, 0.0)
 
 
@@ -590,9 +599,18 @@ def missed_blobs(u8: np.ndarray, points: np.ndarray, spacing: np.ndarray) -> np.
         return np.zeros((0, 2))
     own = np.clip(np.rint(points[:, ::-1]).astype(int), 0, [h - 1, w - 1])
     ref = float(np.median(_ring_contrast(dark, own, r_in, r_out)))
+    least = _MISSED_CONTRAST * max(ref, 1.0)
     rc = np.stack([rows[near], cols[near]], axis=1)
-    contrast = _ring_contrast(dark, rc, r_in, r_out)
-    return xy[near][contrast >= _MISSED_CONTRAST * max(ref, 1.0)]
+    # the ring's upper quartile is at least the darkness minimum over the ring's bounding
+    # square (pixels inside the image): peaks whose contrast over that minimum is already too
+    # low (board noise, the most) are dropped before the ring is ranked
+    half = _ring_offsets(r_in, r_out)[2]
+    lightest = 255.0 - cv2.dilate(u8, np.ones((2 * half + 1, 2 * half + 1), np.uint8),
+                                  borderType=cv2.BORDER_CONSTANT, borderValue=0)  # fmt: skip
+    peak_dark = dark[rc[:, 0], rc[:, 1]]
+    maybe = peak_dark - lightest[rc[:, 0], rc[:, 1]] >= least
+    contrast = _ring_contrast(dark, rc[maybe], r_in, r_out)
+    return xy[near][maybe][contrast >= least]
 
 
 def _lattice_scale(points: np.ndarray) -> np.ndarray:
