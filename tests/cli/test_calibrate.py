@@ -236,3 +236,20 @@ def test_no_circle_bias_reaches_every_solver(
                                      flag])  # fmt: skip
         assert result.exit_code == 0, (result.output, result.exception)
         assert seen == [("intrinsics", expected)]
+
+
+def test_false_colour_pngs_are_inverted_and_said_so(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from thermokit.cli._calibrate import _gather_images
+    from thermokit.thermal import palette_lut
+
+    grey = np.tile(np.arange(256, dtype=np.uint8), (4, 1))
+    for i in range(3):
+        write_image(tmp_path / f"v{i}.png", palette_lut("ironbow")[grey])
+    images, names = _gather_images([str(tmp_path / "v*.png")], None)
+    assert names == ["v0.png", "v1.png", "v2.png"]
+    for image in images:
+        np.testing.assert_array_equal(image, grey)
+    out = " ".join(capsys.readouterr().out.split())
+    assert "inverted the ironbow palette (median error 0.0/255) on 3 images" in out

@@ -131,12 +131,18 @@ def test_all_failed_gives_exit_code_1(tmp_path: Path) -> None:
     assert "wrote 0 image(s)" in flat(result)
 
 
-def test_colour_input_is_skipped(tmp_path: Path) -> None:
-    src = tmp_path / "colour.png"
-    assert cv2.imwrite(str(src), np.zeros((8, 8, 3), np.uint8))
-    result = invoke(src, "-o", tmp_path / "o")
-    assert result.exit_code == 1
-    assert "single-channel" in flat(result)
+def test_false_colour_input_is_inverted_then_recoloured(tmp_path: Path) -> None:
+    from thermokit.thermal import palette_lut
+
+    grey = np.tile(np.arange(256, dtype=np.uint8), (8, 1))
+    src = tmp_path / "ironbow.png"
+    assert cv2.imwrite(str(src), palette_lut("ironbow")[grey][:, :, ::-1])
+    result = invoke(src, "--palette", "white-hot", "--method", "minmax", "-o", tmp_path / "o")
+    assert result.exit_code == 0, result.output
+    assert "inverted the ironbow palette (median error 0.0/255) on 1 image" in flat(result)
+    np.testing.assert_array_equal(
+        read_image(tmp_path / "o" / "ironbow_white-hot.png")[..., 0], grey
+    )
 
 
 def test_constant_image_with_colorbar_asks_for_a_range(tmp_path: Path) -> None:

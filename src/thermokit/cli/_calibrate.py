@@ -25,7 +25,7 @@ from thermokit.calib import (
 )
 from thermokit.calib._report import write_report
 from thermokit.camera import PinholeCamera
-from thermokit.io import Recording, read_image
+from thermokit.io import ImageInfo, Recording, describe_conversions, read_thermal_image
 from thermokit.thermal import ThermalFrame
 
 if TYPE_CHECKING:
@@ -40,7 +40,7 @@ BoardOpt = Annotated[str, typer.Option("--board", help="board spec KIND:COLSxROW
 ReportOpt = Annotated[
     Path | None, typer.Option("--report", help="write summary.md and plots into this folder")
 ]
-_IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm"}
+_IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm", ".jpg", ".jpeg"}
 ModelOpt = Annotated[str, typer.Option("--model", help="radtan5, rational8 or fisheye")]
 CircleBiasOpt = Annotated[
     bool,
@@ -76,6 +76,7 @@ def _gather_images(
     """Files, globs, folders of images or one recording folder (with ``--camera``)."""
     images: list[np.ndarray | ThermalFrame] = []
     names: list[str] = []
+    infos: list[ImageInfo] = []
     for item in items:
         path = Path(item)
         if _is_recording(path):
@@ -99,13 +100,15 @@ def _gather_images(
         for f in files:
             if not f.is_file():
                 raise ThermokitIOError(f"{f} does not exist")
-            image = read_image(f)
-            if image.ndim == 3:
-                image = image.mean(axis=2).astype(np.uint8)
+            image, info = read_thermal_image(f)
+            infos.append(info)
             images.append(image)
             names.append(f.name)
     if not images:
         raise InvalidInputError("no images given: pass image files, a glob or a recording")
+    conversions = describe_conversions(infos)
+    if conversions is not None:
+        Console().print(conversions, highlight=False, markup=False)
     return images, names
 
 

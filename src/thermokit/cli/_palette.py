@@ -13,7 +13,7 @@ from rich.console import Console
 from rich.progress import Progress
 
 from thermokit._errors import ThermokitError
-from thermokit.io import read_image, write_image
+from thermokit.io import ImageInfo, describe_conversions, read_thermal_image, write_image
 from thermokit.thermal import (
     METHODS,
     LeptonRadiometry,
@@ -84,11 +84,11 @@ def _colour_one(
     method: str,
     radiometry: Radiometry | None,
     with_bar: bool,
+    infos: list[ImageInfo],
 ) -> np.ndarray:
-    """(H, W [+ bar], 3) uint8 RGB for one image file."""
-    image = read_image(path)
-    if image.ndim != 2:
-        raise ThermokitError("is a colour image: palettes need a single-channel thermal image")
+    """(H, W [+ bar], 3) uint8 RGB for one image file (its conversion appended to ``infos``)."""
+    image, info = read_thermal_image(path)
+    infos.append(info)
     unit = "counts" if image.dtype == np.uint16 else ""
     if radiometry is not None:
         if image.dtype != np.uint16:
@@ -155,8 +155,9 @@ def palette(
 
     Units of --range and of the colour bar labels: grey levels for 8-bit images, raw counts for
     16-bit images; with --radiometry, 16-bit counts are first converted to °C and --range is
-    in °C. Unreadable images are skipped and listed at the end; the exit code is 1 only when
-    no image could be written.
+    in °C. False-colour inputs are first turned back into grey (a known palette inverted,
+    otherwise luma; the conversion is printed). Unreadable images are skipped and listed at
+    the end; the exit code is 1 only when no image could be written.
     """
     range_ = _parse_range(range_text)
     radiometry = _parse_radiometry(radiometry_text)
@@ -183,6 +184,7 @@ def palette(
 
     console = Console()
     written: dict[Path, Path] = {}
+    infos: list[ImageInfo] = []
     with Progress(console=console, transient=True, disable=len(paths) < 2) as progress:
         task = progress.add_task("colouring", total=len(paths))
         for path in paths:
@@ -190,7 +192,7 @@ def palette(
             try:
                 if target in written:
                     raise ThermokitError(f"same output name as {written[target]}: not overwritten")
-                rgb = _colour_one(path, palette_name, range_, method, radiometry, with_bar)
+                rgb = _colour_one(path, palette_name, range_, method, radiometry, with_bar, infos)
                 write_image(target, rgb)
                 written[target] = path
             except ThermokitError as exc:
@@ -198,6 +200,9 @@ def palette(
             progress.advance(task)
 
     where = out if single_file else f"{out}/"
+    conversions = describe_conversions(infos)
+    if conversions is not None:
+        console.print(conversions, highlight=False, markup=False)
     console.print(f"wrote {len(written)} image(s) to {where}", highlight=False)
     if failures:
         console.print(f"[yellow]skipped {len(failures)} of {n_inputs}:[/]", highlight=False)

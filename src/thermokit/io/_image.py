@@ -33,11 +33,39 @@ def read_image(path: str | Path) -> np.ndarray:
         unsupported layout (float or 32-bit values, alpha channel, 16-bit colour).
     """
     path = Path(path)
+    image = _decode(path)
+    if image.ndim == 2:
+        return image
+    if image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8:
+        return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
+    layout = f"{image.shape[2]} channels" if image.ndim == 3 else f"shape {image.shape}"
+    raise ThermokitIOError(
+        f"{path} has {layout} of {image.dtype}, not supported: expected single-channel 8/16-bit "
+        "or 3-channel 8-bit; drop the alpha channel / convert to grey first"
+    )
+
+
+def _truncated_jpeg(path: Path) -> bool:
+    """A JPEG file without its end-of-image marker (libjpeg decodes those with grey fill)."""
+    with path.open("rb") as f:
+        if f.read(2) != b"\xff\xd8":
+            return False
+        f.seek(max(0, path.stat().st_size - 64))
+        tail = f.read().rstrip(b"\x00\r\n ")
+    return not tail.endswith(b"\xff\xd9")
+
+
+def _decode(path: Path) -> np.ndarray:
+    """The file's 8/16-bit integer pixels as OpenCV decodes them (BGR / BGRA order).
+
+    One channel is returned as (H, W). Raises :class:`ThermokitIOError` for a missing,
+    undecodable (corrupt / truncated) file or non-integer values.
+    """
     if not path.is_file():
         what = "is a directory, not an image file" if path.is_dir() else "does not exist"
         raise ThermokitIOError(f"{path} {what}: check the path (and the shell's glob)")
     image = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
-    if image is None:
+    if image is None or _truncated_jpeg(path):
         raise ThermokitIOError(
             f"{path} could not be decoded: it is corrupt, truncated or not an image; "
             "re-export or re-copy it"
@@ -49,15 +77,7 @@ def read_image(path: str | Path) -> np.ndarray:
         )
     if image.ndim == 3 and image.shape[2] == 1:
         image = image[:, :, 0]
-    if image.ndim == 2:
-        return image
-    if image.ndim == 3 and image.shape[2] == 3 and image.dtype == np.uint8:
-        return cv2.cvtColor(image, cv2.COLOR_BGR2RGB)
-    layout = f"{image.shape[2]} channels" if image.ndim == 3 else f"shape {image.shape}"
-    raise ThermokitIOError(
-        f"{path} has {layout} of {image.dtype}, not supported: expected single-channel 8/16-bit "
-        "or 3-channel 8-bit; drop the alpha channel / convert to grey first"
-    )
+    return image
 
 
 def write_image(path: str | Path, image: np.ndarray) -> Path:
