@@ -236,3 +236,35 @@ def test_no_circle_bias_reaches_every_solver(
                                      flag])  # fmt: skip
         assert result.exit_code == 0, (result.output, result.exception)
         assert seen == [("intrinsics", expected)]
+
+
+class _Seen(Exception):
+    pass
+
+
+def test_polarity_reaches_detection(
+    drawn: tuple[Path, Rig], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``--polarity`` (advised by the "no board found" message) reaches every detection."""
+    import thermokit.calib._views as views
+
+    seen: list[str] = []
+
+    def spy(*args, **kwargs):  # type: ignore[no-untyped-def]
+        seen.append(kwargs["polarity"])
+        raise _Seen
+
+    monkeypatch.setattr(views, "find_board", spy)
+    folder, _ = drawn
+    for cmd in (["rig", str(folder)], ["intrinsics", str(folder), "--camera", "cam0"]):
+        seen.clear()
+        args = [*cmd, "--board", str(BOARD), "-o", str(tmp_path / "c.yaml")]
+        result = runner.invoke(app, ["calibrate", *args, "--polarity", "inverted"])
+        assert isinstance(result.exception, _Seen), result.output
+        assert seen and set(seen) == {"inverted"}
+    seen.clear()
+    result = runner.invoke(app, ["calibrate", "intrinsics", str(folder), "--camera", "cam0",
+                                 "--board", str(BOARD), "-o", str(tmp_path / "c.yaml"),
+                                 "--polarity", "upside-down"])  # fmt: skip
+    assert isinstance(result.exception, InvalidInputError)
+    assert "auto, normal, inverted" in str(result.exception) and not seen

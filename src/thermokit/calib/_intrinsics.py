@@ -380,8 +380,8 @@ def _too_few(n_usable: int, n_total: int, rejected: Sequence[Rejection], board: 
         f"only {n_usable} usable board view(s) in {n_total} frame(s), need at least "
         f"{min_views}: check the board spec {board} (cols × rows = "
         f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows), the "
-        "polarity (warm features on a cool board or the inverse; try --polarity) and that the "
-        "board is heated / backlit enough to show contrast"
+        "polarity (warm features on a cool board or the inverse; try --polarity normal or "
+        "inverted) and that the board is heated / backlit enough to show contrast"
         + (f". Rejections: {top}" if top else "")
     )
 
@@ -589,8 +589,8 @@ def _too_few_board(rejected: Sequence[Rejection], n_total: int, min_views: int) 
     return CalibrationError(
         f"no usable board view in {n_total} frame(s), need at least {min_views}: check the "
         "board spec (cols × rows = points, or inner corners for chess, per row × rows), the "
-        "polarity (try --polarity) and that the board is heated / backlit enough to show "
-        "contrast" + (f". Rejections: {top}" if top else "")
+        "polarity (try --polarity normal or inverted) and that the board is heated / "
+        "backlit enough to show contrast" + (f". Rejections: {top}" if top else "")
     )
 
 

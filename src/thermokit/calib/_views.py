@@ -10,6 +10,7 @@ import numpy as np
 from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.calib._detection import BoardDetection, Rejection, find_board
+from thermokit.calib._preprocess import POLARITIES
 from thermokit.io import Recording
 from thermokit.thermal import ThermalFrame
 
@@ -46,6 +47,10 @@ def detect_views(
     """
     if names is not None and len(names) != len(images):
         raise InvalidInputError(f"{len(names)} names for {len(images)} images")
+    if polarity not in POLARITIES:  # checked once here, not reported as every frame's problem
+        raise InvalidInputError(
+            f"polarity must be one of {', '.join(POLARITIES)}, got {polarity!r}"
+        )
     labels = list(names) if names is not None else [_label(im, k) for k, im in enumerate(images)]
     total = len(images)
     results: list[BoardDetection | Rejection | None] = [None] * total

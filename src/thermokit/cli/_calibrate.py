@@ -51,6 +51,15 @@ CircleBiasOpt = Annotated[
     ),
 ]
 
+PolarityOpt = Annotated[
+    str,
+    typer.Option(
+        "--polarity",
+        help="auto (try both), normal (features as they are in the image) or inverted "
+        "(e.g. cool circles on a warm board seen in white-hot)",
+    ),
+]
+
 
 @contextmanager
 def _progress(console: Console, label: str) -> Iterator[Callable[[int, int], None]]:
@@ -180,6 +189,7 @@ def intrinsics(
     report: ReportOpt = None,
     workers: Annotated[int, typer.Option(help="detection threads")] = 2,
     circle_bias: CircleBiasOpt = True,
+    polarity: PolarityOpt = "auto",
 ) -> None:
     """Calibrate one camera's intrinsics from images of a board."""
     from thermokit.calib._intrinsics import calibrate_intrinsics
@@ -190,7 +200,7 @@ def intrinsics(
     with _progress(console, f"detecting {spec}") as update:
         result = calibrate_intrinsics(
             frames, spec, model, names=names, workers=workers, progress=update,
-            circle_bias=circle_bias,
+            circle_bias=circle_bias, polarity=polarity,
         )  # fmt: skip
     result.save(output, camera_id=camera)
     console.print(_intrinsics_table({camera or "camera": result}))
@@ -225,6 +235,7 @@ def rig(
         ),
     ] = False,
     circle_bias: CircleBiasOpt = True,
+    polarity: PolarityOpt = "auto",
 ) -> None:
     """Calibrate a rig: per-camera intrinsics, then all camera poses jointly.
 
@@ -240,7 +251,8 @@ def rig(
         raise ThermokitIOError(f"{recording} is not a recording folder (no recording.yaml)")
     rec = Recording.open(recording)
     with _progress(console, f"detecting {spec}") as update:
-        instants, rejected = detect_instants(rec, spec, workers=workers, progress=update)
+        instants, rejected = detect_instants(rec, spec, polarity=polarity, workers=workers,
+                                             progress=update)  # fmt: skip
     prior: dict = {}  # intrinsics refined with the rig, under their own covariance
     if intrinsics_spec is not None:
         cameras, saved = _load_intrinsics(intrinsics_spec, rec.camera_ids)
