@@ -381,3 +381,53 @@ def test_weighted_refinement_reaches_the_minimum() -> None:
     fit = least_squares(residuals, x0, method="lm", xtol=1e-14, ftol=1e-14, gtol=1e-14)
     sigma = np.array(list(res.std.values()))
     assert np.max(np.abs(fit.x[:n_int] - x0[:n_int]) / sigma) < 1e-3
+
+
+@pytest.mark.parametrize(
+    ("truth", "model", "fix"),
+    [(PANOTHERM, "radtan5", ("k3",)), (PANOTHERM, "rational8", ("k4", "k5", "k6")),
+     (FISHEYE, "fisheye", ("k4",))],
+)  # fmt: skip
+def test_fixed_terms_stay_at_zero(
+    truth: PinholeCamera, model: str, fix: tuple[str, ...], tmp_path: Path
+) -> None:
+    result = calibrate_detections(_views(truth, 12, seed=21), model, fix=fix)
+    names = {"radtan5": "k1 k2 p1 p2 k3", "rational8": "k1 k2 p1 p2 k3 k4 k5 k6",
+             "fisheye": "k1 k2 k3 k4"}[model].split()  # fmt: skip
+    coeffs = dict(zip(names, result.camera.distortion.coefficients, strict=True))
+    for term in fix:
+        assert coeffs[term] == 0.0 and result.std[term] == 0.0
+    assert all(coeffs[t] != 0.0 for t in names if t not in fix)
+    assert abs(result.camera.fx / truth.fx - 1) <= 0.02
+    # the file keeps the covariance with the fixed terms' zero rows, and reads back
+    result.save(tmp_path / "cam.yaml")
+    _, prior = load_intrinsics(tmp_path / "cam.yaml")
+    assert prior is not None and prior.covariance.shape == (4 + len(names),) * 2
+
+
+def test_fix_names_the_terms_of_the_model() -> None:
+    views = _views(PANOTHERM, 6, seed=5)
+    with pytest.raises(InvalidInputError, match=r"k5: the distortion terms of the radtan5 model "
+                                                r"are k1, k2, p1, p2, k3"):  # fmt: skip
+        calibrate_detections(views, "radtan5", fix=("k5",))
+    with pytest.raises(InvalidInputError, match="fisheye model are k1, k2, k3, k4"):
+        calibrate_detections(views, "fisheye", fix=("p1", "p2"))
+    with pytest.raises(InvalidInputError, match="p1 and p2 are fixed together"):
+        calibrate_detections(views, "radtan5", fix=("p1",))
+
+
+@pytest.mark.parametrize(
+    ("model", "fix", "advice"),
+    [("rational8", (), "use --model radtan5"), ("radtan5", (), "with --fix k3"),
+     ("radtan5", ("k3",), "--fix p1 --fix p2"), ("fisheye", (), "with --fix k4")],
+)  # fmt: skip
+def test_ill_determined_distortion_advice_fits_the_model(
+    model: str, fix: tuple[str, ...], advice: str
+) -> None:
+    from thermokit.calib._intrinsics import _warnings
+
+    std = {"fx": 0.1, "fy": 0.1, "cx": 0.1, "cy": 0.1, "k1": 0.01, "k2": 5.4}
+    out = _warnings(30, 1.0, std, PANOTHERM, 0.1, model, fix)
+    (line,) = [w for w in out if "ill-determined" in w]
+    assert f"the {model} model" in line and advice in line
+    assert "use radtan5" not in line or model == "rational8"

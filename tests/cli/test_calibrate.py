@@ -268,3 +268,19 @@ def test_polarity_reaches_detection(
                                  "--polarity", "upside-down"])  # fmt: skip
     assert isinstance(result.exception, InvalidInputError)
     assert "auto, normal, inverted" in str(result.exception) and not seen
+
+
+def test_fix_holds_a_distortion_term(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    folder, _ = drawn
+    out = tmp_path / "cam0.yaml"
+    args = ["calibrate", "intrinsics", str(folder), "--camera", "cam0", "--board", str(BOARD),
+            "-o", str(out)]  # fmt: skip
+    result = runner.invoke(app, [*args, "--fix", "k3", "--fix", "p1", "--fix", "p2"])
+    assert result.exit_code == 0, (result.output, result.exception)
+    cam = load(out)
+    assert isinstance(cam, PinholeCamera)
+    k1, _k2, p1, p2, k3 = cam.distortion.coefficients
+    assert k3 == 0.0 and p1 == 0.0 and p2 == 0.0 and k1 != 0.0
+    result = runner.invoke(app, [*args, "--fix", "k5"])
+    assert isinstance(result.exception, InvalidInputError)
+    assert "radtan5 model are k1, k2, p1, p2, k3" in str(result.exception)

@@ -99,6 +99,53 @@ _PARAM_NAMES = {
     "fisheye": ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4"),
 }
 
+#: Distortion terms ``fix=`` / ``--fix`` can hold at zero, per model (p1 and p2 go together:
+#: OpenCV fixes the tangential terms as a pair).
+FIXABLE = {model: names[4:] for model, names in _PARAM_NAMES.items()}
+_CV_FIX = {"k1": cv2.CALIB_FIX_K1, "k2": cv2.CALIB_FIX_K2, "k3": cv2.CALIB_FIX_K3,
+           "k4": cv2.CALIB_FIX_K4, "k5": cv2.CALIB_FIX_K5, "k6": cv2.CALIB_FIX_K6,
+           "p1": cv2.CALIB_FIX_TANGENT_DIST, "p2": cv2.CALIB_FIX_TANGENT_DIST}  # fmt: skip
+_CV_FISHEYE_FIX = {"k1": cv2.fisheye.CALIB_FIX_K1, "k2": cv2.fisheye.CALIB_FIX_K2,
+                   "k3": cv2.fisheye.CALIB_FIX_K3, "k4": cv2.fisheye.CALIB_FIX_K4}  # fmt: skip
+#: The order in which terms are best dropped when the views do not determine them.
+_DROP_ORDER = {"rational8": ("k6", "k5", "k4"), "radtan5": ("k3", "p1", "k2"),
+               "fisheye": ("k4", "k3", "k2")}  # fmt: skip
+
+
+def check_fix(model: str, fix: Sequence[str]) -> tuple[str, ...]:
+    """The distortion terms to hold at zero, checked against ``model``'s terms.
+
+    Raises
+    ------
+    InvalidInputError
+        A term the model does not have, or only one of ``p1`` / ``p2``.
+    """
+    terms = tuple(dict.fromkeys(str(t).strip().lower() for t in fix))
+    valid = FIXABLE.get(model, ())
+    unknown = [t for t in terms if t not in valid]
+    if unknown:
+        raise InvalidInputError(
+            f"cannot fix {', '.join(unknown)}: the distortion terms of the {model} model are "
+            f"{', '.join(valid)}"
+        )
+    if ("p1" in terms) != ("p2" in terms):
+        raise InvalidInputError("p1 and p2 are fixed together: pass --fix p1 --fix p2")
+    return terms
+
+
+def _fix_flags(model: str, fix: Sequence[str]) -> int:
+    table = _CV_FISHEYE_FIX if model == "fisheye" else _CV_FIX
+    flags = 0
+    for term in fix:
+        flags |= table[term]
+    return flags
+
+
+def _fixed_indices(model: str, fix: Sequence[str]) -> list[int]:
+    """Indices of the fixed terms in ``fx, fy, cx, cy, dist…`` (:func:`refine_intrinsics`)."""
+    names = _PARAM_NAMES[model]
+    return [names.index(t) for t in fix]
+
 
 @dataclass(frozen=True)
 class IntrinsicsPrior:
@@ -151,7 +198,9 @@ def load_intrinsics(path: str | Path) -> tuple[PinholeCamera, IntrinsicsPrior | 
             f"{COVARIANCE_KEY} to use the intrinsics as fixed"
         )
     sym = (cov + cov.T) / 2
-    if not np.allclose(cov, sym, rtol=1e-6, atol=0.0) or np.linalg.eigvalsh(sym).min() <= 0:
+    free = np.any(sym != 0, axis=0)  # terms fixed at calibration (--fix) have zero rows
+    if (not np.allclose(cov, sym, rtol=1e-6, atol=0.0)
+            or np.linalg.eigvalsh(sym[np.ix_(free, free)]).min() <= 0):  # fmt: skip
         raise InvalidInputError(
             f"{p}: {COVARIANCE_KEY} is not symmetric positive definite: re-save the "
             f"calibration, or remove {COVARIANCE_KEY} to use the intrinsics as fixed"
@@ -186,16 +235,16 @@ def _pinhole(obj, img, size, flags, k=None, dist=None) -> _Solution:
     return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms))
 
 
-def _staged(obj, img, size, k0: np.ndarray | None) -> _Solution:
-    """k1, k2 first (tangential and k3 at zero), then every radtan5 coefficient."""
-    flags = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST
+def _staged(obj, img, size, k0: np.ndarray | None, fix: int = 0) -> _Solution:
+    """k1, k2 first (tangential and k3 at zero), then every radtan5 coefficient not fixed."""
+    flags = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | (fix & ~cv2.CALIB_FIX_TANGENT_DIST)
     if k0 is not None:
         flags |= cv2.CALIB_USE_INTRINSIC_GUESS
     first = _pinhole(obj, img, size, flags, k0, np.zeros(5))
-    return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, first.k, first.dist)
+    return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS | fix, first.k, first.dist)
 
 
-def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
+def _radtan5(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution:
     """Calibrate radtan5 from a guess, or by multi-start; the lowest RMS wins.
 
     Multi-start: OpenCV's own initialisation (direct and staged) and staged solves from focal
@@ -203,7 +252,8 @@ def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
     distortion-free start and a single start can end in a false minimum with k1 too negative).
     """
     if guess is not None:
-        return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS, guess.k, guess.dist[:5])
+        flags = cv2.CALIB_USE_INTRINSIC_GUESS | fix
+        return _pinhole(obj, img, size, flags, guess.k, guess.dist[:5])
     w, h = size
     candidates = []
     starts: list[np.ndarray | None] = [None]
@@ -212,33 +262,33 @@ def _radtan5(obj, img, size, guess: _Solution | None) -> _Solution:
                                 [0, 0, 1.0]]))  # fmt: skip
     for k0 in starts:
         try:
-            candidates.append(_staged(obj, img, size, k0))
+            candidates.append(_staged(obj, img, size, k0, fix))
         except cv2.error:
             continue
     with contextlib.suppress(cv2.error):
-        candidates.append(_pinhole(obj, img, size, 0))
+        candidates.append(_pinhole(obj, img, size, fix))
     if not candidates:
         raise cv2.error("every start of the radtan5 calibration failed")
     return min(candidates, key=lambda c: c.rms)
 
 
-def _rational8(obj, img, size, guess: _Solution | None) -> _Solution:
+def _rational8(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution:
     if guess is None or len(guess.dist) < 8:
-        base = _radtan5(obj, img, size, None) if guess is None else guess
+        base = _radtan5(obj, img, size, None, fix) if guess is None else guess
         dist = np.zeros(8)
         dist[: min(5, len(base.dist))] = base.dist[:5]
         guess = _Solution(base.k, dist, base.rvecs, base.tvecs, base.rms)
-    flags = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_USE_INTRINSIC_GUESS
+    flags = cv2.CALIB_RATIONAL_MODEL | cv2.CALIB_USE_INTRINSIC_GUESS | fix
     return _pinhole(obj, img, size, flags, guess.k, guess.dist[:8])
 
 
-def _fisheye(obj, img, size, guess: _Solution | None) -> _Solution:
+def _fisheye(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution:
     if guess is None or len(guess.dist) != 4:
         base = _radtan5(obj, img, size, None) if guess is None else guess
         guess = _Solution(base.k, np.zeros(4), base.rvecs, base.tvecs, base.rms)
     o, i = _as_cv(obj, img, True)
     flags = (cv2.fisheye.CALIB_RECOMPUTE_EXTRINSIC | cv2.fisheye.CALIB_FIX_SKEW
-             | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS)  # fmt: skip
+             | cv2.fisheye.CALIB_USE_INTRINSIC_GUESS | fix)  # fmt: skip
     rms, k, d, rv, tv = cv2.fisheye.calibrate(
         o, i, size, guess.k.copy(), guess.dist.reshape(4, 1).copy(), flags=flags,
         criteria=_CRITERIA,
@@ -276,8 +326,8 @@ def _best_pose(model: str, sol: _Solution, obj: np.ndarray, img: np.ndarray):
     return best
 
 
-def _settle_poses(model: str, sol: _Solution, obj: list[np.ndarray], img: list[np.ndarray]
-                  ) -> _Solution:  # fmt: skip
+def _settle_poses(model: str, sol: _Solution, obj: list[np.ndarray], img: list[np.ndarray],
+                  held: Sequence[int] = ()) -> _Solution:  # fmt: skip
     """Re-seed the board poses that sit in a false minimum and re-solve (module docstring)."""
     for _ in range(_REPOSE_ROUNDS):
         rvecs, tvecs = list(sol.rvecs), list(sol.tvecs)
@@ -291,7 +341,7 @@ def _settle_poses(model: str, sol: _Solution, obj: list[np.ndarray], img: list[n
         if not changed:
             break
         ref = refine_intrinsics(obj, img, sol.k, sol.dist, rvecs, tvecs,
-                                fisheye=model == "fisheye", rounds=0)  # fmt: skip
+                                fisheye=model == "fisheye", rounds=0, fixed=held)  # fmt: skip
         errs = np.concatenate([e ** 2 for e in _errors(model, _Solution(
             ref.k, ref.dist, ref.rvecs, ref.tvecs, 0.0), obj, img)])  # fmt: skip
         sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, float(np.sqrt(errs.mean())))
@@ -398,6 +448,7 @@ def calibrate_detections(
     n_frames: int | None = None,
     circle_bias: bool = True,
     remeasure: bool = True,
+    fix: Sequence[str] = (),
 ) -> IntrinsicsResult:
     """Calibrate one camera from validated board views (see the module docstring).
 
@@ -421,6 +472,9 @@ def calibrate_detections(
     remeasure : for circle views that carry their frame (``BoardDetection.image``), measure
         the centroids again with windows shaped by the first solution's projection and solve
         again (:mod:`._remeasure`); the result's views then end in ``+remeasured``.
+    fix : distortion terms of ``model`` held at zero (:data:`FIXABLE`, e.g. ``("k3",)``):
+        fewer unknowns when the views do not determine every term. Their standard
+        deviation (and covariance) is zero.
 
     Raises
     ------
@@ -428,14 +482,15 @@ def calibrate_detections(
         Fewer than ``min_views`` usable views (the message says how many, and what to
         check), or the optimisation failed.
     InvalidInputError
-        Unknown model, or views of different boards.
+        Unknown model, a term ``model`` does not have in ``fix``, or views of different
+        boards.
     """
 
     def calibrate(views: Sequence[BoardDetection]) -> IntrinsicsResult:
         return _calibrate(views, model, rejected=rejected, resolution_wh=resolution_wh,
                           min_views=min_views, reject_outliers=reject_outliers,
                           weighted=weighted, n_frames=n_frames,
-                          circle_bias=circle_bias)  # fmt: skip
+                          circle_bias=circle_bias, fix=fix)  # fmt: skip
 
     result = calibrate(detections)
     if not remeasure:
@@ -460,9 +515,12 @@ def _calibrate(
     weighted: bool,
     n_frames: int | None,
     circle_bias: bool,
+    fix: Sequence[str],
 ) -> IntrinsicsResult:
     if model not in MODELS:
         raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+    fix = check_fix(model, fix)
+    flags, held = _fix_flags(model, fix), _fixed_indices(model, fix)
     rejected = list(rejected)
     n_total = n_frames if n_frames is not None else len(detections) + len(rejected)
     if not detections:
@@ -485,7 +543,7 @@ def _calibrate(
         obj = [obj_all[k][masks[k]] for k in active]
         img = [img_all[k][masks[k]] for k in active]
         try:
-            return _settle_poses(model, solver(obj, img, size, guess), obj, img)
+            return _settle_poses(model, solver(obj, img, size, guess, flags), obj, img, held)
         except cv2.error as exc:
             raise CalibrationError(
                 f"the {model} optimisation failed on {len(active)} views ({exc.err}): check "
@@ -543,14 +601,14 @@ def _calibrate(
     sigma = None
     if weighted:
         ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
-                                fisheye=model == "fisheye")  # fmt: skip
+                                fisheye=model == "fisheye", fixed=held)  # fmt: skip
         sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
         std, sigma, cov = ref.std_intrinsics, ref.sigma_px, ref.cov_intrinsics
     elif model == "fisheye":
         std, cov = _fisheye_std(sol, obj, img), None
     else:  # OpenCV's equally weighted cost; σ from its Jacobian (poses kept, not re-seeded)
         ref = refine_intrinsics(obj, img, sol.k, sol.dist, sol.rvecs, sol.tvecs,
-                                fisheye=False, rounds=0)  # fmt: skip
+                                fisheye=False, rounds=0, fixed=held)  # fmt: skip
         sol = _Solution(ref.k, ref.dist, ref.rvecs, ref.tvecs, sol.rms)
         std, cov = ref.std_intrinsics, ref.cov_intrinsics
     names = _PARAM_NAMES[model]
@@ -567,7 +625,7 @@ def _calibrate(
     coverage = _coverage(used, used_masks, size)
     n_par = len(names)
     covariance = None if cov is None else np.asarray(cov, dtype=np.float64)[:n_par, :n_par]
-    warnings = _warnings(len(used), coverage, std_map, camera, rms)
+    warnings = _warnings(len(used), coverage, std_map, camera, rms, model, fix)
     if covariance is not None and np.all(np.isfinite(covariance)):
         u, v = grid_uv(size, 8.0)
         uu, vv = np.meshgrid(u, v)
@@ -594,8 +652,21 @@ def _too_few_board(rejected: Sequence[Rejection], n_total: int, min_views: int) 
     )
 
 
+def _simpler(model: str, fix: Sequence[str]) -> str:
+    """Advice for a model with more distortion terms than the views determine."""
+    if model == "rational8":
+        return "use --model radtan5"
+    for term in _DROP_ORDER[model]:
+        if term not in fix:
+            flag = "--fix p1 --fix p2" if term == "p1" else f"--fix {term}"
+            return f"hold {'p1, p2' if term == 'p1' else term} at zero with {flag}"
+    rest = [t for t in FIXABLE[model] if t not in fix]
+    return f"hold more of {', '.join(rest)} with --fix" if rest else "check the views"
+
+
 def _warnings(n_views: int, coverage: float, std: dict[str, float], camera: PinholeCamera,
-              rms: float) -> list[str]:  # fmt: skip
+              rms: float, model: str = "radtan5",
+              fix: Sequence[str] = ()) -> list[str]:  # fmt: skip
     out = []
     if n_views < RECOMMENDED_VIEWS:
         out.append(
@@ -620,7 +691,8 @@ def _warnings(n_views: int, coverage: float, std: dict[str, float], camera: Pinh
         worst = max(loose, key=lambda k: loose[k])
         out.append(
             f"distortion coefficients ill-determined (σ({worst}) = {loose[worst]:.3g}): the "
-            "model has more freedom than the views constrain — use radtan5 or add views"
+            f"{model} model has more freedom than the views constrain — "
+            f"{_simpler(model, fix)}, or add views"
         )
     return out
 
@@ -637,6 +709,7 @@ def calibrate_intrinsics(
     workers: int = 1,
     progress: Callable[[int, int], None] | None = None,
     circle_bias: bool = True,
+    fix: Sequence[str] = (),
 ) -> IntrinsicsResult:
     """Detect the board in every image and calibrate the camera.
 
@@ -656,12 +729,16 @@ def calibrate_intrinsics(
     circle_bias : for circle boards, correct the measured centres for the perspective and
         lens bias of a flat disk (see :func:`calibrate_detections`); turn it off for features
         that are not flat disks.
+    fix : distortion terms of ``model`` held at zero, e.g. ``("k3",)`` (see
+        :func:`calibrate_detections`).
 
     Raises
     ------
     CalibrationError
         Fewer than ``min_views`` usable views: the message says how many were found and
         what to check (board spec, polarity, heating).
+    InvalidInputError
+        Unknown model, or a term in ``fix`` the model does not have.
 
     Examples
     --------
@@ -698,6 +775,7 @@ def calibrate_intrinsics(
     spec = board if isinstance(board, BoardSpec) else BoardSpec.parse(board)
     if model not in MODELS:
         raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
+    fix = check_fix(model, fix)  # before the detection, which takes time
     detections, rejected = detect_views(
         images, spec, names=names, polarity=polarity, workers=workers, progress=progress
     )
@@ -706,4 +784,5 @@ def calibrate_intrinsics(
     return calibrate_detections(
         detections, model, rejected=rejected, min_views=min_views,
         reject_outliers=reject_outliers, n_frames=len(images), circle_bias=circle_bias,
+        fix=fix,
     )  # fmt: skip

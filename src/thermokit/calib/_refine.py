@@ -19,6 +19,7 @@ scipy's ``least_squares`` with LSMR's inexact steps on the sparse Jacobian stall
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import cv2
@@ -74,6 +75,7 @@ def refine_intrinsics(
     *,
     fisheye: bool,
     rounds: int = _ROUNDS,
+    fixed: Sequence[int] = (),
 ) -> Refined:
     """Weighted bundle adjustment of a calibration (see the module docstring).
 
@@ -84,6 +86,9 @@ def refine_intrinsics(
     fisheye : ``cv2.fisheye`` model (4 coefficients) instead of OpenCV's pinhole model.
     rounds : re-estimations of the per-view noise levels; 0 weighs every view equally (a
         plain bundle adjustment, OpenCV's cost).
+    fixed : indices into ``fx, fy, cx, cy, dist…`` of parameters held at their value (e.g.
+        a distortion term fixed with ``--fix``); their rows and columns of the covariance
+        are zero.
 
     Returns
     -------
@@ -99,12 +104,14 @@ def refine_intrinsics(
     offsets = np.r_[0, np.cumsum(sizes)]
     obj64 = [np.ascontiguousarray(o, dtype=np.float64) for o in obj]
     img64 = [np.asarray(i, dtype=np.float64) for i in img]
+    held = np.array(sorted(set(fixed)), dtype=int)
 
     def evaluate(x: np.ndarray, jacobian: bool):
         kk, dd, poses = _unpack(x, n_dist)
         res, blocks = [], []
         for v in range(n_views):
             uv, jac = _project(fisheye, obj64[v], poses[v], kk, dd)
+            jac[:, held] = 0.0  # a held parameter does not move
             res.append((uv - img64[v]).ravel())
             blocks.append(jac)
         return res, blocks
@@ -140,14 +147,18 @@ def refine_intrinsics(
             ssr = np.array([float(r @ r) for r in res])
             dof = np.maximum(sizes - 6 - n_int / n_views, 1.0)
             sigma = np.maximum(np.sqrt(ssr / dof), SIGMA_FLOOR_PX)
-        x = _levenberg_marquardt(x, sigma, evaluate, n_int)
+        x = _levenberg_marquardt(x, sigma, evaluate, n_int, held)
     # uncertainty: (Jᵀ W J)⁻¹ with W from the final σ_v, scaled by the reduced χ²
     fun, jac = weighted(sigma)
     jm = jac(x).toarray()
     r = fun(x)
     chi2 = float(r @ r) / max(len(r) - len(x), 1)
+    free = np.setdiff1d(np.arange(jm.shape[1]), held)
+    n_free = int(np.sum(free < n_int))
     try:
-        cov = np.linalg.inv(jm.T @ jm)[:n_int, :n_int] * chi2
+        cov = np.zeros((n_int, n_int))
+        part = np.linalg.inv(jm[:, free].T @ jm[:, free])[:n_free, :n_free] * chi2
+        cov[np.ix_(free[:n_free], free[:n_free])] = part
         std = np.sqrt(np.clip(np.diag(cov), 0.0, None))
     except np.linalg.LinAlgError:
         cov = np.full((n_int, n_int), np.inf)
@@ -157,12 +168,15 @@ def refine_intrinsics(
                    sigma, std, cov)  # fmt: skip
 
 
-def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int) -> np.ndarray:
+def _levenberg_marquardt(
+    x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int, held: np.ndarray
+) -> np.ndarray:
     """Minimise ``Σ_v |r_v(x)|² / σ_v²`` by Levenberg–Marquardt from ``x``.
 
     ``x`` = (intrinsics, 6 per view); Marquardt's diagonal damping, each step solved through
     the Schur complement of the pose blocks. ``evaluate(x, True)`` gives per view the residuals
-    (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose.
+    (2N,) and the Jacobian (2N, n_int + 6) in the order intrinsics, pose; the columns of
+    the ``held`` intrinsics are zero, and their steps are zero.
     """
 
     def cost_of(res: list[np.ndarray]) -> float:
@@ -182,6 +196,7 @@ def _levenberg_marquardt(x: np.ndarray, sigma: np.ndarray, evaluate, n_int: int)
             w.append(jc.T @ jp)
             v.append(jp.T @ jp)
             g_p.append(jp.T @ rs)
+        u[held, held] = 1.0  # zero columns: a unit diagonal keeps the step solvable (and 0)
         accepted = False
         while lam < 1e12:
             schur, rhs = u + lam * np.diag(np.diag(u)), -g_c.copy()

@@ -652,8 +652,12 @@ def _priors(
                 f"the intrinsic calibration of {cid!r} has no usable covariance: calibrate "
                 "it with the default weighted refinement, or leave it out of intrinsics="
             )
+        free = np.any(cov != 0, axis=0)  # terms fixed in the calibration: zero rows
         try:
-            info = np.linalg.inv(cov)
+            info = np.zeros_like(cov)
+            info[np.ix_(free, free)] = np.linalg.inv(cov[np.ix_(free, free)])
+            # a fixed term stays put: as firmly held as the best-determined direction
+            info[~free, ~free] = np.linalg.eigvalsh(info).max() if free.any() else 1.0
         except np.linalg.LinAlgError:
             raise InvalidInputError(
                 f"the covariance of {cid!r}'s intrinsics is singular: some parameter is not "

@@ -190,17 +190,26 @@ def intrinsics(
     workers: Annotated[int, typer.Option(help="detection threads")] = 2,
     circle_bias: CircleBiasOpt = True,
     polarity: PolarityOpt = "auto",
+    fix: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--fix",
+            help="hold a distortion term of the model at zero (repeatable): radtan5 k1 k2 "
+            "p1 p2 k3, rational8 also k4 k5 k6, fisheye k1…k4; p1 and p2 go together",
+        ),
+    ] = None,
 ) -> None:
     """Calibrate one camera's intrinsics from images of a board."""
-    from thermokit.calib._intrinsics import calibrate_intrinsics
+    from thermokit.calib._intrinsics import calibrate_intrinsics, check_fix
 
     console = Console()
     spec = BoardSpec.parse(board)
+    check_fix(model, fix or ())  # before reading and detecting
     frames, names = _gather_images(images, camera)
     with _progress(console, f"detecting {spec}") as update:
         result = calibrate_intrinsics(
             frames, spec, model, names=names, workers=workers, progress=update,
-            circle_bias=circle_bias, polarity=polarity,
+            circle_bias=circle_bias, polarity=polarity, fix=tuple(fix or ()),
         )  # fmt: skip
     result.save(output, camera_id=camera)
     console.print(_intrinsics_table({camera or "camera": result}))
