@@ -163,13 +163,23 @@ def test_intrinsics_from_recording_camera(drawn: tuple[Path, Rig], tmp_path: Pat
 
 def test_intrinsics_from_png_glob(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
     folder, truth = drawn
-    for f in Recording.open(folder).frames("cam0"):
+    frames = list(Recording.open(folder).frames("cam0"))
+    for f in frames:
         write_image(tmp_path / f"view_{f.frame_index:03d}.png", f.image)
+    for k in (1, 2):  # no board: rejected, counted on the console without --report
+        write_image(tmp_path / f"view_blank{k}.png", np.full_like(frames[0].image, 1000 * k))
     out = tmp_path / "cam0.yaml"
     result = runner.invoke(app, ["calibrate", "intrinsics", str(tmp_path / "view_*.png"),
                                  "--board", str(BOARD), "-o", str(out),
                                  "--report", str(tmp_path / "rep")])  # fmt: skip
     assert result.exit_code == 0, (result.output, result.exception)
+    assert f"rejected 2 of {len(frames) + 2} views:" in result.output
+    (count,) = [line for line in result.output.splitlines() if line.startswith("     2 × ")]
+    assert "view_blank" not in count  # a reason, not a file
+    summary = (tmp_path / "rep" / "summary.md").read_text()
+    for k in (1, 2):  # each rejected file named once on its line
+        (line,) = [x for x in summary.splitlines() if f"view_blank{k}.png" in x]
+        assert line.count("view_blank") == 1, line
     cam = load(out)
     assert isinstance(cam, PinholeCamera)
     assert abs(cam.fx / truth["cam0"].fx - 1) <= CLI_GROSS_FOCAL_REL
@@ -284,3 +294,29 @@ def test_fix_holds_a_distortion_term(drawn: tuple[Path, Rig], tmp_path: Path) ->
     result = runner.invoke(app, [*args, "--fix", "k5"])
     assert isinstance(result.exception, InvalidInputError)
     assert "radtan5 model are k1, k2, p1, p2, k3" in str(result.exception)
+
+
+def test_intrinsics_output_reads_at_80_columns() -> None:
+    """Warnings are whole sentences at 80 columns, not one word per line of a table column."""
+    from rich.console import Console
+
+    from tests.calib.test_intrinsics import PANOTHERM, _views
+    from thermokit.calib import calibrate_detections
+    from thermokit.cli._calibrate import _intrinsics_table, _warn
+
+    result = calibrate_detections(_views(PANOTHERM, 8, seed=4), "radtan5")
+    assert result.warnings
+    console = Console(width=80, record=True)
+    console.print(_intrinsics_table({"cam0": result}))
+    _warn(console, result.warnings, "cam0")
+    text = console.export_text()
+    lines = text.splitlines()
+    assert max(len(line) for line in lines) <= 80
+    flat = " ".join(text.split())
+    for w in result.warnings:
+        assert " ".join(w.split()) in flat, w  # its lines follow each other: readable
+        words = set(w.split())
+        for line in lines:  # no line (nor table cell) holds a single word of it
+            for cell in line.split("│"):
+                mine = [x for x in cell.split() if x in words]
+                assert len(mine) != 1 or len(cell.split()) > 1, line

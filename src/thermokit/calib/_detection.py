@@ -9,6 +9,7 @@ most informative reason (a rejected grid says more than "nothing found").
 
 from __future__ import annotations
 
+import re
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -76,6 +77,29 @@ class Rejection:
     source: str
     reason: str
     scores: ValidationScores | None = None
+
+    @property
+    def message(self) -> str:
+        """The reason without the source's name in front (for lists that name the source)."""
+        prefix = f"{self.source}: "
+        if self.source and self.reason.startswith(prefix):
+            return self.reason[len(prefix) :]
+        return self.reason
+
+    @property
+    def kind(self) -> str:
+        """The reason without the details that differ per view, to count rejections by reason.
+
+        E.g. ``"found but rejected: board points are only … px apart"`` for every view
+        rejected for that reason, whatever its spacing.
+        """
+        text, rejected = self.message, " found but rejected: "
+        if rejected in text:  # "<board> found but rejected: <why>"
+            text = "grid found but rejected: " + text.split(rejected, 1)[1]
+        elif text.startswith("outlier view: "):
+            text = "outlier view"
+        text = text.split(" (")[0].split(" [")[0]
+        return re.sub(r"\d+\.\d+", "…", text)
 
 
 #: detector(u8, frame, board, preprocessing name, memo shared by the frame's passes)

@@ -424,7 +424,7 @@ def _split_resolutions(
 
 def _too_few(n_usable: int, n_total: int, rejected: Sequence[Rejection], board: BoardSpec,
              min_views: int) -> CalibrationError:  # fmt: skip
-    reasons = Counter(r.reason.split(": ", 1)[-1].split(" (")[0].split(" [")[0] for r in rejected)
+    reasons = Counter(r.kind for r in rejected)
     top = "; ".join(f"{n}× {why}" for why, n in reasons.most_common(3))
     return CalibrationError(
         f"only {n_usable} usable board view(s) in {n_total} frame(s), need at least "
@@ -642,7 +642,7 @@ def _calibrate(
 
 
 def _too_few_board(rejected: Sequence[Rejection], n_total: int, min_views: int) -> CalibrationError:
-    reasons = Counter(r.reason.split(": ", 1)[-1].split(" (")[0].split(" [")[0] for r in rejected)
+    reasons = Counter(r.kind for r in rejected)
     top = "; ".join(f"{n}× {why}" for why, n in reasons.most_common(3))
     return CalibrationError(
         f"no usable board view in {n_total} frame(s), need at least {min_views}: check the "

@@ -81,7 +81,7 @@ def _intrinsics_summary(result: IntrinsicsResult) -> list[str]:
     ]
     lines += [f"- {w}" for w in result.warnings] or ["- none"]
     lines += ["", "## Rejected views", ""]
-    lines += [f"- `{r.source}`: {r.reason}" for r in result.rejected] or ["- none"]
+    lines += [f"- `{r.source}`: {r.message}" for r in result.rejected] or ["- none"]
     lines += ["", "## Per-view RMS", "", "| view | RMS px |", "|---|---|"]
     lines += [
         f"| `{v.source}` | {e:.3f} |"
@@ -195,7 +195,7 @@ def _rig_summary(result: RigResult) -> list[str]:
               + ", ".join(f"{k}: {v}" for k, v in result.pair_views.items()), ""]  # fmt: skip
     lines += ["## Warnings", ""] + ([f"- {w}" for w in result.warnings] or ["- none"])
     lines += ["", f"Rejected views: {len(result.rejected)}"]
-    lines += [f"- `{r.source}`: {r.reason}" for r in result.rejected[:200]]
+    lines += [f"- `{r.source}`: {r.message}" for r in result.rejected[:200]]
     lines += ["", "Plots: `rig_top_down.png`, `rig_rms.png`."]
     return lines
 

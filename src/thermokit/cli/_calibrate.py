@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import glob
-from collections.abc import Callable, Iterator
+from collections import Counter
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import TYPE_CHECKING, Annotated
@@ -11,6 +12,7 @@ from typing import TYPE_CHECKING, Annotated
 import numpy as np
 import typer
 from rich.console import Console
+from rich.markup import escape
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
@@ -23,6 +25,7 @@ from thermokit.calib import (
     detect_instants,
     load_intrinsics,
 )
+from thermokit.calib._detection import Rejection
 from thermokit.calib._report import write_report
 from thermokit.camera import PinholeCamera
 from thermokit.io import Recording, read_image
@@ -123,19 +126,34 @@ def _fmt_sigma(value: float, sigma: float) -> str:
 
 
 def _intrinsics_table(results: dict[str, IntrinsicsResult]) -> Table:
+    """The figures per camera; the warnings, full sentences, follow as a list (:func:`_warn`)."""
     table = Table(title="intrinsics")
-    for col in ("camera", "model", "RMS px", "views used / rejected", "fx, fy px", "cx, cy px",
-                "warnings"):  # fmt: skip
-        table.add_column(col)
+    for col in ("camera", "model", "RMS px", "views used / rejected", "fx, fy px", "cx, cy px"):
+        table.add_column(col, overflow="fold")
     for cid, r in results.items():
         c, s = r.camera, r.std
         table.add_row(
             cid, r.model, f"{r.rms_px:.3f}", f"{len(r.views)} / {len(r.rejected)}",
-            f"{_fmt_sigma(c.fx, s['fx'])}, {_fmt_sigma(c.fy, s['fy'])}",
-            f"{_fmt_sigma(c.cx, s['cx'])}, {_fmt_sigma(c.cy, s['cy'])}",
-            "\n".join(r.warnings) or "none",
+            f"{_fmt_sigma(c.fx, s['fx'])},\n{_fmt_sigma(c.fy, s['fy'])}",
+            f"{_fmt_sigma(c.cx, s['cx'])},\n{_fmt_sigma(c.cy, s['cy'])}",
         )  # fmt: skip
     return table
+
+
+def _warn(console: Console, warnings: Sequence[str], who: str = "") -> None:
+    """One line per warning, wrapped at the console width (not a table column's)."""
+    for w in warnings:
+        console.print(f"[yellow]warning:[/] {escape(who + ': ' if who else '')}{escape(w)}",
+                      highlight=False)  # fmt: skip
+
+
+def _rejections(console: Console, rejected: Sequence[Rejection], n_frames: int, what: str) -> None:
+    """How many frames were rejected, one line per reason with its count (most common first)."""
+    if not rejected:
+        return
+    console.print(f"rejected {len(rejected)} of {n_frames} {what}:", highlight=False)
+    for why, n in Counter(r.kind for r in rejected).most_common():
+        console.print(f"  {n:>4} × {why}", highlight=False, markup=False)
 
 
 def _rig_table(result: RigResult) -> Table:
@@ -212,7 +230,9 @@ def intrinsics(
             circle_bias=circle_bias, polarity=polarity, fix=tuple(fix or ()),
         )  # fmt: skip
     result.save(output, camera_id=camera)
+    _rejections(console, result.rejected, len(frames), "views")
     console.print(_intrinsics_table({camera or "camera": result}))
+    _warn(console, result.warnings)
     if report is not None:
         write_report(result, report)
         console.print(f"report: {report / 'summary.md'}")
@@ -262,6 +282,8 @@ def rig(
     with _progress(console, f"detecting {spec}") as update:
         instants, rejected = detect_instants(rec, spec, polarity=polarity, workers=workers,
                                              progress=update)  # fmt: skip
+    n_frames = sum(len(v) for v in instants) + len(rejected)
+    _rejections(console, rejected, n_frames, "camera frames")
     prior: dict = {}  # intrinsics refined with the rig, under their own covariance
     if intrinsics_spec is not None:
         cameras, saved = _load_intrinsics(intrinsics_spec, rec.camera_ids)
@@ -285,6 +307,8 @@ def rig(
             prior = {c: r for c, r in results.items() if r.covariance is not None}
         cameras = {cid: r.camera for cid, r in results.items()}
         console.print(_intrinsics_table(results))
+        for cid, r in results.items():
+            _warn(console, r.warnings, cid)
         if report is not None:
             for cid, r in results.items():
                 write_report(r, report / cid)
@@ -302,8 +326,7 @@ def rig(
         f"{deg(result.loop_closure_before_rad)} (pairwise) → "
         f"{deg(result.loop_closure_after_rad)} (joint)"
     )
-    for w in result.warnings:
-        console.print(f"[yellow]warning:[/] {w}")
+    _warn(console, result.warnings)
     if report is not None:
         write_report(result, report)
         console.print(f"report: {report / 'summary.md'}")
