@@ -294,6 +294,20 @@ def test_fix_holds_a_distortion_term(drawn: tuple[Path, Rig], tmp_path: Path) ->
     result = runner.invoke(app, [*args, "--fix", "k5"])
     assert isinstance(result.exception, InvalidInputError)
     assert "radtan5 model are k1, k2, p1, p2, k3" in str(result.exception)
+    # the saved covariance has zero rows for the fixed terms: the rig holds them
+    cams = tmp_path / "intrinsics"
+    for c in ("cam0", "cam1"):
+        args = ["calibrate", "intrinsics", str(folder), "--camera", c, "--board", str(BOARD),
+                "-o", str(cams / f"{c}.yaml"), "--fix", "k3"]  # fmt: skip
+        assert runner.invoke(app, args).exit_code == 0
+    rig_args = ["rig", str(folder), "--board", str(BOARD), "-o", str(tmp_path / "rig.yaml")]
+    result = runner.invoke(app, ["calibrate", *rig_args, "--intrinsics", str(cams)])
+    assert result.exit_code == 0, (result.output, result.exception)
+    assert "refined with the rig under their saved covariance" in result.output
+    rig = load(tmp_path / "rig.yaml")
+    assert isinstance(rig, Rig)
+    for c in ("cam0", "cam1"):
+        assert abs(rig[c].distortion.coefficients[4]) <= 1e-3  # held: σ(k3) is ~0.1 when free
 
 
 def test_intrinsics_output_reads_at_80_columns() -> None:
