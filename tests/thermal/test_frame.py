@@ -226,3 +226,16 @@ def test_frame_info_refuses_bad_fields(args, match) -> None:
 
     with pytest.raises(InvalidInputError, match=match):
         FrameInfo(*args)
+
+
+def test_require_frame_info_passes_a_frame_info_and_names_what_is_needed() -> None:
+    from thermokit.thermal import FrameInfo, require_frame_info
+
+    info = FrameInfo(2, 0.5)
+    assert require_frame_info(info, "Stage.update()", "the time", "index, time_s") is info
+    with pytest.raises(
+        InvalidInputError,
+        match=r"Stage.update\(\) needs the time: pass "
+        r"frame=thermokit.thermal.FrameInfo\(index, time_s\), got float",
+    ):
+        require_frame_info(0.5, "Stage.update()", "the time", "index, time_s")

@@ -9,7 +9,7 @@ models share one interface (:class:`Radiometry`) and each has its exact inverse.
 """
 
 from thermokit.thermal._agc import METHODS, Agc, agc, auto_range
-from thermokit.thermal._frame import FrameInfo, FrameSet, ThermalFrame
+from thermokit.thermal._frame import FrameInfo, FrameSet, ThermalFrame, require_frame_info
 from thermokit.thermal._palette import (
     PALETTES,
     apply_palette,
@@ -44,5 +44,6 @@ __all__ = [
     "colorize",
     "palette_lut",
     "radiometry_from_dict",
+    "require_frame_info",
     "with_colorbar",
 ]

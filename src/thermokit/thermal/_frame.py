@@ -261,3 +261,17 @@ class FrameInfo:
                     f"{cols.dtype} of shape {cols.shape}"
                 )
             object.__setattr__(self, "blind_columns", cols)
+
+
+def require_frame_info(frame: object, who: str, needs: str, fields: str) -> FrameInfo:
+    """Return ``frame`` when it is a :class:`FrameInfo`; else raise saying what ``who`` needs.
+
+    ``needs`` says which information the stage reads from it ("the detections' time") and
+    ``fields`` the constructor arguments to pass ("index, time_s").
+    """
+    if not isinstance(frame, FrameInfo):
+        raise InvalidInputError(
+            f"{who} needs {needs}: pass frame=thermokit.thermal.FrameInfo({fields}), got "
+            f"{type(frame).__name__}"
+        )
+    return frame

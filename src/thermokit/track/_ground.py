@@ -10,7 +10,7 @@ from scipy.stats import chi2
 
 from thermokit._check import check_array, check_positive
 from thermokit._errors import InvalidInputError
-from thermokit.thermal import FrameInfo
+from thermokit.thermal import FrameInfo, require_frame_info
 from thermokit.track._tracks import Tracks, TrackState
 
 _H = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 1.0, 0.0, 0.0]])
@@ -113,11 +113,9 @@ class GroundTracker:
         InvalidInputError
             No ``frame``, a time earlier than the previous one, or arrays of the wrong shape.
         """
-        if not isinstance(frame, FrameInfo):
-            raise InvalidInputError(
-                "GroundTracker.update() needs the detections' time: pass "
-                f"frame=thermokit.thermal.FrameInfo(index, time_s), got {type(frame).__name__}"
-            )
+        frame = require_frame_info(
+            frame, "GroundTracker.update()", "the detections' time", "index, time_s"
+        )
         z = check_array(positions_xy_m, "positions_xy_m", (None, 2))
         n = len(z)
         if covariances_m2 is None:

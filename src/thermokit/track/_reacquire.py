@@ -22,7 +22,7 @@ import numpy as np
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
-from thermokit.thermal import FrameInfo
+from thermokit.thermal import FrameInfo, require_frame_info
 
 #: Output ids given to a ByteTrack id that reappears after its id was handed to another
 #: track (rare); far above ByteTrack's own counter.
@@ -32,12 +32,9 @@ _PERSON_HEIGHT_M = 1.7  # turns a box height into pixels per metre at the person
 
 def checked_frame(frame: FrameInfo | None, width: int, who: str) -> FrameInfo:
     """``frame``, checked: a FrameInfo whose blind columns (if any) are ``width`` wide."""
-    if not isinstance(frame, FrameInfo):
-        raise InvalidInputError(
-            f"{who} needs the frame set's counter and blind columns: pass "
-            "frame=thermokit.thermal.FrameInfo(index, time_s, blind_columns), got "
-            f"{type(frame).__name__}"
-        )
+    frame = require_frame_info(
+        frame, who, "the frame set's counter and blind columns", "index, time_s, blind_columns"
+    )
     cols = frame.blind_columns
     if cols is not None and cols.shape != (width,):
         raise InvalidInputError(
