@@ -356,7 +356,7 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
     calibrate_rig(shared, BOARD, cams, "cam0", intrinsics=results)
     calibrate_rig(instants, BOARD, cams, "cam0", intrinsics=results)  # other view objects
     with_shared, other_objects = made
-    for c, (_, w) in with_shared.items():
+    for c, (_, w, _) in with_shared.items():
         res = results[c]
         idx = [k for k, v in enumerate(res.views) if "/own/" not in v.source]
         assert len(idx) == 8
@@ -368,7 +368,7 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
         np.testing.assert_allclose(other_objects[c][1], w, rtol=1e-12, atol=0)
     # intrinsics from views the rig does not use: the calibration's own covariance
     untouched = real(results, cams, {})
-    for c, (_, w) in untouched.items():
+    for c, (_, w, _) in untouched.items():
         inverse = np.linalg.inv(results[c].covariance)
         np.testing.assert_allclose(w.T @ w, inverse, rtol=1e-6, atol=1e-9 * np.abs(inverse).max())
 

@@ -324,7 +324,27 @@ def test_fix_holds_a_distortion_term(drawn: tuple[Path, Rig], tmp_path: Path) ->
     rig = load(tmp_path / "rig.yaml")
     assert isinstance(rig, Rig)
     for c in ("cam0", "cam1"):
-        assert abs(rig[c].distortion.coefficients[4]) <= 1e-3  # held: σ(k3) is ~0.1 when free
+        assert rig[c].distortion.coefficients[4] == 0.0  # held exactly (σ(k3) is ~0.1 when free)
+
+
+def test_rig_fix_holds_a_term_in_every_camera(drawn: tuple[Path, Rig], tmp_path: Path) -> None:
+    """``calibrate rig --fix k3`` holds k3 at zero in the per-camera and the joint step."""
+    folder, _ = drawn
+    out = tmp_path / "rig.yaml"
+    args = ["calibrate", "rig", str(folder), "--board", str(BOARD), "-o", str(out)]
+    result = runner.invoke(app, [*args, "--fix", "k3"])
+    assert result.exit_code == 0, (result.output, result.exception)
+    rig = load(out)
+    assert isinstance(rig, Rig)
+    for c in rig.names:
+        k1, *_, k3 = rig[c].distortion.coefficients
+        assert k3 == 0.0 and k1 != 0.0
+    result = runner.invoke(app, [*args, "--fix", "k5"])  # not a radtan5 term
+    assert isinstance(result.exception, InvalidInputError)
+    assert "radtan5 model are k1, k2, p1, p2, k3" in str(result.exception)
+    result = runner.invoke(app, [*args, "--fix", "k3", "--intrinsics", str(tmp_path)])
+    assert isinstance(result.exception, InvalidInputError)
+    assert "calibrate intrinsics --fix" in str(result.exception)
 
 
 def test_intrinsics_output_reads_at_80_columns() -> None:

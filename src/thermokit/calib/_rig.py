@@ -76,6 +76,9 @@ _LOSS_SCALE = 3.0  # soft_l1 scale, in units of each detection's σ
 #: Prior eigenvalues are kept ≥ this × the largest (a direction no remaining view
 #: constrains gets a negligible, not a singular, prior; the rig's views then decide it).
 _PRIOR_MIN_EIGEN = 1e-12
+#: A term fixed in the calibration (``--fix``) is held this many times more firmly than the
+#: best-determined direction of the prior, and set back exactly to its value after the solve.
+_FIXED_TERM_HOLD = 1e6
 
 
 @dataclass(frozen=True)
@@ -630,8 +633,10 @@ def _priors(
     intrinsics: Mapping[str, IntrinsicsResult | IntrinsicsPrior],
     cameras: Mapping[str, PinholeCamera],
     in_rig: Mapping[str, Sequence[Any]],
-) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-    """Per camera: (θ₀, W) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``.
+) -> dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Per camera: (θ₀, W, fixed) with ``|W (θ − θ₀)|²`` the prior's ``(θ − θ₀)ᵀ Λ (θ − θ₀)``.
+
+    ``fixed`` marks the terms held at zero in the calibration (zero rows of its covariance).
 
     Λ is the information of the calibration's views that are not in the rig (``in_rig``: camera
     id → its views in the joint optimisation), or ``Σ⁻¹`` when they all are not.
@@ -656,8 +661,6 @@ def _priors(
         try:
             info = np.zeros_like(cov)
             info[np.ix_(free, free)] = np.linalg.inv(cov[np.ix_(free, free)])
-            # a fixed term stays put: as firmly held as the best-determined direction
-            info[~free, ~free] = np.linalg.eigvalsh(info).max() if free.any() else 1.0
         except np.linalg.LinAlgError:
             raise InvalidInputError(
                 f"the covariance of {cid!r}'s intrinsics is singular: some parameter is not "
@@ -671,9 +674,14 @@ def _priors(
         # those views must not count twice (a saved prior has no views to share)
         if shared and isinstance(res, IntrinsicsResult) and res.view_sigma_px is not None:
             info = intrinsics_information(res, exclude=shared)
+        if not free.all():  # a fixed term stays put (and is set back exactly after the solve)
+            best = np.linalg.eigvalsh(info[np.ix_(free, free)]).max() if free.any() else 1.0
+            info[~free, :] = 0.0
+            info[:, ~free] = 0.0
+            info[~free, ~free] = _FIXED_TERM_HOLD * best
         lam, vec = np.linalg.eigh((info + info.T) / 2)
         lam = np.clip(lam, _PRIOR_MIN_EIGEN * max(float(lam.max()), 0.0), None)
-        out[cid] = (theta0, np.sqrt(lam)[:, None] * vec.T)
+        out[cid] = (theta0, np.sqrt(lam)[:, None] * vec.T, ~free)
     return out
 
 
@@ -697,7 +705,7 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     cam0 = [invert_transform(ref_from[c]) for c in free]  # cam_from_ref
     n_pose = 6 * n_cam + 6 * len(board0)
     intr_cols: dict[str, slice] = {}
-    for cid, (theta0, _) in priors.items():
+    for cid, (theta0, *_) in priors.items():
         start = n_pose + sum(len(priors[c][0]) for c in intr_cols)
         intr_cols[cid] = slice(start, start + len(theta0))
     x0 = np.concatenate([np.concatenate([_pose_vec(m) for m in cam0]) if free else np.zeros(0),
@@ -879,6 +887,10 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     ref_from_cam = {reference: np.eye(4)}
     for c in cam_index:
         ref_from_cam[c] = invert_transform(cams[c])
+    x = x.copy()
+    for c, cols in intr_cols.items():  # terms fixed in the calibration: exactly where they were
+        theta0, _, fixed = priors[c]
+        x[cols] = np.where(fixed, theta0, x[cols])
     refined = {c: camera_at(x, c) for c in intr_cols}
     return {"ref_from_cam": ref_from_cam, "rms": rms, "per_camera_rms": per_cam,
             "std_rot_deg": std_rot, "std_trans_m": std_tr, "cameras": refined}  # fmt: skip

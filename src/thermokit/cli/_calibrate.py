@@ -45,6 +45,14 @@ ReportOpt = Annotated[
 ]
 _IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm", ".jpg", ".jpeg"}
 ModelOpt = Annotated[str, typer.Option("--model", help="radtan5, rational8 or fisheye")]
+FixOpt = Annotated[
+    list[str] | None,
+    typer.Option(
+        "--fix",
+        help="hold a distortion term of the model at zero (repeatable): radtan5 k1 k2 "
+        "p1 p2 k3, rational8 also k4 k5 k6, fisheye k1…k4; p1 and p2 go together",
+    ),
+]
 CircleBiasOpt = Annotated[
     bool,
     typer.Option(
@@ -211,14 +219,7 @@ def intrinsics(
     workers: Annotated[int, typer.Option(help="detection threads")] = 2,
     circle_bias: CircleBiasOpt = True,
     polarity: PolarityOpt = "auto",
-    fix: Annotated[
-        list[str] | None,
-        typer.Option(
-            "--fix",
-            help="hold a distortion term of the model at zero (repeatable): radtan5 k1 k2 "
-            "p1 p2 k3, rational8 also k4 k5 k6, fisheye k1…k4; p1 and p2 go together",
-        ),
-    ] = None,
+    fix: FixOpt = None,
 ) -> None:
     """Calibrate one camera's intrinsics from images of a board."""
     from thermokit.calib._intrinsics import calibrate_intrinsics, check_fix
@@ -268,17 +269,26 @@ def rig(
     ] = False,
     circle_bias: CircleBiasOpt = True,
     polarity: PolarityOpt = "auto",
+    fix: FixOpt = None,
 ) -> None:
     """Calibrate a rig: per-camera intrinsics, then all camera poses jointly.
 
     The intrinsics come from the recording unless --intrinsics; the joint step refines them
     under their own uncertainty (files from `thermokit calibrate intrinsics` keep it) unless
-    --fixed-intrinsics.
+    --fixed-intrinsics. --fix holds distortion terms at zero in the per-camera step, and the
+    joint step keeps them there.
     """
-    from thermokit.calib._intrinsics import calibrate_detections
+    from thermokit.calib._intrinsics import calibrate_detections, check_fix
 
     console = Console()
     spec = BoardSpec.parse(board)
+    check_fix(model, fix or ())  # before reading and detecting
+    if fix and intrinsics_spec is not None:
+        raise InvalidInputError(
+            "--fix applies to intrinsics calibrated from the recording; with --intrinsics, "
+            "calibrate the cameras with `thermokit calibrate intrinsics --fix TERM` instead "
+            "(the rig keeps the terms those files hold fixed)"
+        )
     if not _is_recording(recording):
         raise ThermokitIOError(f"{recording} is not a recording folder (no recording.yaml)")
     rec = Recording.open(recording)
@@ -305,7 +315,8 @@ def rig(
             views = [v[cid] for v in instants if cid in v]
             mine = [r for r in rejected if r.source.startswith(f"{cid}/")]
             results[cid] = calibrate_detections(views, model, rejected=mine,
-                                                circle_bias=circle_bias)  # fmt: skip
+                                                circle_bias=circle_bias,
+                                                fix=tuple(fix or ()))  # fmt: skip
         if not fixed_intrinsics:
             prior = {c: r for c, r in results.items() if r.covariance is not None}
         cameras = {cid: r.camera for cid, r in results.items()}
