@@ -888,8 +888,8 @@ def _joint(kept, poses, spec, cameras, names, reference, ref_from, priors, debia
     for c in cam_index:
         ref_from_cam[c] = invert_transform(cams[c])
     x = x.copy()
-    for c, cols in intr_cols.items():  # terms fixed in the calibration: exactly where they were
-        theta0, _, fixed = priors[c]
+    for cid, cols in intr_cols.items():  # terms fixed in the calibration: exactly where they were
+        theta0, _, fixed = priors[cid]
         x[cols] = np.where(fixed, theta0, x[cols])
     refined = {c: camera_at(x, c) for c in intr_cols}
     return {"ref_from_cam": ref_from_cam, "rms": rms, "per_camera_rms": per_cam,
