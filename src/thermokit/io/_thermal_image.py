@@ -15,6 +15,10 @@ same channel mean), so :func:`read_thermal_image` works out what the file holds:
     must be at most :data:`PALETTE_MAX_MEDIAN_ERROR` and :data:`PALETTE_MAX_P90_ERROR`.
 ``false-colour:luma``
     Any other colour image: ITU-R BT.601 luma ``0.299 R + 0.587 G + 0.114 B`` (uint8).
+``flir-rjpeg``
+    A FLIR radiometric JPEG: the raw thermal data converted to °C (float32) with the file's
+    own Planck constants and measurement parameters (:func:`read_flir_rjpeg`, needs the
+    ``flir`` extra); the palette picture is not used. ``ImageInfo.flir`` holds the metadata.
 
 A palette's colours do not say which end is hot: a reversed palette (``ironbow`` with white
 as cold) is the same set of colours, and is read in the palette's own direction (index 0 =
@@ -34,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from thermokit._errors import ThermokitIOError
+from thermokit.io._flir import FlirMetadata, has_flir_segment, read_flir_rjpeg
 from thermokit.io._image import _decode
 from thermokit.thermal import PALETTES, palette_lut
 
@@ -66,7 +71,8 @@ class ImageInfo:
     Attributes
     ----------
     kind : str
-        ``grey8``, ``grey16``, ``grey-as-rgb``, ``palette:<name>`` or ``false-colour:luma``.
+        ``grey8``, ``grey16``, ``grey-as-rgb``, ``palette:<name>``, ``false-colour:luma`` or
+        ``flir-rjpeg``.
     palette_error : float or None
         Median RGB distance (0–255 units) of the pixels to the best palette's curve; None
         for grey images (single-channel or grey-as-rgb).
@@ -74,12 +80,15 @@ class ImageInfo:
         The best-fitting known palette, also when it fitted too poorly to be used.
     dropped_alpha : bool
         The file had an (opaque) alpha channel that was dropped.
+    flir : FlirMetadata or None
+        Camera and measurement parameters of a FLIR R-JPEG (kind ``flir-rjpeg``).
     """
 
     kind: str
     palette_error: float | None = None
     palette_candidate: str | None = None
     dropped_alpha: bool = False
+    flir: FlirMetadata | None = None
 
     @property
     def palette(self) -> str | None:
@@ -158,24 +167,30 @@ def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
     Parameters
     ----------
     path : str or Path
-        An 8- or 16-bit grey image, grey saved as RGB, or a false-colour PNG / JPEG / TIFF
-        (an opaque alpha channel is dropped).
+        An 8- or 16-bit grey image, grey saved as RGB, a false-colour PNG / JPEG / TIFF
+        (an opaque alpha channel is dropped), or a FLIR radiometric JPEG.
 
     Returns
     -------
-    image : (H, W) uint8 or uint16
+    image : (H, W) uint8, uint16 or float32
         Grey images as stored (16-bit raw counts stay uint16); colour images as uint8: the
         palette index (0–255, 0 = the palette's cold end) for a known palette, BT.601 luma
-        otherwise (see the module docstring).
+        otherwise (see the module docstring); FLIR R-JPEGs as float32 °C.
     info : ImageInfo
         What was done (``info.kind``) and the palette fit.
 
     Raises
     ------
     ThermokitIOError
-        Missing, corrupt or truncated file; float, 16-bit colour or translucent images.
+        Missing, corrupt or truncated file; float, 16-bit colour or translucent images; a
+        FLIR JPEG whose FLIR segments hold no readable thermal data.
+    ThermokitError
+        A FLIR R-JPEG while ``flyr`` is not installed (``pip install 'thermokit[flir]'``).
     """
     path = Path(path)
+    if has_flir_segment(path):
+        celsius, meta = read_flir_rjpeg(path)
+        return celsius, ImageInfo("flir-rjpeg", flir=meta)
     image = _decode(path)
     if image.ndim == 2:
         return image, ImageInfo("grey8" if image.dtype == np.uint8 else "grey16")
@@ -196,7 +211,7 @@ def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
         image, dropped = image[:, :, :3], True
     grey, info = grey_from_rgb(np.ascontiguousarray(image[:, :, ::-1]))
     if dropped:
-        info = ImageInfo(info.kind, info.palette_error, info.palette_candidate, True)
+        info = ImageInfo(info.kind, info.palette_error, info.palette_candidate, dropped_alpha=True)
     return grey, info
 
 
@@ -234,6 +249,13 @@ def describe_conversions(infos: Iterable[ImageInfo]) -> str | None:
             )
         elif kind == "grey-as-rgb":
             parts.append(f"grey saved as colour: channel mean on {n}")
+        elif kind == "flir-rjpeg":
+            first = group[0].flir
+            about = f" ({first.summary()})" if first is not None else ""
+            parts.append(
+                f"FLIR radiometric JPEG: °C from the raw data and the file's Planck constants "
+                f"and measurement parameters{about} on {n}"
+            )
     alpha = sum(len([i for i in g if i.dropped_alpha]) for g in groups.values())
     if alpha:
         parts.append(f"dropped an opaque alpha channel on {alpha} image{'s' if alpha != 1 else ''}")
