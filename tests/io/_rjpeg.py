@@ -1,7 +1,7 @@
-"""Build FLIR radiometric JPEGs for tests, following the published layout (exiftool's FLIR tags).
+r"""Build FLIR radiometric JPEGs for tests, following the published layout (exiftool's FLIR tags).
 
-A FLIR R-JPEG is a JPEG whose APP1 segments ``FF E1 <len> "FLIR\\0" 01 <chunk> <last chunk>``
-together hold an FFF container: a 64-byte header (``"FFF\\0"``, creator, version, offset and
+A FLIR R-JPEG is a JPEG whose APP1 segments ``FF E1 <len> "FLIR\0" 01 <chunk> <last chunk>``
+together hold an FFF container: a 64-byte header (``"FFF\0"``, creator, version, offset and
 count of the record directory), a directory of 32-byte entries (type, subtype, version,
 index, offset, length, ...; big-endian) and the records. Type 1 is the raw data (subtype 3:
 a PNG of 16-bit counts stored little-endian, preceded by a 32-byte header with the width and
@@ -127,8 +127,8 @@ def _fff(records: list[tuple[int, int, bytes]]) -> bytes:
                                  len(data), 0, 0, 0)  # fmt: skip
         body += data
     directory += bytes(32 * (entries - len(records)))
-    header = b"FFF\x00" + b"thermokit test\x00\x00" + struct.pack(">IIII", 100, directory_offset,
-                                                                 entries, len(records) + 1)  # fmt: skip
+    counts = struct.pack(">IIII", 100, directory_offset, entries, len(records) + 1)
+    header = b"FFF\x00" + b"thermokit test\x00\x00" + counts
     header = header.ljust(directory_offset, b"\x00")
     return header + bytes(directory) + bytes(body)
 

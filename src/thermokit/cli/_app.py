@@ -25,6 +25,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._palette",
     "thermokit.cli._sim",
     "thermokit.cli._demo",
+    "thermokit.cli._detect",
     "thermokit.cli._track",
     "thermokit.cli._pano",
     "thermokit.cli._register",

@@ -1,6 +1,15 @@
 """Reading and writing thermal data on disk."""
 
 from thermokit.io._flir import FlirMetadata, has_flir_segment, read_flir_rjpeg
+from thermokit.io._frames import (
+    IMAGE_SUFFIXES,
+    SKIP_REASONS,
+    VIDEO_SUFFIXES,
+    FrameSequence,
+    InputFrame,
+    nothing_readable_error,
+    open_frames,
+)
 from thermokit.io._image import read_image, write_image
 from thermokit.io._recording import GroundTruth, Recording
 from thermokit.io._thermal_image import (
@@ -14,16 +23,23 @@ from thermokit.io._thermal_image import (
 )
 
 __all__ = [
+    "IMAGE_SUFFIXES",
     "KNOWN_PALETTES",
     "PALETTE_MAX_MEDIAN_ERROR",
     "PALETTE_MAX_P90_ERROR",
+    "SKIP_REASONS",
+    "VIDEO_SUFFIXES",
     "FlirMetadata",
+    "FrameSequence",
     "GroundTruth",
     "ImageInfo",
+    "InputFrame",
     "Recording",
     "describe_conversions",
     "grey_from_rgb",
     "has_flir_segment",
+    "nothing_readable_error",
+    "open_frames",
     "read_flir_rjpeg",
     "read_image",
     "read_thermal_image",

@@ -1,7 +1,7 @@
 """FLIR radiometric JPEG (R-JPEG) files: raw counts and camera metadata to °C through ``flyr``.
 
 A FLIR R-JPEG is an ordinary JPEG (the palette picture) whose APP1 segments tagged
-``FLIR\\0`` carry an FFF container: the raw sensor counts (a PNG or 16-bit array), the camera
+``FLIR`` + NUL carry an FFF container: the raw sensor counts (a PNG or 16-bit array), the camera
 info record with the Planck constants ``R1, R2, B, F, O`` and the measurement parameters
 (emissivity, object distance, reflected / atmospheric / window temperatures, humidity and the
 atmospheric transmission constants). The parsing and the radiometric formula are ``flyr``'s
@@ -193,4 +193,3 @@ def read_flir_rjpeg(path: str | Path) -> tuple[np.ndarray, FlirMetadata]:
         planck_o=float(info["planck_o"]),
     )
     return celsius.astype(np.float32), metadata
-
