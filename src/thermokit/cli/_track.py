@@ -1,4 +1,5 @@
-"""``thermokit track`` (ByteTrack on a MOTChallenge det.txt) and ``thermokit eval mot``."""
+"""``thermokit track`` (ByteTrack on a MOTChallenge det.txt, or on frames detected on the fly)
+and ``thermokit eval mot``."""
 
 from __future__ import annotations
 
@@ -10,7 +11,8 @@ from rich.console import Console
 from rich.table import Table
 
 from thermokit._errors import InvalidInputError
-from thermokit.detect import read_mot_report, write_mot
+from thermokit.cli import _detect
+from thermokit.detect import Detections, read_mot_report, write_mot
 from thermokit.track import ByteTrack, evaluate_mot, read_ignore_regions, track_sequence
 
 _METRICS_PCT = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDP", "IDR", "Recall", "Precision")
@@ -18,7 +20,13 @@ _METRICS_COUNT = ("IDSW", "FP", "FN", "TP", "MT", "PT", "ML", "Frag", "pred_remo
 
 
 def track(
-    det: Path = typer.Option(..., "--det", help="MOTChallenge detections (det.txt)."),
+    ctx: typer.Context,
+    inputs: list[str] | None = typer.Argument(
+        None,
+        help="Frames to detect on the fly instead of --det: image files, globs, a folder, a "
+        "recording or a video (as `thermokit detect`).",
+    ),
+    det: Path | None = typer.Option(None, "--det", help="MOTChallenge detections (det.txt)."),
     output: Path = typer.Option(..., "-o", "--output", help="Tracking result to write."),
     frame_rate: float = typer.Option(30.0, "--frame-rate", help="Frames per second."),
     track_thresh: float = typer.Option(0.5, "--track-thresh", help="High-score threshold."),
@@ -30,12 +38,27 @@ def track(
     wrap_width: float | None = typer.Option(
         None, "--wrap-width", help="360° panorama width in pixels (cyclic association)."
     ),
+    detector: str = _detect.DetectorOpt,
+    model: Path | None = _detect.ModelOpt,
+    conf: float = _detect.ConfOpt,
+    min_conf: float = _detect.MinConfOpt,
+    camera: str | None = _detect.CameraOpt,
+    unknown_palette: str = _detect.PaletteOpt,
 ) -> None:
-    """Track people with ByteTrack and write a MOTChallenge result file."""
+    """Track people with ByteTrack and write a MOTChallenge result file.
+
+    Detections come from --det (a det.txt), or from frames given as INPUT..., detected on the
+    fly with --detector (frame rate from the video / recording unless --frame-rate is given).
+    """
     console = Console(stderr=True)
-    frames, report = read_mot_report(det)
-    if report.skipped or report.out_of_order:
-        console.print(f"[yellow]warning:[/] {report}", highlight=False, soft_wrap=True)
+    if inputs:
+        frame_rate_given = _option_given(ctx, "frame_rate")
+        frames, rows_used, frame_rate, num_frames = _detect_for_tracking(
+            inputs, det, frame_rate if frame_rate_given else None, num_frames, detector, model, conf, min_conf, camera,
+            unknown_palette, console,
+        )  # fmt: skip
+    else:
+        frames, rows_used = _read_det(det, console)
     tracker = ByteTrack(
         track_thresh=track_thresh,
         match_thresh=match_thresh,
@@ -47,11 +70,65 @@ def track(
     lines = write_mot(output, tracked)
     ids = {int(i) for d in tracked.values() for i in d.tracker_id}
     console.print(
-        f"{report.rows_used} detections in {len(frames)} frames -> {len(ids)} tracks, "
+        f"{rows_used} detections in {len(frames)} frames -> {len(ids)} tracks, "
         f"{lines} boxes written to {output}",
         highlight=False,
         soft_wrap=True,
     )
+
+
+def _read_det(det: Path | None, console: Console) -> tuple[dict[int, Detections], int]:
+    """Detections of a det.txt (``--det``), with malformed-line warnings."""
+    if det is None:
+        raise InvalidInputError(
+            "nothing to track: pass --det det.txt, or frames / a recording / a video as INPUT"
+        )
+    frames, report = read_mot_report(det)
+    if report.skipped or report.out_of_order:
+        console.print(f"[yellow]warning:[/] {report}", highlight=False, soft_wrap=True)
+    return frames, report.rows_used
+
+
+def _detect_for_tracking(
+    inputs: list[str],
+    det: Path | None,
+    frame_rate: float | None,
+    num_frames: int | None,
+    detector: str,
+    model: Path | None,
+    conf: float,
+    min_conf: float,
+    camera: str | None,
+    unknown_palette: str,
+    console: Console,
+) -> tuple[dict[int, Detections], int, float, int]:
+    """Detect on the fly: frames, detection count, frame rate and sequence length to track.
+
+    ``frame_rate`` None: the video's / recording's own rate (30 fps for image files).
+    """
+    if det is not None:
+        raise InvalidInputError("pass either --det or INPUT frames, not both")
+    run = _detect.detect_frames(
+        inputs, detector=detector, model=model, conf=conf, camera=camera,
+        unknown_palette=unknown_palette, frame_rate=frame_rate,
+        min_conf=min_conf, overlay=None, console=console,
+    )  # fmt: skip
+    rows = sum(len(d) for d in run.detections.values())
+    frames = {n: d for n, d in run.detections.items() if len(d)}
+    length = run.last_number if num_frames is None else num_frames
+    if run.frame_rate_source == "default":
+        console.print(
+            f"note: no frame rate in the input: tracking at {run.frame_rate:g} fps "
+            "(pass --frame-rate)",
+            highlight=False,
+        )
+    return frames, rows, run.frame_rate, length
+
+
+def _option_given(ctx: typer.Context, name: str) -> bool:
+    """True when the user passed option ``name`` (not its default)."""
+    source = ctx.get_parameter_source(name)
+    return source is not None and source.name not in ("DEFAULT", "DEFAULT_MAP")
 
 
 def eval_mot(
