@@ -1,5 +1,4 @@
-"""``thermokit track`` (ByteTrack on a MOTChallenge det.txt, or on frames detected on the fly)
-and ``thermokit eval mot``."""
+"""``thermokit track`` (ByteTrack on a det.txt or on frames detected on the fly), ``eval mot``."""
 
 from __future__ import annotations
 
@@ -52,9 +51,9 @@ def track(
     """
     console = Console(stderr=True)
     if inputs:
-        frame_rate_given = _option_given(ctx, "frame_rate")
+        rate = frame_rate if _option_given(ctx, "frame_rate") else None
         frames, rows_used, frame_rate, num_frames = _detect_for_tracking(
-            inputs, det, frame_rate if frame_rate_given else None, num_frames, detector, model, conf, min_conf, camera,
+            inputs, det, rate, num_frames, detector, model, conf, min_conf, camera,
             unknown_palette, console,
         )  # fmt: skip
     else:

@@ -29,9 +29,10 @@ class FrameDetector:
 
     Frames may be float °C, uint8 (grey, palette index, luma, video) or uint16 raw counts
     without a radiometric model. °C and uint8 frames go to the detector as they are (the
-    ONNX detector gets °C through a per-frame 1–99 % AGC). uint16 frames are mapped to 8 bit
-    with one fixed range taken from the first uint16 frame (its 0.5–99.5 percentiles, widened
-    by 25 % on each side) — fixed, so MOG2's background model does not see the AGC move.
+    ONNX detector gets °C through a per-frame 1–99 % AGC). uint16 frames go to the hot-spot
+    detector through the same per-frame AGC; for MOG2 and ONNX they are mapped to 8 bit with
+    one fixed range taken from the first uint16 frame (its 0.5–99.5 percentiles, widened by
+    25 % on each side) — fixed, so MOG2's background model does not see the AGC move.
 
     Parameters
     ----------
@@ -109,7 +110,7 @@ class FrameDetector:
         if image.ndim != 2:
             raise InvalidInputError(f"image must be (H, W), got shape {image.shape}")
         if image.dtype == np.uint16:
-            image = self._counts_to_8bit(image)
+            image = agc(image) if self.name == "hotspot" else self._counts_to_8bit(image)
         dets = self._run(image)
         if self._classes is not None and len(dets):
             dets = dets[np.isin(dets.class_id, list(self._classes))]
