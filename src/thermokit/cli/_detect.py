@@ -23,8 +23,7 @@ from rich.progress import (
 )
 
 from thermokit._errors import InvalidInputError
-from thermokit.detect import Detections, write_mot
-from thermokit.detect._sequence import DETECTOR_NAMES, FrameDetector
+from thermokit.detect import DETECTOR_NAMES, Detections, FrameDetector, write_mot
 from thermokit.io import (
     SKIP_REASONS,
     FrameSequence,

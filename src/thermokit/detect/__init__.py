@@ -6,6 +6,8 @@
 - :class:`ForegroundDetector` — MOG2 / KNN background subtraction for static cameras.
 - :class:`OnnxDetector` — YOLOv8-family ONNX exports through onnxruntime (optional extra).
 - :class:`BlobConfig` — morphology, splitting and pixel size filters of the blob stage.
+- :class:`FrameDetector` — one of them over a camera's frames of any pixel type (°C, 8-bit,
+  16-bit raw counts); what ``thermokit detect`` runs.
 """
 
 from thermokit.detect._blobs import BlobConfig, SizeFilter
@@ -20,11 +22,14 @@ from thermokit.detect._mot import (
     write_mot,
 )
 from thermokit.detect._onnx import OnnxDetector, letterbox_params
+from thermokit.detect._sequence import DETECTOR_NAMES, FrameDetector
 
 __all__ = [
+    "DETECTOR_NAMES",
     "BlobConfig",
     "Detections",
     "ForegroundDetector",
+    "FrameDetector",
     "HotSpotDetector",
     "MotReadReport",
     "MotReadWarning",
