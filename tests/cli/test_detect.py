@@ -245,35 +245,66 @@ def test_nothing_readable_is_a_thermokit_error(tmp_path: Path) -> None:
     assert not (tmp_path / "det.txt").exists()
 
 
-def test_video_whose_frames_change_size(tmp_path: Path) -> None:
-    """A raw MJPEG stream (concatenated JPEGs, read by FFmpeg) with a size change."""
-    frames = []
-    for i in range(6):
-        shape = (60, 80) if i != 3 else (48, 64)
-        image = np.full(shape, 40, np.uint8)
-        image[20:40, 10 + 5 * i : 20 + 5 * i] = 220
-        ok, jpg = cv2.imencode(".jpg", image)
-        frames.append(jpg.tobytes())
-    video = tmp_path / "stream.mjpeg"
-    video.write_bytes(b"".join(frames))
-    cap = cv2.VideoCapture(str(video))
-    if not cap.isOpened():
-        pytest.skip("this OpenCV build reads no raw MJPEG streams")
-    sizes = []
-    while True:
-        ok, frame = cap.read()
-        if not ok:
-            break
-        sizes.append(frame.shape[:2])
-    cap.release()
-    if len(set(sizes)) < 2:
-        pytest.skip(f"OpenCV rescales size changes in this stream (sizes {set(sizes)})")
+def test_video_whose_frames_change_size(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Frames of another size than the first are skipped and counted.
+
+    A capture that changes resolution mid-stream: OpenCV's FFmpeg backend rescales such
+    streams itself, so the decoder is replaced by one that returns the frames as stored.
+    """
+    import thermokit.io._frames as frames_module
+
+    sizes = [(60, 80), (60, 80), (48, 64), (60, 80), (48, 64), (60, 80)]
+
+    class FakeCapture:
+        def __init__(self, path: str) -> None:
+            self.frames = []
+            for i, (h, w) in enumerate(sizes):
+                image = np.full((h, w, 3), 40, np.uint8)
+                image[20:40, 10 + 5 * i : 20 + 5 * i] = 220
+                self.frames.append(image)
+
+        def isOpened(self) -> bool:
+            return True
+
+        def get(self, prop: int) -> float:
+            return {cv2.CAP_PROP_FPS: 12.5, cv2.CAP_PROP_FRAME_COUNT: len(sizes)}.get(prop, 0.0)
+
+        def read(self) -> tuple[bool, np.ndarray | None]:
+            return (True, self.frames.pop(0)) if self.frames else (False, None)
+
+        def release(self) -> None:
+            pass
+
+    video = tmp_path / "capture.avi"
+    video.write_bytes(b"not decoded by the fake")
+    monkeypatch.setattr(frames_module.cv2, "VideoCapture", FakeCapture)
     out = tmp_path / "det.txt"
-    res = _run("detect", video, "-o", out, "--frame-rate", "10")
+    res = _run("detect", video, "-o", out)
     assert res.exit_code == 0, res.output
     text = " ".join(res.output.split())
-    n_changed = sum(1 for s in sizes if s != sizes[0])
-    assert f"skipped {n_changed} frame" in text and "frame size differs" in text
+    assert "skipped 2 frames: frame size differs from the first frame" in text
+    assert "capture.avi#3: 64x48, first frame 80x60" in text
+    assert "4 frames (video, 12.5 fps from video)" in text
+    assert set(read_mot(out)) <= {1, 2, 4, 6}
+
+
+def test_raw_mjpeg_stream_with_a_size_change_is_read(tmp_path: Path) -> None:
+    """The real decoder on such a stream (concatenated JPEGs): every frame is used or counted."""
+    frames = []
+    for i in range(6):
+        image = np.full((60, 80) if i != 3 else (48, 64), 40, np.uint8)
+        image[20:40, 10 + 5 * i : 20 + 5 * i] = 220
+        frames.append(cv2.imencode(".jpg", image)[1].tobytes())
+    video = tmp_path / "stream.mjpeg"
+    video.write_bytes(b"".join(frames))
+    res = _run("detect", video, "-o", tmp_path / "det.txt", "--frame-rate", "10")
+    assert res.exit_code == 0, res.output
+    text = " ".join(res.output.split())
+    used = int(text.split(" frames (video")[0].split()[-1])
+    skipped = sum(
+        int(part.split()[0]) for part in text.split("skipped ")[1:] if part.split()[0].isdigit()
+    )
+    assert used + skipped == 6 and used >= 5, text
 
 
 def test_onnx_detector_through_the_cli(tmp_path: Path) -> None:

@@ -152,3 +152,25 @@ def test_ironbow_chessboard_is_found_as_often_as_the_grey_original(tmp_path: Pat
             found[key] += isinstance(find_board(image, board), BoardDetection)
     assert found["loader"] == found["grey"] == len(views), found
     assert found["loader"] >= found["channel mean"], found
+
+
+def test_palette_hint_gives_the_same_grey_and_falls_back(rng: np.random.Generator) -> None:
+    """A sequence's palette hint only skips work: same result, full analysis when it misfits."""
+    from thermokit.io import grey_from_rgb
+    from thermokit.thermal import apply_palette
+
+    smooth = cv2.GaussianBlur(rng.normal(0, 1, (120, 160)), (0, 0), 8)
+    grey = np.rint((smooth - smooth.min()) / np.ptp(smooth) * 255).astype(np.uint8)
+    rgb = apply_palette(grey, "ironbow")
+    full, info = grey_from_rgb(rgb)
+    hinted, hinted_info = grey_from_rgb(rgb, palette_hint="ironbow")
+    assert info.kind == hinted_info.kind == "palette:ironbow"
+    assert np.array_equal(full, hinted)
+    assert np.abs(full.astype(int) - grey).max() <= 1
+    # a wrong hint (a palette this image does not fit): the full analysis still finds ironbow
+    wrong, wrong_info = grey_from_rgb(rgb, palette_hint="jet")
+    assert wrong_info.kind == "palette:ironbow" and np.array_equal(wrong, full)
+    # grey saved as colour with a colour palette as hint stays grey-as-rgb
+    grey_rgb = np.repeat(grey[:, :, None], 3, axis=2)
+    back, grey_info = grey_from_rgb(grey_rgb, palette_hint="ironbow")
+    assert grey_info.kind == "grey-as-rgb" and np.array_equal(back, grey)

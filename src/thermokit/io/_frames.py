@@ -137,12 +137,14 @@ class FrameSequence:
         return True
 
     def _iter_files(self) -> Iterator[InputFrame]:
+        hint: str | None = None
         for number, path in enumerate(self._files, start=1):
             try:
-                image, info = read_thermal_image(path)
+                image, info = read_thermal_image(path, palette_hint=hint)
             except ThermokitIOError as exc:
                 self._skip(_reason_of(str(exc)), path.name, str(exc))
                 continue
+            hint = info.palette if info.palette is not None else hint
             if self._accept(image, info, path.name):
                 yield InputFrame(number, image, path.name, info)
 
@@ -168,6 +170,7 @@ class FrameSequence:
         cap = cv2.VideoCapture(str(self._video))
         try:
             number = 0
+            hint: str | None = None
             while True:
                 ok, bgr = cap.read()
                 if not ok or bgr is None:
@@ -177,7 +180,9 @@ class FrameSequence:
                 if bgr.ndim == 2:
                     image, info = bgr, ImageInfo("grey8")
                 else:
-                    image, info = grey_from_rgb(np.ascontiguousarray(bgr[:, :, 2::-1]))
+                    rgb = np.ascontiguousarray(bgr[:, :, 2::-1])
+                    image, info = grey_from_rgb(rgb, palette_hint=hint)
+                    hint = info.palette if info.palette is not None else hint
                 if self._accept(image, info, name):
                     yield InputFrame(number, image, name, info)
         finally:

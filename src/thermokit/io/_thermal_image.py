@@ -131,12 +131,33 @@ def _best_palette(rgb: np.ndarray) -> tuple[str, float, float]:
     return best, best_med, best_p90
 
 
-def grey_from_rgb(rgb: np.ndarray) -> tuple[np.ndarray, ImageInfo]:
+def _palette_fit(rgb: np.ndarray, name: str) -> tuple[float, float]:
+    """Median and 90th percentile distance of the (flat) pixels to one palette's curve."""
+    dist, _ = _tree(name).query(_flat_sample(rgb))
+    med, p90 = (float(v) for v in np.percentile(dist, [50, 90]))
+    return med, p90
+
+
+def _palette_index(pixels: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """(H, W) uint8 index of each pixel's nearest entry of palette ``name``."""
+    packed = (pixels[:, 0].astype(np.int32) << 16) | (pixels[:, 1].astype(np.int32) << 8)
+    colours, inverse = np.unique(packed | pixels[:, 2], return_inverse=True)
+    unique_rgb = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], axis=1)
+    _, index = _tree(name).query(unique_rgb.astype(np.float64))
+    return np.asarray(index, np.uint8)[inverse.reshape(-1)].reshape(shape[:2])
+
+
+def grey_from_rgb(rgb: np.ndarray, palette_hint: str | None = None) -> tuple[np.ndarray, ImageInfo]:
     """Grey levels of an (H, W, 3) uint8 RGB image, and how they were obtained.
 
     Parameters
     ----------
     rgb : (H, W, 3) uint8 RGB
+    palette_hint : str, optional
+        A palette of :data:`KNOWN_PALETTES` found in earlier frames of the same sequence
+        (a video): when the image fits it within the thresholds, it is inverted with it
+        without trying the other palettes or the grey test (about 3x faster); otherwise the
+        full analysis runs.
 
     Returns
     -------
@@ -145,23 +166,27 @@ def grey_from_rgb(rgb: np.ndarray) -> tuple[np.ndarray, ImageInfo]:
     info : ImageInfo
     """
     pixels = rgb.reshape(-1, 3)
+    if palette_hint is not None:
+        err, p90 = _palette_fit(rgb, palette_hint)
+        if err <= PALETTE_MAX_MEDIAN_ERROR and p90 <= PALETTE_MAX_P90_ERROR:
+            grey = _palette_index(pixels, rgb.shape, palette_hint)
+            info = ImageInfo(f"palette:{palette_hint}", err, palette_candidate=palette_hint)
+            return grey, info
     spread = pixels.max(axis=1).astype(np.int16) - pixels.min(axis=1)
     if np.percentile(spread, 99) <= GREY_MAX_CHANNEL_SPREAD:
         grey = np.rint(rgb.mean(axis=2)).astype(np.uint8)
         return grey, ImageInfo("grey-as-rgb")
     name, err, p90 = _best_palette(rgb)
     if err <= PALETTE_MAX_MEDIAN_ERROR and p90 <= PALETTE_MAX_P90_ERROR:
-        packed = (pixels[:, 0].astype(np.int32) << 16) | (pixels[:, 1].astype(np.int32) << 8)
-        colours, inverse = np.unique(packed | pixels[:, 2], return_inverse=True)
-        unique_rgb = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], axis=1)
-        _, index = _tree(name).query(unique_rgb.astype(np.float64))
-        grey = np.asarray(index, np.uint8)[inverse.reshape(-1)].reshape(rgb.shape[:2])
+        grey = _palette_index(pixels, rgb.shape, name)
         return grey, ImageInfo(f"palette:{name}", palette_error=err, palette_candidate=name)
     luma = np.clip(np.rint(rgb.astype(np.float64) @ _LUMA), 0, 255).astype(np.uint8)
     return luma, ImageInfo("false-colour:luma", palette_error=err, palette_candidate=name)
 
 
-def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
+def read_thermal_image(
+    path: str | Path, palette_hint: str | None = None
+) -> tuple[np.ndarray, ImageInfo]:
     """Read a thermal image file as single-channel grey, saying how it was converted.
 
     Parameters
@@ -169,6 +194,8 @@ def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
     path : str or Path
         An 8- or 16-bit grey image, grey saved as RGB, a false-colour PNG / JPEG / TIFF
         (an opaque alpha channel is dropped), or a FLIR radiometric JPEG.
+    palette_hint : str, optional
+        The palette of the previous images of a sequence (see :func:`grey_from_rgb`).
 
     Returns
     -------
@@ -209,7 +236,7 @@ def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
                 "temperatures alone; export it without transparency (or flatten it) first"
             )
         image, dropped = image[:, :, :3], True
-    grey, info = grey_from_rgb(np.ascontiguousarray(image[:, :, ::-1]))
+    grey, info = grey_from_rgb(np.ascontiguousarray(image[:, :, ::-1]), palette_hint)
     if dropped:
         info = ImageInfo(info.kind, info.palette_error, info.palette_candidate, dropped_alpha=True)
     return grey, info
