@@ -5,10 +5,12 @@ cars around a PanoTherm car; camera ``cam0``. The same frames are exported as 16
 PNGs, an ironbow video and FLIR R-JPEGs, so every input kind is scored against the same truth
 boxes (IoU >= 0.5, Hungarian matching per frame).
 
-Figures: on another simulation (seed 2, 3 s, cam0) the hot-spot detector had recall 0.75 and
-precision 0.83 on the recording's °C frames; here (seed 1, 1 s) 0.47 and 0.73 — the held-out
-scene has smaller, farther people. The thresholds sit below both so that they catch wiring
-errors (frame numbering, box convention, dtype handling: recall near 0), not detector quality.
+Thresholds come from ``benchmarks/bench_detect_inputs.py`` (seeds 2 and 3, cameras cam0 and
+cam2, 2 s: recall / precision °C and R-JPEG 0.67 / 0.65, 16-bit 0.45 / 0.85, ironbow PNG
+0.74 / 0.65, ironbow MJPEG video 0.62 / 0.47), set at about 0.65 of those figures, and are
+checked here on the held-out seed 1 (°C: 0.47 / 0.73, smaller and farther people). They catch
+wiring errors (frame numbering, box convention, dtype handling: recall near 0), not detector
+quality, which the benchmark reports.
 """
 
 from __future__ import annotations
@@ -34,11 +36,14 @@ from thermokit.thermal import colorize
 
 CAMERA = "cam0"
 PEOPLE = (1, 7)  # MOT classes person and static person: what a warm-blob detector should find
-#: See the module docstring: seed 2 recall 0.75 / precision 0.83, seed 1 0.47 / 0.73.
-MIN_RECALL = 0.4
-MIN_PRECISION = 0.6
-#: Input kinds that lose information (8-bit palette / lossy video): a little lower recall.
-MIN_RECALL_8BIT = 0.35
+#: (min recall, min precision) per input kind, see the module docstring.
+MINIMA = {
+    "celsius": (0.4, 0.45),
+    "grey16": (0.3, 0.55),
+    "ironbow": (0.45, 0.45),
+    "video": (0.4, 0.3),
+    "rjpeg": (0.4, 0.45),
+}
 IRONBOW_RANGE_C = (-30.0, 45.0)
 
 
@@ -110,7 +115,8 @@ def test_detect_on_a_recording_scores_against_truth(
     assert "fps from recording" in res.output
     frames = {i + 1 for i, _ in celsius_frames}
     recall, precision = _score(out, truth, frames)
-    assert recall >= MIN_RECALL and precision >= MIN_PRECISION, (recall, precision)
+    min_recall, min_precision = MINIMA["celsius"]
+    assert recall >= min_recall and precision >= min_precision, (recall, precision)
     cap = cv2.VideoCapture(str(overlay))
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == len(celsius_frames)
     cap.release()
@@ -141,19 +147,20 @@ def test_16bit_false_colour_video_and_rjpeg_inputs_score_against_truth(
     }
     frames = set(by_position)
     cases = {
-        "grey16": ([str(folders["grey16"] / "*.png")], MIN_RECALL_8BIT, None),
-        "ironbow": ([str(folders["ironbow"])], MIN_RECALL_8BIT, "inverted the ironbow palette"),
-        "video": ([str(tmp_path / "ironbow.avi")], MIN_RECALL_8BIT, "fps from video"),
-        "rjpeg": ([str(folders["rjpeg"] / "*.jpg")], MIN_RECALL, "FLIR radiometric JPEG"),
+        "grey16": ([str(folders["grey16"] / "*.png")], None),
+        "ironbow": ([str(folders["ironbow"])], "inverted the ironbow palette"),
+        "video": ([str(tmp_path / "ironbow.avi")], "fps from video"),
+        "rjpeg": ([str(folders["rjpeg"] / "*.jpg")], "FLIR radiometric JPEG"),
     }
-    for kind, (inputs, min_recall, note) in cases.items():
+    for kind, (inputs, note) in cases.items():
+        min_recall, min_precision = MINIMA[kind]
         out = tmp_path / f"{kind}.txt"
         res = _run("detect", *inputs, "-o", out)
         assert res.exit_code == 0, (kind, res.output)
         if note is not None:
             assert note in res.output, (kind, res.output)
         recall, precision = _score(out, by_position, frames)
-        assert recall >= min_recall and precision >= MIN_PRECISION, (kind, recall, precision)
+        assert recall >= min_recall and precision >= min_precision, (kind, recall, precision)
 
 
 def test_mog2_detector_on_the_recording(
