@@ -30,9 +30,9 @@ from typing import Any
 import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
+from tests.io._rjpeg import write_rjpeg
 
 from benchmarks._common import median_time_s, write_result
-from tests.io._rjpeg import write_rjpeg
 from thermokit.detect import Detections, FrameDetector, read_mot_report
 from thermokit.io import Recording, grey_from_rgb, open_frames
 from thermokit.sim import simulate
@@ -122,7 +122,7 @@ def _speed() -> dict[str, float]:
     for _ in range(4):
         field = cv2.GaussianBlur(rng.normal(20, 5, (512, 640)).astype(np.float32), (0, 0), 8)
         rgb = colorize(field, "ironbow")
-        ok, jpg = cv2.imencode(".jpg", rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 90])
+        _, jpg = cv2.imencode(".jpg", rgb[:, :, ::-1], [cv2.IMWRITE_JPEG_QUALITY, 90])
         frames.append(np.ascontiguousarray(cv2.imdecode(jpg, cv2.IMREAD_COLOR)[:, :, ::-1]))
     same = all(
         np.array_equal(grey_from_rgb(f)[0], grey_from_rgb(f, palette_hint="ironbow")[0])
