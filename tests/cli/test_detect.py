@@ -163,6 +163,33 @@ def test_16bit_false_colour_video_and_rjpeg_inputs_score_against_truth(
         assert recall >= min_recall and precision >= min_precision, (kind, recall, precision)
 
 
+def test_radiometry_option_makes_16bit_files_read_as_the_recording(
+    recording: Path, celsius_frames: list, tmp_path: Path
+) -> None:
+    """16-bit PNGs + --radiometry linear:GAIN,OFFSET = the recording's own °C: same det.txt."""
+    rec = Recording.open(recording)
+    model = rec.radiometry(CAMERA)
+    assert model is not None and model.kind == "linear"
+    folder = tmp_path / "grey16"
+    folder.mkdir()
+    kept = [f for f in rec.frames(CAMERA) if not f.nuc]
+    for position, frame in enumerate(kept):
+        assert cv2.imwrite(str(folder / f"{position:05d}.png"), frame.image)
+    spec = f"linear:{model.gain_c_per_count!r},{model.offset_c!r}"
+    res = _run("detect", folder, "-o", tmp_path / "files.txt", "--radiometry", spec)
+    assert res.exit_code == 0, res.output
+    res = _run("detect", recording, "--camera", CAMERA, "-o", tmp_path / "rec.txt")
+    assert res.exit_code == 0, res.output
+    files = read_mot(tmp_path / "files.txt")
+    from_recording = read_mot(tmp_path / "rec.txt")
+    renumber = {f.frame_index + 1: p + 1 for p, f in enumerate(kept)}
+    assert {renumber[n] for n in from_recording} == set(files)
+    for n, dets in from_recording.items():
+        assert np.allclose(files[renumber[n]].xyxy, dets.xyxy)
+    res = _run("detect", folder, "-o", tmp_path / "x.txt", "--radiometry", "linear:1")
+    assert res.exit_code != 0 and "linear:GAIN,OFFSET" in res.output
+
+
 def test_mog2_detector_on_the_recording(
     recording: Path, truth: dict[int, np.ndarray], celsius_frames: list, tmp_path: Path
 ) -> None:
@@ -341,7 +368,9 @@ def test_option_errors_name_options_that_exist(tmp_path: Path) -> None:
     res = _run("track", "-o", tmp_path / "p.txt")
     assert isinstance(res.exception, ThermokitError) and "--det" in str(res.exception)
     helps = {cmd: _run(cmd, "--help").output for cmd in ("detect", "track")}
-    for option in ("--model", "--unknown-palette", "--camera", "--frame-rate", "--detector"):
+    for option in (
+        "--model", "--unknown-palette", "--camera", "--frame-rate", "--detector", "--radiometry",
+    ):  # fmt: skip
         assert option in helps["detect"] and option in helps["track"], option
     assert "--det " in helps["track"]
 

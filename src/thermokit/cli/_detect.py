@@ -23,6 +23,7 @@ from rich.progress import (
 )
 
 from thermokit._errors import InvalidInputError
+from thermokit.cli._palette import _parse_radiometry
 from thermokit.detect import DETECTOR_NAMES, Detections, FrameDetector, write_mot
 from thermokit.io import (
     SKIP_REASONS,
@@ -54,6 +55,13 @@ PaletteOpt = typer.Option(
 )
 OverlayOpt = typer.Option(None, "--overlay", help="Also write a video with the boxes (.mp4).")
 MinConfOpt = typer.Option(0.0, "--min-conf", help="Drop detections below this confidence.")
+RadiometryOpt = typer.Option(
+    None,
+    "--radiometry",
+    metavar="lepton|lepton:RES_K|linear:GAIN,OFFSET",
+    help="16-bit frames are raw counts of this model: convert them to °C first (Lepton "
+    "TLinear, or °C = GAIN·counts + OFFSET); recordings carry their own.",
+)
 
 
 @dataclass
@@ -79,6 +87,7 @@ def detect_frames(
     min_conf: float,
     overlay: Path | None,
     console: Console,
+    radiometry: str | None = None,
     on_frame: Callable[[int, np.ndarray, Detections], Detections] | None = None,
 ) -> DetectionRun:
     """Read the frames, detect in each, optionally write the overlay; report skipped frames.
@@ -97,6 +106,7 @@ def detect_frames(
     seq = open_frames(
         inputs, camera=camera, unknown_palette="luma" if unknown_palette == "luma" else "skip"
     )
+    counts_model = _parse_radiometry(radiometry)
     run_detector = FrameDetector(detector, model=model, conf_threshold=conf)
     run = DetectionRun(seq)
     if frame_rate is not None:
@@ -114,15 +124,18 @@ def detect_frames(
         with Progress(*columns, console=console, transient=True) as bar:
             task = bar.add_task(f"detecting ({detector})", total=seq.total)
             for frame in seq:
-                dets = run_detector(frame.image)
+                image = frame.image
+                if counts_model is not None and image.dtype == np.uint16:
+                    image = counts_model.celsius_from_counts(image)
+                dets = run_detector(image)
                 if min_conf > 0 and len(dets):
                     dets = dets[dets.confidence >= min_conf]
                 if on_frame is not None:
-                    dets = on_frame(frame.number, frame.image, dets)
+                    dets = on_frame(frame.number, image, dets)
                 run.detections[frame.number] = dets
                 run.last_number = max(run.last_number, frame.number)
                 if writer is not None:
-                    writer.write(render_panorama(colorize(frame.image), dets, thickness=1))
+                    writer.write(render_panorama(colorize(image), dets, thickness=1))
                 bar.update(task, completed=seq.used + sum(seq.skipped.values()))
     finally:
         if writer is not None:
@@ -156,6 +169,7 @@ def detect(
     min_conf: float = MinConfOpt,
     camera: str | None = CameraOpt,
     unknown_palette: str = PaletteOpt,
+    radiometry: str | None = RadiometryOpt,
     frame_rate: float | None = typer.Option(
         None, "--frame-rate", help="Frames per second (default: the video's / recording's)."
     ),
@@ -171,7 +185,7 @@ def detect(
     run = detect_frames(
         inputs, detector=detector, model=model, conf=conf, camera=camera,
         unknown_palette=unknown_palette, frame_rate=frame_rate, min_conf=min_conf,
-        overlay=overlay, console=console,
+        overlay=overlay, console=console, radiometry=radiometry,
     )  # fmt: skip
     lines = write_mot(output, run.detections)
     seq = run.frames

@@ -43,6 +43,7 @@ def track(
     min_conf: float = _detect.MinConfOpt,
     camera: str | None = _detect.CameraOpt,
     unknown_palette: str = _detect.PaletteOpt,
+    radiometry: str | None = _detect.RadiometryOpt,
 ) -> None:
     """Track people with ByteTrack and write a MOTChallenge result file.
 
@@ -54,7 +55,7 @@ def track(
         rate = frame_rate if _option_given(ctx, "frame_rate") else None
         frames, rows_used, frame_rate, num_frames = _detect_for_tracking(
             inputs, det, rate, num_frames, detector, model, conf, min_conf, camera,
-            unknown_palette, console,
+            unknown_palette, radiometry, console,
         )  # fmt: skip
     else:
         frames, rows_used = _read_det(det, console)
@@ -99,6 +100,7 @@ def _detect_for_tracking(
     min_conf: float,
     camera: str | None,
     unknown_palette: str,
+    radiometry: str | None,
     console: Console,
 ) -> tuple[dict[int, Detections], int, float, int]:
     """Detect on the fly: frames, detection count, frame rate and sequence length to track.
@@ -110,7 +112,7 @@ def _detect_for_tracking(
     run = _detect.detect_frames(
         inputs, detector=detector, model=model, conf=conf, camera=camera,
         unknown_palette=unknown_palette, frame_rate=frame_rate,
-        min_conf=min_conf, overlay=None, console=console,
+        min_conf=min_conf, overlay=None, console=console, radiometry=radiometry,
     )  # fmt: skip
     rows = sum(len(d) for d in run.detections.values())
     frames = {n: d for n, d in run.detections.items() if len(d)}
