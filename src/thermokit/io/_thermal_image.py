@@ -15,6 +15,10 @@ same channel mean), so :func:`read_thermal_image` works out what the file holds:
     must be at most :data:`PALETTE_MAX_MEDIAN_ERROR` and :data:`PALETTE_MAX_P90_ERROR`.
 ``false-colour:luma``
     Any other colour image: ITU-R BT.601 luma ``0.299 R + 0.587 G + 0.114 B`` (uint8).
+``flir-rjpeg``
+    A FLIR radiometric JPEG: the raw thermal data converted to °C (float32) with the file's
+    own Planck constants and measurement parameters (:func:`read_flir_rjpeg`, needs the
+    ``flir`` extra); the palette picture is not used. ``ImageInfo.flir`` holds the metadata.
 
 A palette's colours do not say which end is hot: a reversed palette (``ironbow`` with white
 as cold) is the same set of colours, and is read in the palette's own direction (index 0 =
@@ -34,6 +38,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from thermokit._errors import ThermokitIOError
+from thermokit.io._flir import FlirMetadata, has_flir_segment, read_flir_rjpeg
 from thermokit.io._image import _decode
 from thermokit.thermal import PALETTES, palette_lut
 
@@ -66,7 +71,8 @@ class ImageInfo:
     Attributes
     ----------
     kind : str
-        ``grey8``, ``grey16``, ``grey-as-rgb``, ``palette:<name>`` or ``false-colour:luma``.
+        ``grey8``, ``grey16``, ``grey-as-rgb``, ``palette:<name>``, ``false-colour:luma`` or
+        ``flir-rjpeg``.
     palette_error : float or None
         Median RGB distance (0–255 units) of the pixels to the best palette's curve; None
         for grey images (single-channel or grey-as-rgb).
@@ -74,12 +80,15 @@ class ImageInfo:
         The best-fitting known palette, also when it fitted too poorly to be used.
     dropped_alpha : bool
         The file had an (opaque) alpha channel that was dropped.
+    flir : FlirMetadata or None
+        Camera and measurement parameters of a FLIR R-JPEG (kind ``flir-rjpeg``).
     """
 
     kind: str
     palette_error: float | None = None
     palette_candidate: str | None = None
     dropped_alpha: bool = False
+    flir: FlirMetadata | None = None
 
     @property
     def palette(self) -> str | None:
@@ -122,12 +131,33 @@ def _best_palette(rgb: np.ndarray) -> tuple[str, float, float]:
     return best, best_med, best_p90
 
 
-def grey_from_rgb(rgb: np.ndarray) -> tuple[np.ndarray, ImageInfo]:
+def _palette_fit(rgb: np.ndarray, name: str) -> tuple[float, float]:
+    """Median and 90th percentile distance of the (flat) pixels to one palette's curve."""
+    dist, _ = _tree(name).query(_flat_sample(rgb))
+    med, p90 = (float(v) for v in np.percentile(dist, [50, 90]))
+    return med, p90
+
+
+def _palette_index(pixels: np.ndarray, shape: tuple[int, ...], name: str) -> np.ndarray:
+    """(H, W) uint8 index of each pixel's nearest entry of palette ``name``."""
+    packed = (pixels[:, 0].astype(np.int32) << 16) | (pixels[:, 1].astype(np.int32) << 8)
+    colours, inverse = np.unique(packed | pixels[:, 2], return_inverse=True)
+    unique_rgb = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], axis=1)
+    _, index = _tree(name).query(unique_rgb.astype(np.float64))
+    return np.asarray(index, np.uint8)[inverse.reshape(-1)].reshape(shape[:2])
+
+
+def grey_from_rgb(rgb: np.ndarray, palette_hint: str | None = None) -> tuple[np.ndarray, ImageInfo]:
     """Grey levels of an (H, W, 3) uint8 RGB image, and how they were obtained.
 
     Parameters
     ----------
     rgb : (H, W, 3) uint8 RGB
+    palette_hint : str, optional
+        A palette of :data:`KNOWN_PALETTES` found in earlier frames of the same sequence
+        (a video): when the image fits it within the thresholds, it is inverted with it
+        without trying the other palettes or the grey test (about 3x faster); otherwise the
+        full analysis runs.
 
     Returns
     -------
@@ -136,46 +166,58 @@ def grey_from_rgb(rgb: np.ndarray) -> tuple[np.ndarray, ImageInfo]:
     info : ImageInfo
     """
     pixels = rgb.reshape(-1, 3)
+    if palette_hint is not None:
+        err, p90 = _palette_fit(rgb, palette_hint)
+        if err <= PALETTE_MAX_MEDIAN_ERROR and p90 <= PALETTE_MAX_P90_ERROR:
+            grey = _palette_index(pixels, rgb.shape, palette_hint)
+            info = ImageInfo(f"palette:{palette_hint}", err, palette_candidate=palette_hint)
+            return grey, info
     spread = pixels.max(axis=1).astype(np.int16) - pixels.min(axis=1)
     if np.percentile(spread, 99) <= GREY_MAX_CHANNEL_SPREAD:
         grey = np.rint(rgb.mean(axis=2)).astype(np.uint8)
         return grey, ImageInfo("grey-as-rgb")
     name, err, p90 = _best_palette(rgb)
     if err <= PALETTE_MAX_MEDIAN_ERROR and p90 <= PALETTE_MAX_P90_ERROR:
-        packed = (pixels[:, 0].astype(np.int32) << 16) | (pixels[:, 1].astype(np.int32) << 8)
-        colours, inverse = np.unique(packed | pixels[:, 2], return_inverse=True)
-        unique_rgb = np.stack([colours >> 16, (colours >> 8) & 255, colours & 255], axis=1)
-        _, index = _tree(name).query(unique_rgb.astype(np.float64))
-        grey = np.asarray(index, np.uint8)[inverse.reshape(-1)].reshape(rgb.shape[:2])
+        grey = _palette_index(pixels, rgb.shape, name)
         return grey, ImageInfo(f"palette:{name}", palette_error=err, palette_candidate=name)
     luma = np.clip(np.rint(rgb.astype(np.float64) @ _LUMA), 0, 255).astype(np.uint8)
     return luma, ImageInfo("false-colour:luma", palette_error=err, palette_candidate=name)
 
 
-def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
+def read_thermal_image(
+    path: str | Path, palette_hint: str | None = None
+) -> tuple[np.ndarray, ImageInfo]:
     """Read a thermal image file as single-channel grey, saying how it was converted.
 
     Parameters
     ----------
     path : str or Path
-        An 8- or 16-bit grey image, grey saved as RGB, or a false-colour PNG / JPEG / TIFF
-        (an opaque alpha channel is dropped).
+        An 8- or 16-bit grey image, grey saved as RGB, a false-colour PNG / JPEG / TIFF
+        (an opaque alpha channel is dropped), or a FLIR radiometric JPEG.
+    palette_hint : str, optional
+        The palette of the previous images of a sequence (see :func:`grey_from_rgb`).
 
     Returns
     -------
-    image : (H, W) uint8 or uint16
+    image : (H, W) uint8, uint16 or float32
         Grey images as stored (16-bit raw counts stay uint16); colour images as uint8: the
         palette index (0–255, 0 = the palette's cold end) for a known palette, BT.601 luma
-        otherwise (see the module docstring).
+        otherwise (see the module docstring); FLIR R-JPEGs as float32 °C.
     info : ImageInfo
         What was done (``info.kind``) and the palette fit.
 
     Raises
     ------
     ThermokitIOError
-        Missing, corrupt or truncated file; float, 16-bit colour or translucent images.
+        Missing, corrupt or truncated file; float, 16-bit colour or translucent images; a
+        FLIR JPEG whose FLIR segments hold no readable thermal data.
+    ThermokitError
+        A FLIR R-JPEG while ``flyr`` is not installed (``pip install 'thermokit[flir]'``).
     """
     path = Path(path)
+    if has_flir_segment(path):
+        celsius, meta = read_flir_rjpeg(path)
+        return celsius, ImageInfo("flir-rjpeg", flir=meta)
     image = _decode(path)
     if image.ndim == 2:
         return image, ImageInfo("grey8" if image.dtype == np.uint8 else "grey16")
@@ -194,9 +236,9 @@ def read_thermal_image(path: str | Path) -> tuple[np.ndarray, ImageInfo]:
                 "temperatures alone; export it without transparency (or flatten it) first"
             )
         image, dropped = image[:, :, :3], True
-    grey, info = grey_from_rgb(np.ascontiguousarray(image[:, :, ::-1]))
+    grey, info = grey_from_rgb(np.ascontiguousarray(image[:, :, ::-1]), palette_hint)
     if dropped:
-        info = ImageInfo(info.kind, info.palette_error, info.palette_candidate, True)
+        info = ImageInfo(info.kind, info.palette_error, info.palette_candidate, dropped_alpha=True)
     return grey, info
 
 
@@ -234,6 +276,13 @@ def describe_conversions(infos: Iterable[ImageInfo]) -> str | None:
             )
         elif kind == "grey-as-rgb":
             parts.append(f"grey saved as colour: channel mean on {n}")
+        elif kind == "flir-rjpeg":
+            first = group[0].flir
+            about = f" ({first.summary()})" if first is not None else ""
+            parts.append(
+                f"FLIR radiometric JPEG: °C from the raw data and the file's Planck constants "
+                f"and measurement parameters{about} on {n}"
+            )
     alpha = sum(len([i for i in g if i.dropped_alpha]) for g in groups.values())
     if alpha:
         parts.append(f"dropped an opaque alpha channel on {alpha} image{'s' if alpha != 1 else ''}")
