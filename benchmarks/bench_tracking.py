@@ -126,9 +126,9 @@ def load_peer() -> tuple[Any, dict[str, Any]]:
 class PeerAdapter:
     """thermokit Detections in, tracked thermokit Detections out (tracker_id >= 0 only)."""
 
-    def __init__(self, peer: tuple[Any, Any]) -> None:
+    def __init__(self, peer: tuple[Any, Any], frame_rate: float = FRAME_RATE) -> None:
         self.sv, cls = peer
-        self.tracker = cls(frame_rate=FRAME_RATE)
+        self.tracker = cls(frame_rate=frame_rate)
 
     def update(self, dets: Detections) -> Detections:
         sv_dets = self.sv.Detections(

@@ -48,7 +48,7 @@ def test_first_frame_confirms_later_tracks_need_two_frames() -> None:
 
 
 def test_constant_motion_keeps_one_id_and_data_follow() -> None:
-    tracker = ByteTrack()
+    tracker = ByteTrack(output_boxes="detection")
     ids = []
     for t in range(40):
         out = tracker.update(
@@ -56,7 +56,7 @@ def test_constant_motion_keeps_one_id_and_data_follow() -> None:
         )
         ids.append(int(out.tracker_id[0]))
         assert out.data["temperature_max_c"][0] == pytest.approx(33.0 + t)
-        np.testing.assert_allclose(out.xyxy[0], _box(50 + 5 * t))  # detection boxes by default
+        np.testing.assert_allclose(out.xyxy[0], _box(50 + 5 * t))  # the detection's box
     assert set(ids) == {1}
 
 
@@ -193,11 +193,11 @@ def test_track_sequence_feeds_gaps() -> None:
 
 
 def test_real_mot15_tud_campus_beats_sort(shared_data: Path) -> None:
-    """ByteTrack's MOT evaluation setting (track_thresh 0.6) vs SORT's published 62.7 MOTA."""
+    """The library defaults vs SORT's published 62.7 MOTA (README, MOT devkit)."""
     seq = shared_data / "mot15" / "TUD-Campus"
     det, gt = read_mot(seq / "det.txt"), read_mot(seq / "gt.txt")
     t0 = time.perf_counter()
-    pred = track_sequence(det, ByteTrack(frame_rate=25, track_thresh=0.6), num_frames=max(gt))
+    pred = track_sequence(det, ByteTrack(frame_rate=25), num_frames=max(gt))
     metrics = evaluate_mot(gt, pred)
     assert time.perf_counter() - t0 < 10.0
     assert metrics["MOTA"] >= 62.7

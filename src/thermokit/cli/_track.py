@@ -2,16 +2,25 @@
 
 from __future__ import annotations
 
+import glob
 import json
 from pathlib import Path
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
 
 from thermokit._errors import InvalidInputError
 from thermokit.detect import read_mot_report, write_mot
-from thermokit.track import ByteTrack, evaluate_mot, read_ignore_regions, track_sequence
+from thermokit.track import (
+    ByteTrack,
+    CameraMotion,
+    evaluate_mot,
+    read_ignore_regions,
+    track_sequence,
+)
+from thermokit.track._bytetrack import CBIOU_BUFFERS, DEFAULTS
 
 _METRICS_PCT = ("HOTA", "DetA", "AssA", "MOTA", "MOTP", "IDF1", "IDP", "IDR", "Recall", "Precision")
 _METRICS_COUNT = ("IDSW", "FP", "FN", "TP", "MT", "PT", "ML", "Frag", "pred_removed", "gt_ignored")
@@ -21,14 +30,32 @@ def track(
     det: Path = typer.Option(..., "--det", help="MOTChallenge detections (det.txt)."),
     output: Path = typer.Option(..., "-o", "--output", help="Tracking result to write."),
     frame_rate: float = typer.Option(30.0, "--frame-rate", help="Frames per second."),
-    track_thresh: float = typer.Option(0.5, "--track-thresh", help="High-score threshold."),
-    match_thresh: float = typer.Option(0.8, "--match-thresh", help="First-stage IoU distance."),
-    track_buffer: int = typer.Option(30, "--track-buffer", help="Lost-track frames at 30 fps."),
+    track_thresh: float = typer.Option(
+        DEFAULTS["track_thresh"], "--track-thresh", help="High-score threshold."
+    ),
+    match_thresh: float = typer.Option(
+        DEFAULTS["match_thresh"], "--match-thresh", help="First-stage IoU distance."
+    ),
+    track_buffer: int = typer.Option(
+        DEFAULTS["track_buffer"], "--track-buffer", help="Lost-track frames at 30 fps."
+    ),
     num_frames: int | None = typer.Option(
         None, "--num-frames", help="Sequence length (default: last frame in --det)."
     ),
     wrap_width: float | None = typer.Option(
         None, "--wrap-width", help="360° panorama width in pixels (cyclic association)."
+    ),
+    cmc: str | None = typer.Option(
+        None,
+        "--cmc",
+        help="Camera-motion compensation for a moving camera: the sequence's images (a "
+        "folder or a quoted glob, sorted by name, one per frame from frame 1).",
+    ),
+    cbiou: bool = typer.Option(
+        False,
+        "--cbiou",
+        help="Buffered-IoU (C-BIoU) second matching for small, fast boxes (moving cameras, "
+        "low frame rates).",
     ),
 ) -> None:
     """Track people with ByteTrack and write a MOTChallenge result file."""
@@ -42,8 +69,10 @@ def track(
         track_buffer=track_buffer,
         frame_rate=frame_rate,
         wrap_width=wrap_width,
+        buffer_ratios=CBIOU_BUFFERS if cbiou else DEFAULTS["buffer_ratios"],
     )
-    tracked = track_sequence(frames, tracker, num_frames=num_frames)
+    warps = None if cmc is None else _camera_warps(cmc, console)
+    tracked = track_sequence(frames, tracker, num_frames=num_frames, warps=warps)
     lines = write_mot(output, tracked)
     ids = {int(i) for d in tracked.values() for i in d.tracker_id}
     console.print(
@@ -117,6 +146,53 @@ def eval_mot(
         table.add_row(key, str(metrics[key]))
     table.add_row("frames", str(metrics["num_frames"]))
     Console().print(table)
+
+
+def _camera_warps(pattern: str, console: Console) -> dict[int, np.ndarray]:
+    """Frame -> camera motion from the previous frame, estimated from ``--cmc`` images.
+
+    Unreadable images are skipped (counted and reported): the motion into and out of such a
+    frame is unknown, so it is left uncompensated.
+    """
+    from thermokit._errors import ThermokitIOError
+    from thermokit.io import read_image
+
+    folder = Path(pattern)
+    paths = (
+        sorted(p for p in folder.iterdir() if p.is_file())
+        if folder.is_dir()
+        else [Path(p) for p in sorted(glob.glob(pattern))]
+    )
+    if not paths:
+        raise InvalidInputError(
+            f"--cmc {pattern!r} matches no images: give a folder of frames or a quoted glob "
+            "such as 'frames/*.png'"
+        )
+    motion = CameraMotion()
+    warps: dict[int, np.ndarray] = {}
+    bad: list[str] = []
+    failed = 0
+    for f, path in enumerate(paths, start=1):
+        try:
+            image = read_image(path)
+        except ThermokitIOError:
+            bad.append(path.name)
+            failed += motion.failed
+            motion.reset()
+            continue
+        warp = motion.estimate(image)
+        if motion.frames > 1:
+            warps[f] = warp
+    failed += motion.failed
+    if bad or failed:
+        console.print(
+            f"[yellow]warning:[/] --cmc: {len(bad)} unreadable image(s) skipped"
+            + (f" ({', '.join(bad[:3])}{', ...' if len(bad) > 3 else ''})" if bad else "")
+            + f", motion not found in {failed} frame(s) (left uncompensated)",
+            highlight=False,
+            soft_wrap=True,
+        )
+    return warps
 
 
 def _parse_classes(text: str | None) -> list[int] | None:

@@ -42,6 +42,7 @@ from thermokit.sim._rigs import (
     panotherm_vehicle_from_rig,
 )
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, PLACEMENTS, calibration_scenario
+from thermokit.sim._scenario_drone import DroneSequence, drone_sequence
 from thermokit.sim._scenario_outdoor import (
     HOOD_MARKER_SIZE_M,
     blindspot_scenario,
@@ -86,6 +87,7 @@ __all__ = [
     "BoardTexture",
     "Box",
     "Cylinder",
+    "DroneSequence",
     "FrameTiming",
     "GroundTexture",
     "HeightProfile",
@@ -121,6 +123,7 @@ __all__ = [
     "calibration_scenario",
     "car",
     "cyclist",
+    "drone_sequence",
     "frames",
     "ground",
     "look_rotation",

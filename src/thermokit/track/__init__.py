@@ -1,6 +1,8 @@
 """Tracking: ByteTrack on image boxes (planar or 360°), ground-plane tracking in metres, metrics.
 
 - :class:`ByteTrack` — BYTE association + Kalman filter on boxes, ``wrap_width`` for panoramas.
+- :class:`CameraMotion` — frame-to-frame camera motion (sparse flow + RANSAC) for
+  ``ByteTrack.update(..., warp=...)`` on a moving camera.
 - :class:`CoastingTracker` — one stage for a sensor with blind spells: a box tracker, id
   bridging (:class:`Reacquirer`) and tracks shown on their prediction while their sector is
   blind (``data["coasted"]``).
@@ -17,7 +19,8 @@ Every stage here has one method ``update(x, frame=None)``; ``frame`` is the fram
 CoastingTracker with a reacquirer, GroundTracker), ignored by ByteTrack.
 """
 
-from thermokit.track._bytetrack import ByteTrack
+from thermokit.track._bytetrack import BYTETRACK_REFERENCE, ByteTrack
+from thermokit.track._cmc import CameraMotion
 from thermokit.track._coasting import CoastingTracker
 from thermokit.track._eval import evaluate_mot, read_ignore_regions
 from thermokit.track._ground import GroundTracker
@@ -27,8 +30,10 @@ from thermokit.track._sequence import BoxTracker, track_sequence
 from thermokit.track._tracks import Track, Tracks, TrackState
 
 __all__ = [
+    "BYTETRACK_REFERENCE",
     "BoxTracker",
     "ByteTrack",
+    "CameraMotion",
     "CoastingTracker",
     "GroundTracker",
     "Reacquirer",

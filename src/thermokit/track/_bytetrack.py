@@ -15,7 +15,8 @@ Deliberate differences from the reference, none of which changes a decision on r
 
 from __future__ import annotations
 
-from typing import Literal
+import inspect
+from typing import Any, Literal
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -38,6 +39,7 @@ _STATE_ARRAYS = (
     "_last_frame",
     "_start_frame",
     "_score",
+    "_hits",
 )
 
 
@@ -63,6 +65,11 @@ def _unmatched(n: int, matched: np.ndarray) -> np.ndarray:
 
 class ByteTrack:
     """Multi-object tracking by associating every detection box (BYTE) with a Kalman filter.
+
+    The defaults are the reference's constants except two, chosen by leave-one-out
+    cross-validation on four real MOT15 sequences (``benchmarks/bench_tracking_cv.py``, one
+    setting for all): ``track_thresh`` 0.7 (reference 0.5) and Kalman-state output boxes.
+    :data:`BYTETRACK_REFERENCE` holds the reference constants.
 
     Parameters
     ----------
@@ -92,10 +99,20 @@ class ByteTrack:
         the younger one is dropped.
     wrap_width : float, optional
         Width W of a 360° panorama in pixels: association across the seam.
-    output_boxes : {"detection", "state"}
-        Boxes of the returned detections: the matched detection's own box (default: the
-        output is the input detections with ids, ``data`` stays consistent with the box) or
-        the Kalman state after the update (the reference's output, ``STrack.tlwh``).
+    output_boxes : {"state", "detection"}
+        Boxes of the returned detections: the Kalman state after the update (default, the
+        reference's output ``STrack.tlwh``: smoother, +5 MOTA on the 7 fps PETS09-S2L1) or
+        the matched detection's own box (the output is then the input detections with ids).
+        ``confidence``, ``class_id`` and ``data`` always come from the matched detection.
+    min_hits : int
+        Consecutive matched frames before a new track is output (birth rule; the
+        reference: 2, its first frame plus one confirmation). Tracks born on frame 1 are
+        confirmed at once.
+    buffer_ratios : tuple of float
+        C-BIoU (Yang et al., WACV 2023): pairs left unmatched by an IoU association are
+        matched again on boxes enlarged by each ratio of their width / height on every side,
+        in turn (e.g. ``(0.3, 0.5)``); for small, fast boxes whose predicted and detected
+        boxes no longer overlap. Default ``()``: off (no gain on static MOT15 cameras).
 
     Notes
     -----
@@ -130,7 +147,7 @@ class ByteTrack:
     def __init__(
         self,
         *,
-        track_thresh: float = 0.5,
+        track_thresh: float = 0.7,
         low_thresh: float = 0.1,
         new_track_thresh: float | None = None,
         match_thresh: float = 0.8,
@@ -141,7 +158,9 @@ class ByteTrack:
         fuse_score: bool = True,
         duplicate_iou_distance: float = 0.15,
         wrap_width: float | None = None,
-        output_boxes: Literal["detection", "state"] = "detection",
+        output_boxes: Literal["detection", "state"] = "state",
+        min_hits: int = 2,
+        buffer_ratios: tuple[float, ...] = (),
     ) -> None:
         for name, value in (
             ("track_thresh", track_thresh),
@@ -159,6 +178,14 @@ class ByteTrack:
             )
         if int(track_buffer) < 0:
             raise InvalidInputError(f"track_buffer must be >= 0, got {track_buffer}")
+        if int(min_hits) < 1:
+            raise InvalidInputError(f"min_hits must be >= 1, got {min_hits}")
+        buffers = tuple(float(b) for b in buffer_ratios)
+        if any(not 0.0 < b <= 2.0 for b in buffers) or list(buffers) != sorted(buffers):
+            raise InvalidInputError(
+                f"buffer_ratios must be increasing values in (0, 2], got {buffer_ratios!r} "
+                "(C-BIoU uses (0.3, 0.5); () turns buffered matching off)"
+            )
         self.track_thresh = float(track_thresh)
         self.low_thresh = float(low_thresh)
         self.new_track_thresh = (
@@ -178,6 +205,8 @@ class ByteTrack:
                 f"output_boxes must be 'state' or 'detection', got {output_boxes!r}"
             )
         self.output_boxes = output_boxes
+        self.min_hits = int(min_hits)
+        self.buffer_ratios = buffers
         self.reset()
 
     def reset(self) -> None:
@@ -192,6 +221,7 @@ class ByteTrack:
         self._last_frame = np.zeros(0, np.int64)
         self._start_frame = np.zeros(0, np.int64)
         self._score = np.zeros(0)
+        self._hits = np.zeros(0, np.int64)
 
     @property
     def num_tracks(self) -> int:
@@ -242,7 +272,13 @@ class ByteTrack:
 
     # -- the algorithm -------------------------------------------------------------------
 
-    def update(self, detections: Detections, frame: FrameInfo | None = None) -> Detections:
+    def update(
+        self,
+        detections: Detections,
+        frame: FrameInfo | None = None,
+        *,
+        warp: np.ndarray | None = None,
+    ) -> Detections:
         """Advance one frame.
 
         Parameters
@@ -252,6 +288,13 @@ class ByteTrack:
         frame : FrameInfo, optional
             Ignored (ByteTrack counts its own frames: every call is one frame); accepted so
             that every stage has the same ``update(x, frame)`` signature.
+        warp : (3, 3) or (2, 3) array, optional
+            Camera motion: the map from the previous frame's pixels to this frame's (a
+            homography or an affine map, e.g. from :class:`CameraMotion`). Every track's
+            Kalman state is moved by it after the prediction, as BoT-SORT's camera-motion
+            compensation does: centre through the map, velocity through its Jacobian there,
+            height, height rate and covariance scaled by the local scale. Not with
+            ``wrap_width``.
 
         Returns
         -------
@@ -264,6 +307,7 @@ class ByteTrack:
             raise InvalidInputError(
                 f"update() takes thermokit.detect.Detections, got {type(detections).__name__}"
             )
+        warp_h = None if warp is None else self._check_warp(warp)
         self.frame_id += 1
         frame_id = self.frame_id
         wrap = self.wrap_width
@@ -284,14 +328,18 @@ class ByteTrack:
         pool = np.concatenate([_where((state == _TRACKED) & activated), _where(was_lost)])
         unconfirmed = _where((state == _TRACKED) & ~activated)
 
-        # Step 1: predict tracked + lost (lost tracks stop growing: height velocity = 0).
-        if pool.size:
-            mean = self._mean[pool]
-            mean[was_lost[pool], 7] = 0.0
-            mean, cov = kf.predict(mean, self._cov[pool])
+        # Step 1: predict tracked + lost (lost tracks stop growing: height velocity = 0);
+        # unconfirmed tracks only once they have a velocity (min_hits > 2).
+        moving = np.concatenate([pool, unconfirmed[self._hits[unconfirmed] >= 2]])
+        if moving.size:
+            mean = self._mean[moving]
+            mean[was_lost[moving], 7] = 0.0
+            mean, cov = kf.predict(mean, self._cov[moving])
             if wrap is not None:
                 mean[:, 0] %= wrap
-            self._mean[pool], self._cov[pool] = mean, cov
+            self._mean[moving], self._cov[moving] = mean, cov
+        if warp_h is not None and len(self._id):
+            self._mean, self._cov = _warp_states(self._mean, self._cov, warp_h)
         track_boxes = kf.xyxy_from_xyah(self._mean)
         det_of_track = np.full(len(self._id), -1, np.int64)
 
@@ -334,7 +382,8 @@ class ByteTrack:
                 mean[:, 0] %= wrap
             self._mean[upd], self._cov[upd] = mean, cov
             state[upd] = _TRACKED
-            activated[upd] = True
+            self._hits[upd] += 1
+            activated[upd] |= self._hits[upd] >= self.min_hits
             self._last_frame[upd] = frame_id
             self._score[upd] = scores[det_of_track[upd]]
         state[newly_lost] = _LOST
@@ -389,20 +438,43 @@ class ByteTrack:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """IoU-distance assignment of track indices to detection indices.
 
+        With ``buffer_ratios`` (C-BIoU), the pairs left unmatched are matched again on the
+        IoU of boxes enlarged by each buffer ratio in turn (same threshold).
+
         Returns matched tracks, their detections, unmatched tracks, unmatched detections.
         """
-        if tracks.size == 0 or dets.size == 0:
-            return tracks[:0], dets[:0], tracks, dets
-        sim = iou_matrix(track_boxes[tracks], boxes[dets], self.wrap_width)
-        if fuse:
-            sim *= scores[dets]
-        t_idx, d_idx = _assign(1.0 - sim, thresh)
-        return (
-            tracks[t_idx],
-            dets[d_idx],
-            tracks[_unmatched(len(tracks), t_idx)],
-            dets[_unmatched(len(dets), d_idx)],
-        )
+        t_all, d_all = [tracks[:0]], [dets[:0]]
+        for ratio in (0.0, *self.buffer_ratios):
+            if tracks.size == 0 or dets.size == 0:
+                break
+            a, b = track_boxes[tracks], boxes[dets]
+            if ratio:
+                a, b = _enlarge(a, ratio), _enlarge(b, ratio)
+            sim = iou_matrix(a, b, self.wrap_width)
+            if fuse:
+                sim *= scores[dets]
+            t_idx, d_idx = _assign(1.0 - sim, thresh)
+            t_all.append(tracks[t_idx])
+            d_all.append(dets[d_idx])
+            tracks = tracks[_unmatched(len(tracks), t_idx)]
+            dets = dets[_unmatched(len(dets), d_idx)]
+        return np.concatenate(t_all), np.concatenate(d_all), tracks, dets
+
+    def _check_warp(self, warp: np.ndarray) -> np.ndarray:
+        if self.wrap_width is not None:
+            raise InvalidInputError(
+                "a camera-motion warp cannot be applied on a 360° panorama (wrap_width): "
+                "drop warp= or wrap_width"
+            )
+        h = np.asarray(warp, dtype=np.float64)
+        if h.shape == (2, 3):
+            h = np.vstack([h, [0.0, 0.0, 1.0]])
+        if h.shape != (3, 3) or not np.isfinite(h).all():
+            raise InvalidInputError(
+                f"warp must be a finite (3, 3) homography or (2, 3) affine map, got shape "
+                f"{np.shape(warp)}"
+            )
+        return h
 
     def _append(self, det_idx: np.ndarray, meas: np.ndarray, scores: np.ndarray, frame: int):
         n = len(det_idx)
@@ -412,7 +484,9 @@ class ByteTrack:
         self._id = np.concatenate([self._id, np.arange(self._next_id, self._next_id + n)])
         self._next_id += n
         self._state = np.concatenate([self._state, np.full(n, _TRACKED, np.int8)])
-        self._activated = np.concatenate([self._activated, np.full(n, frame == 1)])
+        first = frame == 1 or self.min_hits <= 1
+        self._activated = np.concatenate([self._activated, np.full(n, first)])
+        self._hits = np.concatenate([self._hits, np.ones(n, np.int64)])
         self._last_frame = np.concatenate([self._last_frame, np.full(n, frame, np.int64)])
         self._start_frame = np.concatenate([self._start_frame, np.full(n, frame, np.int64)])
         self._score = np.concatenate([self._score, scores[det_idx]])
@@ -433,3 +507,74 @@ class ByteTrack:
             else:
                 dup[tracked[p]] = True
         return dup
+
+
+#: The library defaults, read from the signature (the CLI takes its defaults from here).
+DEFAULTS: dict[str, Any] = {
+    name: p.default
+    for name, p in inspect.signature(ByteTrack.__init__).parameters.items()
+    if p.default is not inspect.Parameter.empty and name not in ("frame_rate", "wrap_width")
+}
+
+#: C-BIoU's two buffer ratios (Yang et al., WACV 2023: 0.3 then 0.5), for ``buffer_ratios``.
+CBIOU_BUFFERS: tuple[float, float] = (0.3, 0.5)
+
+#: The reference implementation's constants (``BYTETracker``: high 0.5, new track 0.6, match
+#: 0.8, buffer 30, two-frame birth, plain IoU), with thermokit's detection boxes as output:
+#: thermokit's defaults before they were chosen by cross-validation. For callers whose own
+#: settings were tuned on top of them (PanoTherm).
+BYTETRACK_REFERENCE: dict[str, Any] = {
+    "track_thresh": 0.5,
+    "low_thresh": 0.1,
+    "new_track_thresh": 0.6,
+    "match_thresh": 0.8,
+    "second_match_thresh": 0.5,
+    "unconfirmed_match_thresh": 0.7,
+    "track_buffer": 30,
+    "fuse_score": True,
+    "duplicate_iou_distance": 0.15,
+    "output_boxes": "detection",
+    "min_hits": 2,
+    "buffer_ratios": (),
+}
+
+
+def _enlarge(xyxy: np.ndarray, ratio: float) -> np.ndarray:
+    """Boxes grown by ``ratio`` of their width / height on every side (C-BIoU's buffer)."""
+    pad = (xyxy[:, 2:] - xyxy[:, :2]) * ratio
+    return np.concatenate([xyxy[:, :2] - pad, xyxy[:, 2:] + pad], axis=1)
+
+
+def _warp_states(
+    mean: np.ndarray, cov: np.ndarray, warp: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """Move (T, 8) Kalman states by the (3, 3) map ``warp`` (previous -> current pixels).
+
+    Centre through the map; velocity through its Jacobian J at the centre; height and height
+    rate by the local scale ``s = sqrt(|det J|)``, aspect unchanged. The covariance is
+    scaled by ``s`` on every pixel entry: its (cx, cy) blocks are isotropic (equal x and y
+    noise), so the rotation part of J leaves them unchanged and the block structure that
+    :func:`thermokit.track._kalman.update` relies on is kept.
+    """
+    mean, cov = mean.copy(), cov.copy()
+    x, y = mean[:, 0], mean[:, 1]
+    den = warp[2, 0] * x + warp[2, 1] * y + warp[2, 2]
+    ok = den > 1e-9  # a centre mapped to or beyond the horizon keeps its state
+    den = np.where(ok, den, 1.0)
+    nx = (warp[0, 0] * x + warp[0, 1] * y + warp[0, 2]) / den
+    ny = (warp[1, 0] * x + warp[1, 1] * y + warp[1, 2]) / den
+    new_xy = np.stack([nx, ny], axis=1)
+    jac = (warp[None, :2, :2] - new_xy[:, :, None] * warp[None, 2, :2][:, None, :]) / den[
+        :, None, None
+    ]
+    vel = np.einsum("tij,tj->ti", jac, mean[:, 4:6])
+    scale = np.sqrt(np.abs(np.linalg.det(jac)))
+    scale = np.where(ok & np.isfinite(scale) & (scale > 0), scale, 1.0)
+    mean[ok, 0:2] = new_xy[ok]
+    mean[ok, 4:6] = vel[ok]
+    mean[:, 3] *= scale
+    mean[:, 7] *= scale
+    d = np.ones((len(mean), 8))
+    d[:, [0, 1, 3, 4, 5, 7]] = scale[:, None]
+    cov *= d[:, :, None] * d[:, None, :]
+    return mean, cov

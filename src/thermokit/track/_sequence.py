@@ -5,6 +5,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Protocol
 
+import numpy as np
+
 from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
 from thermokit.thermal import FrameInfo
@@ -25,6 +27,7 @@ def track_sequence(
     tracker: BoxTracker,
     *,
     num_frames: int | None = None,
+    warps: Mapping[int, np.ndarray] | None = None,
 ) -> dict[int, Detections]:
     """Feed frames 1..``num_frames`` to ``tracker`` in order, empty frames included.
 
@@ -36,6 +39,10 @@ def track_sequence(
         Fresh tracker; frame gaps are fed as empty Detections so lost-track ages stay right.
     num_frames : int, optional
         Default: the last frame in ``frames``.
+    warps : Mapping[int, ndarray], optional
+        Frame -> camera motion from the previous frame (e.g. :class:`CameraMotion`), passed
+        as ``tracker.update(detections, warp=...)`` (:class:`ByteTrack`); frames without
+        one get none.
 
     Returns
     -------
@@ -50,8 +57,17 @@ def track_sequence(
         )
     empty = Detections.empty()
     out: dict[int, Detections] = {}
+    if warps is not None and not hasattr(tracker, "_check_warp"):
+        raise InvalidInputError(
+            f"warps need a tracker that takes update(..., warp=...) (ByteTrack), got "
+            f"{type(tracker).__name__}"
+        )
     for f in range(1, count + 1):
-        tracked = tracker.update(frames.get(f, empty))
+        warp = None if warps is None else warps.get(f)
+        if warp is None:
+            tracked = tracker.update(frames.get(f, empty))
+        else:
+            tracked = tracker.update(frames.get(f, empty), warp=warp)  # type: ignore[call-arg]
         if len(tracked):
             out[f] = tracked
     return out

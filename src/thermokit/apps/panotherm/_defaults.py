@@ -5,7 +5,7 @@ from __future__ import annotations
 from thermokit.camera import CylindricalCamera, Rig
 from thermokit.detect import BlobConfig, HotSpotDetector
 from thermokit.pano import panorama_camera_for_rig
-from thermokit.track import ByteTrack
+from thermokit.track import BYTETRACK_REFERENCE, ByteTrack
 
 
 def default_detector() -> HotSpotDetector:
@@ -33,9 +33,13 @@ def default_tracker(width_px: float, frame_rate_hz: float = 27.0) -> ByteTrack:
 
     ``match_thresh`` 0.9 instead of the reference 0.8: people 10–15 m away are 4–8 px wide
     in the panorama, where a one-pixel step of the box costs a large part of its IoU (on the
-    simulated drive: IDF1 +4 points, no more false matches).
+    simulated drive: IDF1 +4 points, no more false matches). Every other setting is given
+    explicitly as the reference constants (:data:`thermokit.track.BYTETRACK_REFERENCE`, with
+    detection boxes as output), on which PanoTherm was tuned: a change of the library's
+    defaults does not change PanoTherm's output.
     """
-    return ByteTrack(wrap_width=float(width_px), frame_rate=frame_rate_hz, match_thresh=0.9)
+    settings = {**BYTETRACK_REFERENCE, "match_thresh": 0.9}  # tuned on these constants
+    return ByteTrack(wrap_width=float(width_px), frame_rate=frame_rate_hz, **settings)
 
 
 def panorama_camera_from_config(
