@@ -2,10 +2,11 @@
 
 Run from the repository root: ``python -m benchmarks.bench_tracking``.
 
-1. ByteTrack on the real MOT15 public (Faster R-CNN) detections of TUD-Campus and
-   TUD-Stadtmitte at 25 fps, evaluated with trackeval (HOTA / CLEAR / Identity, IoU 0.5), next
-   to the paper figure of SORT on the same detections, a naive IoU-greedy tracker, and the
-   peer implementation (Roboflow ``trackers`` ByteTrack, default settings) when it imports.
+1. ByteTrack with its library defaults (chosen by ``bench_tracking_cv``) on the real MOT15
+   public (Faster R-CNN) detections of TUD-Campus, TUD-Stadtmitte (25 fps), PETS09-S2L1 and
+   ADL-Rundle-6 (``frame_rate.txt``), evaluated with trackeval (HOTA / CLEAR / Identity, IoU
+   0.5), next to SORT's published figure, the reference ByteTrack constants, a naive
+   IoU-greedy tracker, and the peer (Roboflow ``trackers`` ByteTrack, default settings).
 2. Tracker update time with 20 targets (median of 7 runs after warm-up) vs the naive tracker.
 3. Hot-spot detection time on a synthetic 770×240 °C panorama vs a plain threshold +
    ``cv2.connectedComponentsWithStats`` baseline.
@@ -25,15 +26,16 @@ import numpy as np
 
 from benchmarks._common import median_time_s, write_result
 from thermokit.detect import Detections, HotSpotDetector, read_mot
-from thermokit.track import ByteTrack, box_iou, evaluate_mot, track_sequence
+from thermokit.track import BYTETRACK_REFERENCE, ByteTrack, box_iou, evaluate_mot, track_sequence
 
 DATA = Path(__file__).resolve().parents[2] / "shared" / "data" / "mot15"
-SEQUENCES = {"TUD-Campus": 62.7, "TUD-Stadtmitte": 70.6}  # target MOTA (SORT's paper figure)
+# Target MOTA: SORT's README table (MOT devkit) lists TUD-Campus 62.7 only of these four;
+# 70.6 for TUD-Stadtmitte was in this benchmark before, its source is not SORT's README.
+SEQUENCES = {"TUD-Campus": 62.7, "TUD-Stadtmitte": 70.6, "PETS09-S2L1": None, "ADL-Rundle-6": None}
 SORT_PAPER = {"TUD-Campus": {"MOTA": 62.7, "MOTP": 73.7, "IDSW": 6, "FP": 15, "FN": 113}}
-FRAME_RATE = 25.0
-# ByteTrack's MOT evaluation setting (paper: tau_high = 0.6; tools/track.py default), every
-# other constant as the library default (BYTETracker: match 0.8, buffer 30, low 0.1).
-BENCH_CONFIG: dict[str, Any] = {"track_thresh": 0.6}
+FRAME_RATE = 25.0  # TUD-*: no frame_rate.txt
+# The library defaults (chosen by leave-one-out CV, bench_tracking_cv.py).
+BENCH_CONFIG: dict[str, Any] = {}
 
 
 # -- baselines ---------------------------------------------------------------------------
@@ -159,8 +161,8 @@ def bench_mot(peer: tuple[Any, Any] | None) -> dict[str, Any]:
         return {"skipped": f"{DATA} is absent"}
     out: dict[str, Any] = {
         "setting": {
-            "frame_rate": FRAME_RATE,
-            "bytetrack": {**BENCH_CONFIG, "output_boxes": "detection"},
+            "frame_rate": "frame_rate.txt, else 25",
+            "bytetrack": "library defaults",
             "gt": "rows with conf 0 ignored (MOT15 devkit); no class filtering",
             "scores": "used as they are: they lie in [0.5, 1] (the detector's own 0.5 cut), "
             "on ByteTrack's [0, 1] scale, so no normalisation",
@@ -171,6 +173,8 @@ def bench_mot(peer: tuple[Any, Any] | None) -> dict[str, Any]:
         det = read_mot(DATA / seq / "det.txt")
         gt = read_mot(DATA / seq / "gt.txt")
         n = max(gt)
+        rate_file = DATA / seq / "frame_rate.txt"
+        rate = float(rate_file.read_text().split()[0]) if rate_file.exists() else FRAME_RATE
         scores = np.concatenate([d.confidence for d in det.values()])
         runs: dict[str, Any] = {}
 
@@ -180,23 +184,31 @@ def bench_mot(peer: tuple[Any, Any] | None) -> dict[str, Any]:
             ms = (time.perf_counter() - t0) * 1e3
             return {**_metrics(evaluate_mot(gt, pred, num_frames=n)), "time_ms": round(ms, 1)}
 
-        runs["thermokit ByteTrack (bench setting)"] = run(
-            ByteTrack(frame_rate=FRAME_RATE, **BENCH_CONFIG)
+        runs["thermokit ByteTrack (library defaults)"] = run(
+            ByteTrack(frame_rate=rate, **BENCH_CONFIG)
         )
-        runs["thermokit ByteTrack (library defaults)"] = run(ByteTrack(frame_rate=FRAME_RATE))
-        runs["thermokit ByteTrack (bench setting, Kalman state boxes)"] = run(
-            ByteTrack(frame_rate=FRAME_RATE, output_boxes="state", **BENCH_CONFIG)
+        runs["thermokit ByteTrack (reference constants)"] = run(
+            ByteTrack(frame_rate=rate, **BYTETRACK_REFERENCE)
+        )
+        runs["thermokit ByteTrack (defaults, detection boxes)"] = run(
+            ByteTrack(frame_rate=rate, output_boxes="detection", **BENCH_CONFIG)
         )
         runs["naive greedy-IoU tracker"] = run(GreedyIoUTracker())
         if peer is not None:
-            runs["peer: trackers ByteTrackTracker (defaults)"] = run(PeerAdapter(peer))
-        ours = runs["thermokit ByteTrack (bench setting)"]["MOTA"]
+            runs["peer: trackers ByteTrackTracker (defaults)"] = run(
+                PeerAdapter(peer, frame_rate=rate)
+            )
+        ours = runs["thermokit ByteTrack (library defaults)"]["MOTA"]
+        peer_mota = runs.get("peer: trackers ByteTrackTracker (defaults)", {}).get("MOTA")
+        met = (target is None or ours >= target) and (peer_mota is None or ours >= peer_mota)
         out["sequences"][seq] = {
             "frames": n,
+            "frame_rate": rate,
             "detections": int(scores.size),
             "score_range": [round(float(scores.min()), 4), round(float(scores.max()), 4)],
             "target_MOTA": target,
-            "target_met": bool(ours >= target),
+            "target": "MOTA >= target_MOTA (if any) and >= the peer's",
+            "target_met": bool(met),
             "runs": runs,
             **({"SORT_paper": SORT_PAPER[seq]} if seq in SORT_PAPER else {}),
         }

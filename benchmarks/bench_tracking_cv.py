@@ -170,6 +170,7 @@ def main(quick: bool = False) -> None:
         "leave_one_out": loo,
         "chosen_on_all_four": chosen,
         "library_defaults": DEFAULTS,
+        "library_defaults_effective": {k: getattr(lib, k) for k in chosen["config"]},
         "library_defaults_equal_chosen": bool(defaults_match),
         "comparison": compare,
         "peer": peer_info,

@@ -221,3 +221,26 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
     assert isinstance(res.exception, InvalidInputError) and "matches no images" in str(
         res.exception
     )
+
+
+def test_camera_motion_on_a_real_hand_held_thermal_video(shared_data: Path) -> None:
+    """Optris 16-bit frames, camera moved by hand: self-consistency (no ground truth).
+
+    The motion 1 -> 3 estimated directly agrees with the composition of 1 -> 2 -> 3.
+    """
+    from thermokit.io import read_image
+
+    files = sorted((shared_data / "thermal_video" / "optris").glob("frame*.png"))[:41]
+    images = [read_image(f) for f in files]
+    cmc = CameraMotion()
+    steps = [cmc.estimate(image) for image in images]
+    assert cmc.failed == 0
+    errs = []
+    for k in range(0, len(images) - 2, 2):
+        pair = CameraMotion()
+        pair.estimate(images[k])
+        direct = pair.estimate(images[k + 2])
+        errs.append(_corners_err(direct, steps[k + 2] @ steps[k + 1], 382, 288))
+    shifts = [float(np.hypot(*s[:2, 2])) for s in steps[1:]]
+    assert float(np.median(shifts)) > 1.0  # the camera does move
+    assert float(np.median(errs)) < 1.5 and max(errs) < 5.0

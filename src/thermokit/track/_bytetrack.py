@@ -189,7 +189,9 @@ class ByteTrack:
         self.track_thresh = float(track_thresh)
         self.low_thresh = float(low_thresh)
         self.new_track_thresh = (
-            self.track_thresh + 0.1 if new_track_thresh is None else float(new_track_thresh)
+            round(self.track_thresh + 0.1, 9)
+            if new_track_thresh is None
+            else float(new_track_thresh)
         )
         self.match_thresh = float(match_thresh)
         self.second_match_thresh = float(second_match_thresh)
