@@ -52,3 +52,15 @@ def test_defaults_beat_the_peer(shared_data: Path, name: str) -> None:
     folder = shared_data / "mot15" / name
     ours = _mota(folder, lambda r: ByteTrack(frame_rate=r))
     assert ours >= _mota(folder, _Peer)
+
+
+def test_panotherm_keeps_the_reference_constants() -> None:
+    """PanoTherm was tuned on the reference constants: new library defaults must not leak in."""
+    from thermokit.apps.panotherm._defaults import default_tracker
+    from thermokit.track import BYTETRACK_REFERENCE
+
+    tracker = default_tracker(776.0)
+    for name, value in BYTETRACK_REFERENCE.items():
+        expected = 0.9 if name == "match_thresh" else value
+        assert getattr(tracker, name) == expected, name
+    assert tracker.wrap_width == 776.0

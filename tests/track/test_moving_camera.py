@@ -221,6 +221,15 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
     assert isinstance(res.exception, InvalidInputError) and "matches no images" in str(
         res.exception
     )
+    res = runner.invoke(
+        _app(),
+        ["track", "--det", str(det), "-o", str(tmp_path / "p.txt"), "--cmc", str(frames)]
+        + ["--wrap-width", "320"],
+    )
+    assert isinstance(res.exception, InvalidInputError) and "drop one of them" in str(res.exception)
+    app = _app()
+    help_text = runner.invoke(app, ["track", "--help"], env={"COLUMNS": "200"}).stdout
+    assert "--cmc" in help_text and "--wrap-width" in help_text  # the advised options exist
 
 
 def test_camera_motion_on_a_real_hand_held_thermal_video(shared_data: Path) -> None:

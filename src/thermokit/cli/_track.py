@@ -60,6 +60,11 @@ def track(
 ) -> None:
     """Track people with ByteTrack and write a MOTChallenge result file."""
     console = Console(stderr=True)
+    if cmc is not None and wrap_width is not None:
+        raise InvalidInputError(
+            "--cmc (a moving planar camera) cannot be combined with --wrap-width (a 360° "
+            "panorama): drop one of them"
+        )
     frames, report = read_mot_report(det)
     if report.skipped or report.out_of_order:
         console.print(f"[yellow]warning:[/] {report}", highlight=False, soft_wrap=True)

@@ -2,9 +2,16 @@
 
 Reference: ``yolox/tracker/byte_tracker.py`` of github.com/ifzhang/ByteTrack. Tracks are
 kept as stacked arrays (struct of arrays) so that prediction, IoU and the Kalman update run
-once per frame for all tracks. The one extension is ``wrap_width``: on a 360° panorama the
-boxes live on a cylinder, IoU is measured to the nearest copy across the seam, the centre x
-of every state is kept in ``[0, W)``, and a track that crosses the seam keeps its id.
+once per frame for all tracks. Extensions, all off by default except the birth rule's
+reference value:
+
+- ``wrap_width``: on a 360° panorama the boxes live on a cylinder, IoU is measured to the
+  nearest copy across the seam, the centre x of every state is kept in ``[0, W)``, and a
+  track that crosses the seam keeps its id;
+- ``update(..., warp=H)``: camera-motion compensation of the Kalman states (BoT-SORT's GMC;
+  ``H`` from :class:`thermokit.track.CameraMotion`);
+- ``buffer_ratios``: C-BIoU's buffered-IoU rematching of what plain IoU leaves unmatched;
+- ``min_hits``: frames a new track needs before it is output (reference: 2).
 
 Deliberate differences from the reference, none of which changes a decision on real data:
 

@@ -59,7 +59,7 @@ from thermokit.pano import (
 )
 from thermokit.rules import Event, Zone, ZoneMonitor
 from thermokit.thermal import FrameInfo, FrameSet, agc
-from thermokit.track import ByteTrack, CoastingTracker, Reacquirer
+from thermokit.track import BYTETRACK_REFERENCE, ByteTrack, CoastingTracker, Reacquirer
 from thermokit.vehicle import VehicleShape
 
 log = logging.getLogger(__name__)
@@ -315,7 +315,8 @@ class PanoThermPipeline:
                 "detections (the sensor node); PanoTherm tracks panorama boxes across the seam: "
                 "use tracker: {kind: bytetrack}"
             )
-        params = dict(config.tracker.params)
+        # unset parameters: the reference constants PanoTherm was tuned on, not the library's
+        params = {**BYTETRACK_REFERENCE, **config.tracker.params}
         params.setdefault("frame_rate", self.frame_rate_hz)
         return replace(config.tracker, params=params).build(wrap_width=width)
 
