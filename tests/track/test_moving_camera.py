@@ -223,8 +223,17 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
     )
     res = runner.invoke(
         _app(),
-        ["track", "--det", str(det), "-o", str(tmp_path / "p.txt"), "--cmc", str(frames)]
-        + ["--wrap-width", "320"],
+        [
+            "track",
+            "--det",
+            str(det),
+            "-o",
+            str(tmp_path / "p.txt"),
+            "--cmc",
+            str(frames),
+            "--wrap-width",
+            "320",
+        ],
     )
     assert isinstance(res.exception, InvalidInputError) and "drop one of them" in str(res.exception)
     app = _app()
