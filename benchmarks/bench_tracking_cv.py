@@ -76,6 +76,9 @@ def _config(point: dict[str, Any]) -> dict[str, Any]:
     return cfg
 
 
+REF_KEY = "reference constants, detection boxes (thermokit's former defaults)"
+
+
 def _changes(point: dict[str, Any]) -> int:
     return sum(point[k] != v for k, v in REFERENCE_POINT.items())
 
@@ -135,9 +138,7 @@ def main(quick: bool = False) -> None:
         entry: dict[str, Any] = {
             "frame_rate": d[3],
             "library defaults (ByteTrack())": score(ByteTrack(frame_rate=d[3]), d),
-            "reference ByteTrack constants": score(
-                ByteTrack(frame_rate=d[3], **BYTETRACK_REFERENCE), d
-            ),
+            REF_KEY: score(ByteTrack(frame_rate=d[3], **BYTETRACK_REFERENCE), d),
             "leave-one-out (held out)": loo[s]["held_out"],
         }
         if peer is not None:
@@ -147,7 +148,8 @@ def main(quick: bool = False) -> None:
         if s in SORT_README_MOTA:
             entry["SORT README MOTA"] = SORT_README_MOTA[s]
         ours = entry["library defaults (ByteTrack())"]["MOTA"]
-        entry["defaults >= SORT"] = bool(ours >= SORT_README_MOTA.get(s, -np.inf))
+        sort = SORT_README_MOTA.get(s)
+        entry["defaults >= SORT"] = None if sort is None else bool(ours >= sort)
         if peer is not None:
             entry["defaults >= peer"] = bool(
                 ours >= entry["peer: trackers ByteTrackTracker (defaults)"]["MOTA"]
@@ -184,7 +186,7 @@ def main(quick: bool = False) -> None:
         peer_m = e.get("peer: trackers ByteTrackTracker (defaults)", {}).get("MOTA")
         print(
             f"  {s:16s} defaults {e['library defaults (ByteTrack())']['MOTA']:6.2f}  reference "
-            f"{e['reference ByteTrack constants']['MOTA']:6.2f}  peer {peer_m}  SORT "
+            f"{e[REF_KEY]['MOTA']:6.2f}  peer {peer_m}  SORT "
             f"{e.get('SORT README MOTA', '-')}"
         )
     write_result("bench_tracking_cv_quick" if quick else "bench_tracking_cv", payload)
