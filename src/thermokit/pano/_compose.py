@@ -1,13 +1,15 @@
 """Composition: one frame set → the panorama image, through the :mod:`._tables`.
 
-With every camera present (uint8 or float32 frames of one size) the frames are stacked (one
-copy, plus two zero rows that unseen pixels read, so ``cv2.remap`` never takes its slow border
-path) and the panorama is two remaps — the whole image (cores, and each strip's left camera)
-and the strips' right cameras in one wide table — and one ``cv2.blendLinear`` of the strips
-(:func:`compose_stacked`). Otherwise (a camera missing, uint16 counts) each core run is
-remapped straight into its columns and each strip per camera into a small buffer before
-blending, renormalised over the cameras present: a missing camera leaves its sector zero and
-never raises (:func:`compose_runs`).
+With every camera present (uint8 or float32 frames of one size) the frames are copied into a
+preallocated stack (plus two zero rows that unseen pixels read, so ``cv2.remap`` never takes
+its slow border path) and the panorama is two remaps — the whole image (cores, and each
+strip's left camera) straight into the output, and the strips' right cameras in one wide
+table — and an in-place ``cv2.blendLinear`` of the overlap strips only
+(:func:`compose_stacked`). Otherwise
+(a camera missing, uint16 counts) each core run is remapped straight into its columns and
+each strip per camera into a small buffer before blending, renormalised over the cameras
+present: a missing camera leaves its sector zero and never raises (:func:`compose_runs`).
+Profile-dependent columns (a projection radius per column) are in :mod:`._radii`.
 """
 
 from __future__ import annotations
@@ -91,16 +93,16 @@ def compose_runs(
     tables: StitchTables,
     images: list[np.ndarray | None],
     dtype: np.dtype,
-    shape_hw: tuple[int, int],
+    out: np.ndarray,
     interp: int,
     strip_buffers: Callable[[int, np.dtype], list[np.ndarray]],
 ) -> np.ndarray:
     """Any cameras present, any dtype: core runs remapped in place, strips blended.
 
-    ``strip_buffers(s, dtype)`` gives scratch images (H, strip width) for strip ``s``, one per
-    strip camera.
+    Writes into ``out`` ((H, W) of ``dtype``) and returns it. ``strip_buffers(s, dtype)``
+    gives scratch images (H, strip width) for strip ``s``, one per strip camera. This is also
+    the reference the stacked path is tested against.
     """
-    out = np.empty(shape_hw, dtype)
     border = cv2.BORDER_CONSTANT
     blendable = dtype in (np.uint8, np.float32)
     for run in tables.cores:
@@ -165,23 +167,32 @@ def compose_stacked(
     images: list[np.ndarray],
     dtype: np.dtype,
     interp: int,
+    out: np.ndarray,
 ) -> np.ndarray:
-    """All cameras present (uint8 or float32): 2 remaps of the stacked frames + 1 blend."""
+    """All cameras present (uint8 or float32): 2 remaps of the stacked frames, strips blended.
+
+    Writes the panorama into ``out`` ((H, W) of ``dtype``) and returns it. No allocation per
+    call: the stack and the right-side scratch are preallocated once per dtype; core
+    columns are remapped straight from their camera into ``out``, and only the overlap
+    strips are blended (in place, ``cv2.blendLinear``); float tables (see
+    :class:`~._tables._StackedTables`).
+    """
     bufs = stacked.buffers.get(dtype)
     if bufs is None:
-        shape = stacked.sides[0][0].shape[:2]
-        bufs = [np.empty(shape, dtype) for _ in range(3)]
-        bufs.append(np.zeros((2, images[0].shape[1]), dtype))
-        stacked.buffers[dtype] = bufs
-    stack = np.vstack([*images, bufs[3]])
-    full1, full2 = stacked.full
-    out = cv2.remap(stack, full1, full2, interp, borderMode=cv2.BORDER_CONSTANT)
-    (_, _, lw), (r1, r2, rw) = stacked.sides
-    cv2.remap(stack, r1, r2, interp, dst=bufs[1], borderMode=cv2.BORDER_REPLICATE)
+        cam_h, cam_w = images[0].shape
+        stack = np.zeros((stacked.stack_rows, cam_w), dtype)
+        right = np.empty(stacked.right[0].shape, dtype)
+        bufs = stacked.buffers[dtype] = (stack, right)
+    stack, right = bufs
+    cam_h = images[0].shape[0]
+    for k, img in enumerate(images):
+        stack[k * cam_h : (k + 1) * cam_h] = img
+    (m1, m2), (r1, r2) = stacked.main, stacked.right
+    cv2.remap(stack, m1, m2, interp, dst=out, borderMode=cv2.BORDER_CONSTANT)
+    cv2.remap(stack, r1, r2, interp, dst=right, borderMode=cv2.BORDER_REPLICATE)
     offsets = stacked.offsets
     for i, strip in enumerate(strips):
-        bufs[0][:, offsets[i] : offsets[i + 1]] = out[:, strip.c0 : strip.c1]
-    cv2.blendLinear(bufs[0], bufs[1], lw, rw, dst=bufs[2])
-    for i, strip in enumerate(strips):
-        out[:, strip.c0 : strip.c1] = bufs[2][:, offsets[i] : offsets[i + 1]]
+        view = out[:, strip.c0 : strip.c1]
+        lw, rw = stacked.weights[i]
+        cv2.blendLinear(view, right[:, offsets[i] : offsets[i + 1]], lw, rw, dst=view)
     return out

@@ -191,7 +191,7 @@ class Stitcher:
         return images_from_frames(self.rig, self.names, frames)
 
     # -- composition ---------------------------------------------------------------------
-    def compose(self, frames: FrameInput) -> Panorama:
+    def compose(self, frames: FrameInput, *, out: np.ndarray | None = None) -> Panorama:
         """Stitch one frame set.
 
         Parameters
@@ -200,6 +200,10 @@ class Stitcher:
             Arrays are uint8 (AGC), uint16 (counts) or float32 (°C), all the same dtype;
             ThermalFrames give °C when they are °C or carry a radiometry, else raw counts.
             A camera that is None or absent is missing: its sector is 0 and invalid.
+        out : (H, W) array of the frames' dtype, optional
+            Written in place and used as the panorama's ``image`` (no allocation per call);
+            default: a new array each call. Reusing one ``out`` overwrites the previous
+            panorama's image — keep two and alternate when the previous one is still used.
 
         Returns
         -------
@@ -210,24 +214,27 @@ class Stitcher:
         Raises
         ------
         InvalidInputError
-            A frame of the wrong size or dtype, mixed dtypes, or a camera not in the rig.
+            A frame of the wrong size or dtype, mixed dtypes, a camera not in the rig, or an
+            ``out`` of the wrong shape / dtype.
         """
         images, index, timestamp_s = self._images(frames)
         present = frozenset(k for k, img in enumerate(images) if img is not None)
         dtype = next((img.dtype for img in images if img is not None), np.dtype(np.float32))
         mask, source = self._masks(present)
+        shape_hw = (self.camera.height, self.camera.width)
+        if out is None:
+            out = np.empty(shape_hw, dtype)
+        else:
+            _check_out(out, shape_hw, dtype)
         if (
             self._wide is not None
             and dtype in (np.uint8, np.float32)
             and len(present) == len(images)
         ):
             complete: list[np.ndarray] = [img for img in images if img is not None]
-            out = compose_stacked(self._wide, self._strips, complete, dtype, self._interp)
+            compose_stacked(self._wide, self._strips, complete, dtype, self._interp, out)
         else:
-            shape_hw = (self.camera.height, self.camera.width)
-            out = compose_runs(
-                self._tables, images, dtype, shape_hw, self._interp, self._strip_buffers
-            )
+            compose_runs(self._tables, images, dtype, out, self._interp, self._strip_buffers)
         return Panorama(out, mask, self.camera, source, self.names, index, timestamp_s)
 
     __call__ = compose
@@ -354,4 +361,21 @@ class Stitcher:
         return (
             f"Stitcher({len(self.names)} cameras → {w}×{h}, radius {r}, "
             f"{len(self._cores)} core runs, {len(self._strips)} overlap strips)"
+        )
+
+
+def _check_out(out: object, shape_hw: tuple[int, int], dtype: np.dtype) -> None:
+    if (
+        not isinstance(out, np.ndarray)
+        or out.shape != shape_hw
+        or out.dtype != dtype
+        or not out.flags.c_contiguous
+        or not out.flags.writeable
+    ):
+        raise InvalidInputError(
+            f"out must be a writeable C-contiguous {shape_hw} {np.dtype(dtype).name} array "
+            f"(the panorama's (H, W) and the frames' dtype), got "
+            f"{getattr(out, 'shape', type(out).__name__)} {getattr(out, 'dtype', '')}: "
+            "allocate it with np.empty(stitcher.camera.resolution_wh[::-1], frames' dtype) "
+            "or pass out=None"
         )

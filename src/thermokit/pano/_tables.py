@@ -28,6 +28,7 @@ _INVALID_COORD = -10_000.0  # far outside every source image: BORDER_CONSTANT yi
 _WEIGHT_SCALE = 1000.0  # blendLinear adds 1e-5 to the weight sum; keep that relative bias tiny
 
 FixedMap = tuple[np.ndarray, np.ndarray]  # cv2.CV_16SC2 map1 (H, W, 2) int16, map2 (H, W) uint16
+FloatMap = tuple[np.ndarray, np.ndarray]  # cv2.CV_32FC1 x (H, W), y (H, W) float32
 
 
 @dataclass
@@ -55,16 +56,27 @@ class _StripRun:
 class _StackedTables:
     """Tables for composing from the stacked frames (every camera present, one size).
 
-    ``sides`` — per strip side (left, right camera): fixed-point maps into the stack over all
-    strips side by side and their weights (H, Σ strip widths) float32; ``offsets`` — start
-    column of each strip in those wide tables; ``full`` — fixed-point maps of the whole
-    panorama into the stack; ``buffers`` — scratch arrays per dtype.
+    The frames are copied into one preallocated stack (camera ``k`` at rows ``k·h … k·h+h``,
+    two zero rows at the end that unseen pixels read).
+
+    ``main`` — maps of the whole panorama into the stack: core columns from their camera,
+    strip columns from the strip's left camera; ``right`` — maps of the strips' right
+    cameras, all strips side by side (H, Σ strip widths); both as float (``CV_32FC1`` x,
+    y) tables: OpenCV 5.1's float-map bilinear path measured ≈ 1.2× faster than the
+    fixed-point (``CV_16SC2``) one on uint8 stacks and ≈ 2× on float32 ones, and it does not
+    quantise positions to 1/32 px (uint8 results differ from the fixed-point ones by ≤ 1
+    level). ``weights`` —
+    per strip, the left and right feather weights (H, strip width) float32; ``offsets`` —
+    start column of each strip in the right-side tables; ``buffers`` — preallocated stack
+    and right-side scratch per dtype.
     """
 
-    sides: list[tuple[np.ndarray, np.ndarray, np.ndarray]]
+    main: FloatMap
+    right: FloatMap
+    weights: list[tuple[np.ndarray, np.ndarray]]
     offsets: np.ndarray
-    full: FixedMap
-    buffers: dict[np.dtype, list[np.ndarray]]
+    stack_rows: int
+    buffers: dict[np.dtype, tuple[np.ndarray, np.ndarray]]
 
 
 @dataclass
@@ -220,49 +232,52 @@ def _stacked_tables(
     cam_h: int,
     resolution_wh: tuple[int, int],
 ) -> _StackedTables:
-    """All two-camera strips as one wide remap per side over the stacked frames.
+    """The stacked-frame tables (see :class:`_StackedTables`).
 
-    Narrow remaps cost more per pixel than wide ones; with every camera present, the
-    frames are stacked vertically (one copy) and the left / right camera of every strip
-    is remapped in a single call each, then blended in one ``cv2.blendLinear``.
+    Narrow remaps cost more per pixel than wide ones: with every camera present the whole
+    panorama is one remap of the stack, the strips' right cameras a second one, and each
+    strip is blended in place.
     """
-    sides = []
-    for side in (0, 1):
-        mx, my, wt = [], [], []
-        for st in strips:
-            k = st.cams[side]
-            x = map_x[k][:, st.c0 : st.c1]
-            y = map_y[k][:, st.c0 : st.c1]
-            inside = x > _INVALID_COORD / 2
-            # invalid pixels (weight 0) read a pixel of their own camera: no border path,
-            # no bleeding into the neighbouring frame of the stack
-            mx.append(np.where(inside, x, 0.0))
-            my.append(np.where(inside, y, 0.0) + k * cam_h)
-            wt.append(dist[k][:, st.c0 : st.c1] * _WEIGHT_SCALE)
-        map1, map2 = cv2.convertMaps(
-            np.concatenate(mx, axis=1).astype(np.float32),
-            np.concatenate(my, axis=1).astype(np.float32),
-            cv2.CV_16SC2,
-        )
-        sides.append((map1, map2, np.ascontiguousarray(np.concatenate(wt, axis=1))))
-    offsets = np.cumsum([0] + [st.c1 - st.c0 for st in strips])
-    # the whole panorama from the stacked frames in one call: core columns from their
-    # camera (0 where it sees nothing), strip columns from the strip's left camera
     w, h = resolution_wh
-    full_x = np.full((h, w), _INVALID_COORD, np.float32)
-    full_y = np.full((h, w), _INVALID_COORD, np.float32)
     zero_row = len(map_x) * cam_h  # two zero rows end the stack: unseen pixels
-    for core in cores:  # read them (cv2.remap's border path is ~10× slower)
+    main_x = np.zeros((h, w), np.float32)
+    main_y = np.full((h, w), zero_row, np.float32)
+    # core columns read their camera, or the zero rows where it sees nothing
+    # (cv2.remap's border path is ~10x slower)
+    for core in cores:
         k, sl = core.cam, np.s_[:, core.c0 : core.c1]
         inside = map_x[k][sl] > _INVALID_COORD / 2
-        full_x[sl] = np.where(inside, map_x[k][sl], 0.0)
-        full_y[sl] = np.where(inside, map_y[k][sl] + k * cam_h, zero_row)
-    left_x, left_y = cv2.convertMaps(sides[0][0], sides[0][1], cv2.CV_32FC1)
-    for i, st in enumerate(strips):
-        full_x[:, st.c0 : st.c1] = left_x[:, offsets[i] : offsets[i + 1]]
-        full_y[:, st.c0 : st.c1] = left_y[:, offsets[i] : offsets[i + 1]]
-    full = cv2.convertMaps(full_x, full_y, cv2.CV_16SC2)
-    return _StackedTables(sides, offsets, full, {})
+        main_x[sl] = np.where(inside, map_x[k][sl], 0.0)
+        main_y[sl] = np.where(inside, map_y[k][sl] + k * cam_h, zero_row)
+    right_x, right_y, weights = [], [], []
+    for st in strips:
+        sl = np.s_[:, st.c0 : st.c1]
+        for side, (xs, ys) in enumerate(((main_x, main_y), (right_x, right_y))):
+            k = st.cams[side]
+            inside = map_x[k][sl] > _INVALID_COORD / 2
+            # invalid pixels (weight 0) read a pixel of their own camera: no border path,
+            # no bleeding into the neighbouring frame of the stack
+            x = np.where(inside, map_x[k][sl], 0.0)
+            y = np.where(inside, map_y[k][sl], 0.0) + k * cam_h
+            if side == 0:
+                xs[sl], ys[sl] = x, y
+            else:
+                right_x.append(x)
+                right_y.append(y)
+        weights.append(
+            tuple(np.ascontiguousarray(dist[k][sl] * _WEIGHT_SCALE) for k in st.cams[:2])
+        )
+    rx = np.ascontiguousarray(np.concatenate(right_x, axis=1), np.float32)
+    ry = np.ascontiguousarray(np.concatenate(right_y, axis=1), np.float32)
+    offsets = np.cumsum([0] + [st.c1 - st.c0 for st in strips])
+    return _StackedTables(
+        (main_x, main_y),
+        (rx, ry),
+        weights,  # type: ignore[arg-type]
+        offsets,
+        zero_row + 2,
+        {},
+    )
 
 
 def masks_for(dist: np.ndarray, present: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
