@@ -2,11 +2,14 @@
 
 :class:`Stitcher` composes frame sets into :class:`Panorama` currency objects on a
 :class:`~thermokit.camera.CylindricalCamera` (see :func:`panorama_camera_for_rig`);
-:class:`RadiometricEqualizer` makes neighbouring cameras agree at the seams.
+:class:`RadiometricEqualizer` makes neighbouring cameras agree at the seams;
+:class:`SeamRadiusProfile` turns tracked people (column, distance) into a per-column projection
+radius for ``Stitcher.compose(..., radius_by_column=...)`` (parallax-aware seams).
 """
 
 from thermokit.pano._equalize import Equalization, RadiometricEqualizer
 from thermokit.pano._panorama import DEFAULT_PROJECTION_RADIUS_M, Panorama, panorama_camera_for_rig
+from thermokit.pano._radii import SeamRadiusProfile
 from thermokit.pano._stitcher import Stitcher
 
 __all__ = [
@@ -14,6 +17,7 @@ __all__ = [
     "Equalization",
     "Panorama",
     "RadiometricEqualizer",
+    "SeamRadiusProfile",
     "Stitcher",
     "panorama_camera_for_rig",
 ]

@@ -40,6 +40,12 @@ from thermokit.pano._panorama import (
     _radius,
     panorama_camera_for_rig,
 )
+from thermokit.pano._radii import (
+    _SAME_INVERSE,
+    MIN_RADIUS_M,
+    RadiusTables,
+    check_radius_profile,
+)
 from thermokit.pano._tables import build_tables, masks_for
 
 _INTERPOLATION = {"linear": cv2.INTER_LINEAR}  # the fixed-point maps are bilinear tables
@@ -59,7 +65,11 @@ class Stitcher:
         horizontal distance are stitched without parallax. None = infinity.
     feather_px : float, optional
         Cap of the feather ramp in source pixels (default: ramp across the whole overlap).
-    interpolation : ``"linear"`` (bilinear; the only one the fixed-point tables encode)
+    interpolation : ``"linear"`` (bilinear; the only one the tables encode)
+    min_radius_m : float
+        Smallest projection radius a per-column profile (``compose(...,
+        radius_by_column=...)``) may ask for, metres (default 0.5; must exceed twice the
+        cameras' distance from the rig axis).
     width_px, require_full_circle :
         Passed to :func:`panorama_camera_for_rig` when ``panorama`` is None.
 
@@ -101,6 +111,7 @@ class Stitcher:
         projection_radius_m: float | None = DEFAULT_PROJECTION_RADIUS_M,
         feather_px: float | None = None,
         interpolation: str = "linear",
+        min_radius_m: float = MIN_RADIUS_M,
         width_px: int | None = None,
         require_full_circle: bool = True,
     ) -> None:
@@ -138,6 +149,17 @@ class Stitcher:
         mask, source = self._masks(frozenset(range(len(self.names))))
         self.valid_mask: np.ndarray = mask
         self.source_camera: np.ndarray = source
+        self.min_radius_m = check_positive(min_radius_m, "min_radius_m")
+        offset = float(np.hypot(*self._camera_centres()[:, :2].T).max())
+        if self.min_radius_m <= 2 * offset:
+            raise InvalidInputError(
+                f"min_radius_m must exceed twice the cameras' distance from the rig axis "
+                f"({2 * offset:.3f} m), got {min_radius_m}"
+            )
+        self._radii = RadiusTables(rig, self.names, panorama, cap, self.min_radius_m)
+        self._inverse_radius = (
+            0.0 if self.projection_radius_m is None else 1.0 / self.projection_radius_m
+        )
 
     # -- tables ------------------------------------------------------------------------
     def _masks(self, present: frozenset[int]) -> tuple[np.ndarray, np.ndarray]:
@@ -178,6 +200,10 @@ class Stitcher:
         with np.errstate(divide="ignore", invalid="ignore"):
             return np.where(total > 0, self._dist[k] / total, 0.0).astype(np.float32)
 
+    def overlap_columns(self) -> list[tuple[int, int]]:
+        """Panorama column ranges ``(first, end)`` seen by several cameras (overlap strips)."""
+        return [(st.c0, st.c1) for st in self._strips]
+
     def _index(self, name: str) -> int:
         try:
             return self.names.index(name)
@@ -191,7 +217,13 @@ class Stitcher:
         return images_from_frames(self.rig, self.names, frames)
 
     # -- composition ---------------------------------------------------------------------
-    def compose(self, frames: FrameInput, *, out: np.ndarray | None = None) -> Panorama:
+    def compose(
+        self,
+        frames: FrameInput,
+        *,
+        out: np.ndarray | None = None,
+        radius_by_column: object = None,
+    ) -> Panorama:
         """Stitch one frame set.
 
         Parameters
@@ -204,6 +236,14 @@ class Stitcher:
             Written in place and used as the panorama's ``image`` (no allocation per call);
             default: a new array each call. Reusing one ``out`` overwrites the previous
             panorama's image — keep two and alternate when the previous one is still used.
+        radius_by_column : (W,) float radii, metres, optional
+            Projection radius per panorama column (``np.inf`` = infinity), e.g. from
+            :class:`SeamRadiusProfile`: columns whose radius differs from
+            ``projection_radius_m`` are re-stitched at their own radius (tables at a grid of
+            radii, interpolated per column), so a person at that distance is not doubled or
+            cut at a seam; the other columns take the fast path. ``valid_mask`` and
+            ``source_camera`` stay those of ``projection_radius_m``; use
+            ``rays(uv, radius_by_column=...)`` for the viewing rays of such a panorama.
 
         Returns
         -------
@@ -214,9 +254,13 @@ class Stitcher:
         Raises
         ------
         InvalidInputError
-            A frame of the wrong size or dtype, mixed dtypes, a camera not in the rig, or an
-            ``out`` of the wrong shape / dtype.
+            A frame of the wrong size or dtype, mixed dtypes, a camera not in the rig, an
+            ``out`` of the wrong shape / dtype, or a ``radius_by_column`` of the wrong
+            length, NaN, ≤ 0 or below ``min_radius_m``.
         """
+        inverse = None
+        if radius_by_column is not None:
+            inverse = check_radius_profile(radius_by_column, self.camera.width, self.min_radius_m)
         images, index, timestamp_s = self._images(frames)
         present = frozenset(k for k, img in enumerate(images) if img is not None)
         dtype = next((img.dtype for img in images if img is not None), np.dtype(np.float32))
@@ -235,6 +279,10 @@ class Stitcher:
             compose_stacked(self._wide, self._strips, complete, dtype, self._interp, out)
         else:
             compose_runs(self._tables, images, dtype, out, self._interp, self._strip_buffers)
+        if inverse is not None and present:
+            columns = np.nonzero(np.abs(inverse - self._inverse_radius) > _SAME_INVERSE)[0]
+            if len(columns):
+                self._radii.recompose(images, out, inverse, columns)
         return Panorama(out, mask, self.camera, source, self.names, index, timestamp_s)
 
     __call__ = compose
@@ -243,17 +291,21 @@ class Stitcher:
     def _camera_centres(self) -> np.ndarray:
         return np.stack([self.rig.rig_from_cam[n][:3, 3] for n in self.names])
 
-    def rays(self, uv: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def rays(
+        self, uv: object, radius_by_column: object = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Viewing rays of panorama pixels, as the stitch formed them.
 
         Parameters
         ----------
         uv : (N, 2) float64 panorama pixels (column, row); any column (cyclic), any row.
+        radius_by_column : (W,) radii, metres, optional — the profile the panorama was
+            composed with (:meth:`compose`); default ``projection_radius_m`` everywhere.
 
         Returns
         -------
         origins_rig : (N, 3) float64, metres, rig frame — the centre of the source camera
-            (the rig origin when ``projection_radius_m`` is None)
+            (the rig origin where the radius is infinite)
         directions_rig : (N, 3) float64 unit vectors, rig frame
         seen : (N,) bool, the pixel lies inside the panorama and a camera saw it. Outside
             ``seen`` the ray uses the camera whose optical axis is nearest in azimuth.
@@ -267,16 +319,19 @@ class Stitcher:
         src = np.full(n, -1, np.int64)
         src[inside] = self.source_camera[np.clip(row[inside], 0, h - 1), col[inside]]
         seen = src >= 0
-        pts = _cylinder_points(self.camera, pix, self.projection_radius_m)
-        if self.projection_radius_m is None:
-            origins = np.zeros((n, 3))
-            dirs = pts
+        if radius_by_column is None:
+            inverse = np.full(n, self._inverse_radius)
         else:
+            inverse = check_radius_profile(radius_by_column, w, self.min_radius_m)[col]
+        dirs = _cylinder_points(self.camera, pix, None)
+        origins = np.zeros((n, 3))
+        finite = inverse > 0
+        if finite.any():
             azimuth = self.camera.azimuth_from_u(pix[:, 0])
             nearest = np.argmax(np.cos(azimuth[:, None] - self._yaw_rad[None, :]), axis=1)
             src = np.where(seen, src, nearest)
-            origins = self._camera_centres()[src]
-            dirs = pts - origins
+            origins[finite] = self._camera_centres()[src[finite]]
+            dirs[finite] = dirs[finite] / inverse[finite, None] - origins[finite]
         dirs = dirs / np.linalg.norm(dirs, axis=1, keepdims=True)
         return origins, dirs, seen & inside
 
