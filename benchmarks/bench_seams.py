@@ -13,8 +13,8 @@ overlap is stitched *alone* (the other cameras missing), and per panorama row th
 centroid of the object's contrast in a window around its true column is taken in both
 contributions; the misalignment is the mean over rows of ``|u_A − u_B|`` over the rows where
 both cameras see the object whole (contrast mass ≥ 90 % of its fullest row: near the
-image corners one camera's border cuts the object, which no radius fixes). Positions: 3 per overlap strip (30 %, 50 %, 70 % of its width), 4
-strips, 3 rig seeds (mounting errors); also with the profile's distance off by ±5 % (the
+image corners one camera's border cuts the object, which no radius fixes). Positions: 3 per
+overlap strip (30 %, 50 %, 70 % of its width), 4 strips, 3 rig seeds (mounting errors); also with the profile's distance off by ±5 % (the
 localiser's error). The person's two silhouettes differ (each camera sees another side),
 so its figures are reported but the target is the pole's. Cost: compose time with a
 one-person profile vs without, uint8 and float32, one core.

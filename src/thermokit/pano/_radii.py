@@ -100,7 +100,7 @@ class RadiusTables:
     ) -> None:
         self.rig, self.names, self.camera, self.cap = rig, names, camera, cap
         self.min_radius_m = min_radius_m
-        n_steps = int(math.ceil(1.0 / min_radius_m / INVERSE_RADIUS_STEP - 1e-9))
+        n_steps = math.ceil(1.0 / min_radius_m / INVERSE_RADIUS_STEP - 1e-9)
         self.inverse_grid = np.arange(n_steps + 1) * INVERSE_RADIUS_STEP
         # per grid index: x, y (n, W, H) float32 raw source pixels, column-major so that a
         # set of columns is a contiguous gather (_NO_PIXEL where the ray does not project),
