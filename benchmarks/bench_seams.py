@@ -8,16 +8,16 @@ the baseline of the fixed 5 m projection radius (the stitcher's default) on the 
 
 Method: ``thermokit.sim`` renders each camera of the (seeded, ground-truth) PanoTherm rig
 seeing one object — a 0.24 m wide, 2 m tall pole at 30 °C, or a person — standing on the
-ground at a known position in front of a uniform 0 °C background; each camera of the
-overlap is stitched *alone* (the other cameras missing), and per panorama row the column
-centroid of the object's contrast in a window around its true column is taken in both
-contributions; the misalignment is the mean over rows of ``|u_A − u_B|`` over the rows where
-both cameras see the object whole (contrast mass ≥ 90 % of its fullest row: near the
-image corners one camera's border cuts the object, which no radius fixes). Positions: 3 per
-overlap strip (30 %, 50 %, 70 % of its width), 4 strips, 3 rig seeds (mounting errors); also with the profile's distance off by ±5 % (the
-localiser's error). The person's two silhouettes differ (each camera sees another side),
-so its figures are reported but the target is the pole's. Cost: compose time with a
-one-person profile vs without, uint8 and float32, one core.
+ground at a known position in front of a uniform 0 °C background; each camera of the overlap
+is stitched *alone* (the other cameras missing), and per panorama row the column centroid of
+the object's contrast in a window around its true column is taken in both contributions; the
+misalignment is the mean over rows of ``|u_A − u_B|`` over the rows where both cameras see
+the object whole (contrast mass ≥ 90 % of its fullest row: near the image corners one
+camera's border cuts the object, which no radius fixes). Positions: 3 per overlap strip (30
+%, 50 %, 70 % of its width), 4 strips, 3 rig seeds (mounting errors); also with the
+profile's distance off by ±5 % (the localiser's error). The person's two silhouettes differ
+(each camera sees another side), so its figures are reported but the target is the pole's.
+Cost: compose time with a one-person profile vs without, uint8 and float32, one core.
 
 Writes ``benchmarks/results/bench_seams.json``. Run: ``python -m benchmarks.bench_seams``
 """
