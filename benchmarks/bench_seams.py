@@ -12,7 +12,7 @@ ground at a known position in front of a uniform 0 °C background; each camera o
 is stitched *alone* (the other cameras missing), and per panorama row the column centroid of
 the object's contrast in a window around its true column is taken in both contributions; the
 misalignment is the mean over rows of ``|u_A − u_B|`` over the rows where both cameras see
-the object whole (contrast mass ≥ 90 % of its fullest row: near the image corners one
+the object whole (contrast mass ≥ 75 % of its fullest row: near the image corners one
 camera's border cuts the object, which no radius fixes). Positions: 3 per overlap strip (30
 %, 50 %, 70 % of its width), 4 strips, 3 rig seeds (mounting errors); also with the
 profile's distance off by ±5 % (the localiser's error). The person's two silhouettes differ
@@ -49,7 +49,7 @@ FRACTIONS = (0.3, 0.5, 0.7)
 RIG_SEEDS = (1, 2, 3)
 POLE_RADIUS_M = 0.12
 TARGET_PX = 1.0
-_WHOLE = 0.9  # a row counts when its contrast mass is ≥ 90 % of the object's fullest row
+_WHOLE = 0.75  # a row counts when its contrast mass is ≥ 75 % of the fullest row
 
 
 def object_scene(kind: str, xy_vehicle: tuple[float, float]) -> Scene:

@@ -135,23 +135,31 @@ class RadiusTables:
         out: np.ndarray,
         inverse_by_column: np.ndarray,
         columns: np.ndarray,
-    ) -> None:
+    ) -> tuple[np.ndarray, np.ndarray]:
         """Re-stitch ``columns`` of ``out`` in place at their inverse radii.
 
         ``images`` in rig order (None = missing); ``inverse_by_column`` (W,) 1/m. Works on
         the columns transposed ((m, H): each column a contiguous row) and writes back once.
+
+        Returns
+        -------
+        valid : (H, m) bool, some present camera sees the pixel at its column's radius
+        source : (H, m) int8, the camera with the largest weight there (−1: none)
         """
         inv = inverse_by_column[columns]
         pos = inv / INVERSE_RADIUS_STEP
         j0 = np.clip(np.floor(pos).astype(np.int64), 0, len(self.inverse_grid) - 2)
         frac = (pos - j0).astype(np.float32)[:, None]
         m, h = len(columns), out.shape[0]
-        groups = []
+        Table = tuple[np.ndarray, np.ndarray, np.ndarray]
+        groups: list[tuple[slice | np.ndarray, np.ndarray, Table, Table]] = []
         for j in np.unique(j0):
             sel = np.nonzero(j0 == j)[0] if len(groups) or j0[0] != j0[-1] else slice(None)
             groups.append((sel, columns[sel], self.table(int(j)), self.table(int(j) + 1)))
         acc = np.zeros((m, h), np.float32)
         total = np.zeros((m, h), np.float32)
+        best = np.zeros((m, h), np.float32)
+        source = np.full((m, h), -1, np.int8)
         x = np.empty((m, h), np.float32)
         y = np.empty((m, h), np.float32)
         for k, img in enumerate(images):
@@ -176,11 +184,15 @@ class RadiusTables:
             sample = cv2.remap(src, x, y, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
             acc += d * sample
             total += d
+            better = d > best
+            source[better] = k
+            np.maximum(best, d, out=best)
         with np.errstate(divide="ignore", invalid="ignore"):
             val = np.where(total > 0, acc / total, 0.0)
         if out.dtype.kind in "ui":
             val = np.clip(np.rint(val), 0, np.iinfo(out.dtype).max)
         out[:, columns] = val.T.astype(out.dtype)
+        return (total > 0).T, source.T
 
 
 class SeamRadiusProfile:

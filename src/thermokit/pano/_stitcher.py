@@ -282,7 +282,12 @@ class Stitcher:
         if inverse is not None and present:
             columns = np.nonzero(np.abs(inverse - self._inverse_radius) > _SAME_INVERSE)[0]
             if len(columns):
-                self._radii.recompose(images, out, inverse, columns)
+                valid, src = self._radii.recompose(images, out, inverse, columns)
+                mask, source = mask.copy(), source.copy()
+                mask[:, columns] = valid
+                source[:, columns] = src
+                mask.flags.writeable = False
+                source.flags.writeable = False
         return Panorama(out, mask, self.camera, source, self.names, index, timestamp_s)
 
     __call__ = compose
@@ -292,7 +297,7 @@ class Stitcher:
         return np.stack([self.rig.rig_from_cam[n][:3, 3] for n in self.names])
 
     def rays(
-        self, uv: object, radius_by_column: object = None
+        self, uv: object, radius_by_column: object = None, source_camera: object = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Viewing rays of panorama pixels, as the stitch formed them.
 
@@ -301,6 +306,9 @@ class Stitcher:
         uv : (N, 2) float64 panorama pixels (column, row); any column (cyclic), any row.
         radius_by_column : (W,) radii, metres, optional — the profile the panorama was
             composed with (:meth:`compose`); default ``projection_radius_m`` everywhere.
+        source_camera : (H, W) int8, optional — the panorama's ``source_camera`` (pass it
+            with a profile: which camera a pixel came from can change with the radius);
+            default the stitcher's (all cameras present, ``projection_radius_m``).
 
         Returns
         -------
@@ -317,7 +325,15 @@ class Stitcher:
         row = np.rint(pix[:, 1]).astype(np.int64)
         inside = (pix[:, 1] >= -0.5) & (pix[:, 1] <= h - 0.5)
         src = np.full(n, -1, np.int64)
-        src[inside] = self.source_camera[np.clip(row[inside], 0, h - 1), col[inside]]
+        source = self.source_camera
+        if source_camera is not None:
+            source = np.asarray(source_camera)
+            if source.shape != (h, w) or source.dtype != np.int8:
+                raise InvalidInputError(
+                    f"source_camera must be the ({h}, {w}) int8 source_camera of a panorama "
+                    f"of this stitcher, got {source.shape} {source.dtype}"
+                )
+        src[inside] = source[np.clip(row[inside], 0, h - 1), col[inside]]
         seen = src >= 0
         if radius_by_column is None:
             inverse = np.full(n, self._inverse_radius)

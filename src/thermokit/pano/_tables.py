@@ -249,23 +249,31 @@ def _stacked_tables(
         inside = map_x[k][sl] > _INVALID_COORD / 2
         main_x[sl] = np.where(inside, map_x[k][sl], 0.0)
         main_y[sl] = np.where(inside, map_y[k][sl] + k * cam_h, zero_row)
-    right_x, right_y, weights = [], [], []
+    right_x: list[np.ndarray] = []
+    right_y: list[np.ndarray] = []
+    weights: list[tuple[np.ndarray, np.ndarray]] = []
     for st in strips:
         sl = np.s_[:, st.c0 : st.c1]
-        for side, (xs, ys) in enumerate(((main_x, main_y), (right_x, right_y))):
-            k = st.cams[side]
+        xy = []
+        for k in st.cams[:2]:
             inside = map_x[k][sl] > _INVALID_COORD / 2
             # invalid pixels (weight 0) read a pixel of their own camera: no border path,
             # no bleeding into the neighbouring frame of the stack
-            x = np.where(inside, map_x[k][sl], 0.0)
-            y = np.where(inside, map_y[k][sl], 0.0) + k * cam_h
-            if side == 0:
-                xs[sl], ys[sl] = x, y
-            else:
-                right_x.append(x)
-                right_y.append(y)
+            xy.append(
+                (
+                    np.where(inside, map_x[k][sl], 0.0),
+                    np.where(inside, map_y[k][sl], 0.0) + k * cam_h,
+                )
+            )
+        (main_x[sl], main_y[sl]), (x_right, y_right) = xy  # left camera into the main maps
+        right_x.append(x_right)
+        right_y.append(y_right)
+        left, right = st.cams[:2]
         weights.append(
-            tuple(np.ascontiguousarray(dist[k][sl] * _WEIGHT_SCALE) for k in st.cams[:2])
+            (
+                np.ascontiguousarray(dist[left][sl] * _WEIGHT_SCALE),
+                np.ascontiguousarray(dist[right][sl] * _WEIGHT_SCALE),
+            )
         )
     rx = np.ascontiguousarray(np.concatenate(right_x, axis=1), np.float32)
     ry = np.ascontiguousarray(np.concatenate(right_y, axis=1), np.float32)
@@ -273,7 +281,7 @@ def _stacked_tables(
     return _StackedTables(
         (main_x, main_y),
         (rx, ry),
-        weights,  # type: ignore[arg-type]
+        weights,
         offsets,
         zero_row + 2,
         {},
