@@ -2,16 +2,21 @@
 
 Claims (panorama issue), all in this run:
 
-- compose 4 × 320×240 → full 360° panorama on one core (``cv2.setNumThreads(1)``):
-  ≥ 1000 panoramas/s;
-- ≥ 15× faster than composing every frame set with OpenCV's stitching module at the same
+- compose 4 × 320×240 uint8 → full 360° panorama on one core (``cv2.setNumThreads(1)``):
+  ≥ 2500 panoramas/s (issue 23; the panorama issue asked ≥ 1000), into a new array per call
+  and into a preallocated ``out=``;
+- ≥ 35× faster (issue 23; the panorama issue asked 15×) than composing every frame set with
+  OpenCV's stitching module at the same
   output size (cameras known): ``cv2.PyRotationWarper('cylindrical', f)`` warps of each image
   and its mask, ``cv2.detail_FeatherBlender`` (which needs CV_16SC3 images), back to 8 bit;
   also against the same without the per-frame mask warps (masks cached) and against a plain
   numpy nearest-neighbour LUT + float feather blend;
 - seam misalignment of a point 5 m away with the ground-truth rig: ≤ 0.5 px;
 - mean absolute difference across the seams of 8-bit AGC frames with / without the
-  radiometric equalisation.
+  radiometric equalisation;
+- the PanoTherm pipeline's stitch stage (raw-count ThermalFrames → °C per camera → float32
+  panorama), split into the counts → °C conversion and the composition, and the
+  equaliser's fit + apply (reported, no target).
 
 Frames: a short simulated ``blindspot`` recording (seed 1). Method: warm-up, ≥ 7 runs,
 median; ratios from the same run. Writes ``benchmarks/results/bench_pano.json``.
@@ -197,6 +202,7 @@ def main() -> None:
         rig = rec.groundtruth.rig
         sets = [fs for fs in Recording.open(rec.folder).frame_sets(0.02) if not fs.missing()]
         celsius = [{c: f.celsius() for c, f in fs.frames.items()} for fs in sets]
+        sets = [fs for fs in sets[:1]]  # kept (loaded) for the stitch-stage figure
     stitcher = Stitcher(rig)
     w, h = stitcher.camera.resolution_wh
     frames8 = {c: agc(img, "percentile") for c, img in celsius[0].items()}
@@ -205,6 +211,8 @@ def main() -> None:
 
     # ---- throughput (one core)
     t_ours = median_time_s(lambda: stitcher.compose(frames8), runs=9, inner=200)
+    out8 = np.empty((h, w), np.uint8)
+    t_ours_out = median_time_s(lambda: stitcher.compose(frames8, out=out8), runs=9, inner=200)
     t_ours_c = median_time_s(lambda: stitcher.compose(frames_c), runs=9, inner=100)
     module = OpenCvStitching(rig, stitcher, warp_masks=True, undistort=True)
     module_cached = OpenCvStitching(rig, stitcher, warp_masks=False, undistort=True)
@@ -222,6 +230,7 @@ def main() -> None:
     t_lut = median_time_s(lambda: lut.compose(frames8), runs=7, inner=10)
     throughput = {
         "ours_uint8_panoramas_per_s": 1.0 / t_ours,
+        "ours_uint8_preallocated_out_panoramas_per_s": 1.0 / t_ours_out,
         "ours_float32_panoramas_per_s": 1.0 / t_ours_c,
         "opencv_stitching_module_panoramas_per_s": 1.0 / t_module,
         "opencv_stitching_masks_cached_panoramas_per_s": 1.0 / t_cached,
@@ -231,8 +240,9 @@ def main() -> None:
         "speedup_vs_opencv_stitching_masks_cached": t_cached / t_ours,
         "speedup_vs_opencv_stitching_raw_pinhole": t_raw / t_ours,
         "speedup_vs_numpy_lut": t_lut / t_ours,
-        "target_panoramas_per_s": 1000.0,
-        "target_speedup": 15.0,
+        "speedup_preallocated_out_vs_opencv_stitching_module": t_module / t_ours_out,
+        "target_panoramas_per_s": 2500.0,
+        "target_speedup": 35.0,
     }
     for k, v in throughput.items():
         print(f"  {k:48s} {v:10.1f}")
@@ -264,6 +274,22 @@ def main() -> None:
     print(f"  seam mean |Δ| 8-bit AGC: {np.mean(before):.2f} without, {np.mean(after):.2f} with")
     t_fit = median_time_s(lambda: eq(frames8), runs=5, inner=3)
     equalisation["fit_and_apply_ms"] = 1000 * t_fit
+
+    # ---- the pipeline's stitch stage: raw-count ThermalFrames (with radiometry) → °C pano
+    counts = sets[0]
+    t_stage = median_time_s(lambda: stitcher.compose(counts), runs=9, inner=50)
+    t_convert = median_time_s(
+        lambda: [f.celsius() for f in counts.frames.values()], runs=9, inner=50
+    )
+    stage = {
+        "compose_counts_frame_set_ms": 1000 * t_stage,
+        "of_which_counts_to_celsius_ms": 1000 * t_convert,
+        "compose_float32_celsius_ms": 1000 * t_ours_c,
+    }
+    print(
+        f"  stitch stage (counts → °C → pano): {1000 * t_stage:.3f} ms, of which counts → °C "
+        f"{1000 * t_convert:.3f} ms"
+    )
     write_result(
         "bench_pano",
         {
@@ -274,6 +300,7 @@ def main() -> None:
             "coverage_fraction": coverage,
             "seam_misalignment": seams,
             "equalisation": equalisation,
+            "pipeline_stitch_stage": stage,
         },
     )
 

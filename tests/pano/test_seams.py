@@ -228,3 +228,35 @@ def test_bad_profile_helper_input_raises(stitcher) -> None:
         SeamRadiusProfile(stitcher, ramp_px=-1)
     with pytest.raises(InvalidInputError, match="time_constant_s"):
         SeamRadiusProfile(stitcher, time_constant_s=np.inf)
+
+
+def test_profile_ray_model_follows_the_latest_panorama(rig, stitcher) -> None:
+    from thermokit.localize import Localizer
+    from thermokit.pano import ProfileRayModel
+
+    w = stitcher.camera.width
+    model = ProfileRayModel(stitcher)
+    uv = np.array([[float(np.mean(stitcher.overlap_columns()[0])), 120.0]])
+    np.testing.assert_allclose(model.rays(uv)[1], stitcher.rays(uv)[1])
+    radius = np.full(w, 2.0)
+    pano = stitcher.compose(
+        {n: np.full((240, 320), 20.0, np.float32) for n in stitcher.names},
+        radius_by_column=radius,
+    )
+    model.use(radius, pano.source_camera)
+    exact = Stitcher(rig, stitcher.camera, projection_radius_m=2.0)
+    np.testing.assert_allclose(model.rays(uv)[1], exact.rays(uv)[1], atol=1e-9)
+    Localizer(stitcher.camera, np.eye(4), ray_model=model)  # accepted as a ray model
+    with pytest.raises(InvalidInputError, match="NaN"):
+        model.use(np.full(w, np.nan))
+    model.use(None)
+    np.testing.assert_allclose(model.rays(uv)[1], stitcher.rays(uv)[1])
+
+
+def test_docstring_examples_of_the_profile_run() -> None:
+    import doctest
+
+    import thermokit.pano._radii as module
+
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
+    assert result.attempted > 0 and result.failed == 0

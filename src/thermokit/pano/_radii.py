@@ -358,3 +358,51 @@ class SeamRadiusProfile:
             self._inverse = self._inverse + a * (target - self._inverse)
         self._t = t
         return self.radius_by_column
+
+
+class ProfileRayModel:
+    """A ray model (``camera`` + ``rays(uv)``) that follows the latest profiled panorama.
+
+    Give it to :class:`thermokit.localize.Localizer` as ``ray_model`` and call :meth:`use`
+    with each panorama's profile before localising its boxes, so the rays are those the
+    panorama was stitched with (:meth:`Stitcher.rays` with ``radius_by_column`` and the
+    panorama's ``source_camera``). Until :meth:`use` is called it is the stitcher's rays.
+
+    Parameters
+    ----------
+    stitcher : the :class:`~thermokit.pano.Stitcher` composing the panoramas.
+    """
+
+    def __init__(self, stitcher: object) -> None:
+        from thermokit.pano._stitcher import Stitcher
+
+        if not isinstance(stitcher, Stitcher):
+            raise InvalidInputError(
+                f"ProfileRayModel needs a thermokit.pano.Stitcher, got {type(stitcher).__name__}"
+            )
+        self.stitcher = stitcher
+        self.camera = stitcher.camera
+        self.radius_by_column: np.ndarray | None = None
+        self.source_camera: np.ndarray | None = None
+
+    def use(self, radius_by_column: object, source_camera: object = None) -> None:
+        """Rays from now on follow this profile (None: the stitcher's radius).
+
+        ``source_camera``: the profiled panorama's ``source_camera`` (default the
+        stitcher's).
+
+        Raises
+        ------
+        InvalidInputError
+            A bad profile (see ``Stitcher.compose``) or source map.
+        """
+        if radius_by_column is not None:
+            check_radius_profile(radius_by_column, self.camera.width, self.stitcher.min_radius_m)
+            radius_by_column = np.asarray(radius_by_column, dtype=np.float64)
+        self.stitcher.rays(np.zeros((1, 2)), radius_by_column, source_camera)  # validates
+        self.radius_by_column = radius_by_column  # type: ignore[assignment]
+        self.source_camera = None if source_camera is None else np.asarray(source_camera)
+
+    def rays(self, uv: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """As :meth:`Stitcher.rays` with the current profile."""
+        return self.stitcher.rays(uv, self.radius_by_column, self.source_camera)
