@@ -400,7 +400,7 @@ class ProfileRayModel:
             check_radius_profile(radius_by_column, self.camera.width, self.stitcher.min_radius_m)
             radius_by_column = np.asarray(radius_by_column, dtype=np.float64)
         self.stitcher.rays(np.zeros((1, 2)), radius_by_column, source_camera)  # validates
-        self.radius_by_column = radius_by_column  # type: ignore[assignment]
+        self.radius_by_column = radius_by_column
         self.source_camera = None if source_camera is None else np.asarray(source_camera)
 
     def rays(self, uv: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
