@@ -7,17 +7,20 @@ panorama is composed with the per-column projection radius of
 the baseline of the fixed 5 m projection radius (the stitcher's default) on the same frames.
 
 Method: ``thermokit.sim`` renders each camera of the (seeded, ground-truth) PanoTherm rig
-seeing one object — a 0.24 m wide, 2 m tall pole at 30 °C, or a person — standing on the
-ground at a known position in front of a uniform 0 °C background; each camera of the overlap
-is stitched *alone* (the other cameras missing), and per panorama row the column centroid of
-the object's contrast in a window around its true column is taken in both contributions; the
-misalignment is the mean over rows of ``|u_A − u_B|`` over the rows where both cameras see
-the object whole (contrast mass ≥ 75 % of its fullest row: near the image corners one
-camera's border cuts the object, which no radius fixes). Positions: 3 per overlap strip (30
-%, 50 %, 70 % of its width), 4 strips, 3 rig seeds (mounting errors); also with the
-profile's distance off by ±5 % (the localiser's error). The person's two silhouettes differ
-(each camera sees another side), so its figures are reported but the target is the pole's.
-Cost: compose time with a one-person profile vs without, uint8 and float32, one core.
+seeing one object — a 0.24 m wide, 2 m tall pole at 30 °C, or a 1.75 m person — standing on
+the ground at a known position in front of a uniform 0 °C background; each camera of the
+overlap is stitched *alone* (the other cameras missing), and per panorama row the column
+centroid of the object's contrast in a window around its true column is taken in both
+contributions; the misalignment is the mean of ``|u_A − u_B|`` over the rows where both
+cameras see the object whole (each row's contrast mass ≥ 75 % of that camera's fullest row
+and the two within 10 %): near a strip's edge one camera's image border cuts the object —
+the blend then takes it from the other camera, and no radius changes that. Positions with
+fewer than 3 such rows are skipped (``positions`` counts those measured; a 2 m person at 30
+/ 70 % of a strip is mostly cut). Positions: 3 per overlap strip (30 %, 50 %, 70 % of its
+width), 4 strips, 3 rig seeds (mounting errors); also with the profile's distance off by ±5
+% (the localiser's error). The person's silhouettes in the two cameras differ slightly (each
+sees another side); the target is stated for both. Cost: compose time with a one-person
+profile vs without, uint8 and float32, one core.
 
 Writes ``benchmarks/results/bench_seams.json``. Run: ``python -m benchmarks.bench_seams``
 """
@@ -50,6 +53,8 @@ RIG_SEEDS = (1, 2, 3)
 POLE_RADIUS_M = 0.12
 TARGET_PX = 1.0
 _WHOLE = 0.75  # a row counts when its contrast mass is ≥ 75 % of the fullest row
+_BALANCED = 0.9  # … and the two cameras' masses in it agree within 10 %
+_MIN_ROWS = 3  # fewer such rows: the position is skipped (counted in the figures)
 
 
 def object_scene(kind: str, xy_vehicle: tuple[float, float]) -> Scene:
@@ -94,9 +99,13 @@ def misalignment_px(
         c, m = contribution_columns(pano.image, pano.valid_mask, u_true, half_px)
         centres.append(c)
         masses.append(m)
-    # rows where both cameras see the object whole (not cut by an image border)
-    rows = (masses[0] >= _WHOLE * masses[0].max()) & (masses[1] >= _WHOLE * masses[1].max())
-    if not rows.any():
+    # rows where both cameras see the object whole (not cut by an image border): each
+    # near its fullest row, and the two within 10 % of each other
+    ma, mb = masses
+    with np.errstate(divide="ignore", invalid="ignore"):
+        balance = np.minimum(ma, mb) / np.maximum(ma, mb)
+    rows = (ma >= _WHOLE * ma.max()) & (mb >= _WHOLE * mb.max()) & (balance >= _BALANCED)
+    if rows.sum() < _MIN_ROWS:
         return float("nan")
     return float(np.mean(np.abs(centres[0][rows] - centres[1][rows])))
 
@@ -164,6 +173,7 @@ def summarise(res: dict[str, dict[str, list[float]]]) -> dict[str, dict[str, dic
                 "max_px": float(v.max()),
                 "mean_px": float(v.mean()),
                 "positions": len(v),
+                "skipped": len(vals) - len(v),
             }
     return out
 

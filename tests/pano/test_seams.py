@@ -54,7 +54,9 @@ def _seam_offset(stitcher, frames, u0, radius_by_column) -> float:
         c, m = _row_centroids(pano, u0, 30)
         cents.append(c)
         masses.append(m)
-    rows = (masses[0] >= 0.75 * masses[0].max()) & (masses[1] >= 0.75 * masses[1].max())
+    ma, mb = masses
+    balance = np.minimum(ma, mb) / np.maximum(np.maximum(ma, mb), 1e-9)
+    rows = (ma >= 0.75 * ma.max()) & (mb >= 0.75 * mb.max()) & (balance >= 0.9)
     assert rows.sum() >= 8  # a 2 m pole spans ≈ 16 rows at 15 m
     return float(np.mean(np.abs(cents[0][rows] - cents[1][rows])))
 
@@ -260,3 +262,28 @@ def test_docstring_examples_of_the_profile_run() -> None:
 
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0
+
+
+def test_compiled_and_numpy_re_stitching_agree(rig, stitcher) -> None:
+    u = float(np.mean(stitcher.overlap_columns()[3]))
+    radius = SeamRadiusProfile(stitcher).update([u, u + 300], [2.0, 9.0], 0.0)
+    inverse = 1.0 / radius
+    columns = np.nonzero(np.abs(inverse - 0.2) > 1e-4)[0]
+    assert len(columns) > 50
+    rng = np.random.default_rng(9)
+    for dtype in (np.uint8, np.float32, np.uint16):
+        frames = [
+            cv2.GaussianBlur(rng.uniform(0, 250, (240, 320)), (0, 0), 1.5).astype(dtype)
+            for _ in stitcher.names
+        ]
+        frames[1] = None  # a missing camera too
+        h, w = stitcher.camera.height, stitcher.camera.width
+        a, b = np.zeros((h, w), dtype), np.zeros((h, w), dtype)
+        va, sa = stitcher._radii.recompose(frames, a, inverse, columns)
+        vb, sb = stitcher._radii._recompose_numpy(frames, b, inverse, columns)
+        assert np.mean(va == vb) > 0.999
+        both = va & vb
+        tol = 1 if dtype != np.float32 else 1e-3
+        assert np.abs(a[:, columns].astype(float) - b[:, columns])[both].max() <= tol
+        assert np.mean(sa[both] == sb[both]) > 0.99
+        assert np.all(a[:, columns][~va] == 0)

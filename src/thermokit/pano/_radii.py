@@ -27,12 +27,14 @@ import numpy as np
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.camera import CylindricalCamera, Rig
+from thermokit.pano._kernels import recompose_columns
 from thermokit.pano._panorama import _cylinder_points, _source_pixels
 
 #: Step of the inverse-radius grid, 1/m.
 INVERSE_RADIUS_STEP = 0.1
 #: Smallest projection radius a profile may ask for, metres (default).
 MIN_RADIUS_M = 0.5
+_Table = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y (n, W, H) float32; active (n, W)
 _NO_PIXEL = -1e4  # a source "pixel" far outside every image (the ray does not project)
 _SAME_INVERSE = 1e-4  # 1/m: columns this close to the stitcher's radius keep the fast path
 
@@ -105,9 +107,10 @@ class RadiusTables:
         # per grid index: x, y (n, W, H) float32 raw source pixels, column-major so that a
         # set of columns is a contiguous gather (_NO_PIXEL where the ray does not project),
         # and the (n, W) columns each camera sees at that radius
-        self._tables: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._tables: dict[int, _Table] = {}
+        self._stacks: dict[tuple[np.dtype, int, int], np.ndarray] = {}
 
-    def table(self, j: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def table(self, j: int) -> _Table:
         """Source pixels x, y (n, W, H) float32 and column activity (n, W) at grid radius j."""
         cached = self._tables.get(j)
         if cached is not None:
@@ -129,6 +132,19 @@ class RadiusTables:
         self._tables[j] = (xs, ys, active)
         return xs, ys, active
 
+    def _bracket(
+        self, inverse_by_column: np.ndarray, columns: np.ndarray
+    ) -> list[tuple[np.ndarray, np.ndarray, _Table, _Table]]:
+        """Columns grouped by their bracketing pair of grid tables: (slots, frac, lo, hi)."""
+        pos = inverse_by_column[columns] / INVERSE_RADIUS_STEP
+        j0 = np.clip(np.floor(pos).astype(np.int64), 0, len(self.inverse_grid) - 2)
+        frac = pos - j0
+        groups = []
+        for j in np.unique(j0):
+            slots = np.nonzero(j0 == j)[0]
+            groups.append((slots, frac[slots], self.table(int(j)), self.table(int(j) + 1)))
+        return groups
+
     def recompose(
         self,
         images: list[np.ndarray | None],
@@ -138,8 +154,52 @@ class RadiusTables:
     ) -> tuple[np.ndarray, np.ndarray]:
         """Re-stitch ``columns`` of ``out`` in place at their inverse radii.
 
-        ``images`` in rig order (None = missing); ``inverse_by_column`` (W,) 1/m. Works on
-        the columns transposed ((m, H): each column a contiguous row) and writes back once.
+        ``images`` in rig order (None = missing); ``inverse_by_column`` (W,) 1/m. Compiled
+        (:func:`._kernels.recompose_columns`) when the present frames share one size, else
+        :meth:`_recompose_numpy`.
+
+        Returns
+        -------
+        valid : (H, m) bool, some present camera sees the pixel at its column's radius
+        source : (H, m) int8, the camera with the largest weight there (−1: none)
+        """
+        here = [img for img in images if img is not None]
+        if len({img.shape for img in here}) != 1:
+            return self._recompose_numpy(images, out, inverse_by_column, columns)
+        ch, cw = here[0].shape
+        key = (here[0].dtype, ch, cw)
+        stack = self._stacks.get(key)
+        if stack is None:
+            stack = self._stacks[key] = np.zeros((len(images), ch, cw), here[0].dtype)
+        present = np.zeros(len(images), bool)
+        for k, img in enumerate(images):
+            if img is not None:
+                stack[k] = img
+                present[k] = True
+        m, h = len(columns), out.shape[0]
+        valid = np.empty((h, m), bool)
+        source = np.empty((h, m), np.int8)
+        integer = out.dtype.kind in "ui"
+        top = float(np.iinfo(out.dtype).max) if integer else 0.0
+        cap = np.inf if self.cap is None else float(self.cap)
+        for slots, frac, (x0, y0, a0), (x1, y1, a1) in self._bracket(inverse_by_column, columns):
+            recompose_columns(
+                stack, present, x0, y0, x1, y1, a0, a1, columns[slots], frac, cap,
+                integer, top, out, valid, source, slots,
+            )  # fmt: skip
+        return valid, source
+
+    def _recompose_numpy(
+        self,
+        images: list[np.ndarray | None],
+        out: np.ndarray,
+        inverse_by_column: np.ndarray,
+        columns: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """As :meth:`recompose`, in numpy and ``cv2.remap`` (any mix of frame sizes).
+
+        Works on the columns transposed ((m, H): each column a contiguous row) and writes
+        back once.
 
         Returns
         -------
@@ -151,8 +211,7 @@ class RadiusTables:
         j0 = np.clip(np.floor(pos).astype(np.int64), 0, len(self.inverse_grid) - 2)
         frac = (pos - j0).astype(np.float32)[:, None]
         m, h = len(columns), out.shape[0]
-        Table = tuple[np.ndarray, np.ndarray, np.ndarray]
-        groups: list[tuple[slice | np.ndarray, np.ndarray, Table, Table]] = []
+        groups: list[tuple[slice | np.ndarray, np.ndarray, _Table, _Table]] = []
         for j in np.unique(j0):
             sel = np.nonzero(j0 == j)[0] if len(groups) or j0[0] != j0[-1] else slice(None)
             groups.append((sel, columns[sel], self.table(int(j)), self.table(int(j) + 1)))
