@@ -17,10 +17,10 @@ and the two within 10 %): near a strip's edge one camera's image border cuts the
 the blend then takes it from the other camera, and no radius changes that. Positions with
 fewer than 3 such rows are skipped (``positions`` counts those measured; a 2 m person at 30
 / 70 % of a strip is mostly cut). Positions: 3 per overlap strip (30 %, 50 %, 70 % of its
-width), 4 strips, 3 rig seeds (mounting errors); also with the profile's distance off by ±5
-% (the localiser's error). The person's silhouettes in the two cameras differ slightly (each
-sees another side); the target is stated for both. Cost: compose time with a one-person
-profile vs without, uint8 and float32, one core.
+width), 4 strips, 3 held-out rig seeds (mounting errors); also with the profile's distance
+off by ±5 % (the localiser's error). The person's silhouettes in the two cameras differ
+slightly (each sees another side); the target is stated for both. Cost: compose time with a
+one-person profile vs without, uint8 and float32, one core.
 
 Writes ``benchmarks/results/bench_seams.json``. Run: ``python -m benchmarks.bench_seams``
 """
@@ -49,7 +49,7 @@ from thermokit.sim import (
 
 DISTANCES_M = (2.0, 5.0, 15.0)
 FRACTIONS = (0.3, 0.5, 0.7)
-RIG_SEEDS = (1, 2, 3)
+RIG_SEEDS = (2, 3, 4)  # held out: rig seed 1 (and the tests' seed) were used while developing
 POLE_RADIUS_M = 0.12
 TARGET_PX = 1.0
 _WHOLE = 0.75  # a row counts when its contrast mass is ≥ 75 % of the fullest row

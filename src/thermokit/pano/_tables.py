@@ -8,9 +8,10 @@ Built once per :class:`~thermokit.pano.Stitcher` from the rig and the panorama c
 - the panorama's columns cut into *core runs* (one camera has weight there) and *overlap
   strips* (several cameras), each with fixed-point maps (``cv2.convertMaps(...,
   cv2.CV_16SC2)``) restricted to its columns;
-- when every strip has two cameras and all frames are one size, the *stacked* tables: one
-  remap of the vertically stacked frames for the whole panorama (cores and each strip's left
-  camera) and one wide remap for the strips' right cameras (see :mod:`._compose`).
+- when every strip has two cameras and all frames are one size, the *stacked* tables (float
+  maps): one remap of the vertically stacked frames for the whole panorama (cores and each
+  strip's left camera) and one wide remap for the strips' right cameras (see
+  :mod:`._compose`).
 """
 
 from __future__ import annotations
