@@ -19,15 +19,20 @@ from thermokit.sim import (
     Sky,
     Stationary,
     panotherm_vehicle_from_rig,
+    person,
 )
 
 
 # ----------------------------------------------------------------------------- simulator
-def _pole_frames(rig, names, xy_rig: np.ndarray) -> dict[str, np.ndarray]:
-    """Cameras ``names`` seeing a 0.24 m pole at 30 °C standing at ``xy_rig`` (0 °C around)."""
+def _object_frames(rig, names, xy_rig: np.ndarray, kind: str) -> dict[str, np.ndarray]:
+    """Cameras ``names`` seeing a 0.24 m pole at 30 °C or a person at ``xy_rig`` (0 °C around)."""
     scene = Scene(sky=Sky(0.0, 0.0), reflected_c=0.0)
-    parts = (Part(Cylinder(0.12, 0.0, 2.0), Material(30.0, 1.0)),)
-    scene.add(SceneObject(1, "pole", parts, Stationary(float(xy_rig[0]), float(xy_rig[1]))))
+    where = Stationary(float(xy_rig[0]), float(xy_rig[1]))
+    if kind == "pole":
+        parts = (Part(Cylinder(0.12, 0.0, 2.0), Material(30.0, 1.0)),)
+        scene.add(SceneObject(1, "pole", parts, where))
+    else:
+        scene.add(person(1, where, height_m=1.8))
     vehicle_from_rig = panotherm_vehicle_from_rig()  # level, rig axis at x = y = 0
     return {
         n: Renderer(rig[n], supersample=4)
@@ -61,14 +66,14 @@ def _seam_offset(stitcher, frames, u0, radius_by_column) -> float:
     return float(np.mean(np.abs(cents[0][rows] - cents[1][rows])))
 
 
-@pytest.mark.parametrize("distance_m", [2.0, 15.0])
-def test_profile_aligns_a_sim_pole_at_its_distance(rig, stitcher, distance_m) -> None:
+@pytest.mark.parametrize(("kind", "distance_m"), [("pole", 2.0), ("pole", 15.0), ("person", 2.0)])
+def test_profile_aligns_a_sim_object_at_its_distance(rig, stitcher, kind, distance_m) -> None:
     c0, c1 = stitcher.overlap_columns()[1]
     strip = stitcher._strips[1]
     names = [stitcher.names[k] for k in strip.cams]
     u0 = 0.5 * (c0 + c1)
     az = float(stitcher.camera.azimuth_from_u(np.array([u0]))[0])
-    frames = _pole_frames(rig, names, distance_m * np.array([np.cos(az), np.sin(az)]))
+    frames = _object_frames(rig, names, distance_m * np.array([np.cos(az), np.sin(az)]), kind)
     fixed = _seam_offset(stitcher, frames, u0, None)
     radius = SeamRadiusProfile(stitcher).update([u0], [distance_m], timestamp_s=0.0)
     aware = _seam_offset(stitcher, frames, u0, radius)
