@@ -27,7 +27,6 @@ import numpy as np
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.camera import CylindricalCamera, Rig
-from thermokit.pano._kernels import recompose_columns
 from thermokit.pano._panorama import _cylinder_points, _source_pixels
 
 #: Step of the inverse-radius grid, 1/m.
@@ -163,6 +162,8 @@ class RadiusTables:
         valid : (H, m) bool, some present camera sees the pixel at its column's radius
         source : (H, m) int8, the camera with the largest weight there (−1: none)
         """
+        from thermokit.pano._kernels import recompose_columns  # numba: only when profiled
+
         here = [img for img in images if img is not None]
         if len({img.shape for img in here}) != 1:
             return self._recompose_numpy(images, out, inverse_by_column, columns)
