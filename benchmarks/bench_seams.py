@@ -221,10 +221,11 @@ def main() -> None:
     costs = cost()
     for k, v in costs.items():
         print(f"  cost {k:22s} {v:8.3f}")
-    passed = all(figures["pole"][f"{d:g}m"]["profile"]["max_px"] <= TARGET_PX for d in DISTANCES_M)
-    print(
-        f"  target: pole misalignment ≤ {TARGET_PX} px at 2 / 5 / 15 m with the profile: {passed}"
-    )
+    passed = {
+        kind: all(figures[kind][f"{d:g}m"]["profile"]["max_px"] <= TARGET_PX for d in DISTANCES_M)
+        for kind in figures
+    }
+    print(f"  target: misalignment ≤ {TARGET_PX} px at 2 / 5 / 15 m with the profile: {passed}")
     write_result(
         "bench_seams",
         {
