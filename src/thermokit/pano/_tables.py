@@ -63,8 +63,8 @@ class _StackedTables:
     ``main`` — maps of the whole panorama into the stack: core columns from their camera,
     strip columns from the strip's left camera; ``right`` — maps of the strips' right
     cameras, all strips side by side (H, Σ strip widths); both as float (``CV_32FC1`` x,
-    y) tables: OpenCV 5.1's float-map bilinear path measured ≈ 1.2× faster than the
-    fixed-point (``CV_16SC2``) one on uint8 stacks and ≈ 2× on float32 ones, and it does not
+    y) tables: OpenCV 5.1's float-map bilinear path measured ≈ 1.1× faster than the
+    fixed-point (``CV_16SC2``) one on uint8 stacks and ≈ 1.8× on float32 ones, and it does not
     quantise positions to 1/32 px (uint8 results differ from the fixed-point ones by ≤ 1
     level). ``weights`` —
     per strip, the left and right feather weights (H, strip width) float32; ``offsets`` —
