@@ -2,11 +2,14 @@
 
 :class:`Localizer` is a stage (``update(detections) -> detections``) that adds
 ``ground_xy_m``, ``distance_m``, ``heading_rad``, ``height_m``, ``fallback_height``,
-``position_sigma_m``, ``position_cov_m2``, ``valid`` and ``localization_status`` to
+``height_source``, ``position_sigma_m``, ``position_cov_m2``, ``valid`` and ``localization_status`` to
 ``Detections.data``.
 """
 
 from thermokit.localize._localizer import (
+    HEIGHT_MEASURED,
+    HEIGHT_PRIOR,
+    HEIGHT_REMEMBERED,
     STATUS_NO_GROUND,
     STATUS_OK,
     STATUS_OUTSIDE,
@@ -17,6 +20,9 @@ from thermokit.localize._localizer import (
 )
 
 __all__ = [
+    "HEIGHT_MEASURED",
+    "HEIGHT_PRIOR",
+    "HEIGHT_REMEMBERED",
     "STATUS_NO_GROUND",
     "STATUS_OK",
     "STATUS_OUTSIDE",

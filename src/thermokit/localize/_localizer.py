@@ -38,12 +38,26 @@ STATUS_NO_GROUND = 2  # the ray never meets the ground / head plane (at or above
 STATUS_TOO_FAR = 3  # beyond max_distance_m
 STATUS_UNCERTAIN = 4  # position_sigma_m > max_relative_sigma · distance
 
+#: ``data["height_source"]`` codes: where the height behind a box's position came from.
+HEIGHT_MEASURED = 0  # feet visible: measured (position from the ground plane)
+HEIGHT_REMEMBERED = 1  # feet hidden: the height given per box (HeightMemory)
+HEIGHT_PRIOR = 2  # feet hidden: person_height_m
+
+#: Half-pixel steps of the central differences: centre, +u, −u, +v, −v.
+_STEP = 0.5
+_OFFSETS = np.array([[0.0, 0.0], [_STEP, 0.0], [-_STEP, 0.0], [0.0, _STEP], [0.0, -_STEP]])
+#: Columns (in quarter box widths from the centre) whose floor decides whether feet are hidden.
+_FEET_PROBES = np.array([-1.0, 0.0, 1.0])
+#: The head plane must stay in front of the top ray within ± this height, metres.
+_HEIGHT_STEP_M = 0.01
+
 _DATA_KEYS = (
     "ground_xy_m",
     "distance_m",
     "heading_rad",
     "height_m",
     "fallback_height",
+    "height_source",
     "position_sigma_m",
     "position_cov_m2",
     "valid",
@@ -97,7 +111,9 @@ class Localizer:
     -----
     Adds to ``data``: ``ground_xy_m`` (N, 2) float64 metres, ``distance_m`` (N,) metres
     from the vehicle origin, ``heading_rad`` (N,) ``atan2(y, x)`` (0 = forward, + = left),
-    ``height_m`` (N,) metres, ``fallback_height`` (N,) bool, ``position_sigma_m`` (N,)
+    ``height_m`` (N,) metres, ``fallback_height`` (N,) bool (feet hidden), ``height_source``
+    (N,) int8 (``HEIGHT_MEASURED`` feet visible, ``HEIGHT_REMEMBERED`` a height given per
+    box, ``HEIGHT_PRIOR`` ``person_height_m``), ``position_sigma_m`` (N,)
     metres (√trace of the covariance), ``position_cov_m2`` (N, 2, 2), ``valid`` (N,) bool and
     ``localization_status`` (N,) int8 (``STATUS_*``). Invalid rows hold NaN.
     """
@@ -145,6 +161,11 @@ class Localizer:
         below = np.arange(h)[:, None] > panorama_camera.cy
         blocked = below & ~mask
         self._floor_row = np.where(blocked.any(axis=0), np.argmax(blocked, axis=0), h)
+        # Rays of the half-pixel lattice (detector boxes have pixel-edge corners, so box
+        # centres and the ±half-pixel steps of the Jacobians fall on it), rig frame, filled
+        # one lattice column at a time on first use: (2W, 2H + 3, 6) origin + direction.
+        self._ray_table: np.ndarray | None = None
+        self._column_ready = np.zeros(2 * w, bool)
         self.person_height_m = check_positive(person_height_m, "person_height_m")
         self.person_height_sigma_m = float(person_height_sigma_m)
         if not np.isfinite(self.person_height_sigma_m) or self.person_height_sigma_m < 0:
@@ -168,66 +189,87 @@ class Localizer:
         rot, t = self.vehicle_from_rig[:3, :3], self.vehicle_from_rig[:3, 3]
         return origins @ rot.T + t, dirs @ rot.T
 
-    def _ground(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Person centre on the ground from the bottom-centre pixel: xy (N, 2), origin, ok."""
-        o, d = self.rays_vehicle(uv)
-        down = d[:, 2] < -1e-9
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.where(down, -o[:, 2] / d[:, 2], np.nan)
-        ok = down & (s > 0) & (o[:, 2] > 0)
-        foot = o[:, :2] + s[:, None] * d[:, :2]
-        horiz = d[:, :2] / np.maximum(np.linalg.norm(d[:, :2], axis=1, keepdims=True), 1e-12)
-        centre = foot + self.body_radius_m * horiz
-        centre[~ok] = np.nan
-        return centre, o, ok
+    def _rays_cached(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`rays_vehicle`, from the half-pixel lattice table when every pixel is on it."""
+        w, h = self.camera.resolution_wh
+        twice = 2.0 * uv
+        node = np.rint(twice)
+        iv = node[:, 1].astype(np.int64) + 2
+        if (
+            np.abs(twice - node).max(initial=0.0) > 1e-9
+            or iv.min(initial=0) < 0
+            or iv.max(initial=0) > 2 * h + 2
+        ):
+            return self.rays_vehicle(uv)
+        iu = np.mod(node[:, 0].astype(np.int64), 2 * w)
+        missing = ~self._column_ready[iu]
+        if missing.any():
+            self._fill_columns(np.unique(iu[missing]))
+        table = self._ray_table[iu, iv]  # type: ignore[index]
+        rot, t = self.vehicle_from_rig[:3, :3], self.vehicle_from_rig[:3, 3]
+        return table[:, :3] @ rot.T + t, table[:, 3:] @ rot.T
 
-    def _head(self, uv: np.ndarray, height_m: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Centre xy (N, 2) where the top ray meets the plane z = height_m, and ok (N,)."""
-        o, d = self.rays_vehicle(uv)
-        dz = d[:, 2]
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = (height_m - o[:, 2]) / dz
-        ok = (np.abs(dz) > 1e-9) & (s > 0)
-        xy = o[:, :2] + s[:, None] * d[:, :2]
-        xy[~ok] = np.nan
-        return xy, ok
-
-    def _height(self, uv_top: np.ndarray, centre_xy: np.ndarray) -> np.ndarray:
-        """Height (N,) where the top ray meets the vertical plane through the centre."""
-        o, d = self.rays_vehicle(uv_top)
-        normal = centre_xy - o[:, :2]
-        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-12)
-        denom = np.sum(normal * d[:, :2], axis=1)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            s = np.sum(normal * (centre_xy - o[:, :2]), axis=1) / denom
-        z = o[:, 2] + s * d[:, 2]
-        return np.where((denom > 1e-9) & (s > 0), z, np.nan)
+    def _fill_columns(self, columns: np.ndarray) -> None:
+        w, h = self.camera.resolution_wh
+        rows = 2 * h + 3
+        if self._ray_table is None:
+            self._ray_table = np.empty((2 * w, rows, 6))
+        u = np.repeat(columns / 2.0, rows)
+        v = np.tile((np.arange(rows) - 2) / 2.0, len(columns))
+        uv = np.stack([u, v], axis=1)
+        if self.ray_model is not None:
+            origins, dirs, _ = self.ray_model.rays(uv)
+        else:
+            dirs = self.camera.unproject(uv)
+            origins = np.zeros_like(dirs)
+        self._ray_table[columns] = np.concatenate([origins, dirs], axis=1).reshape(-1, rows, 6)
+        self._column_ready[columns] = True
 
     # -- boxes ---------------------------------------------------------------------------
     def _feet_hidden(self, xyxy: np.ndarray) -> np.ndarray:
+        """(N,) bool: the box's bottom touches the panorama's lower edge or an occluder."""
         w, h = self.camera.resolution_wh
         x1, x2, y2 = xyxy[:, 0], xyxy[:, 2], xyxy[:, 3]
-        hidden = y2 + self.feet_margin_px >= h - 0.5
+        bottom = y2 + self.feet_margin_px + 0.5
         centre = (x1 + x2) / 2
-        quarter = (x2 - x1) / 4
-        for frac in (-1.0, 0.0, 1.0):
-            col = np.mod(np.rint(centre + frac * quarter).astype(np.int64), w)
-            hidden |= y2 + self.feet_margin_px >= self._floor_row[col] - 0.5
-        return hidden
+        cols = centre[:, None] + _FEET_PROBES[None, :] * ((x2 - x1) / 4)[:, None]
+        cols = np.mod(np.rint(cols).astype(np.int64), w)
+        floor = self._floor_row[cols].min(axis=1)
+        return (bottom >= h) | (bottom >= floor)
 
-    def localize(self, xyxy: object) -> dict[str, np.ndarray]:
+    def localize(
+        self,
+        xyxy: object,
+        *,
+        height_m: object | None = None,
+        height_sigma_m: object | None = None,
+    ) -> dict[str, np.ndarray]:
         """The metric columns for boxes in panorama pixels.
 
         Parameters
         ----------
         xyxy : (N, 4) float pixels (x1, y1, x2, y2); x2 may exceed W (box wraps).
+        height_m : (N,) float, metres, optional
+            A known height per box (e.g. remembered from earlier frames where the person's
+            feet were visible, :class:`HeightMemory`), used instead of ``person_height_m``
+            when the feet are hidden; NaN = not known (the prior is used). Boxes whose feet
+            are visible are localised on the ground as always.
+        height_sigma_m : (N,) float, metres, optional
+            1σ of ``height_m`` (required with it; finite and ≥ 0 where ``height_m`` is given).
 
         Returns
         -------
         dict with the ``data`` columns listed in the class notes.
+
+        Raises
+        ------
+        InvalidInputError
+            ``xyxy`` not (N, 4) finite; ``height_m`` / ``height_sigma_m`` not (N,), a given
+            height not positive, or its σ missing, NaN or negative.
         """
         boxes = check_array(xyxy, "xyxy", (None, 4)).astype(np.float64)
         n = len(boxes)
+        assumed, assumed_sigma, given = self._assumed_heights(n, height_m, height_sigma_m)
         w, h = self.camera.resolution_wh
         x1, y1, x2, y2 = boxes.T
         inside = (
@@ -235,86 +277,154 @@ class Localizer:
             & (y1 >= -0.5 - 1e-6) & (y2 <= h - 0.5 + 1e-6) & (y2 >= y1)
         )  # fmt: skip
         status = np.where(inside, STATUS_OK, STATUS_OUTSIDE).astype(np.int8)
-        u = np.mod((x1 + x2) / 2, w)
-        uv_bottom = np.stack([u, y2], axis=1)
-        uv_top = np.stack([u, y1], axis=1)
         hidden = self._feet_hidden(boxes) & inside
         xy = np.full((n, 2), np.nan)
         height = np.full(n, np.nan)
         cov = np.full((n, 2, 2), np.nan)
         ok = np.zeros(n, bool)
-        sig = self.pixel_sigma_px
-        step = np.array([[0.5, 0.0], [0.0, 0.5]])
-        visible = inside & ~hidden
-        if visible.any():
-            c, _, ok_v = self._ground(uv_bottom[visible])
-            jac = np.zeros((len(c), 2, 2))
-            ok_j = ok_v.copy()
-            for k in range(2):
-                cp, _, okp = self._ground(uv_bottom[visible] + step[k])
-                cm, _, okm = self._ground(uv_bottom[visible] - step[k])
-                jac[:, :, k] = (cp - cm) / (2 * step[k, k])
-                ok_j &= okp & okm
-            cv = sig**2 * jac @ jac.transpose(0, 2, 1)
-            cv[~ok_j] = np.inf
-            idx = np.nonzero(visible)[0]
-            xy[idx], cov[idx], ok[idx] = c, cv, ok_v
-            hgt = self._height(uv_top[visible], np.nan_to_num(c))
-            height[idx] = np.where(ok_v, hgt, np.nan)
-        if hidden.any():
-            hp = self.person_height_m
-            c, ok_h = self._head(uv_top[hidden], hp)
-            jac = np.zeros((len(c), 2, 3))
-            ok_j = ok_h.copy()
-            for k in range(2):
-                cp, okp = self._head(uv_top[hidden] + step[k], hp)
-                cm, okm = self._head(uv_top[hidden] - step[k], hp)
-                jac[:, :, k] = (cp - cm) / (2 * step[k, k])
-                ok_j &= okp & okm
-            dh = 0.01
-            cp, okp = self._head(uv_top[hidden], hp + dh)
-            cm, okm = self._head(uv_top[hidden], hp - dh)
-            jac[:, :, 2] = (cp - cm) / (2 * dh)
-            ok_j &= okp & okm
-            scale = np.diag([sig**2, sig**2, self.person_height_sigma_m**2])
-            cv = jac @ scale @ jac.transpose(0, 2, 1)
-            cv[~ok_j] = np.inf
-            # the hidden feet lie below the box's bottom ray: the person stands no farther
-            # than where that ray meets the ground (plus the body radius)
-            bound, origin, ok_b = self._ground(uv_bottom[hidden])
-            reach = np.linalg.norm(bound - origin[:, :2], axis=1)
-            rel = c - origin[:, :2]
-            dist_h = np.linalg.norm(rel, axis=1)
-            clamp = ok_h & ok_b & (dist_h > reach)
-            c[clamp] = origin[clamp, :2] + rel[clamp] * (reach[clamp] / dist_h[clamp])[:, None]
-            idx = np.nonzero(hidden)[0]
-            xy[idx], cov[idx], ok[idx] = c, cv, ok_h
-            height[idx] = np.where(ok_h, hp, np.nan)
+        idx = np.flatnonzero(inside)
+        if len(idx):
+            xy[idx], height[idx], cov[idx], ok[idx] = self._solve(
+                boxes[idx], hidden[idx], assumed[idx], assumed_sigma[idx]
+            )
         status[inside & ~ok] = STATUS_NO_GROUND
         dist = np.hypot(xy[:, 0], xy[:, 1])
         with np.errstate(invalid="ignore"):
-            sigma = np.sqrt(np.trace(cov, axis1=1, axis2=2))
+            sigma = np.sqrt(cov[:, 0, 0] + cov[:, 1, 1])
             far = ok & ~(dist <= self.max_distance_m)
             status[far] = STATUS_TOO_FAR
             unsure = ok & ~far & ~(sigma <= self.max_relative_sigma * dist)
         status[unsure] = STATUS_UNCERTAIN
         valid = status == STATUS_OK
-        xy[~valid] = np.nan
-        dist[~valid] = np.nan
-        height[~valid] = np.nan
-        sigma = np.where(valid, sigma, np.nan)
-        cov[~valid] = np.nan
+        invalid = ~valid
+        xy[invalid] = np.nan
+        dist[invalid] = np.nan
+        height[invalid] = np.nan
+        sigma[invalid] = np.nan
+        cov[invalid] = np.nan
+        source = np.where(hidden, np.where(given, HEIGHT_REMEMBERED, HEIGHT_PRIOR), HEIGHT_MEASURED)
         return {
             "ground_xy_m": xy,
             "distance_m": dist,
             "heading_rad": np.where(valid, np.arctan2(xy[:, 1], xy[:, 0]), np.nan),
             "height_m": height,
             "fallback_height": hidden,
+            "height_source": source.astype(np.int8),
             "position_sigma_m": sigma,
             "position_cov_m2": cov,
             "valid": valid,
             "localization_status": status,
         }
+
+    def _assumed_heights(
+        self, n: int, height_m: object | None, height_sigma_m: object | None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per box: head-plane height, its σ and whether it was given (not the prior)."""
+        prior = np.full(n, self.person_height_m)
+        prior_sigma = np.full(n, self.person_height_sigma_m)
+        if height_m is None:
+            if height_sigma_m is not None:
+                raise InvalidInputError("height_sigma_m was given without height_m: pass both")
+            return prior, prior_sigma, np.zeros(n, bool)
+        hm = check_array(height_m, "height_m", (n,), finite=False)
+        if height_sigma_m is None:
+            raise InvalidInputError(
+                "height_m needs height_sigma_m (1σ per box, metres): pass both, e.g. "
+                "HeightMemory's estimate and its spread"
+            )
+        hs = check_array(height_sigma_m, "height_sigma_m", (n,), finite=False)
+        given = ~np.isnan(hm)
+        with np.errstate(invalid="ignore"):
+            bad_h = given & ~((hm > 0) & np.isfinite(hm))
+            bad_s = given & ~(np.isfinite(hs) & (hs >= 0))
+        if bad_h.any():
+            raise InvalidInputError(
+                f"height_m has {int(bad_h.sum())} value(s) that are not positive and finite: "
+                "give a height in metres, or NaN to use person_height_m"
+            )
+        if bad_s.any():
+            raise InvalidInputError(
+                f"height_sigma_m is NaN, infinite or negative for {int(bad_s.sum())} given "
+                "height(s): give a finite 1σ >= 0 in metres, or NaN height_m to use the prior"
+            )
+        return np.where(given, hm, prior), np.where(given, hs, prior_sigma), given
+
+    def _solve(
+        self, boxes: np.ndarray, hidden: np.ndarray, assumed: np.ndarray, assumed_sigma: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Boxes inside the panorama → centre xy (M, 2), height (M,), cov (M, 2, 2), ok (M,).
+
+        All rays in one call: the bottom-centre and top-centre pixels and their ±half-pixel
+        neighbours (the pixel Jacobians by central differences).
+        """
+        m = len(boxes)
+        w = self.camera.width
+        u = np.mod((boxes[:, 0] + boxes[:, 2]) / 2, w)
+        base = np.empty((2, m, 1, 2))
+        base[0, :, 0, 0] = base[1, :, 0, 0] = u
+        base[0, :, 0, 1] = boxes[:, 3]
+        base[1, :, 0, 1] = boxes[:, 1]
+        o, d = self._rays_cached((base + _OFFSETS).reshape(-1, 2))
+        o = o.reshape(2, m, 5, 3)
+        d = d.reshape(2, m, 5, 3)
+        sig2 = self.pixel_sigma_px**2
+        with np.errstate(divide="ignore", invalid="ignore"):
+            # feet visible: the bottom rays meet the ground (the person's nearest foot point)
+            ob, db = o[0], d[0]
+            down = db[..., 2] < -1e-9
+            s = -ob[..., 2] / db[..., 2]
+            ok_g = down & (s > 0) & (ob[..., 2] > 0)
+            horiz = db[..., :2] / np.maximum(
+                np.sqrt(db[..., 0] ** 2 + db[..., 1] ** 2), 1e-12
+            )[..., None]
+            ground = ob[..., :2] + s[..., None] * db[..., :2] + self.body_radius_m * horiz
+            ground[~ok_g] = np.nan
+            centre = ground[:, 0]
+            jac = np.stack(
+                [ground[:, 1] - ground[:, 2], ground[:, 3] - ground[:, 4]], axis=2
+            ) / (2 * _STEP)  # (M, 2, 2): d centre / d (u, v)
+            cov_v = sig2 * (jac @ jac.transpose(0, 2, 1))
+            cov_v[~ok_g.all(axis=1)] = np.inf
+            ok_v = ok_g[:, 0]
+            # height: the top-centre ray meets the vertical plane through the centre
+            ot, dt = o[1, :, 0], d[1, :, 0]
+            c0 = np.where(ok_v[:, None], centre, 0.0)
+            normal = c0 - ot[:, :2]
+            normal /= np.maximum(np.sqrt(normal[:, 0] ** 2 + normal[:, 1] ** 2), 1e-12)[:, None]
+            denom = np.sum(normal * dt[:, :2], axis=1)
+            st = np.sum(normal * (c0 - ot[:, :2]), axis=1) / denom
+            hgt = np.where((denom > 1e-9) & (st > 0) & ok_v, ot[:, 2] + st * dt[:, 2], np.nan)
+            # feet hidden: the top rays meet the plane z = assumed height
+            otz, dtz = o[1, ..., 2], d[1, ..., 2]
+            sh = (assumed[:, None] - otz) / dtz
+            ok_h = (np.abs(dtz) > 1e-9) & (sh > 0)
+            head = o[1, ..., :2] + sh[..., None] * d[1, ..., :2]
+            head[~ok_h] = np.nan
+            jac_h = np.empty((m, 2, 3))
+            jac_h[:, :, 0] = (head[:, 1] - head[:, 2]) / (2 * _STEP)
+            jac_h[:, :, 1] = (head[:, 3] - head[:, 4]) / (2 * _STEP)
+            jac_h[:, :, 2] = d[1, :, 0, :2] / dtz[:, :1]  # the head plane is linear in height
+            ok_hj = ok_h.all(axis=1)
+            for dh in (-_HEIGHT_STEP_M, _HEIGHT_STEP_M):  # the plane stays in front of the ray
+                ok_hj &= (assumed + dh - otz[:, 0]) / dtz[:, 0] > 0
+            scale = np.stack([np.full(m, sig2), np.full(m, sig2), assumed_sigma**2], axis=1)
+            cov_h = (jac_h * scale[:, None, :]) @ jac_h.transpose(0, 2, 1)
+            cov_h[~ok_hj] = np.inf
+            c_h = head[:, 0]
+            # the hidden feet lie below the box's bottom ray: the person stands no farther
+            # than where that ray meets the ground (plus the body radius)
+            origin = ob[:, 0, :2]
+            reach = np.hypot(centre[:, 0] - origin[:, 0], centre[:, 1] - origin[:, 1])
+            rel = c_h - origin
+            dist_h = np.hypot(rel[:, 0], rel[:, 1])
+            clamp = ok_h[:, 0] & ok_v & (dist_h > reach)
+            c_h[clamp] = origin[clamp] + rel[clamp] * (reach[clamp] / dist_h[clamp])[:, None]
+        hid = hidden[:, None]
+        xy = np.where(hid, c_h, centre)
+        cov = np.where(hid[:, :, None], cov_h, cov_v)
+        ok = np.where(hidden, ok_h[:, 0], ok_v)
+        height = np.where(hidden, np.where(ok, assumed, np.nan), hgt)
+        return xy, height, cov, ok
 
     def update(self, detections: Detections) -> Detections:
         """Return ``detections`` with the metric columns added to ``data`` (see notes)."""
