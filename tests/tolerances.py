@@ -92,3 +92,8 @@ INTR_PP_PX = 1.0  # target: principal point error ≤ 1 px
 INTR_DENSE_PX = 0.6  # dense-grid difference est. vs true model inside the points' radius (0.45)
 INTR_RMS_NOISE_REL = 0.1  # calibration RMS vs sqrt(2)·σ, relative
 INTR_STD_AGREEMENT_REL = 0.15  # our Jacobian σ vs OpenCV's stdDeviationsIntrinsics (meas. 5 %)
+
+# --- metric tracks (thermokit.track.GroundFilter, thermokit.localize.HeightMemory) ------------
+FILTER_VELOCITY_MPS = 0.15  # GroundFilter velocity vs a walking person's, 0.15 m noise, 2 s in
+REMEMBERED_HEIGHT_REL = 0.01  # feet hidden, exact boxes: position with the remembered height
+REMEMBERED_SIZE_REL = 0.03  # same, height + width fused (the width is biased by parallax < 5 m)

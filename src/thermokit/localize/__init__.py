@@ -2,8 +2,10 @@
 
 :class:`Localizer` is a stage (``update(detections) -> detections``) that adds
 ``ground_xy_m``, ``distance_m``, ``heading_rad``, ``height_m``, ``fallback_height``,
-``height_source``, ``position_sigma_m``, ``position_cov_m2``, ``valid`` and ``localization_status`` to
-``Detections.data``.
+``height_source``, ``position_sigma_m``, ``position_cov_m2``, ``valid`` and
+``localization_status`` to ``Detections.data``. :class:`HeightMemory`, a stage after
+tracking, localises boxes whose feet are hidden from the height and width each track had
+while its feet were visible.
 """
 
 from thermokit.localize._localizer import (
@@ -18,6 +20,7 @@ from thermokit.localize._localizer import (
     Localizer,
     RayModel,
 )
+from thermokit.localize._memory import HeightMemory
 
 __all__ = [
     "HEIGHT_MEASURED",
@@ -28,6 +31,7 @@ __all__ = [
     "STATUS_OUTSIDE",
     "STATUS_TOO_FAR",
     "STATUS_UNCERTAIN",
+    "HeightMemory",
     "Localizer",
     "RayModel",
 ]

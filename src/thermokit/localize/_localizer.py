@@ -243,6 +243,7 @@ class Localizer:
         *,
         height_m: object | None = None,
         height_sigma_m: object | None = None,
+        feet_hidden: object | None = None,
     ) -> dict[str, np.ndarray]:
         """The metric columns for boxes in panorama pixels.
 
@@ -256,6 +257,10 @@ class Localizer:
             are visible are localised on the ground as always.
         height_sigma_m : (N,) float, metres, optional
             1σ of ``height_m`` (required with it; finite and ≥ 0 where ``height_m`` is given).
+        feet_hidden : (N,) bool, optional
+            Boxes known to have their feet hidden by something the valid mask does not know
+            (another object, another person: :class:`HeightMemory` tells from the box's
+            width); added to the boxes whose bottom touches the mask.
 
         Returns
         -------
@@ -277,7 +282,15 @@ class Localizer:
             & (y1 >= -0.5 - 1e-6) & (y2 <= h - 0.5 + 1e-6) & (y2 >= y1)
         )  # fmt: skip
         status = np.where(inside, STATUS_OK, STATUS_OUTSIDE).astype(np.int8)
-        hidden = self._feet_hidden(boxes) & inside
+        hidden = self._feet_hidden(boxes)
+        if feet_hidden is not None:
+            extra = np.asarray(feet_hidden)
+            if extra.shape != (n,) or extra.dtype != bool:
+                raise InvalidInputError(
+                    f"feet_hidden must be a ({n},) bool array, got {extra.shape} {extra.dtype}"
+                )
+            hidden = hidden | extra
+        hidden &= inside
         xy = np.full((n, 2), np.nan)
         height = np.full(n, np.nan)
         cov = np.full((n, 2, 2), np.nan)
@@ -374,15 +387,16 @@ class Localizer:
             down = db[..., 2] < -1e-9
             s = -ob[..., 2] / db[..., 2]
             ok_g = down & (s > 0) & (ob[..., 2] > 0)
-            horiz = db[..., :2] / np.maximum(
-                np.sqrt(db[..., 0] ** 2 + db[..., 1] ** 2), 1e-12
-            )[..., None]
+            horiz = (
+                db[..., :2]
+                / np.maximum(np.sqrt(db[..., 0] ** 2 + db[..., 1] ** 2), 1e-12)[..., None]
+            )
             ground = ob[..., :2] + s[..., None] * db[..., :2] + self.body_radius_m * horiz
             ground[~ok_g] = np.nan
             centre = ground[:, 0]
-            jac = np.stack(
-                [ground[:, 1] - ground[:, 2], ground[:, 3] - ground[:, 4]], axis=2
-            ) / (2 * _STEP)  # (M, 2, 2): d centre / d (u, v)
+            jac = np.stack([ground[:, 1] - ground[:, 2], ground[:, 3] - ground[:, 4]], axis=2) / (
+                2 * _STEP
+            )  # (M, 2, 2): d centre / d (u, v)
             cov_v = sig2 * (jac @ jac.transpose(0, 2, 1))
             cov_v[~ok_g.all(axis=1)] = np.inf
             ok_v = ok_g[:, 0]

@@ -10,6 +10,7 @@
 - :func:`box_iou` — pairwise IoU, cyclic across a panorama seam with ``wrap_width``.
 - :func:`track_sequence` — run a box tracker over recorded frames.
 - :class:`GroundTracker` — constant-velocity Kalman + gated Mahalanobis assignment in metres.
+- :class:`GroundFilter` — the same filter per track for ids another tracker assigns.
 - :class:`Track` / :class:`Tracks` / :class:`TrackState` — the ground-plane track currency.
 - :func:`evaluate_mot` — HOTA / MOTA / IDF1 with trackeval's metric classes.
 - :func:`read_ignore_regions` — DontCare boxes for ``evaluate_mot(ignore_regions=...)``.
@@ -23,7 +24,7 @@ from thermokit.track._bytetrack import BYTETRACK_REFERENCE, ByteTrack
 from thermokit.track._cmc import CameraMotion
 from thermokit.track._coasting import CoastingTracker
 from thermokit.track._eval import evaluate_mot, read_ignore_regions
-from thermokit.track._ground import GroundTracker
+from thermokit.track._ground import GroundFilter, GroundTracker
 from thermokit.track._iou import box_iou
 from thermokit.track._reacquire import Reacquirer
 from thermokit.track._sequence import BoxTracker, track_sequence
@@ -35,6 +36,7 @@ __all__ = [
     "ByteTrack",
     "CameraMotion",
     "CoastingTracker",
+    "GroundFilter",
     "GroundTracker",
     "Reacquirer",
     "Track",

@@ -130,8 +130,9 @@ class RadarView:
     trail_s : float
         Seconds of past positions drawn behind each track.
     max_step_m : float
-        A position this far from the track's previous trail point (within half a second) is
-        left out of the trail as an outlier; the track's dot is still drawn there.
+        Without filtered tracks: a position this far from the track's previous trail point
+        (within half a second) is left out of the trail as an outlier; the track's dot is
+        still drawn there. (Filtered tracks have no such jumps.)
     frame_rate_hz : float
         Frame sets per second (trail length in frame sets).
     """
@@ -148,17 +149,38 @@ class RadarView:
     _count: int = field(default=0, init=False, repr=False)
 
     def render(self, result: PipelineResult) -> np.ndarray:
-        """(size_px, size_px, 3) uint8 RGB of one result."""
+        """(size_px, size_px, 3) uint8 RGB of one result.
+
+        Tracks are drawn at their filtered position (``data["track_xy_m"]``, with a velocity
+        arrow and a trail of past filtered positions) where the pipeline filters them, else
+        at the Localizer's per-frame position.
+        """
         d = result.detections
-        valid = d.data.get("valid", np.zeros(len(d), bool))
-        xy = d.data.get("ground_xy_m", np.full((len(d), 2), np.nan))[valid]
+        n = len(d)
+        filtered = d.data.get("track_xy_m")
+        if filtered is not None:
+            valid = np.all(np.isfinite(filtered), axis=1)
+            xy = filtered[valid]
+            vel = d.data.get("track_velocity_mps", np.full((n, 2), np.nan))[valid]
+            dist = np.hypot(xy[:, 0], xy[:, 1])
+        else:
+            valid = d.data.get("valid", np.zeros(n, bool))
+            xy = d.data.get("ground_xy_m", np.full((n, 2), np.nan))[valid]
+            vel = None
+            raw = d.data.get("distance_m")
+            dist = None if raw is None else raw[valid]
         ids = d.tracker_id[valid]
         keep = max(2, int(self.trail_s * self.frame_rate_hz))
         self._count += 1
         for tid, p in zip(ids, xy, strict=True):
             trail = self._trails.setdefault(int(tid), deque(maxlen=keep))
             recent = self._count - self._seen.get(int(tid), -keep) <= self.frame_rate_hz / 2
-            if trail and recent and np.hypot(*(p - trail[-1])) > self.max_step_m:
+            if (
+                filtered is None
+                and trail
+                and recent
+                and np.hypot(*(p - trail[-1])) > self.max_step_m
+            ):
                 continue  # an outlier (feet hidden by another object): not in the trail
             trail.append(p.copy())
             self._seen[int(tid)] = self._count
@@ -166,7 +188,6 @@ class RadarView:
             self._trails.pop(tid, None)
             self._seen.pop(tid, None)
         trails = {t: np.array(q) for t, q in self._trails.items() if len(q) > 1}
-        dist = d.data.get("distance_m")
         # a short title: render_radar's outlined text drifts on long strings, and an occupied
         # zone is lit and labelled on the radar itself
         status = f"t = {result.time_s:.1f} s"
@@ -177,7 +198,8 @@ class RadarView:
             result.occupied,
             result.blind_sectors_rad + result.nuc_sectors_rad,
             trails,
-            distances_m=None if dist is None else dist[valid],
+            distances_m=dist,
+            velocities_mps=vel,
             size_px=self.size_px,
             range_m=self.range_m,
             car_length_m=self.vehicle.length_m,

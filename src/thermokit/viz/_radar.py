@@ -65,6 +65,8 @@ def render_radar(
     trails: Mapping[int, np.ndarray] | None = None,
     *,
     distances_m: object | None = None,
+    velocities_mps: object | None = None,
+    arrow_s: float = 1.0,
     size_px: int = 640,
     range_m: float = 20.0,
     ring_step_m: float = 5.0,
@@ -96,6 +98,11 @@ def render_radar(
     distances_m : (N,) float, optional
         Distance labels, metres (e.g. ``data["distance_m"]`` of the Localizer); default the
         distance from the vehicle origin, ``hypot(x, y)``.
+    velocities_mps : (N, 2) float, m/s, vehicle frame, optional
+        Track velocities (e.g. ``data["track_velocity_mps"]``), drawn as arrows from each
+        dot to where the track will be in ``arrow_s`` seconds; NaN rows get no arrow.
+    arrow_s : float
+        Look-ahead of the velocity arrows, seconds.
     size_px : int
         Width = height of the square image, pixels (≥ 128).
     range_m : float
@@ -133,6 +140,12 @@ def render_radar(
         raise InvalidInputError(f"margin_px must be in [0, {size_px // 4}), got {margin_px}")
     sectors = _check_sectors(blind_sectors)
     occupied = set(occupied)
+    vel = (
+        None
+        if velocities_mps is None
+        else check_array(velocities_mps, "velocities_mps", (n, 2), finite=False)
+    )
+    arrow_s = check_positive(arrow_s, "arrow_s")
 
     scale = radar_scale_px_per_m(size_px, range_m, int(margin_px))
     centre = size_px / 2
@@ -165,6 +178,15 @@ def render_radar(
             uv = centre + offset * (rim / r)
         c = (round(uv[0]), round(uv[1]))
         dot = max(4, size_px // 110)
+        if vel is not None and r <= rim and np.all(np.isfinite(vel[k])):
+            tip = _px(pts[k : k + 1] + arrow_s * vel[k : k + 1], centre, scale)[0]
+            if np.hypot(*(tip - uv)) >= dot + 2:  # standing still: no arrow
+                end = (round(tip[0]), round(tip[1]))
+                length = float(np.hypot(*(tip - uv)))
+                cv2.arrowedLine(
+                    out, c, end, (0, 0, 0), 4, cv2.LINE_AA, tipLength=min(1.0, 8 / length)
+                )
+                cv2.arrowedLine(out, c, end, rgb, 2, cv2.LINE_AA, tipLength=min(1.0, 8 / length))
         if r > rim:
             cv2.circle(out, c, dot, rgb, 2, cv2.LINE_AA)
         else:

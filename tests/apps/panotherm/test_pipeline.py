@@ -302,6 +302,15 @@ def _frames_in(path: Path) -> int:
     return n
 
 
+def _by_result(rows: list, results: list) -> list[list]:
+    """Split the table's rows into one list per result (rows are written in order)."""
+    out, k = [], 0
+    for r in results:
+        out.append(rows[k : k + len(r.detections)])
+        k += len(r.detections)
+    return out
+
+
 def test_outputs_round_trip(clip, frame_sets, tmp_path) -> None:
     pipe = _pipeline(clip)
     out = tmp_path / "out"
@@ -332,6 +341,26 @@ def test_outputs_round_trip(clip, frame_sets, tmp_path) -> None:
         else:
             assert rows[i]["x_m"] == "" and lines[i]["x_m"] is None
         assert bool(int(rows[i]["fallback_height"])) == bool(first.data["fallback_height"][i])
+    # the filtered track columns: present, parse, and agree with the result
+    filtered = 0
+    for r, row, line in zip(
+        results, _by_result(rows, results), _by_result(lines, results), strict=True
+    ):
+        d = r.detections
+        for i in range(len(d)):
+            assert row[i]["height_source"] in ("measured", "remembered", "prior")
+            txy = d.data["track_xy_m"][i]
+            if np.all(np.isfinite(txy)):
+                filtered += 1
+                assert float(row[i]["track_x_m"]) == pytest.approx(txy[0], abs=1e-6)
+                assert line[i]["track_y_m"] == pytest.approx(txy[1])
+                v = d.data["track_velocity_mps"][i]
+                assert float(row[i]["track_vx_mps"]) == pytest.approx(v[0], abs=1e-6)
+                assert float(row[i]["track_vy_mps"]) == pytest.approx(v[1], abs=1e-6)
+                assert float(row[i]["track_sigma_m"]) > 0
+            else:
+                assert row[i]["track_x_m"] == "" and line[i]["track_x_m"] is None
+    assert filtered > 0
     mot = read_mot(out / "mot.txt")
     assert sorted(mot) == [r.index + 1 for r in results if len(r.detections)]
     np.testing.assert_allclose(mot[results[0].index + 1].xyxy, first.xyxy, atol=1e-3)

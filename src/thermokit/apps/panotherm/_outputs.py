@@ -34,6 +34,10 @@ from thermokit.vehicle import VehicleShape
 #: (x forward, y left), metres; ``heading_rad`` = ``atan2(y, x)``, the bearing from the
 #: vehicle origin; empty / null where the track could not be localised. ``coasted``: the
 #: row is the track's prediction inside a blind sector (NUC, dropped camera), not a detection.
+#: ``height_source``: ``measured`` (feet visible), ``remembered`` (feet hidden, the track's
+#: own height / width from earlier frames), ``prior`` (feet hidden, never seen whole: 1.7 m).
+#: ``track_*``: the track's filtered state (constant-velocity Kalman in metres): position,
+#: velocity (m/s, vehicle frame) and ``track_sigma_m`` = √trace of the position covariance.
 TRACK_FIELDS = (
     "time_s",
     "frame_set",
@@ -47,7 +51,15 @@ TRACK_FIELDS = (
     "fallback_height",
     "coasted",
     "valid",
+    "height_source",
+    "track_x_m",
+    "track_y_m",
+    "track_vx_mps",
+    "track_vy_mps",
+    "track_sigma_m",
 )
+#: ``height_source`` codes (``thermokit.localize.HEIGHT_*``) as written.
+HEIGHT_SOURCE_NAMES = ("measured", "remembered", "prior")
 EVENT_FIELDS = ("time_s", "kind", "zone", "track_id", "x_m", "y_m")
 
 
@@ -67,6 +79,10 @@ def track_records(result: PipelineResult) -> list[dict[str, Any]]:
     fallback = data.get("fallback_height", np.zeros(n, bool))
     valid = data.get("valid", np.zeros(n, bool))
     coasted = data.get("coasted", np.zeros(n, bool))
+    source = data.get("height_source", np.where(fallback, 2, 0))
+    txy = data.get("track_xy_m", np.full((n, 2), np.nan))
+    tv = data.get("track_velocity_mps", np.full((n, 2), np.nan))
+    ts = data.get("track_sigma_m", nan)
     return [
         {
             "time_s": result.time_s,
@@ -81,6 +97,14 @@ def track_records(result: PipelineResult) -> list[dict[str, Any]]:
             "fallback_height": bool(fallback[i]),
             "coasted": bool(coasted[i]),
             "valid": bool(valid[i]),
+            "height_source": HEIGHT_SOURCE_NAMES[int(source[i])]
+            if 0 <= int(source[i]) < len(HEIGHT_SOURCE_NAMES)
+            else None,
+            "track_x_m": _num(txy[i, 0]),
+            "track_y_m": _num(txy[i, 1]),
+            "track_vx_mps": _num(tv[i, 0]),
+            "track_vy_mps": _num(tv[i, 1]),
+            "track_sigma_m": _num(ts[i]),
         }
         for i in range(n)
     ]

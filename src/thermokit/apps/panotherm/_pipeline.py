@@ -18,6 +18,11 @@ azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
    freeze, an occlusion, a merge with a passer-by), :class:`thermokit.track.Reacquirer`
    gives it the old id; through a camera's blind spell the tracks there are shown on their
    Kalman prediction (localised by the Localizer, ``data["coasted"]`` True);
+   then :class:`thermokit.localize.HeightMemory` localises the boxes whose feet are hidden
+   from the height and width the track had while its feet were visible (timed under
+   ``localize``), and :class:`thermokit.track.GroundFilter` filters each track's position
+   in metres (constant-velocity Kalman, the Localizer's covariance as measurement noise):
+   ``data["track_xy_m"]``, ``track_velocity_mps``, ``track_sigma_m``;
 5. **zones** — :class:`thermokit.rules.ZoneMonitor` enter / leave events.
 
 Robustness: a camera without a frame (dropped, stale, unplugged) leaves its sector blind in
@@ -50,7 +55,7 @@ from thermokit.apps.panotherm._vehicle import vehicle_mask
 from thermokit.camera import Rig, load_rig, load_transform
 from thermokit.detect import Detections, HotSpotDetector
 from thermokit.geometry import check_transform
-from thermokit.localize import Localizer
+from thermokit.localize import HeightMemory, Localizer
 from thermokit.pano import (
     DEFAULT_PROJECTION_RADIUS_M,
     Panorama,
@@ -59,7 +64,13 @@ from thermokit.pano import (
 )
 from thermokit.rules import Event, Zone, ZoneMonitor
 from thermokit.thermal import FrameInfo, FrameSet, agc
-from thermokit.track import BYTETRACK_REFERENCE, ByteTrack, CoastingTracker, Reacquirer
+from thermokit.track import (
+    BYTETRACK_REFERENCE,
+    ByteTrack,
+    CoastingTracker,
+    GroundFilter,
+    Reacquirer,
+)
 from thermokit.vehicle import VehicleShape
 
 log = logging.getLogger(__name__)
@@ -89,9 +100,14 @@ class PipelineResult:
         One row per confirmed track in this frame set: ``xyxy`` in panorama pixels,
         ``tracker_id`` ≥ 1, and the Localizer's ``data`` (``ground_xy_m`` (N, 2) metres in
         the vehicle frame, ``distance_m``, ``heading_rad``, ``height_m``,
-        ``fallback_height``, ``valid`` …) plus the detector's statistics, and
+        ``fallback_height``, ``height_source``, ``valid`` …; :class:`HeightMemory`'s
+        ``width_m``, ``feet_occluded``) plus the detector's statistics,
         ``coasted`` (N,) bool: the track is in a blind sector (NUC, dropped camera) and
-        shown on its predicted box (the detector's statistics are NaN there).
+        shown on its predicted box (the detector's statistics are NaN there), and the
+        filtered track (NaN without a filter or before the track's first position):
+        ``track_xy_m`` (N, 2) metres, ``track_velocity_mps`` (N, 2) m/s, vehicle frame,
+        ``track_sigma_m`` (N,) metres (√ of the position covariance's trace),
+        ``track_cov_m2`` (N, 2, 2).
     events : tuple of thermokit.rules.Event
         Zone enter / leave events confirmed by this frame set.
     occupied : tuple of str
@@ -160,6 +176,11 @@ class PanoThermPipeline:
     reacquire : bool
         Keep a track's id when it is re-found after its sector was blind (NUC, camera down;
         :class:`thermokit.track.Reacquirer`).
+    height_memory : HeightMemory or bool
+        True (default): a :class:`HeightMemory` on the localizer; False: none (hidden feet
+        always use the localizer's prior height).
+    ground_filter : GroundFilter or bool
+        True (default): ``GroundFilter()``; False: no filtered track columns.
 
     Attributes
     ----------
@@ -191,6 +212,8 @@ class PanoThermPipeline:
         enter_frames: int = 3,
         leave_frames: int = 5,
         reacquire: bool = True,
+        height_memory: HeightMemory | bool = True,
+        ground_filter: GroundFilter | bool = True,
     ) -> None:
         if config is not None and not isinstance(config, PanoThermConfig):
             raise InvalidInputError(
@@ -227,6 +250,17 @@ class PanoThermPipeline:
                 "the localizer was made for another panorama: build it with the stitcher's camera"
             )
         self.localizer = localizer
+        if height_memory is True:
+            height_memory = HeightMemory(localizer)
+        elif isinstance(height_memory, HeightMemory) and height_memory.localizer is not localizer:
+            raise ThermokitError(
+                "the height memory was made for another localizer: build it with "
+                "HeightMemory(pipeline localizer), or pass height_memory=True"
+            )
+        self.height_memory: HeightMemory | None = height_memory or None
+        if ground_filter is True:
+            ground_filter = GroundFilter()
+        self.ground_filter: GroundFilter | None = ground_filter or None
         if zones is None:
             zones = (
                 config.zones
@@ -460,8 +494,15 @@ class PanoThermPipeline:
         frame = FrameInfo(self._frame, frame_set.timestamp_s, blind_now)
         located = self.tracking.update(located, frame)
         self._frame += 1
+        t4 = time.perf_counter()
+        if self.height_memory is not None:
+            located = self.height_memory.update(located, frame_set.timestamp_s)
         t5 = time.perf_counter()
-        timings["track"] = t5 - t3
+        located = self._filtered(located, frame)
+        t6 = time.perf_counter()
+        timings["localize"] += t5 - t4
+        timings["track"] = (t4 - t3) + (t6 - t5)
+        t5 = t6
         events = tuple(self.zone_monitor.update(self._zone_input(located), frame))
         timings["zones"] = time.perf_counter() - t5
         blind = self._sector_list(~pano.valid_mask[row])
@@ -498,6 +539,11 @@ class PanoThermPipeline:
         with np.errstate(invalid="ignore"):
             inside = (np.abs(xy[:, 0]) < hx) & (np.abs(xy[:, 1]) < hy)
         return located[~inside] if inside.any() else located
+
+    def _filtered(self, located: Detections, frame: FrameInfo) -> Detections:
+        if self.ground_filter is None:
+            return located
+        return filter_tracks(self.ground_filter, located, frame)
 
     def _zone_input(self, located: Detections) -> Detections:
         """Tracked positions plus the held last positions of tracks coasting through a blind spell.
@@ -536,3 +582,33 @@ class PanoThermPipeline:
             f"{type(self.detector).__name__}, {type(self.tracker).__name__}, "
             f"{len(self.zone_monitor.zones)} zones)"
         )
+
+
+def filter_tracks(ground_filter: GroundFilter, located: Detections, frame: FrameInfo) -> Detections:
+    """Add the filtered metric track columns to tracked, localised detections.
+
+    Each row with ``tracker_id`` ≥ 0 feeds its ``ground_xy_m`` / ``position_cov_m2`` to
+    ``ground_filter`` (a ``coasted`` row, whose box is a prediction, and an invalid one only
+    predict); adds ``track_xy_m`` (N, 2), ``track_velocity_mps`` (N, 2), ``track_cov_m2``
+    (N, 2, 2) and ``track_sigma_m`` (N,), NaN where the track has no state yet.
+    """
+    n = len(located)
+    data = located.data
+    ids = located.tracker_id
+    z = data.get("ground_xy_m", np.full((n, 2), np.nan)).copy()
+    z[data.get("coasted", np.zeros(n, bool))] = np.nan  # a predicted box: no measurement
+    cov = data.get("position_cov_m2", np.full((n, 2, 2), np.nan))
+    rows = np.flatnonzero(ids >= 0)
+    tracks = ground_filter.update(ids[rows], z[rows], cov[rows], frame)
+    xy, vel = np.full((n, 2), np.nan), np.full((n, 2), np.nan)
+    pcov = np.full((n, 2, 2), np.nan)
+    where = {int(t): k for k, t in enumerate(tracks.track_id)}
+    for i in rows:
+        k = where.get(int(ids[i]))
+        if k is not None:
+            xy[i], vel[i] = tracks.position_xy_m[k], tracks.velocity_xy_mps[k]
+            pcov[i] = tracks.covariance[k, :2, :2]
+    out = dict(data)
+    out["track_xy_m"], out["track_velocity_mps"], out["track_cov_m2"] = xy, vel, pcov
+    out["track_sigma_m"] = np.sqrt(pcov[:, 0, 0] + pcov[:, 1, 1])
+    return Detections(located.xyxy, located.confidence, located.class_id, ids, out)

@@ -20,7 +20,8 @@ nor as misses.
 Metrics: :func:`thermokit.track.evaluate_mot` (HOTA / CLEAR / identity, IoU 0.5); seam
 crossings (a ground-truth box whose centre passes column 0 ↔ W) and whether the matched track
 id is the same before and after; localisation error of matched tracks against the true ground
-position, as a fraction of the true distance.
+position, as a fraction of the true distance — of the filtered track position and of the
+per-frame position, split by where the height came from (measured, remembered, prior).
 """
 
 from __future__ import annotations
@@ -319,7 +320,8 @@ class RunEvaluation:
     pred: dict[int, Detections] = field(default_factory=dict)
     _matches: dict[int, dict[int, int]] = field(default_factory=dict)
     _centres: dict[int, list[tuple[int, float, float]]] = field(default_factory=dict)
-    _errors: list[tuple[float, bool, float]] = field(default_factory=list)
+    # (measured error, feet hidden, true distance, height source, filtered-track error)
+    _errors: list[tuple[float, bool, float, int, float]] = field(default_factory=list)
 
     def add(self, frame: int, gt: Detections, pred: Detections) -> None:
         """One frame set: ground truth and the tracked detections.
@@ -355,12 +357,19 @@ class RunEvaluation:
         xy_pred = pred.data.get("ground_xy_m")
         if xy_pred is None:
             return
-        fallback = pred.data.get("fallback_height", np.zeros(len(pred), bool))
+        n = len(pred)
+        fallback = pred.data.get("fallback_height", np.zeros(n, bool))
+        source = pred.data.get("height_source", np.where(fallback, 2, 0))
+        track_xy = pred.data.get("track_xy_m", np.full((n, 2), np.nan))
         for r, c in zip(rows, cols, strict=True):
             dist = float(keep.data["distance_m"][r])
             if lo <= dist <= hi and np.all(np.isfinite(xy_pred[c])):
-                err = float(np.linalg.norm(xy_pred[c] - keep.data["ground_xy_m"][r]))
-                self._errors.append((err / dist, bool(fallback[c]), dist))
+                truth = keep.data["ground_xy_m"][r]
+                err = float(np.linalg.norm(xy_pred[c] - truth))
+                err_t = float(np.linalg.norm(track_xy[c] - truth))  # NaN without a filter
+                self._errors.append(
+                    (err / dist, bool(fallback[c]), dist, int(source[c]), err_t / dist)
+                )
 
     def seam_crossings(self) -> tuple[int, int]:
         """(seam passages with a matched track on both sides, of which the id changed).
@@ -403,13 +412,22 @@ class RunEvaluation:
         return crossings, switched
 
     def localization_samples(self) -> dict[str, np.ndarray]:
-        """Per matched track and frame set in range: relative error, true distance, fallback flag.
+        """Per matched track and frame set in range: relative errors, true distance, flags.
 
-        ``relative_error`` (N,) (fraction of the distance), ``distance_m`` (N,) true distance,
-        ``fallback`` (N,) bool.
+        ``relative_error`` (N,) of the per-frame position (the Localizer's, from memory
+        where the feet were hidden), ``track_relative_error`` (N,) of the filtered track
+        position (NaN without a filter), both fractions of the distance; ``distance_m``
+        (N,) true distance; ``fallback`` (N,) bool feet hidden; ``height_source`` (N,) int
+        (``thermokit.localize.HEIGHT_*``).
         """
-        e = np.array(self._errors, dtype=np.float64).reshape(-1, 3)
-        return {"relative_error": e[:, 0], "fallback": e[:, 1].astype(bool), "distance_m": e[:, 2]}
+        e = np.array(self._errors, dtype=np.float64).reshape(-1, 5)
+        return {
+            "relative_error": e[:, 0],
+            "fallback": e[:, 1].astype(bool),
+            "distance_m": e[:, 2],
+            "height_source": e[:, 3].astype(np.int64),
+            "track_relative_error": e[:, 4],
+        }
 
     def identity_timeline(self) -> dict[int, list[tuple[int, int]]]:
         """Ground-truth id → (frame, matched track id or 0) for every frame it is evaluated."""
@@ -420,14 +438,36 @@ class RunEvaluation:
                 out.setdefault(int(oid), []).append((frame, matched.get(int(oid), 0)))
         return out
 
-    def localization_errors(self) -> dict[str, float | int]:
-        """Distance-relative ground-position errors of matched tracks, in percent."""
+    def localization_errors(self) -> dict[str, float | int | str]:
+        """Distance-relative ground-position errors of matched tracks, in percent.
+
+        The headline (``median_pct``, ``mean_pct``, ``p90_pct``) is of the position a track
+        reports: its filtered position where the run filters tracks (``positions`` says
+        which), else the per-frame one. ``measured_*`` are of the per-frame positions;
+        ``*_remembered`` / ``*_prior`` of the boxes whose feet were hidden and that used a
+        remembered height / the prior; ``*_feet_visible`` of the others.
+        """
         if not self._errors:
             return {"n": 0}
-        rel = 100.0 * np.array([e[0] for e in self._errors])
-        fb = np.array([e[1] for e in self._errors])
-        out: dict[str, float | int] = {
+        s = self.localization_samples()
+        measured = 100.0 * s["relative_error"]
+        track = 100.0 * s["track_relative_error"]
+        filtered = bool(np.isfinite(track).any())
+        rel = np.where(np.isfinite(track), track, measured) if filtered else measured
+        fb, src = s["fallback"], s["height_source"]
+
+        def stats(values: np.ndarray, suffix: str) -> dict[str, float | int]:
+            if not values.size:
+                return {f"n{suffix}": 0}
+            return {
+                f"n{suffix}": int(values.size),
+                f"median_pct{suffix}": float(np.median(values)),
+                f"p90_pct{suffix}": float(np.percentile(values, 90)),
+            }
+
+        out: dict[str, float | int | str] = {
             "n": int(rel.size),
+            "positions": "filtered tracks" if filtered else "per-frame measurements",
             "median_pct": float(np.median(rel)),
             "mean_pct": float(np.mean(rel)),
             "p90_pct": float(np.percentile(rel, 90)),
@@ -437,6 +477,11 @@ class RunEvaluation:
             out["median_pct_feet_visible"] = float(np.median(rel[~fb]))
         if fb.any():
             out["median_pct_fallback"] = float(np.median(rel[fb]))
+        out.update(stats(rel[src == 1], "_remembered"))
+        out.update(stats(rel[src == 2], "_prior"))
+        out["measured_median_pct"] = float(np.median(measured))
+        out["measured_mean_pct"] = float(np.mean(measured))
+        out["measured_p90_pct"] = float(np.percentile(measured, 90))
         return out
 
     def summary(self, num_frames: int | None = None) -> dict[str, object]:

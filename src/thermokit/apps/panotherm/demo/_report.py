@@ -94,15 +94,18 @@ def _plots(evaluation: RunEvaluation, result: DemoResult, output_ms: dict[str, f
     samples = evaluation.localization_samples()
     if len(samples["distance_m"]):
         fig, ax = plt.subplots(figsize=(6.4, 3.6))
-        fb = samples["fallback"]
+        src = samples["height_source"]
+        track = samples["track_relative_error"]
+        shown = np.where(np.isfinite(track), track, samples["relative_error"])
         for sel, label, c in (
-            (~fb, "feet visible", "#2b6cb0"),
-            (fb, "feet hidden (1.7 m)", "#dd6b20"),
+            (src == 0, "feet visible", "#2b6cb0"),
+            (src == 1, "feet hidden, remembered height / width", "#38a169"),
+            (src == 2, "feet hidden, 1.7 m prior", "#dd6b20"),
         ):
             if sel.any():
                 ax.scatter(
                     samples["distance_m"][sel],
-                    100 * samples["relative_error"][sel],
+                    100 * np.maximum(shown[sel], 1e-5),
                     s=5,
                     alpha=0.5,
                     label=label,
@@ -156,7 +159,12 @@ def write_report(
             f"{reg.get('max_rotation_error_deg', float('nan')):.2f}°",
             "worst camera vs truth",
         ),
-        ("localisation", f"{loc.get('median_pct', float('nan')):.1f} %", "median error, 2–15 m"),
+        (
+            "localisation",
+            f"{loc.get('median_pct', float('nan')):.1f} % "
+            f"(p90 {loc.get('p90_pct', float('nan')):.1f} %)",
+            f"median error, 2–15 m, {loc.get('positions', '')}",
+        ),
         ("IDF1 / HOTA", f"{t['IDF1']:.1f} / {t['HOTA']:.1f}", "people within 15 m"),
         ("seam crossings", f"{t['seam_crossings']} ({t['seam_id_switches']} id switches)", ""),
         (
