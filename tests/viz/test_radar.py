@@ -148,9 +148,26 @@ def test_trails_stop_at_the_outer_ring() -> None:
         ({"range_m": 0.0}, "range_m"),
         ({"blind_sectors": [(0.0,)]}, "blind_sectors"),
         ({"distances_m": np.zeros(4)}, "distances_m"),
+        ({"velocities_mps": np.zeros((3, 2))}, "velocities_mps"),
+        ({"arrow_s": 0.0}, "arrow_s"),
     ],
 )
 def test_errors(kwargs: dict, match: str) -> None:
     args = {"tracks_xy_m": np.zeros((0, 2)), "ids": np.zeros(0, int), **kwargs}
     with pytest.raises(InvalidInputError, match=match):
         render_radar(**args)
+
+
+def test_velocity_arrow_points_where_the_track_goes() -> None:
+    xy, ids = np.array([[6.0, -2.0]]), np.array([3])
+    plain = render_radar(xy, ids)
+    # moving left (+y) at 2 m/s: the arrow ends where the track is in 1 s, at (6, 0)
+    moving = render_radar(xy, ids, velocities_mps=np.array([[0.0, 2.0]]))
+    rgb = np.array(track_rgb(3), np.float64)
+    mid, beyond = expected_uv(6.0, -1.0), expected_uv(6.0, 1.0)
+    assert np.abs(patch(moving, mid, 1) - rgb).sum(axis=2).min() < 40  # on the arrow
+    assert np.abs(patch(plain, mid, 1) - rgb).sum(axis=2).min() > 120  # nothing there before
+    np.testing.assert_array_equal(patch(moving, beyond, 2), patch(plain, beyond, 2))
+    # standing still or unknown velocity: no arrow
+    for v in ([[0.0, 0.0]], [[np.nan, np.nan]]):
+        np.testing.assert_array_equal(render_radar(xy, ids, velocities_mps=np.array(v)), plain)

@@ -51,11 +51,21 @@ class _Sizes:
         self.cached: tuple[float, float, float, float] | None = None  # estimate()
 
 
+def _median(values: list[float]) -> float:
+    a = sorted(values)
+    k = len(a) // 2
+    return a[k] if len(a) % 2 else 0.5 * (a[k - 1] + a[k])
+
+
 def _robust(values: deque[float], floor: float) -> tuple[float, float]:
-    """Median and the σ of the median (MAD-based, ≥ ``floor``)."""
-    a = np.fromiter(values, float, len(values))
-    med = float(np.median(a))
-    spread = _MAD_TO_SIGMA * float(np.median(np.abs(a - med)))
+    """Median and the σ of the median (MAD-based, ≥ ``floor``).
+
+    Plain Python: for the ≤ ``window`` values of one track it is several times faster than
+    ``np.median`` (called per track and frame set).
+    """
+    a = list(values)
+    med = _median(a)
+    spread = _MAD_TO_SIGMA * _median([abs(x - med) for x in a])
     return med, float(np.hypot(spread / np.sqrt(len(a)), floor))
 
 
@@ -162,7 +172,7 @@ class HeightMemory:
             return np.zeros((0, 2))
         u = np.mod((xyxy[:, 0] + xyxy[:, 2]) / 2.0, self.localizer.camera.width)
         v = np.clip(xyxy[:, 3], -0.5, self.localizer.camera.height - 0.5)
-        o, _ = self.localizer.rays_vehicle(np.stack([u, v], axis=1).astype(np.float64))
+        o, _ = self.localizer._rays_cached(np.stack([u, v], axis=1).astype(np.float64))
         return o[:, :2]
 
     def _widths(self, xyxy: np.ndarray, range_m: np.ndarray) -> np.ndarray:
@@ -266,7 +276,7 @@ class HeightMemory:
         # range from the width: the remembered width subtends the box's angular width
         loc = self.localizer
         u = np.mod((xyxy[:, 0] + xyxy[:, 2]) / 2, loc.camera.width)
-        o, d = loc.rays_vehicle(np.stack([u, xyxy[:, 3]], axis=1))
+        o, d = loc._rays_cached(np.stack([u, xyxy[:, 3]], axis=1))
         origin = o[:, :2]
         horiz = d[:, :2] / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
         half = np.minimum(0.5 * (xyxy[:, 2] - xyxy[:, 0]) * self._rad_per_px, 1.5)

@@ -401,8 +401,8 @@ class GroundFilter:
                 table.pop(tid, None)
         usable = np.all(np.isfinite(z), axis=1) & np.all(np.isfinite(r), axis=(1, 2))
         sym = 0.5 * (r + r.transpose(0, 2, 1))
-        if usable.any():
-            usable[usable] &= np.linalg.eigvalsh(sym[usable])[:, 0] > 0
+        with np.errstate(invalid="ignore"):  # 2×2 positive definite: a > 0 and det > 0
+            usable &= (sym[:, 0, 0] > 0) & (sym[:, 0, 0] * sym[:, 1, 1] - sym[:, 0, 1] ** 2 > 0)
         known = np.array([int(i) in self._state for i in ids], bool)
         rows = np.flatnonzero(known)
         out_x = np.full((n, 4), np.nan)

@@ -181,12 +181,10 @@ def render_radar(
         if vel is not None and r <= rim and np.all(np.isfinite(vel[k])):
             tip = _px(pts[k : k + 1] + arrow_s * vel[k : k + 1], centre, scale)[0]
             if np.hypot(*(tip - uv)) >= dot + 2:  # standing still: no arrow
-                end = (round(tip[0]), round(tip[1]))
-                length = float(np.hypot(*(tip - uv)))
-                cv2.arrowedLine(
-                    out, c, end, (0, 0, 0), 4, cv2.LINE_AA, tipLength=min(1.0, 8 / length)
-                )
-                cv2.arrowedLine(out, c, end, rgb, 2, cv2.LINE_AA, tipLength=min(1.0, 8 / length))
+                head = (round(tip[0]), round(tip[1]))
+                tip_len = min(1.0, 8.0 / float(np.hypot(*(tip - uv))))
+                cv2.arrowedLine(out, c, head, (0, 0, 0), 4, cv2.LINE_AA, tipLength=tip_len)
+                cv2.arrowedLine(out, c, head, rgb, 2, cv2.LINE_AA, tipLength=tip_len)
         if r > rim:
             cv2.circle(out, c, dot, rgb, 2, cv2.LINE_AA)
         else:
