@@ -20,7 +20,8 @@ found from the width: a box whose ground position makes the person much wider th
 merged into one, whose bottom is on the ground: of the two explanations the one whose range
 continues the track's last range is taken.
 
-Tracks never seen whole keep the prior (``height_source`` = ``HEIGHT_PRIOR``).
+Tracks never seen whole use the priors — the Localizer's ``person_height_m`` and a body
+width ``prior_width_m`` — fused the same way (``height_source`` = ``HEIGHT_PRIOR``).
 """
 
 from __future__ import annotations
@@ -32,7 +33,12 @@ import numpy as np
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.detect import Detections
-from thermokit.localize._localizer import HEIGHT_MEASURED, HEIGHT_REMEMBERED, Localizer
+from thermokit.localize._localizer import (
+    HEIGHT_MEASURED,
+    HEIGHT_PRIOR,
+    HEIGHT_REMEMBERED,
+    Localizer,
+)
 
 #: 1.4826 · MAD is the standard deviation of a normal distribution.
 _MAD_TO_SIGMA = 1.4826
@@ -98,6 +104,14 @@ class HeightMemory:
     use_width : bool
         Also range hidden-feet boxes by the remembered width (and find hidden feet the mask
         does not know from it); False: the remembered height only.
+    prior_width_m : float or None
+        For tracks never seen whole: a prior body width, metres, fused like a remembered one
+        with the localizer's prior height (``height_source`` stays ``HEIGHT_PRIOR``); None:
+        such boxes keep the localizer's position (prior height only).
+    prior_width_sigma : float
+        Relative 1σ of ``prior_width_m`` (people's widths and orientations vary). 0.40 m ±
+        10 % was chosen on simulated drives (seeds 0 and 1 of
+        ``benchmarks/bench_panotherm_metric.py``) over no prior width and ± 15 %.
 
     Notes
     -----
@@ -125,6 +139,8 @@ class HeightMemory:
         min_excess_px: float = 2.0,
         forget_after_s: float = 30.0,
         use_width: bool = True,
+        prior_width_m: float | None = 0.40,
+        prior_width_sigma: float = 0.10,
     ) -> None:
         if not isinstance(localizer, Localizer):
             raise InvalidInputError(
@@ -146,6 +162,10 @@ class HeightMemory:
         self.max_speed_mps = check_positive(max_speed_mps, "max_speed_mps")
         self.min_excess_px = check_positive(min_excess_px, "min_excess_px")
         self.use_width = bool(use_width)
+        self.prior_width_m = (
+            None if prior_width_m is None else check_positive(prior_width_m, "prior_width_m")
+        )
+        self.prior_width_sigma = check_positive(prior_width_sigma, "prior_width_sigma")
         self.forget_after_s = check_positive(forget_after_s, "forget_after_s")
         self._rad_per_px = 2 * np.pi / localizer.camera.width
         self._origin_xy = localizer.vehicle_from_rig[:2, 3].copy()
@@ -238,6 +258,8 @@ class HeightMemory:
                 (self.occlusion_ratio - 1.0) * expected_px, self.min_excess_px
             )
         redo = (hidden | occluded) & known
+        if self.prior_width_m is not None and self.use_width:
+            redo |= hidden & ~known
         out = {k: v.copy() for k, v in data.items()}
         out["width_m"] = np.where(measured, width, np.nan)
         out["feet_occluded"] = np.zeros(n, bool)
@@ -267,14 +289,22 @@ class HeightMemory:
         t: float,
     ) -> None:
         """Localise ``rows`` from their tracks' remembered height and width (in place)."""
-        est = np.array([self.estimate(int(i)) for i in dets.tracker_id[rows]])  # (M, 4)
+        loc = self.localizer
+        prior = (
+            loc.person_height_m,
+            loc.person_height_sigma_m,
+            self.prior_width_m or np.nan,
+            (self.prior_width_m or np.nan) * self.prior_width_sigma,
+        )
+        ests = [self.estimate(int(i)) for i in dets.tracker_id[rows]]
+        remembered = np.array([e is not None for e in ests], bool)
+        est = np.array([prior if e is None else e for e in ests], np.float64).reshape(-1, 4)
         h_mem, h_sig, w_mem, w_sig = est.T
         xyxy = dets.xyxy[rows].astype(np.float64)
         cols = self.localizer.localize(
             xyxy, height_m=h_mem, height_sigma_m=h_sig, feet_hidden=np.ones(len(rows), bool)
         )
         # range from the width: the remembered width subtends the box's angular width
-        loc = self.localizer
         u = np.mod((xyxy[:, 0] + xyxy[:, 2]) / 2, loc.camera.width)
         o, d = loc._rays_cached(np.stack([u, xyxy[:, 3]], axis=1))
         origin = o[:, :2]
@@ -329,7 +359,7 @@ class HeightMemory:
         if "position_sigma_m" in out:
             out["position_sigma_m"][sel] = np.sqrt(cov[take, 0, 0] + cov[take, 1, 1])
         out["fallback_height"][sel] = True
-        out["height_source"][sel] = HEIGHT_REMEMBERED
+        out["height_source"][sel] = np.where(remembered[take], HEIGHT_REMEMBERED, HEIGHT_PRIOR)
         out["valid"][sel] = True
         if "localization_status" in out:
             out["localization_status"][sel] = 0
