@@ -16,8 +16,9 @@ registration), against today's behaviour in the same run:
 
 The pipeline runs once per seed without memory / filter (its tracking does not depend on
 them); memory and filter are applied to its output exactly as ``PanoThermPipeline`` does.
-Parameters (``GroundFilter.accel_std_mps2`` = 2, ``HeightMemory`` defaults) were chosen on
-seeds 0 and 1; seed 2 is held out. Writes ``benchmarks/results/bench_panotherm_metric.json``.
+Parameters (``GroundFilter.accel_std_mps2`` = 2 and ``max_rejections`` = 3, ``HeightMemory``
+defaults incl. the prior width 0.40 m ± 10 %) were chosen on seeds 0 and 1; seed 2 is held
+out. Writes ``benchmarks/results/bench_panotherm_metric.json``.
 
 Run: ``python -m benchmarks.bench_panotherm_metric [--seeds 0 1 2] [--recordings DIR]``
 (DIR keeps the simulated drives between runs; default a temporary folder).

@@ -4,7 +4,7 @@ When a tracked person's feet are visible the :class:`~thermokit.localize.Localiz
 the position on the ground and, from it, the person's height (top ray) and body width (the
 box's angular width times the range). :class:`HeightMemory` keeps a robust running estimate of
 both per track (median of the last ``window`` measurements, spread from the median absolute
-deviation). When the feet are later hidden — behind the car body, at the panorama's lower
+deviation; refreshed every 5 measurements). When the feet are later hidden — behind the car body, at the panorama's lower
 edge, behind another object or person — the box is localised from what is remembered instead
 of the 1.7 m prior:
 
@@ -42,12 +42,15 @@ from thermokit.localize._localizer import (
 
 #: 1.4826 · MAD is the standard deviation of a normal distribution.
 _MAD_TO_SIGMA = 1.4826
+#: A track's estimate is recomputed after this many new measurements (once it has
+#: 2 · min_samples of them; before that after every one).
+_REFRESH = 5
 
 
 class _Sizes:
     """Measured heights and widths of one track (the last ``window``)."""
 
-    __slots__ = ("cached", "heights", "last_range_m", "last_time_s", "widths")
+    __slots__ = ("cached", "fresh", "heights", "last_range_m", "last_time_s", "widths")
 
     def __init__(self, window: int) -> None:
         self.heights: deque[float] = deque(maxlen=window)
@@ -55,6 +58,7 @@ class _Sizes:
         self.last_range_m = np.nan
         self.last_time_s = np.nan
         self.cached: tuple[float, float, float, float] | None = None  # estimate()
+        self.fresh = 0  # measurements added since ``cached`` was computed
 
 
 def _median(values: list[float]) -> float:
@@ -181,6 +185,7 @@ class HeightMemory:
         if sizes is None or len(sizes.heights) < self.min_samples:
             return None
         if sizes.cached is None:
+            sizes.fresh = 0
             h, hs = _robust(sizes.heights, self.height_sigma_floor_m)
             w, ws = _robust(sizes.widths, 0.0)
             sizes.cached = (h, hs, w, float(np.hypot(ws, self.width_sigma_floor * w)))
@@ -271,7 +276,12 @@ class HeightMemory:
             if np.isfinite(h) and np.isfinite(width[i]):
                 sizes.heights.append(h)
                 sizes.widths.append(float(width[i]))
-                sizes.cached = None
+                sizes.fresh += 1
+                # the running median moves slowly: refreshed every few measurements
+                if sizes.cached is not None and (
+                    sizes.fresh >= _REFRESH or len(sizes.heights) < 2 * self.min_samples
+                ):
+                    sizes.cached = None
         for i in np.flatnonzero(tracked & ~coasted & out["valid"]):
             sizes = self._tracks.setdefault(int(ids[i]), _Sizes(self.window))
             p = out["ground_xy_m"][i]
