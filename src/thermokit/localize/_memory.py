@@ -4,9 +4,9 @@ When a tracked person's feet are visible the :class:`~thermokit.localize.Localiz
 the position on the ground and, from it, the person's height (top ray) and body width (the
 box's angular width times the range). :class:`HeightMemory` keeps a robust running estimate of
 both per track (median of the last ``window`` measurements, spread from the median absolute
-deviation; refreshed every 5 measurements). When the feet are later hidden — behind the car body, at the panorama's lower
-edge, behind another object or person — the box is localised from what is remembered instead
-of the 1.7 m prior:
+deviation; refreshed every 5 measurements). When the feet are later hidden — behind the car
+body, at the panorama's lower edge, behind another object or person — the box is localised
+from what is remembered instead of the 1.7 m prior:
 
 - the head plane at the remembered height (the Localizer with ``height_m``), and
 - the range at which the remembered width subtends the box's angular width,
