@@ -96,7 +96,7 @@ def test_missing_and_bad_measurements_only_predict() -> None:
 
 
 def test_outlier_is_gated_then_the_track_restarts() -> None:
-    gf = GroundFilter(max_rejections=3)
+    gf = GroundFilter(max_rejections=3, history_length=10)
     cov = np.eye(2)[None] * 0.01
     for k in range(20):
         gf.update(np.array([1]), np.array([[5.0, 0.0]]), cov, FrameInfo(k, k / RATE_HZ))

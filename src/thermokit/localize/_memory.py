@@ -45,6 +45,19 @@ _MAD_TO_SIGMA = 1.4826
 #: A track's estimate is recomputed after this many new measurements (once it has
 #: 2 · min_samples of them; before that after every one).
 _REFRESH = 5
+#: The Localizer's columns a position from memory replaces.
+_CHANGED = (
+    "ground_xy_m",
+    "distance_m",
+    "heading_rad",
+    "height_m",
+    "position_cov_m2",
+    "position_sigma_m",
+    "fallback_height",
+    "height_source",
+    "valid",
+    "localization_status",
+)
 
 
 class _Sizes:
@@ -265,7 +278,11 @@ class HeightMemory:
         redo = (hidden | occluded) & known
         if self.prior_width_m is not None and self.use_width:
             redo |= hidden & ~known
-        out = {k: v.copy() for k, v in data.items()}
+        out = dict(data)
+        if redo.any():  # the columns _from_memory changes, copied (the input stays as it was)
+            for key in _CHANGED:
+                if key in out:
+                    out[key] = out[key].copy()
         out["width_m"] = np.where(measured, width, np.nan)
         out["feet_occluded"] = np.zeros(n, bool)
         if redo.any():

@@ -308,7 +308,8 @@ class GroundFilter:
     forget_after_s : float
         Seconds without a measurement after which a track is dropped.
     history_length : int
-        Filtered positions kept per track (``Tracks.history``).
+        Filtered positions kept per track (``Tracks.history``; 0 = none, the default: the
+        conversion per call costs more than the filter).
     """
 
     def __init__(
@@ -319,7 +320,7 @@ class GroundFilter:
         gate_probability: float = 0.9999,
         max_rejections: int = 3,
         forget_after_s: float = 3.0,
-        history_length: int = 54,
+        history_length: int = 0,
     ) -> None:
         self.accel_std_mps2 = check_positive(accel_std_mps2, "accel_std_mps2")
         self.initial_speed_std_mps = check_positive(initial_speed_std_mps, "initial_speed_std_mps")
