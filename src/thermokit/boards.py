@@ -22,6 +22,17 @@ Kinds (``cols x rows`` is always OpenCV's ``patternSize`` order: points per row,
     Hole ``(a, b)`` (column ``a``, row ``b``) spans ``[2a, 2a+1] × [2b, 2b+1]`` pitches and has
     the corners ``(2b, 2a)``, ``(2b, 2a+1)``, ``(2b+1, 2a+1)``, ``(2b+1, 2a)`` (``(i, j)``).
     OpenCV has no detector for it; :attr:`BoardSpec.pattern_size` is the corner grid.
+``charuco``
+    A ChArUco board (``cv2.aruco.CharucoBoard``), spec ``charuco:COLSxROWS:SQUARE:MARKER:DICT``
+    (e.g. ``charuco:7x5:40mm:30mm:DICT_4X4_50``): ``cols × rows`` *squares* of side ``pitch``
+    (the square), an ArUco marker of side ``marker_m`` from ``dictionary`` centred in every
+    white square. The object points are the ``(cols − 1) × (rows − 1)`` inner chessboard
+    corners; corner ``k`` (OpenCV's ChArUco corner id) is ``(i, j) = divmod(k, cols − 1)``,
+    at ``(j · pitch, i · pitch)``. As OpenCV draws it, the square just before corner 0 (at
+    ``[−pitch, 0]²``) is black, and the markers, ids 0, 1, … , fill the white squares row by
+    row. OpenCV's ChArUco frame has its origin at the outer corner of that square instead:
+    board points here are OpenCV's minus ``(pitch, pitch, 0)``. The markers identify every
+    corner, so a partial view (some corners, with their ids) is still a view.
 
 Board frame: x along a row (increasing ``j``), y along a column (increasing ``i``), z = 0 on
 the board's front face, z pointing *into* the board (away from a camera that sees the
@@ -40,16 +51,74 @@ import numpy as np
 
 from thermokit._errors import InvalidInputError
 
-KINDS = ("acircles", "circles", "chess", "mask")
-_EXAMPLES = "acircles:4x11:20mm, circles:5x6:50mm, chess:9x6:25mm or mask:6x4:10mm"
+KINDS = ("acircles", "circles", "chess", "mask", "charuco")
+_CHARUCO_EXAMPLE = "charuco:7x5:40mm:30mm:DICT_4X4_50"
+_EXAMPLES = (
+    f"acircles:4x11:20mm, circles:5x6:50mm, chess:9x6:25mm, mask:6x4:10mm or {_CHARUCO_EXAMPLE}"
+)
 _UNITS_M = {"mm": 1e-3, "cm": 1e-2, "m": 1.0}
 _SPEC_RE = re.compile(
     r"^\s*(?P<kind>[a-z]+)\s*:\s*(?P<cols>\d+)\s*[x×]\s*(?P<rows>\d+)\s*:\s*"
     r"(?P<pitch>[0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*(?P<unit>mm|cm|m)\s*$",
     re.IGNORECASE,
 )
-_FEATURE_FRACTION = {"acircles": 0.8, "circles": 0.5, "chess": 1.0, "mask": 1.0}
-_MIN_COLS_ROWS = {"acircles": (2, 3), "circles": (2, 2), "chess": (2, 2), "mask": (1, 1)}
+_LENGTH = r"(?P<{0}>[0-9]*\.?[0-9]+(?:[eE][-+]?\d+)?)\s*(?P<{0}_unit>mm|cm|m)"
+_CHARUCO_RE = re.compile(
+    r"^\s*charuco\s*:\s*(?P<cols>\d+)\s*[x×]\s*(?P<rows>\d+)\s*:\s*"
+    + _LENGTH.format("square")
+    + r"\s*:\s*"
+    + _LENGTH.format("marker")
+    + r"\s*:\s*(?P<dictionary>[A-Za-z0-9_]+)\s*$",
+    re.IGNORECASE,
+)
+_FEATURE_FRACTION = {"acircles": 0.8, "circles": 0.5, "chess": 1.0, "mask": 1.0, "charuco": 1.0}
+_MIN_COLS_ROWS = {
+    "acircles": (2, 3),
+    "circles": (2, 2),
+    "chess": (2, 2),
+    "mask": (1, 1),
+    "charuco": (3, 3),
+}
+#: Fewest inner corners of a ChArUco board (a view needs ≥ 6 for a pose, see
+#: :data:`thermokit.calib.MIN_PARTIAL_POINTS`).
+CHARUCO_MIN_CORNERS = 6
+
+
+def aruco_dictionaries() -> tuple[str, ...]:
+    """Names of OpenCV's predefined ArUco dictionaries (``DICT_4X4_50`` …)."""
+    import cv2
+
+    return tuple(sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_")))
+
+
+def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
+    """The predefined ``cv2.aruco.Dictionary`` called ``name`` (e.g. ``DICT_4X4_50``).
+
+    Raises
+    ------
+    InvalidInputError
+        Not a predefined dictionary (the message lists a few).
+    """
+    import cv2
+
+    key = str(name).upper()
+    if key not in aruco_dictionaries():
+        raise InvalidInputError(
+            f"unknown ArUco dictionary {name!r}: use one of OpenCV's predefined dictionaries, "
+            "e.g. DICT_4X4_50, DICT_5X5_100, DICT_6X6_250, DICT_ARUCO_ORIGINAL or "
+            f"DICT_APRILTAG_36h11 (as in {_CHARUCO_EXAMPLE})"
+        )
+    return cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, key))
+
+
+def _dictionary_name(name: str) -> str:
+    """A predefined dictionary's name as OpenCV spells it (``dict_4x4_50`` → ``DICT_4X4_50``)."""
+    wanted = str(name).upper()
+    for known in aruco_dictionaries():
+        if known.upper() == wanted:
+            return known
+    aruco_dictionary(name)  # raises
+    return wanted
 
 
 @dataclass(frozen=True)
@@ -58,17 +127,25 @@ class BoardSpec:
 
     Parameters
     ----------
-    kind : {"acircles", "circles", "chess", "mask"}
+    kind : {"acircles", "circles", "chess", "mask", "charuco"}
     cols, rows : int
-        Points per row and rows in OpenCV's ``patternSize`` order (holes for ``mask``).
+        Points per row and rows in OpenCV's ``patternSize`` order (holes for ``mask``,
+        squares for ``charuco``).
     pitch_m : float
         Pattern pitch in metres, > 0 (see the module docstring for each kind's meaning).
+    marker_m : float or None
+        ``charuco`` only: side of the ArUco markers, metres, 0 < marker < pitch.
+    dictionary : str or None
+        ``charuco`` only: OpenCV's predefined ArUco dictionary, e.g. ``DICT_4X4_50``; it
+        must hold at least one marker per white square.
     """
 
     kind: str
     cols: int
     rows: int
     pitch_m: float
+    marker_m: float | None = None
+    dictionary: str | None = None
 
     def __post_init__(self) -> None:
         if self.kind not in KINDS:
@@ -92,13 +169,56 @@ class BoardSpec:
         object.__setattr__(self, "cols", int(self.cols))
         object.__setattr__(self, "rows", int(self.rows))
         object.__setattr__(self, "pitch_m", pitch)
+        if self.kind == "charuco":
+            self._check_charuco()
+        elif self.marker_m is not None or self.dictionary is not None:
+            raise InvalidInputError(
+                f"a marker size and dictionary belong to charuco boards only, not {self.kind} "
+                f"(e.g. {_CHARUCO_EXAMPLE})"
+            )
+
+    def _check_charuco(self) -> None:
+        n_corners = (self.cols - 1) * (self.rows - 1)
+        if n_corners < CHARUCO_MIN_CORNERS:
+            raise InvalidInputError(
+                f"a {self.cols}x{self.rows} charuco board has only {n_corners} inner corners, "
+                f"need >= {CHARUCO_MIN_CORNERS}: use more squares (e.g. {_CHARUCO_EXAMPLE})"
+            )
+        if self.marker_m is None or self.dictionary is None:
+            raise InvalidInputError(
+                "a charuco board needs a marker size and an ArUco dictionary: write "
+                f"charuco:COLSxROWS:SQUARE:MARKER:DICT, e.g. {_CHARUCO_EXAMPLE}"
+            )
+        marker = float(self.marker_m)
+        if not math.isfinite(marker) or not 0 < marker < self.pitch_m:
+            raise InvalidInputError(
+                f"the charuco marker side ({self.marker_m!r} m) must be > 0 and smaller than "
+                f"the square ({self.pitch_m:g} m), e.g. {_CHARUCO_EXAMPLE} (75 % of the square)"
+            )
+        name = _dictionary_name(self.dictionary)
+        available = int(aruco_dictionary(name).bytesList.shape[0])
+        needed = self.n_markers
+        if needed > available:
+            larger = re.sub(r"^(DICT_\dX\d)_\d+$", r"\1_1000", name)
+            hint = f"a larger dictionary (e.g. {larger}) or " if larger != name else ""
+            raise InvalidInputError(
+                f"a {self.cols}x{self.rows} charuco board has {needed} markers, the dictionary "
+                f"{name} only {available}: use {hint}fewer squares"
+            )
+        object.__setattr__(self, "marker_m", marker)
+        object.__setattr__(self, "dictionary", name)
 
     # -- text ----------------------------------------------------------------------------
     @classmethod
     def parse(cls, text: str) -> BoardSpec:
         """Parse ``KIND:COLSxROWS:PITCH`` (pitch in ``mm``, ``cm`` or ``m``).
 
-        For example ``acircles:4x11:20mm``.
+        For example ``acircles:4x11:20mm``; ChArUco boards add the marker side and the
+        dictionary: ``charuco:COLSxROWS:SQUARE:MARKER:DICT``, e.g.
+        ``charuco:7x5:40mm:30mm:DICT_4X4_50`` (7 × 5 squares).
+
+        >>> BoardSpec.parse("charuco:7x5:40mm:30mm:DICT_4X4_50").pattern_size
+        (6, 4)
 
         Raises
         ------
@@ -108,6 +228,22 @@ class BoardSpec:
         if not isinstance(text, str):
             raise InvalidInputError(
                 f"a board spec is text like {_EXAMPLES}, got {type(text).__name__}"
+            )
+        if text.strip().lower().startswith("charuco"):
+            c = _CHARUCO_RE.match(text)
+            if c is None:
+                raise InvalidInputError(
+                    f"cannot read board spec {text!r}: a ChArUco board is "
+                    "charuco:COLSxROWS:SQUARE:MARKER:DICT (squares per row × rows, lengths in "
+                    f"mm, cm or m, an OpenCV dictionary name), e.g. {_CHARUCO_EXAMPLE}"
+                )
+            return cls(
+                "charuco",
+                int(c["cols"]),
+                int(c["rows"]),
+                float(c["square"]) * _UNITS_M[c["square_unit"].lower()],
+                float(c["marker"]) * _UNITS_M[c["marker_unit"].lower()],
+                c["dictionary"],
             )
         m = _SPEC_RE.match(text)
         if m is None:
@@ -120,7 +256,10 @@ class BoardSpec:
 
     def __str__(self) -> str:
         """The canonical spec text (pitch in mm), which :meth:`parse` reads back."""
-        return f"{self.kind}:{self.cols}x{self.rows}:{self.pitch_m * 1e3:.12g}mm"
+        text = f"{self.kind}:{self.cols}x{self.rows}:{self.pitch_m * 1e3:.12g}mm"
+        if self.kind == "charuco":
+            text += f":{float(self.marker_m or 0.0) * 1e3:.12g}mm:{self.dictionary}"
+        return text
 
     # -- geometry ------------------------------------------------------------------------
     @property
@@ -128,7 +267,50 @@ class BoardSpec:
         """``(points per row, rows)`` as OpenCV's ``patternSize`` (the corner grid for mask)."""
         if self.kind == "mask":
             return 2 * self.cols, 2 * self.rows
+        if self.kind == "charuco":
+            return self.cols - 1, self.rows - 1
         return self.cols, self.rows
+
+    @property
+    def allows_partial_views(self) -> bool:
+        """Whether a view of some of the points (each identified) is a usable view."""
+        return self.kind == "charuco"
+
+    @property
+    def n_markers(self) -> int:
+        """ArUco markers on the board (``charuco``: one per white square; 0 otherwise)."""
+        return (self.cols * self.rows) // 2 if self.kind == "charuco" else 0
+
+    def marker_squares(self) -> np.ndarray:
+        """``charuco``: the square of every marker, in marker-id order.
+
+        Returns
+        -------
+        (M, 2) int, (square row, square column); the square ``(r, c)`` spans
+        ``[(c − 1) · pitch, c · pitch] × [(r − 1) · pitch, r · pitch]`` (board frame), so
+        the square before corner 0 is ``(0, 0)``. Empty for other kinds.
+        """
+        if self.kind != "charuco":
+            return np.empty((0, 2), dtype=int)
+        rr, cc = np.meshgrid(np.arange(self.rows), np.arange(self.cols), indexing="ij")
+        white = (rr + cc) % 2 == 1
+        return np.stack([rr[white], cc[white]], axis=1)
+
+    def marker_corners_m(self) -> np.ndarray:
+        """``charuco``: the 4 corners of every marker, board frame.
+
+        Returns
+        -------
+        (M, 4, 3) float64 metres, in ArUco order (top-left, top-right, bottom-right,
+        bottom-left of the printed marker), marker-id order.
+        """
+        sq = self.marker_squares()
+        p, m = self.pitch_m, float(self.marker_m or 0.0)
+        x0 = (sq[:, 1] - 1) * p + (p - m) / 2
+        y0 = (sq[:, 0] - 1) * p + (p - m) / 2
+        unit = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], dtype=np.float64) * m
+        xy = np.stack([x0, y0], axis=1)[:, None, :] + unit[None]
+        return np.concatenate([xy, np.zeros((*xy.shape[:2], 1))], axis=2)
 
     @property
     def n_points(self) -> int:
@@ -166,7 +348,7 @@ class BoardSpec:
         if self.kind in ("acircles", "circles"):
             rad = self.feature_diameter_m / 2
             lo, hi = pts[:, :2].min(0) - rad, pts[:, :2].max(0) + rad
-        elif self.kind == "chess":
+        elif self.kind in ("chess", "charuco"):
             lo, hi = pts[:, :2].min(0) - p, pts[:, :2].max(0) + p
         else:
             lo, hi = pts[:, :2].min(0), pts[:, :2].max(0)
@@ -203,4 +385,11 @@ def parse_board_spec(text: str) -> BoardSpec:
     return BoardSpec.parse(text)
 
 
-__all__ = ["KINDS", "BoardSpec", "parse_board_spec"]
+__all__ = [
+    "CHARUCO_MIN_CORNERS",
+    "KINDS",
+    "BoardSpec",
+    "aruco_dictionaries",
+    "aruco_dictionary",
+    "parse_board_spec",
+]

@@ -19,6 +19,7 @@ from thermokit._check import check_image
 from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._circle_bias import CIRCLE_KINDS
+from thermokit.calib._detect_charuco import find_charuco, other_dictionaries
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import (
     SPOT_RADIUS_PX,
@@ -50,6 +51,9 @@ class BoardDetection:
     image : circle boards: the frame the centres were measured on (as given, counts or °C),
         so that a calibration can measure them again once the lens is known
         (:func:`~thermokit.calib._remeasure.remeasured_views`); None for other boards.
+    ids : boards that identify their points (``charuco``): (N,) int, increasing, which
+        object points of the board ``image_points`` are (a partial view holds some);
+        None = all of them, in order.
     """
 
     board: BoardSpec
@@ -60,11 +64,19 @@ class BoardDetection:
     scores: ValidationScores
     source: str = ""
     image: np.ndarray | None = field(default=None, repr=False)
+    ids: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def object_points(self) -> np.ndarray:
-        """(N, 3) float64 metres, board frame (z = 0)."""
-        return self.board.object_points()
+        """(N, 3) float64 metres, board frame (z = 0): the points seen, as ``image_points``."""
+        if self.ids is None:
+            return self.board.object_points()
+        return self.board.object_points()[self.ids]
+
+    @property
+    def partial(self) -> bool:
+        """The view holds only some of the board's points."""
+        return len(self.image_points) < self.board.n_points
 
     def __len__(self) -> int:
         return len(self.image_points)
@@ -160,12 +172,20 @@ def _mask(
     return find_mask_corners(u8, image, board, memo[key])  # type: ignore[arg-type]
 
 
+def _charuco(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
+) -> tuple[np.ndarray, str, np.ndarray] | None:
+    memo.setdefault("charuco:u8", []).append(u8)  # type: ignore[union-attr]
+    return find_charuco(u8, image, board)
+
+
 _DETECTORS: dict[str, tuple[_Detector, bool]] = {
     # kind: (detector, needs both polarities)
     "acircles": (_circles, True),
     "circles": (_circles, True),
     "chess": (_chess, False),
     "mask": (_mask, True),
+    "charuco": (_charuco, True),  # type: ignore[dict-item]  # returns the corner ids too
 }
 
 
@@ -251,15 +271,17 @@ def detect_board(
             continue
         if found is None:
             continue
-        uv, method = found
+        uv, method, *identified = found
+        ids = identified[0] if identified else None  # the markers name the points
         if not np.all(np.isfinite(uv)):
             continue
-        uv = canonical_order(board, uv)
-        scores = validate_detection(board, uv)
+        if ids is None:
+            uv = canonical_order(board, uv)
+        scores = validate_detection(board, uv, ids)
         reason = scores.problem()
         if reason is None:
             keep = frame if board.kind in CIRCLE_KINDS else None
-            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
+            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep, ids)
         if rejected is None or scores.local_score < rejected[1].local_score:
             rejected = (f"{reason} [{name}, {method}]", scores)
     if size_problem is not None:
@@ -268,6 +290,20 @@ def detect_board(
         error = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
         error.scores = rejected[1]  # type: ignore[attr-defined]
         raise error
+    if board.kind == "charuco":
+        others = other_dictionaries(memo.get("charuco:u8", []), board)  # type: ignore[arg-type]
+        seen = (
+            f"markers of {' and '.join(others)} are in view, not of {board.dictionary}: check "
+            "the dictionary (the last part of --board)"
+            if others
+            else f"no {board.dictionary} marker identified: check the dictionary (the last "
+            "part of --board) and the marker size"
+        )
+        raise PatternNotFoundError(
+            f"{where}no {board} pattern found ({seen}; cols×rows counts squares per row × "
+            "rows; also check the board's contrast/heating and try --polarity normal or "
+            "inverted)"
+        )
     raise PatternNotFoundError(
         f"{where}no {board} pattern found (check the board spec — cols×rows counts "
         f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows — the "

@@ -121,7 +121,7 @@ def _view_jacobians(result: IntrinsicsResult, v: int) -> tuple[np.ndarray, np.nd
     tvec) (2N, 6).
     """
     mask = result.point_masks[v]
-    obj = np.ascontiguousarray(result.board.object_points()[mask], dtype=np.float64)
+    obj = np.ascontiguousarray(result.views[v].object_points[mask], dtype=np.float64)
     pose6 = np.concatenate(rvec_tvec_from_transform(result.cam_from_board[v]))
     k = np.asarray(result.camera.K, dtype=np.float64)
     dist = np.asarray(result.camera.distortion.coefficients, dtype=np.float64)

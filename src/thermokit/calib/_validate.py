@@ -139,9 +139,11 @@ def _stacks(hoods: list[np.ndarray]) -> tuple[np.ndarray, ...]:
     return tuple(np.stack([h for h in hoods if len(h) == n]) for n in sizes)
 
 
-@lru_cache(maxsize=32)
-def _lattice(board: BoardSpec) -> _Lattice:
+@lru_cache(maxsize=256)
+def _lattice(board: BoardSpec, ids: tuple[int, ...] | None = None) -> _Lattice:
     grid = np.rint(board.object_points()[:, :2] / board.pitch_m).astype(int)
+    if ids is not None:  # a partial view: the lattice of the points seen
+        grid = grid[list(ids)]
     index = {(int(x), int(y)): k for k, (x, y) in enumerate(grid)}
     step = 2 if board.kind == "acircles" else 1
     radius2 = 4.0 if board.kind == "acircles" else 2.0
@@ -159,7 +161,7 @@ def _lattice(board: BoardSpec) -> _Lattice:
             a, b = index.get((x - dx, y - dy)), index.get((x + dx, y + dy))
             if a is not None and b is not None:
                 triples.append((a, k, b))
-    nn = d2[d2 > 0].min()
+    nn = d2[d2 > 0].min() if (d2 > 0).any() else 1
     ii, jj = np.nonzero(np.triu(d2 == nn))
     return _Lattice(
         tuple(hoods),
@@ -256,13 +258,17 @@ def _local_fits(obj: np.ndarray, uv: np.ndarray, idx: np.ndarray) -> dict[str, n
     return {"valid": valid, "res": res, "ratio": local / d_obj, "sign": sign}
 
 
-def validate_detection(board: BoardSpec, image_points: np.ndarray) -> ValidationScores:
+def validate_detection(
+    board: BoardSpec, image_points: np.ndarray, ids: np.ndarray | None = None
+) -> ValidationScores:
     """Score a detection's geometry against the board (see the module docstring).
 
     Parameters
     ----------
     board : the board that was detected.
-    image_points : (N, 2) float64 pixels (u, v) in board order, N = ``board.n_points``.
+    image_points : (N, 2) float64 pixels (u, v) in board order, N = ``board.n_points``, or
+        the points ``ids`` of a partial view.
+    ids : (N,) int, which object points ``image_points`` are (a partial view); None = all.
 
     Returns
     -------
@@ -271,7 +277,10 @@ def validate_detection(board: BoardSpec, image_points: np.ndarray) -> Validation
     """
     obj = board.object_points()[:, :2] / board.pitch_m
     uv = np.asarray(image_points, dtype=np.float64)
-    lat = _lattice(board)
+    key = None if ids is None else tuple(int(k) for k in np.asarray(ids).ravel())
+    if key is not None:
+        obj = obj[list(key)]
+    lat = _lattice(board, key)
     seg = uv[lat.pairs[:, 0]] - uv[lat.pairs[:, 1]]
     spacing = np.linalg.norm(seg, axis=1)
     min_spacing = float(spacing.min()) if len(spacing) else 0.0

@@ -14,6 +14,11 @@ Views (each held still for :data:`VIEW_PERIOD_S`, every camera captures one fram
   - ``"centres"``: the board at 0.5 … 2 m, tilted up to ±40°, its *centre* on the cell's
     grid position (15 / 50 / 85 % of the image) — a casual session that leaves the image
     border uncovered;
+  - ``"partial"`` (for boards that identify their points, ``charuco``): as ``"edges"``, but
+    in an edge or corner cell the pattern is slid *past* that image border by
+    :data:`PARTIAL_OUT_RANGE` of its extent, so that only part of the board is in view
+    (at least :data:`PARTIAL_MIN_INSIDE` of its points); the centre cell's view is whole.
+    The ground truth marks every point outside the image as not visible;
 
 - ``overlap_views`` per pair of neighbouring cameras: the whole pattern visible in *both*
   cameras at the same instant with the same board pose, 1 … 2 m — for the rig extrinsics.
@@ -41,7 +46,11 @@ from thermokit.sim._targets import BOARD_TEMPERATURES_C, board_target
 
 DEFAULT_BOARD = "acircles:4x11:30mm"
 VIEW_PERIOD_S = 1.0
-PLACEMENTS = ("edges", "centres")
+PLACEMENTS = ("edges", "centres", "partial")
+#: ``"partial"`` placement: fraction of the pattern's image extent slid past the border…
+PARTIAL_OUT_RANGE = (0.15, 0.5)
+#: …keeping at least this fraction of the board's points inside the image.
+PARTIAL_MIN_INSIDE = 0.3
 DISTANCE_RANGE_M = (0.5, 2.0)  # overlap views (from 1 m) and "centres" views
 MAX_TILT_DEG = 40.0
 EDGE_DISTANCE_RANGE_M = (0.3, 1.0)
@@ -94,7 +103,9 @@ def _fits(
     rig_from_board: np.ndarray,
     cams: list[str],
     distance_range_m: tuple[float, float] = DISTANCE_RANGE_M,
+    partial: bool = False,
 ) -> bool:
+    """Whether the board fits every camera of ``cams`` (wholly, or partly if ``partial``)."""
     pts = _pattern_check_points(spec)
     normal = rig_from_board[:3, 2]
     centre = rig_from_board[:3, :3] @ spec.center_m + rig_from_board[:3, 3]
@@ -103,7 +114,12 @@ def _fits(
         pc = pts @ cam_from_board[:3, :3].T + cam_from_board[:3, 3]
         camera = _pinhole(rig, cid)
         uv, valid = camera.project(pc, return_valid=True)
-        if not valid.all() or not camera.in_image(uv, _MARGIN_PX).all():
+        inside = valid & camera.in_image(np.nan_to_num(uv, nan=-1e9), _MARGIN_PX)
+        if partial:
+            share = float(inside[: spec.n_points].mean())
+            if not PARTIAL_MIN_INSIDE <= share < 1.0 or not (pc[:, 2] > 0).all():
+                return False
+        elif not inside.all():
             return False
         to_board = centre - rig.rig_from_cam[cid][:3, 3]
         dist = float(np.linalg.norm(to_board))
@@ -169,11 +185,17 @@ def _turn(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _edge_pose(
-    rng: np.random.Generator, spec: BoardSpec, rig: Rig, cid: str, cell: tuple[int, int]
+    rng: np.random.Generator,
+    spec: BoardSpec,
+    rig: Rig,
+    cid: str,
+    cell: tuple[int, int],
+    partial: bool = False,
 ) -> np.ndarray | None:
     """A close, tilted single-camera view whose pattern reaches the image border of ``cell``.
 
-    ``cell``: column, row in 0 … 2; see the module docstring.
+    ``cell``: column, row in 0 … 2; ``partial``: slide the pattern past that border (see
+    the module docstring).
     """
     cam = _pinhole(rig, cid)
     w, h = cam.resolution_wh
@@ -190,6 +212,7 @@ def _edge_pose(
             return pose
         cam_from_board = rig.cam_from_rig(cid) @ pose
         margin = rng.uniform(*EDGE_MARGIN_PX, 2)
+        out = rng.uniform(*PARTIAL_OUT_RANGE, 2)
         along = centre_uv + rng.uniform(-0.1, 0.1, 2) * size  # the free direction of an edge
         for _step in range(12):  # turn the board about the camera centre until it touches
             uv, ok = cam.project(apply_transform(cam_from_board, pts), return_valid=True)
@@ -198,19 +221,23 @@ def _edge_pose(
             lo, hi = uv.min(0), uv.max(0)
             ref, want = (lo + hi) / 2, along.copy()
             for k in (0, 1):
+                past = out[k] * (hi[k] - lo[k]) if partial else -margin[k]
                 if cell[k] == 0:
-                    ref[k], want[k] = lo[k], margin[k]
+                    ref[k], want[k] = lo[k], -past
                 elif cell[k] == 2:
-                    ref[k], want[k] = hi[k], size[k] - margin[k]
-            if cell[0] != 1 and cell[1] != 1:  # corner: its nearest pattern point
+                    ref[k], want[k] = hi[k], size[k] + past
+            if cell[0] != 1 and cell[1] != 1 and not partial:  # corner: its nearest point
                 corner = np.where(np.array(cell) == 0, 0.0, size)
                 ref = uv[np.argmin(np.linalg.norm(uv - corner, axis=1))]
             if np.abs(want - ref).max() < 0.3:
                 break
-            turn = _turn(*cam.unproject(np.stack([ref, want])))
+            rays, ok = cam.unproject(np.stack([ref, want]), return_valid=True)
+            if not ok.all():  # slid past the lens model's region: another pose
+                break
+            turn = _turn(*rays)
             cam_from_board = transform_from(turn, np.zeros(3)) @ cam_from_board
         candidate = rig_from_cam @ cam_from_board
-        if _fits(spec, rig, candidate, [cid], EDGE_DISTANCE_RANGE_M):
+        if _fits(spec, rig, candidate, [cid], EDGE_DISTANCE_RANGE_M, partial):
             return candidate
     return None
 
@@ -236,6 +263,7 @@ def calibration_scenario(
     overlap_views: int | None = None,
     sensor_params: SensorParams | None = None,
     placement: str = "edges",
+    cold_features: bool = False,
 ) -> Scenario:
     """Build the calibration scenario (see the module docstring).
 
@@ -248,6 +276,9 @@ def calibration_scenario(
     sensor_params : sensor characteristics (default: no NUC, no drops)
     placement : how single-camera views are placed, one of :data:`PLACEMENTS` (see the
         module docstring)
+    cold_features : the board's features (circles, dark squares, marker cells, holes) are
+        cooler than the board instead of warmer: the two temperatures of
+        :data:`BOARD_TEMPERATURES_C` swap (an inverted board in a white-hot image)
 
     Raises
     ------
@@ -263,6 +294,11 @@ def calibration_scenario(
     if placement not in PLACEMENTS:
         raise InvalidInputError(
             f"unknown placement {placement!r}: choose one of {', '.join(PLACEMENTS)}"
+        )
+    if placement == "partial" and not spec.allows_partial_views:
+        raise InvalidInputError(
+            f"placement 'partial' needs a board whose points are identified (charuco, e.g. "
+            f"charuco:7x5:40mm:30mm:DICT_4X4_50), not {spec}: use placement edges or centres"
         )
     seeds = np.random.SeedSequence(seed).spawn(8)
     rig = panotherm_rig(np.random.default_rng(seeds[0]))
@@ -281,9 +317,9 @@ def calibration_scenario(
         w, h = rig[cams[0]].resolution_wh
         fu, fv = grid[counters[cams[0]] % len(grid)] if len(cams) == 1 else (0.5, 0.5)
         pose = None
-        if len(cams) == 1 and placement == "edges":
+        if len(cams) == 1 and placement in ("edges", "partial"):
             cell = CELLS[counters[cams[0]] % len(CELLS)]
-            pose = _edge_pose(rng, spec, rig, cams[0], cell)
+            pose = _edge_pose(rng, spec, rig, cams[0], cell, placement == "partial")
         counters[cams[0]] += len(cams) == 1
         if pose is None:
             pose = _sample_pose(rng, spec, rig, cams, np.array([fu * (w - 1), fv * (h - 1)]))
@@ -300,7 +336,11 @@ def calibration_scenario(
     times = VIEW_PERIOD_S * np.arange(len(poses))
     scene = Scene(sky=Sky(20.0, 20.0), reflected_c=20.0)
     scene.add(_room())
-    target = board_target(spec, 2, KeyframePoses(times, np.array(poses)))
+    board_c, feature_c = BOARD_TEMPERATURES_C[spec.kind]
+    if cold_features:
+        board_c, feature_c = feature_c, board_c
+    target = board_target(spec, 2, KeyframePoses(times, np.array(poses)), board_c=board_c,
+                          feature_c=feature_c)  # fmt: skip
     scene.add(target.obj)
     params = sensor_params or SensorParams(nuc_interval_s=None)
     sensors, schedules = {}, {}
@@ -312,7 +352,6 @@ def calibration_scenario(
         schedules[cid] = [FrameTiming(i, float(capture[i]), float(stamps[i]), False, False)
                           for i in range(len(times))]  # fmt: skip
         sensors[cid] = sensor
-    board_c, feature_c = BOARD_TEMPERATURES_C[spec.kind]
     table = {"view": list(range(len(poses))), "time_s": list(times), "cameras": used}
     for i in range(3):
         for j in range(4):
@@ -326,6 +365,7 @@ def calibration_scenario(
         "feature_temperature_c": feature_c,
         "views_per_camera": views,
         "placement": placement,
+        "cold_features": bool(cold_features),
         "overlap_views_per_pair": overlap_views,
         "view_period_s": VIEW_PERIOD_S,
         "world_frame": "rig",

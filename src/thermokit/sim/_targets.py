@@ -3,7 +3,9 @@
 - boards (:class:`thermokit.boards.BoardSpec`): ``acircles`` — circles cut out of a cool
   board in front of a warm LCD (warm holes, cool board); ``mask`` — square holes in front of
   a warm backdrop; ``circles`` — heated light bulbs on a wooden board; ``chess`` — a heated
-  checkerboard (the dark, absorbing squares are warm);
+  checkerboard (the dark, absorbing squares are warm); ``charuco`` — a heated ChArUco board
+  printed as OpenCV draws it (the black squares and marker cells are warm; swap the
+  temperatures for a board whose ink is cooler, e.g. a cooled board or a reflective print);
 - the hood marker: a warm steel square with an ArUco pattern, the pattern's white cells
   painted (ε ≈ 0.95, shows the steel's temperature) and its black cells bare steel
   (ε ≈ 0.2, reflects the cold sky), inside a painted quiet zone of one cell;
@@ -18,12 +20,13 @@ point and the centre of its water surface.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 
 import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
-from thermokit.boards import BoardSpec
+from thermokit.boards import BoardSpec, aruco_dictionary
 from thermokit.sim._motion import KeyframePoses
 from thermokit.sim._objects import SceneObject, bucket
 from thermokit.sim._scene import Material, Part, Rect
@@ -50,6 +53,43 @@ class Target:
         return self.points_local @ pose[:3, :3].T + pose[:3, 3]
 
 
+@lru_cache(maxsize=16)
+def _charuco_cells(spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
+    """Marker id of every square ((rows, cols) int, −1 on black squares) and the markers' bits.
+
+    Bits: (M, n + 2, n + 2) bool, True = white cell (the black border included).
+    """
+    dictionary = aruco_dictionary(str(spec.dictionary))
+    n = int(dictionary.markerSize) + 2
+    squares = spec.marker_squares()
+    table = np.full((spec.rows, spec.cols), -1, dtype=np.int64)
+    table[squares[:, 0], squares[:, 1]] = np.arange(len(squares))
+    bits = np.stack(
+        [cv2.aruco.generateImageMarker(dictionary, k, n) > 127 for k in range(len(squares))]
+    )
+    return table, bits
+
+
+def _charuco_ink(spec: BoardSpec, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """(…) bool: the point is black on the printed ChArUco board (board frame, metres)."""
+    p, m = spec.pitch_m, float(spec.marker_m or 0.0)
+    table, bits = _charuco_cells(spec)
+    sc = np.floor(x / p).astype(np.int64) + 1
+    sr = np.floor(y / p).astype(np.int64) + 1
+    inside = (sc >= 0) & (sc < spec.cols) & (sr >= 0) & (sr < spec.rows)
+    black = inside & ((sr + sc) % 2 == 0)
+    ids = np.where(inside, table[np.clip(sr, 0, spec.rows - 1), np.clip(sc, 0, spec.cols - 1)], -1)
+    lx = x - (sc - 1) * p - (p - m) / 2
+    ly = y - (sr - 1) * p - (p - m) / 2
+    n = bits.shape[1]
+    cj = np.floor(lx / m * n).astype(np.int64)
+    ci = np.floor(ly / m * n).astype(np.int64)
+    marker = (ids >= 0) & (cj >= 0) & (cj < n) & (ci >= 0) & (ci < n)
+    ink = np.zeros(x.shape, dtype=bool)
+    ink[marker] = ~bits[ids[marker], ci[marker], cj[marker]]
+    return black | ink
+
+
 @dataclass(frozen=True)
 class BoardTexture:
     """Temperature pattern of a board in its frame (z = 0 face), see the module docstring."""
@@ -71,6 +111,8 @@ class BoardTexture:
             j = np.clip(np.rint((x - off) / step), 0, s.cols - 1)
             dx, dy = x - (j * step + off), y - i * p
             return dx * dx + dy * dy <= (s.feature_diameter_m / 2) ** 2
+        if s.kind == "charuco":
+            return _charuco_ink(s, np.asarray(x, dtype=np.float64), np.asarray(y, dtype=np.float64))
         fi, fj = np.floor(y / p), np.floor(x / p)
         if s.kind == "chess":
             inside = (fj >= -1) & (fj <= s.cols - 1) & (fi >= -1) & (fi <= s.rows - 1)
@@ -101,6 +143,7 @@ BOARD_TEMPERATURES_C = {
     "mask": (21.0, 40.0),
     "circles": (24.0, 70.0),
     "chess": (24.0, 34.0),
+    "charuco": (24.0, 34.0),
 }
 
 
@@ -115,7 +158,8 @@ def board_target(
     """A board as a two-sided rectangle (its outline) with the kind's texture.
 
     Its pose is fixed ((4, 4) ``world_from_board``) or changes per view
-    (:class:`KeyframePoses`).
+    (:class:`KeyframePoses`). The target's points are the board's object points in their
+    order (for ``charuco``: ``points_local[k]`` is corner id ``k``).
     """
     b_c, f_c = BOARD_TEMPERATURES_C[spec.kind]
     tex = BoardTexture(spec, b_c if board_c is None else board_c, f_c if feature_c is None
