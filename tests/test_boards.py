@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -9,7 +11,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from thermokit import InvalidInputError
-from thermokit.boards import KINDS, BoardSpec, parse_board_spec
+from thermokit.boards import KINDS, BoardSpec, aruco_dictionaries, parse_board_spec
 
 
 @pytest.mark.parametrize(
@@ -120,10 +122,102 @@ def test_outline_contains_pattern_with_margin() -> None:
     pitch_mm=st.floats(0.1, 5000.0, allow_nan=False),
 )
 def test_str_parse_round_trip(kind: str, cols: int, rows: int, pitch_mm: float) -> None:
-    spec = BoardSpec(kind, cols, rows, pitch_mm * 1e-3)
+    extra = (0.7 * pitch_mm * 1e-3, "DICT_6X6_1000") if kind == "charuco" else ()
+    rows += kind == "charuco"  # >= 6 inner corners
+    spec = BoardSpec(kind, cols, rows, pitch_mm * 1e-3, *extra)
     back = BoardSpec.parse(str(spec))
     assert (back.kind, back.cols, back.rows) == (kind, cols, rows)
     assert back.pitch_m == pytest.approx(spec.pitch_m, rel=1e-11)
+    if kind == "charuco":
+        assert back.marker_m == pytest.approx(spec.marker_m, rel=1e-11)
+        assert back.dictionary == spec.dictionary
+
+
+# ----------------------------------------------------------------------------- ChArUco
+CHARUCO = "charuco:7x5:40mm:30mm:DICT_4X4_50"
+
+
+@pytest.mark.parametrize(
+    ("text", "cols", "rows", "square_m", "marker_m", "dictionary"),
+    [
+        (CHARUCO, 7, 5, 0.040, 0.030, "DICT_4X4_50"),
+        ("CHARUCO:5X7:4cm:2.5cm:dict_5x5_100", 5, 7, 0.040, 0.025, "DICT_5X5_100"),
+        (" charuco : 9 x 6 : 0.05 m : 36 mm : DICT_APRILTAG_36h11 ", 9, 6, 0.05, 0.036,
+         "DICT_APRILTAG_36h11"),
+    ],
+)  # fmt: skip
+def test_charuco_parse_known(
+    text: str, cols: int, rows: int, square_m: float, marker_m: float, dictionary: str
+) -> None:
+    spec = BoardSpec.parse(text)
+    assert (spec.kind, spec.cols, spec.rows, spec.dictionary) == (
+        "charuco", cols, rows, dictionary)  # fmt: skip
+    assert spec.pitch_m == pytest.approx(square_m, rel=1e-12)
+    assert spec.marker_m == pytest.approx(marker_m, rel=1e-12)
+    assert spec.pattern_size == (cols - 1, rows - 1)
+    assert spec.n_points == (cols - 1) * (rows - 1)
+    assert spec.allows_partial_views
+    assert BoardSpec.parse(str(spec)) == spec
+
+
+@pytest.mark.parametrize("text", [CHARUCO, "charuco:5x7:40mm:25mm:DICT_5X5_100"])
+def test_charuco_geometry_matches_opencv_board(text: str) -> None:
+    """Corners (by id) and marker corners (by id) are OpenCV's, shifted by one square."""
+    spec = BoardSpec.parse(text)
+    board = cv2.aruco.CharucoBoard(
+        (spec.cols, spec.rows), spec.pitch_m, spec.marker_m,
+        cv2.aruco.getPredefinedDictionary(getattr(cv2.aruco, spec.dictionary)),
+    )  # fmt: skip
+    shift = np.array([spec.pitch_m, spec.pitch_m, 0.0])
+    np.testing.assert_allclose(spec.object_points(), board.getChessboardCorners() - shift,
+                               atol=1e-7)  # fmt: skip
+    np.testing.assert_array_equal(board.getIds().ravel(), np.arange(spec.n_markers))
+    np.testing.assert_allclose(spec.marker_corners_m(), np.array(board.getObjPoints()) - shift,
+                               atol=1e-7)  # fmt: skip
+
+
+def test_charuco_outline_covers_the_squares() -> None:
+    spec = BoardSpec.parse(CHARUCO)
+    assert spec.pattern_extent_m == pytest.approx((-0.04, -0.04, 0.24, 0.16))
+    assert spec.size_m == pytest.approx((7 * 0.04 + 0.08, 5 * 0.04 + 0.08))
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [
+        ("charuco:7x5:40mm:30mm:DICT_4X4_5", "unknown ArUco dictionary 'DICT_4X4_5'"),
+        ("charuco:7x5:40mm:30mm:APRIL", "unknown ArUco dictionary"),
+        ("charuco:7x5:40mm:40mm:DICT_4X4_50", "smaller than the square"),
+        ("charuco:7x5:40mm:45mm:DICT_4X4_50", "smaller than the square"),
+        ("charuco:3x3:40mm:30mm:DICT_4X4_50", "only 4 inner corners"),
+        ("charuco:2x9:40mm:30mm:DICT_4X4_50", "cols >= 3"),
+        ("charuco:15x15:40mm:30mm:DICT_4X4_50", r"112 markers.*DICT_4X4_1000"),
+        ("charuco:7x5:40mm:30mm", "charuco:COLSxROWS:SQUARE:MARKER:DICT"),
+        ("charuco:7x5:40mm:30:DICT_4X4_50", "charuco:COLSxROWS:SQUARE:MARKER:DICT"),
+        ("chess:7x5:40mm:30mm:DICT_4X4_50", "KIND:COLSxROWS:PITCH"),
+    ],
+)
+def test_charuco_parse_errors(text: str, match: str) -> None:
+    with pytest.raises(InvalidInputError, match=match) as info:
+        BoardSpec.parse(text)
+    message = str(info.value)
+    assert "e.g." in message or "DICT_4X4_1000" in message
+    # the example a message gives is a valid spec
+    examples = re.findall(r"e\.g\. (charuco:\d+x\d+:\w+:\w+:DICT_\w+)", message)
+    for example in examples:
+        assert BoardSpec.parse(example).kind == "charuco"
+
+
+def test_charuco_constructor_errors() -> None:
+    with pytest.raises(InvalidInputError, match="marker size and an ArUco dictionary"):
+        BoardSpec("charuco", 7, 5, 0.04)
+    with pytest.raises(InvalidInputError, match="charuco boards only"):
+        BoardSpec("chess", 7, 5, 0.04, 0.03, "DICT_4X4_50")
+    # the dictionary is checked against OpenCV, the marker count against its size
+    assert "DICT_4X4_50" in aruco_dictionaries()
+    assert BoardSpec("charuco", 11, 9, 0.04, 0.03, "DICT_4X4_50").n_markers == 49
+    with pytest.raises(InvalidInputError, match="51 markers"):
+        BoardSpec("charuco", 17, 6, 0.04, 0.03, "DICT_4X4_50")
 
 
 def _draw_board(spec: BoardSpec, px_per_pitch: int = 20, margin_px: int = 60):

@@ -88,7 +88,12 @@ def aruco_dictionaries() -> tuple[str, ...]:
     """Names of OpenCV's predefined ArUco dictionaries (``DICT_4X4_50`` …)."""
     import cv2
 
-    return tuple(sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_")))
+    # OpenCV has the AprilTag names twice (DICT_APRILTAG_36h11 and …_36H11): keep its docs'
+    by_upper: dict[str, str] = {}
+    for n in sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_")):
+        if n.upper() not in by_upper or n != n.upper():
+            by_upper[n.upper()] = n
+    return tuple(sorted(by_upper.values()))
 
 
 def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
@@ -101,8 +106,9 @@ def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
     """
     import cv2
 
-    key = str(name).upper()
-    if key not in aruco_dictionaries():
+    names = {n.upper(): n for n in aruco_dictionaries()}
+    key = names.get(str(name).upper(), "")
+    if not key:
         raise InvalidInputError(
             f"unknown ArUco dictionary {name!r}: use one of OpenCV's predefined dictionaries, "
             "e.g. DICT_4X4_50, DICT_5X5_100, DICT_6X6_250, DICT_ARUCO_ORIGINAL or "
@@ -113,12 +119,11 @@ def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
 
 def _dictionary_name(name: str) -> str:
     """A predefined dictionary's name as OpenCV spells it (``dict_4x4_50`` → ``DICT_4X4_50``)."""
-    wanted = str(name).upper()
     for known in aruco_dictionaries():
-        if known.upper() == wanted:
+        if known.upper() == str(name).upper():
             return known
     aruco_dictionary(name)  # raises
-    return wanted
+    return str(name)
 
 
 @dataclass(frozen=True)
