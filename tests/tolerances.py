@@ -85,6 +85,10 @@ DETECT_MASK_RMS_PX = 0.12  # mask hole corners (measured 0.06–0.07)
 # version finds them; 4-px holes 0.07–0.08): limited by the hole size, not the noise
 DETECT_MASK_EDGE_RMS_PX = 0.16
 DETECT_MAX_PX = 0.8  # worst single point of any kind (measured 0.66)
+# ChArUco corners on the simulator's PanoTherm renders (tests/calib/test_charuco.py), whole and
+# partial views 0.3–1 m, up to 55° tilt: OpenCV's cornerSubPix on the ×2–3 upsampled frame
+DETECT_CHARUCO_RMS_PX = 0.4  # per view
+DETECT_CHARUCO_MAX_PX = 1.0  # worst corner
 VALIDATION_SCORE_MAX = 1.0  # a correct detection passes: local score ≤ 1 (exact points ≤ 0.5)
 # exact projected board points + 0.1 px noise, 20 views, PanoTherm lens
 INTR_FOCAL_REL = 0.003  # target: focal length error ≤ 0.3 %

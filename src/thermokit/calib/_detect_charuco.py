@@ -82,7 +82,9 @@ def _cv_board(board: BoardSpec) -> cv2.aruco.CharucoBoard:
 
 def _detector(board: BoardSpec, scale: int) -> cv2.aruco.CharucoDetector:
     charuco = cv2.aruco.CharucoParameters()
-    charuco.tryRefineMarkers = True
+    charuco.tryRefineMarkers = True  # look again for the board's missed markers
+    # minMarkers stays 2 (a corner between two identified markers): with 1, corners next to
+    # a single marker came 1–2 px off on the simulated edge views and passed validation
     return cv2.aruco.CharucoDetector(_cv_board(board), charuco, _parameters(scale))
 
 

@@ -1,0 +1,127 @@
+"""ChArUco boards: detection of whole and partial views on the simulator's renders.
+
+Ground truth: the board poses of :func:`thermokit.sim.calibration_scenario` (placement
+``partial``: boards slid past the image border) projected through the true camera; a point
+counts as visible when its projection is inside the image.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.tolerances import DETECT_CHARUCO_MAX_PX, DETECT_CHARUCO_RMS_PX
+from thermokit import PatternNotFoundError
+from thermokit.boards import BoardSpec
+from thermokit.calib import BoardDetection, detect_board, find_board
+from thermokit.calib._detect_charuco import MIN_PARTIAL_POINTS, spread_problem
+from thermokit.geometry import apply_transform
+
+#: markers of 4.5 cm: 2–4 px per marker cell on the PanoTherm 320×240 105° lens at 0.3–1 m
+BOARD = BoardSpec.parse("charuco:7x5:60mm:45mm:DICT_4X4_50")
+SEED = 3
+CAMERA = "cam0"
+CENTRE_VIEW = 4  # the views cycle over a 3 × 3 grid of cells; view 4 is the centre (whole)
+
+
+_View = tuple[np.ndarray, np.ndarray, np.ndarray]
+
+
+def _render(seed: int, cold: bool, views: list[int]) -> list[_View]:
+    """(frame °C with 0.05 °C noise, true uv (N, 2), visible (N,)) of ``views`` of cam0."""
+    from thermokit.sim import calibration_scenario, make_renderers
+
+    scenario = calibration_scenario(
+        seed, BOARD, 9, overlap_views=0, placement="partial", cold_features=cold
+    )
+    table = scenario.tables["board_poses"]
+    renderer = make_renderers(scenario)[CAMERA]
+    camera = scenario.rig[CAMERA]
+    out = []
+    for view in views:
+        assert table["cameras"][view] == CAMERA
+        pose = np.eye(4)
+        for i in range(3):
+            for j in range(4):
+                pose[i, j] = table[f"m{i}{j}"][view]
+        cam_from_board = scenario.rig.cam_from_rig(CAMERA) @ pose
+        uv, ok = camera.project(apply_transform(cam_from_board, BOARD.object_points()),
+                                return_valid=True)  # fmt: skip
+        visible = ok & camera.in_image(np.nan_to_num(uv, nan=-1e9))
+        t = float(table["time_s"][view]) + 0.1
+        temp = renderer.render(scenario.scene, scenario.world_from_cam(CAMERA, t), t)
+        noise = np.random.default_rng(view).normal(0, 0.05, temp.temperature_c.shape)
+        out.append(((temp.temperature_c + noise).astype(np.float32), uv, visible))
+    return out
+
+
+@pytest.fixture(scope="module")
+def hot_views() -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    return _render(SEED, False, list(range(9)))
+
+
+@pytest.fixture(scope="module")
+def cold_centre() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return _render(SEED, True, [CENTRE_VIEW])[0]
+
+
+def _errors(det: BoardDetection, uv_true: np.ndarray) -> np.ndarray:
+    assert det.ids is not None
+    return np.linalg.norm(det.image_points - uv_true[det.ids], axis=1)
+
+
+def test_whole_and_partial_views_are_found_with_their_ids(hot_views) -> None:
+    found, partial = 0, 0
+    for k, (frame, uv_true, visible) in enumerate(hot_views):
+        det = find_board(frame, BOARD, source=f"view {k}")
+        if not isinstance(det, BoardDetection):
+            continue
+        found += 1
+        assert det.ids is not None and np.all(np.diff(det.ids) > 0)
+        assert len(det) >= MIN_PARTIAL_POINTS
+        assert visible[det.ids].all()  # only corners that are in the image
+        np.testing.assert_array_equal(det.object_points, BOARD.object_points()[det.ids])
+        e = _errors(det, uv_true)
+        assert np.sqrt(np.mean(e**2)) <= DETECT_CHARUCO_RMS_PX, k
+        assert e.max() <= DETECT_CHARUCO_MAX_PX, k
+        partial += det.partial and not visible.all()
+    # measured 5 of 9 (seed 3), 3 of them cut by the image border; the others show fewer
+    # than 6 identified corners (marker cells of 1–2 px on the oblique edge views)
+    assert found >= 4
+    assert partial >= 2
+
+
+def test_hot_board_is_inverted_and_a_cold_board_is_not(hot_views, cold_centre) -> None:
+    """ArUco wants black ink on white: warm ink is found on the inverted frame, cool ink not."""
+    hot = detect_board(hot_views[CENTRE_VIEW][0], BOARD)
+    cold = detect_board(cold_centre[0], BOARD)
+    assert hot.preprocessing.endswith("-inverted")
+    assert not cold.preprocessing.endswith("-inverted")
+    for det, (_, uv_true, visible) in ((hot, hot_views[CENTRE_VIEW]), (cold, cold_centre)):
+        assert visible.all() and not det.partial  # the centre view is whole
+        assert np.sqrt(np.mean(_errors(det, uv_true) ** 2)) <= DETECT_CHARUCO_RMS_PX
+    with pytest.raises(PatternNotFoundError, match="--polarity normal or inverted"):
+        detect_board(hot_views[CENTRE_VIEW][0], BOARD, polarity="normal")
+
+
+def test_wrong_dictionary_is_named_in_the_message(hot_views) -> None:
+    wrong = BoardSpec.parse("charuco:7x5:60mm:45mm:DICT_5X5_50")
+    with pytest.raises(PatternNotFoundError) as info:
+        detect_board(hot_views[CENTRE_VIEW][0], wrong, source="v4")
+    message = str(info.value)
+    assert message.startswith("v4: no charuco:7x5:60mm:45mm:DICT_5X5_50 pattern found")
+    assert "markers of DICT_4X4_* are in view, not of DICT_5X5_50" in message
+    assert "--board" in message
+
+
+def test_a_board_without_markers_says_so() -> None:
+    frame = np.random.default_rng(0).normal(25.0, 0.5, (240, 320)).astype(np.float32)
+    frame[60:180, 80:240] += 8.0  # a warm panel, no markers
+    with pytest.raises(PatternNotFoundError, match="no DICT_4X4_50 marker identified"):
+        detect_board(frame, BOARD)
+
+
+def test_spread_problem() -> None:
+    assert "only 5" in str(spread_problem(BOARD, np.arange(5)))
+    assert "one board row" in str(spread_problem(BOARD, np.arange(6)))  # the first row
+    assert spread_problem(BOARD, np.array([0, 1, 2, 6, 7, 8])) is None
