@@ -39,7 +39,8 @@ calibrate_app = typer.Typer(
     no_args_is_help=True,
 )
 
-BoardOpt = Annotated[str, typer.Option("--board", help="board spec KIND:COLSxROWS:PITCH")]
+BoardOpt = Annotated[str, typer.Option("--board", help="board spec KIND:COLSxROWS:PITCH or "
+                                       "charuco:COLSxROWS:SQUARE:MARKER:DICT")]  # fmt: skip
 ReportOpt = Annotated[
     Path | None, typer.Option("--report", help="write summary.md and plots into this folder")
 ]

@@ -21,13 +21,16 @@ def sim(
         None, help="seconds (blindspot: 20, parking: 30; not for calibration)"
     ),
     board: str | None = typer.Option(
-        None, help="calibration board KIND:COLSxROWS:PITCH, e.g. acircles:4x11:30mm"
+        None,
+        help="calibration board KIND:COLSxROWS:PITCH, e.g. acircles:4x11:30mm, or "
+        "charuco:COLSxROWS:SQUARE:MARKER:DICT, e.g. charuco:7x5:40mm:30mm:DICT_4X4_50",
     ),
     views: int | None = typer.Option(None, help="calibration views per camera (default 12)"),
     placement: str | None = typer.Option(
         None,
         help="calibration view placement: edges (default: close, tilted, reaching the "
-        "image border) or centres (farther, board centres on a 3x3 grid)",
+        "image border), centres (farther, board centres on a 3x3 grid) or partial (charuco "
+        "boards: as edges, but partly past the image border)",
     ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
 ) -> None:

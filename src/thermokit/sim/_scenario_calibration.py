@@ -14,7 +14,9 @@ Views (each held still for :data:`VIEW_PERIOD_S`, every camera captures one fram
   - ``"centres"``: the board at 0.5 … 2 m, tilted up to ±40°, its *centre* on the cell's
     grid position (15 / 50 / 85 % of the image) — a casual session that leaves the image
     border uncovered;
-  - ``"partial"`` (for boards that identify their points, ``charuco``): as ``"edges"``, but
+  - ``"partial"`` (for boards that identify their points, ``charuco``; the detectors of the
+    other kinds reject the cut views, which makes it a comparison on the same poses): as
+    ``"edges"``, but
     in an edge or corner cell the pattern is slid *past* that image border by
     :data:`PARTIAL_OUT_RANGE` of its extent, so that only part of the board is in view
     (at least :data:`PARTIAL_MIN_INSIDE` of its points); the centre cell's view is whole.
@@ -294,11 +296,6 @@ def calibration_scenario(
     if placement not in PLACEMENTS:
         raise InvalidInputError(
             f"unknown placement {placement!r}: choose one of {', '.join(PLACEMENTS)}"
-        )
-    if placement == "partial" and not spec.allows_partial_views:
-        raise InvalidInputError(
-            f"placement 'partial' needs a board whose points are identified (charuco, e.g. "
-            f"charuco:7x5:40mm:30mm:DICT_4X4_50), not {spec}: use placement edges or centres"
         )
     seeds = np.random.SeedSequence(seed).spawn(8)
     rig = panotherm_rig(np.random.default_rng(seeds[0]))
