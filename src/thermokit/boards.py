@@ -47,6 +47,7 @@ import math
 import re
 from dataclasses import dataclass
 
+import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
@@ -86,8 +87,6 @@ CHARUCO_MIN_CORNERS = 6
 
 def aruco_dictionaries() -> tuple[str, ...]:
     """Names of OpenCV's predefined ArUco dictionaries (``DICT_4X4_50`` …)."""
-    import cv2
-
     # OpenCV has the AprilTag names twice (DICT_APRILTAG_36h11 and …_36H11): keep its docs'
     by_upper: dict[str, str] = {}
     for n in sorted(n for n in dir(cv2.aruco) if n.startswith("DICT_")):
@@ -96,7 +95,7 @@ def aruco_dictionaries() -> tuple[str, ...]:
     return tuple(sorted(by_upper.values()))
 
 
-def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
+def aruco_dictionary(name: str) -> cv2.aruco.Dictionary:
     """The predefined ``cv2.aruco.Dictionary`` called ``name`` (e.g. ``DICT_4X4_50``).
 
     Raises
@@ -104,8 +103,6 @@ def aruco_dictionary(name: str):  # type: ignore[no-untyped-def]
     InvalidInputError
         Not a predefined dictionary (the message lists a few).
     """
-    import cv2
-
     names = {n.upper(): n for n in aruco_dictionaries()}
     key = names.get(str(name).upper(), "")
     if not key:

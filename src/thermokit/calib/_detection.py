@@ -175,7 +175,9 @@ def _mask(
 def _charuco(
     u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
 ) -> tuple[np.ndarray, str, np.ndarray] | None:
-    memo.setdefault("charuco:u8", []).append(u8)  # type: ignore[union-attr]
+    seen = memo.setdefault("charuco:u8", [])
+    assert isinstance(seen, list)
+    seen.append(u8)  # for the wrong-dictionary check when nothing is found
     return find_charuco(u8, image, board)
 
 
@@ -272,7 +274,7 @@ def detect_board(
         if found is None:
             continue
         uv, method, *identified = found
-        ids = identified[0] if identified else None  # the markers name the points
+        ids: np.ndarray | None = identified[0] if identified else None  # markers name them
         if not np.all(np.isfinite(uv)):
             continue
         if ids is None:
