@@ -125,3 +125,46 @@ def test_spread_problem() -> None:
     assert "only 5" in str(spread_problem(BOARD, np.arange(5)))
     assert "one board row" in str(spread_problem(BOARD, np.arange(6)))  # the first row
     assert spread_problem(BOARD, np.array([0, 1, 2, 6, 7, 8])) is None
+
+
+def test_sim_texture_is_opencvs_board() -> None:
+    """The simulator's ChArUco ink is where OpenCV's own drawing of the board is black."""
+    import cv2
+
+    from thermokit.sim._targets import BoardTexture
+
+    px = 40  # pixels per square
+    aruco = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_4X4_50)
+    board = cv2.aruco.CharucoBoard((BOARD.cols, BOARD.rows), BOARD.pitch_m, BOARD.marker_m, aruco)
+    drawn = board.generateImage((BOARD.cols * px, BOARD.rows * px), marginSize=0) < 128
+    vv, uu = np.mgrid[0 : BOARD.rows * px, 0 : BOARD.cols * px]
+    # pixel centres in the board frame (OpenCV's origin is one square before corner 0)
+    x = (uu + 0.5) / px * BOARD.pitch_m - BOARD.pitch_m
+    y = (vv + 0.5) / px * BOARD.pitch_m - BOARD.pitch_m
+    ink = BoardTexture(BOARD, 24.0, 34.0).feature_mask(x, y)
+    assert np.mean(ink != drawn) < 0.002  # pixels on a cell edge may differ
+    t, _ = BoardTexture(BOARD, 24.0, 34.0)(x, y, np.zeros_like(x))
+    assert set(np.unique(t)) == {24.0, 34.0}
+
+
+def test_partial_placement_cuts_the_edge_views() -> None:
+    from thermokit.sim import calibration_scenario
+
+    scenario = calibration_scenario(SEED, BOARD, 9, overlap_views=0, placement="partial",
+                                    cold_features=True)  # fmt: skip
+    table = scenario.tables["board_poses"]
+    camera = scenario.rig[CAMERA]
+    shares = []
+    for view in range(9):
+        pose = np.eye(4)
+        for i in range(3):
+            for j in range(4):
+                pose[i, j] = table[f"m{i}{j}"][view]
+        pts = apply_transform(scenario.rig.cam_from_rig(CAMERA) @ pose, BOARD.object_points())
+        uv, ok = camera.project(pts, return_valid=True)
+        shares.append(float((ok & camera.in_image(np.nan_to_num(uv, nan=-1e9))).mean()))
+    assert shares[CENTRE_VIEW] == 1.0
+    cut = [s for k, s in enumerate(shares) if k != CENTRE_VIEW and s < 1.0]
+    assert len(cut) >= 6 and min(cut) >= 0.3 - 1e-9  # PARTIAL_MIN_INSIDE, with a 3-px margin
+    meta = scenario.metadata
+    assert meta["cold_features"] and meta["board_temperature_c"] > meta["feature_temperature_c"]

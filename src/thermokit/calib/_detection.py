@@ -273,8 +273,9 @@ def detect_board(
             continue
         if found is None:
             continue
-        uv, method, *identified = found
-        ids: np.ndarray | None = identified[0] if identified else None  # markers name them
+        uv, method = found[0], found[1]
+        extra: tuple[np.ndarray, ...] = tuple(found)[2:]  # type: ignore[assignment]
+        ids = extra[0] if extra else None  # the markers name the points (charuco)
         if not np.all(np.isfinite(uv)):
             continue
         if ids is None:
