@@ -214,7 +214,8 @@ def _edge_pose(
             return pose
         cam_from_board = rig.cam_from_rig(cid) @ pose
         margin = rng.uniform(*EDGE_MARGIN_PX, 2)
-        out = rng.uniform(*PARTIAL_OUT_RANGE, 2)
+        # (drawn only for partial views: the other placements keep their random stream)
+        out = rng.uniform(*PARTIAL_OUT_RANGE, 2) if partial else np.zeros(2)
         along = centre_uv + rng.uniform(-0.1, 0.1, 2) * size  # the free direction of an edge
         for _step in range(12):  # turn the board about the camera centre until it touches
             uv, ok = cam.project(apply_transform(cam_from_board, pts), return_valid=True)
