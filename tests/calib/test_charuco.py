@@ -122,7 +122,7 @@ def test_a_board_without_markers_says_so() -> None:
 
 
 def test_spread_problem() -> None:
-    assert "only 5" in str(spread_problem(BOARD, np.arange(5)))
+    assert "fewer than 6 ChArUco corners identified (5)" in str(spread_problem(BOARD, np.arange(5)))
     assert "one board row" in str(spread_problem(BOARD, np.arange(6)))  # the first row
     assert spread_problem(BOARD, np.array([0, 1, 2, 6, 7, 8])) is None
 
@@ -168,3 +168,17 @@ def test_partial_placement_cuts_the_edge_views() -> None:
     assert len(cut) >= 6 and min(cut) >= 0.3 - 1e-9  # PARTIAL_MIN_INSIDE, with a 3-px margin
     meta = scenario.metadata
     assert meta["cold_features"] and meta["board_temperature_c"] > meta["feature_temperature_c"]
+
+
+def test_too_few_corners_count_as_one_rejection_reason() -> None:
+    from thermokit.calib import Rejection
+
+    def rejection(n: int) -> Rejection:
+        why = spread_problem(BOARD, np.arange(n))
+        return Rejection(f"v{n}", f"v{n}: {BOARD} found but rejected: {why} [stretch-inverted]")
+
+    assert (
+        rejection(2).kind
+        == rejection(5).kind
+        == ("grid found but rejected: fewer than 6 ChArUco corners identified")
+    )

@@ -15,7 +15,7 @@ from typer.testing import CliRunner
 
 from tests.tolerances import INTR_FOCAL_REL, INTR_PP_PX
 from thermokit.boards import BoardSpec
-from thermokit.calib import BoardDetection, calibrate_detections, uncertainty_grid
+from thermokit.calib import BoardDetection, calibrate_detections, uncertainty_grid, write_report
 from thermokit.calib._validate import validate_detection
 from thermokit.camera import load
 from thermokit.cli import app
@@ -53,7 +53,7 @@ def _exact_views(seed: int, n_views: int, noise_px: float):  # type: ignore[no-u
     return camera, views
 
 
-def test_views_with_different_point_counts_calibrate() -> None:
+def test_views_with_different_point_counts_calibrate(tmp_path: Path) -> None:
     camera, views = _exact_views(5, 18, 0.1)
     counts = {len(v) for v in views}
     assert len(counts) > 2 and max(counts) == BOARD.n_points  # partial and whole views
@@ -69,6 +69,10 @@ def test_views_with_different_point_counts_calibrate() -> None:
     # the uncertainty uses each view's own object points
     _, _, sigma = uncertainty_grid(result, 40.0)
     assert np.all(np.isfinite(sigma)) and sigma.max() < 5.0
+    write_report(result, tmp_path / "report")  # the same report as for whole views
+    summary = (tmp_path / "report" / "summary.md").read_text()
+    assert str(BOARD) in summary
+    assert (tmp_path / "report" / "uncertainty.png").stat().st_size > 0
 
 
 def test_validation_of_a_partial_view_catches_a_swapped_pair() -> None:
@@ -89,8 +93,11 @@ def test_cli_sim_then_calibrate_recovers_the_camera(tmp_path: Path) -> None:
     assert out.exit_code == 0, out.output
     yaml = tmp_path / "cam0.yaml"
     out = runner.invoke(app, ["calibrate", "intrinsics", str(rec), "--camera", "cam0",
-                              "--board", str(BOARD), "-o", str(yaml)])  # fmt: skip
+                              "--board", str(BOARD), "-o", str(yaml),
+                              "--report", str(tmp_path / "report")])  # fmt: skip
     assert out.exit_code == 0, out.output
+    # the console counts the rejections by reason, whatever the number of corners
+    assert "× grid found but rejected: fewer than 6 ChArUco corners identified\n" in out.output
     truth, est = load(rec / "groundtruth" / "cameras" / "cam0.yaml"), load(yaml)
     # measured: fx 0.19 %, fy 0.26 %, cx 0.14 px, cy 0.12 px from 11 views (seed 1)
     assert abs(est.fx / truth.fx - 1) <= 2 * INTR_FOCAL_REL

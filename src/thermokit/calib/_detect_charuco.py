@@ -98,8 +98,8 @@ def spread_problem(board: BoardSpec, ids: np.ndarray) -> str | None:
     """Why these corners cannot make a view (too few, or all on one line), or None."""
     if len(ids) < MIN_PARTIAL_POINTS:
         return (
-            f"only {len(ids)} ChArUco corner(s) identified (need ≥ {MIN_PARTIAL_POINTS}): "
-            "bring more of the board into view, or closer"
+            f"fewer than {MIN_PARTIAL_POINTS} ChArUco corners identified ({len(ids)}): bring "
+            "more of the board into view, or closer"
         )
     grid = board.object_points()[np.asarray(ids), :2]
     centred = grid - grid.mean(axis=0)

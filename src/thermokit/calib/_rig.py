@@ -442,6 +442,8 @@ def calibrate_rig(
             source = str(getattr(view, "source", cid))
             if uv.shape != (spec.n_points, 2):
                 why = f"{len(uv)} points, the board {spec} has {spec.n_points}: another board?"
+                if getattr(view, "ids", None) is not None:  # a partial ChArUco view
+                    why = f"partial view ({len(uv)} of {spec.n_points} corners): not for the rig"
                 rejected.append(Rejection(source, why))
                 continue
             pose, rms = _pnp(cameras[cid], obj, uv)
