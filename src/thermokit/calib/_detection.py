@@ -172,22 +172,12 @@ def _mask(
     return find_mask_corners(u8, image, board, memo[key])  # type: ignore[arg-type]
 
 
-def _charuco(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
-) -> tuple[np.ndarray, str, np.ndarray] | None:
-    seen = memo.setdefault("charuco:u8", [])
-    assert isinstance(seen, list)
-    seen.append(u8)  # for the wrong-dictionary check when nothing is found
-    return find_charuco(u8, image, board)
-
-
 _DETECTORS: dict[str, tuple[_Detector, bool]] = {
     # kind: (detector, needs both polarities)
     "acircles": (_circles, True),
     "circles": (_circles, True),
     "chess": (_chess, False),
     "mask": (_mask, True),
-    "charuco": (_charuco, True),  # type: ignore[dict-item]  # returns the corner ids too
 }
 
 
@@ -258,6 +248,8 @@ def detect_board(
     problem = problem or frame_issue
     if problem is not None:
         raise PatternNotFoundError(f"{where}{problem}")
+    if board.kind == "charuco":  # identified corners: partial views, no reordering
+        return _detect_charuco(frame, board, polarity, source, step_noise)
     detector, both = _DETECTORS[board.kind]
     chain_polarity = polarity if (both or polarity != "auto") else "normal"
     h, w = frame.shape
@@ -273,18 +265,15 @@ def detect_board(
             continue
         if found is None:
             continue
-        uv, method = found[0], found[1]
-        extra: tuple[np.ndarray, ...] = tuple(found)[2:]  # type: ignore[assignment]
-        ids = extra[0] if extra else None  # the markers name the points (charuco)
+        uv, method = found
         if not np.all(np.isfinite(uv)):
             continue
-        if ids is None:
-            uv = canonical_order(board, uv)
-        scores = validate_detection(board, uv, ids)
+        uv = canonical_order(board, uv)
+        scores = validate_detection(board, uv)
         reason = scores.problem()
         if reason is None:
             keep = frame if board.kind in CIRCLE_KINDS else None
-            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep, ids)
+            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
         if rejected is None or scores.local_score < rejected[1].local_score:
             rejected = (f"{reason} [{name}, {method}]", scores)
     if size_problem is not None:
@@ -293,22 +282,54 @@ def detect_board(
         error = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
         error.scores = rejected[1]  # type: ignore[attr-defined]
         raise error
-    if board.kind == "charuco":
-        others = other_dictionaries(memo.get("charuco:u8", []), board)  # type: ignore[arg-type]
-        seen = (
-            f"markers of {' and '.join(others)} are in view, not of {board.dictionary}: check "
-            "the dictionary (the last part of --board)"
-            if others
-            else f"no {board.dictionary} marker identified: check the dictionary (the last "
-            "part of --board) and the marker size"
-        )
-        raise PatternNotFoundError(
-            f"{where}no {board} pattern found ({seen}; cols×rows counts squares per row × "
-            "rows; also check the board's contrast/heating and try --polarity normal or "
-            "inverted)"
-        )
     raise PatternNotFoundError(
         f"{where}no {board} pattern found (check the board spec — cols×rows counts "
         f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows — the "
         "board's contrast/heating and that the whole pattern is in view)"
+    )
+
+
+def _detect_charuco(
+    frame: np.ndarray, board: BoardSpec, polarity: str, source: str, step_noise: float
+) -> BoardDetection:
+    """:func:`detect_board` for ``charuco``: the corners the markers identify, with their ids."""
+    where = f"{source}: " if source else ""
+    h, w = frame.shape
+    rejected: tuple[str, ValidationScores] | None = None
+    too_few: str | None = None
+    seen: list[np.ndarray] = []
+    chain = preprocessing_chain(frame, polarity, clahe=not step_noise <= CLAHE_MIN_STEP_NOISE)
+    for name, u8 in chain:
+        seen.append(u8)
+        try:
+            found = find_charuco(u8, frame, board)
+        except GridRejected as exc:
+            too_few = too_few or f"{exc.reason} [{name}]"
+            continue
+        if found is None:
+            continue
+        uv, method, ids = found
+        scores = validate_detection(board, uv, ids)
+        reason = scores.problem()
+        if reason is None:
+            return BoardDetection(board, uv, (w, h), name, method, scores, source, None, ids)
+        if rejected is None or scores.local_score < rejected[1].local_score:
+            rejected = (f"{reason} [{name}, {method}]", scores)
+    if rejected is not None:
+        error = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
+        error.scores = rejected[1]  # type: ignore[attr-defined]
+        raise error
+    if too_few is not None:
+        raise PatternNotFoundError(f"{where}{board} found but rejected: {too_few}")
+    others = other_dictionaries(seen, board)
+    hint = (
+        f"markers of {' and '.join(others)} are in view, not of {board.dictionary}: check the "
+        "dictionary (the last part of --board)"
+        if others
+        else f"no {board.dictionary} marker identified: check the dictionary (the last part "
+        "of --board) and the marker size"
+    )
+    raise PatternNotFoundError(
+        f"{where}no {board} pattern found ({hint}; cols×rows counts squares per row × rows; "
+        "also check the board's contrast/heating and try --polarity normal or inverted)"
     )
