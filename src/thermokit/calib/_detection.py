@@ -19,6 +19,7 @@ from thermokit._check import check_image
 from thermokit._errors import InvalidInputError, PatternNotFoundError
 from thermokit.boards import BoardSpec
 from thermokit.calib._circle_bias import CIRCLE_KINDS
+from thermokit.calib._detect_charuco import find_charuco, other_dictionaries
 from thermokit.calib._detect_chess import chessboard_regions, find_chessboard
 from thermokit.calib._detect_circles import (
     SPOT_RADIUS_PX,
@@ -50,6 +51,9 @@ class BoardDetection:
     image : circle boards: the frame the centres were measured on (as given, counts or °C),
         so that a calibration can measure them again once the lens is known
         (:func:`~thermokit.calib._remeasure.remeasured_views`); None for other boards.
+    ids : boards that identify their points (``charuco``): (N,) int, increasing, which
+        object points of the board ``image_points`` are (a partial view holds some);
+        None = all of them, in order.
     """
 
     board: BoardSpec
@@ -60,11 +64,19 @@ class BoardDetection:
     scores: ValidationScores
     source: str = ""
     image: np.ndarray | None = field(default=None, repr=False)
+    ids: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def object_points(self) -> np.ndarray:
-        """(N, 3) float64 metres, board frame (z = 0)."""
-        return self.board.object_points()
+        """(N, 3) float64 metres, board frame (z = 0): the points seen, as ``image_points``."""
+        if self.ids is None:
+            return self.board.object_points()
+        return self.board.object_points()[self.ids]
+
+    @property
+    def partial(self) -> bool:
+        """The view holds only some of the board's points."""
+        return len(self.image_points) < self.board.n_points
 
     def __len__(self) -> int:
         return len(self.image_points)
@@ -236,6 +248,8 @@ def detect_board(
     problem = problem or frame_issue
     if problem is not None:
         raise PatternNotFoundError(f"{where}{problem}")
+    if board.kind == "charuco":  # identified corners: partial views, no reordering
+        return _detect_charuco(frame, board, polarity, source, step_noise)
     detector, both = _DETECTORS[board.kind]
     chain_polarity = polarity if (both or polarity != "auto") else "normal"
     h, w = frame.shape
@@ -272,4 +286,50 @@ def detect_board(
         f"{where}no {board} pattern found (check the board spec — cols×rows counts "
         f"{'inner corners' if board.kind == 'chess' else 'points'} per row × rows — the "
         "board's contrast/heating and that the whole pattern is in view)"
+    )
+
+
+def _detect_charuco(
+    frame: np.ndarray, board: BoardSpec, polarity: str, source: str, step_noise: float
+) -> BoardDetection:
+    """:func:`detect_board` for ``charuco``: the corners the markers identify, with their ids."""
+    where = f"{source}: " if source else ""
+    h, w = frame.shape
+    rejected: tuple[str, ValidationScores] | None = None
+    too_few: str | None = None
+    seen: list[np.ndarray] = []
+    chain = preprocessing_chain(frame, polarity, clahe=not step_noise <= CLAHE_MIN_STEP_NOISE)
+    for name, u8 in chain:
+        seen.append(u8)
+        try:
+            found = find_charuco(u8, frame, board)
+        except GridRejected as exc:
+            too_few = too_few or f"{exc.reason} [{name}]"
+            continue
+        if found is None:
+            continue
+        uv, method, ids = found
+        scores = validate_detection(board, uv, ids)
+        reason = scores.problem()
+        if reason is None:
+            return BoardDetection(board, uv, (w, h), name, method, scores, source, None, ids)
+        if rejected is None or scores.local_score < rejected[1].local_score:
+            rejected = (f"{reason} [{name}, {method}]", scores)
+    if rejected is not None:
+        error = PatternNotFoundError(f"{where}{board} found but rejected: {rejected[0]}")
+        error.scores = rejected[1]  # type: ignore[attr-defined]
+        raise error
+    if too_few is not None:
+        raise PatternNotFoundError(f"{where}{board} found but rejected: {too_few}")
+    others = other_dictionaries(seen, board)
+    hint = (
+        f"markers of {' and '.join(others)} are in view, not of {board.dictionary}: check the "
+        "dictionary (the last part of --board)"
+        if others
+        else f"no {board.dictionary} marker identified: check the dictionary (the last part "
+        "of --board) and the marker size"
+    )
+    raise PatternNotFoundError(
+        f"{where}no {board} pattern found ({hint}; cols×rows counts squares per row × rows; "
+        "also check the board's contrast/heating and try --polarity normal or inverted)"
     )
