@@ -241,3 +241,71 @@ def pack_params(shape: Shape) -> np.ndarray:
     elif isinstance(shape, Cylinder):
         prm[:3] = (shape.radius, shape.z0, shape.z1)
     return prm
+
+
+@numba.njit(cache=True)
+def subpixel_rays(xy_ext, rows, cols, offsets, out):
+    """Unit camera-frame rays through the sub-pixel points of pixels ``(rows, cols)``.
+
+    ``xy_ext`` (H + 2, W + 2, 2) float64: undistorted normalised coordinates on the pixel
+    grid extended by one pixel; ``offsets`` (n², 2) sub-pixel offsets (u, v) in (−½, ½);
+    ``out`` (M · n², 3) float32. Bilinear interpolation between the four pixel centres
+    around each sub-pixel point (the same formula, term order and float64 arithmetic as
+    the numpy reference path, so both give the same float32 rays).
+    """
+    n2 = offsets.shape[0]
+    for m in range(rows.shape[0]):
+        r = rows[m] + 1
+        c = cols[m] + 1
+        for s in range(n2):
+            ou, ov = offsets[s, 0], offsets[s, 1]
+            su = 1 if ou > 0 else (-1 if ou < 0 else 0)
+            sv = 1 if ov > 0 else (-1 if ov < 0 else 0)
+            fu, fv = abs(ou), abs(ov)
+            w00 = (1 - fu) * (1 - fv)
+            w01 = fu * (1 - fv)
+            w10 = (1 - fu) * fv
+            w11 = fu * fv
+            x = (w00 * xy_ext[r, c, 0] + w01 * xy_ext[r, c + su, 0]
+                 + w10 * xy_ext[r + sv, c, 0] + w11 * xy_ext[r + sv, c + su, 0])  # fmt: skip
+            y = (w00 * xy_ext[r, c, 1] + w01 * xy_ext[r, c + su, 1]
+                 + w10 * xy_ext[r + sv, c, 1] + w11 * xy_ext[r + sv, c + su, 1])  # fmt: skip
+            norm = math.sqrt(x * x + y * y + 1.0)
+            k = m * n2 + s
+            out[k, 0] = x / norm
+            out[k, 1] = y / norm
+            out[k, 2] = 1.0 / norm
+
+
+@numba.njit(cache=True)
+def add_subpixel_response(rows, cols, values, base, resp, reach, out):
+    """Scatter the edge pixels' sub-pixel corrections through the pixel response.
+
+    For edge pixel ``m`` at ``(rows[m], cols[m])`` with sub-pixel values ``values[m]``
+    (n, n) indexed [v, u] and per-pixel value ``base[m]``, output pixel
+    ``(rows[m] + a − reach, cols[m] + b − reach)`` gains
+    ``Σ_ij resp[a, i] · (values[m, i, j] − base[m]) · resp[b, j]``; ``out`` (H, W) float64.
+    """
+    h, w = out.shape
+    na, n = resp.shape
+    tmp = np.empty((na, n))
+    for m in range(rows.shape[0]):
+        b0 = float(base[m])
+        for a in range(na):
+            for j in range(n):
+                acc = 0.0
+                for i in range(n):
+                    acc += resp[a, i] * (float(values[m, i, j]) - b0)
+                tmp[a, j] = acc
+        for a in range(na):
+            r = rows[m] + a - reach
+            if r < 0 or r >= h:
+                continue
+            for b in range(na):
+                c = cols[m] + b - reach
+                if c < 0 or c >= w:
+                    continue
+                acc = 0.0
+                for j in range(n):
+                    acc += tmp[a, j] * resp[b, j]
+                out[r, c] += acc

@@ -36,7 +36,15 @@ from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.camera import PinholeCamera
 from thermokit.geometry import check_transform
-from thermokit.sim._kernels import KIND, edge_mask, pack_params, trace_grid, trace_list
+from thermokit.sim._kernels import (
+    KIND,
+    add_subpixel_response,
+    edge_mask,
+    pack_params,
+    subpixel_rays,
+    trace_grid,
+    trace_list,
+)
 from thermokit.sim._objects import PosedPart, Scene
 
 _BLOCK_PX = 8
@@ -87,6 +95,10 @@ class Renderer:
     cull : bounding-sphere culling (False = intersect every part with every pixel).
     backend : ``numba`` (compiled loops) or ``numpy`` (vectorised per part; with
         ``cull=False`` the naive baseline of the benchmark).
+    reference : True = the renderer as it was before the compiled anti-aliasing (sub-pixel
+        rays interpolated and the pixel response scattered in numpy); kept so that the
+        benchmark and the tests compare against it in the same run. Same pixel values to
+        float rounding.
     """
 
     def __init__(
@@ -97,6 +109,7 @@ class Renderer:
         psf_sigma_px: float = 0.5,
         cull: bool = True,
         backend: str = "numba",
+        reference: bool = False,
     ) -> None:
         if not isinstance(camera, PinholeCamera):
             raise InvalidInputError(f"the renderer needs a PinholeCamera, got {camera!r}")
@@ -111,6 +124,7 @@ class Renderer:
         if backend not in ("numba", "numpy"):
             raise InvalidInputError(f"backend must be 'numba' or 'numpy', got {backend!r}")
         self.backend = backend
+        self.reference = bool(reference) or backend == "numpy"
         w, h = camera.resolution_wh
         rays, valid = camera.unproject(camera.pixel_grid(), return_valid=True)
         if not np.all(valid):
@@ -163,6 +177,10 @@ class Renderer:
             self._xy_ext = _fill_invalid(xy.reshape(h + 2, w + 2, 2))
         xy = self._xy_ext
         off = subpixel_offsets(self.supersample)
+        if not self.reference:
+            out = np.empty((len(rows) * len(off), 3), np.float32)
+            subpixel_rays(xy, rows.astype(np.int64), cols.astype(np.int64), off, out)
+            return out.reshape(len(rows), len(off), 3)
         su, sv = np.sign(off[:, 0]).astype(int), np.sign(off[:, 1]).astype(int)
         fu, fv = np.abs(off[:, 0])[None, :, None], np.abs(off[:, 1])[None, :, None]
         r, c = rows[:, None] + 1, cols[:, None] + 1
@@ -342,6 +360,12 @@ class Renderer:
         if sub is None:
             return out
         rows, cols, values = sub
+        if not self.reference:
+            acc = np.zeros((h, w))
+            add_subpixel_response(rows.astype(np.int64), cols.astype(np.int64),
+                                  np.ascontiguousarray(values, np.float32), temp[rows, cols],
+                                  resp, int(taps[-1]), acc)  # fmt: skip
+            return (out + acc).astype(np.float32)
         delta = (values - temp[rows, cols][:, None, None]).astype(np.float64)
         contrib = np.einsum("ai,mij,bj->mab", resp, delta, resp)
         rr = rows[:, None, None] + taps[None, :, None]

@@ -9,7 +9,10 @@ ground truth: calibration files, tracks, MOTChallenge boxes, target corners, cap
 
 from __future__ import annotations
 
+import multiprocessing
+from collections import deque
 from collections.abc import Callable, Iterator
+from concurrent.futures import Future, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -224,28 +227,128 @@ def _boxes(
         rows["visibility"].append(vis)
 
 
-def frames(scenario: Scenario, *, renderers: dict[str, Renderer] | None = None,
-           truth: _Truth | None = None) -> Iterator[SimFrame]:  # fmt: skip
-    """Render and capture every frame of the scenario in capture-time order."""
-    renderers = renderers or make_renderers(scenario)
+def _render_order(scenario: Scenario) -> list[tuple[str, FrameTiming]]:
+    """Every captured frame ``(camera_id, timing)`` in capture-time order (ties: camera order)."""
     order = sorted(
         ((t.capture_s, k, cid, t) for k, (cid, sched) in enumerate(scenario.schedules.items())
          for t in sched if not t.dropped),
         key=lambda e: (e[0], e[1]),
     )  # fmt: skip
-    for _, _, cid, timing in order:
+    return [(cid, timing) for _, _, cid, timing in order]
+
+
+@dataclass
+class _Rendered:
+    """What rendering one frame gives: the rendered image and its ground-truth rows."""
+
+    temperature_c: np.ndarray
+    corners: dict[str, list[Any]] | None = None
+    boxes: dict[str, list[Any]] | None = None
+
+
+def _render_one(
+    scenario: Scenario, renderer: Renderer, cid: str, timing: FrameTiming, with_truth: bool
+) -> _Rendered:
+    """Render one frame and, with ``with_truth``, its corner and box rows (a fresh _Truth)."""
+    t = timing.capture_s
+    world_from_cam = scenario.world_from_cam(cid, t)
+    result = renderer.render(scenario.scene, world_from_cam, t)
+    if not with_truth:
+        return _Rendered(result.temperature_c)
+    rows = _Truth()
+    _corners(scenario, renderer, cid, timing, world_from_cam, rows)
+    _boxes(scenario, renderer, cid, timing, world_from_cam, result.object_index, rows)
+    return _Rendered(result.temperature_c, rows.corners, rows.boxes.get(cid))
+
+
+#: What a render worker process needs (set by :func:`_init_worker`, inherited by fork).
+_WORKER: dict[str, Any] = {}
+
+
+def _init_worker(scenario: Scenario, renderers: dict[str, Renderer], with_truth: bool) -> None:
+    _WORKER.update(scenario=scenario, renderers=renderers, with_truth=with_truth,
+                   order=_render_order(scenario))  # fmt: skip
+
+
+def _worker_render(k: int) -> _Rendered:
+    w = _WORKER
+    cid, timing = w["order"][k]
+    return _render_one(w["scenario"], w["renderers"][cid], cid, timing, w["with_truth"])
+
+
+def _pool_renders(
+    scenario: Scenario, renderers: dict[str, Renderer], order: list[tuple[str, FrameTiming]],
+    wanted: list[bool], with_truth: bool, workers: int,
+) -> Iterator[_Rendered | None]:  # fmt: skip
+    """Renders of ``order`` (None where not ``wanted``), in order, from ``workers`` processes.
+
+    At most ``4 · workers`` frames are in flight, so memory stays bounded when the consumer
+    is slower than the workers.
+    """
+    context = multiprocessing.get_context("fork")  # the scenario holds closures: inherit it
+    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
+                             initargs=(scenario, renderers, with_truth)) as pool:  # fmt: skip
+        pending: deque[Future[_Rendered] | None] = deque()
+        todo = iter(range(len(order)))
+        for k in todo:  # fill the window
+            pending.append(pool.submit(_worker_render, k) if wanted[k] else None)
+            if len(pending) >= 4 * workers:
+                break
+        while pending:
+            head = pending.popleft()
+            nxt = next(todo, None)
+            if nxt is not None:
+                pending.append(pool.submit(_worker_render, nxt) if wanted[nxt] else None)
+            yield None if head is None else head.result()
+
+
+def frames(
+    scenario: Scenario,
+    *,
+    renderers: dict[str, Renderer] | None = None,
+    truth: _Truth | None = None,
+    workers: int = 1,
+) -> Iterator[SimFrame]:
+    """Render and capture every frame of the scenario in capture-time order.
+
+    ``workers`` > 1 renders in that many processes (fork; Linux and macOS) while this one
+    runs the sensor models: the frames are the same as with one process (rendering is
+    deterministic, every random draw happens here, in order).
+    """
+    workers = check_workers(workers)
+    renderers = renderers or make_renderers(scenario)
+    order = _render_order(scenario)
+    with_truth = truth is not None
+    # a frame is rendered unless the sensor will repeat a frozen NUC image: the first frame
+    # of a camera always is (the sensor state is only known here, the test is repeated below)
+    seen: set[str] = set()
+    wanted = []
+    for cid, timing in order:
+        wanted.append(with_truth or not timing.nuc or cid not in seen)
+        seen.add(cid)
+    renders: Iterator[_Rendered | None]
+    if workers > 1 and len(order) > 1 and _can_fork():
+        renders = _pool_renders(scenario, renderers, order, wanted, with_truth, workers)
+    else:
+        renders = (
+            _render_one(scenario, renderers[cid], cid, timing, with_truth) if want else None
+            for (cid, timing), want in zip(order, wanted, strict=True)
+        )
+    for (cid, timing), rendered in zip(order, renders, strict=True):
         sensor = scenario.sensors[cid]
-        renderer = renderers[cid]
         t = timing.capture_s
-        world_from_cam = scenario.world_from_cam(cid, t)
-        result = None
-        if sensor.needs_render(timing) or truth is not None:
-            result = renderer.render(scenario.scene, world_from_cam, t)
-        temp = result.temperature_c if result is not None else None
+        if rendered is None and sensor.needs_render(timing):  # (never: see ``wanted``)
+            rendered = _render_one(scenario, renderers[cid], cid, timing, with_truth)
+        temp = rendered.temperature_c if rendered is not None else None
         out = sensor.capture(temp if sensor.needs_render(timing) else None, timing)
-        if truth is not None and result is not None:
-            _corners(scenario, renderer, cid, timing, world_from_cam, truth)
-            _boxes(scenario, renderer, cid, timing, world_from_cam, result.object_index, truth)
+        if truth is not None and rendered is not None:
+            world_from_cam = scenario.world_from_cam(cid, t)
+            for key, values in (rendered.corners or {}).items():
+                truth.corners[key].extend(values)
+            if rendered.boxes is not None:
+                rows = truth.boxes.setdefault(cid, {k: [] for k in rendered.boxes})
+                for key, values in rendered.boxes.items():
+                    rows[key].extend(values)
             cap = truth.capture
             for key, value in (("camera_id", cid), ("frame_index", timing.frame_index),
                                ("capture_time_s", t), ("timestamp_s", timing.timestamp_s),
@@ -267,6 +370,20 @@ def frames(scenario: Scenario, *, renderers: dict[str, Renderer] | None = None,
                 ):
                     p[key].append(value)  # fmt: skip
         yield SimFrame(cid, timing, out, temp)
+
+
+def _can_fork() -> bool:
+    return "fork" in multiprocessing.get_all_start_methods()
+
+
+def check_workers(workers: int) -> int:
+    """Validate a render process count (≥ 1)."""
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InvalidInputError(
+            f"workers must be an int >= 1 (render processes; 1 = render in this process), "
+            f"got {workers!r}"
+        )
+    return workers
 
 
 def make_renderers(scenario: Scenario) -> dict[str, Renderer]:
@@ -336,12 +453,15 @@ def run(
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_frame: Callable[[SimFrame], None] | None = None,
+    workers: int = 1,
 ) -> Recording:
     """Simulate ``scenario`` and write it as a recording with ground truth to ``out``.
 
     ``progress(done, total)`` is called after every frame; ``on_frame`` receives each
-    :class:`SimFrame` (e.g. to build a video). Returns the (closed) recording.
+    :class:`SimFrame` (e.g. to build a video); ``workers`` render processes (see
+    :func:`frames`: the recording does not depend on it). Returns the (closed) recording.
     """
+    check_workers(workers)
     cams = dict(scenario.rig.cameras)
     radiometry = {cid: s.radiometry for cid, s in scenario.sensors.items()}
     metadata = {**scenario.metadata, "render_model_version": RENDER_MODEL_VERSION}
@@ -351,7 +471,7 @@ def run(
     total = scenario.frame_count()
     with rec:
         rec.write_calibration_truth(scenario.rig, scenario.vehicle_from_rig)
-        for done, frame in enumerate(frames(scenario, truth=truth), start=1):
+        for done, frame in enumerate(frames(scenario, truth=truth, workers=workers), start=1):
             rec.append(frame.output.frame)
             if on_frame is not None:
                 on_frame(frame)
