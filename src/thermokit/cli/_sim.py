@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -30,6 +31,11 @@ def sim(
         "image border) or centres (farther, board centres on a 3x3 grid)",
     ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
+    workers: int = typer.Option(
+        min(os.cpu_count() or 1, 4),
+        help="render processes (1 = render in this process; the recording does not depend "
+        "on it)",
+    ),
 ) -> None:
     """Simulate a scenario (rig, scene, sensors) and write frames + ground truth."""
     console = Console()
@@ -46,6 +52,7 @@ def sim(
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
+            workers=workers,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
@@ -56,7 +63,11 @@ def sim(
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())
     table.add_row("ground truth", ", ".join(gt))
-    table.add_row("time", f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.0f} frames/s)")
+    table.add_row(
+        "time",
+        f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.1f} camera frames/s, "
+        f"{workers} render process{'es' if workers > 1 else ''})",
+    )
     console.print(table)
 
 

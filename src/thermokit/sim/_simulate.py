@@ -76,11 +76,15 @@ def simulate(
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
     on_frame: Callable[[SimFrame], None] | None = None,
+    workers: int = 1,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth.
 
-    See :func:`build_scenario` for the parameters and ``docs/recording-format.md``.
+    See :func:`build_scenario` for the parameters and ``docs/recording-format.md``;
+    ``workers`` render processes (the recording is the same for any number, see
+    :func:`~thermokit.sim.frames`).
     """
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
                               placement=placement)  # fmt: skip
-    return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame)
+    return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame,
+               workers=workers)  # fmt: skip

@@ -35,9 +35,12 @@ INTRINSICS_MODEL = "radtan5"
 
 
 def simulate_session(
-    folder: Path, seed: int, views: int, overlap_views: int, progress
+    folder: Path, seed: int, views: int, overlap_views: int, progress, workers: int = 1
 ) -> Recording:
-    """Render the calibration session to ``folder`` (see the module docstring)."""
+    """Render the calibration session to ``folder`` (see the module docstring).
+
+    ``workers`` render processes (the recording does not depend on it).
+    """
     scenario = calibration_scenario(seed, views=views, overlap_views=overlap_views)
     used = scenario.tables["board_poses"]["cameras"]
     for cam, schedule in scenario.schedules.items():
@@ -45,7 +48,7 @@ def simulate_session(
             dataclasses.replace(t, dropped=cam not in used[i].split("+"))
             for i, t in enumerate(schedule)
         ]
-    return run(scenario, folder, overwrite=True, progress=progress)
+    return run(scenario, folder, overwrite=True, progress=progress, workers=workers)
 
 
 def _pose_error(truth: np.ndarray, estimate: np.ndarray) -> tuple[float, float]:
@@ -137,8 +140,11 @@ def calibrate_session(recording: Recording, out: Path, progress) -> dict[str, An
     }
 
 
-def calibration_worker(folder: str, seed: int, views: int, overlap_views: int, queue) -> None:
-    """Process entry point: simulate and calibrate; report on ``queue``.
+def calibration_worker(
+    folder: str, seed: int, views: int, overlap_views: int, queue, workers: int = 1
+) -> None:
+    """Process entry point: simulate (``workers`` render processes) and calibrate; report on
+    ``queue``.
 
     Messages: ``("progress", stage, done, total)``, then ``("done", result_dict)`` or
     ``("error", message, traceback)``.
@@ -155,6 +161,7 @@ def calibration_worker(folder: str, seed: int, views: int, overlap_views: int, q
             views,
             overlap_views,
             lambda d, t: progress("simulate", d, t),
+            workers,
         )
         rec = Recording.open(rec.folder)
         queue.put(("done", calibrate_session(rec, root / "calibration", progress)))

@@ -19,6 +19,7 @@ design, as they would on a real car.
 from __future__ import annotations
 
 import multiprocessing
+import os
 import queue as queue_module
 import time
 from pathlib import Path
@@ -43,6 +44,15 @@ from thermokit.vehicle import DEFAULT_VEHICLE, VehicleShape
 
 _RATE_HZ = 27.0
 _REGISTRATION_SETS = 8
+
+
+def render_workers() -> int:
+    """Render processes per simulation: one per core (at most 4).
+
+    The drive and the calibration session each get this many; they run at the same time and
+    the operating system shares the cores, so a core freed by the shorter one serves the other.
+    """
+    return max(1, min(os.cpu_count() or 1, 4))
 
 
 def _pump(messages: Any, progress: Progress | None, state: dict[str, Any]) -> None:
@@ -253,8 +263,9 @@ def run_demo(
     messages = context.Queue()
     worker = context.Process(
         target=calibration_worker,
-        args=(str(out), settings.seed, settings.views, settings.overlap_views, messages),
-        daemon=True,
+        args=(str(out), settings.seed, settings.views, settings.overlap_views, messages,
+              render_workers()),  # fmt: skip
+        daemon=False,  # it runs its own render processes (a daemon may not have children)
     )
     worker.start()
     state: dict[str, Any] = {}
@@ -272,6 +283,7 @@ def run_demo(
             duration_s=settings.duration_s,
             overwrite=True,
             progress=drive_progress,
+            workers=render_workers(),
         )
         drive = Recording.open(drive.folder)
         steps["simulate the drive (main process)"] = time.perf_counter() - start
