@@ -309,3 +309,94 @@ def add_subpixel_response(rows, cols, values, base, resp, reach, out):
                 for j in range(n):
                     acc += tmp[a, j] * resp[b, j]
                 out[r, c] += acc
+
+
+@numba.njit(cache=True, inline="always")
+def _hit(kind, prm, ox, oy, oz, dx, dy, dz):
+    if kind == 0:
+        return _hit_plane(prm, ox, oy, oz, dx, dy, dz)
+    if kind == 1:
+        return _hit_rect(prm, ox, oy, oz, dx, dy, dz)
+    if kind == 2:
+        return _hit_box(prm, ox, oy, oz, dx, dy, dz)
+    if kind == 3:
+        return _hit_sphere(prm, ox, oy, oz, dx, dy, dz)
+    return _hit_cylinder(prm, ox, oy, oz, dx, dy, dz)
+
+
+@numba.njit(cache=True)
+def trace_pixel_rays(rays, n_per_pixel, rows, cols, row_start, kinds, params, rot, origin,
+                     rects, depth, index):  # fmt: skip
+    """Z-buffer every part against ``n_per_pixel`` rays per listed pixel (sub-pixel rays).
+
+    Pixels ``(rows, cols)`` are in row-major order (as ``np.nonzero`` gives them) and
+    ``row_start`` (H + 1,) indexes the first listed pixel of each row; rays ``m · n … m · n +
+    n − 1`` belong to pixel ``m``. A part is tested against exactly the rays whose pixel lies
+    inside its rectangle — the same (ray, part) pairs, in the same part order, as
+    :func:`trace_list`, found by row and column search instead of a scan of the row band.
+    """
+    for p in range(kinds.shape[0]):
+        r0, r1, c0, c1 = rects[p, 0], rects[p, 1], rects[p, 2], rects[p, 3]
+        if r0 < 0:
+            continue
+        kind = kinds[p]
+        prm = params[p]
+        m = rot[p]
+        ox, oy, oz = origin[p, 0], origin[p, 1], origin[p, 2]
+        for r in range(r0, r1):
+            lo, hi = row_start[r], row_start[r + 1]
+            if hi <= lo:
+                continue
+            q = lo + np.searchsorted(cols[lo:hi], c0)
+            while q < hi and cols[q] < c1:
+                for n in range(q * n_per_pixel, (q + 1) * n_per_pixel):
+                    x, y, z = rays[n, 0], rays[n, 1], rays[n, 2]
+                    dx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
+                    dy = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
+                    dz = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
+                    t = _hit(kind, prm, ox, oy, oz, dx, dy, dz)
+                    if t < depth[n]:
+                        depth[n] = t
+                        index[n] = p
+                q += 1
+
+
+@numba.njit(cache=True)
+def group_by_part(index, n_parts, order, bounds):
+    """Counting sort of rays by part index (−1 = sky first): a stable ``argsort``.
+
+    ``order`` (N,) receives ray numbers grouped by part; rays of part ``p`` are
+    ``order[bounds[p + 1] : bounds[p + 2]]``, the sky's ``order[bounds[0] : bounds[1]]``.
+    """
+    counts = np.zeros(n_parts + 2, np.int64)
+    for n in range(index.shape[0]):
+        counts[index[n] + 2] += 1
+    for p in range(1, n_parts + 2):
+        counts[p] += counts[p - 1]
+    bounds[:] = counts
+    fill = counts.copy()
+    for n in range(index.shape[0]):
+        g = index[n] + 1
+        order[fill[g]] = n
+        fill[g] += 1
+
+
+@numba.njit(cache=True)
+def local_hits(x, y, z, depth, index, order, lo, hi, rot32, origin32, out):
+    """Hit points in the hit part's local frame for rays ``order[lo:hi]``, float32.
+
+    ``out`` (3, hi − lo): ``origin + t · (rot @ d)`` in float32 with the same operation
+    order as the numpy shading path.
+    """
+    for k in range(lo, hi):
+        n = order[k]
+        p = index[n]
+        m = rot32[p]
+        dx, dy, dz = x[n], y[n], z[n]
+        t = depth[n]
+        lx = m[0, 0] * dx + m[0, 1] * dy + m[0, 2] * dz
+        ly = m[1, 0] * dx + m[1, 1] * dy + m[1, 2] * dz
+        lz = m[2, 0] * dx + m[2, 1] * dy + m[2, 2] * dz
+        out[0, k - lo] = origin32[p, 0] + t * lx
+        out[1, k - lo] = origin32[p, 1] + t * ly
+        out[2, k - lo] = origin32[p, 2] + t * lz

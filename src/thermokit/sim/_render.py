@@ -40,10 +40,13 @@ from thermokit.sim._kernels import (
     KIND,
     add_subpixel_response,
     edge_mask,
+    group_by_part,
+    local_hits,
     pack_params,
     subpixel_rays,
     trace_grid,
     trace_list,
+    trace_pixel_rays,
 )
 from thermokit.sim._objects import PosedPart, Scene
 
@@ -280,9 +283,16 @@ class Renderer:
                 closer = t < dv
                 dv[closer] = t[closer]
                 iv[closer] = k
+        up = world_from_cam[2, :3].astype(np.float32)
+        if not self.reference:
+            temp = _shade_rays(scene, parts, pk, r.x.ravel(), r.y.ravel(), r.z.ravel(),
+                               depth.ravel(), index.ravel(), up, False).reshape(h, w)  # fmt: skip
+            sub = self._antialias_fast(scene, parts, pk, up, temp, index)
+            temp = self._pixel_response(temp, sub)
+            objects = np.array([p.object_index for p in parts] + [-1], np.int32)
+            return RenderResult(temp, depth, index, objects[index], parts)
         temp: np.ndarray = np.empty((h, w), np.float32)
         sky = index < 0
-        up = world_from_cam[2, :3].astype(np.float32)
         temp[sky] = scene.sky(up[0] * r.x[sky] + up[1] * r.y[sky] + up[2] * r.z[sky])
         for k, part in enumerate(parts):
             if pk.rects[k, 0] < 0:
@@ -333,6 +343,39 @@ class Renderer:
                 d_cam = (sub[sel, 0], sub[sel, 1], sub[sel, 2])
                 values[sel] = _shade(part, pk, k, d_cam, depth[sel], scene.reflected_c)
         n = self.supersample
+        return rows, cols, values.reshape(-1, n, n)
+
+    def _antialias_fast(
+        self,
+        scene: Scene,
+        parts: list[PosedPart],
+        pk: _Packed,
+        up: np.ndarray,
+        temp: np.ndarray,
+        index: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`_antialias` with compiled ray generation, tracing and hit points.
+
+        Same rays, the same (ray, part) tests and the same shading arithmetic, so the same
+        values; ``None`` without anti-aliasing or edges.
+        """
+        if self.supersample == 1:
+            return None
+        edge = np.zeros(index.shape, np.bool_)
+        edge_mask(index, temp, _EDGE_THRESHOLD_C, edge)
+        edge = cv2.dilate(edge.view(np.uint8), np.ones((3, 3), np.uint8)).view(np.bool_)
+        rows, cols = np.nonzero(edge)  # row-major order
+        if len(rows) == 0:
+            return None
+        n = self.supersample
+        sub = self._subpixel_rays(rows, cols).reshape(-1, 3)
+        row_start = np.searchsorted(rows, np.arange(index.shape[0] + 1)).astype(np.int64)
+        depth = np.full(len(sub), np.inf, np.float32)
+        hit = np.full(len(sub), -1, np.int32)
+        trace_pixel_rays(sub, n * n, rows.astype(np.int64), cols.astype(np.int64), row_start,
+                         pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, hit)  # fmt: skip
+        values = _shade_rays(scene, parts, pk, sub[:, 0], sub[:, 1], sub[:, 2], depth, hit, up,
+                             True, sub)  # fmt: skip
         return rows, cols, values.reshape(-1, n, n)
 
     def _pixel_response(
@@ -498,6 +541,59 @@ def _rotate(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     m32 = m.astype(np.float32)
     return tuple(m32[k, 0] * d[0] + m32[k, 1] * d[1] + m32[k, 2] * d[2] for k in range(3))
+
+
+def _shade_rays(
+    scene: Scene,
+    parts: list[PosedPart],
+    pk: _Packed,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    depth: np.ndarray,
+    index: np.ndarray,
+    up: np.ndarray,
+    sky_by_matmul: bool,
+    rays: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N,) float32 apparent temperature of N camera-frame rays with their first hits.
+
+    Rays are grouped by hit part (a counting sort), each textured part's hit points are
+    computed compiled in its local frame and its texture evaluated once on them; the
+    arithmetic is :func:`_shade`'s. The sky: ``up · d`` elementwise, or (``sky_by_matmul``,
+    as the numpy anti-aliasing does) ``rays @ up``.
+    """
+    n = len(index)
+    order = np.empty(n, np.int64)
+    bounds = np.empty(len(parts) + 2, np.int64)
+    group_by_part(index, len(parts), order, bounds)
+    values = np.empty(n, np.float32)
+    sky = order[bounds[0] : bounds[1]]
+    if len(sky):
+        if sky_by_matmul and rays is not None:
+            values[sky] = scene.sky(rays[sky] @ up)
+        else:
+            values[sky] = scene.sky(up[0] * x[sky] + up[1] * y[sky] + up[2] * z[sky])
+    rot32, origin32 = pk.rot.astype(np.float32), pk.origin.astype(np.float32)
+    reflected_c = scene.reflected_c
+    for k, part in enumerate(parts):
+        lo, hi = int(bounds[k + 1]), int(bounds[k + 2])
+        if hi == lo:
+            continue
+        sel = order[lo:hi]
+        mat = part.material
+        if mat.texture is None:
+            values[sel] = np.float32(
+                mat.emissivity * mat.temperature_c + (1.0 - mat.emissivity) * reflected_c
+            )
+            continue
+        pts = np.empty((3, hi - lo), np.float32)
+        local_hits(x, y, z, depth, index, order, lo, hi, rot32, origin32, pts)
+        temp_c, eps = mat.evaluate(pts[0], pts[1], pts[2])
+        values[sel] = np.asarray(
+            eps * np.asarray(temp_c) + (1.0 - np.asarray(eps)) * reflected_c, np.float32
+        )
+    return values
 
 
 def _shade(
