@@ -33,8 +33,7 @@ def sim(
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
-        help="render processes (1 = render in this process; the recording does not depend "
-        "on it)",
+        help="render processes (1 = in this process; the recording does not depend on it)",
     ),
 ) -> None:
     """Simulate a scenario (rig, scene, sensors) and write frames + ground truth."""

@@ -164,6 +164,11 @@ class Renderer:
                                                self.psf_sigma_px) / supersample  # fmt: skip
 
     # -- caches --------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Compute the lazily built tables now (e.g. before worker processes are forked)."""
+        if self.supersample > 1:
+            self._subpixel_rays(np.zeros(1, np.int64), np.zeros(1, np.int64))
+
     def _subpixel_rays(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(M, n², 3) float32 rays through the n² sub-pixel points of pixels ``(rows, cols)``.
 
@@ -285,12 +290,12 @@ class Renderer:
                 iv[closer] = k
         up = world_from_cam[2, :3].astype(np.float32)
         if not self.reference:
-            temp = _shade_rays(scene, parts, pk, r.x.ravel(), r.y.ravel(), r.z.ravel(),
+            flat = _shade_rays(scene, parts, pk, r.x.ravel(), r.y.ravel(), r.z.ravel(),
                                depth.ravel(), index.ravel(), up, False).reshape(h, w)  # fmt: skip
-            sub = self._antialias_fast(scene, parts, pk, up, temp, index)
-            temp = self._pixel_response(temp, sub)
+            sub_fast = self._antialias_fast(scene, parts, pk, up, flat, index)
+            image = self._pixel_response(flat, sub_fast)
             objects = np.array([p.object_index for p in parts] + [-1], np.int32)
-            return RenderResult(temp, depth, index, objects[index], parts)
+            return RenderResult(image, depth, index, objects[index], parts)
         temp: np.ndarray = np.empty((h, w), np.float32)
         sky = index < 0
         temp[sky] = scene.sky(up[0] * r.x[sky] + up[1] * r.y[sky] + up[2] * r.z[sky])

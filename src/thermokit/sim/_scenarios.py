@@ -285,6 +285,13 @@ def _pool_renders(
     At most ``4 · workers`` frames are in flight, so memory stays bounded when the consumer
     is slower than the workers.
     """
+    # warm up here, so that every worker inherits the compiled kernels and the ray tables
+    # instead of loading / computing them again
+    cid, timing = order[0]
+    renderers[cid].render(scenario.scene, scenario.world_from_cam(cid, timing.capture_s),
+                          timing.capture_s)  # fmt: skip
+    for renderer in set(renderers.values()):
+        renderer.prepare()
     context = multiprocessing.get_context("fork")  # the scenario holds closures: inherit it
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
                              initargs=(scenario, renderers, with_truth)) as pool:  # fmt: skip

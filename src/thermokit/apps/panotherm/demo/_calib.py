@@ -143,8 +143,9 @@ def calibrate_session(recording: Recording, out: Path, progress) -> dict[str, An
 def calibration_worker(
     folder: str, seed: int, views: int, overlap_views: int, queue, workers: int = 1
 ) -> None:
-    """Process entry point: simulate (``workers`` render processes) and calibrate; report on
-    ``queue``.
+    """Process entry point: simulate (``workers`` render processes), calibrate, report.
+
+    Reports on ``queue``.
 
     Messages: ``("progress", stage, done, total)``, then ``("done", result_dict)`` or
     ``("error", message, traceback)``.

@@ -263,8 +263,14 @@ def run_demo(
     messages = context.Queue()
     worker = context.Process(
         target=calibration_worker,
-        args=(str(out), settings.seed, settings.views, settings.overlap_views, messages,
-              render_workers()),  # fmt: skip
+        args=(
+            str(out),
+            settings.seed,
+            settings.views,
+            settings.overlap_views,
+            messages,
+            render_workers(),
+        ),
         daemon=False,  # it runs its own render processes (a daemon may not have children)
     )
     worker.start()
