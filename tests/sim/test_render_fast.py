@@ -157,3 +157,14 @@ def test_bad_worker_count(tmp_path: Path, workers: object) -> None:
     with pytest.raises(InvalidInputError, match="workers must be an int >= 1"):
         simulate("parking", tmp_path / "r", duration_s=0.1, workers=workers)  # type: ignore[arg-type]
     assert not (tmp_path / "r").exists()  # refused before anything is written
+
+
+def test_fast_cast_matches_the_reference_cast() -> None:
+    scenario = build_scenario("blindspot", seed=2, duration_s=1.0)
+    cam, pose = scenario.rig["cam0"], scenario.world_from_cam("cam0", 0.3)
+    rays = cam.unproject(cam.pixel_grid()[::7])  # every 7th pixel: ground, people, cars, sky
+    fast = Renderer(cam, supersample=2).cast(scenario.scene, pose, rays, 0.3)
+    ref = Renderer(cam, supersample=2, reference=True).cast(scenario.scene, pose, rays, 0.3)
+    np.testing.assert_array_equal(fast[0], ref[0])
+    np.testing.assert_array_equal(fast[1], ref[1])
+    assert len(np.unique(ref[1])) >= 4

@@ -45,6 +45,7 @@ from thermokit.sim._kernels import (
     pack_params,
     subpixel_rays,
     trace_grid,
+    trace_grid_switch,
     trace_list,
     trace_pixel_rays,
 )
@@ -274,9 +275,8 @@ class Renderer:
         depth = np.full((h, w), np.inf, np.float32)
         index = np.full((h, w), -1, np.int32)
         if self.backend == "numba":
-            trace_grid(
-                r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index
-            )
+            trace = trace_grid if self.reference else trace_grid_switch
+            trace(r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index)
         else:
             for k, part in enumerate(parts):
                 if pk.rects[k, 0] < 0:
@@ -430,6 +430,15 @@ class Renderer:
         depth = np.full(len(rays), np.inf, np.float32)
         hit = np.full(len(rays), -1, np.int32)
         rays = np.ascontiguousarray(rays, np.float32)
+        if self.backend == "numba" and not self.reference and np.all(cols < 0):
+            # free rays (cast): every ray in one "pixel" that every rectangle contains
+            n = len(rays)
+            one = np.zeros(n, np.int64)
+            rects = np.where(pk.rects[:, :1] >= 0, np.array([0, 1, 0, 1], np.int32), -1)
+            trace_pixel_rays(rays, 1, one, one, np.array([0, n], np.int64), pk.kinds,
+                             pk.params, pk.rot, pk.origin, rects.astype(np.int32), depth,
+                             hit)  # fmt: skip
+            return depth, hit
         if self.backend == "numba":
             trace_list(rays, rows, cols, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth,
                        hit)  # fmt: skip
