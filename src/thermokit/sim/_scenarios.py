@@ -111,6 +111,30 @@ class _Truth:
 _SAMPLES: dict[object, np.ndarray] = {}
 
 
+#: Per object: (centre, radius) of a sphere holding all its surface samples (None: none).
+_SPHERES: dict[SceneObject, tuple[np.ndarray, float] | None] = {}
+
+
+def _object_sphere(obj: SceneObject) -> tuple[np.ndarray, float] | None:
+    """A sphere (object frame) that contains every surface sample of the object's parts."""
+    if obj in _SPHERES:
+        return _SPHERES[obj]
+    pts = []
+    for part in obj.parts:
+        s = part.shape.surface_samples()
+        if len(s):
+            pose = part.object_from_part
+            pts.append(s @ pose[:3, :3].T + pose[:3, 3])
+    sphere = None
+    if pts:
+        allp = np.concatenate(pts)
+        centre = allp.mean(axis=0)
+        radius = float(np.linalg.norm(allp - centre, axis=1).max())
+        sphere = (centre, radius * (1 + 1e-6) + 1e-6)  # margin for rounding
+    _SPHERES[obj] = sphere
+    return sphere
+
+
 def _object_box(
     renderer: Renderer, obj: SceneObject, cam_from_world: np.ndarray, t_s: float
 ) -> np.ndarray | None:
@@ -120,6 +144,12 @@ def _object_box(
     """
     cam = renderer.camera
     world_from_object = obj.world_from_object(t_s)
+    sphere = _object_sphere(obj)
+    if sphere is not None:  # all samples behind the camera (z <= 0): none projects
+        cam_from_object = cam_from_world @ world_from_object
+        centre_z = cam_from_object[2, :3] @ sphere[0] + cam_from_object[2, 3]
+        if centre_z + sphere[1] < 0:
+            return None
     pts = []
     for part in obj.parts:
         s = _SAMPLES.get(part.shape)
