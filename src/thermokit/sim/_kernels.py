@@ -400,30 +400,3 @@ def local_hits(x, y, z, depth, index, order, lo, hi, rot32, origin32, out):
         out[0, k - lo] = origin32[p, 0] + t * lx
         out[1, k - lo] = origin32[p, 1] + t * ly
         out[2, k - lo] = origin32[p, 2] + t * lz
-
-
-@numba.njit(cache=True)
-def trace_grid_switch(rx, ry, rz, kinds, params, rot, origin, rects, depth, index):
-    """:func:`trace_grid` with one loop and the shape kind switched per ray.
-
-    The same tests in the same order (the same result); one compiled function instead of
-    one loop per shape kind, so that a cold cache compiles faster.
-    """
-    for p in range(kinds.shape[0]):
-        r0, r1, c0, c1 = rects[p, 0], rects[p, 1], rects[p, 2], rects[p, 3]
-        if r0 < 0:
-            continue
-        kind = kinds[p]
-        prm = params[p]
-        m = rot[p]
-        ox, oy, oz = origin[p, 0], origin[p, 1], origin[p, 2]
-        for i in range(r0, r1):
-            for j in range(c0, c1):
-                x, y, z = rx[i, j], ry[i, j], rz[i, j]
-                dx = m[0, 0] * x + m[0, 1] * y + m[0, 2] * z
-                dy = m[1, 0] * x + m[1, 1] * y + m[1, 2] * z
-                dz = m[2, 0] * x + m[2, 1] * y + m[2, 2] * z
-                t = _hit(kind, prm, ox, oy, oz, dx, dy, dz)
-                if t < depth[i, j]:
-                    depth[i, j] = t
-                    index[i, j] = p

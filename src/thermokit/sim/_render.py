@@ -45,7 +45,6 @@ from thermokit.sim._kernels import (
     pack_params,
     subpixel_rays,
     trace_grid,
-    trace_grid_switch,
     trace_list,
     trace_pixel_rays,
 )
@@ -275,8 +274,9 @@ class Renderer:
         depth = np.full((h, w), np.inf, np.float32)
         index = np.full((h, w), -1, np.int32)
         if self.backend == "numba":
-            trace = trace_grid if self.reference else trace_grid_switch
-            trace(r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index)
+            trace_grid(
+                r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index
+            )
         else:
             for k, part in enumerate(parts):
                 if pk.rects[k, 0] < 0:
