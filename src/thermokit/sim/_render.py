@@ -36,7 +36,18 @@ from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
 from thermokit.camera import PinholeCamera
 from thermokit.geometry import check_transform
-from thermokit.sim._kernels import KIND, edge_mask, pack_params, trace_grid, trace_list
+from thermokit.sim._kernels import (
+    KIND,
+    add_subpixel_response,
+    edge_mask,
+    group_by_part,
+    local_hits,
+    pack_params,
+    subpixel_rays,
+    trace_grid,
+    trace_list,
+    trace_pixel_rays,
+)
 from thermokit.sim._objects import PosedPart, Scene
 
 _BLOCK_PX = 8
@@ -87,6 +98,10 @@ class Renderer:
     cull : bounding-sphere culling (False = intersect every part with every pixel).
     backend : ``numba`` (compiled loops) or ``numpy`` (vectorised per part; with
         ``cull=False`` the naive baseline of the benchmark).
+    reference : True = the renderer as it was before the compiled anti-aliasing (sub-pixel
+        rays interpolated and the pixel response scattered in numpy); kept so that the
+        benchmark and the tests compare against it in the same run. Same pixel values to
+        float rounding.
     """
 
     def __init__(
@@ -97,6 +112,7 @@ class Renderer:
         psf_sigma_px: float = 0.5,
         cull: bool = True,
         backend: str = "numba",
+        reference: bool = False,
     ) -> None:
         if not isinstance(camera, PinholeCamera):
             raise InvalidInputError(f"the renderer needs a PinholeCamera, got {camera!r}")
@@ -111,6 +127,7 @@ class Renderer:
         if backend not in ("numba", "numpy"):
             raise InvalidInputError(f"backend must be 'numba' or 'numpy', got {backend!r}")
         self.backend = backend
+        self.reference = bool(reference) or backend == "numpy"
         w, h = camera.resolution_wh
         rays, valid = camera.unproject(camera.pixel_grid(), return_valid=True)
         if not np.all(valid):
@@ -147,6 +164,11 @@ class Renderer:
                                                self.psf_sigma_px) / supersample  # fmt: skip
 
     # -- caches --------------------------------------------------------------------------
+    def prepare(self) -> None:
+        """Compute the lazily built tables now (e.g. before worker processes are forked)."""
+        if self.supersample > 1:
+            self._subpixel_rays(np.zeros(1, np.int64), np.zeros(1, np.int64))
+
     def _subpixel_rays(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
         """(M, n², 3) float32 rays through the n² sub-pixel points of pixels ``(rows, cols)``.
 
@@ -163,6 +185,10 @@ class Renderer:
             self._xy_ext = _fill_invalid(xy.reshape(h + 2, w + 2, 2))
         xy = self._xy_ext
         off = subpixel_offsets(self.supersample)
+        if not self.reference:
+            out = np.empty((len(rows) * len(off), 3), np.float32)
+            subpixel_rays(xy, rows.astype(np.int64), cols.astype(np.int64), off, out)
+            return out.reshape(len(rows), len(off), 3)
         su, sv = np.sign(off[:, 0]).astype(int), np.sign(off[:, 1]).astype(int)
         fu, fv = np.abs(off[:, 0])[None, :, None], np.abs(off[:, 1])[None, :, None]
         r, c = rows[:, None] + 1, cols[:, None] + 1
@@ -262,9 +288,16 @@ class Renderer:
                 closer = t < dv
                 dv[closer] = t[closer]
                 iv[closer] = k
+        up = world_from_cam[2, :3].astype(np.float32)
+        if not self.reference:
+            flat = _shade_rays(scene, parts, pk, r.x.ravel(), r.y.ravel(), r.z.ravel(),
+                               depth.ravel(), index.ravel(), up, False).reshape(h, w)  # fmt: skip
+            sub_fast = self._antialias_fast(scene, parts, pk, up, flat, index)
+            image = self._pixel_response(flat, sub_fast)
+            objects = np.array([p.object_index for p in parts] + [-1], np.int32)
+            return RenderResult(image, depth, index, objects[index], parts)
         temp: np.ndarray = np.empty((h, w), np.float32)
         sky = index < 0
-        up = world_from_cam[2, :3].astype(np.float32)
         temp[sky] = scene.sky(up[0] * r.x[sky] + up[1] * r.y[sky] + up[2] * r.z[sky])
         for k, part in enumerate(parts):
             if pk.rects[k, 0] < 0:
@@ -317,6 +350,39 @@ class Renderer:
         n = self.supersample
         return rows, cols, values.reshape(-1, n, n)
 
+    def _antialias_fast(
+        self,
+        scene: Scene,
+        parts: list[PosedPart],
+        pk: _Packed,
+        up: np.ndarray,
+        temp: np.ndarray,
+        index: np.ndarray,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`_antialias` with compiled ray generation, tracing and hit points.
+
+        Same rays, the same (ray, part) tests and the same shading arithmetic, so the same
+        values; ``None`` without anti-aliasing or edges.
+        """
+        if self.supersample == 1:
+            return None
+        edge = np.zeros(index.shape, np.bool_)
+        edge_mask(index, temp, _EDGE_THRESHOLD_C, edge)
+        edge = cv2.dilate(edge.view(np.uint8), np.ones((3, 3), np.uint8)).view(np.bool_)
+        rows, cols = np.nonzero(edge)  # row-major order
+        if len(rows) == 0:
+            return None
+        n = self.supersample
+        sub = self._subpixel_rays(rows, cols).reshape(-1, 3)
+        row_start = np.searchsorted(rows, np.arange(index.shape[0] + 1)).astype(np.int64)
+        depth = np.full(len(sub), np.inf, np.float32)
+        hit = np.full(len(sub), -1, np.int32)
+        trace_pixel_rays(sub, n * n, rows.astype(np.int64), cols.astype(np.int64), row_start,
+                         pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, hit)  # fmt: skip
+        values = _shade_rays(scene, parts, pk, sub[:, 0], sub[:, 1], sub[:, 2], depth, hit, up,
+                             True, sub)  # fmt: skip
+        return rows, cols, values.reshape(-1, n, n)
+
     def _pixel_response(
         self, temp: np.ndarray, sub: tuple[np.ndarray, np.ndarray, np.ndarray] | None
     ) -> np.ndarray:
@@ -342,6 +408,12 @@ class Renderer:
         if sub is None:
             return out
         rows, cols, values = sub
+        if not self.reference:
+            acc = np.zeros((h, w))
+            add_subpixel_response(rows.astype(np.int64), cols.astype(np.int64),
+                                  np.ascontiguousarray(values, np.float32), temp[rows, cols],
+                                  resp, int(taps[-1]), acc)  # fmt: skip
+            return (out + acc).astype(np.float32)
         delta = (values - temp[rows, cols][:, None, None]).astype(np.float64)
         contrib = np.einsum("ai,mij,bj->mab", resp, delta, resp)
         rr = rows[:, None, None] + taps[None, :, None]
@@ -358,6 +430,15 @@ class Renderer:
         depth = np.full(len(rays), np.inf, np.float32)
         hit = np.full(len(rays), -1, np.int32)
         rays = np.ascontiguousarray(rays, np.float32)
+        if self.backend == "numba" and not self.reference and np.all(cols < 0):
+            # free rays (cast): every ray in one "pixel" that every rectangle contains
+            n = len(rays)
+            one = np.zeros(n, np.int64)
+            rects = np.where(pk.rects[:, :1] >= 0, np.array([0, 1, 0, 1], np.int32), -1)
+            trace_pixel_rays(rays, 1, one, one, np.array([0, n], np.int64), pk.kinds,
+                             pk.params, pk.rot, pk.origin, rects.astype(np.int32), depth,
+                             hit)  # fmt: skip
+            return depth, hit
         if self.backend == "numba":
             trace_list(rays, rows, cols, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth,
                        hit)  # fmt: skip
@@ -474,6 +555,59 @@ def _rotate(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     m32 = m.astype(np.float32)
     return tuple(m32[k, 0] * d[0] + m32[k, 1] * d[1] + m32[k, 2] * d[2] for k in range(3))
+
+
+def _shade_rays(
+    scene: Scene,
+    parts: list[PosedPart],
+    pk: _Packed,
+    x: np.ndarray,
+    y: np.ndarray,
+    z: np.ndarray,
+    depth: np.ndarray,
+    index: np.ndarray,
+    up: np.ndarray,
+    sky_by_matmul: bool,
+    rays: np.ndarray | None = None,
+) -> np.ndarray:
+    """(N,) float32 apparent temperature of N camera-frame rays with their first hits.
+
+    Rays are grouped by hit part (a counting sort), each textured part's hit points are
+    computed compiled in its local frame and its texture evaluated once on them; the
+    arithmetic is :func:`_shade`'s. The sky: ``up · d`` elementwise, or (``sky_by_matmul``,
+    as the numpy anti-aliasing does) ``rays @ up``.
+    """
+    n = len(index)
+    order = np.empty(n, np.int64)
+    bounds = np.empty(len(parts) + 2, np.int64)
+    group_by_part(index, len(parts), order, bounds)
+    values = np.empty(n, np.float32)
+    sky = order[bounds[0] : bounds[1]]
+    if len(sky):
+        if sky_by_matmul and rays is not None:
+            values[sky] = scene.sky(rays[sky] @ up)
+        else:
+            values[sky] = scene.sky(up[0] * x[sky] + up[1] * y[sky] + up[2] * z[sky])
+    rot32, origin32 = pk.rot.astype(np.float32), pk.origin.astype(np.float32)
+    reflected_c = scene.reflected_c
+    for k, part in enumerate(parts):
+        lo, hi = int(bounds[k + 1]), int(bounds[k + 2])
+        if hi == lo:
+            continue
+        sel = order[lo:hi]
+        mat = part.material
+        if mat.texture is None:
+            values[sel] = np.float32(
+                mat.emissivity * mat.temperature_c + (1.0 - mat.emissivity) * reflected_c
+            )
+            continue
+        pts = np.empty((3, hi - lo), np.float32)
+        local_hits(x, y, z, depth, index, order, lo, hi, rot32, origin32, pts)
+        temp_c, eps = mat.evaluate(pts[0], pts[1], pts[2])
+        values[sel] = np.asarray(
+            eps * np.asarray(temp_c) + (1.0 - np.asarray(eps)) * reflected_c, np.float32
+        )
+    return values
 
 
 def _shade(
