@@ -32,6 +32,7 @@ import numpy as np
 from benchmarks._common import write_result
 from benchmarks.bench_tracking import PeerAdapter, load_peer
 from benchmarks.bench_tracking_cv import DATA, SEQUENCES, load, score
+from thermokit.detect import Detections
 from thermokit.sim import DroneSequence, drone_sequence
 from thermokit.track import ByteTrack, CameraMotion, evaluate_mot, track_sequence
 from thermokit.track._bytetrack import CBIOU_BUFFERS
@@ -39,6 +40,14 @@ from thermokit.track._bytetrack import CBIOU_BUFFERS
 SEEDS = (21, 22, 23)
 TARGET_TRACKED_PCT = 95.0
 TARGET_IDSW_PCT = 1.0
+
+
+def _gt(seq: DroneSequence) -> dict[int, Detections]:
+    """The sequence's ground-truth people as detections (confidence 1, ids as tracker ids)."""
+    return {
+        f: Detections(b, np.ones(len(b), np.float32), tracker_id=seq.gt_ids[f])
+        for f, b in seq.gt_boxes.items()
+    }
 
 
 def _corner_error(est: np.ndarray, true: np.ndarray, w: int, h: int) -> float:
@@ -50,20 +59,20 @@ def _corner_error(est: np.ndarray, true: np.ndarray, w: int, h: int) -> float:
 
 def _ceiling(seq: DroneSequence) -> float:
     first: dict[int, int] = {}
-    for f in sorted(seq.gt):
-        for i in seq.gt[f].tracker_id:
+    for f in sorted(seq.gt_ids):
+        for i in seq.gt_ids[f]:
             first.setdefault(int(i), f)
-    boxes = sum(len(d) for d in seq.gt.values())
+    boxes = sum(len(ids) for ids in seq.gt_ids.values())
     return 100.0 * (boxes - sum(f > 1 for f in first.values())) / boxes
 
 
 def _run(seq: DroneSequence, tracker: Any, warps: dict | None = None) -> dict[str, float]:
     n = len(seq.frames)
     t0 = time.perf_counter()
-    pred = track_sequence(seq.gt, tracker, num_frames=n, warps=warps)
+    pred = track_sequence(_gt(seq), tracker, num_frames=n, warps=warps)
     ms = (time.perf_counter() - t0) * 1e3 / n
-    m = evaluate_mot(seq.gt, pred, num_frames=n)
-    boxes = sum(len(d) for d in seq.gt.values())
+    m = evaluate_mot(_gt(seq), pred, num_frames=n)
+    boxes = sum(len(d) for d in _gt(seq).values())
     tracked = 100.0 * sum(len(d) for d in pred.values()) / boxes
     idsw = 100.0 * m["IDSW"] / boxes
     return {
@@ -106,8 +115,8 @@ def bench_drone(seed: int, size: tuple[int, int], peer: Any) -> dict[str, Any]:
         )
     return {
         "frames": len(seq.frames),
-        "gt_boxes": sum(len(d) for d in seq.gt.values()),
-        "people_seen": len({int(i) for d in seq.gt.values() for i in d.tracker_id}),
+        "gt_boxes": sum(len(d) for d in _gt(seq).values()),
+        "people_seen": len({int(i) for d in _gt(seq).values() for i in d.tracker_id}),
         "ceiling_tracked_pct": round(_ceiling(seq), 2),
         "cmc": {
             "ms_per_frame": round(cmc_ms, 2),

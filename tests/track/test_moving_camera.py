@@ -20,6 +20,14 @@ from thermokit.track import ByteTrack, CameraMotion, evaluate_mot, track_sequenc
 from thermokit.track._bytetrack import DEFAULTS
 
 
+def _gt(seq: DroneSequence) -> dict[int, Detections]:
+    """The sequence's ground-truth people as detections (confidence 1, ids as tracker ids)."""
+    return {
+        f: Detections(b, np.ones(len(b), np.float32), tracker_id=seq.gt_ids[f])
+        for f, b in seq.gt_boxes.items()
+    }
+
+
 def _one(box: list[float], score: float = 1.0) -> Detections:
     return Detections(np.array([box], np.float32), np.array([score], np.float32))
 
@@ -140,10 +148,10 @@ def test_warp_and_buffer_errors() -> None:
 def _score(seq: DroneSequence, warps: dict | None, **kw: object) -> tuple[float, float]:
     n = len(seq.frames)
     pred = track_sequence(
-        seq.gt, ByteTrack(frame_rate=seq.frame_rate, **kw), num_frames=n, warps=warps
+        _gt(seq), ByteTrack(frame_rate=seq.frame_rate, **kw), num_frames=n, warps=warps
     )
-    boxes = sum(len(d) for d in seq.gt.values())
-    m = evaluate_mot(seq.gt, pred, num_frames=n)
+    boxes = sum(len(d) for d in _gt(seq).values())
+    m = evaluate_mot(_gt(seq), pred, num_frames=n)
     return 100.0 * sum(len(d) for d in pred.values()) / boxes, 100.0 * m["IDSW"] / boxes
 
 
@@ -200,7 +208,7 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
         )
     (frames / "0041.png").write_bytes(b"not a png")  # one unreadable file: skipped, counted
     det = tmp_path / "det.txt"
-    write_mot(det, small_drone.gt)
+    write_mot(det, _gt(small_drone))
     runner = CliRunner()
     rate = str(small_drone.frame_rate)
     for extra, at_least in (([], 0.0), (["--cmc", str(frames), "--cbiou"], 95.0)):
@@ -210,7 +218,7 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
         )
         assert res.exit_code == 0, res.output
         boxes = sum(len(d) for d in read_mot(out).values())
-        frac = 100.0 * boxes / sum(len(d) for d in small_drone.gt.values())
+        frac = 100.0 * boxes / sum(len(d) for d in _gt(small_drone).values())
         if extra:
             assert frac >= at_least and "1 unreadable image(s) skipped" in res.output
         else:

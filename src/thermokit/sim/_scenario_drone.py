@@ -16,7 +16,6 @@ import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
-from thermokit.detect import Detections
 
 
 @dataclass(eq=False)
@@ -26,15 +25,17 @@ class DroneSequence:
     Attributes
     ----------
     frames : list of (H, W) float32 °C images, frame 1 first
-    gt : 1-based frame -> people in view (``xyxy`` clipped to the image, ``tracker_id`` the
-        person, ``confidence`` 1)
+    gt_boxes : 1-based frame -> (n, 4) float32 ``xyxy`` of the people in view (clipped to the
+        image); frames without anyone in view are absent
+    gt_ids : 1-based frame -> (n,) int person ids (≥ 1) of those boxes, same order
     warps : frame (2..n) -> true (3, 3) map from the previous frame's pixels to this one's
         (ground points)
     frame_rate : frames per second
     """
 
     frames: list[np.ndarray]
-    gt: dict[int, Detections]
+    gt_boxes: dict[int, np.ndarray]
+    gt_ids: dict[int, np.ndarray]
     warps: dict[int, np.ndarray]
     frame_rate: float
 
@@ -138,7 +139,8 @@ def drone_sequence(
     body_c = rng.uniform(29.0, 34.0, n_people)
 
     frames: list[np.ndarray] = []
-    gt: dict[int, Detections] = {}
+    gt_boxes: dict[int, np.ndarray] = {}
+    gt_ids: dict[int, np.ndarray] = {}
     warps: dict[int, np.ndarray] = {}
     prev_m = None
     for f in range(num_frames):
@@ -184,13 +186,10 @@ def drone_sequence(
         frames.append(img.astype(np.float32))
         ids = np.flatnonzero(seen)
         if ids.size:
-            gt[f + 1] = Detections(
-                boxes[ids].astype(np.float32),
-                np.ones(ids.size, np.float32),
-                tracker_id=ids + 1,
-            )
+            gt_boxes[f + 1] = boxes[ids].astype(np.float32)
+            gt_ids[f + 1] = (ids + 1).astype(np.int64)
         # walk: random turns, wrap around the world's edges
         walk_dir += rng.normal(0.0, 0.15, n_people)
         pos += walk_speed[:, None] * np.stack([np.cos(walk_dir), np.sin(walk_dir)], axis=1)
         pos %= world_wh
-    return DroneSequence(frames, gt, warps, float(frame_rate))
+    return DroneSequence(frames, gt_boxes, gt_ids, warps, float(frame_rate))
