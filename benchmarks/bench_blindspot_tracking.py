@@ -47,7 +47,7 @@ from thermokit.apps.panotherm.demo import GroundTruthBoxes, RunEvaluation
 from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.sources import OfflineSynchronizer, recording_sources
-from thermokit.track import ByteTrack
+from thermokit.track import BYTETRACK_REFERENCE, ByteTrack
 
 SEEDS = (1, 2, 3)
 DURATION_S = 20.0
@@ -68,7 +68,7 @@ def _pipeline(rec: Recording, variant: str) -> PanoThermPipeline:
     if variant != "ours":
         kwargs["reacquire"] = False
     if variant.startswith("baseline"):
-        kwargs["tracker"] = ByteTrack(frame_rate=27.0)
+        kwargs["tracker"] = ByteTrack(frame_rate=27.0, **BYTETRACK_REFERENCE)
     return PanoThermPipeline(rig=gt.rig, vehicle_from_rig=gt.registration, **kwargs)
 
 

@@ -36,7 +36,7 @@ from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.sources import OfflineSynchronizer, recording_sources
 from thermokit.thermal import FrameInfo, FrameSet, agc
-from thermokit.track import ByteTrack
+from thermokit.track import BYTETRACK_REFERENCE, ByteTrack
 from thermokit.viz import PanoramaView, RadarView, VideoWriter
 
 TARGET_STAGES_PER_S = 200.0
@@ -56,7 +56,9 @@ class NaivePipeline:
             reference.rig, reference.stitcher, warp_masks=True, undistort=True
         )
         self.detector = HotSpotDetector(wrap=True, blob=reference.detector.blob)
-        self.tracker = ByteTrack(wrap_width=reference.camera.width, frame_rate=27.0)
+        self.tracker = ByteTrack(
+            wrap_width=reference.camera.width, frame_rate=27.0, **BYTETRACK_REFERENCE
+        )
         self.localizer = reference.localizer
         self.zones = reference.zone_monitor
         self.mask = reference.ground_mask
