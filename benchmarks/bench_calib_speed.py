@@ -2,31 +2,37 @@
 
 Plain OpenCV is ``cv2.findCirclesGrid`` (default blob detector, the frame and then its
 inverse) + ``cv2.calibrateCamera`` (radtan5), on the same frames; thermokit is
-:func:`thermokit.calib.calibrate_intrinsics` (radtan5, one worker) as shipped.
+:func:`thermokit.calib.calibrate_intrinsics` (radtan5) as shipped, with one worker (the
+target: OpenCV uses one core) and with two detection workers (threads; stated separately).
 
 Data: ``thermokit.sim`` calibration views rendered by a 640×512 camera (the PanoTherm lens,
 105° HFOV, radtan5 with k1 = −0.4, at twice the resolution) of ``acircles:4x11:30mm`` and
 ``circles:5x6:50mm``, ``--views`` views each, the sensor's 8-bit AGC images (what users
-have); cached in a temporary folder or ``--cache DIR``.
+have); cached in a temporary folder or ``--cache DIR``. Seed 1 holds the frames the speed
+work was profiled on; seed 2 (and any other ``--seeds``) is held out.
 
-Per board and tool: views found, fx error against the true fx, wall time (warm-up, then the
-median of ``--runs`` ≥ 3 runs), and thermokit's time over OpenCV's measured in the same run.
+Per seed, board and tool: views found, fx error against the true fx, wall time and CPU time
+(the median of ``--runs`` ≥ 3 runs after a warm-up; the tools take turns within each run, so
+that load from other processes on a shared machine falls on all of them), and thermokit's
+time over OpenCV's measured in the same run.
 
-    python -m benchmarks.bench_calib_speed [--views 20] [--runs 3] [--cache DIR]
+    python -m benchmarks.bench_calib_speed [--views 20] [--runs 3] [--seeds 1 2] [--cache DIR]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 import cv2
 import numpy as np
 
-from benchmarks._common import median_time_s, write_result
+from benchmarks._common import write_result
 from thermokit.boards import BoardSpec
 from thermokit.calib import calibrate_intrinsics
 from thermokit.camera import PinholeCamera, RadTanDistortion
@@ -90,25 +96,46 @@ def opencv_calibration(images: np.ndarray, board: BoardSpec) -> tuple[int, float
     return len(img_pts), float(k[0, 0])
 
 
-def thermokit_calibration(images: np.ndarray, board: BoardSpec) -> tuple[int, float]:
+def thermokit_calibration(
+    images: np.ndarray, board: BoardSpec, workers: int = 1
+) -> tuple[int, float]:
     """thermokit: (views used, fx)."""
-    result = calibrate_intrinsics(list(images), board, "radtan5")
+    result = calibrate_intrinsics(list(images), board, "radtan5", workers=workers)
     return len(result.views), float(result.camera.fx)
+
+
+TOOLS: dict[str, Callable[[np.ndarray, BoardSpec], tuple[int, float]]] = {
+    "opencv": opencv_calibration,
+    "thermokit": thermokit_calibration,
+    "thermokit_2_workers": lambda images, board: thermokit_calibration(images, board, 2),
+}
 
 
 def run_board(images: np.ndarray, board: BoardSpec, runs: int) -> dict[str, Any]:
     true_fx = float(camera().fx)
     out: dict[str, Any] = {"board": str(board), "frames": len(images), "true_fx_px": true_fx}
-    for name, fn in (("opencv", opencv_calibration), ("thermokit", thermokit_calibration)):
-        views, fx = fn(images, board)  # also the warm-up
-        seconds = median_time_s(lambda fn=fn: fn(images, board), runs=runs, warmup=0)
+    found = {name: fn(images, board) for name, fn in TOOLS.items()}  # also the warm-up
+    wall: dict[str, list[float]] = {name: [] for name in TOOLS}
+    cpu: dict[str, list[float]] = {name: [] for name in TOOLS}
+    for _ in range(runs):  # the tools take turns: load from other processes hits them alike
+        for name, fn in TOOLS.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            fn(images, board)
+            wall[name].append(time.perf_counter() - t0)
+            cpu[name].append(time.process_time() - c0)
+    for name in TOOLS:
+        views, fx = found[name]
         out[name] = {
             "views": views,
             "fx_px": fx,
             "fx_error_pct": 100 * (fx - true_fx) / true_fx,
-            "wall_s": seconds,
+            "wall_s": statistics.median(wall[name]),
+            "cpu_s": statistics.median(cpu[name]),
         }
-    out["time_ratio"] = out["thermokit"]["wall_s"] / out["opencv"]["wall_s"]
+    ocv = out["opencv"]
+    out["time_ratio"] = out["thermokit"]["wall_s"] / ocv["wall_s"]
+    out["time_ratio_2_workers"] = out["thermokit_2_workers"]["wall_s"] / ocv["wall_s"]
+    out["cpu_ratio"] = out["thermokit"]["cpu_s"] / ocv["cpu_s"]
     return out
 
 
@@ -116,24 +143,29 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--views", type=int, default=20)
     parser.add_argument("--runs", type=int, default=3)
+    parser.add_argument("--seeds", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--cache", type=Path, default=None)
     args = parser.parse_args()
     cv2.setNumThreads(1)
-    results = {}
+    results: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory(prefix="tk_bench_speed_") as tmp:
         cache = args.cache or Path(tmp)
         cache.mkdir(parents=True, exist_ok=True)
-        for spec in BOARDS:
-            board = BoardSpec.parse(spec)
-            row = run_board(rendered_views(cache, spec, args.views), board, max(args.runs, 3))
-            o, t = row["opencv"], row["thermokit"]
-            print(f"{spec}: views {t['views']} (OpenCV {o['views']}) of {row['frames']}, fx error "
-                  f"{t['fx_error_pct']:+.3f} % (OpenCV {o['fx_error_pct']:+.3f} %), "
-                  f"{t['wall_s']:.2f} s vs {o['wall_s']:.2f} s (×{row['time_ratio']:.2f})",
-                  flush=True)  # fmt: skip
-            results[board.kind] = row
+        for seed in args.seeds:
+            for spec in BOARDS:
+                board = BoardSpec.parse(spec)
+                images = rendered_views(cache, spec, args.views, seed)
+                row = run_board(images, board, max(args.runs, 3))
+                o, t = row["opencv"], row["thermokit"]
+                print(f"seed {seed} {spec}: views {t['views']} (OpenCV {o['views']}) of "
+                      f"{row['frames']}, fx error {t['fx_error_pct']:+.3f} % (OpenCV "
+                      f"{o['fx_error_pct']:+.3f} %), {t['wall_s']:.2f} s vs {o['wall_s']:.2f} s "
+                      f"(×{row['time_ratio']:.2f}; 2 workers ×{row['time_ratio_2_workers']:.2f};"
+                      f" CPU ×{row['cpu_ratio']:.2f})", flush=True)  # fmt: skip
+                results.setdefault(f"seed_{seed}", {})[board.kind] = row
     write_result("bench_calib_speed", {"views": args.views, "resolution_wh": list(RESOLUTION_WH),
-                                       "target_ratio": 3.0, "boards": results})  # fmt: skip
+                                       "target_ratio": 3.0, "tuned_seed": 1,
+                                       "seeds": results})  # fmt: skip
 
 
 if __name__ == "__main__":

@@ -306,10 +306,11 @@ def _complete(points: np.ndarray, label: dict[tuple[int, int], int]) -> dict[tup
         return label
     label = dict(label)
     free = set(range(len(points))) - set(label.values())
+    predictions: dict[tuple, np.ndarray | None] = {}
     while free:
         added = False
         for moves in (_STEPS, _DIAGONALS):
-            added = _complete_once(points, label, free, moves)
+            added = _complete_once(points, label, free, moves, predictions)
             if added:
                 break
         if not added:
@@ -322,11 +323,15 @@ def _complete_once(
     label: dict[tuple[int, int], int],
     free: set[int],
     moves: tuple[tuple[int, int], ...],
+    predictions: dict[tuple, np.ndarray | None] | None = None,
 ) -> bool:
     """One round of :func:`_complete` over the free sites one of ``moves`` from a labelled site.
 
-    ``label`` and ``free`` are updated in place. True if a site was filled.
+    ``label`` and ``free`` are updated in place. True if a site was filled. ``predictions``
+    keeps the homography of each support (labelled sites and their points) across the
+    sites and rounds: most supports recur, and the same support gives the same homography.
     """
+    predictions = {} if predictions is None else predictions
     sites = np.array(list(label.keys()), dtype=np.float64)
     index = np.array(list(label.values()))
     known = set(label)
@@ -337,17 +342,17 @@ def _complete_once(
             break
         t = np.array(target, dtype=np.float64)
         near = np.argsort(np.linalg.norm(sites - t, axis=1))[:_COMPLETE_SUPPORT]
-        src, dst = sites[near], points[index[near]]
-        if np.linalg.matrix_rank(src - src.mean(axis=0)) < 2:
-            continue  # neighbours on one line: no homography
-        hom, _ = cv2.findHomography(src, dst, 0)
+        key = (*sites[near].ravel().tolist(), *index[near].tolist())
+        if key not in predictions:
+            predictions[key] = _support_homography(sites[near], points[index[near]])
+        hom = predictions[key]
         if hom is None:
             continue
         q = hom @ np.r_[t, 1.0]
         if abs(q[2]) < 1e-12:
             continue
         pred = q[:2] / q[2]
-        step = float(np.linalg.norm(pred - dst[0]))  # to the nearest labelled site's point
+        step = float(np.linalg.norm(pred - points[index[near[0]]]))  # to the nearest site's point
         free_idx = np.array(sorted(free))
         dist = np.linalg.norm(points[free_idx] - pred, axis=1)
         j = int(np.argmin(dist))
@@ -356,6 +361,14 @@ def _complete_once(
             free.discard(int(free_idx[j]))
             added = True
     return added
+
+
+def _support_homography(src: np.ndarray, dst: np.ndarray) -> np.ndarray | None:
+    """The homography lattice sites ``src`` → image points ``dst``, or None (sites on a line)."""
+    if np.linalg.matrix_rank(src - src.mean(axis=0)) < 2:
+        return None  # neighbours on one line: no homography
+    hom, _ = cv2.findHomography(src, dst, 0)
+    return hom
 
 
 def walk_lattice(points: np.ndarray, board: BoardSpec) -> np.ndarray | None:
@@ -645,7 +658,7 @@ def _fewest_blobs(n_points: int) -> int:
 
 
 def search_candidates(
-    smooth: np.ndarray, keypoints: Sequence[cv2.KeyPoint], n_points: int
+    smooth: np.ndarray, keypoints: Sequence[cv2.KeyPoint], n_points: int, *, missed: bool = True
 ) -> tuple[np.ndarray, np.ndarray] | None:
     """The blobs worth a grid search, recentred, with the circles the detector missed.
 
@@ -658,6 +671,8 @@ def search_candidates(
     smooth : (H, W) uint8, blobs dark (the blob detector's grey image).
     keypoints : the blob detector's keypoints.
     n_points : points on the board.
+    missed : add the circles the blob detector missed (``False``: the fast path of
+        :func:`find_circle_grid`, whose crowds must then hold the whole board).
 
     Returns
     -------
@@ -669,31 +684,50 @@ def search_candidates(
     crowded = _crowded(pts, sizes)
     pts, sizes = pts[crowded], sizes[crowded]
     groups = candidate_groups(
-        pts, crowd_radius_px(sizes), n_points, min_points=_fewest_blobs(n_points)
-    )
+        pts, crowd_radius_px(sizes), n_points,
+        min_points=_fewest_blobs(n_points) if missed else n_points,
+    )  # fmt: skip
     if not groups:
         return None
     searched = np.unique(np.concatenate(groups))  # recentre only what will be searched
     pts, sizes = pts[searched], sizes[searched]
     spacing = _lattice_scale(pts)
     pts = recentre_blobs(smooth, pts)
-    missed = missed_blobs(smooth, pts, spacing)
-    if len(missed):
-        nearest = cKDTree(pts).query(missed)[1]
-        pts = recentre_blobs(smooth, np.vstack([pts, missed]))  # the windows change too
+    extra = missed_blobs(smooth, pts, spacing) if missed else np.zeros((0, 2))
+    if len(extra):
+        nearest = cKDTree(pts).query(extra)[1]
+        pts = recentre_blobs(smooth, np.vstack([pts, extra]))  # the windows change too
         sizes = np.r_[sizes, sizes[nearest]]
         spacing = np.r_[spacing, spacing[nearest]]
     keep = _unique(pts, spacing)
     return pts[keep], sizes[keep]
 
 
-def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str] | None:
+def find_circle_grid(
+    u8: np.ndarray,
+    board: BoardSpec,
+    *,
+    fast: bool = False,
+    memo: dict[str, object] | None = None,
+    key: str = "",
+) -> tuple[np.ndarray, str] | None:
     """Find the board's dark circles in an 8-bit image.
+
+    The fast path (``fast=True``) searches the blob detector's blobs only: no missed-circle
+    search (:func:`missed_blobs`), no lattice walk (:func:`walk_lattice`) and no
+    adaptive-threshold pass. Where it finds a grid it is the grid the full search finds from
+    the same blobs when the detector missed none of the circles; :func:`detect_board` runs
+    it on both polarities before the full search, which is then needed only for the frames
+    it fails on (crowded, foreshortened or cut-off circles, clutter, no board).
 
     Parameters
     ----------
     u8 : (H, W) uint8, circles dark.
     board : an ``acircles`` or ``circles`` board.
+    fast : the fast path only.
+    memo, key : a dict shared by the passes over one frame and a key for ``u8`` in it (e.g.
+        the preprocessing's name): the smoothed image and its blobs are kept there, so that
+        the full search after a fast one does not detect them again.
 
     Returns
     -------
@@ -706,21 +740,28 @@ def find_circle_grid(u8: np.ndarray, board: BoardSpec) -> tuple[np.ndarray, str]
         The grid found is part of a larger pattern (see :func:`lattice_continues`).
     """
     h, w = u8.shape
-    smooth = cv2.GaussianBlur(u8, (0, 0), _SMOOTH_SIGMA_PX)
-    for image, binary, method in ((smooth, False, "blobs"), (None, True, "adaptive-threshold")):
+    cache = memo if memo is not None and key else {}
+    if f"circles:{key}" not in cache:
+        smooth = cv2.GaussianBlur(u8, (0, 0), _SMOOTH_SIGMA_PX)
+        cache[f"circles:{key}"] = smooth, blob_detector((w, h)).detect(smooth)
+    smooth, blobs = cache[f"circles:{key}"]  # type: ignore[misc]
+    passes = ((smooth, False, "blobs"),) if fast else (
+        (smooth, False, "blobs"), (None, True, "adaptive-threshold"))  # fmt: skip
+    for image, binary, method in passes:
         if image is None:
-            image = _adaptive(smooth)
-        keypoints = blob_detector((w, h), binary=binary).detect(image)
+            keypoints = blob_detector((w, h), binary=binary).detect(_adaptive(smooth))
+        else:
+            keypoints = blobs
         if len(keypoints) < _fewest_blobs(board.n_points):
             continue  # too few blobs for the board: nothing to search
-        found = search_candidates(smooth, keypoints, board.n_points)
+        found = search_candidates(smooth, keypoints, board.n_points, missed=not fast)
         if found is None:
             continue
         pts, sizes = found
         grid = grid_from_candidates(
             pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
         )
-        if grid is None and len(pts) <= max_candidates(board.n_points):
+        if grid is None and not fast and len(pts) <= max_candidates(board.n_points):
             grid = walk_lattice(pts, board)
         if grid is not None:
             cols, rows = board.pattern_size
@@ -800,6 +841,7 @@ def _centroids(
     intensity-weighted centroid would follow a bulb's warm middle or the lens's shading instead
     of the circle's shape. Smaller circles are all blurred edge: their contrast is the weight.
     ``affines`` (N, 2, 2): the local maps when they are known (:func:`remeasure_centres`).
+    All circles are measured at once, over windows padded to the largest one.
     """
     out = uv.copy()
     h, w = img.shape
@@ -809,55 +851,102 @@ def _centroids(
     np.fill_diagonal(d, np.inf)
     gap = d.min(axis=1)  # board distance to the nearest other circle's centre, metres
     rad = board.feature_diameter_m / 2
-    for k in range(len(uv)):
-        a = affines[k]
-        if not np.all(np.isfinite(a)) or abs(np.linalg.det(a)) < 1e-9:
-            continue
-        a_inv = np.linalg.inv(a)
-        per_px = float(np.linalg.norm(a_inv, 2))  # metres per pixel, worst direction
-        r_img = rad * np.sqrt(abs(np.linalg.det(a)))  # the circle's image radius, pixels
-        large = r_img >= AREA_MIN_RADIUS_PX
-        inner = rad * (1 + _SIZE_SLACK) if large else rad  # the map can misjudge the size
-        reach = inner + max(0.4 * rad, 3 * BLUR_MARGIN_PX * per_px)  # the ring's outer edge
-        half = np.abs(a).sum(axis=1) * min(reach + BLUR_MARGIN_PX * per_px, gap[k])
-        half_disk = np.abs(a).sum(axis=1) * (rad + BLUR_MARGIN_PX * per_px)
-        c = out[k].copy()
-        for _ in range(_CENTROID_ITERATIONS):
-            if np.any(c - half_disk < 0) or np.any(c + half_disk > [w - 1, h - 1]):
-                break  # the circle itself reaches the image border (a clipped ring is fine)
-            x0, x1 = max(int(np.floor(c[0] - half[0])), 0), min(int(np.ceil(c[0] + half[0])) + 1, w)
-            y0, y1 = max(int(np.floor(c[1] - half[1])), 0), min(int(np.ceil(c[1] + half[1])) + 1, h)
-            patch = img[y0:y1, x0:x1]
-            yy, xx = np.mgrid[y0:y1, x0:x1]
-            off = np.stack([xx - c[0], yy - c[1]], axis=-1)
-            q = off @ a_inv.T
-            rho = np.hypot(q[..., 0], q[..., 1])  # board distance from the centre, metres
-            # the blur margin is fixed in pixels: in board units it depends on the direction
-            margin = BLUR_MARGIN_PX * rho / np.maximum(np.hypot(off[..., 0], off[..., 1]), 1e-9)
-            disk = rho < inner + margin
-            ring = ~disk & (rho <= np.minimum(reach + margin, gap[k] - rad - margin))
-            if ring.sum() < 4 or disk.sum() < 3:
-                break
-            contrast = patch[disk] - np.median(patch[ring])
-            # soft area: the circle's inside counts fully whatever its level (a bulb's warmer
-            # middle, shading), the blurred edge in proportion
-            peak = np.percentile(contrast, 95)
-            if peak <= 0:
-                break
-            if large:
-                weight = np.clip((contrast - _FLOOR_LEVEL * peak)
-                                 / ((_AREA_LEVEL - _FLOOR_LEVEL) * peak), 0.0, 1.0)  # fmt: skip
-            else:  # blur-dominated: no plateau to saturate, the intensities are the shape
-                weight = np.clip(contrast, 0.0, None)
-            new = np.array([(weight * xx[disk]).sum(), (weight * yy[disk]).sum()]) / weight.sum()
-            moved = np.linalg.norm(new - c)
-            c = new
-            if moved < 1e-3:
-                break
-        # a move beyond a fraction of the circle's own image size is a failed fit
-        if np.linalg.norm(c - uv[k]) <= max(_MAX_SHIFT_PX, _MAX_SHIFT_REL * r_img):
-            out[k] = c
+    finite = np.all(np.isfinite(affines.reshape(len(uv), -1)), axis=1)
+    det = np.zeros(len(uv))
+    det[finite] = np.linalg.det(affines[finite])
+    idx = np.nonzero(finite & (np.abs(det) >= 1e-9))[0]
+    if len(idx) == 0:
+        return out
+    a, gap = affines[idx], gap[idx]
+    a_inv = np.linalg.inv(a)
+    per_px = np.linalg.norm(a_inv, 2, axis=(1, 2))  # metres per pixel, worst direction
+    r_img = rad * np.sqrt(np.abs(det[idx]))  # the circle's image radius, pixels
+    large = r_img >= AREA_MIN_RADIUS_PX
+    inner = np.where(large, rad * (1 + _SIZE_SLACK), rad)  # the map can misjudge the size
+    reach = inner + np.maximum(0.4 * rad, 3 * BLUR_MARGIN_PX * per_px)  # the ring's outer edge
+    extent = np.abs(a).sum(axis=2)  # (K, 2) pixels per metre along x, y
+    half = extent * np.minimum(reach + BLUR_MARGIN_PX * per_px, gap)[:, None]
+    half_disk = extent * (rad + BLUR_MARGIN_PX * per_px)[:, None]
+    c = uv[idx].astype(np.float64)
+    active = np.ones(len(idx), dtype=bool)
+    limit = np.array([w - 1, h - 1], dtype=np.float64)
+    for _ in range(_CENTROID_ITERATIONS):
+        # the circle itself reaches the image border (a clipped ring is fine): stop there
+        active &= np.all(c - half_disk >= 0, axis=1) & np.all(c + half_disk <= limit, axis=1)
+        if not active.any():
+            break
+        sel = np.nonzero(active)[0]
+        cs, hs = c[sel], half[sel]
+        lo = np.maximum(np.floor(cs - hs).astype(int), 0)
+        hi = np.minimum(np.ceil(cs + hs).astype(int) + 1, [w, h])
+        size = (hi - lo).max(axis=0)
+        xx = lo[:, :1, None] + np.arange(size[0])[None, None, :]  # (S, 1, X)
+        yy = lo[:, 1:, None] + np.arange(size[1])[None, :, None]  # (S, Y, 1)
+        valid = (xx < hi[:, :1, None]) & (yy < hi[:, 1:, None])
+        patch = img[np.minimum(yy, h - 1), np.minimum(xx, w - 1)]  # (S, Y, X)
+        ox, oy = xx - cs[:, :1, None], yy - cs[:, 1:, None]
+        ai = a_inv[sel]
+        qx = ai[:, :1, :1] * ox + ai[:, :1, 1:] * oy
+        qy = ai[:, 1:, :1] * ox + ai[:, 1:, 1:] * oy
+        rho = np.hypot(qx, qy)  # board distance from the centre, metres
+        # the blur margin is fixed in pixels: in board units it depends on the direction
+        margin = BLUR_MARGIN_PX * rho / np.maximum(np.hypot(ox, oy), 1e-9)
+        disk = valid & (rho < inner[sel, None, None] + margin)
+        outer = np.minimum(reach[sel, None, None] + margin, gap[sel, None, None] - rad - margin)
+        ring = valid & ~disk & (rho <= outer)
+        n_ring, n_disk = ring.sum(axis=(1, 2)), disk.sum(axis=(1, 2))
+        enough = (n_ring >= 4) & (n_disk >= 3)
+        flat = patch.reshape(len(sel), -1)
+        bg = _masked_median(flat, ring.reshape(len(sel), -1), n_ring)
+        contrast = flat - bg[:, None]
+        # soft area: the circle's inside counts fully whatever its level (a bulb's warmer
+        # middle, shading), the blurred edge in proportion
+        peak = _masked_percentile(contrast, disk.reshape(len(sel), -1), n_disk, 95.0)
+        enough &= peak > 0
+        peak = np.where(enough, peak, 1.0)[:, None]
+        soft = np.clip((contrast - _FLOOR_LEVEL * peak) / ((_AREA_LEVEL - _FLOOR_LEVEL) * peak),
+                       0.0, 1.0)  # fmt: skip
+        # blur-dominated circles: no plateau to saturate, the intensities are the shape
+        weight = np.where(large[sel, None], soft, np.clip(contrast, 0.0, None))
+        weight = np.where(disk.reshape(len(sel), -1), weight, 0.0)
+        gx = np.broadcast_to(xx, patch.shape).reshape(len(sel), -1)
+        gy = np.broadcast_to(yy, patch.shape).reshape(len(sel), -1)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            new = np.stack([(weight * gx).sum(axis=1), (weight * gy).sum(axis=1)], axis=1)
+            new /= weight.sum(axis=1)[:, None]
+        moved = np.linalg.norm(new - cs, axis=1)
+        c[sel[enough]] = new[enough]
+        active[sel[~enough]] = False
+        active[sel[enough & (moved < 1e-3)]] = False
+    # a move beyond a fraction of the circle's own image size is a failed fit
+    keep = np.linalg.norm(c - uv[idx], axis=1) <= np.maximum(_MAX_SHIFT_PX, _MAX_SHIFT_REL * r_img)
+    out[idx[keep]] = c[keep]
     return out
+
+
+def _masked_median(values: np.ndarray, mask: np.ndarray, count: np.ndarray) -> np.ndarray:
+    """(S,) the median of each row of ``values`` (S, P) over ``mask`` (``count`` > 0 each)."""
+    ranked = np.sort(np.where(mask, values, np.inf), axis=1)
+    rows = np.arange(len(values))
+    hi_i = np.minimum(count // 2, values.shape[1] - 1)
+    lo_i = np.maximum(count - 1, 0) // 2
+    return np.where(count > 0, (ranked[rows, lo_i] + ranked[rows, hi_i]) / 2, np.nan)
+
+
+def _masked_percentile(
+    values: np.ndarray, mask: np.ndarray, count: np.ndarray, pct: float
+) -> np.ndarray:
+    """(S,) ``np.percentile(row[mask], pct)`` (linear) of each row of ``values`` (S, P)."""
+    ranked = np.sort(np.where(mask, values, np.inf), axis=1)
+    rows = np.arange(len(values))
+    pos = pct / 100.0 * np.maximum(count - 1, 0)
+    below = np.floor(pos).astype(int)
+    above = np.minimum(below + 1, np.maximum(count - 1, 0))
+    frac = pos - below
+    a, b = ranked[rows, below], ranked[rows, above]
+    with np.errstate(invalid="ignore"):
+        out = np.where(frac >= 0.5, b - (b - a) * (1 - frac), a + (b - a) * frac)
+    return np.where(count > 0, out, np.nan)
 
 
 def _spot_fits(img: np.ndarray, uv: np.ndarray, radius: np.ndarray, nn: np.ndarray) -> np.ndarray:

@@ -10,7 +10,7 @@ most informative reason (a rejected grid says more than "nothing found").
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -112,10 +112,11 @@ _REFINED_SLACK = 1.25
 
 
 def _circles(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
-) -> tuple[np.ndarray, str] | None:
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object],
+    *, fast: bool = False,
+) -> tuple[np.ndarray, str] | None:  # fmt: skip
     inverted = name.endswith("-inverted")
-    found = find_circle_grid(u8, board)
+    found = find_circle_grid(u8, board, fast=fast, memo=memo, key=name)
     if found is None:
         return None
     uv, method = found
@@ -159,6 +160,17 @@ def _mask(
         memo[key] = mser_regions(u8)
     return find_mask_corners(u8, image, board, memo[key])  # type: ignore[arg-type]
 
+
+def _circles_fast(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
+) -> tuple[np.ndarray, str] | None:
+    return _circles(u8, image, board, name, memo, fast=True)
+
+
+#: kind: a cheap detector tried on the ``stretch`` versions before the full chain (its
+#: rejections are not reported: the full chain finds them again)
+_FAST_DETECTORS: dict[str, _Detector] = {"acircles": _circles_fast, "circles": _circles_fast}
+_FAST_PREPROCESSING = ("stretch", "stretch-inverted")
 
 _DETECTORS: dict[str, tuple[_Detector, bool]] = {
     # kind: (detector, needs both polarities)
@@ -243,25 +255,40 @@ def detect_board(
     size_problem: str | None = None
     chain = preprocessing_chain(frame, chain_polarity, clahe=not step_noise <= CLAHE_MIN_STEP_NOISE)
     memo: dict[str, object] = {}
-    for name, u8 in chain:
-        try:
-            found = detector(u8, frame, board, name, memo)
-        except GridRejected as exc:
-            size_problem = size_problem or f"{exc.reason} [{name}]"
-            continue
-        if found is None:
-            continue
-        uv, method = found
-        if not np.all(np.isfinite(uv)):
-            continue
-        uv = canonical_order(board, uv)
-        scores = validate_detection(board, uv)
-        reason = scores.problem()
-        if reason is None:
-            keep = frame if board.kind in CIRCLE_KINDS else None
-            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
-        if rejected is None or scores.local_score < rejected[1].local_score:
-            rejected = (f"{reason} [{name}, {method}]", scores)
+    made: list[tuple[str, np.ndarray]] = []  # the chain's versions computed so far
+
+    def versions(fast: bool) -> Iterator[tuple[str, np.ndarray]]:
+        yield from made
+        for name, u8 in chain:  # the generator goes on where it stopped
+            if fast and name not in _FAST_PREPROCESSING:
+                made.append((name, u8))
+                return
+            made.append((name, u8))
+            yield name, u8
+
+    fast_detector = _FAST_DETECTORS.get(board.kind)
+    stages = ((fast_detector, True), (detector, False)) if fast_detector else ((detector, False),)
+    for run, fast in stages:
+        for name, u8 in versions(fast):
+            try:
+                found = run(u8, frame, board, name, memo)
+            except GridRejected as exc:
+                if not fast:
+                    size_problem = size_problem or f"{exc.reason} [{name}]"
+                continue
+            if found is None:
+                continue
+            uv, method = found
+            if not np.all(np.isfinite(uv)):
+                continue
+            uv = canonical_order(board, uv)
+            scores = validate_detection(board, uv)
+            reason = scores.problem()
+            if reason is None:
+                keep = frame if board.kind in CIRCLE_KINDS else None
+                return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
+            if not fast and (rejected is None or scores.local_score < rejected[1].local_score):
+                rejected = (f"{reason} [{name}, {method}]", scores)
     if size_problem is not None:
         raise PatternNotFoundError(f"{where}{board} found but rejected: {size_problem}")
     if rejected is not None:

@@ -87,6 +87,12 @@ COVERAGE_GRID = (8, 6)
 MAX_COEFF_STD = 1.0
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 100, 1e-12)
 _FOCAL_STARTS = (0.4, 0.6, 0.8, 1.0, 1.3)  # × image width
+#: The multi-start's starts run this many iterations; the :data:`_POLISHED` best are then
+#: solved to convergence. On the simulated 640×512 circle-board views 15 iterations already
+#: rank a start that converges to the best minimum first (8 do not always).
+_EXPLORE_ITERATIONS = 15
+_EXPLORE_CRITERIA = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, _EXPLORE_ITERATIONS, 1e-12)
+_POLISHED = 2
 #: A re-estimated view pose replaces the solver's when its RMS is below this × the old one.
 REPOSE_GAIN = 0.9
 _REPOSE_ROUNDS = 3
@@ -226,22 +232,23 @@ def _as_cv(obj: list[np.ndarray], img: list[np.ndarray], fisheye: bool):
     return ([o.astype(np.float32) for o in obj], [i.astype(np.float32) for i in img])
 
 
-def _pinhole(obj, img, size, flags, k=None, dist=None) -> _Solution:
+def _pinhole(obj, img, size, flags, k=None, dist=None, criteria=_CRITERIA) -> _Solution:
     o, i = _as_cv(obj, img, False)
     k0 = np.eye(3) if k is None else k.copy()
     n_dist = 8 if flags & cv2.CALIB_RATIONAL_MODEL else 5  # OpenCV returns 14 (zeros after)
     d0 = np.zeros(n_dist) if dist is None else dist[:n_dist].copy()
-    rms, k1, d1, rv, tv = cv2.calibrateCamera(o, i, size, k0, d0, flags=flags, criteria=_CRITERIA)
+    rms, k1, d1, rv, tv = cv2.calibrateCamera(o, i, size, k0, d0, flags=flags, criteria=criteria)
     return _Solution(k1, d1.ravel()[:n_dist], list(rv), list(tv), float(rms))
 
 
-def _staged(obj, img, size, k0: np.ndarray | None, fix: int = 0) -> _Solution:
+def _staged(obj, img, size, k0: np.ndarray | None, fix: int = 0, criteria=_CRITERIA) -> _Solution:
     """k1, k2 first (tangential and k3 at zero), then every radtan5 coefficient not fixed."""
     flags = cv2.CALIB_FIX_K3 | cv2.CALIB_ZERO_TANGENT_DIST | (fix & ~cv2.CALIB_FIX_TANGENT_DIST)
     if k0 is not None:
         flags |= cv2.CALIB_USE_INTRINSIC_GUESS
-    first = _pinhole(obj, img, size, flags, k0, np.zeros(5))
-    return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS | fix, first.k, first.dist)
+    first = _pinhole(obj, img, size, flags, k0, np.zeros(5), criteria)
+    return _pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS | fix, first.k, first.dist,
+                    criteria)  # fmt: skip
 
 
 def _radtan5(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution:
@@ -250,6 +257,8 @@ def _radtan5(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution
     Multi-start: OpenCV's own initialisation (direct and staged) and staged solves from focal
     lengths of 0.4 … 1.3 × the image width (wide-angle thermal lenses sit far from OpenCV's
     distortion-free start and a single start can end in a false minimum with k1 too negative).
+    Every start runs :data:`_EXPLORE_ITERATIONS` iterations; the :data:`_POLISHED` lowest
+    RMS are then solved to convergence from there.
     """
     if guess is not None:
         flags = cv2.CALIB_USE_INTRINSIC_GUESS | fix
@@ -262,14 +271,21 @@ def _radtan5(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution
                                 [0, 0, 1.0]]))  # fmt: skip
     for k0 in starts:
         try:
-            candidates.append(_staged(obj, img, size, k0, fix))
+            candidates.append(_staged(obj, img, size, k0, fix, _EXPLORE_CRITERIA))
         except cv2.error:
             continue
     with contextlib.suppress(cv2.error):
-        candidates.append(_pinhole(obj, img, size, fix))
-    if not candidates:
+        candidates.append(_pinhole(obj, img, size, fix, criteria=_EXPLORE_CRITERIA))
+    polished = []
+    for c in sorted((c for c in candidates if np.isfinite(c.rms)), key=lambda c: c.rms):
+        with contextlib.suppress(cv2.error):
+            polished.append(_pinhole(obj, img, size, cv2.CALIB_USE_INTRINSIC_GUESS | fix,
+                                     c.k, c.dist))  # fmt: skip
+        if len(polished) == _POLISHED:
+            break
+    if not polished:
         raise cv2.error("every start of the radtan5 calibration failed")
-    return min(candidates, key=lambda c: c.rms)
+    return min(polished, key=lambda c: c.rms)
 
 
 def _rational8(obj, img, size, guess: _Solution | None, fix: int = 0) -> _Solution:
@@ -486,20 +502,25 @@ def calibrate_detections(
         boards.
     """
 
-    def calibrate(views: Sequence[BoardDetection]) -> IntrinsicsResult:
+    def calibrate(views: Sequence[BoardDetection], start: _Solution | None) -> IntrinsicsResult:
         return _calibrate(views, model, rejected=rejected, resolution_wh=resolution_wh,
                           min_views=min_views, reject_outliers=reject_outliers,
                           weighted=weighted, n_frames=n_frames,
-                          circle_bias=circle_bias, fix=fix)  # fmt: skip
+                          circle_bias=circle_bias, fix=fix, start=start)  # fmt: skip
 
-    result = calibrate(detections)
+    result = calibrate(detections, None)
     if not remeasure:
         return result
     again = remeasured_views(detections, result.views, result.cam_from_board, result.camera)
     if again is None:
         return result
+    # the remeasured centres move by hundredths of a pixel: the first solution is the start
+    # (no multi-start again)
+    k = result.camera.K.copy()
+    start = _Solution(k, np.asarray(result.camera.distortion.coefficients, dtype=np.float64),
+                      [], [], result.rms_px)  # fmt: skip
     try:
-        return calibrate(again)
+        return calibrate(again, start)
     except CalibrationError:  # the first solution stands
         return result
 
@@ -516,6 +537,7 @@ def _calibrate(
     n_frames: int | None,
     circle_bias: bool,
     fix: Sequence[str],
+    start: _Solution | None = None,
 ) -> IntrinsicsResult:
     if model not in MODELS:
         raise InvalidInputError(f"unknown model {model!r}: choose one of {', '.join(MODELS)}")
@@ -551,7 +573,7 @@ def _calibrate(
                 "another --model"
             ) from None
 
-    sol = solve(None)
+    sol = solve(start)
     if reject_outliers:
         max_drop = int(MAX_OUTLIER_FRACTION * len(active))
         dropped = 0
