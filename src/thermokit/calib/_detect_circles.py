@@ -714,11 +714,11 @@ def find_circle_grid(
     """Find the board's dark circles in an 8-bit image.
 
     The fast path (``fast=True``) searches the blob detector's blobs only: no missed-circle
-    search (:func:`missed_blobs`), no lattice walk (:func:`walk_lattice`) and no
-    adaptive-threshold pass. Where it finds a grid it is the grid the full search finds from
-    the same blobs when the detector missed none of the circles; :func:`detect_board` runs
-    it on both polarities before the full search, which is then needed only for the frames
-    it fails on (crowded, foreshortened or cut-off circles, clutter, no board).
+    search (:func:`missed_blobs`) and no adaptive-threshold pass. Where it finds a grid it is
+    the grid the full search finds when the detector missed none of the circles;
+    :func:`detect_board` runs it on both polarities before the full search, which is then
+    needed only for the frames it fails on (small crowded circles the detector merges,
+    clutter, no board). A full search whose candidates are the fast one's takes its outcome.
 
     Parameters
     ----------
@@ -758,21 +758,41 @@ def find_circle_grid(
         if found is None:
             continue
         pts, sizes = found
-        grid = grid_from_candidates(
-            pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
-        )
-        if grid is None and not fast and len(pts) <= max_candidates(board.n_points):
-            grid = walk_lattice(pts, board)
-        if grid is not None:
-            cols, rows = board.pattern_size
-            others = pts[np.linalg.norm(pts[:, None] - grid[None], axis=2).min(axis=1) > 0.5]
-            reason = lattice_continues(
-                grid.reshape(rows, cols, 2), others, asymmetric=board.kind == "acircles"
-            )
-            if reason is not None:
-                raise GridRejected(reason)
-            return grid, method
+        # the same candidates give the same grid: a full search after a fast one whose
+        # missed-circle search added none takes the fast one's outcome
+        done = cache.get(f"circles-searched:{key}") if image is not None else None
+        if done is not None and np.array_equal(done[0], pts) and np.array_equal(done[1], sizes):
+            outcome = done[2]  # type: ignore[index]
+        else:
+            outcome = _grid_outcome(pts, sizes, board)
+            if image is not None:
+                cache[f"circles-searched:{key}"] = (pts, sizes, outcome)
+        if isinstance(outcome, str):
+            raise GridRejected(outcome)
+        if outcome is not None:
+            return outcome, method
     return None
+
+
+def _grid_outcome(pts: np.ndarray, sizes: np.ndarray, board: BoardSpec) -> np.ndarray | str | None:
+    """The grid ordered from candidates (OpenCV's grid finder, else the lattice walk).
+
+    (N, 2) float64 pixels in OpenCV's order; a str: why the grid found was rejected (it
+    continues beyond the board, :func:`lattice_continues`); None: no grid.
+    """
+    grid = grid_from_candidates(
+        pts, board.pattern_size, _grid_flags(board), radius_px=crowd_radius_px(sizes)
+    )
+    if grid is None and len(pts) <= max_candidates(board.n_points):
+        grid = walk_lattice(pts, board)
+    if grid is None:
+        return None
+    cols, rows = board.pattern_size
+    others = pts[np.linalg.norm(pts[:, None] - grid[None], axis=2).min(axis=1) > 0.5]
+    return (
+        lattice_continues(grid.reshape(rows, cols, 2), others, asymmetric=board.kind == "acircles")
+        or grid
+    )
 
 
 def _gaussian(xy: np.ndarray, centre: np.ndarray, amp: np.ndarray, log_s: np.ndarray):
@@ -876,52 +896,85 @@ def _centroids(
         if not active.any():
             break
         sel = np.nonzero(active)[0]
-        cs, hs = c[sel], half[sel]
-        lo = np.maximum(np.floor(cs - hs).astype(int), 0)
-        hi = np.minimum(np.ceil(cs + hs).astype(int) + 1, [w, h])
-        size = (hi - lo).max(axis=0)
-        xx = lo[:, :1, None] + np.arange(size[0])[None, None, :]  # (S, 1, X)
-        yy = lo[:, 1:, None] + np.arange(size[1])[None, :, None]  # (S, Y, 1)
-        valid = (xx < hi[:, :1, None]) & (yy < hi[:, 1:, None])
-        patch = img[np.minimum(yy, h - 1), np.minimum(xx, w - 1)]  # (S, Y, X)
-        ox, oy = xx - cs[:, :1, None], yy - cs[:, 1:, None]
-        ai = a_inv[sel]
-        qx = ai[:, :1, :1] * ox + ai[:, :1, 1:] * oy
-        qy = ai[:, 1:, :1] * ox + ai[:, 1:, 1:] * oy
-        rho = np.hypot(qx, qy)  # board distance from the centre, metres
-        # the blur margin is fixed in pixels: in board units it depends on the direction
-        margin = BLUR_MARGIN_PX * rho / np.maximum(np.hypot(ox, oy), 1e-9)
-        disk = valid & (rho < inner[sel, None, None] + margin)
-        outer = np.minimum(reach[sel, None, None] + margin, gap[sel, None, None] - rad - margin)
-        ring = valid & ~disk & (rho <= outer)
-        n_ring, n_disk = ring.sum(axis=(1, 2)), disk.sum(axis=(1, 2))
-        enough = (n_ring >= 4) & (n_disk >= 3)
-        flat = patch.reshape(len(sel), -1)
-        bg = _masked_median(flat, ring.reshape(len(sel), -1), n_ring)
-        contrast = flat - bg[:, None]
-        # soft area: the circle's inside counts fully whatever its level (a bulb's warmer
-        # middle, shading), the blurred edge in proportion
-        peak = _masked_percentile(contrast, disk.reshape(len(sel), -1), n_disk, 95.0)
-        enough &= peak > 0
-        peak = np.where(enough, peak, 1.0)[:, None]
-        soft = np.clip((contrast - _FLOOR_LEVEL * peak) / ((_AREA_LEVEL - _FLOOR_LEVEL) * peak),
-                       0.0, 1.0)  # fmt: skip
-        # blur-dominated circles: no plateau to saturate, the intensities are the shape
-        weight = np.where(large[sel, None], soft, np.clip(contrast, 0.0, None))
-        weight = np.where(disk.reshape(len(sel), -1), weight, 0.0)
-        gx = np.broadcast_to(xx, patch.shape).reshape(len(sel), -1)
-        gy = np.broadcast_to(yy, patch.shape).reshape(len(sel), -1)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            new = np.stack([(weight * gx).sum(axis=1), (weight * gy).sum(axis=1)], axis=1)
-            new /= weight.sum(axis=1)[:, None]
-        moved = np.linalg.norm(new - cs, axis=1)
-        c[sel[enough]] = new[enough]
-        active[sel[~enough]] = False
-        active[sel[enough & (moved < 1e-3)]] = False
+        lo = np.maximum(np.floor(c[sel] - half[sel]).astype(int), 0)
+        hi = np.minimum(np.ceil(c[sel] + half[sel]).astype(int) + 1, [w, h])
+        # windows of similar size at once (padding small ones to the largest costs more)
+        area = np.prod(hi - lo, axis=1)
+        order = np.argsort(area, kind="stable")
+        first = 0
+        while first < len(order):
+            last = first + int(np.searchsorted(area[order[first:]], 2 * area[order[first]],
+                                               side="right"))  # fmt: skip
+            part = order[first:last]
+            first = last
+            k = sel[part]
+            new, enough = _centroid_step(img, c[k], lo[part], hi[part], a_inv[k], inner[k],
+                                         reach[k], gap[k], rad, large[k])  # fmt: skip
+            moved = np.linalg.norm(new - c[k], axis=1)
+            c[k[enough]] = new[enough]
+            active[k[~enough]] = False
+            active[k[enough & (moved < 1e-3)]] = False
     # a move beyond a fraction of the circle's own image size is a failed fit
     keep = np.linalg.norm(c - uv[idx], axis=1) <= np.maximum(_MAX_SHIFT_PX, _MAX_SHIFT_REL * r_img)
     out[idx[keep]] = c[keep]
     return out
+
+
+def _centroid_step(
+    img: np.ndarray,
+    cs: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+    a_inv: np.ndarray,
+    inner: np.ndarray,
+    reach: np.ndarray,
+    gap: np.ndarray,
+    rad: float,
+    large: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray]:
+    """One :func:`_centroids` iteration for S circles: the new centres and which had one.
+
+    ``cs`` (S, 2) current centres, ``lo`` / ``hi`` (S, 2) their windows' pixel bounds (x, y;
+    ``hi`` exclusive), ``a_inv`` (S, 2, 2) image → board maps, the disk's and ring's board
+    radii ``inner`` / ``reach`` (S,), the distance to the nearest other circle ``gap`` (S,)
+    and the circle radius ``rad``, metres; ``large`` (S,) soft-area weights.
+    """
+    h, w = img.shape
+    n = len(cs)
+    size = (hi - lo).max(axis=0)
+    xx = lo[:, :1, None] + np.arange(size[0])[None, None, :]  # (S, 1, X)
+    yy = lo[:, 1:, None] + np.arange(size[1])[None, :, None]  # (S, Y, 1)
+    valid = (xx < hi[:, :1, None]) & (yy < hi[:, 1:, None])
+    patch = img[np.minimum(yy, h - 1), np.minimum(xx, w - 1)]  # (S, Y, X)
+    ox, oy = xx - cs[:, :1, None], yy - cs[:, 1:, None]
+    qx = a_inv[:, :1, :1] * ox + a_inv[:, :1, 1:] * oy
+    qy = a_inv[:, 1:, :1] * ox + a_inv[:, 1:, 1:] * oy
+    rho = np.hypot(qx, qy)  # board distance from the centre, metres
+    # the blur margin is fixed in pixels: in board units it depends on the direction
+    margin = BLUR_MARGIN_PX * rho / np.maximum(np.hypot(ox, oy), 1e-9)
+    disk = valid & (rho < inner[:, None, None] + margin)
+    outer = np.minimum(reach[:, None, None] + margin, gap[:, None, None] - rad - margin)
+    ring = valid & ~disk & (rho <= outer)
+    n_ring, n_disk = ring.sum(axis=(1, 2)), disk.sum(axis=(1, 2))
+    enough = (n_ring >= 4) & (n_disk >= 3)
+    flat, disk = patch.reshape(n, -1), disk.reshape(n, -1)
+    contrast = flat - _masked_median(flat, ring.reshape(n, -1), n_ring)[:, None]
+    # soft area: the circle's inside counts fully whatever its level (a bulb's warmer
+    # middle, shading), the blurred edge in proportion
+    peak = _masked_percentile(contrast, disk, n_disk, 95.0)
+    enough &= peak > 0
+    peak = np.where(enough, peak, 1.0)[:, None]
+    soft = np.clip((contrast - _FLOOR_LEVEL * peak) / ((_AREA_LEVEL - _FLOOR_LEVEL) * peak),
+                   0.0, 1.0)  # fmt: skip
+    # blur-dominated circles: no plateau to saturate, the intensities are the shape
+    weight = np.where(large[:, None], soft, np.clip(contrast, 0.0, None))
+    weight = np.where(disk, weight, 0.0)
+    gx = np.broadcast_to(xx, patch.shape).reshape(n, -1)
+    gy = np.broadcast_to(yy, patch.shape).reshape(n, -1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        new = np.stack([(weight * gx).sum(axis=1), (weight * gy).sum(axis=1)], axis=1)
+        new /= weight.sum(axis=1)[:, None]
+    return new, enough
 
 
 def _masked_median(values: np.ndarray, mask: np.ndarray, count: np.ndarray) -> np.ndarray:

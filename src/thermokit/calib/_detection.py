@@ -120,6 +120,18 @@ def _circles(
     if found is None:
         return None
     uv, method = found
+    # the same grid again (a full search after a fast one): the same centres, refined once
+    key = f"circles-refined:{inverted}:{uv.tobytes().hex()}"
+    if key not in memo:
+        memo[key] = _refined(image, uv, board, inverted)
+    refined, suffix = memo[key]  # type: ignore[misc]
+    return (refined, f"{method}{suffix}") if suffix else (uv, method)
+
+
+def _refined(
+    image: np.ndarray, uv: np.ndarray, board: BoardSpec, inverted: bool
+) -> tuple[np.ndarray, str]:
+    """The refined centres and ``"+refined"``, or the blob detector's centres and ``""``."""
     # the detector saw dark blobs in u8: bright circles in the frame iff u8 was inverted
     refined = refine_centres(image, uv, board, bright=inverted)
     # keep the refined centres unless they are clearly less consistent with the board's
@@ -134,8 +146,8 @@ def _circles(
     centroids = np.median(circle_radii_px(uv, board)[0]) >= SPOT_RADIUS_PX
     slack, extra = (_REFINED_SLACK, 0.02) if centroids else (1.0, 0.0)
     if refined_rms <= slack * validate_detection(board, uv).local_rms_px + extra:
-        return refined, f"{method}+refined"
-    return uv, method
+        return refined, "+refined"
+    return uv, ""
 
 
 def _chess(

@@ -49,7 +49,19 @@ CLAHE_MIN_STEP_NOISE = 0.15
 
 
 def _noise_sigma(image: np.ndarray) -> float:
-    """Pixel noise σ from the median absolute difference of horizontal neighbours."""
+    """Pixel noise σ from the median absolute difference of horizontal neighbours.
+
+    Integer frames: the median is read from the differences' histogram (the same value as
+    ``np.median``, without sorting a frame's worth of floats).
+    """
+    if image.dtype.kind in "ui":
+        diff = np.abs(np.diff(image.astype(np.int64), axis=1)).ravel()
+        n = len(diff)
+        if n == 0:
+            return float("nan")
+        cum = np.cumsum(np.bincount(diff))
+        lo, hi = np.searchsorted(cum, [(n - 1) // 2, n // 2], side="right")
+        return 1.4826 * ((float(lo) + float(hi)) / 2) / np.sqrt(2.0)
     return 1.4826 * float(np.median(np.abs(np.diff(image, axis=1)))) / np.sqrt(2.0)
 
 
@@ -104,7 +116,7 @@ def check_frame(image: np.ndarray) -> tuple[str | None, float]:
         return (
             f"constant frame (every pixel = {lo:g}): lens cap, frozen sensor or shutter (NUC) frame"
         ), float("nan")
-    img = np.where(np.isfinite(image), image, lo).astype(np.float64)
+    img = image if image.dtype.kind in "ui" else np.where(np.isfinite(image), image, lo)
     noise = _noise_sigma(img)
     p_lo, p_hi = np.percentile(values, [_LOW_PCT, _HIGH_PCT])
     if noise > 0 and (p_hi - p_lo) < _MIN_CONTRAST_NOISE * noise:
