@@ -43,7 +43,7 @@ from thermokit.calib._detect_circles import (
     local_affines,
 )
 from thermokit.calib._detection import BoardDetection
-from thermokit.calib._preprocess import preprocess
+from thermokit.calib._preprocess import _noise_sigma, preprocess
 from thermokit.camera import PinholeCamera, RadTanDistortion
 from thermokit.geometry import apply_transform
 from thermokit.sim import PANOTHERM_DISTORTION, PANOTHERM_HFOV_DEG, panotherm_camera
@@ -296,3 +296,15 @@ def test_short_multistart_ends_where_the_converged_one_does(seed: int) -> None:
     np.testing.assert_allclose(new.dist[:5], ref.dist[:5], rtol=0, atol=1e-5)
     assert new.rms <= ref.rms * (1 + 1e-6)
     assert abs(new.k[0, 0] - CAMERA_640.fx) < 0.01 * CAMERA_640.fx  # the true minimum
+
+
+# ------------------------------------------------------------------------------- noise
+@pytest.mark.parametrize("dtype, low, high", [(np.uint8, 0, 256), (np.uint16, 0, 65536),
+                                              (np.int16, -3000, 3000)])  # fmt: skip
+@pytest.mark.parametrize("shape", [(512, 640), (17, 16), (16, 17), (3, 2)])
+def test_integer_noise_median_from_the_histogram_equals_np_median(dtype, low, high, shape):
+    rng = np.random.default_rng(4)
+    image = rng.integers(low, high, shape).astype(dtype)
+    diffs = np.abs(np.diff(image.astype(np.float64), axis=1))
+    assert _noise_sigma(image) == 1.4826 * float(np.median(diffs)) / np.sqrt(2.0)
+    assert _noise_sigma(image.astype(np.float32)) == _noise_sigma(image)

@@ -32,6 +32,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from functools import lru_cache
+from typing import Any
 
 import cv2
 import numpy as np
@@ -740,11 +741,12 @@ def find_circle_grid(
         The grid found is part of a larger pattern (see :func:`lattice_continues`).
     """
     h, w = u8.shape
-    cache = memo if memo is not None and key else {}
+    cache: dict[str, Any] = memo if memo is not None and key else {}
     if f"circles:{key}" not in cache:
-        smooth = cv2.GaussianBlur(u8, (0, 0), _SMOOTH_SIGMA_PX)
-        cache[f"circles:{key}"] = smooth, blob_detector((w, h)).detect(smooth)
-    smooth, blobs = cache[f"circles:{key}"]  # type: ignore[misc]
+        blurred = cv2.GaussianBlur(u8, (0, 0), _SMOOTH_SIGMA_PX)
+        cache[f"circles:{key}"] = blurred, blob_detector((w, h)).detect(blurred)
+    smooth: np.ndarray = cache[f"circles:{key}"][0]
+    blobs: Sequence[cv2.KeyPoint] = cache[f"circles:{key}"][1]
     passes = ((smooth, False, "blobs"),) if fast else (
         (smooth, False, "blobs"), (None, True, "adaptive-threshold"))  # fmt: skip
     for image, binary, method in passes:
@@ -762,7 +764,7 @@ def find_circle_grid(
         # missed-circle search added none takes the fast one's outcome
         done = cache.get(f"circles-searched:{key}") if image is not None else None
         if done is not None and np.array_equal(done[0], pts) and np.array_equal(done[1], sizes):
-            outcome = done[2]  # type: ignore[index]
+            outcome = done[2]
         else:
             outcome = _grid_outcome(pts, sizes, board)
             if image is not None:

@@ -2,7 +2,10 @@
 
 :func:`detect_board` runs the board kind's detector on each preprocessed version of a frame
 (:mod:`._preprocess`), puts the points into the canonical board order (:mod:`._orient`) and
-validates them geometrically (:mod:`._validate`); the first detection that passes wins. A
+validates them geometrically (:mod:`._validate`); the first detection that passes wins.
+Circle boards are first searched on the two ``stretch`` versions by the detector's fast path
+(the blob detector's blobs only, see :func:`find_circle_grid`): most frames of a board in
+view end there, and the full chain runs only when it finds nothing valid. A
 frame where every attempt fails or is rejected raises :class:`PatternNotFoundError` with the
 most informative reason (a rejected grid says more than "nothing found").
 """
@@ -12,6 +15,7 @@ from __future__ import annotations
 import re
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -124,7 +128,7 @@ def _circles(
     key = f"circles-refined:{inverted}:{uv.tobytes().hex()}"
     if key not in memo:
         memo[key] = _refined(image, uv, board, inverted)
-    refined, suffix = memo[key]  # type: ignore[misc]
+    refined, suffix = cast(tuple[np.ndarray, str], memo[key])
     return (refined, f"{method}{suffix}") if suffix else (uv, method)
 
 

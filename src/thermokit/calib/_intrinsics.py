@@ -6,7 +6,8 @@ Models
     OpenCV's ``k1 k2 p1 p2 k3`` (``cv2.calibrateCamera``). A 105° lens with k1 ≈ −0.4 is far
     from OpenCV's distortion-free initialisation, so the solve is staged: first k1, k2 only
     (tangential and k3 fixed at zero), then every coefficient from that guess; the direct
-    solve is tried too and the lower RMS wins.
+    solve is tried too and the lower RMS wins. The starts run a few iterations each and the
+    best two are solved to convergence (same minimum, a third of the cost).
 ``rational8``
     ``CALIB_RATIONAL_MODEL`` (k1…k6, p1, p2), started from the radtan5 solution.
 ``fisheye``
@@ -36,7 +37,8 @@ outliers are settled, the bias is predicted from the solution, subtracted from t
 centres and the camera solved again, :data:`_BIAS_ROUNDS` times (:mod:`._circle_bias`).
 The result's ``views`` hold the corrected centres (their ``method`` ends in ``+unbiased``).
 Views that carry their frame are then measured again with centroid windows shaped by that
-solution's projection, and the camera solved once more (:mod:`._remeasure`; ``+remeasured``).
+solution's projection, and the camera solved once more, started from that solution
+(:mod:`._remeasure`; ``+remeasured``).
 """
 
 from __future__ import annotations
