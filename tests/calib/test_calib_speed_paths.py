@@ -69,7 +69,7 @@ def _views(camera, spec, n, seed, distance_m, **levels):
 CASES = [
     (CAMERA, "acircles:4x11:20mm", (0.25, 0.45), {}),
     (CAMERA, "circles:5x6:40mm", (0.45, 0.8), COLD),
-    (CAMERA_640, "acircles:4x11:30mm", (0.35, 0.7), {}),
+    pytest.param(CAMERA_640, "acircles:4x11:30mm", (0.35, 0.7), {}, marks=pytest.mark.slow),
 ]
 
 
@@ -170,8 +170,8 @@ def _centroids_reference(img, uv, board, affines=None):
     "camera, spec, distance_m",
     [
         (CAMERA, "circles:5x6:40mm", (0.45, 0.8)),  # 2–4 px radius: contrast weights
-        (CAMERA_640, "circles:5x6:50mm", (0.3, 0.5)),  # ≥ 4 px: soft-area weights
-        (CAMERA_640, "acircles:4x11:30mm", (0.3, 0.6)),
+        (CAMERA, "circles:5x6:40mm", (0.2, 0.3)),  # ≥ 4 px: soft-area weights
+        pytest.param(CAMERA_640, "acircles:4x11:30mm", (0.3, 0.6), marks=pytest.mark.slow),
     ],
 )
 def test_vectorised_centroids_equal_the_per_circle_loop(camera, spec, distance_m) -> None:
