@@ -716,7 +716,9 @@ def find_circle_grid(
 
     The fast path (``fast=True``) searches the blob detector's blobs only: no missed-circle
     search (:func:`missed_blobs`) and no adaptive-threshold pass. Where it finds a grid it is
-    the grid the full search finds when the detector missed none of the circles;
+    the grid the full search finds when the detector missed none of the circles (peaks the
+    missed-circle search adds next to the board change the recentring windows: on the
+    simulated ``acircles`` recording 19 of 93 views moved by up to 0.0034 px);
     :func:`detect_board` runs it on both polarities before the full search, which is then
     needed only for the frames it fails on (small crowded circles the detector merges,
     clutter, no board). A full search whose candidates are the fast one's takes its outcome.
