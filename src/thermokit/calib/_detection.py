@@ -2,7 +2,10 @@
 
 :func:`detect_board` runs the board kind's detector on each preprocessed version of a frame
 (:mod:`._preprocess`), puts the points into the canonical board order (:mod:`._orient`) and
-validates them geometrically (:mod:`._validate`); the first detection that passes wins. A
+validates them geometrically (:mod:`._validate`); the first detection that passes wins.
+Circle boards are first searched on the two ``stretch`` versions by the detector's fast path
+(the blob detector's blobs only, see :func:`find_circle_grid`): most frames of a board in
+view end there, and the full chain runs only when it finds nothing valid. A
 frame where every attempt fails or is rejected raises :class:`PatternNotFoundError` with the
 most informative reason (a rejected grid says more than "nothing found").
 """
@@ -10,8 +13,9 @@ most informative reason (a rejected grid says more than "nothing found").
 from __future__ import annotations
 
 import re
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 
@@ -124,13 +128,26 @@ _REFINED_SLACK = 1.25
 
 
 def _circles(
-    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
-) -> tuple[np.ndarray, str] | None:
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object],
+    *, fast: bool = False,
+) -> tuple[np.ndarray, str] | None:  # fmt: skip
     inverted = name.endswith("-inverted")
-    found = find_circle_grid(u8, board)
+    found = find_circle_grid(u8, board, fast=fast, memo=memo, key=name)
     if found is None:
         return None
     uv, method = found
+    # the same grid again (a full search after a fast one): the same centres, refined once
+    key = f"circles-refined:{inverted}:{uv.tobytes().hex()}"
+    if key not in memo:
+        memo[key] = _refined(image, uv, board, inverted)
+    refined, suffix = cast(tuple[np.ndarray, str], memo[key])
+    return (refined, f"{method}{suffix}") if suffix else (uv, method)
+
+
+def _refined(
+    image: np.ndarray, uv: np.ndarray, board: BoardSpec, inverted: bool
+) -> tuple[np.ndarray, str]:
+    """The refined centres and ``"+refined"``, or the blob detector's centres and ``""``."""
     # the detector saw dark blobs in u8: bright circles in the frame iff u8 was inverted
     refined = refine_centres(image, uv, board, bright=inverted)
     # keep the refined centres unless they are clearly less consistent with the board's
@@ -145,8 +162,8 @@ def _circles(
     centroids = np.median(circle_radii_px(uv, board)[0]) >= SPOT_RADIUS_PX
     slack, extra = (_REFINED_SLACK, 0.02) if centroids else (1.0, 0.0)
     if refined_rms <= slack * validate_detection(board, uv).local_rms_px + extra:
-        return refined, f"{method}+refined"
-    return uv, method
+        return refined, "+refined"
+    return uv, ""
 
 
 def _chess(
@@ -171,6 +188,17 @@ def _mask(
         memo[key] = mser_regions(u8)
     return find_mask_corners(u8, image, board, memo[key])  # type: ignore[arg-type]
 
+
+def _circles_fast(
+    u8: np.ndarray, image: np.ndarray, board: BoardSpec, name: str, memo: dict[str, object]
+) -> tuple[np.ndarray, str] | None:
+    return _circles(u8, image, board, name, memo, fast=True)
+
+
+#: kind: a cheap detector tried on the ``stretch`` versions before the full chain (its
+#: rejections are not reported: the full chain finds them again)
+_FAST_DETECTORS: dict[str, _Detector] = {"acircles": _circles_fast, "circles": _circles_fast}
+_FAST_PREPROCESSING = ("stretch", "stretch-inverted")
 
 _DETECTORS: dict[str, tuple[_Detector, bool]] = {
     # kind: (detector, needs both polarities)
@@ -257,25 +285,40 @@ def detect_board(
     size_problem: str | None = None
     chain = preprocessing_chain(frame, chain_polarity, clahe=not step_noise <= CLAHE_MIN_STEP_NOISE)
     memo: dict[str, object] = {}
-    for name, u8 in chain:
-        try:
-            found = detector(u8, frame, board, name, memo)
-        except GridRejected as exc:
-            size_problem = size_problem or f"{exc.reason} [{name}]"
-            continue
-        if found is None:
-            continue
-        uv, method = found
-        if not np.all(np.isfinite(uv)):
-            continue
-        uv = canonical_order(board, uv)
-        scores = validate_detection(board, uv)
-        reason = scores.problem()
-        if reason is None:
-            keep = frame if board.kind in CIRCLE_KINDS else None
-            return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
-        if rejected is None or scores.local_score < rejected[1].local_score:
-            rejected = (f"{reason} [{name}, {method}]", scores)
+    made: list[tuple[str, np.ndarray]] = []  # the chain's versions computed so far
+
+    def versions(fast: bool) -> Iterator[tuple[str, np.ndarray]]:
+        yield from made
+        for name, u8 in chain:  # the generator goes on where it stopped
+            if fast and name not in _FAST_PREPROCESSING:
+                made.append((name, u8))
+                return
+            made.append((name, u8))
+            yield name, u8
+
+    fast_detector = _FAST_DETECTORS.get(board.kind)
+    stages = ((fast_detector, True), (detector, False)) if fast_detector else ((detector, False),)
+    for run, fast in stages:
+        for name, u8 in versions(fast):
+            try:
+                found = run(u8, frame, board, name, memo)
+            except GridRejected as exc:
+                if not fast:
+                    size_problem = size_problem or f"{exc.reason} [{name}]"
+                continue
+            if found is None:
+                continue
+            uv, method = found
+            if not np.all(np.isfinite(uv)):
+                continue
+            uv = canonical_order(board, uv)
+            scores = validate_detection(board, uv)
+            reason = scores.problem()
+            if reason is None:
+                keep = frame if board.kind in CIRCLE_KINDS else None
+                return BoardDetection(board, uv, (w, h), name, method, scores, source, keep)
+            if not fast and (rejected is None or scores.local_score < rejected[1].local_score):
+                rejected = (f"{reason} [{name}, {method}]", scores)
     if size_problem is not None:
         raise PatternNotFoundError(f"{where}{board} found but rejected: {size_problem}")
     if rejected is not None:
