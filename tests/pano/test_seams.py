@@ -263,7 +263,7 @@ def test_profile_ray_model_follows_the_latest_panorama(rig, stitcher) -> None:
 def test_docstring_examples_of_the_profile_run() -> None:
     import doctest
 
-    import thermokit.pano._radii as module
+    import thermokit.pano._seams as module
 
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

@@ -9,7 +9,7 @@ radius for ``Stitcher.compose(..., radius_by_column=...)`` (parallax-aware seams
 
 from thermokit.pano._equalize import Equalization, RadiometricEqualizer
 from thermokit.pano._panorama import DEFAULT_PROJECTION_RADIUS_M, Panorama, panorama_camera_for_rig
-from thermokit.pano._radii import ProfileRayModel, SeamRadiusProfile
+from thermokit.pano._seams import ProfileRayModel, SeamRadiusProfile
 from thermokit.pano._stitcher import Stitcher
 
 __all__ = [
