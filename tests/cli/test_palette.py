@@ -234,3 +234,27 @@ def test_real_optris_frames_with_colorbar(shared_data: Path, tmp_path: Path) -> 
         assert len(profile) > 250
         assert np.all(np.diff(profile) <= 0)
         assert profile[0] - profile[-1] > 240
+
+
+def test_rjpeg_colorbar_is_labelled_in_celsius(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """An R-JPEG is read as °C, so its colour bar says °C (raw PNGs: counts)."""
+    from tests.io._rjpeg import write_rjpeg
+    from thermokit.cli import _palette
+
+    units: list[str] = []
+    real = _palette.colorbar
+
+    def spy(*args: object, **kwargs: object) -> np.ndarray:
+        units.append(str(kwargs.get("unit")))
+        return real(*args, **kwargs)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(_palette, "colorbar", spy)
+    scene = np.linspace(20.0, 40.0, 80, dtype=np.float32)[None].repeat(60, 0)
+    write_rjpeg(tmp_path / "ir.jpg", scene)
+    src = ramp_u16(tmp_path / "raw.png", shape=(60, 80))
+    for path in (tmp_path / "ir.jpg", src):
+        result = invoke(path, "--colorbar", "-o", tmp_path / "out")
+        assert result.exit_code == 0, result.output
+    assert units == ["°C", "counts"]

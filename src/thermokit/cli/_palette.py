@@ -89,7 +89,7 @@ def _colour_one(
     """(H, W [+ bar], 3) uint8 RGB for one image file (its conversion appended to ``infos``)."""
     image, info = read_thermal_image(path)
     infos.append(info)
-    unit = "counts" if image.dtype == np.uint16 else ""
+    unit = "counts" if image.dtype == np.uint16 else "°C" if info.kind == "flir-rjpeg" else ""
     if radiometry is not None:
         if image.dtype != np.uint16:
             raise ThermokitError(f"--radiometry converts uint16 raw counts, this is {image.dtype}")
