@@ -28,6 +28,7 @@ MODULES = (
     "thermokit.track._bytetrack",  # ByteTrack across the panorama seam
     "thermokit.io._recording",  # Recording: write, read, frame sets
     "thermokit.rules._monitor",  # ZoneMonitor: enter / leave events
+    "thermokit.apps.panotherm.demo._evaluate",  # score_zone_alerts
 )
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -63,7 +63,13 @@ def _summary(result: DemoResult) -> Table:
         f"{result.rates['pipeline_sets_per_s']:.0f} sets/s",
         f"{result.rates['with_video_sets_per_s']:.0f} sets/s with both videos",
     )
-    table.add_row("zone alerts", str(sum(e["kind"] == "enter" for e in result.events)), "enter")
+    alerts = t.get("zone_alerts")
+    how = "enter"
+    if alerts is not None:
+        how = (
+            f"enter: {alerts['found']} of {alerts['entries']} true entries, {alerts['false']} false"
+        )
+    table.add_row("zone alerts", str(sum(e["kind"] == "enter" for e in result.events)), how)
     table.add_row("wall time", f"{result.wall_s:.0f} s", "")
     return table
 

@@ -82,12 +82,47 @@ def test_tiny_demo_end_to_end(tmp_path) -> None:
     assert t["localization"]["n"] > 50
     assert result.rates["pipeline_sets_per_s"] > result.rates["with_video_sets_per_s"] > 0
 
+    # zone alerts are scored against the true entries
+    za = t["zone_alerts"]
+    assert za["alerts"] == sum(e["kind"] == "enter" for e in result.events)
+    assert 0 <= za["found"] <= min(za["alerts"], za["entries"])
+    assert za["false"] == za["alerts"] - za["found"]  # one alert per found entry
+    _check_zone_entries(out)
+
     # the configuration it wrote re-runs the pipeline
     summary = run_config(
         load_config(result.files["config"]), max_sets=10, pictures=PanoThermPictures
     )
     assert summary.pipeline.frame_sets == 10
     assert (out / "rerun_out" / "tracks.csv").is_file()
+
+
+def _check_zone_entries(out) -> None:
+    """``GroundTruthBoxes.zone_entries`` against the simulator's own vehicle-frame tracks."""
+    from thermokit.apps.panotherm.demo._evaluate import PEOPLE_CLASSES, GroundTruthBoxes
+    from thermokit.pano import Stitcher
+    from thermokit.rules import Zone
+
+    rec = Recording.open(out / "recordings" / "blindspot")
+    rows = [r for r in csv.DictReader((rec.folder / "groundtruth" / "tracks.csv").open())
+            if r["class"] in PEOPLE_CLASSES]  # fmt: skip
+    first = min(rows, key=lambda r: float(r["time_s"]))
+    pid = first["object_id"]
+    path = [(float(r["time_s"]), float(r["x_vehicle_m"]), float(r["y_vehicle_m"]))
+            for r in rows if r["object_id"] == pid]  # fmt: skip
+    _, x_end, y_end = path[-1]
+    # a 1 m box around where that person ends: entered during the drive or there from the start
+    square = np.array([[x_end - 0.5, y_end - 0.5], [x_end + 0.5, y_end - 0.5],
+                       [x_end + 0.5, y_end + 0.5], [x_end - 0.5, y_end + 0.5]])  # fmt: skip
+    far = square + 1000.0  # nobody is 1 km away
+    zones = [Zone("here", square, "vehicle"), Zone("far", far, "vehicle")]
+    inside = [t for t, x, y in path if abs(x - x_end) < 0.5 and abs(y - y_end) < 0.5]
+    truth = GroundTruthBoxes(rec, Stitcher(rec.groundtruth.rig))
+    times = [t for t, _, _ in path]
+    entries = truth.zone_entries(zones, times)
+    mine = [e for e in entries if e[2] == int(pid)]
+    assert [z for _, z, _ in mine] == ["here"]
+    assert abs(mine[0][0] - inside[0]) <= 1e-9  # the first sample inside
 
 
 @pytest.mark.parametrize(

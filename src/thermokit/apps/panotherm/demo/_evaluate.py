@@ -37,6 +37,7 @@ from thermokit.detect import Detections
 from thermokit.geometry import invert_transform
 from thermokit.io import Recording
 from thermokit.pano import Stitcher
+from thermokit.rules import Zone
 from thermokit.sim import build_scenario, make_renderers
 from thermokit.thermal import FrameSet
 from thermokit.track import box_iou, evaluate_mot
@@ -48,6 +49,8 @@ PEOPLE_CLASSES = ("person", "static_person")
 IGNORED_CLASSES = ("cyclist",)
 _MIN_SAMPLES = 8  # visible surface samples for an object to have a box
 _OCCLUSION_TOLERANCE_M = 0.02  # a sample is visible if nothing is hit this much before it
+#: A zone alert matches a true entry of the same zone at most this far apart in time, s.
+ALERT_MATCH_WINDOW_S = 1.0
 _MATCH_IOU = 0.5
 _SEAM_WINDOW = 15  # frame sets searched before / after a seam crossing for a matched id
 
@@ -139,6 +142,38 @@ class GroundTruthBoxes:
         ) @ self._objects[index].world_from_object(time_s)
         return vehicle_from_object[:2, 3].copy()
 
+    def zone_entries(
+        self, zones: Sequence[Zone], times_s: Sequence[float]
+    ) -> list[tuple[float, str, int]]:
+        """True entries of the evaluated people into ``zones`` at the times given.
+
+        A person enters a zone at the first of ``times_s`` (sorted) at which their true ground
+        position is inside it after being outside (or not yet sampled); a re-entry within
+        :data:`ALERT_MATCH_WINDOW_S` of leaving counts as the same stay (a path along an edge).
+
+        Returns
+        -------
+        list of (time_s, zone name, object id), in time order.
+        """
+        times = np.sort(np.asarray(times_s, dtype=np.float64))
+        out: list[tuple[float, str, int]] = []
+        for i, obj in enumerate(self._objects):
+            if not self._evaluated[i]:
+                continue
+            active = [t for t in times if obj.is_active(float(t))]
+            if not active:
+                continue
+            xy = np.array([self.position_xy_m(i, float(t)) for t in active])
+            for zone in zones:
+                inside = zone.contains(xy)
+                left_at = -np.inf
+                for t, now, before in zip(active, inside, np.r_[False, inside[:-1]], strict=True):
+                    if now and not before and t - left_at > ALERT_MATCH_WINDOW_S:
+                        out.append((float(t), zone.name, int(obj.object_id)))
+                    if before and not now:
+                        left_at = float(t)
+        return sorted(out)
+
     def for_frame_set(
         self, frame_set: FrameSet, source_camera: np.ndarray | None = None
     ) -> Detections:
@@ -229,6 +264,53 @@ class GroundTruthBoxes:
             np.array(ids, dtype=np.int64),
             {"ground_xy_m": ground, "distance_m": dist},
         )
+
+
+def score_zone_alerts(
+    alerts: Sequence[tuple[float, str]],
+    entries: Sequence[tuple[float, str]],
+    window_s: float = ALERT_MATCH_WINDOW_S,
+) -> dict[str, int]:
+    """Match zone alerts (``enter`` events) to true entries, one to one.
+
+    An alert and an entry match when they name the same zone and are at most ``window_s``
+    apart; among the candidates the closest pairs in time are matched first.
+
+    Parameters
+    ----------
+    alerts : (time_s, zone) of each ``enter`` event the run reported
+    entries : (time_s, zone) of each true entry (e.g. :meth:`GroundTruthBoxes.zone_entries`)
+    window_s : largest time difference of a match, s
+
+    Returns
+    -------
+    dict
+        ``alerts``, ``entries``, ``found`` (entries matched by an alert) and ``false``
+        (alerts matching no entry).
+
+    Examples
+    --------
+    >>> score_zone_alerts([(1.1, "left"), (5.0, "left"), (2.0, "right")], [(1.0, "left")])
+    {'alerts': 3, 'entries': 1, 'found': 1, 'false': 2}
+    """
+    pairs = sorted(
+        (abs(ta - te), a, e)
+        for a, (ta, za) in enumerate(alerts)
+        for e, (te, ze) in enumerate(entries)
+        if za == ze and abs(ta - te) <= window_s
+    )
+    used_a: set[int] = set()
+    used_e: set[int] = set()
+    for _, a, e in pairs:
+        if a not in used_a and e not in used_e:
+            used_a.add(a)
+            used_e.add(e)
+    return {
+        "alerts": len(alerts),
+        "entries": len(entries),
+        "found": len(used_e),
+        "false": len(alerts) - len(used_a),
+    }
 
 
 def _thinned(samples: np.ndarray) -> np.ndarray:

@@ -168,6 +168,13 @@ def write_report(
         ("IDF1 / HOTA", f"{t['IDF1']:.1f} / {t['HOTA']:.1f}", "people within 15 m"),
         ("seam crossings", f"{t['seam_crossings']} ({t['seam_id_switches']} id switches)", ""),
         (
+            "zone alerts",
+            f"{t['zone_alerts']['found']} of {t['zone_alerts']['entries']} entries",
+            f"{t['zone_alerts']['false']} false of {t['zone_alerts']['alerts']} alerts",
+        )
+        if "zone_alerts" in t
+        else ("zone alerts", f"{len(result.events)} events", ""),
+        (
             "pipeline",
             f"{result.rates['pipeline_sets_per_s']:.0f} sets/s",
             f"{result.rates['with_video_sets_per_s']:.0f} with video",

@@ -32,7 +32,11 @@ from thermokit.apps.panotherm._config import OutputsConfig
 from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline
 from thermokit.apps.panotherm._runner import OFFLINE_TOLERANCE_PERIODS
-from thermokit.apps.panotherm.demo._evaluate import GroundTruthBoxes, RunEvaluation
+from thermokit.apps.panotherm.demo._evaluate import (
+    GroundTruthBoxes,
+    RunEvaluation,
+    score_zone_alerts,
+)
 from thermokit.apps.panotherm.demo._report import write_report
 from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings, Progress
 from thermokit.camera import Rig, load_rig
@@ -171,10 +175,12 @@ def _run_pipeline(
     wanted = {int(f * (total or 1)): f"{int(100 * f)} % of the drive" for f in (0.3, 0.6, 0.9)}
     stills: list[tuple[str, np.ndarray, np.ndarray]] = []
     events: list[dict[str, Any]] = []
+    times_s: list[float] = []
     seen_nuc = seen_alert = False
     render_s = 0.0
     for k, frame_set in enumerate(sync):
         result = pipeline.process(frame_set)
+        times_s.append(result.time_s)
         t0 = time.perf_counter()
         outputs.write(result)
         render_s += time.perf_counter() - t0
@@ -197,6 +203,12 @@ def _run_pipeline(
             progress("pipeline", k + 1, total)
     files = outputs.close()
     stats = pipeline.stats()
+    tracking = evaluation.summary(stats.frame_sets)
+    entries = truth.zone_entries(pipeline.zone_monitor.zones, times_s)
+    tracking["zone_alerts"] = score_zone_alerts(
+        [(e["time_s"], e["zone"]) for e in events if e["kind"] == "enter"],
+        [(t, zone) for t, zone, _ in entries],
+    )
     per_set = stats.total_s / max(stats.frame_sets, 1)
     out_per_set = (outputs.timings_s["render"] + outputs.timings_s["encode"]) / max(
         stats.frame_sets, 1
@@ -206,7 +218,7 @@ def _run_pipeline(
         "pipeline": stats,
         "sync": sync.stats(),
         "evaluation": evaluation,
-        "tracking": evaluation.summary(stats.frame_sets),
+        "tracking": tracking,
         "stills": stills,
         "rates": {
             "pipeline_sets_per_s": stats.frame_sets_per_s,
