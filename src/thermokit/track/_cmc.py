@@ -15,6 +15,7 @@ import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
+from thermokit.thermal import agc
 
 _MODELS = ("similarity", "affine", "homography")
 
@@ -22,7 +23,8 @@ _MODELS = ("similarity", "affine", "homography")
 def to_gray8(image: np.ndarray) -> np.ndarray:
     """Any grey (°C, counts, 8/16-bit) or RGB image -> uint8 grey, 1–99 % stretched.
 
-    NaN / inf pixels (invalid sensor areas) become 0.
+    The stretch is :func:`thermokit.thermal.agc` (percentile); NaN / inf pixels (invalid
+    sensor areas) become 0.
     """
     img = np.asarray(image)
     if img.ndim == 3 and img.shape[2] in (3, 4):
@@ -33,13 +35,9 @@ def to_gray8(image: np.ndarray) -> np.ndarray:
         )
     if img.dtype == np.uint8:
         return img
-    f = img.astype(np.float32)
-    finite = np.isfinite(f)
-    if not finite.any():
-        return np.zeros(f.shape, np.uint8)
-    lo, hi = np.percentile(f[finite], [1.0, 99.0])
-    out = (np.where(finite, f, lo) - lo) * (255.0 / max(float(hi - lo), 1e-6))
-    return np.clip(out, 0, 255).astype(np.uint8)
+    if img.dtype not in (np.uint16, np.float32, np.float64):
+        img = img.astype(np.float32)
+    return agc(img, "percentile", low_pct=1.0, high_pct=99.0)
 
 
 class CameraMotion:
