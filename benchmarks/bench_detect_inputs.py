@@ -37,18 +37,10 @@ from thermokit.detect import Detections, FrameDetector, read_mot_report
 from thermokit.io import Recording, grey_from_rgb, open_frames
 from thermokit.sim import simulate
 from thermokit.thermal import colorize
+from thermokit.track import box_iou
 
 PEOPLE = (1, 7)
 IRONBOW_RANGE_C = (-30.0, 45.0)
-
-
-def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    lo = np.maximum(a[:, None, :2], b[None, :, :2])
-    hi = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(hi - lo, 0, None), axis=2)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter)
 
 
 def _counts(pred: dict[int, Detections], truth: dict[int, np.ndarray]) -> np.ndarray:
@@ -58,7 +50,7 @@ def _counts(pred: dict[int, Detections], truth: dict[int, np.ndarray]) -> np.nda
         p = pred[n].xyxy if n in pred else np.zeros((0, 4))
         matched = 0
         if len(g) and len(p):
-            iou = _iou(g.astype(np.float64), p.astype(np.float64))
+            iou = box_iou(g.astype(np.float64), p.astype(np.float64))
             r, c = linear_sum_assignment(-iou)
             matched = int((iou[r, c] >= 0.5).sum())
         tp, fp, fn = tp + matched, fp + len(p) - matched, fn + len(g) - matched

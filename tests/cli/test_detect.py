@@ -33,6 +33,7 @@ from thermokit.detect import read_mot, read_mot_report
 from thermokit.io import Recording
 from thermokit.sim import simulate
 from thermokit.thermal import colorize
+from thermokit.track import box_iou
 
 CAMERA = "cam0"
 PEOPLE = (1, 7)  # MOT classes person and static person: what a warm-blob detector should find
@@ -76,15 +77,6 @@ def celsius_frames(recording: Path) -> list[tuple[int, np.ndarray]]:
     return [(f.frame_index, f.celsius()) for f in rec.frames(CAMERA) if not f.nuc]
 
 
-def _iou(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    lo = np.maximum(a[:, None, :2], b[None, :, :2])
-    hi = np.minimum(a[:, None, 2:], b[None, :, 2:])
-    inter = np.prod(np.clip(hi - lo, 0, None), axis=2)
-    area_a = np.prod(a[:, 2:] - a[:, :2], axis=1)
-    area_b = np.prod(b[:, 2:] - b[:, :2], axis=1)
-    return inter / (area_a[:, None] + area_b[None, :] - inter)
-
-
 def _score(det_txt: Path, truth: dict[int, np.ndarray], frames: set[int]) -> tuple[float, float]:
     """(recall, precision) of the det.txt boxes vs the truth boxes, over ``frames``."""
     pred = read_mot(det_txt) if det_txt.stat().st_size else {}
@@ -94,7 +86,7 @@ def _score(det_txt: Path, truth: dict[int, np.ndarray], frames: set[int]) -> tup
         p = pred[n].xyxy if n in pred else np.zeros((0, 4))
         matched = 0
         if len(g) and len(p):
-            iou = _iou(g.astype(np.float64), p.astype(np.float64))
+            iou = box_iou(g.astype(np.float64), p.astype(np.float64))
             r, c = linear_sum_assignment(-iou)
             matched = int((iou[r, c] >= 0.5).sum())
         tp, fp, fn = tp + matched, fp + len(p) - matched, fn + len(g) - matched
