@@ -11,7 +11,7 @@ from thermokit.io._frames import (
     open_frames,
 )
 from thermokit.io._image import read_image, write_image
-from thermokit.io._recording import GroundTruth, Recording
+from thermokit.io._recording import DEFAULT_DEPTH_SCALE, KINDS, GroundTruth, ImageFrame, Recording
 from thermokit.io._thermal_image import (
     KNOWN_PALETTES,
     PALETTE_MAX_MEDIAN_ERROR,
@@ -23,7 +23,9 @@ from thermokit.io._thermal_image import (
 )
 
 __all__ = [
+    "DEFAULT_DEPTH_SCALE",
     "IMAGE_SUFFIXES",
+    "KINDS",
     "KNOWN_PALETTES",
     "PALETTE_MAX_MEDIAN_ERROR",
     "PALETTE_MAX_P90_ERROR",
@@ -32,6 +34,7 @@ __all__ = [
     "FlirMetadata",
     "FrameSequence",
     "GroundTruth",
+    "ImageFrame",
     "ImageInfo",
     "InputFrame",
     "Recording",

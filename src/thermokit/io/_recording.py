@@ -4,7 +4,9 @@ Layout (see ``docs/recording-format.md``)::
 
     recording.yaml              cameras, radiometry, calibration references, metadata
     frames.csv                  camera_id,frame_index,timestamp_s,nuc,file (one row per frame)
-    frames/<camera_id>/<frame_index>.png   16-bit raw counts
+    frames/<camera_id>/<frame_index>.png   16-bit raw counts (thermal), 16-bit depth
+                                (depth cameras, ``depth_scale`` units per metre) or 8-bit RGB
+                                (colour cameras)
     groundtruth/                cameras/<id>.yaml, rig.yaml, registration.yaml, tracks.csv,
                                 corners.csv, boxes/<camera_id>.txt (MOTChallenge), …
 
@@ -35,6 +37,29 @@ SCHEMA_VERSION = 1
 _FRAME_COLUMNS = ["camera_id", "frame_index", "timestamp_s", "nuc", "file"]
 _TEXT_COLUMNS = {"class", "camera_id", "target", "object_class", "frame"}
 MOT_CLASSES = {"person": 1, "cyclist": 2, "car": 3, "static_person": 7}
+#: Camera kinds a recording holds; ``thermal`` is the default (absent ``kind`` key).
+KINDS = ("thermal", "depth", "color")
+DEFAULT_DEPTH_SCALE = 1000.0  # PNG units per metre: millimetres, as Kinect / TUM / Redwood
+
+
+@dataclass(frozen=True)
+class ImageFrame:
+    """One frame of any camera kind, as :meth:`Recording.images` yields it.
+
+    Attributes
+    ----------
+    camera_id, frame_index, timestamp_s, nuc : as in ``frames.csv``
+    image : thermal: (H, W) float32 °C; depth: (H, W) float32 metres, NaN = no measurement;
+        colour: (H, W, 3) uint8 RGB
+    kind : ``thermal``, ``depth`` or ``color``
+    """
+
+    camera_id: str
+    frame_index: int
+    timestamp_s: float
+    nuc: bool
+    image: np.ndarray
+    kind: str
 
 
 @dataclass(frozen=True)
@@ -204,6 +229,8 @@ class Recording:
         metadata: Mapping[str, Any] | None = None,
         calibration: Mapping[str, str] | None = None,
         overwrite: bool = False,
+        kinds: Mapping[str, str] | None = None,
+        depth_scale: float = DEFAULT_DEPTH_SCALE,
     ) -> Recording:
         """Start a new recording.
 
@@ -216,12 +243,32 @@ class Recording:
         metadata : scenario description etc. (YAML-serialisable values)
         calibration : references to calibration files, relative to ``folder``
         overwrite : delete an existing folder's contents first
+        kinds : camera id → ``thermal`` (default), ``depth`` or ``color`` for the cameras
+            that are not thermal; depth and colour frames are written with
+            :meth:`append_image`
+        depth_scale : PNG units per metre of the depth cameras (default 1000: millimetres)
         """
         folder = Path(folder)
         ids = list(cameras)
         if not ids or any(not isinstance(c, str) or not c or "/" in c for c in ids):
             raise InvalidInputError(
                 f"cameras must be non-empty ids without '/', e.g. ['cam0', 'cam1'], got {ids!r}"
+            )
+        kinds = dict(kinds or {})
+        for cid, kind in kinds.items():
+            if cid not in ids:
+                raise InvalidInputError(
+                    f"kinds names camera {cid!r}, which is not in cameras ({', '.join(ids)})"
+                )
+            if kind not in KINDS:
+                raise InvalidInputError(
+                    f"camera {cid!r}: kind must be one of {', '.join(KINDS)}, got {kind!r}"
+                )
+        scale = float(depth_scale)
+        if not math.isfinite(scale) or scale <= 0:
+            raise InvalidInputError(
+                f"depth_scale must be > 0 PNG units per metre (1000 = millimetres), "
+                f"got {depth_scale!r}"
             )
         if folder.exists():
             if not folder.is_dir():
@@ -243,9 +290,15 @@ class Recording:
             model = cameras[cid] if isinstance(cameras, Mapping) else None
             if model is not None:
                 entry["resolution_wh"] = [int(v) for v in model.resolution_wh]
-            rad = radiometry.get(cid) if isinstance(radiometry, Mapping) else radiometry
-            if rad is not None:
-                entry["radiometry"] = rad.to_dict()
+            kind = kinds.get(cid, "thermal")
+            if kind != "thermal":
+                entry["kind"] = kind
+                if kind == "depth":
+                    entry["depth_scale"] = scale
+            else:
+                rad = radiometry.get(cid) if isinstance(radiometry, Mapping) else radiometry
+                if rad is not None:
+                    entry["radiometry"] = rad.to_dict()
             cams[cid] = entry
         config = {
             "format": FORMAT,
@@ -274,14 +327,101 @@ class Recording:
             raise ThermokitError("this recording is not open for writing: use Recording.create")
         if not isinstance(frame, ThermalFrame):
             raise InvalidInputError(f"append() takes a ThermalFrame, got {type(frame).__name__}")
-        if frame.camera_id not in self.config["cameras"]:
+        self._check_camera(frame.camera_id)
+        if self.kind(frame.camera_id) != "thermal":
             raise InvalidInputError(
-                f"camera {frame.camera_id!r} is not in this recording "
+                f"camera {frame.camera_id!r} is a {self.kind(frame.camera_id)} camera: write its "
+                "frames with append_image(camera_id, frame_index, timestamp_s, image)"
+            )
+        return self._write_row(
+            frame.camera_id, frame.frame_index, frame.timestamp_s, frame.nuc, frame.counts()
+        )
+
+    def append_image(
+        self,
+        camera_id: str,
+        frame_index: int,
+        timestamp_s: float,
+        image: np.ndarray,
+        *,
+        nuc: bool = False,
+    ) -> Path:
+        """Write one frame of a depth or colour camera and its ``frames.csv`` row.
+
+        Parameters
+        ----------
+        camera_id : a camera created with ``kinds={camera_id: "depth" | "color"}``
+        frame_index : the camera's frame counter (>= 0; gaps are dropped frames)
+        timestamp_s : the camera's own clock, seconds
+        image : depth: (H, W) float metres (NaN, inf, 0 and negative values = no
+            measurement; stored as ``round(metres × depth_scale)`` in a 16-bit PNG);
+            colour: (H, W, 3) uint8 RGB
+        nuc : recorded in ``frames.csv`` (meaningful for thermal cameras; default False)
+
+        Raises
+        ------
+        InvalidInputError
+            Unknown or thermal camera, a negative index, a non-finite timestamp, an image of
+            the wrong dtype / shape, a depth beyond what 16 bits hold at this scale.
+        """
+        if self._writer is None:
+            raise ThermokitError("this recording is not open for writing: use Recording.create")
+        self._check_camera(camera_id)
+        kind = self.kind(camera_id)
+        if isinstance(frame_index, bool) or not isinstance(frame_index, int | np.integer):
+            raise InvalidInputError(f"frame_index must be an int >= 0, got {frame_index!r}")
+        if frame_index < 0:
+            raise InvalidInputError(f"frame_index must be >= 0, got {frame_index}")
+        if not math.isfinite(float(timestamp_s)):
+            raise InvalidInputError(f"timestamp_s must be finite seconds, got {timestamp_s!r}")
+        arr = np.asarray(image)
+        if kind == "thermal":
+            raise InvalidInputError(
+                f"camera {camera_id!r} is thermal: write its frames with append(ThermalFrame)"
+            )
+        want = self.config["cameras"][camera_id].get("resolution_wh")
+        if kind == "depth":
+            if arr.ndim != 2 or arr.dtype.kind != "f" or arr.size == 0:
+                raise InvalidInputError(
+                    f"depth image for {camera_id!r} must be (H, W) float metres, got shape "
+                    f"{arr.shape} dtype {arr.dtype}"
+                )
+            scale = self.depth_scale(camera_id)
+            valid = np.isfinite(arr) & (arr > 0)
+            if valid.any() and float(arr[valid].max()) * scale > 65535.0:
+                raise InvalidInputError(
+                    f"depth up to {float(arr[valid].max()):.3f} m does not fit 16 bits at "
+                    f"depth_scale {scale:g}: create the recording with a smaller depth_scale"
+                )
+            stored = np.zeros(arr.shape, np.uint16)
+            stored[valid] = np.rint(arr[valid] * scale).astype(np.uint16)
+        else:
+            if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8 or arr.size == 0:
+                raise InvalidInputError(
+                    f"colour image for {camera_id!r} must be (H, W, 3) uint8 RGB, got shape "
+                    f"{arr.shape} dtype {arr.dtype}"
+                )
+            stored = arr
+        if want is not None and (arr.shape[1], arr.shape[0]) != tuple(want):
+            raise InvalidInputError(
+                f"{camera_id!r} image is {arr.shape[1]}x{arr.shape[0]}, the recording says "
+                f"{want[0]}x{want[1]}"
+            )
+        return self._write_row(camera_id, int(frame_index), float(timestamp_s), bool(nuc), stored)
+
+    def _check_camera(self, camera_id: str) -> None:
+        if camera_id not in self.config["cameras"]:
+            raise InvalidInputError(
+                f"camera {camera_id!r} is not in this recording "
                 f"({', '.join(self.config['cameras'])}): list it in Recording.create(cameras=...)"
             )
-        rel = f"frames/{frame.camera_id}/{frame.frame_index:06d}.png"
-        write_image(self.folder / rel, frame.counts())
-        row = _Row(frame.camera_id, frame.frame_index, frame.timestamp_s, frame.nuc, rel)
+
+    def _write_row(
+        self, camera_id: str, frame_index: int, timestamp_s: float, nuc: bool, image: np.ndarray
+    ) -> Path:
+        rel = f"frames/{camera_id}/{frame_index:06d}.png"
+        write_image(self.folder / rel, image)
+        row = _Row(camera_id, frame_index, timestamp_s, nuc, rel)
         self._writer.writerow([_fmt(getattr(row, c)) for c in _FRAME_COLUMNS])
         self._csv.flush()
         self._rows.append(row)
@@ -384,6 +524,25 @@ class Recording:
         cams = config.get("cameras")
         if not isinstance(cams, dict) or not cams:
             raise ThermokitIOError(f"{path} lists no cameras (a 'cameras' mapping is required)")
+        for cid, entry in cams.items():
+            kind = entry.get("kind", "thermal") if isinstance(entry, dict) else None
+            if kind not in KINDS:
+                raise ThermokitIOError(
+                    f"{path}: camera {cid!r} has kind {kind!r}; a camera entry is a mapping "
+                    f"whose kind is one of {', '.join(KINDS)} (absent = thermal)"
+                )
+            if kind == "depth":
+                scale = entry.get("depth_scale", DEFAULT_DEPTH_SCALE)
+                if (
+                    isinstance(scale, bool)
+                    or not isinstance(scale, int | float)
+                    or not math.isfinite(scale)
+                    or scale <= 0
+                ):
+                    raise ThermokitIOError(
+                        f"{path}: depth camera {cid!r} has depth_scale {scale!r}; it must be "
+                        "> 0 PNG units per metre (1000 = millimetres)"
+                    )
         config.setdefault("metadata", {})
         config.setdefault("calibration", {})
         rec = cls(folder, config)
@@ -435,6 +594,28 @@ class Recording:
     def metadata(self) -> dict[str, Any]:
         return self.config["metadata"]
 
+    def kind(self, camera_id: str) -> str:
+        """The camera's kind: ``thermal``, ``depth`` or ``color``."""
+        entry = self.config["cameras"].get(camera_id)
+        if entry is None:
+            raise InvalidInputError(
+                f"camera {camera_id!r} is not in this recording ({', '.join(self.camera_ids)})"
+            )
+        return str(entry.get("kind", "thermal"))
+
+    def depth_scale(self, camera_id: str) -> float:
+        """PNG units per metre of a depth camera (1000 = millimetres)."""
+        if self.kind(camera_id) != "depth":
+            raise InvalidInputError(
+                f"camera {camera_id!r} is a {self.kind(camera_id)} camera, not a depth camera"
+            )
+        return float(self.config["cameras"][camera_id].get("depth_scale", DEFAULT_DEPTH_SCALE))
+
+    @property
+    def thermal_ids(self) -> list[str]:
+        """The thermal cameras, in the recording's order."""
+        return [c for c in self.camera_ids if self.kind(c) == "thermal"]
+
     def radiometry(self, camera_id: str) -> Radiometry | None:
         entry = self.config["cameras"].get(camera_id)
         if entry is None:
@@ -469,23 +650,73 @@ class Recording:
         )  # fmt: skip
 
     def frames(self, camera_id: str | None = None) -> Iterator[ThermalFrame]:
-        """Frames in time order (all cameras, or one).
+        """Thermal frames in time order (all thermal cameras, or one).
 
-        Unreadable PNGs are skipped and listed in :attr:`skipped`.
+        Depth and colour cameras are read with :meth:`images`. Unreadable PNGs are skipped
+        and listed in :attr:`skipped`.
         """
-        if camera_id is not None and camera_id not in self.config["cameras"]:
+        if camera_id is not None and self.kind(camera_id) != "thermal":
             raise InvalidInputError(
-                f"camera {camera_id!r} is not in this recording ({', '.join(self.camera_ids)})"
+                f"camera {camera_id!r} is a {self.kind(camera_id)} camera: read it with "
+                f"images({camera_id!r})"
             )
-        rads = {c: self.radiometry(c) for c in self.camera_ids}
+        thermal = set(self.thermal_ids)
+        rads = {c: self.radiometry(c) for c in thermal}
         for row in self._rows:
-            if camera_id is None or row.camera_id == camera_id:
+            if (camera_id is None and row.camera_id in thermal) or row.camera_id == camera_id:
                 frame = self._load(row, rads)
                 if frame is not None:
                     yield frame
 
+    def images(self, camera_id: str) -> Iterator[ImageFrame]:
+        """One camera's frames in time order as :class:`ImageFrame` (any kind).
+
+        Depth comes as float32 metres with NaN where the PNG holds 0, colour as uint8 RGB,
+        thermal as float32 °C (the camera needs a radiometry). Unreadable images and images
+        of the wrong layout or size are skipped and listed in :attr:`skipped`.
+        """
+        kind = self.kind(camera_id)
+        if kind == "thermal":
+            for frame in self.frames(camera_id):
+                yield ImageFrame(
+                    frame.camera_id, frame.frame_index, frame.timestamp_s, frame.nuc,
+                    np.asarray(frame.celsius(), np.float32), kind,
+                )  # fmt: skip
+            return
+        entry = self.config["cameras"][camera_id]
+        want = entry.get("resolution_wh")
+        scale = self.depth_scale(camera_id) if kind == "depth" else 1.0
+        for row in self._rows:
+            if row.camera_id != camera_id:
+                continue
+            try:
+                image = read_image(self.folder / row.file)
+            except ThermokitIOError as exc:
+                self.skipped.append((row.file, str(exc)))
+                continue
+            if kind == "depth" and (image.dtype != np.uint16 or image.ndim != 2):
+                self.skipped.append(
+                    (row.file, f"not a 16-bit grey depth PNG ({image.dtype}, {image.shape})")
+                )
+                continue
+            if kind == "color" and (image.dtype != np.uint8 or image.ndim != 3):
+                self.skipped.append(
+                    (row.file, f"not an 8-bit RGB PNG ({image.dtype}, {image.shape})")
+                )
+                continue
+            if want is not None and (image.shape[1], image.shape[0]) != tuple(want):
+                self.skipped.append(
+                    (row.file, f"size {image.shape[1::-1]} instead of {tuple(want)}")
+                )
+                continue
+            if kind == "depth":
+                metres = image.astype(np.float32) / np.float32(scale)
+                metres[image == 0] = np.nan
+                image = metres
+            yield ImageFrame(row.camera_id, row.frame_index, row.timestamp_s, row.nuc, image, kind)
+
     def frame_sets(self, tolerance_s: float) -> Iterator[FrameSet]:
-        """Group frames of all cameras by nearest timestamps.
+        """Group frames of all thermal cameras by nearest timestamps.
 
         A set starts at its earliest frame and collects, per camera, the first frame within
         ``tolerance_s`` of it; a camera without one is None (dropped). ``FrameSet.timestamp_s``
@@ -494,11 +725,14 @@ class Recording:
         tol = float(tolerance_s)
         if not math.isfinite(tol) or tol <= 0:
             raise InvalidInputError(f"tolerance_s must be > 0 seconds, got {tolerance_s!r}")
-        rads = {c: self.radiometry(c) for c in self.camera_ids}
+        thermal = self.thermal_ids
+        rads = {c: self.radiometry(c) for c in thermal}
         groups: list[dict[str, _Row]] = []
         current: dict[str, _Row] = {}
         start = 0.0
         for row in self._rows:
+            if row.camera_id not in rads:
+                continue
             if current and (row.camera_id in current or row.timestamp_s - start > tol):
                 groups.append(current)
                 current = {}
@@ -509,7 +743,7 @@ class Recording:
             groups.append(current)
         for index, group in enumerate(groups):
             frames = {c: (self._load(group[c], rads) if c in group else None)
-                      for c in self.camera_ids}  # fmt: skip
+                      for c in thermal}  # fmt: skip
             times = [f.timestamp_s for f in frames.values() if f is not None]
             if times:
                 yield FrameSet(frames, index, float(np.mean(times)))
