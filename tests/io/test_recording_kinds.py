@@ -133,3 +133,18 @@ def test_bad_kind_in_yaml_and_damaged_images(tmp_path, rng) -> None:
     cfg_path.write_text(yaml.safe_dump(cfg))
     with pytest.raises(ThermokitIOError, match="depth_scale"):
         Recording.open(tmp_path / "r")
+
+
+def test_open_frames_reads_the_thermal_camera_of_a_mixed_recording(tmp_path, rng) -> None:
+    from thermokit.io import open_frames
+
+    _write(tmp_path / "r", rng)
+    seq = open_frames([tmp_path / "r"])  # one thermal camera: no --camera needed
+    frames = list(seq)
+    assert [f.number for f in frames] == [1, 3] and seq.skipped["nuc"] == 1
+    assert frames[0].image.dtype == np.float32  # °C through the radiometry
+    raw = list(open_frames([tmp_path / "r"], celsius=False))
+    assert raw[0].image.dtype == np.uint16
+    np.testing.assert_allclose(RAD.celsius_from_counts(raw[0].image), frames[0].image, atol=1e-3)
+    with pytest.raises(InvalidInputError, match="no thermal camera 'depth'"):
+        open_frames([tmp_path / "r"], camera="depth")

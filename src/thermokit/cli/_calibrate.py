@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import glob
 from collections import Counter
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
@@ -28,7 +27,13 @@ from thermokit.calib import (
 from thermokit.calib._detection import Rejection
 from thermokit.calib._report import write_report
 from thermokit.camera import PinholeCamera
-from thermokit.io import ImageInfo, Recording, describe_conversions, read_thermal_image
+from thermokit.io import (
+    SKIP_REASONS,
+    Recording,
+    describe_conversions,
+    nothing_readable_error,
+    open_frames,
+)
 from thermokit.thermal import ThermalFrame
 
 if TYPE_CHECKING:
@@ -44,7 +49,6 @@ BoardOpt = Annotated[str, typer.Option("--board", help="board spec KIND:COLSxROW
 ReportOpt = Annotated[
     Path | None, typer.Option("--report", help="write summary.md and plots into this folder")
 ]
-_IMAGE_SUFFIXES = {".png", ".tif", ".tiff", ".pgm", ".jpg", ".jpeg"}
 ModelOpt = Annotated[str, typer.Option("--model", help="radtan5, rational8 or fisheye")]
 FixOpt = Annotated[
     list[str] | None,
@@ -94,42 +98,30 @@ def _is_recording(path: Path) -> bool:
 def _gather_images(
     items: list[str], camera: str | None
 ) -> tuple[list[np.ndarray | ThermalFrame], list[str]]:
-    """Files, globs, folders of images or one recording folder (with ``--camera``)."""
+    """Files, globs, folders of images or one recording folder (with ``--camera``).
+
+    Read through :func:`thermokit.io.open_frames` like ``thermokit detect``: unreadable and
+    NUC frames are skipped, counted and reported; a recording's frames keep their raw counts.
+    """
+    seq = open_frames(items, camera=camera, celsius=False)
     images: list[np.ndarray | ThermalFrame] = []
     names: list[str] = []
-    infos: list[ImageInfo] = []
-    for item in items:
-        path = Path(item)
-        if _is_recording(path):
-            rec = Recording.open(path)
-            if camera is None and len(rec.camera_ids) > 1:
-                raise InvalidInputError(
-                    f"{path} holds cameras {', '.join(rec.camera_ids)}: pass --camera ID"
-                )
-            for frame in rec.frames(camera or rec.camera_ids[0]):
-                images.append(frame)
-                names.append(f"{frame.camera_id}/{frame.frame_index}")
-            continue
-        if path.is_dir():
-            files = sorted(p for p in path.iterdir() if p.suffix.lower() in _IMAGE_SUFFIXES)
-        elif any(ch in item for ch in "*?["):
-            files = [Path(p) for p in sorted(glob.glob(item))]
-        else:
-            files = [path]
-        if not files:
-            raise InvalidInputError(f"no images match {item!r}")
-        for f in files:
-            if not f.is_file():
-                raise ThermokitIOError(f"{f} does not exist")
-            image, info = read_thermal_image(f)
-            infos.append(info)
-            images.append(image)
-            names.append(f.name)
+    for frame in seq:
+        images.append(frame.image)
+        names.append(frame.name)
     if not images:
-        raise InvalidInputError("no images given: pass image files, a glob or a recording")
-    conversions = describe_conversions(infos)
+        raise nothing_readable_error(seq, ", ".join(items))
+    console = Console()
+    conversions = describe_conversions(seq.infos)
     if conversions is not None:
-        Console().print(conversions, highlight=False, markup=False)
+        console.print(conversions, highlight=False, markup=False)
+    for reason, n in seq.skipped.most_common():
+        console.print(
+            f"[yellow]skipped {n} image{'s' if n != 1 else ''}:[/] "
+            f"{SKIP_REASONS.get(reason, reason)} (first: {seq.examples[reason]})",
+            highlight=False,
+            soft_wrap=True,
+        )
     return images, names
 
 

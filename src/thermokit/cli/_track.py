@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import glob
 import json
 from pathlib import Path
 
@@ -234,44 +233,42 @@ def eval_mot(
 def _camera_warps(pattern: str, console: Console) -> dict[int, np.ndarray]:
     """Frame -> camera motion from the previous frame, estimated from ``--cmc`` images.
 
-    Unreadable images are skipped (counted and reported): the motion into and out of such a
-    frame is unknown, so it is left uncompensated.
+    The images are read like ``thermokit detect``'s inputs (:func:`thermokit.io.open_frames`:
+    a folder, a glob, a recording or a video). Skipped frames (unreadable, NUC) are counted
+    and reported: the motion into and out of such a frame is unknown, so it is left
+    uncompensated.
     """
-    from thermokit._errors import ThermokitIOError
-    from thermokit.io import read_image
+    from thermokit.io import SKIP_REASONS, open_frames
 
-    folder = Path(pattern)
-    paths = (
-        sorted(p for p in folder.iterdir() if p.is_file())
-        if folder.is_dir()
-        else [Path(p) for p in sorted(glob.glob(pattern))]
-    )
-    if not paths:
-        raise InvalidInputError(
-            f"--cmc {pattern!r} matches no images: give a folder of frames or a quoted glob "
-            "such as 'frames/*.png'"
-        )
+    seq = open_frames([pattern])
     motion = CameraMotion()
     warps: dict[int, np.ndarray] = {}
-    bad: list[str] = []
     failed = 0
-    for f, path in enumerate(paths, start=1):
-        try:
-            image = read_image(path)
-        except ThermokitIOError:
-            bad.append(path.name)
+    previous = 0
+    for frame in seq:
+        if frame.number != previous + 1:  # a skipped frame: start the motion chain again
             failed += motion.failed
             motion.reset()
-            continue
-        warp = motion.estimate(image)
+        previous = frame.number
+        warp = motion.estimate(frame.image)
         if motion.frames > 1:
-            warps[f] = warp
+            warps[frame.number] = warp
     failed += motion.failed
-    if bad or failed:
+    skipped = sum(seq.skipped.values())
+    if seq.used == 0:
+        raise InvalidInputError(
+            f"--cmc {pattern!r}: no readable image ({skipped} skipped): give a folder of "
+            "frames, a quoted glob such as 'frames/*.png', a recording or a video"
+        )
+    if skipped or failed:
+        parts = [
+            f"{n} {'unreadable' if r == 'unreadable' else SKIP_REASONS.get(r, r)} image(s) "
+            f"skipped (first: {seq.examples[r]})"
+            for r, n in seq.skipped.most_common()
+        ]
         console.print(
-            f"[yellow]warning:[/] --cmc: {len(bad)} unreadable image(s) skipped"
-            + (f" ({', '.join(bad[:3])}{', ...' if len(bad) > 3 else ''})" if bad else "")
-            + f", motion not found in {failed} frame(s) (left uncompensated)",
+            "[yellow]warning:[/] --cmc: "
+            + ", ".join([*parts, f"motion not found in {failed} frame(s) (left uncompensated)"]),
             highlight=False,
             soft_wrap=True,
         )

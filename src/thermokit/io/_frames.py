@@ -95,6 +95,7 @@ class FrameSequence:
     _files: list[Path] = field(default_factory=list)
     _recording: Recording | None = None
     _camera: str | None = None
+    _celsius: bool = True
     _video: Path | None = None
     _size: tuple[int, ...] | None = None
     used: int = 0
@@ -160,7 +161,8 @@ class FrameSequence:
             if frame.nuc:
                 self._skip("nuc", name, "shutter / flat-field correction in progress")
                 continue
-            image = frame.celsius() if frame.radiometry is not None else frame.image
+            use_c = self._celsius and frame.radiometry is not None
+            image = frame.celsius() if use_c else frame.image
             yield InputFrame(frame.frame_index + 1, image, name)
         for name, message in rec.skipped[reported:]:
             self._skip(_recording_reason(message), str(name), str(message))
@@ -217,6 +219,7 @@ def open_frames(
     *,
     camera: str | None = None,
     unknown_palette: Literal["skip", "luma"] = "skip",
+    celsius: bool = True,
 ) -> FrameSequence:
     """Open image files / globs / a folder of images, a recording folder or a video file.
 
@@ -227,9 +230,13 @@ def open_frames(
         and globs sorted by name); or exactly one thermokit recording folder (has
         ``recording.yaml``); or exactly one video file ``cv2.VideoCapture`` reads.
     camera : str, optional
-        The recording's camera (needed when it has several).
+        The recording's thermal camera (needed when it has several; depth and colour
+        cameras of the recording are not counted).
     unknown_palette : {"skip", "luma"}
         False-colour frames in no known palette: skip them (counted), or use their luma.
+    celsius : bool
+        A recording's frames in °C (default, when the camera has a radiometry) or as their
+        raw counts (uint16, e.g. for board detection, which works on the stored values).
 
     Returns
     -------
@@ -257,7 +264,7 @@ def open_frames(
                 "pass it alone (one camera's frames per run)"
             )
         if recordings:
-            return _open_recording(Path(items[0]), camera, unknown_palette)
+            return _open_recording(Path(items[0]), camera, unknown_palette, celsius)
         return _open_video(Path(items[0]), unknown_palette)
     files: list[Path] = []
     for item in items:
@@ -274,19 +281,22 @@ def open_frames(
 
 
 def _open_recording(
-    folder: Path, camera: str | None, unknown_palette: Literal["skip", "luma"]
+    folder: Path, camera: str | None, unknown_palette: Literal["skip", "luma"], celsius: bool
 ) -> FrameSequence:
     rec = Recording.open(folder)
+    thermal = rec.thermal_ids
     if camera is None:
-        if len(rec.camera_ids) > 1:
+        if len(thermal) != 1:
             raise InvalidInputError(
-                f"{folder} holds cameras {', '.join(rec.camera_ids)}: pass --camera ID"
+                f"{folder} holds thermal cameras {', '.join(thermal) or '(none)'}: pass --camera ID"
+                if thermal
+                else f"{folder} holds no thermal camera (only {', '.join(rec.camera_ids)})"
             )
-        camera = rec.camera_ids[0]
-    elif camera not in rec.camera_ids:
+        camera = thermal[0]
+    elif camera not in thermal:
         raise InvalidInputError(
-            f"{folder} has no camera {camera!r}: pass --camera with one of "
-            f"{', '.join(rec.camera_ids)}"
+            f"{folder} has no thermal camera {camera!r}: pass --camera with one of "
+            f"{', '.join(thermal) or '(none)'}"
         )
     times = np.array([f.timestamp_s for f in rec._rows if f.camera_id == camera])
     steps = np.diff(np.sort(times)) if times.size > 1 else np.zeros(0)
@@ -299,6 +309,7 @@ def _open_recording(
         unknown_palette,
         _recording=rec,
         _camera=camera,
+        _celsius=celsius,
     )
 
 
