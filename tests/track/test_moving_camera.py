@@ -226,9 +226,7 @@ def test_cli_cmc_tracks_a_moving_camera(small_drone: DroneSequence, tmp_path: Pa
     res = runner.invoke(
         _app(), ["track", "--det", str(det), "-o", str(tmp_path / "p.txt"), "--cmc", "nope/*.png"]
     )
-    assert isinstance(res.exception, InvalidInputError) and "no images match" in str(
-        res.exception
-    )
+    assert isinstance(res.exception, InvalidInputError) and "no images match" in str(res.exception)
     res = runner.invoke(
         _app(),
         [
