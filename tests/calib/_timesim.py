@@ -24,7 +24,7 @@ class Stream:
     frame_indices: np.ndarray
 
 
-def target_path(rng: np.random.Generator, duration_s: float, periodic: bool = False):  # noqa: ANN201
+def target_path(rng: np.random.Generator, duration_s: float, periodic: bool = False):
     """A function t → (N, 3) target position in the rig frame (camera axes, metres).
 
     Random cyclic motion: a sum of a few sinusoids per axis with random frequencies
@@ -49,7 +49,7 @@ def target_path(rng: np.random.Generator, duration_s: float, periodic: bool = Fa
 
 
 def render_stream(
-    pos,  # noqa: ANN001
+    pos,
     *,
     rng: np.random.Generator,
     rate_hz: float,

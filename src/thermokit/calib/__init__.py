@@ -7,10 +7,14 @@ intrinsics (:func:`calibrate_intrinsics`, :func:`calibrate_detections` → :clas
 :func:`load_intrinsics` reads a saved one back with its covariance)
 and their projection uncertainty per pixel (:func:`projection_uncertainty_px`);
 rig extrinsics (:func:`calibrate_rig` → :class:`RigResult`); reports (:func:`write_report`);
-rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`).
+rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`);
+temporal calibration (:func:`track_blob`, :func:`estimate_time_offset`) and timestamp de-jitter
+(:func:`dejitter_timestamps`); thermal ↔ depth extrinsics from natural lines
+(:func:`depth_lines`, :func:`thermal_lines`, :func:`calibrate_from_lines`).
 """
 
 from thermokit.calib._compare import reprojection_difference_px
+from thermokit.calib._dejitter import Dejittered, dejitter_timestamps, least_squares_timestamps
 from thermokit.calib._detection import BoardDetection, Rejection, detect_board, find_board
 from thermokit.calib._intrinsics import (
     MODELS,
@@ -20,6 +24,13 @@ from thermokit.calib._intrinsics import (
     load_intrinsics,
 )
 from thermokit.calib._intrinsics_result import IntrinsicsResult
+from thermokit.calib._lines import (
+    LinesExtrinsics,
+    calibrate_from_lines,
+    calibrate_lines_extrinsics,
+    pair_lines,
+)
+from thermokit.calib._lines_detect import depth_lines, ransac_planes, thermal_lines
 from thermokit.calib._orient import board_symmetries, canonical_order
 from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
 from thermokit.calib._registration import (  # rig ↔ vehicle registration
@@ -36,6 +47,13 @@ from thermokit.calib._registration import (  # rig ↔ vehicle registration
 )
 from thermokit.calib._report import write_report
 from thermokit.calib._rig import RigResult, calibrate_rig, detect_instants, pnp_cam_from_board
+from thermokit.calib._temporal import (
+    MotionSignals,
+    TimeOffset,
+    estimate_time_offset,
+    integer_lag_offset,
+)
+from thermokit.calib._temporal_blob import BlobTrack, find_blob, track_blob
 from thermokit.calib._uncertainty import (
     intrinsics_information,
     projection_uncertainty_px,
@@ -82,3 +100,22 @@ __all__ += [
     "solve_pose_from_rays",
 ]
 __all__ += ["RigResult", "calibrate_rig", "detect_instants", "pnp_cam_from_board"]  # rig extrinsics
+__all__ += [  # temporal calibration, de-jitter, thermal ↔ depth extrinsics from lines
+    "BlobTrack",
+    "Dejittered",
+    "LinesExtrinsics",
+    "MotionSignals",
+    "TimeOffset",
+    "calibrate_from_lines",
+    "calibrate_lines_extrinsics",
+    "dejitter_timestamps",
+    "depth_lines",
+    "estimate_time_offset",
+    "find_blob",
+    "integer_lag_offset",
+    "least_squares_timestamps",
+    "pair_lines",
+    "ransac_planes",
+    "thermal_lines",
+    "track_blob",
+]

@@ -56,7 +56,7 @@ class Dejittered:
 
 
 def _lower_hull(x: np.ndarray, y: np.ndarray) -> np.ndarray:
-    """Indices of the lower convex hull of points sorted by strictly increasing x (monotone chain)."""
+    """Indices of the lower convex hull of points with strictly increasing x (monotone chain)."""
     hull: list[int] = []
     for i in range(len(x)):
         while len(hull) >= 2:
