@@ -1,5 +1,6 @@
-"""Natural lines for thermal ↔ depth extrinsics: 3D plane intersections in a depth image,
-2D warm/cold borders in a thermal image.
+"""Natural lines for thermal ↔ depth extrinsics.
+
+3D plane intersections in a depth image, 2D warm/cold borders in a thermal image.
 """
 
 from __future__ import annotations
