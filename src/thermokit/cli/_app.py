@@ -30,6 +30,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._pano",
     "thermokit.cli._register",
     "thermokit.cli._calibrate",
+    "thermokit.cli._calibrate_time",  # adds time / thermal-depth to the calibrate group
     "thermokit.cli._run",
 ]
 
