@@ -101,3 +101,13 @@ INTR_STD_AGREEMENT_REL = 0.15  # our Jacobian σ vs OpenCV's stdDeviationsIntrin
 FILTER_VELOCITY_MPS = 0.15  # GroundFilter velocity vs a walking person's, 0.15 m noise, 2 s in
 REMEMBERED_HEIGHT_REL = 0.01  # feet hidden, exact boxes: position with the remembered height
 REMEMBERED_SIZE_REL = 0.03  # same, height + width fused (the width is biased by parallax < 5 m)
+
+# --- temporal calibration, de-jitter, thermal↔depth lines (tests/calib/test_temporal*.py, ---
+# --- test_dejitter.py, test_lines_extrinsics.py; tests/calib/_timesim.py, _boxroom.py) ---
+DEJITTER_HULL_S = 2e-4  # hull line vs true capture + min latency, 600 frames, Pareto(1.5)·3 ms jitter
+DEJITTER_Z_MAX = 4.0  # |period error| / reported σ
+TEMPORAL_OFFSET_S = 1e-3  # target: offset error, 25 Hz thermal vs 30 Hz RGB, 12 s of motion
+TEMPORAL_Z_MAX = 5.0  # |offset error| / reported σ
+BLOB_CENTROID_PX = 0.05  # Gaussian blob centroid vs its true centre (σ 2 px, SNR 100)
+LINES_ROTATION_DEG = 0.3  # target: thermal_from_depth from box-room lines (3 views)
+LINES_TRANSLATION_M = 0.005  # target, same data

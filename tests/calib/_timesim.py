@@ -98,12 +98,14 @@ def render_stream(
     images = []
     missing = rng.random(len(capture)) < missing_fraction
     for k in range(len(capture)):
-        blob = (
-            0.0
-            if missing[k]
-            else np.exp(-((cols - u[k]) ** 2 + (rows - v[k]) ** 2) / (2 * s_px[k] ** 2))
-        )
-        img = 0.2 + 0.1 * rows / h + static + blob + rng.normal(0, noise, (h, w))
+        img = 0.2 + 0.1 * rows / h + static + rng.normal(0, noise, (h, w))
+        if not missing[k]:  # the blob, evaluated in a ±6σ window only
+            r = int(6 * s_px[k]) + 2
+            c0, c1 = max(int(u[k]) - r, 0), min(int(u[k]) + r, w)
+            r0, r1 = max(int(v[k]) - r, 0), min(int(v[k]) + r, h)
+            img[r0:r1, c0:c1] += np.exp(
+                -((cols[:, c0:c1] - u[k]) ** 2 + (rows[r0:r1] - v[k]) ** 2) / (2 * s_px[k] ** 2)
+            )
         if rgb:
             grey = np.clip(img * 160.0, 0, 255)
             images.append(np.repeat(grey[:, :, None], 3, axis=2).astype(np.uint8))

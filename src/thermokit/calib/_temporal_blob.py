@@ -94,8 +94,16 @@ def find_blob(
         return "touches border"
     if areas[best] > max_area_fraction * h * w:
         return "too large"
-    sel = labels[y : y + bh, x : x + bw] == best
-    wgt = excess[y : y + bh, x : x + bw] * sel
+    # Weights: the full excess over the background level in the blob grown by a margin
+    # (its faint flanks included), so the centroid does not depend on the threshold's
+    # cut through the sampled profile.
+    m = max(2, int(round(0.5 * np.sqrt(areas[best]))))
+    x0, y0 = max(x - m, 0), max(y - m, 0)
+    x1, y1 = min(x + bw + m, w), min(y + bh + m, h)
+    sel = (labels[y0:y1, x0:x1] == best).astype(np.uint8)
+    grown = cv2.dilate(sel, np.ones((2 * m + 1, 2 * m + 1), np.uint8)) > 0
+    wgt = np.clip(img[y0:y1, x0:x1] - med, 0.0, None) * grown
+    x, y, bw, bh = x0, y0, x1 - x0, y1 - y0
     total = float(wgt.sum())
     rows, cols = np.mgrid[y : y + bh, x : x + bw]
     uv = np.array([(wgt * cols).sum() / total, (wgt * rows).sum() / total])
