@@ -104,7 +104,7 @@ REMEMBERED_SIZE_REL = 0.03  # same, height + width fused (the width is biased by
 
 # --- temporal calibration, de-jitter, thermal↔depth lines (tests/calib/test_temporal*.py, ---
 # --- test_dejitter.py, test_lines_extrinsics.py; tests/calib/_timesim.py, _boxroom.py) ---
-DEJITTER_HULL_S = 2e-4  # hull line vs true capture + min latency, 600 frames, Pareto(1.5)·3 ms jitter
+DEJITTER_HULL_S = 2e-4  # hull line vs true capture + min latency; 600 frames, Pareto jitter
 DEJITTER_Z_MAX = 4.0  # |period error| / reported σ
 TEMPORAL_OFFSET_S = 1e-3  # target: offset error, 25 Hz thermal vs 30 Hz RGB, 12 s of motion
 TEMPORAL_Z_MAX = 5.0  # |offset error| / reported σ

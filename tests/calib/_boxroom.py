@@ -1,8 +1,8 @@
 """A synthetic box room with a cupboard, ray-cast exactly.
 
-Depth images from the depth camera and anti-aliased thermal images (each face its own temperature) from the thermal camera of a
-rig with a known ``thermal_from_depth``. Used by tests/calib/test_lines_extrinsics*.py and
-benchmarks/bench_extrinsics_lines.py until ``thermokit sim room`` provides the same truth.
+Depth images from the depth camera and anti-aliased thermal images (each face its own
+temperature) from the thermal camera of a rig with a known ``thermal_from_depth``. Used by
+tests/calib/test_lines_extrinsics*.py and benchmarks/bench_extrinsics_lines.py until ``thermokit sim room`` provides the same truth.
 """
 
 from __future__ import annotations

@@ -1,6 +1,7 @@
 """Synthetic data for temporal calibration.
 
-A hot bright blob in random cyclic motion seen by two cameras with their own clocks (capture instants, latency, positive delivery jitter).
+A hot bright blob in random cyclic motion seen by two cameras with their own
+clocks (capture instants, latency, positive delivery jitter).
 
 Used by tests/calib/test_temporal*.py, tests/cli/test_calibrate_time*.py and
 benchmarks/bench_time_offset.py until ``thermokit sim room`` provides the same truth.

@@ -26,14 +26,14 @@ def _errors(estimate: np.ndarray, truth: np.ndarray) -> tuple[float, float]:
 
 
 @pytest.fixture(scope="module")
-def room():  # noqa: ANN201
+def room():
     r = make_room(4, n_views=3)
     segs3 = [depth_lines(v.depth_m, r.depth_camera) for v in r.views]
     segs2 = [thermal_lines(v.thermal_c) for v in r.views]
     return r, segs3, segs2
 
 
-def test_detected_lines_from_identity_guess_meet_the_target(room) -> None:  # noqa: ANN001
+def test_detected_lines_from_identity_guess_meet_the_target(room) -> None:
     r, segs3, segs2 = room
     res = calibrate_from_lines(segs3, segs2, r.thermal_camera.K)
     rot_deg, trans_m = _errors(res.thermal_from_depth, r.thermal_from_depth)
@@ -44,7 +44,7 @@ def test_detected_lines_from_identity_guess_meet_the_target(room) -> None:  # no
     assert res.rotation_sigma_deg > 0 and res.translation_sigma_m > 0
 
 
-def test_depth_lines_are_true_room_edges(room) -> None:  # noqa: ANN001
+def test_depth_lines_are_true_room_edges(room) -> None:
     r, segs3, _ = room
     # every detected 3D segment lies on two of the room's / cupboard's planes (world frame)
     from tests.calib._boxroom import CUPBOARD, ROOM
@@ -60,7 +60,9 @@ def test_depth_lines_are_true_room_edges(room) -> None:  # noqa: ANN001
 
 def test_exact_pairs_recover_the_transform_and_ransac_planes_fit() -> None:
     rng = np.random.default_rng(2)
-    truth = transform_from(Rotation.from_rotvec([0.02, -0.03, 0.01]).as_matrix(), [0.05, -0.01, 0.02])
+    truth = transform_from(
+        Rotation.from_rotvec([0.02, -0.03, 0.01]).as_matrix(), [0.05, -0.01, 0.02]
+    )
     k = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
     seg3 = np.stack([rng.uniform([-1, -1, 2], [1, 1, 4], 3) for _ in range(12)]).reshape(6, 2, 3)
     cam = apply_transform(truth, seg3.reshape(-1, 3)).reshape(6, 2, 3)
@@ -98,4 +100,6 @@ def test_degenerate_and_bad_input() -> None:
 
     with pytest.raises(InvalidInputError, match="depth camera's calibration"):
         depth_lines(np.ones((10, 10)), PinholeCamera.from_hfov((20, 10), 60.0))
-    assert depth_lines(np.full((10, 20), np.nan), PinholeCamera.from_hfov((20, 10), 60.0)).shape == (0, 2, 3)
+    assert depth_lines(
+        np.full((10, 20), np.nan), PinholeCamera.from_hfov((20, 10), 60.0)
+    ).shape == (0, 2, 3)

@@ -17,7 +17,7 @@ from thermokit.calib import (
 )
 
 
-def _tracks(pair, *, reported: bool = True):  # noqa: ANN001, ANN202
+def _tracks(pair, *, reported: bool = True):
     a = pair.thermal
     b = pair.rgb
     ta = a.reported_s if reported else a.capture_s
@@ -29,17 +29,17 @@ def _tracks(pair, *, reported: bool = True):  # noqa: ANN001, ANN202
 
 
 @pytest.fixture(scope="module")
-def latency_pair():  # noqa: ANN201
+def latency_pair():
     return make_pair(11, duration_s=12.0, thermal_latency_s=0.0437, missing_fraction=0.03)
 
 
-def test_offset_within_a_millisecond_and_beats_integer_lags(latency_pair) -> None:  # noqa: ANN001
+def test_offset_within_a_millisecond_and_beats_integer_lags(latency_pair) -> None:
     ta, tb = _tracks(latency_pair)
     assert ta.skipped > 0 and ta.reasons.get("no blob", 0) == ta.skipped  # occluded frames
     res = estimate_time_offset(ta, tb)
     err = res.offset_s - latency_pair.true_offset_s
     assert abs(err) < TEMPORAL_OFFSET_S
-    assert 0 < res.sigma_s and abs(err) / res.sigma_s < TEMPORAL_Z_MAX
+    assert res.sigma_s > 0 and abs(err) / res.sigma_s < TEMPORAL_Z_MAX
     assert res.peak_correlation > 0.9
     assert res.warnings == []
     base = integer_lag_offset(ta, tb)
@@ -66,7 +66,7 @@ def test_periodic_motion_is_reported_as_ambiguous() -> None:
     assert any("ambiguous" in w for w in res.warnings)
 
 
-def test_errors(latency_pair) -> None:  # noqa: ANN001
+def test_errors(latency_pair) -> None:
     ta, tb = _tracks(latency_pair)
     with pytest.raises(CalibrationError, match="edge of the search range"):
         estimate_time_offset(ta, tb, max_offset_s=0.02)
@@ -74,7 +74,11 @@ def test_errors(latency_pair) -> None:  # noqa: ANN001
     _, tb_other = _tracks(other)
     with pytest.raises(CalibrationError, match="do not match"):
         estimate_time_offset(ta, tb_other)
-    short = track_blob(list(zip(latency_pair.thermal.reported_s[:10], latency_pair.thermal.images[:10], strict=True)))
+    short = track_blob(
+        list(
+            zip(latency_pair.thermal.reported_s[:10], latency_pair.thermal.images[:10], strict=True)
+        )
+    )
     with pytest.raises(InvalidInputError, match="only 10 of 10 frames"):
         estimate_time_offset(short, tb)
     with pytest.raises(InvalidInputError, match="grid_step_s"):
@@ -89,7 +93,9 @@ def test_find_blob_centroid_and_rejections() -> None:
     rng = np.random.default_rng(0)
     rows, cols = np.mgrid[0:60, 0:80]
     u0, v0 = 31.37, 22.81
-    img = np.exp(-((cols - u0) ** 2 + (rows - v0) ** 2) / (2 * 2.0**2)) + rng.normal(0, 0.01, (60, 80))
+    img = np.exp(-((cols - u0) ** 2 + (rows - v0) ** 2) / (2 * 2.0**2)) + rng.normal(
+        0, 0.01, (60, 80)
+    )
     found = find_blob(img)
     assert not isinstance(found, str)
     assert np.hypot(found[0][0] - u0, found[0][1] - v0) < BLOB_CENTROID_PX

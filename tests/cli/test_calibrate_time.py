@@ -43,7 +43,7 @@ def time_recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, floa
     return folder, pair.true_offset_s
 
 
-def test_calibrate_time_writes_yaml_and_plot(time_recording, tmp_path: Path) -> None:  # noqa: ANN001
+def test_calibrate_time_writes_yaml_and_plot(time_recording, tmp_path: Path) -> None:
     folder, truth = time_recording
     out = tmp_path / "time.yaml"
     r = runner.invoke(app, ["calibrate", "time", str(folder), "-o", str(out)])
@@ -58,27 +58,37 @@ def test_calibrate_time_writes_yaml_and_plot(time_recording, tmp_path: Path) -> 
     assert "offset" in r.output and "period" in r.output
 
 
-def test_calibrate_time_bad_input(time_recording, tmp_path: Path) -> None:  # noqa: ANN001
+def test_calibrate_time_bad_input(time_recording, tmp_path: Path) -> None:
     folder, _ = time_recording
     out = tmp_path / "t.yaml"
-    r = runner.invoke(app, ["calibrate", "time", str(folder), "-o", str(out), "--reference", "depth"])
+    r = runner.invoke(
+        app, ["calibrate", "time", str(folder), "-o", str(out), "--reference", "depth"]
+    )
     assert isinstance(r.exception, InvalidInputError) and "--reference" in str(r.exception)
     r = runner.invoke(app, ["calibrate", "time", str(folder), "-o", str(out), "--thermal", "ir"])
     assert isinstance(r.exception, InvalidInputError) and "--thermal" in str(r.exception)
-    r = runner.invoke(app, ["calibrate", "time", str(folder), "-o", str(out), "--max-offset", "0.01"])
+    r = runner.invoke(
+        app, ["calibrate", "time", str(folder), "-o", str(out), "--max-offset", "0.01"]
+    )
     assert isinstance(r.exception, CalibrationError) and "--max-offset" in str(r.exception)
     # a stream without the target
     blank = tmp_path / "blank"
-    rec = Recording.create(blank, ["thermal", "rgb"], kinds={"rgb": "color"}, radiometry={"thermal": RAD})
+    rec = Recording.create(
+        blank, ["thermal", "rgb"], kinds={"rgb": "color"}, radiometry={"thermal": RAD}
+    )
     rng = np.random.default_rng(0)
     for i in range(30):
-        rec.append(ThermalFrame(_counts(20 + rng.normal(0, 0.05, (30, 40))), RAD, "thermal", i, i / 25))
+        rec.append(
+            ThermalFrame(_counts(20 + rng.normal(0, 0.05, (30, 40))), RAD, "thermal", i, i / 25)
+        )
         rec.append_image("rgb", i, i / 30, np.full((30, 40, 3), 80, np.uint8))
     rec.close()
     r = runner.invoke(app, ["calibrate", "time", str(blank), "-o", str(out)])
     assert isinstance(r.exception, CalibrationError) and "--thermal" in str(r.exception)
     few = tmp_path / "few"
-    rec = Recording.create(few, ["thermal", "rgb"], kinds={"rgb": "color"}, radiometry={"thermal": RAD})
+    rec = Recording.create(
+        few, ["thermal", "rgb"], kinds={"rgb": "color"}, radiometry={"thermal": RAD}
+    )
     for i in range(5):
         rec.append(ThermalFrame(_counts(np.full((30, 40), 20.0)), RAD, "thermal", i, i / 25))
     rec.close()
@@ -87,7 +97,7 @@ def test_calibrate_time_bad_input(time_recording, tmp_path: Path) -> None:  # no
 
 
 @pytest.fixture(scope="module")
-def lines_recording(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
+def lines_recording(tmp_path_factory: pytest.TempPathFactory):
     room = make_room(8, n_views=3)
     base = tmp_path_factory.mktemp("linesrec")
     folder = base / "rec"
@@ -103,11 +113,16 @@ def lines_recording(tmp_path_factory: pytest.TempPathFactory):  # noqa: ANN201
     return folder, base, room
 
 
-def test_calibrate_thermal_depth_lines(lines_recording, tmp_path: Path) -> None:  # noqa: ANN001
+def test_calibrate_thermal_depth_lines(lines_recording, tmp_path: Path) -> None:
     folder, base, room = lines_recording
     out = tmp_path / "extrinsics.yaml"
-    args = ["calibrate", "thermal-depth", str(folder), "--method", "lines", "-o", str(out),
-            "--thermal-camera", str(base / "thermal.yaml"), "--depth-camera", str(base / "depth.yaml")]  # fmt: skip
+    cams = [
+        "--thermal-camera",
+        str(base / "thermal.yaml"),
+        "--depth-camera",
+        str(base / "depth.yaml"),
+    ]
+    args = ["calibrate", "thermal-depth", str(folder), "--method", "lines", "-o", str(out), *cams]
     r = runner.invoke(app, args)
     assert r.exit_code == 0, r.output
     est = load_transform(out)
@@ -117,17 +132,41 @@ def test_calibrate_thermal_depth_lines(lines_recording, tmp_path: Path) -> None:
     assert "pairs fit" in r.output
 
 
-def test_calibrate_thermal_depth_bad_input(lines_recording, tmp_path: Path) -> None:  # noqa: ANN001
+def test_calibrate_thermal_depth_bad_input(lines_recording, tmp_path: Path) -> None:
     folder, base, _ = lines_recording
     out = tmp_path / "e.yaml"
     r = runner.invoke(app, ["calibrate", "thermal-depth", str(folder), "-o", str(out)])
     assert isinstance(r.exception, ThermokitIOError) and "--thermal-camera" in str(r.exception)
-    r = runner.invoke(app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--depth", "rgb"])
+    r = runner.invoke(
+        app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--depth", "rgb"]
+    )
     assert isinstance(r.exception, InvalidInputError) and "--depth" in str(r.exception)
-    r = runner.invoke(app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--method", "board"])
+    r = runner.invoke(
+        app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--method", "board"]
+    )
     assert isinstance(r.exception, InvalidInputError) and "lines" in str(r.exception)
-    cams = ["--thermal-camera", str(base / "thermal.yaml"), "--depth-camera", str(base / "depth.yaml")]
-    r = runner.invoke(app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), *cams, "--max-skew", "0.001"])
+    cams = [
+        "--thermal-camera",
+        str(base / "thermal.yaml"),
+        "--depth-camera",
+        str(base / "depth.yaml"),
+    ]
+    r = runner.invoke(
+        app,
+        ["calibrate", "thermal-depth", str(folder), "-o", str(out), *cams, "--max-skew", "0.001"],
+    )
     assert isinstance(r.exception, CalibrationError) and "--max-skew" in str(r.exception)
-    r = runner.invoke(app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), *cams, "--pair-distance", "0.01"])
+    r = runner.invoke(
+        app,
+        [
+            "calibrate",
+            "thermal-depth",
+            str(folder),
+            "-o",
+            str(out),
+            *cams,
+            "--pair-distance",
+            "0.01",
+        ],
+    )
     assert isinstance(r.exception, CalibrationError) and "--pair-distance" in str(r.exception)

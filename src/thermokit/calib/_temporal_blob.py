@@ -97,7 +97,7 @@ def find_blob(
     # Weights: the full excess over the background level in the blob grown by a margin
     # (its faint flanks included), so the centroid does not depend on the threshold's
     # cut through the sampled profile.
-    m = max(2, int(round(0.5 * np.sqrt(areas[best]))))
+    m = max(2, round(0.5 * np.sqrt(areas[best])))
     x0, y0 = max(x - m, 0), max(y - m, 0)
     x1, y1 = min(x + bw + m, w), min(y + bh + m, h)
     sel = (labels[y0:y1, x0:x1] == best).astype(np.uint8)
