@@ -8,7 +8,8 @@ method was tried on seeds 0–2).
 
 Ours: ``depth_lines`` (RANSAC planes → intersections) + ``thermal_lines`` (LSD + sub-pixel
 refit) → ``calibrate_from_lines`` from the identity guess (pairing, robust refinement,
-re-pairing). Baselines in the same run: (a) the identity guess itself (what one assumes
+re-pairing); a solution whose 1-σ exceeds 0.3° / 10 mm is refused (counted separately,
+never scored as a success). Baselines in the same run: (a) the identity guess itself (what one assumes
 without calibration); (b) the same pairs refined with a plain (non-robust) linear loss and
 no outlier refit; ``ours_given_pairs`` isolates the detectors: the truth-projected pairing.
 
@@ -28,6 +29,7 @@ from scipy.spatial.transform import Rotation
 from tests.calib._boxroom import make_room
 
 from benchmarks._common import write_result
+from thermokit._errors import CalibrationError
 from thermokit.calib import calibrate_from_lines, depth_lines, thermal_lines
 from thermokit.calib._lines import _lines_uv, _residuals, _samples
 from thermokit.geometry import rotation_angle_rad, transform_from
@@ -51,7 +53,11 @@ def run_seed(seed: int, views: int) -> dict[str, Any]:
     t_detect = time.perf_counter() - t0
     k = room.thermal_camera.K
     t0 = time.perf_counter()
-    res = calibrate_from_lines(s3, s2, k)
+    try:
+        res = calibrate_from_lines(s3, s2, k)
+    except CalibrationError as exc:  # refused (too weak): counted, not a wrong answer
+        return {"seed": seed, "refused": str(exc), "lines_3d": [len(s) for s in s3],
+                "lines_2d": [len(s) for s in s2]}  # fmt: skip
     t_solve = time.perf_counter() - t0
     ours = _errors(res.thermal_from_depth, room.thermal_from_depth)
     ident = _errors(np.eye(4), room.thermal_from_depth)
@@ -87,9 +93,14 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 110)))
     parser.add_argument("--views", type=int, default=3)
     args = parser.parse_args()
-    rows = []
+    rows: list[dict[str, Any]] = []
+    refused: list[dict[str, Any]] = []
     for seed in args.seeds:
         r = run_seed(seed, args.views)
+        if "refused" in r:
+            refused.append(r)
+            print(f"seed {seed}: refused — {r['refused']}")
+            continue
         rows.append(r)
         print(
             f"seed {seed}: {r['pairs']} pairs ({r['inliers']} fit), ours "
@@ -106,7 +117,9 @@ def main() -> None:
     summary = {
         "target_rotation_deg": 0.3,
         "target_translation_m": 0.005,
-        "seeds": len(rows),
+        "seeds": len(args.seeds),
+        "solved": len(rows),
+        "refused_weak": len(refused),
         "within_target": sum(
             r["ours_rotation_deg"] <= 0.3 and r["ours_translation_m"] <= 0.005 for r in rows
         ),
@@ -130,7 +143,7 @@ def main() -> None:
     }
     for k, v in summary.items():
         print(f"{k}: {v:.6g}" if isinstance(v, float) else f"{k}: {v}")
-    write_result("bench_extrinsics_lines", {"summary": summary, "per_seed": rows,
+    write_result("bench_extrinsics_lines", {"summary": summary, "per_seed": rows, "refused": refused,
                                             "views": args.views})  # fmt: skip
 
 

@@ -77,6 +77,19 @@ def test_exact_pairs_recover_the_transform_and_ransac_planes_fit() -> None:
     assert len(planes) == 1 and abs(abs(planes[0][0][2]) - 1) < 1e-3
 
 
+def test_weakly_constrained_lines_are_refused() -> None:
+    # three short, distant segments, two meeting: they fit exactly but hardly fix the transform
+    k = np.array([[300.0, 0, 160], [0, 300.0, 120], [0, 0, 1]])
+    seg3 = np.array([[[0, 0, 6], [0.2, 0, 6]], [[0, 0, 6], [0, 0.2, 6]],
+                     [[0.1, 0.1, 6], [0.22, 0.24, 6.08]]])  # fmt: skip
+    uv = seg3[..., :2] / seg3[..., 2:] * 300.0 + np.array([160.0, 120.0])
+    with pytest.raises(CalibrationError, match="only weakly"):
+        calibrate_lines_extrinsics(seg3, uv, k)
+    loose = calibrate_lines_extrinsics(seg3, uv, k, max_rotation_sigma_deg=np.inf,
+                                       max_translation_sigma_m=np.inf)  # fmt: skip
+    assert loose.translation_sigma_m >= 0
+
+
 def test_degenerate_and_bad_input() -> None:
     k = np.eye(3)
     par = np.array([[[0, 0, 2], [0, 1, 2]], [[1, 0, 3], [1, 1, 3]], [[-1, 0, 2], [-1, 1, 2.0]]])

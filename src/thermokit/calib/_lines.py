@@ -130,6 +130,8 @@ def calibrate_lines_extrinsics(
     *,
     f_scale_px: float = 1.0,
     inlier_px: float = 3.0,
+    max_rotation_sigma_deg: float = 0.3,
+    max_translation_sigma_m: float = 0.01,
 ) -> LinesExtrinsics:
     """``thermal_from_depth`` from paired 3D (depth) and 2D (thermal) line segments.
 
@@ -143,6 +145,9 @@ def calibrate_lines_extrinsics(
         side, looking the same way).
     f_scale_px : soft-L1 loss scale (residuals far beyond it count less).
     inlier_px : a pair whose largest residual exceeds this is reported as an outlier.
+    max_rotation_sigma_deg, max_translation_sigma_m : a solution less certain than this
+        (1-σ, with the residual noise taken as at least 0.1 px) is refused: a few lines can
+        fit a wrong transform to a fraction of a pixel.
 
     Returns
     -------
@@ -153,7 +158,8 @@ def calibrate_lines_extrinsics(
     InvalidInputError
         Wrong shapes, non-finite values, different pair counts.
     CalibrationError
-        Fewer than 3 pairs, all lines parallel, or a degenerate (rank-deficient) problem.
+        Fewer than 3 pairs, all lines parallel, a degenerate (rank-deficient) problem, or a
+        weakly constrained one (σ above the limits).
     """
     seg3 = _check_segments(segments_depth, "segments_depth", 3)
     seg2 = _check_segments(segments_uv, "segments_uv", 2)
@@ -196,9 +202,19 @@ def calibrate_lines_extrinsics(
     r_in = res[inliers].ravel()
     rms = float(np.sqrt(np.mean(r_in**2))) if len(r_in) else float("nan")
     sigma2 = float(np.sum(r_in**2)) / max(r_in.size - 6, 1)
-    cov = np.linalg.inv(jac.T @ jac) * sigma2
+    info_inv = np.linalg.inv(jac.T @ jac)
+    cov = info_inv * sigma2
     rot_sigma = float(np.degrees(np.sqrt(np.trace(cov[:3, :3]))))
     trans_sigma = float(np.sqrt(np.trace(cov[3:, 3:])))
+    floor = info_inv * max(sigma2, 0.1**2)
+    rot_floor = float(np.degrees(np.sqrt(np.trace(floor[:3, :3]))))
+    trans_floor = float(np.sqrt(np.trace(floor[3:, 3:])))
+    if rot_floor > max_rotation_sigma_deg or trans_floor > max_translation_sigma_m:
+        raise CalibrationError(
+            f"{int(inliers.sum())} line pairs constrain the transform only weakly (1-σ "
+            f"{rot_floor:.2f}°, {trans_floor * 1e3:.1f} mm): use more frames (--frames) or "
+            "views with more edges in different directions and depths"
+        )
     warnings = []
     if (~inliers).any():
         warnings.append(
@@ -292,6 +308,8 @@ def calibrate_from_lines(
     max_distance_px: float = 20.0,
     max_angle_deg: float = 10.0,
     iterations: int = 5,
+    max_rotation_sigma_deg: float = 0.3,
+    max_translation_sigma_m: float = 0.01,
 ) -> LinesExtrinsics:
     """Pair from a guess, refine, re-pair with the refined transform, until the pairs settle.
 
@@ -304,6 +322,7 @@ def calibrate_from_lines(
     camera_matrix, thermal_from_depth_guess : see :func:`calibrate_lines_extrinsics`.
     max_distance_px, max_angle_deg : gate of the first pairing (:func:`pair_lines`); later
         pairings use ``max(3 · RMS, 4 px)`` around the refined transform.
+    max_rotation_sigma_deg, max_translation_sigma_m : see :func:`calibrate_lines_extrinsics`.
 
     Returns
     -------
@@ -350,10 +369,19 @@ def calibrate_from_lines(
         pairs = new_pairs
         seg3 = np.stack([views3[f][i] for f, i, _ in pairs])
         seg2 = np.stack([views2[f][j] for f, _, j in pairs])
-        result = calibrate_lines_extrinsics(seg3, seg2, k, current)
+        result = calibrate_lines_extrinsics(
+            seg3, seg2, k, current, max_rotation_sigma_deg=np.inf, max_translation_sigma_m=np.inf
+        )
         current = result.thermal_from_depth
         gate = max(3.0 * result.rms_px, 4.0)
     assert result is not None
+    # the final pairs, checked for how well they constrain the transform
+    seg3 = np.stack([views3[f][i] for f, i, _ in pairs])
+    seg2 = np.stack([views2[f][j] for f, _, j in pairs])
+    result = calibrate_lines_extrinsics(
+        seg3, seg2, k, current, max_rotation_sigma_deg=max_rotation_sigma_deg,
+        max_translation_sigma_m=max_translation_sigma_m,
+    )  # fmt: skip
     return LinesExtrinsics(
         thermal_from_depth=result.thermal_from_depth,
         residuals_px=result.residuals_px,
