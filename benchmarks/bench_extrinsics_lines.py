@@ -9,9 +9,10 @@ method was tried on seeds 0–2).
 Ours: ``depth_lines`` (RANSAC planes → intersections) + ``thermal_lines`` (LSD + sub-pixel
 refit) → ``calibrate_from_lines`` from the identity guess (pairing, robust refinement,
 re-pairing); a solution whose 1-σ exceeds 0.3° / 10 mm is refused (counted separately,
-never scored as a success). Baselines in the same run: (a) the identity guess itself (what one assumes
-without calibration); (b) the same pairs refined with a plain (non-robust) linear loss and
-no outlier refit; ``ours_given_pairs`` isolates the detectors: the truth-projected pairing.
+never scored as a success). Baselines in the same run: (a) the identity guess itself (what
+one assumes without calibration); (b) the same pairs refined with a plain (non-robust)
+linear loss and no outlier refit; ``ours_given_pairs`` isolates the detectors: pairing
+from the true transform with a 3 px gate.
 
     python -m benchmarks.bench_extrinsics_lines [--seeds 100 …] [--views 3]
 """
@@ -143,8 +144,8 @@ def main() -> None:
     }
     for k, v in summary.items():
         print(f"{k}: {v:.6g}" if isinstance(v, float) else f"{k}: {v}")
-    write_result("bench_extrinsics_lines", {"summary": summary, "per_seed": rows, "refused": refused,
-                                            "views": args.views})  # fmt: skip
+    payload = {"summary": summary, "per_seed": rows, "refused": refused, "views": args.views}
+    write_result("bench_extrinsics_lines", payload)
 
 
 if __name__ == "__main__":

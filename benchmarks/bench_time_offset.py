@@ -11,7 +11,9 @@ Ours: per stream convex-hull de-jitter → blob track → spline NCC → parabol
 fine fit (``estimate_time_offset``). Baseline in the same run, on the same tracks and
 de-jittered timestamps: plain integer-lag cross-correlation of the raw x, y signals
 (``integer_lag_offset``). Also, de-jitter alone: hull line vs an ordinary least-squares line
-(max |corrected − true capture − minimal latency| per stream).
+(max |corrected − true capture − minimal latency| per stream), on the rendered streams
+(exponential jitter) and on 900-frame heavy-tailed streams (Pareto α = 1.5, 5 % drops;
+``--dejitter-only`` runs just that part).
 
     python -m benchmarks.bench_time_offset [--seeds 100 101 …] [--duration 20]
 """
@@ -76,11 +78,43 @@ def run_seed(seed: int, duration_s: float) -> dict[str, Any]:
     }
 
 
+def dejitter_heavy_tail(seed: int, n: int = 900) -> dict[str, float]:
+    """Hull vs OLS on heavy-tailed jitter: Pareto(α = 1.5) · 3 ms + 2 ms latency, 5 % drops."""
+    rng = np.random.default_rng(seed)
+    idx = np.arange(n)[rng.random(n) >= 0.05]
+    period = 1 / 25.0 * (1 + rng.normal(0, 1e-4))
+    true = 50.0 + idx * period + 0.002
+    arrival = true + rng.pareto(1.5, len(idx)) * 0.003
+    hull = dejitter_timestamps(arrival, idx)
+    ols = least_squares_timestamps(arrival, idx)
+    return {
+        "hull_max_err_s": float(np.abs(hull.timestamps_s - true).max()),
+        "ols_max_err_s": float(np.abs(ols.timestamps_s - true).max()),
+        "hull_period_z": float(abs(hull.period_s - period) / hull.period_sigma_s),
+    }
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=int, nargs="+", default=list(range(100, 108)))
     parser.add_argument("--duration", type=float, default=20.0)
+    parser.add_argument(
+        "--dejitter-only", action="store_true", help="only the heavy-tailed de-jitter part"
+    )
     args = parser.parse_args()
+    heavy = [dejitter_heavy_tail(s) for s in args.seeds]
+    heavy_summary = {
+        "hull_median_max_err_s": statistics.median(h["hull_max_err_s"] for h in heavy),
+        "ols_median_max_err_s": statistics.median(h["ols_max_err_s"] for h in heavy),
+        "hull_median_period_z": statistics.median(h["hull_period_z"] for h in heavy),
+    }
+    heavy_summary["error_ratio_ols_over_hull"] = (
+        heavy_summary["ols_median_max_err_s"] / heavy_summary["hull_median_max_err_s"]
+    )
+    print("heavy-tailed de-jitter:", {k: f"{v:.4g}" for k, v in heavy_summary.items()})
+    if args.dejitter_only:
+        write_result("bench_dejitter_heavy_tail", {"summary": heavy_summary, "per_seed": heavy})
+        return
     rows = []
     for seed in args.seeds:
         row = run_seed(seed, args.duration)
@@ -111,6 +145,7 @@ def main() -> None:
     }
     for k, v in summary.items():
         print(f"{k}: {v:.6g}" if isinstance(v, float) else f"{k}: {v}")
+    summary["dejitter_heavy_tail"] = heavy_summary
     write_result("bench_time_offset", {"summary": summary, "per_seed": rows,
                                        "duration_s": args.duration})  # fmt: skip
 

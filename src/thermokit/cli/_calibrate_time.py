@@ -232,6 +232,12 @@ def thermal_depth(
     max_skew: Annotated[
         float, typer.Option("--max-skew", help="largest depth/thermal time difference, s")
     ] = 0.02,
+    plane_threshold: Annotated[
+        float,
+        typer.Option(
+            "--plane-threshold", help="RANSAC plane inlier distance, m (≈ 3× depth noise)"
+        ),
+    ] = 0.01,
 ) -> None:
     """Thermal ↔ depth extrinsics from natural lines (plane intersections ↔ thermal edges)."""
     import cv2
@@ -239,6 +245,8 @@ def thermal_depth(
     console = Console()
     if method != "lines":
         raise InvalidInputError(f"--method {method!r}: this build offers 'lines'")
+    if not plane_threshold > 0:
+        raise InvalidInputError(f"--plane-threshold must be > 0 m, got {plane_threshold}")
     if frames < 1:
         raise InvalidInputError(f"--frames must be ≥ 1, got {frames}")
     rec = Recording.open(recording)
@@ -278,7 +286,7 @@ def thermal_depth(
         img = th_imgs[ti]
         if map_u is not None and map_v is not None:
             img = cv2.remap(img, map_u, map_v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-        seg3.append(depth_lines(d_imgs[di], cam_d))
+        seg3.append(depth_lines(d_imgs[di], cam_d, threshold_m=plane_threshold))
         seg2.append(thermal_lines(img))
     console.print(
         f"{len(seg3)} frame pairs: {sum(len(s) for s in seg3)} depth lines, "
