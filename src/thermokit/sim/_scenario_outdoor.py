@@ -160,7 +160,9 @@ def parking_scenario(
     scene = Scene(sky=Sky(-35.0, -5.0), reflected_c=-15.0)
     patches = [((2.0, y - 0.06, 10.0, y + 0.06), 10.0, 0.9) for y in np.arange(-7.5, 7.6, 2.5)]
     patches.append(((14.0, -30.0, 40.0, 30.0), 8.0, 0.98))  # grass beyond the lot
-    tex = GroundTexture(14.0, 0.95, tuple(patches), 0.5, int(rng.integers(1 << 31)))
+    # Asphalt grain 0.4 K RMS: what a thermal camera sees of a real lot (aggregate, cracks,
+    # stains), and what stabilising the mast camera against its wind shake tracks.
+    tex = GroundTexture(14.0, 0.95, tuple(patches), 0.5, int(rng.integers(1 << 31)), grain_c=0.4)
     scene.add(ground(Material(texture=tex)))
     scene.add(building(scene.next_id(), (26.0, 0.0), (6.0, 30.0, 8.0), window_rows=2))
     d = duration_s

@@ -303,6 +303,10 @@ class GroundTexture:
     patches : ``((x0, y0, x1, y1), temperature_c, emissivity)`` in world metres, in order.
     variation_c : amplitude of the smooth variation, °C.
     seed : seed of the variation's phases.
+    grain_c : RMS of the fine grain (asphalt aggregate, cracks, stains), °C; 0 = none. Value
+        noise on a ``grain_m`` grid plus an octave at a third of it, so that a camera sees
+        the texture that feature tracking and stabilisation need.
+    grain_m : cell size of the grain, metres.
     """
 
     base_c: float
@@ -310,9 +314,14 @@ class GroundTexture:
     patches: tuple[tuple[tuple[float, float, float, float], float, float], ...] = ()
     variation_c: float = 0.5
     seed: int = 0
+    grain_c: float = 0.0
+    grain_m: float = 0.3
     _waves: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
+        if not (np.isfinite(self.grain_c) and self.grain_c >= 0):
+            raise InvalidInputError(f"grain_c must be >= 0 °C, got {self.grain_c!r}")
+        _check_size(self.grain_m, "grain cell size grain_m")
         rng = np.random.default_rng(self.seed)
         # (kx, ky, phase) of 6 plane waves with wavelengths 3 … 25 m
         wavelength = rng.uniform(3.0, 25.0, 6)
@@ -331,11 +340,37 @@ class GroundTexture:
             for kx, ky, ph in self._waves:
                 var += np.sin(kx * x + ky * y + ph)
             t += np.float32(self.variation_c / np.sqrt(len(self._waves))) * var
+        if self.grain_c:
+            grain = _value_noise(x, y, self.grain_m, self.seed) + 0.5 * _value_noise(
+                x, y, self.grain_m / 3.0, self.seed + 1
+            )
+            t += np.float32(self.grain_c / _GRAIN_RMS) * grain.astype(np.float32)
         for (x0, y0, x1, y1), temp_c, e in self.patches:
             inside = (x >= x0) & (x <= x1) & (y >= y0) & (y <= y1)
             t[inside] = temp_c
             eps[inside] = e
         return t, eps
+
+
+#: RMS of ``noise(cell) + 0.5 · noise(cell / 3)`` for value noise uniform in [−1, 1] and
+#: bilinearly interpolated (≈ 0.44 per octave): scales the grain to ``grain_c`` RMS.
+_GRAIN_RMS = 0.44 * np.sqrt(1.25)
+
+
+def _value_noise(x: np.ndarray, y: np.ndarray, cell_m: float, seed: int) -> np.ndarray:
+    """Bilinear value noise in [−1, 1] on a ``cell_m`` grid (hashed lattice, no state)."""
+    u, v = np.asarray(x, np.float64) / cell_m, np.asarray(y, np.float64) / cell_m
+    i, j = np.floor(u), np.floor(v)
+    fu, fv = u - i, v - j
+    fu, fv = fu * fu * (3 - 2 * fu), fv * fv * (3 - 2 * fv)  # smoothstep: no grid creases
+
+    def h(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        n = np.sin(a * 127.1 + b * 311.7 + seed * 74.7) * 43758.5453123
+        return 2.0 * (n - np.floor(n)) - 1.0
+
+    top = h(i, j) * (1 - fu) + h(i + 1, j) * fu
+    bottom = h(i, j + 1) * (1 - fu) + h(i + 1, j + 1) * fu
+    return top * (1 - fv) + bottom * fv
 
 
 @dataclass(frozen=True)
