@@ -359,14 +359,19 @@ _GRAIN_RMS = 0.44 * np.sqrt(1.25)
 
 def _value_noise(x: np.ndarray, y: np.ndarray, cell_m: float, seed: int) -> np.ndarray:
     """Bilinear value noise in [−1, 1] on a ``cell_m`` grid (hashed lattice, no state)."""
-    u, v = np.asarray(x, np.float64) / cell_m, np.asarray(y, np.float64) / cell_m
-    i, j = np.floor(u), np.floor(v)
-    fu, fv = u - i, v - j
+    u = np.asarray(x, np.float32) * np.float32(1.0 / cell_m)
+    v = np.asarray(y, np.float32) * np.float32(1.0 / cell_m)
+    fi, fj = np.floor(u), np.floor(v)
+    fu, fv = u - fi, v - fj
     fu, fv = fu * fu * (3 - 2 * fu), fv * fv * (3 - 2 * fv)  # smoothstep: no grid creases
+    i, j = fi.astype(np.int64), fj.astype(np.int64)
+    salt = np.int64((seed * 0x9E3779B1) & 0x7FFFFFFF)
 
     def h(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        n = np.sin(a * 127.1 + b * 311.7 + seed * 74.7) * 43758.5453123
-        return 2.0 * (n - np.floor(n)) - 1.0
+        n = (a * 73856093) ^ (b * 19349663) ^ salt  # integer lattice hash, then a mix
+        n = ((n >> 13) ^ n) * 1274126177
+        n = (n >> 16) ^ n
+        return (n & 0xFFFF).astype(np.float32) * np.float32(2.0 / 0xFFFF) - np.float32(1.0)
 
     top = h(i, j) * (1 - fu) + h(i + 1, j) * fu
     bottom = h(i, j + 1) * (1 - fu) + h(i + 1, j + 1) * fu
