@@ -2,7 +2,8 @@
 
 Depth images from the depth camera and anti-aliased thermal images (each face its own
 temperature) from the thermal camera of a rig with a known ``thermal_from_depth``. Used by
-tests/calib/test_lines_extrinsics*.py and benchmarks/bench_extrinsics_lines.py until ``thermokit sim room`` provides the same truth.
+tests/calib/test_lines_extrinsics*.py and benchmarks/bench_extrinsics_lines.py until
+``thermokit sim room`` provides the same truth.
 """
 
 from __future__ import annotations
