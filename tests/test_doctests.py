@@ -23,6 +23,7 @@ MODULES = (
     "thermokit.camera._io",  # load / save
     "thermokit.camera._pinhole",  # PinholeCamera.project / unproject
     "thermokit.calib._intrinsics",  # calibrate_intrinsics on drawn board views
+    "thermokit.calib._dejitter",  # dejitter_timestamps: the convex-hull line
     "thermokit.pano._stitcher",  # Stitcher
     "thermokit.detect._hotspot",  # HotSpotDetector
     "thermokit.track._bytetrack",  # ByteTrack across the panorama seam

@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.interpolate import CubicSpline
 from scipy.optimize import minimize_scalar
-from scipy.signal import correlate, correlation_lags
 
 from thermokit._errors import CalibrationError, InvalidInputError
 from thermokit.calib._temporal_blob import BlobTrack
@@ -145,6 +144,8 @@ def _refine(
 
 def _masked_ncc(b: np.ndarray, mb: np.ndarray, a: np.ndarray, ma: np.ndarray) -> np.ndarray:
     """NCC of b[n + k] with a[n] over the samples valid in both, for every lag k ('full')."""
+    from scipy.signal import correlate  # scipy.signal is slow to import: only when used
+
     a0 = a * ma
     b0 = b * mb
 
@@ -247,6 +248,8 @@ def estimate_time_offset(
                 f"(need ≥ {MIN_TRACK_FRAMES}): record longer or check that the target is "
                 "the hottest / brightest thing in view"
             )
+    from scipy.signal import correlation_lags
+
     sig_a = MotionSignals(track)
     sig_b = MotionSignals(reference)
     t0 = min(sig_a.t[0], sig_b.t[0]) - max_offset_s
