@@ -104,8 +104,11 @@ def test_degenerate_and_bad_input() -> None:
         calibrate_lines_extrinsics(par, uv[:2], k)
     with pytest.raises(InvalidInputError, match=r"\(N, 2, 3\)"):
         calibrate_lines_extrinsics(np.zeros((3, 3)), uv, k)
-    with pytest.raises(CalibrationError, match="--pair-distance"):
+    with pytest.raises(CalibrationError, match="--plane-threshold"):
         calibrate_from_lines(par, np.zeros((0, 2, 2)), k)
+    far = np.array([[[500.0, 500.0], [600.0, 500.0]]] * 3)  # nothing near the projections
+    with pytest.raises(CalibrationError, match="--pair-distance"):
+        calibrate_from_lines(par, far, k)
     assert pair_lines(np.zeros((0, 2, 3)), uv, k, np.eye(4)).shape == (0, 2)
     with pytest.raises(InvalidInputError, match="thermal image"):
         thermal_lines(np.zeros((4, 4, 3)))

@@ -349,6 +349,12 @@ def calibrate_from_lines(
     result: LinesExtrinsics | None = None
     n3 = sum(len(v) for v in views3)
     n2 = sum(len(v) for v in views2)
+    if n3 < MIN_PAIRS or n2 < MIN_PAIRS:
+        raise CalibrationError(
+            f"{n3} 3D lines (depth) and {n2} 2D lines (thermal) detected, need at least "
+            f"{MIN_PAIRS} of each: use frames that see room corners or furniture edges "
+            "(--frames), or loosen the plane fit (--plane-threshold) for noisy depth"
+        )
     for _ in range(max(iterations, 1)):
         found = [
             np.column_stack([np.full(len(p), f), p]) if len(p) else np.zeros((0, 3), np.int64)
