@@ -4,6 +4,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from thermokit.calib._temporal import MotionSignals, TimeOffset
 from thermokit.calib._temporal_blob import BlobTrack
 
@@ -33,7 +35,7 @@ def plot_time_alignment(
         za = (a - a[ok].mean()) / (a[ok].std() or 1.0)
         zb = (b - b[ok].mean()) / (b[ok].std() or 1.0)
         ax.plot(t_ref - t_ref[0], za, ".", ms=2, label=f"{names[1]} {label}")
-        ax.plot(t_ref[ok] - t_ref[0], zb[ok], "-", lw=0.8,
+        ax.plot(t_ref - t_ref[0], np.where(ok, zb, np.nan), "-", lw=0.8,  # gaps stay gaps
                 label=f"{names[0]} {label}, shifted {result.offset_s * 1e3:+.2f} ms")  # fmt: skip
         ax.set_ylabel(f"{label} (standardised)")
         ax.legend(loc="upper right", fontsize=8)
