@@ -170,3 +170,22 @@ def test_calibrate_thermal_depth_bad_input(lines_recording, tmp_path: Path) -> N
         ],
     )
     assert isinstance(r.exception, CalibrationError) and "--pair-distance" in str(r.exception)
+
+
+def test_calibrate_thermal_depth_falls_back_to_simulated_truth(
+    lines_recording, tmp_path: Path
+) -> None:
+    import shutil
+
+    folder, _base, room = lines_recording
+    sim = tmp_path / "sim"
+    shutil.copytree(folder, sim)
+    (sim / "groundtruth" / "cameras").mkdir(parents=True)
+    save(room.thermal_camera, sim / "groundtruth" / "cameras" / "thermal.yaml")
+    save(room.depth_camera, sim / "groundtruth" / "cameras" / "depth.yaml")
+    out = tmp_path / "e.yaml"
+    r = runner.invoke(app, ["calibrate", "thermal-depth", str(sim), "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    assert "true intrinsics" in r.output
+    delta = np.linalg.inv(room.thermal_from_depth) @ load_transform(out)
+    assert np.linalg.norm(delta[:3, 3]) < LINES_TRANSLATION_M

@@ -193,18 +193,27 @@ def time(
     console.print(f"wrote {output} and {png}")
 
 
-def _camera(path: Path | None, rec: Recording, cid: str, option: str) -> PinholeCamera:
+def _camera(
+    path: Path | None, rec: Recording, cid: str, option: str, console: Console
+) -> PinholeCamera:
     candidates = [path] if path is not None else []
     ref = rec.config.get("calibration", {}).get(cid)
     if path is None and ref:
         candidates.append(rec.folder / ref)
+    truth = rec.folder / "groundtruth" / "cameras" / f"{cid}.yaml"
+    if not candidates and truth.is_file():  # a simulated recording: say so, loudly
+        console.print(
+            f"[yellow]note:[/] {option} not given: using the simulator's true intrinsics {truth}"
+        )
+        candidates.append(truth)
     for p in candidates:
         cam = load(p)
         if not isinstance(cam, PinholeCamera):
             raise ThermokitIOError(f"{p} is not a pinhole camera calibration: set {option}")
         return cam
     raise ThermokitIOError(
-        f"no calibration for camera {cid!r}: pass {option} CAMERA.yaml (intrinsics, e.g. from "
+        f"no calibration for camera {cid!r} (none referenced in recording.yaml, no "
+        f"groundtruth/cameras/{cid}.yaml): pass {option} CAMERA.yaml (intrinsics, e.g. from "
         "thermokit calibrate intrinsics)"
     )
 
@@ -251,8 +260,8 @@ def thermal_depth(
         raise InvalidInputError(f"--frames must be ≥ 1, got {frames}")
     rec = Recording.open(recording)
     _check_cameras(rec, {"--thermal": thermal, "--depth": depth})
-    cam_t = _camera(thermal_camera, rec, thermal, "--thermal-camera")
-    cam_d = _camera(depth_camera, rec, depth, "--depth-camera")
+    cam_t = _camera(thermal_camera, rec, thermal, "--thermal-camera", console)
+    cam_d = _camera(depth_camera, rec, depth, "--depth-camera", console)
     guess = np.eye(4) if initial is None else load_transform(initial)
     _, ts_t, nuc_t = _index(rec, thermal)
     _, ts_d, _ = _index(rec, depth)
