@@ -189,3 +189,30 @@ def test_calibrate_thermal_depth_falls_back_to_simulated_truth(
     assert "true intrinsics" in r.output
     delta = np.linalg.inv(room.thermal_from_depth) @ load_transform(out)
     assert np.linalg.norm(delta[:3, 3]) < LINES_TRANSLATION_M
+
+
+def test_calibrate_thermal_depth_applies_time_yaml(lines_recording, tmp_path: Path) -> None:
+    folder, base, _ = lines_recording
+    cams = [
+        "--thermal-camera",
+        str(base / "thermal.yaml"),
+        "--depth-camera",
+        str(base / "depth.yaml"),
+    ]
+    out = tmp_path / "e.yaml"
+
+    def time_yaml(offset_s: float, camera: str = "thermal") -> Path:
+        p = tmp_path / f"time_{camera}_{offset_s}.yaml"
+        doc = {"format": "thermokit-time-calibration", "camera": camera, "reference": "depth",
+               "timestamps": "as recorded", "offset_s": offset_s, "streams": {}}  # fmt: skip
+        p.write_text(yaml.safe_dump(doc))
+        return p
+
+    # thermal stamps are 4 ms late: −4 ms puts them on the depth clock, +0.5 s on no frame
+    args = ["calibrate", "thermal-depth", str(folder), "-o", str(out), *cams, "--max-skew", "0.001"]
+    r = runner.invoke(app, [*args, "--time", str(time_yaml(-0.004))])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, [*args, "--time", str(time_yaml(0.5))])
+    assert isinstance(r.exception, CalibrationError) and "--max-skew" in str(r.exception)
+    r = runner.invoke(app, [*args, "--time", str(time_yaml(0.0, "ir"))])
+    assert isinstance(r.exception, InvalidInputError) and "--time" in str(r.exception)

@@ -193,6 +193,28 @@ def time(
     console.print(f"wrote {output} and {png}")
 
 
+def _thermal_on_reference_clock(
+    path: Path, thermal: str, idx: np.ndarray, ts: np.ndarray
+) -> np.ndarray:
+    """Thermal timestamps de-jittered (as ``time.yaml`` was measured) plus its offset."""
+    try:
+        doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ThermokitIOError(f"cannot read --time {path}: {exc}") from exc
+    if not isinstance(doc, dict) or doc.get("format") != TIME_FORMAT:
+        raise ThermokitIOError(f"--time {path} is not a time.yaml of `thermokit calibrate time`")
+    if doc.get("camera") != thermal:
+        raise InvalidInputError(
+            f"--time {path} calibrates camera {doc.get('camera')!r}, not {thermal!r}: pass the "
+            "time.yaml of this thermal camera or change --thermal"
+        )
+    dj = doc.get("streams", {}).get(thermal, {}).get("dejitter")
+    base = ts
+    if doc.get("timestamps") == "dejittered" and dj:
+        base = float(dj["offset_s"]) + float(dj["period_s"]) * idx.astype(np.float64)
+    return np.asarray(base + float(doc["offset_s"]), dtype=np.float64)
+
+
 def _camera(
     path: Path | None, rec: Recording, cid: str, option: str, console: Console
 ) -> PinholeCamera:
@@ -241,6 +263,14 @@ def thermal_depth(
     max_skew: Annotated[
         float, typer.Option("--max-skew", help="largest depth/thermal time difference, s")
     ] = 0.02,
+    time_file: Annotated[
+        Path | None,
+        typer.Option(
+            "--time",
+            help="time.yaml from `calibrate time` (--reference = the depth camera's clock, e.g. "
+            "its colour stream): thermal frames are paired with depth on that clock",
+        ),
+    ] = None,
     plane_threshold: Annotated[
         float,
         typer.Option(
@@ -263,10 +293,14 @@ def thermal_depth(
     cam_t = _camera(thermal_camera, rec, thermal, "--thermal-camera", console)
     cam_d = _camera(depth_camera, rec, depth, "--depth-camera", console)
     guess = np.eye(4) if initial is None else load_transform(initial)
-    _, ts_t, nuc_t = _index(rec, thermal)
-    _, ts_d, _ = _index(rec, depth)
+    idx_t, ts_t, nuc_t = _index(rec, thermal)
+    idx_d, ts_d, _ = _index(rec, depth)
     if len(ts_t) == 0 or len(ts_d) == 0:
         raise InvalidInputError("a camera has no frames: check --thermal / --depth")
+    if time_file is not None:
+        ts_t = _thermal_on_reference_clock(time_file, thermal, idx_t, ts_t)
+        order = np.argsort(ts_t, kind="stable")
+        idx_t, ts_t, nuc_t = idx_t[order], ts_t[order], nuc_t[order]
     # pick frame pairs closest in time, spread over the recording
     j = np.clip(np.searchsorted(ts_d, ts_t), 1, max(len(ts_d) - 1, 1))
     j = np.where(
@@ -280,15 +314,15 @@ def thermal_depth(
             f"no thermal frame has a depth frame within {max_skew} s: raise --max-skew"
         )
     chosen = good[np.linspace(0, len(good) - 1, min(frames, len(good))).round().astype(int)]
-    want_t = {float(ts_t[i]) for i in chosen}
-    want_d = {float(ts_d[j[i]]) for i in chosen}
-    th_imgs = {f.timestamp_s: f.image for f in rec.images(thermal) if f.timestamp_s in want_t}
-    d_imgs = {f.timestamp_s: f.image for f in rec.images(depth) if f.timestamp_s in want_d}
+    want_t = {int(idx_t[i]) for i in chosen}
+    want_d = {int(idx_d[j[i]]) for i in chosen}
+    th_imgs = {f.frame_index: f.image for f in rec.images(thermal) if f.frame_index in want_t}
+    d_imgs = {f.frame_index: f.image for f in rec.images(depth) if f.frame_index in want_d}
     has_distortion = cam_t.distortion.kind != "none"
     map_u, map_v = undistortion_maps(cam_t) if has_distortion else (None, None)
     seg3, seg2, skipped = [], [], 0
     for i in chosen:
-        ti, di = float(ts_t[i]), float(ts_d[j[i]])
+        ti, di = int(idx_t[i]), int(idx_d[j[i]])
         if ti not in th_imgs or di not in d_imgs:
             skipped += 1
             continue
