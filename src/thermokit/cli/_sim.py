@@ -11,15 +11,15 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 from rich.table import Table
 
-from thermokit.sim import SCENARIOS, simulate
+from thermokit.sim import MULTI_KIND_SCENARIOS, SCENARIOS, simulate
 
 
 def sim(
-    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS)}"),
+    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS + MULTI_KIND_SCENARIOS)}"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (must be new or empty)"),
     seed: int = typer.Option(0, help="random seed: the same seed gives identical recordings"),
     duration: float | None = typer.Option(
-        None, help="seconds (blindspot: 20, parking: 30; not for calibration)"
+        None, help="seconds (blindspot: 20, parking: 30, workcell: 4; not for calibration)"
     ),
     board: str | None = typer.Option(
         None,
@@ -57,6 +57,8 @@ def sim(
             workers=workers,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
+    if scenario in MULTI_KIND_SCENARIOS:
+        workers = 1  # rendered in this process
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")

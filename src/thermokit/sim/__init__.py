@@ -12,7 +12,9 @@
 - targets: :func:`board_target`, :func:`marker_target`, :func:`bucket_target`;
 - rigs: the PanoTherm roof rig and the mast camera;
 - scenarios: :func:`build_scenario`, :func:`simulate` (``calibration``, ``blindspot``,
-  ``parking``) → a :class:`thermokit.io.Recording` with ground truth.
+  ``parking``) → a :class:`thermokit.io.Recording` with ground truth; ``workcell``
+  (:class:`Workcell`, :func:`simulate_workcell`: thermal + depth + colour cameras and a
+  projector, for thermal SAR).
 """
 
 from thermokit.sim._motion import KeyframePoses, Stationary, WaypointPath, WindShake
@@ -63,7 +65,8 @@ from thermokit.sim._scene import (
     Sphere,
 )
 from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
-from thermokit.sim._simulate import SCENARIOS, build_scenario, simulate
+from thermokit.sim._scenario_workcell import Workcell, simulate_workcell
+from thermokit.sim._simulate import MULTI_KIND_SCENARIOS, SCENARIOS, build_scenario, simulate
 from thermokit.sim._targets import (
     BoardTexture,
     MarkerTexture,
@@ -83,6 +86,7 @@ __all__ = [
     "PANOTHERM_RESOLUTION_WH",
     "PLACEMENTS",
     "RENDER_MODEL_VERSION",
+    "MULTI_KIND_SCENARIOS",
     "SCENARIOS",
     "BoardTexture",
     "Box",
@@ -114,6 +118,7 @@ __all__ = [
     "ThermalSensor",
     "WaypointPath",
     "WindShake",
+    "Workcell",
     "blindspot_scenario",
     "board_target",
     "bucket",
@@ -137,5 +142,6 @@ __all__ = [
     "person",
     "run",
     "simulate",
+    "simulate_workcell",
     "tree",
 ]

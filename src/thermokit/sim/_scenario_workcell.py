@@ -230,7 +230,7 @@ def simulate_workcell(
         "render_model_version": RENDER_MODEL_VERSION,
     }  # fmt: skip
     cams = {k: cell.cameras[k] for k in ("thermal", "depth", "rgb")}
-    rec = Recording.create(out, cams, kinds={"depth": "depth", "rgb": "color"},  # type: ignore[call-arg]
+    rec = Recording.create(out, cams, kinds={"depth": "depth", "rgb": "color"},
                            radiometry={"thermal": sensor.radiometry}, depth_scale=DEPTH_SCALE,
                            metadata=metadata, overwrite=overwrite)  # fmt: skip
     cap: dict[str, list[Any]] = {k: [] for k in ("camera_id", "frame_index", "capture_time_s",
@@ -255,8 +255,8 @@ def simulate_workcell(
                 row = ("thermal", item.frame_index, t, item.timestamp_s, item.nuc)
             else:
                 stamp = t + DEPTH_LATENCY_S
-                rec.append_image("depth", item, stamp, cell.depth_m(t))  # type: ignore[attr-defined]
-                rec.append_image("rgb", item, stamp, cell.rgb(t))  # type: ignore[attr-defined]
+                rec.append_image("depth", item, stamp, cell.depth_m(t))
+                rec.append_image("rgb", item, stamp, cell.rgb(t))
                 for cid in ("depth", "rgb"):
                     for key, value in zip(cap, (cid, item, t, stamp, False), strict=True):
                         cap[key].append(value)

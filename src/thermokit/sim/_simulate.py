@@ -10,9 +10,13 @@ from thermokit.boards import BoardSpec
 from thermokit.io import Recording
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
 from thermokit.sim._scenario_outdoor import blindspot_scenario, parking_scenario
+from thermokit.sim._scenario_workcell import simulate_workcell
 from thermokit.sim._scenarios import Scenario, SimFrame, run
 
 SCENARIOS = ("calibration", "blindspot", "parking")
+#: Scenarios with depth / colour cameras besides the thermal ones (written by their own
+#: function, not through :func:`build_scenario` / :func:`run`).
+MULTI_KIND_SCENARIOS = ("workcell",)
 DEFAULT_DURATION_S = {"blindspot": 20.0, "parking": 30.0}
 
 
@@ -43,6 +47,11 @@ def build_scenario(
     InvalidInputError
         Unknown scenario, options that do not apply to it, or impossible values.
     """
+    if name in MULTI_KIND_SCENARIOS:
+        raise InvalidInputError(
+            f"scenario {name!r} has depth and colour cameras: write it with simulate({name!r}, "
+            f"out) or thermokit sim {name} --out DIR"
+        )
     if name not in SCENARIOS:
         raise InvalidInputError(f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -82,8 +91,17 @@ def simulate(
 
     See :func:`build_scenario` for the parameters and ``docs/recording-format.md``;
     ``workers`` render processes (the recording is the same for any number, see
-    :func:`~thermokit.sim.frames`).
+    :func:`~thermokit.sim.frames`). ``workcell`` (:func:`~thermokit.sim.simulate_workcell`)
+    renders in this process and ignores ``workers`` and ``on_frame``.
     """
+    if name == "workcell":
+        if board is not None or views is not None or placement is not None:
+            raise InvalidInputError(
+                "--board, --views and --placement apply to the calibration scenario only, not "
+                "to 'workcell'"
+            )
+        return simulate_workcell(out, seed=seed, duration_s=duration_s, overwrite=overwrite,
+                                 progress=progress)  # fmt: skip
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
                               placement=placement)  # fmt: skip
     return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame,
