@@ -101,3 +101,9 @@ INTR_STD_AGREEMENT_REL = 0.15  # our Jacobian σ vs OpenCV's stdDeviationsIntrin
 FILTER_VELOCITY_MPS = 0.15  # GroundFilter velocity vs a walking person's, 0.15 m noise, 2 s in
 REMEMBERED_HEIGHT_REL = 0.01  # feet hidden, exact boxes: position with the remembered height
 REMEMBERED_SIZE_REL = 0.03  # same, height + width fused (the width is biased by parallax < 5 m)
+
+# --- thermal SAR (thermokit.sar, tests/sar) -----------------------------------------------------
+SAR_PLANE_TEMPERATURE_C = 0.05  # projected °C vs ray-cast truth, linear field on a plane
+SAR_PLANE_Z_REL = 1e-4  # projector-frame z of the raster vs the ray-cast plane (relative)
+SAR_BACKEND_TEMPERATURE_C = 1e-3  # compiled vs numpy backend, same pixels
+SAR_BULB_THERMAL_PX = 1.0  # a bulb's true centre projected vs its hot pixel (thermal image)

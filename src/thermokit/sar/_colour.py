@@ -12,8 +12,8 @@ from thermokit._errors import InvalidInputError
 STOPS_RGB = np.array(
     [[0, 0, 255], [0, 255, 255], [0, 255, 0], [255, 255, 0], [255, 0, 0]], dtype=np.float64
 )
-#: Entries of the look-up table (one per 8-bit index).
-LUT_SIZE = 256
+#: Entries of the look-up table (4 · 64 + 1: every stop is an entry).
+LUT_SIZE = 257
 
 
 def _lut() -> np.ndarray:
@@ -59,7 +59,7 @@ class ColourScale:
         object.__setattr__(self, "lut", lut)
 
     def index(self, temperature_c: np.ndarray) -> np.ndarray:
-        """(…) int16 LUT index 0 … 255 of each temperature, −1 for NaN."""
+        """(…) int16 LUT index 0 … LUT_SIZE − 1 of each temperature, −1 for NaN."""
         t = np.asarray(temperature_c, dtype=np.float64)
         scaled = (t - self.low_c) * ((LUT_SIZE - 1) / (self.high_c - self.low_c))
         with np.errstate(invalid="ignore"):  # round half up, as the compiled kernel does
@@ -77,7 +77,7 @@ class ColourScale:
         """(…) float32 °C of the nearest scale colour of (…, 3) uint8 RGB; NaN for black.
 
         Inside the limits this undoes :meth:`__call__` to within one LUT step
-        (``(high_c − low_c) / 255``); clipped temperatures read back as the limit.
+        (``(high_c − low_c) / (LUT_SIZE − 1)``); clipped temperatures read back as the limit.
         """
         rgb = np.asarray(rgb)
         if rgb.ndim < 1 or rgb.shape[-1] != 3:
