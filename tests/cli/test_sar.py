@@ -5,12 +5,14 @@ from __future__ import annotations
 import numpy as np
 from typer.testing import CliRunner
 
-from tests.apps.sar.conftest import workcell_recording, write_config  # noqa: F401 (fixture)
+from tests.apps.sar import conftest as _sar_fixtures
+from tests.apps.sar.conftest import write_config
 from thermokit.apps.sar import ConfigError
 from thermokit.cli import app
 from thermokit.io import Recording
 
 runner = CliRunner(env={"COLUMNS": "200"})
+workcell_recording = _sar_fixtures.workcell_recording  # the shared recording fixture
 
 
 def test_sar_run_and_probe(tmp_path, workcell_recording) -> None:

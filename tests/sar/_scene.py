@@ -15,8 +15,9 @@ def small_setup(distorted: bool = True) -> SarSetup:
     lens = RadTanDistortion([-0.2, 0.05, 0.001, -0.001, 0.0]) if distorted else None
     depth = PinholeCamera.from_hfov((64, 48), 58.0)
     thermal = PinholeCamera.from_hfov((40, 30), 62.0, lens)
-    proj = PinholeCamera.from_hfov((200, 120), 40.0,
-                                   RadTanDistortion([0.03, -0.01, 0, 0, 0]) if distorted else None)  # fmt: skip
+    proj = PinholeCamera.from_hfov(
+        (200, 120), 40.0, RadTanDistortion([0.03, -0.01, 0, 0, 0]) if distorted else None
+    )
     thermal_from_depth = transform_from(Rotation.from_euler("y", -6, degrees=True).as_matrix(),
                                         [0.12, 0.01, 0.0])  # fmt: skip
     projector_from_depth = transform_from(Rotation.from_euler("xy", [4, 3], degrees=True)

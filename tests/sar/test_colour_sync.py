@@ -45,7 +45,9 @@ def test_thermal_sync_nearest_minus_latency() -> None:
     for k in range(10):  # 25 Hz, image value = its time
         sync.add(k * 0.04, np.full((2, 2), k * 0.04, np.float32), nuc=(k == 3))
     got = sync.at(0.245)  # wants 0.200 → the frame at 0.20
-    assert got is not None and got.used_s == pytest.approx(0.20) and got.target_s == pytest.approx(0.2)
+    assert (
+        got is not None and got.used_s == pytest.approx(0.20) and got.target_s == pytest.approx(0.2)
+    )
     assert float(got.image_c[0, 0]) == pytest.approx(0.20)
     # wants 0.12, whose frame was a NUC (skipped): the others are 40 ms away, beyond max_gap
     assert sync.at(0.165) is None

@@ -54,7 +54,9 @@ def test_backends_agree(setup: SarSetup) -> None:
     assert a.stats == b.stats
     both = np.isfinite(a.temperature_c) & np.isfinite(b.temperature_c)
     assert np.array_equal(np.isfinite(a.temperature_c), np.isfinite(b.temperature_c))
-    assert np.abs(a.temperature_c[both] - b.temperature_c[both]).max() < tol.SAR_BACKEND_TEMPERATURE_C
+    assert (
+        np.abs(a.temperature_c[both] - b.temperature_c[both]).max() < tol.SAR_BACKEND_TEMPERATURE_C
+    )
     assert np.array_equal(np.isinf(a.projector_z_m), np.isinf(b.projector_z_m))
 
 
@@ -135,7 +137,7 @@ def test_bad_input(setup: SarSetup) -> None:
         sp((depth * 1000).astype(np.uint16), thermal)
     with pytest.raises(InvalidInputError, match="thermal image must be"):
         sp(depth, thermal.T)
-    with pytest.raises(InvalidInputError, match="ThermalFrame.celsius"):
+    with pytest.raises(InvalidInputError, match=r"ThermalFrame\.celsius"):
         sp(depth, thermal.astype(np.uint16))
     with pytest.raises(InvalidInputError, match="calibrate the projector at the resolution"):
         SarProjection(setup, projector_resolution_wh=(1920, 1080))

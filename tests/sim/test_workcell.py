@@ -34,7 +34,7 @@ def test_devices_match_the_issue(cell: Workcell) -> None:
     assert np.linalg.norm(centres["thermal"] - centres["depth"]) > 0.1
     assert np.linalg.norm(centres["projector"] - centres["depth"]) > 0.1
     dist = np.linalg.norm(cell.bulb_points_depth(), axis=1)
-    assert 1.0 < dist.min() and dist.max() < 2.0
+    assert dist.min() > 1.0 and dist.max() < 2.0
 
 
 def test_bulb_projects_onto_its_hot_pixel(cell: Workcell) -> None:
@@ -48,7 +48,7 @@ def test_bulb_projects_onto_its_hot_pixel(cell: Workcell) -> None:
     board_c = float(np.median(thermal[np.round(uv[:, 1]).astype(int) + 4,
                                       np.round(uv[:, 0]).astype(int)]))  # fmt: skip
     for u, v in uv:
-        r0, c0 = int(round(v)), int(round(u))
+        r0, c0 = round(v), round(u)
         win = thermal[r0 - 3 : r0 + 4, c0 - 3 : c0 + 4].astype(np.float64)
         w = np.clip(win - board_c, 0, None)
         rr, cc = np.mgrid[r0 - 3 : r0 + 4, c0 - 3 : c0 + 4]

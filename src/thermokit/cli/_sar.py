@@ -13,8 +13,10 @@ from rich.table import Table
 from thermokit.apps.sar import SarRun, SarSummary, load_config
 from thermokit.sar import read_probe_csv
 
-sar_app = typer.Typer(help="Thermal spatial augmented reality: temperatures projected onto the scene.",
-                      no_args_is_help=True)  # fmt: skip
+sar_app = typer.Typer(
+    help="Thermal spatial augmented reality: temperatures projected onto the scene.",
+    no_args_is_help=True,
+)
 
 
 def _summary_table(s: SarSummary) -> Table:
@@ -23,18 +25,25 @@ def _summary_table(s: SarSummary) -> Table:
     table.add_column("value")
     table.add_row("frames", f"{s.frames} projected in {s.wall_s:.1f} s wall time")
     table.add_row("projection", f"{s.projection_hz:.1f} Hz (projection stage alone)")
-    table.add_row("blank pixels", f"{100 * s.blank_fraction:.1f} % without a surface, "
-                  f"{100 * s.no_temperature_fraction:.1f} % without a temperature (mean)")  # fmt: skip
+    table.add_row(
+        "blank pixels",
+        f"{100 * s.blank_fraction:.1f} % without a surface, "
+        f"{100 * s.no_temperature_fraction:.1f} % without a temperature (mean)",
+    )
     table.add_row("depth holes", f"{100 * s.depth_hole_fraction:.2f} % of the depth pixels")
     table.add_row("latency", f"{1e3 * s.latency_s:.1f} ms compensated; thermal frames used are "
                   f"{1e3 * s.mean_abs_offset_s:.1f} ms from the wanted time (mean)")  # fmt: skip
     if s.no_thermal:
-        table.add_row("skipped", f"{s.no_thermal} depth frames without a thermal frame close enough")
+        table.add_row(
+            "skipped", f"{s.no_thermal} depth frames without a thermal frame close enough"
+        )
     if s.nuc_skipped:
         table.add_row("NUC", f"{s.nuc_skipped} thermal frames skipped (shutter)")
     if s.unreadable:
-        table.add_row("unreadable", f"{len(s.unreadable)} frames skipped (e.g. {s.unreadable[0][0]}: "
-                      f"{s.unreadable[0][1]})")  # fmt: skip
+        table.add_row(
+            "unreadable",
+            f"{len(s.unreadable)} frames skipped (e.g. {s.unreadable[0][0]}: {s.unreadable[0][1]})",
+        )
     if s.probe:
         found = sum(r.found for _, _, r in s.probe)
         table.add_row("probe", f"{len(s.probe)} readings, {found} on a surface")
@@ -46,8 +55,9 @@ def _summary_table(s: SarSummary) -> Table:
 @sar_app.command("run")
 def run(
     config: Annotated[Path, typer.Argument(help="SAR configuration (YAML, see docs/sar.md).")],
-    max_frames: Annotated[int | None, typer.Option("--max-frames", help="Stop after this many "
-                                                   "depth frames.")] = None,  # fmt: skip
+    max_frames: Annotated[
+        int | None, typer.Option("--max-frames", help="Stop after this many depth frames.")
+    ] = None,
 ) -> None:
     """Replay a recording: paint each depth frame with the matching thermal frame for the projector.
 

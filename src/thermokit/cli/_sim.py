@@ -15,7 +15,9 @@ from thermokit.sim import MULTI_KIND_SCENARIOS, SCENARIOS, simulate
 
 
 def sim(
-    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS + MULTI_KIND_SCENARIOS)}"),
+    scenario: str = typer.Argument(
+        ..., help=f"one of: {', '.join(SCENARIOS + MULTI_KIND_SCENARIOS)}"
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (must be new or empty)"),
     seed: int = typer.Option(0, help="random seed: the same seed gives identical recordings"),
     duration: float | None = typer.Option(

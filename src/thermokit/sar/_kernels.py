@@ -120,7 +120,7 @@ def thermal_lookup(
     for r in range(h):
         for col in range(w):
             zt = zz[r, col]
-            if not zt == zt:  # NaN: no point or outside the image
+            if zt != zt:  # NaN: no point or outside the image
                 temp[r, col] = np.nan
                 continue
             u, v = uu[r, col], vv[r, col]
@@ -165,10 +165,10 @@ def _triangle(q: np.ndarray, ra: int, ca: int, rb: int, cb: int, rc: int, cc: in
     area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
     if abs(area) < 1e-12:
         return 0
-    x0 = max(int(math.ceil(min(u0, u1, u2))), 0)
-    x1 = min(int(math.floor(max(u0, u1, u2))), wp - 1)
-    y0 = max(int(math.ceil(min(v0, v1, v2))), 0)
-    y1 = min(int(math.floor(max(v0, v1, v2))), hp - 1)
+    x0 = max(math.ceil(min(u0, u1, u2)), 0)
+    x1 = min(math.floor(max(u0, u1, u2)), wp - 1)
+    y0 = max(math.ceil(min(v0, v1, v2)), 0)
+    y1 = min(math.floor(max(v0, v1, v2)), hp - 1)
     if x1 < x0 or y1 < y0:
         return 0
     if (x1 - x0 + 1) * (y1 - y0 + 1) > max_px:
@@ -194,7 +194,7 @@ def _triangle(q: np.ndarray, ra: int, ca: int, rb: int, cb: int, rc: int, cc: in
                 empty = True
         if empty:
             continue
-        for px in range(int(math.ceil(lo)), int(math.floor(hi)) + 1):
+        for px in range(math.ceil(lo), math.floor(hi) + 1):
             w0 = a0 * px + b0 * py + c0
             w1 = a1 * px + b1 * py + c1
             w2 = 1.0 - w0 - w1

@@ -77,7 +77,9 @@ def read_probe_csv(path: str | Path) -> list[ProbePose]:
     except (OSError, UnicodeDecodeError) as exc:
         raise ThermokitIOError(f"cannot read probe pose file {p}: {exc}") from exc
     if not rows:
-        raise ThermokitIOError(f"probe pose file {p} is empty: it needs a header time_s,x_m,y_m,z_m")
+        raise ThermokitIOError(
+            f"probe pose file {p} is empty: it needs a header time_s,x_m,y_m,z_m"
+        )
     header = [h.strip() for h in rows[0]]
     missing = [c for c in _CSV_COLUMNS if c not in header]
     if missing:
@@ -157,8 +159,8 @@ class Probe:
         if not ok[0]:
             return none
         f = max(self.depth.fx, self.depth.fy)
-        half = int(math.ceil(self.tolerance_m * f / max(near_z, 0.05))) + 1
-        c0, r0 = int(round(uv[0, 0])), int(round(uv[0, 1]))
+        half = math.ceil(self.tolerance_m * f / max(near_z, 0.05)) + 1
+        c0, r0 = round(uv[0, 0]), round(uv[0, 1])
         rs, re = max(r0 - half, 0), min(r0 + half + 1, h)
         cs, ce = max(c0 - half, 0), min(c0 + half + 1, w)
         if rs >= re or cs >= ce:
@@ -179,7 +181,7 @@ class Probe:
                                 "camera)")  # fmt: skip
         mean, std = float(vals.mean()), float(vals.std())
         return ProbeReading(True, q, nearest, float(d[k]), mean, std, float(vals.min()),
-                            float(vals.max()), int(len(vals)),
+                            float(vals.max()), len(vals),
                             f"{mean:.1f} °C ± {std:.1f} ({len(vals)} points)")  # fmt: skip
 
     def highlight(self, image_rgb: np.ndarray, reading: ProbeReading) -> np.ndarray:
@@ -187,7 +189,10 @@ class Probe:
         out = np.array(image_rgb, copy=True)
         if not reading.found:
             return out
-        p = self.projector_from_depth[:3, :3] @ reading.point_depth + self.projector_from_depth[:3, 3]
+        p = (
+            self.projector_from_depth[:3, :3] @ reading.point_depth
+            + self.projector_from_depth[:3, 3]
+        )
         uv, ok = self.projector.project(p[None], return_valid=True)
         if not ok[0]:
             return out
@@ -196,13 +201,16 @@ class Probe:
 
 
 def draw_ring(
-    image_rgb: np.ndarray, uv: object, radius_px: float, colour: tuple[int, int, int] = (255, 255, 255),
-) -> np.ndarray:  # fmt: skip
+    image_rgb: np.ndarray,
+    uv: object,
+    radius_px: float,
+    colour: tuple[int, int, int] = (255, 255, 255),
+) -> np.ndarray:
     """Draw (in place) a ring of ``radius_px`` around ``uv``: white with a black outline."""
     u, v = (float(x) for x in np.asarray(uv, dtype=np.float64).ravel()[:2])
-    centre = (int(round(u * 16)), int(round(v * 16)))  # 4 fractional bits
-    r = int(round(radius_px * 16))
-    thick = max(2, int(round(radius_px / 6)))
+    centre = (round(u * 16), round(v * 16))  # 4 fractional bits
+    r = round(radius_px * 16)
+    thick = max(2, round(radius_px / 6))
     cv2.circle(image_rgb, centre, r, (0, 0, 0), thick + 4, cv2.LINE_AA, 4)
     cv2.circle(image_rgb, centre, r, colour, thick, cv2.LINE_AA, 4)
     return image_rgb
@@ -233,7 +241,9 @@ class ZmqProbeSource:
             self._sock.connect(endpoint)
         except zmq.ZMQError as exc:
             self._sock.close()
-            raise InvalidInputError(f"cannot connect the probe source to {endpoint!r}: {exc}") from exc
+            raise InvalidInputError(
+                f"cannot connect the probe source to {endpoint!r}: {exc}"
+            ) from exc
         self.received = 0
         self.bad_messages = 0
 
@@ -251,8 +261,9 @@ class ZmqProbeSource:
             try:
                 text = raw.decode("utf-8")[len(self._topic) :].strip()
                 msg = json.loads(text)
-                pose = ProbePose(float(msg["time_s"]),
-                                 (float(msg["x_m"]), float(msg["y_m"]), float(msg["z_m"])))  # fmt: skip
+                pose = ProbePose(
+                    float(msg["time_s"]), (float(msg["x_m"]), float(msg["y_m"]), float(msg["z_m"]))
+                )
                 if not all(math.isfinite(v) for v in (pose.time_s, *pose.point)):
                     raise ValueError("non-finite")
             except (UnicodeDecodeError, ValueError, KeyError, TypeError):

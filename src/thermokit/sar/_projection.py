@@ -159,8 +159,10 @@ class SarProjection:
                             occlusion_rel), ("discontinuity_rel", discontinuity_rel)):  # fmt: skip
             if not (np.isfinite(value) and value >= 0):
                 raise InvalidInputError(f"{name} must be finite and >= 0, got {value!r}")
-        if isinstance(max_triangle_px, bool) or not isinstance(max_triangle_px, int) or (
-            max_triangle_px < 1
+        if (
+            isinstance(max_triangle_px, bool)
+            or not isinstance(max_triangle_px, int)
+            or (max_triangle_px < 1)
         ):
             raise InvalidInputError(f"max_triangle_px must be an int >= 1, got {max_triangle_px!r}")
         if projector_resolution_wh is not None and tuple(projector_resolution_wh) != tuple(
@@ -370,13 +372,13 @@ class SarProjection:
             win = order[first]
             zbuf[all_pix[win]] = all_z[win]
             tbuf[all_pix[win]] = all_t[win]
-        zbuf, tbuf = zbuf.reshape(hp, wp), tbuf.reshape(hp, wp)
-        rgb = self.scale(tbuf)
-        nan_t = np.isnan(tbuf)
-        no_point = np.isinf(zbuf)
+        zbuf_img, tbuf_img = zbuf.reshape(hp, wp), tbuf.reshape(hp, wp)
+        rgb = self.scale(tbuf_img)
+        nan_t = np.isnan(tbuf_img)
+        no_point = np.isinf(zbuf_img)
         stats = SarStats(
             int((~valid).sum()), int(len(pts_v) - len(idx)), int((~seen).sum()),
             int(no_point.sum()), int((nan_t & ~no_point).sum()), int(n_tri - big.sum()),
             int(big.sum()),
         )  # fmt: skip
-        return SarFrame(rgb, tbuf, zbuf, pts, temp, stats)
+        return SarFrame(rgb, tbuf_img, zbuf_img, pts, temp, stats)

@@ -50,6 +50,7 @@ from thermokit.sim._scenario_outdoor import (
     blindspot_scenario,
     parking_scenario,
 )
+from thermokit.sim._scenario_workcell import Workcell, simulate_workcell
 from thermokit.sim._scenarios import Scenario, SimFrame, frames, make_renderers, run
 from thermokit.sim._scene import (
     Box,
@@ -65,7 +66,6 @@ from thermokit.sim._scene import (
     Sphere,
 )
 from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
-from thermokit.sim._scenario_workcell import Workcell, simulate_workcell
 from thermokit.sim._simulate import MULTI_KIND_SCENARIOS, SCENARIOS, build_scenario, simulate
 from thermokit.sim._targets import (
     BoardTexture,
@@ -81,12 +81,12 @@ __all__ = [
     "CAR_WIDTH_M",
     "DEFAULT_BOARD",
     "HOOD_MARKER_SIZE_M",
+    "MULTI_KIND_SCENARIOS",
     "PANOTHERM_DISTORTION",
     "PANOTHERM_HFOV_DEG",
     "PANOTHERM_RESOLUTION_WH",
     "PLACEMENTS",
     "RENDER_MODEL_VERSION",
-    "MULTI_KIND_SCENARIOS",
     "SCENARIOS",
     "BoardTexture",
     "Box",

@@ -85,8 +85,10 @@ def workcell_cameras(rgb_scale: float = 1.0) -> dict[str, PinholeCamera]:
 
 
 def workcell_cell_from_cam() -> dict[str, np.ndarray]:
-    """Each device's (4, 4) pose in the cell frame (tripods; the colour camera 25 mm right
-    of the depth camera, parallel to it)."""
+    """Each device's (4, 4) ``cell_from_cam`` pose (tripods).
+
+    The colour camera stands 25 mm right of the depth camera, parallel to it.
+    """
     depth = _look_at((0.0, -1.25, 0.95), (0.0, 0.05, 0.02))
     rgb = depth.copy()
     rgb[:3, 3] += depth[:3, 0] * 0.025
@@ -116,11 +118,16 @@ class Workcell:
         depth_from_cell = invert_transform(self.cell_from_cam["depth"])
         self.cell_from_depth = self.cell_from_cam["depth"]
         self.depth_from_cell = depth_from_cell
-        self.rig = Rig(self.cameras, {k: depth_from_cell @ v for k, v in self.cell_from_cam.items()})
+        self.rig = Rig(
+            self.cameras, {k: depth_from_cell @ v for k, v in self.cell_from_cam.items()}
+        )
         seeds = np.random.SeedSequence(seed).spawn(3)
-        self.thermal_sensor = ThermalSensor("thermal", self.cameras["thermal"].resolution_wh,
-                                            np.random.default_rng(seeds[0]),
-                                            SensorParams(netd_c=0.08, nuc_interval_s=(3.0, 6.0)))  # fmt: skip
+        self.thermal_sensor = ThermalSensor(
+            "thermal",
+            self.cameras["thermal"].resolution_wh,
+            np.random.default_rng(seeds[0]),
+            SensorParams(netd_c=0.08, nuc_interval_s=(3.0, 6.0)),
+        )
         self.depth_rng = np.random.default_rng(seeds[1])
         self.rgb_rng = np.random.default_rng(seeds[2])
         self.depth_phase_s = float(self.depth_rng.uniform(0, 1 / DEPTH_RATE_HZ))

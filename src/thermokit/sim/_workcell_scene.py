@@ -146,12 +146,16 @@ def _translation(x: float, y: float, z: float) -> np.ndarray:
 def _objects(mats: dict[str, Material], bulb_tex: BoardTexture, chess_tex: BoardTexture) -> Scene:
     scene = Scene(sky=Sky(zenith_c=ROOM_C, horizon_c=ROOM_C), reflected_c=ROOM_C)
     scene.add(SceneObject(1, "floor", (Part(Plane(), mats["floor"], _translation(0, 0, -0.75)),)))
-    scene.add(SceneObject(2, "wall", (Part(Box((-4.0, 1.4, -0.75), (4.0, 1.5, 2.5)), mats["wall"]),)))
+    scene.add(
+        SceneObject(2, "wall", (Part(Box((-4.0, 1.4, -0.75), (4.0, 1.5, 2.5)), mats["wall"]),))
+    )
     table = (Part(Box((-0.8, -0.5, -0.04), (0.8, 0.5, 0.0)), mats["table"]),
              Part(Box((-0.75, -0.45, -0.75), (-0.7, -0.4, -0.04)), mats["table"]),
              Part(Box((0.7, -0.45, -0.75), (0.75, -0.4, -0.04)), mats["table"]))  # fmt: skip
     scene.add(SceneObject(3, "table", table))
-    scene.add(SceneObject(4, "workpiece", (Part(Box(WORKPIECE_LO, WORKPIECE_HI), mats["workpiece"]),)))
+    scene.add(
+        SceneObject(4, "workpiece", (Part(Box(WORKPIECE_LO, WORKPIECE_HI), mats["workpiece"]),))
+    )
     motor = Part(Cylinder(MOTOR_RADIUS_M, 0.0, MOTOR_HEIGHT_M), mats["motor"],
                  _translation(MOTOR_XY[0], MOTOR_XY[1], 0.0))  # fmt: skip
     scene.add(SceneObject(5, "motor", (motor,)))

@@ -19,7 +19,10 @@ def workcell_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
 def write_config(path: Path, recording: Path, **sections: object) -> Path:
     import yaml
 
-    doc = {"recording": str(recording),
-           "calibration": {"rig": str(recording / "groundtruth" / "rig.yaml")}, **sections}  # fmt: skip
+    doc = {
+        "recording": str(recording),
+        "calibration": {"rig": str(recording / "groundtruth" / "rig.yaml")},
+        **sections,
+    }
     path.write_text(yaml.safe_dump(doc), encoding="utf-8")
     return path

@@ -20,9 +20,9 @@ def test_config_errors(tmp_path, workcell_recording) -> None:
         load_config(write_config(tmp_path / "a.yaml", rec, color={"low_c": 1}))
     with pytest.raises(ConfigError, match="low_c"):
         load_config(write_config(tmp_path / "b.yaml", rec, colour={"low_c": 40, "high_c": 10}))
-    with pytest.raises(ConfigError, match="needs output.folder"):
+    with pytest.raises(ConfigError, match=r"needs output\.folder"):
         load_config(write_config(tmp_path / "c.yaml", rec, output={"png": True}))
-    with pytest.raises(ConfigError, match="sync.mode"):
+    with pytest.raises(ConfigError, match=r"sync\.mode"):
         load_config(write_config(tmp_path / "d.yaml", rec, sync={"mode": "spline"}))
     with pytest.raises(ThermokitIOError, match="does not exist"):
         load_config(write_config(tmp_path / "e.yaml", tmp_path / "nope"))
@@ -32,8 +32,8 @@ def test_config_errors(tmp_path, workcell_recording) -> None:
     cfg = load_config(write_config(tmp_path / "g.yaml", rec, cameras={"depth": "rgb"}))
     with pytest.raises(ThermokitIOError, match="is a color camera"):
         SarRun(cfg)
-    cfg = load_config(write_config(tmp_path / "h.yaml", rec,
-                                   projection={"projector_resolution_wh": [1280, 800]}))  # fmt: skip
+    projection = {"projector_resolution_wh": [1280, 800]}
+    cfg = load_config(write_config(tmp_path / "h.yaml", rec, projection=projection))
     with pytest.raises(InvalidInputError, match="calibrate the projector at the resolution"):
         SarRun(cfg)
 
@@ -45,7 +45,11 @@ def test_run_writes_frames_video_and_probe(tmp_path, workcell_recording) -> None
     assert bulbs is not None
     bulb = np.array([bulbs["x_m"][7], bulbs["y_m"][7], bulbs["z_m"][7]])
     poses = tmp_path / "poses.csv"
-    poses.write_text("time_s,x_m,y_m,z_m\n0.0,%r,%r,%r\n0.15,0,0,0.4\n" % tuple(float(v) for v in bulb))
+    poses.write_text(
+        "time_s,x_m,y_m,z_m\n0.0,{!r},{!r},{!r}\n0.15,0,0,0.4\n".format(
+            *tuple(float(v) for v in bulb)
+        )
+    )
     latency = float(Recording.open(rec).metadata["latency_s"])
     cfg = load_config(write_config(
         tmp_path / "run.yaml", rec, colour={"low_c": 15, "high_c": 45},

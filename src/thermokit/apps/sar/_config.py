@@ -2,7 +2,7 @@
 
 Every key is checked (a typo is an error naming the closest valid key), every referenced file
 must exist, and relative paths are resolved against the folder of the YAML file. See
-``examples/sar.yaml`` and ``docs/sar.md``.
+``docs/sar.md`` (a complete, commented example).
 """
 
 from __future__ import annotations
@@ -199,11 +199,15 @@ def config_from_dict(doc: Mapping[str, Any], base: Path = Path(".")) -> SarConfi
     _keys(proj, (*names, "max_triangle_px", "backend", "projector_resolution_wh"), "projection")
     backend = str(proj.get("backend", "numba"))
     if backend not in BACKENDS:
-        raise ConfigError(f"projection.backend must be one of {', '.join(BACKENDS)}, got {backend!r}")
+        raise ConfigError(
+            f"projection.backend must be one of {', '.join(BACKENDS)}, got {backend!r}"
+        )
     res = proj.get("projector_resolution_wh")
     if res is not None and (not isinstance(res, list | tuple) or len(res) != 2
                             or not all(isinstance(v, int) and v > 0 for v in res)):  # fmt: skip
-        raise ConfigError(f"projection.projector_resolution_wh must be [width, height], got {res!r}")
+        raise ConfigError(
+            f"projection.projector_resolution_wh must be [width, height], got {res!r}"
+        )
     tri = proj.get("max_triangle_px", 4096)
     if isinstance(tri, bool) or not isinstance(tri, int):
         raise ConfigError(f"projection.max_triangle_px must be an integer, got {tri!r}")
@@ -212,10 +216,12 @@ def config_from_dict(doc: Mapping[str, Any], base: Path = Path(".")) -> SarConfi
         **{k: _number(proj, k, getattr(defaults, k), "projection") for k in names},
         max_triangle_px=tri, backend=backend,
         projector_resolution_wh=None if res is None else (int(res[0]), int(res[1])),
-    )  # type: ignore[arg-type]  # fmt: skip
+    )  # fmt: skip
     out = _section(doc, "output")
     _keys(out, ("folder", "png", "mp4", "fps"), "output")
-    folder = _path(base, out["folder"], "output.folder", must_exist=False) if "folder" in out else None
+    folder = (
+        _path(base, out["folder"], "output.folder", must_exist=False) if "folder" in out else None
+    )
     if not isinstance(out.get("png", False), bool):
         raise ConfigError(f"output.png must be true or false, got {out['png']!r}")
     if out.get("png") and folder is None:

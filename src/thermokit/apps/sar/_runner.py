@@ -225,9 +225,18 @@ class SarRun:
                     reading = self.probe.read(frame, pose.point)
                     image = self.probe.highlight(image, reading)
                     s.probe.append((depth.timestamp_s, pose, reading))
-                    probe_rows.append([depth.timestamp_s, pose.time_s, *pose.point,
-                                       int(reading.found), reading.temperature_c,
-                                       reading.spread_c, reading.n_points, reading.message])  # fmt: skip
+                    probe_rows.append(
+                        [
+                            depth.timestamp_s,
+                            pose.time_s,
+                            *pose.point,
+                            int(reading.found),
+                            reading.temperature_c,
+                            reading.spread_c,
+                            reading.n_points,
+                            reading.message,
+                        ]
+                    )
                 if out.png and out.folder is not None:
                     path = out.folder / f"sar_{depth.frame_index:06d}.png"
                     if not cv2.imwrite(str(path), cv2.cvtColor(image, cv2.COLOR_RGB2BGR)):

@@ -1,0 +1,122 @@
+"""Where the projected colour of a hot bulb lands vs the bulb (simulated workcell, ~1.7 m).
+
+Per frame: the simulated depth (noise, dropouts, 1 mm steps) and thermal frame (sensor
+noise) go through ``SarProjection`` with the TRUE calibration (this session: no calibration
+step yet, so calibration error is not in the first figure). In the projector image the
+colour is turned back into °C (``ColourScale.temperature_from_rgb``), each bulb's blob is
+found near where the true bulb projects (window ± 30 px; weights = °C above the half-peak
+level) and its centroid is back-projected through the true projector onto the board plane;
+the distance to the bulb's true centre is the error. Target (issue #22): ≤ 3 mm mean (the
+paper: 11.2 mm). The blob parameters were set on seed 0; the figures are seeds 1–3.
+
+Second figure (sensitivity): the same with the thermal↔depth extrinsics perturbed by the
+issue's calibration targets (0.2°, 3 mm) and the projector↔depth extrinsics by 0.1°, 2 mm
+(random directions per seed).
+
+    python -m benchmarks.bench_sar_accuracy
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from benchmarks._common import write_result
+from thermokit.geometry import invert_transform
+from thermokit.sar import ColourScale, SarProjection, SarSetup
+from thermokit.sim import Workcell
+
+SEEDS = (1, 2, 3)
+TIMES_S = (0.5, 1.5, 2.5, 3.5)
+WINDOW_PX = 30
+PAPER_MM = 11.2
+
+
+def _perturb(m: np.ndarray, rng: np.random.Generator, deg: float, metres: float) -> np.ndarray:
+    axis = rng.normal(size=3)
+    axis /= np.linalg.norm(axis)
+    shift = rng.normal(size=3)
+    shift *= metres / np.linalg.norm(shift)
+    out = m.copy()
+    out[:3, :3] = Rotation.from_rotvec(np.deg2rad(deg) * axis).as_matrix() @ m[:3, :3]
+    out[:3, 3] += shift
+    return out
+
+
+def bulb_errors_mm(cell: Workcell, setup: SarSetup, true_setup: SarSetup, t: float) -> np.ndarray:
+    """(30,) distance (mm) of each bulb's projected blob from the bulb, on the board plane."""
+    scale = ColourScale(20.0, 75.0)
+    counts = cell.thermal_sensor.counts_from_temperature(cell.thermal_c(t))
+    thermal = cell.thermal_sensor.radiometry.celsius_from_counts(counts).astype(np.float32)
+    frame = SarProjection(setup, scale)(cell.depth_m(t), thermal)
+    bulbs = cell.bulb_points_depth()
+    proj = true_setup.projector
+    p_from_d = true_setup.projector_from_depth
+    uv_true = proj.project(bulbs @ p_from_d[:3, :3].T + p_from_d[:3, 3])
+    # the board plane (truth): through the bulb centres
+    centre = bulbs.mean(0)
+    normal = np.linalg.svd(bulbs - centre)[2][2]
+    d_from_p = invert_transform(p_from_d)
+    errors = []
+    for b, (u, v) in enumerate(uv_true):
+        c0, r0 = round(u), round(v)
+        win = frame.image_rgb[
+            r0 - WINDOW_PX : r0 + WINDOW_PX + 1, c0 - WINDOW_PX : c0 + WINDOW_PX + 1
+        ]
+        temp = scale.temperature_from_rgb(win).astype(np.float64)
+        board = np.nanmedian(np.concatenate([temp[:3].ravel(), temp[-3:].ravel()]))
+        peak = np.nanmax(temp)
+        w = np.nan_to_num(np.clip(temp - 0.5 * (board + peak), 0, None))
+        rr, cc = np.mgrid[r0 - WINDOW_PX : r0 + WINDOW_PX + 1, c0 - WINDOW_PX : c0 + WINDOW_PX + 1]
+        uv = np.array([(w * cc).sum(), (w * rr).sum()]) / w.sum()
+        ray = d_from_p[:3, :3] @ proj.unproject(uv[None])[0]
+        origin = d_from_p[:3, 3]
+        s = (normal @ (centre - origin)) / (normal @ ray)
+        errors.append(1e3 * np.linalg.norm(origin + s * ray - bulbs[b]))
+    return np.array(errors)
+
+
+def main() -> None:
+    res: dict[str, object] = {"seeds": list(SEEDS), "times_s": list(TIMES_S),
+                              "calibration": "true (simulator ground truth)"}  # fmt: skip
+    all_true, all_noisy = [], []
+    for seed in SEEDS:
+        cell = Workcell(seed=seed, rgb_scale=0.1)
+        true_setup = SarSetup.from_rig(cell.rig)
+        rng = np.random.default_rng(100 + seed)
+        noisy = SarSetup(true_setup.depth, true_setup.thermal, true_setup.projector,
+                         _perturb(true_setup.thermal_from_depth, rng, 0.2, 0.003),
+                         _perturb(true_setup.projector_from_depth, rng, 0.1, 0.002))  # fmt: skip
+        e_true = np.concatenate([bulb_errors_mm(cell, true_setup, true_setup, t) for t in TIMES_S])
+        e_noisy = np.concatenate([bulb_errors_mm(cell, noisy, true_setup, t) for t in TIMES_S])
+        dist = float(np.linalg.norm(cell.bulb_points_depth(), axis=1).mean())
+        res[f"seed{seed}"] = {
+            "mean_mm": float(e_true.mean()),
+            "p95_mm": float(np.percentile(e_true, 95)),
+            "max_mm": float(e_true.max()),
+            "noisy_calibration_mean_mm": float(e_noisy.mean()),
+            "bulb_distance_m": dist,
+        }
+        print(
+            f"seed {seed}: bulbs at {dist:.2f} m, true calibration {e_true.mean():.2f} mm mean "
+            f"(p95 {np.percentile(e_true, 95):.2f}, max {e_true.max():.2f}); perturbed "
+            f"calibration {e_noisy.mean():.2f} mm mean"
+        )
+        all_true.append(e_true)
+        all_noisy.append(e_noisy)
+    t_all, n_all = np.concatenate(all_true), np.concatenate(all_noisy)
+    res.update(mean_mm=float(t_all.mean()), median_mm=float(np.median(t_all)),
+               p95_mm=float(np.percentile(t_all, 95)), max_mm=float(t_all.max()),
+               noisy_calibration_mean_mm=float(n_all.mean()),
+               noisy_calibration_p95_mm=float(np.percentile(n_all, 95)), target_mm=3.0,
+               paper_mm=PAPER_MM, ratio_to_paper=float(t_all.mean() / PAPER_MM),
+               samples=len(t_all))  # fmt: skip
+    print(f"all ({len(t_all)} bulb sightings): {t_all.mean():.2f} mm mean, median "
+          f"{np.median(t_all):.2f}, p95 {np.percentile(t_all, 95):.2f} (target ≤ 3 mm, paper "
+          f"{PAPER_MM} mm: {t_all.mean() / PAPER_MM:.2f}×); with calibration errors at the "
+          f"issue's targets: {n_all.mean():.2f} mm mean")  # fmt: skip
+    write_result("bench_sar_accuracy", res)
+
+
+if __name__ == "__main__":
+    main()
