@@ -7,7 +7,8 @@ colour is turned back into °C (``ColourScale.temperature_from_rgb``), each bulb
 found near where the true bulb projects (window ± 30 px; weights = °C above the half-peak
 level) and its centroid is back-projected through the true projector onto the board plane;
 the distance to the bulb's true centre is the error. Target (issue #22): ≤ 3 mm mean (the
-paper: 11.2 mm). The blob parameters were set on seed 0; the figures are seeds 1–3.
+paper: 11.2 mm). The blob parameters were set on seed 0; the figures are seeds 1–3. The default mesh
+raster and the faster square splat are both measured.
 
 Second figure (sensitivity): the same with the thermal↔depth extrinsics perturbed by the
 issue's calibration targets (0.2°, 3 mm) and the projector↔depth extrinsics by 0.1°, 2 mm
@@ -43,12 +44,14 @@ def _perturb(m: np.ndarray, rng: np.random.Generator, deg: float, metres: float)
     return out
 
 
-def bulb_errors_mm(cell: Workcell, setup: SarSetup, true_setup: SarSetup, t: float) -> np.ndarray:
+def bulb_errors_mm(
+    cell: Workcell, setup: SarSetup, true_setup: SarSetup, t: float, splat: str = "mesh"
+) -> np.ndarray:
     """(30,) distance (mm) of each bulb's projected blob from the bulb, on the board plane."""
     scale = ColourScale(20.0, 75.0)
     counts = cell.thermal_sensor.counts_from_temperature(cell.thermal_c(t))
     thermal = cell.thermal_sensor.radiometry.celsius_from_counts(counts).astype(np.float32)
-    frame = SarProjection(setup, scale)(cell.depth_m(t), thermal)
+    frame = SarProjection(setup, scale, splat=splat)(cell.depth_m(t), thermal)
     bulbs = cell.bulb_points_depth()
     proj = true_setup.projector
     p_from_d = true_setup.projector_from_depth
@@ -79,7 +82,7 @@ def bulb_errors_mm(cell: Workcell, setup: SarSetup, true_setup: SarSetup, t: flo
 def main() -> None:
     res: dict[str, object] = {"seeds": list(SEEDS), "times_s": list(TIMES_S),
                               "calibration": "true (simulator ground truth)"}  # fmt: skip
-    all_true, all_noisy = [], []
+    all_true, all_noisy, all_sq = [], [], []
     for seed in SEEDS:
         cell = Workcell(seed=seed, rgb_scale=0.1)
         true_setup = SarSetup.from_rig(cell.rig)
@@ -89,6 +92,9 @@ def main() -> None:
                          _perturb(true_setup.projector_from_depth, rng, 0.1, 0.002))  # fmt: skip
         e_true = np.concatenate([bulb_errors_mm(cell, true_setup, true_setup, t) for t in TIMES_S])
         e_noisy = np.concatenate([bulb_errors_mm(cell, noisy, true_setup, t) for t in TIMES_S])
+        e_sq = np.concatenate([bulb_errors_mm(cell, true_setup, true_setup, t, "square")
+                               for t in TIMES_S])  # fmt: skip
+        all_sq.append(e_sq)
         dist = float(np.linalg.norm(cell.bulb_points_depth(), axis=1).mean())
         res[f"seed{seed}"] = {
             "mean_mm": float(e_true.mean()),

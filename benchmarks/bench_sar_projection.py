@@ -39,34 +39,37 @@ def main() -> None:
     setup = SarSetup.from_rig(cell.rig)
     depth = cell.depth_m(1.0)
     thermal = cell.thermal_c(1.0)
-    fast = SarProjection(setup, ColourScale(15, 45), backend="numba")
-    slow = SarProjection(setup, ColourScale(15, 45), backend="numpy")
-    a, b = fast(depth, thermal), slow(depth, thermal)
-    both = np.isfinite(a.temperature_c) & np.isfinite(b.temperature_c)
-    agree = float(np.abs(a.temperature_c[both] - b.temperature_c[both]).max())
     load0 = os.getloadavg()[0]
-    fast_wall, fast_cpu = _times(lambda: fast(depth, thermal), runs=21, warmup=3)
-    slow_wall, slow_cpu = _times(lambda: slow(depth, thermal), runs=5)
-    load1 = os.getloadavg()[0]
-    res = {
+    res: dict[str, object] = {
         "depth_wh": list(setup.depth.resolution_wh),
         "projector_wh": list(setup.projector.resolution_wh),
-        "triangles": a.stats.triangles,
-        "numba_ms_wall": 1e3 * fast_wall, "numba_ms_cpu": 1e3 * fast_cpu,
-        "numpy_ms_wall": 1e3 * slow_wall, "numpy_ms_cpu": 1e3 * slow_cpu,
-        "numba_hz_cpu": 1.0 / fast_cpu, "numba_hz_wall": 1.0 / fast_wall,
-        "speedup_cpu": slow_cpu / fast_cpu, "speedup_wall": slow_wall / fast_wall,
         "target_hz": 60.0, "paper_hz": 13.0,
-        "backends_max_diff_c": agree, "load_average": [load0, load1],
     }  # fmt: skip
-    print(f"SAR projection 640×480 → 1920×1200 ({a.stats.triangles} triangles), one core, "
-          f"load average {load0:.1f} → {load1:.1f} on {os.cpu_count()} cores")  # fmt: skip
-    print(f"  compiled : {1e3 * fast_cpu:7.1f} ms CPU ({1 / fast_cpu:5.1f} Hz), "
-          f"{1e3 * fast_wall:7.1f} ms wall ({1 / fast_wall:5.1f} Hz)")  # fmt: skip
-    print(f"  numpy    : {1e3 * slow_cpu:7.1f} ms CPU ({1 / slow_cpu:5.2f} Hz), "
-          f"{1e3 * slow_wall:7.1f} ms wall")  # fmt: skip
-    print(f"  ratio    : {slow_cpu / fast_cpu:.1f}× (CPU), {slow_wall / fast_wall:.1f}× (wall); "
-          f"target ≥ 60 Hz, paper ~13 Hz; backends agree to {agree:.1e} °C")  # fmt: skip
+    print(f"SAR projection 640×480 → 1920×1200, one core, {os.cpu_count()} cores, load average "
+          f"{load0:.1f}")  # fmt: skip
+    for splat in ("mesh", "square"):
+        fast = SarProjection(setup, ColourScale(15, 45), backend="numba", splat=splat)
+        slow = SarProjection(setup, ColourScale(15, 45), backend="numpy", splat=splat)
+        a, b = fast(depth, thermal), slow(depth, thermal)
+        both = np.isfinite(a.temperature_c) & np.isfinite(b.temperature_c)
+        agree = float(np.abs(a.temperature_c[both] - b.temperature_c[both]).max())
+        fast_wall, fast_cpu = _times(lambda f=fast: f(depth, thermal), runs=21, warmup=3)
+        slow_wall, slow_cpu = _times(lambda f=slow: f(depth, thermal), runs=5)
+        res[splat] = {
+            "drawn": a.stats.triangles,
+            "numba_ms_wall": 1e3 * fast_wall, "numba_ms_cpu": 1e3 * fast_cpu,
+            "numpy_ms_wall": 1e3 * slow_wall, "numpy_ms_cpu": 1e3 * slow_cpu,
+            "numba_hz_cpu": 1.0 / fast_cpu, "numba_hz_wall": 1.0 / fast_wall,
+            "speedup_cpu": slow_cpu / fast_cpu, "speedup_wall": slow_wall / fast_wall,
+            "backends_max_diff_c": agree,
+        }  # fmt: skip
+        print(f"  splat={splat:6s} compiled {1e3 * fast_cpu:6.1f} ms CPU ({1 / fast_cpu:5.1f} Hz; "
+              f"wall {1e3 * fast_wall:6.1f} ms) | numpy {1e3 * slow_cpu:7.1f} ms CPU | ratio "
+              f"{slow_cpu / fast_cpu:.1f}× CPU, {slow_wall / fast_wall:.1f}× wall | backends "
+              f"agree to {agree:.1e} °C")  # fmt: skip
+    load1 = os.getloadavg()[0]
+    res["load_average"] = [load0, load1]
+    print(f"  target ≥ 60 Hz (paper ~13 Hz); load average {load0:.1f} → {load1:.1f}")
     write_result("bench_sar_projection", res)
 
 

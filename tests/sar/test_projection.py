@@ -46,11 +46,12 @@ def test_plane_matches_ray_cast_truth(setup: SarSetup, backend: str) -> None:
     assert np.abs(t[ok] - _scene.field_c(pts[ok])).max() < tol.SAR_PLANE_TEMPERATURE_C
 
 
-def test_backends_agree(setup: SarSetup) -> None:
+@pytest.mark.parametrize("splat", ["mesh", "square"])
+def test_backends_agree(setup: SarSetup, splat: str) -> None:
     depth, thermal = _scene.layered_frames(setup)
     depth[5:9, 10:30] = np.nan  # a hole
-    a = SarProjection(setup, backend="numba")(depth, thermal)
-    b = SarProjection(setup, backend="numpy")(depth, thermal)
+    a = SarProjection(setup, backend="numba", splat=splat)(depth, thermal)
+    b = SarProjection(setup, backend="numpy", splat=splat)(depth, thermal)
     assert a.stats == b.stats
     both = np.isfinite(a.temperature_c) & np.isfinite(b.temperature_c)
     assert np.array_equal(np.isfinite(a.temperature_c), np.isfinite(b.temperature_c))
@@ -102,14 +103,15 @@ def test_projector_z_buffer_nearest_wins(setup: SarSetup) -> None:
     assert (out.image_rgb[inner] == colour).all()
 
 
-def test_no_holes_when_the_projector_is_denser(setup: SarSetup) -> None:
+@pytest.mark.parametrize("splat", ["mesh", "square"])
+def test_no_holes_when_the_projector_is_denser(setup: SarSetup, splat: str) -> None:
     # a projector with 4× the depth camera's angular resolution: a continuous plane stays
     # covered without holes (splatting the points alone would leave most pixels empty)
     dense = PinholeCamera.from_hfov((640, 384), 40.0)
     s = SarSetup(setup.depth, setup.thermal, dense, setup.thermal_from_depth,
                  setup.projector_from_depth)  # fmt: skip
     depth, thermal = _scene.plane_frames(s)
-    out = SarProjection(s)(depth, thermal)
+    out = SarProjection(s, splat=splat)(depth, thermal)
     covered = np.isfinite(out.projector_z_m)
     filled = ndimage.binary_fill_holes(covered)
     assert covered.sum() > 0.3 * covered.size
@@ -143,6 +145,8 @@ def test_bad_input(setup: SarSetup) -> None:
         SarProjection(setup, projector_resolution_wh=(1920, 1080))
     with pytest.raises(InvalidInputError, match="backend"):
         SarProjection(setup, backend="cuda")
+    with pytest.raises(InvalidInputError, match="splat must be one of"):
+        SarProjection(setup, splat="disc")
     with pytest.raises(InvalidInputError, match="min_depth_m"):
         SarProjection(setup, min_depth_m=3.0, max_depth_m=1.0)
     with pytest.raises(InvalidInputError, match="max_triangle_px"):
@@ -159,3 +163,16 @@ def test_fourteen_coefficient_lens_needs_numpy(setup: SarSetup) -> None:
     depth, th = _scene.plane_frames(s)
     out = SarProjection(s, backend="numpy")(depth, th)
     assert np.isfinite(out.temperature_c).any()
+
+
+def test_square_splat_on_the_plane(setup: SarSetup) -> None:
+    # the square splat paints each pixel with one point's temperature: within the field's
+    # change over one depth pixel of the truth, and it covers at least the mesh's pixels
+    depth, thermal = _scene.plane_frames(setup)
+    mesh = SarProjection(setup)(depth, thermal)
+    sq = SarProjection(setup, splat="square")(depth, thermal)
+    truth_c, _ = _scene.plane_projector_truth(setup)
+    inner = ndimage.binary_erosion(np.isfinite(mesh.temperature_c), iterations=3)
+    step_c = np.hypot(20.0, 12.0) * 1.3 / setup.depth.fx  # |∇T| · one depth pixel at 1.3 m
+    assert np.abs(sq.temperature_c[inner] - truth_c[inner]).max() < step_c
+    assert np.isfinite(sq.projector_z_m[np.isfinite(mesh.projector_z_m)]).all()

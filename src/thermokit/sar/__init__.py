@@ -21,12 +21,20 @@ from thermokit.sar._probe import (
     draw_ring,
     read_probe_csv,
 )
-from thermokit.sar._projection import BACKENDS, SarFrame, SarProjection, SarStats, lens_params
+from thermokit.sar._projection import (
+    BACKENDS,
+    SPLAT_MODES,
+    SarFrame,
+    SarProjection,
+    SarStats,
+    lens_params,
+)
 from thermokit.sar._setup import SarSetup, load_setup
 
 __all__ = [
     "BACKENDS",
     "LUT_SIZE",
+    "SPLAT_MODES",
     "STOPS_RGB",
     "SYNC_MODES",
     "ColourScale",

@@ -24,15 +24,16 @@ def _project(
     """Pixel ``(u, v)`` of a camera-frame point and whether the lens model maps it."""
     if not z > 0.0:
         return 0.0, 0.0, False
-    xn = x / z
-    yn = y / z
+    iz = 1.0 / z
+    xn = x * iz
+    yn = y * iz
     r2 = xn * xn + yn * yn
     if r2 > max_r * max_r:
         return 0.0, 0.0, False
     if kind == 1:
-        num = 1.0 + r2 * (c[0] + r2 * (c[1] + r2 * c[4]))
-        den = 1.0 + r2 * (c[5] + r2 * (c[6] + r2 * c[7]))
-        g = num / den
+        g = 1.0 + r2 * (c[0] + r2 * (c[1] + r2 * c[4]))
+        if c[5] != 0.0 or c[6] != 0.0 or c[7] != 0.0:  # the rational model's denominator
+            g /= 1.0 + r2 * (c[5] + r2 * (c[6] + r2 * c[7]))
         xy2 = 2.0 * xn * yn
         xd = xn * g + c[2] * xy2 + c[3] * (r2 + 2.0 * xn * xn)
         yd = yn * g + c[2] * (r2 + 2.0 * yn * yn) + c[3] * xy2
@@ -181,18 +182,33 @@ def _triangle(q: np.ndarray, ra: int, ca: int, rb: int, cb: int, rc: int, cc: in
     m0, m1, m2 = t0 == t0, t1 == t1, t2 == t2  # which vertices have a temperature
     all_t = m0 and m1 and m2
     eps = 1e-9
+    # reciprocals once per triangle: the row spans below need no division
+    i0 = 1.0 / a0 if a0 != 0.0 else 0.0
+    i1 = 1.0 / a1 if a1 != 0.0 else 0.0
+    i2 = 1.0 / a2 if a2 != 0.0 else 0.0
     for py in range(y0, y1 + 1):
         lo = float(x0)
         hi = float(x1)
-        empty = False
-        for a, e in ((a0, b0 * py + c0), (a1, b1 * py + c1), (a2, b2 * py + c2)):
-            if a > 0.0:
-                lo = max(lo, (-eps - e) / a)
-            elif a < 0.0:
-                hi = min(hi, (-eps - e) / a)
-            elif e < -eps:
-                empty = True
-        if empty:
+        e0 = b0 * py + c0
+        e1 = b1 * py + c1
+        e2 = b2 * py + c2
+        if a0 > 0.0:
+            lo = max(lo, (-eps - e0) * i0)
+        elif a0 < 0.0:
+            hi = min(hi, (-eps - e0) * i0)
+        elif e0 < -eps:
+            continue
+        if a1 > 0.0:
+            lo = max(lo, (-eps - e1) * i1)
+        elif a1 < 0.0:
+            hi = min(hi, (-eps - e1) * i1)
+        elif e1 < -eps:
+            continue
+        if a2 > 0.0:
+            lo = max(lo, (-eps - e2) * i2)
+        elif a2 < 0.0:
+            hi = min(hi, (-eps - e2) * i2)
+        elif e2 < -eps:
             continue
         for px in range(math.ceil(lo), math.floor(hi) + 1):
             w0 = a0 * px + b0 * py + c0
@@ -265,6 +281,96 @@ def rasterise(
                 drawn += 1
                 big += _triangle(q, ra, ca, rb, cb, rc, cc, max_px, zbuf, tbuf)
     return drawn - big, big
+
+
+@numba.njit(cache=True, nogil=True)
+def splat_squares(
+    pts: np.ndarray, valid: np.ndarray, temp: np.ndarray, rot: np.ndarray, tr: np.ndarray,
+    kind: int, coef: np.ndarray, max_r: float, fx: float, fy: float, cx: float, cy: float,
+    disc_rel: float, max_px: int, zbuf: np.ndarray, tbuf: np.ndarray,
+) -> tuple[int, int]:  # fmt: skip
+    """Splat every point as an axis-aligned rectangle into the projector image (z-tested).
+
+    The rectangle's half sizes are half the sum of the largest projector steps to the
+    continuous neighbours along the depth image's rows and along its columns: then every
+    point of a quad of the depth grid lies within them of its nearest corner, so a
+    continuous surface leaves no holes. The pixel gets the point's own temperature (no
+    interpolation: faster than :func:`rasterise`, blockier). Returns (points drawn, points
+    skipped as larger than ``max_px``).
+    """
+    h, w = valid.shape
+    hp, wp = zbuf.shape
+    zbuf[:, :] = np.inf
+    tbuf[:, :] = np.nan
+    q = np.empty((h, w, 3), np.float32)
+    ok = np.zeros((h, w), np.bool_)
+    for r in range(h):
+        for col in range(w):
+            if not valid[r, col]:
+                continue
+            x, y, z = pts[r, col, 0], pts[r, col, 1], pts[r, col, 2]
+            xq = rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z + tr[0]
+            yq = rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z + tr[1]
+            zq = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z + tr[2]
+            u, v, good = _project(xq, yq, zq, kind, coef, max_r, fx, fy, cx, cy)
+            if good:
+                q[r, col, 0] = u
+                q[r, col, 1] = v
+                q[r, col, 2] = zq
+                ok[r, col] = True
+    drawn = 0
+    big = 0
+    for r in range(h):
+        for col in range(w):
+            if not ok[r, col]:
+                continue
+            u = q[r, col, 0]
+            v = q[r, col, 1]
+            z0 = pts[r, col, 2]
+            lim = disc_rel * z0
+            au = 0.0
+            av = 0.0
+            bu = 0.0
+            bv = 0.0
+            n = 0
+            for k in range(4):
+                rr = r + (0, 0, 1, -1)[k]
+                cc = col + (1, -1, 0, 0)[k]
+                if rr < 0 or rr >= h or cc < 0 or cc >= w or not ok[rr, cc]:
+                    continue
+                if abs(pts[rr, cc, 2] - z0) > lim:
+                    continue
+                n += 1
+                du = abs(q[rr, cc, 0] - u)
+                dv = abs(q[rr, cc, 1] - v)
+                if k < 2:
+                    au = max(au, du)
+                    av = max(av, dv)
+                else:
+                    bu = max(bu, du)
+                    bv = max(bv, dv)
+            if n == 0:  # an isolated point: no surface around it
+                continue
+            hu = 0.5 * (au + bu)
+            hv = 0.5 * (av + bv)
+            x0 = max(math.ceil(u - hu), 0)
+            x1 = min(math.floor(u + hu), wp - 1)
+            y0 = max(math.ceil(v - hv), 0)
+            y1 = min(math.floor(v + hv), hp - 1)
+            if x1 < x0 or y1 < y0:
+                continue
+            if (x1 - x0 + 1) * (y1 - y0 + 1) > max_px:
+                big += 1
+                continue
+            drawn += 1
+            zq = q[r, col, 2]
+            t = temp[r, col]
+            for py in range(y0, y1 + 1):
+                for px in range(x0, x1 + 1):
+                    if zq < zbuf[py, px]:
+                        zbuf[py, px] = zq
+                        tbuf[py, px] = t
+    return drawn, big
 
 
 @numba.njit(cache=True, nogil=True)

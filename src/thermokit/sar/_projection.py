@@ -35,6 +35,8 @@ from thermokit.sar._colour import ColourScale
 from thermokit.sar._setup import SarSetup
 
 BACKENDS = ("numba", "numpy")
+#: How the cloud covers the projector: a triangle mesh (interpolated) or point rectangles.
+SPLAT_MODES = ("mesh", "square")
 
 
 @dataclass(frozen=True)
@@ -48,8 +50,8 @@ class SarStats:
     occluded : points the thermal camera does not see (hidden behind a nearer surface)
     blank_pixels : projector pixels without a surface (black)
     no_temperature_pixels : projector pixels on a surface without a temperature (black)
-    triangles : triangles rasterised
-    oversized_triangles : triangles skipped as larger than ``max_triangle_px``
+    triangles : triangles rasterised (``splat="square"``: points splatted)
+    oversized_triangles : triangles (points) skipped as larger than ``max_triangle_px``
     """
 
     depth_holes: int
@@ -123,6 +125,10 @@ class SarProjection:
     discontinuity_rel : no triangle spans a z range above this fraction of its nearest z.
     max_triangle_px : triangles whose projector bounding box exceeds this many pixels are
         skipped (counted; a sign of a surface almost edge-on to the depth camera).
+    splat : ``mesh`` (default: two triangles per 2 × 2 block of depth pixels, temperatures
+        interpolated) or ``square`` (each point an axis-aligned rectangle reaching half way
+        to its continuous neighbours, its own temperature: ~2.5× faster, blockier, edges
+        bleed by up to half a depth pixel). Both leave no holes in continuous surfaces.
     backend : ``numba`` (compiled) or ``numpy`` (the straightforward baseline).
     projector_resolution_wh : the output's (width, height) when known independently (the
         display's or the patterns'); must equal the projector calibration's.
@@ -146,11 +152,14 @@ class SarProjection:
         max_triangle_px: int = 4096,
         backend: str = "numba",
         projector_resolution_wh: tuple[int, int] | None = None,
+        splat: str = "mesh",
     ) -> None:
         if not isinstance(setup, SarSetup):
             raise InvalidInputError(f"setup must be a SarSetup, got {type(setup).__name__}")
         if backend not in BACKENDS:
             raise InvalidInputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if splat not in SPLAT_MODES:
+            raise InvalidInputError(f"splat must be one of {SPLAT_MODES}, got {splat!r}")
         if not 0 < min_depth_m < max_depth_m:
             raise InvalidInputError(
                 f"need 0 < min_depth_m < max_depth_m, got {min_depth_m!r}, {max_depth_m!r}"
@@ -180,6 +189,7 @@ class SarProjection:
         self.discontinuity_rel = float(discontinuity_rel)
         self.max_triangle_px = int(max_triangle_px)
         self.backend = backend
+        self.splat = splat
         # fixed per set-up: the depth pixels' normalised rays, the lenses, the rotations
         depth = setup.depth
         w, h = depth.resolution_wh
@@ -260,7 +270,8 @@ class SarProjection:
         zbuf = np.empty((hp, wp), np.float32)
         tbuf = np.empty((hp, wp), np.float32)
         kp, cp, mp = self._lens_p
-        drawn, big = k.rasterise(
+        draw = k.rasterise if self.splat == "mesh" else k.splat_squares
+        drawn, big = draw(
             pts, valid, temp, self._rp, self._tp, kp, cp, mp, cam_p.fx, cam_p.fy, cam_p.cx,
             cam_p.cy, self.discontinuity_rel, self.max_triangle_px, zbuf, tbuf,
         )  # fmt: skip
@@ -317,6 +328,26 @@ class SarProjection:
         up[valid], vp[valid], zp[valid] = uvp[:, 0], uvp[:, 1], p_p[:, 2]
         okg[valid] = okp
         zd = pts[..., 2]
+        if self.splat == "mesh":
+            zbuf, tbuf, n_tri, n_big = self._numpy_mesh(up, vp, zp, temp, okg, zd, wp, hp)
+        else:
+            zbuf, tbuf, n_tri, n_big = self._numpy_squares(up, vp, zp, temp, okg, zd, wp, hp)
+        zbuf_img, tbuf_img = zbuf.reshape(hp, wp), tbuf.reshape(hp, wp)
+        rgb = self.scale(tbuf_img)
+        nan_t = np.isnan(tbuf_img)
+        no_point = np.isinf(zbuf_img)
+        stats = SarStats(
+            int((~valid).sum()), int(len(pts_v) - len(idx)), int((~seen).sum()),
+            int(no_point.sum()), int((nan_t & ~no_point).sum()), n_tri, n_big,
+        )  # fmt: skip
+        return SarFrame(rgb, tbuf_img, zbuf_img, pts, temp, stats)
+
+    def _numpy_mesh(
+        self, up: np.ndarray, vp: np.ndarray, zp: np.ndarray, temp: np.ndarray, okg: np.ndarray,
+        zd: np.ndarray, wp: int, hp: int,
+    ) -> tuple[np.ndarray, np.ndarray, int, int]:  # fmt: skip
+        """The mesh raster in numpy: candidates per bounding-box offset, then a z-sort."""
+        h, w = okg.shape
         tris = []
         for (ra, ca), (rb, cb), (rc, cc) in (((0, 0), (0, 1), (1, 0)), ((0, 1), (1, 1), (1, 0))):
             sa = (slice(ra, h - 1 + ra), slice(ca, w - 1 + ca))
@@ -372,13 +403,59 @@ class SarProjection:
             win = order[first]
             zbuf[all_pix[win]] = all_z[win]
             tbuf[all_pix[win]] = all_t[win]
-        zbuf_img, tbuf_img = zbuf.reshape(hp, wp), tbuf.reshape(hp, wp)
-        rgb = self.scale(tbuf_img)
-        nan_t = np.isnan(tbuf_img)
-        no_point = np.isinf(zbuf_img)
-        stats = SarStats(
-            int((~valid).sum()), int(len(pts_v) - len(idx)), int((~seen).sum()),
-            int(no_point.sum()), int((nan_t & ~no_point).sum()), int(n_tri - big.sum()),
-            int(big.sum()),
-        )  # fmt: skip
-        return SarFrame(rgb, tbuf_img, zbuf_img, pts, temp, stats)
+        return zbuf, tbuf, int(n_tri - big.sum()), int(big.sum())
+
+    def _numpy_squares(
+        self, up: np.ndarray, vp: np.ndarray, zp: np.ndarray, temp: np.ndarray, okg: np.ndarray,
+        zd: np.ndarray, wp: int, hp: int,
+    ) -> tuple[np.ndarray, np.ndarray, int, int]:  # fmt: skip
+        """The square splat in numpy (same rectangles as the compiled kernel)."""
+        h, w = okg.shape
+        u32, v32, z32 = (a.astype(np.float32) for a in (up, vp, zp))
+        au = np.zeros((h, w))  # float64, as the kernel's maxima
+        av, bu, bv = au.copy(), au.copy(), au.copy()
+        n = np.zeros((h, w), np.int64)
+        pad = {name: np.pad(a, 1, constant_values=np.nan) for name, a in
+               (("u", u32), ("v", v32), ("z", zd))}  # fmt: skip
+        okp = np.pad(okg, 1, constant_values=False)
+        for dr, dc in ((0, 1), (0, -1), (1, 0), (-1, 0)):
+            sl = (slice(1 + dr, h + 1 + dr), slice(1 + dc, w + 1 + dc))
+            with np.errstate(invalid="ignore"):
+                cont = okg & okp[sl] & (np.abs(pad["z"][sl] - zd) <= self.discontinuity_rel * zd)
+            du = np.where(cont, np.abs(pad["u"][sl] - u32), 0)
+            dv = np.where(cont, np.abs(pad["v"][sl] - v32), 0)
+            n += cont
+            if dr == 0:
+                au, av = np.maximum(au, du), np.maximum(av, dv)
+            else:
+                bu, bv = np.maximum(bu, du), np.maximum(bv, dv)
+        sel = okg & (n > 0)
+        uu, vv = u32[sel], v32[sel]
+        hu, hv = 0.5 * (au[sel] + bu[sel]), 0.5 * (av[sel] + bv[sel])
+        x0 = np.maximum(np.ceil(uu - hu), 0).astype(np.int64)
+        x1 = np.minimum(np.floor(uu + hu), wp - 1).astype(np.int64)
+        y0 = np.maximum(np.ceil(vv - hv), 0).astype(np.int64)
+        y1 = np.minimum(np.floor(vv + hv), hp - 1).astype(np.int64)
+        bw, bh = x1 - x0 + 1, y1 - y0 + 1
+        keep = (bw > 0) & (bh > 0)
+        big = keep & (bw * bh > self.max_triangle_px)
+        keep &= ~big
+        zs, ts = z32[sel], temp[sel]
+        idx = np.flatnonzero(keep)
+        pix, zc, tc = [], [], []
+        for dy in range(int(bh[idx].max()) if len(idx) else 0):
+            sy = idx[bh[idx] > dy]
+            for dx in range(int(bw[sy].max()) if len(sy) else 0):
+                s = sy[bw[sy] > dx]
+                pix.append((y0[s] + dy) * wp + x0[s] + dx)
+                zc.append(zs[s])
+                tc.append(ts[s])
+        zbuf = np.full(hp * wp, np.inf, np.float32)
+        tbuf = np.full(hp * wp, np.nan, np.float32)
+        if pix:
+            all_pix, all_z, all_t = np.concatenate(pix), np.concatenate(zc), np.concatenate(tc)
+            order = np.lexsort((all_z, all_pix))
+            win = order[np.unique(all_pix[order], return_index=True)[1]]
+            zbuf[all_pix[win]] = all_z[win]
+            tbuf[all_pix[win]] = all_t[win]
+        return zbuf, tbuf, int(keep.sum()), int(big.sum())

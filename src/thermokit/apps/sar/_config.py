@@ -16,7 +16,7 @@ from typing import Any
 import yaml
 
 from thermokit._errors import ThermokitError, ThermokitIOError
-from thermokit.sar import BACKENDS, SYNC_MODES
+from thermokit.sar import BACKENDS, SPLAT_MODES, SYNC_MODES
 
 SCHEMA_VERSION = 1
 
@@ -52,6 +52,7 @@ class ProjectionConfig:
     max_triangle_px: int = 4096
     backend: str = "numba"
     projector_resolution_wh: tuple[int, int] | None = None
+    splat: str = "mesh"
 
 
 @dataclass(frozen=True)
@@ -196,7 +197,13 @@ def config_from_dict(doc: Mapping[str, Any], base: Path = Path(".")) -> SarConfi
     proj = _section(doc, "projection")
     names = ("min_depth_m", "max_depth_m", "occlusion_abs_m", "occlusion_rel",
              "discontinuity_rel")  # fmt: skip
-    _keys(proj, (*names, "max_triangle_px", "backend", "projector_resolution_wh"), "projection")
+    _keys(proj, (*names, "max_triangle_px", "backend", "projector_resolution_wh", "splat"),
+          "projection")  # fmt: skip
+    splat = str(proj.get("splat", "mesh"))
+    if splat not in SPLAT_MODES:
+        raise ConfigError(
+            f"projection.splat must be one of {', '.join(SPLAT_MODES)}, got {splat!r}"
+        )
     backend = str(proj.get("backend", "numba"))
     if backend not in BACKENDS:
         raise ConfigError(
@@ -215,7 +222,7 @@ def config_from_dict(doc: Mapping[str, Any], base: Path = Path(".")) -> SarConfi
     projection = ProjectionConfig(
         **{k: _number(proj, k, getattr(defaults, k), "projection") for k in names},
         max_triangle_px=tri, backend=backend,
-        projector_resolution_wh=None if res is None else (int(res[0]), int(res[1])),
+        projector_resolution_wh=None if res is None else (int(res[0]), int(res[1])), splat=splat,
     )  # fmt: skip
     out = _section(doc, "output")
     _keys(out, ("folder", "png", "mp4", "fps"), "output")

@@ -102,7 +102,7 @@ class SarRun:
             min_depth_m=p.min_depth_m, max_depth_m=p.max_depth_m,
             occlusion_abs_m=p.occlusion_abs_m, occlusion_rel=p.occlusion_rel,
             discontinuity_rel=p.discontinuity_rel, max_triangle_px=p.max_triangle_px,
-            backend=p.backend, projector_resolution_wh=p.projector_resolution_wh,
+            backend=p.backend, projector_resolution_wh=p.projector_resolution_wh, splat=p.splat,
         )  # fmt: skip
         self.sync_cfg = cfg.sync
         self.probe: Probe | None = None
