@@ -10,6 +10,12 @@ the distance to the bulb's true centre is the error. Target (issue #22): ≤ 3 m
 paper: 11.2 mm). The blob parameters were set on seed 0; the figures are seeds 1–3. The default mesh
 raster and the faster square splat are both measured.
 
+Third figure (latency): the grinding spot moves at 8 cm/s and the depth camera stamps its
+frames 45 ms late. For depth frames every 0.1 s, the thermal frame is chosen by
+``ThermalSync`` with the true latency and with none; the hottest part of the projected spot
+(centroid of the pixels ≥ 95 % of its peak) is back-projected onto the workpiece's top and
+compared with where the spot is at the depth frame's capture time.
+
 Second figure (sensitivity): the same with the thermal↔depth extrinsics perturbed by the
 issue's calibration targets (0.2°, 3 mm) and the projector↔depth extrinsics by 0.1°, 2 mm
 (random directions per seed).
@@ -24,8 +30,10 @@ from scipy.spatial.transform import Rotation
 
 from benchmarks._common import write_result
 from thermokit.geometry import invert_transform
-from thermokit.sar import ColourScale, SarProjection, SarSetup
+from thermokit.sar import ColourScale, SarProjection, SarSetup, ThermalSync
 from thermokit.sim import Workcell
+from thermokit.sim._scenario_workcell import DEPTH_LATENCY_S
+from thermokit.sim._workcell_scene import WORKPIECE_HI
 
 SEEDS = (1, 2, 3)
 TIMES_S = (0.5, 1.5, 2.5, 3.5)
@@ -79,6 +87,42 @@ def bulb_errors_mm(
     return np.array(errors)
 
 
+def spot_errors_mm(cell: Workcell, latency_s: float) -> np.ndarray:
+    """Per depth frame: projected spot (hottest 5 %) vs the spot at the depth capture time, mm."""
+    setup = SarSetup.from_rig(cell.rig)
+    sensor = cell.thermal_sensor
+    sched = [t for t in sensor.schedule(0.0, 3.0) if not t.dropped]
+    sync = ThermalSync(latency_s, "nearest", max_gap_s=0.1)
+    for k, t in enumerate(sched):  # the image is its index: rendered when chosen
+        sync.add(t.timestamp_s, np.full((1, 1), k, np.float32), t.nuc)
+    scale = ColourScale(20.0, 120.0)
+    proj, p_from_d = setup.projector, setup.projector_from_depth
+    d_from_p = invert_transform(p_from_d)
+    # the workpiece's top, depth frame: a point and the normal
+    top = cell.to_depth(np.array([[0.0, 0.0, WORKPIECE_HI[2]], [0.0, 0.0, WORKPIECE_HI[2] + 1]]))
+    normal = top[1] - top[0]
+    errors = []
+    for t_d in np.arange(0.5, 2.6, 0.1):
+        match = sync.at(t_d + DEPTH_LATENCY_S)
+        if match is None:
+            continue
+        t_th = sched[int(match.image_c[0, 0])].capture_s
+        frame = SarProjection(setup, scale)(cell.depth_m(t_d), cell.thermal_c(t_th))
+        truth = cell.spot_depth(t_d)
+        uv0 = proj.project((p_from_d[:3, :3] @ truth + p_from_d[:3, 3])[None])[0]
+        c0, r0 = round(uv0[0]), round(uv0[1])
+        r, win = 60, frame.temperature_c
+        temp = win[r0 - r : r0 + r + 1, c0 - r : c0 + r + 1].astype(np.float64)
+        hot = np.nan_to_num(temp) >= 0.95 * np.nanmax(temp)
+        rr, cc = np.nonzero(hot)
+        uv = np.array([cc.mean() + c0 - r, rr.mean() + r0 - r])
+        ray = d_from_p[:3, :3] @ proj.unproject(uv[None])[0]
+        o = d_from_p[:3, 3]
+        hit = o + ray * ((normal @ (top[0] - o)) / (normal @ ray))
+        errors.append(1e3 * np.linalg.norm(hit - truth))
+    return np.array(errors)
+
+
 def main() -> None:
     res: dict[str, object] = {"seeds": list(SEEDS), "times_s": list(TIMES_S),
                               "calibration": "true (simulator ground truth)"}  # fmt: skip
@@ -110,6 +154,17 @@ def main() -> None:
         )
         all_true.append(e_true)
         all_noisy.append(e_noisy)
+    lat_on, lat_off = [], []
+    for seed in SEEDS:
+        cell = Workcell(seed=seed, rgb_scale=0.1)
+        on, off = spot_errors_mm(cell, cell.latency_s), spot_errors_mm(cell, 0.0)
+        lat_on.append(on)
+        lat_off.append(off)
+        print(f"seed {seed}: moving spot {on.mean():.2f} mm mean with latency compensation "
+              f"({1e3 * cell.latency_s:.1f} ms), {off.mean():.2f} mm without")  # fmt: skip
+    on_all, off_all = np.concatenate(lat_on), np.concatenate(lat_off)
+    res.update(spot_compensated_mean_mm=float(on_all.mean()),
+               spot_uncompensated_mean_mm=float(off_all.mean()))  # fmt: skip
     t_all, n_all = np.concatenate(all_true), np.concatenate(all_noisy)
     res.update(mean_mm=float(t_all.mean()), median_mm=float(np.median(t_all)),
                p95_mm=float(np.percentile(t_all, 95)), max_mm=float(t_all.max()),
@@ -120,7 +175,8 @@ def main() -> None:
     print(f"all ({len(t_all)} bulb sightings): {t_all.mean():.2f} mm mean, median "
           f"{np.median(t_all):.2f}, p95 {np.percentile(t_all, 95):.2f} (target ≤ 3 mm, paper "
           f"{PAPER_MM} mm: {t_all.mean() / PAPER_MM:.2f}×); with calibration errors at the "
-          f"issue's targets: {n_all.mean():.2f} mm mean")  # fmt: skip
+          f"issue's targets: {n_all.mean():.2f} mm mean; moving spot {on_all.mean():.2f} mm with "
+          f"latency compensation vs {off_all.mean():.2f} mm without")  # fmt: skip
     write_result("bench_sar_accuracy", res)
 
 
