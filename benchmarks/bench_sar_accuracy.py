@@ -145,12 +145,13 @@ def main() -> None:
             "p95_mm": float(np.percentile(e_true, 95)),
             "max_mm": float(e_true.max()),
             "noisy_calibration_mean_mm": float(e_noisy.mean()),
+            "square_splat_mean_mm": float(e_sq.mean()),
             "bulb_distance_m": dist,
         }
         print(
             f"seed {seed}: bulbs at {dist:.2f} m, true calibration {e_true.mean():.2f} mm mean "
             f"(p95 {np.percentile(e_true, 95):.2f}, max {e_true.max():.2f}); perturbed "
-            f"calibration {e_noisy.mean():.2f} mm mean"
+            f"calibration {e_noisy.mean():.2f} mm mean; square splat {e_sq.mean():.2f} mm mean"
         )
         all_true.append(e_true)
         all_noisy.append(e_noisy)
@@ -171,6 +172,7 @@ def main() -> None:
                noisy_calibration_mean_mm=float(n_all.mean()),
                noisy_calibration_p95_mm=float(np.percentile(n_all, 95)), target_mm=3.0,
                paper_mm=PAPER_MM, ratio_to_paper=float(t_all.mean() / PAPER_MM),
+               square_splat_mean_mm=float(np.concatenate(all_sq).mean()),
                samples=len(t_all))  # fmt: skip
     print(f"all ({len(t_all)} bulb sightings): {t_all.mean():.2f} mm mean, median "
           f"{np.median(t_all):.2f}, p95 {np.percentile(t_all, 95):.2f} (target ≤ 3 mm, paper "

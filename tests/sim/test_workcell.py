@@ -124,3 +124,36 @@ def test_workcell_errors(tmp_path) -> None:
         Workcell(0, rgb_scale=3.0)
     with pytest.raises(InvalidInputError, match="seed"):
         Workcell(-1)
+
+
+def test_projected_pattern_lands_where_the_projector_points(cell: Workcell) -> None:
+    # a bright square around the projector pixel of one bulb, black elsewhere: the colour
+    # camera sees it lit at the bulb's pixel and only ambient light far from it
+    proj, rgb = cell.cameras["projector"], cell.cameras["rgb"]
+    p_from_d = invert_transform(cell.rig.rig_from_cam["projector"])
+    r_from_d = invert_transform(cell.rig.rig_from_cam["rgb"])
+    bulb = cell.bulb_points_depth()[12]
+    u, v = proj.project((p_from_d[:3, :3] @ bulb + p_from_d[:3, 3])[None])[0]
+    pattern = np.zeros((1200, 1920), np.uint8)
+    pattern[int(v) - 30 : int(v) + 31, int(u) - 30 : int(u) + 31] = 255
+    dark = cell.rgb(0.2, np.zeros_like(pattern)).astype(float)
+    lit = cell.rgb(0.2, pattern).astype(float)
+    ur, vr = rgb.project((r_from_d[:3, :3] @ bulb + r_from_d[:3, 3])[None])[0]
+    r0, c0 = round(vr), round(ur)
+    assert lit[r0, c0].sum() > 2.5 * dark[r0, c0].sum()  # ambient 25 %: lit ≈ 4× dark
+    far = np.abs(lit - dark).sum(-1)
+    far[r0 - 15 : r0 + 16, c0 - 15 : c0 + 16] = 0
+    assert np.percentile(far, 99) < 25  # elsewhere only sensor noise (σ 2 per channel)
+    assert np.abs(lit[r0, c0] - dark[r0, c0]).sum() > 100
+    with pytest.raises(InvalidInputError, match="projector pattern"):
+        cell.rgb(0.2, np.zeros((10, 10), np.uint8))
+
+
+def test_projector_shadow(cell: Workcell) -> None:
+    # under a white pattern, the wall behind the bulb board is partly in the board's shadow
+    white = np.full((1200, 1920), 255, np.uint8)
+    lit = cell.rgb(0.2, white).astype(float).sum(-1)
+    amb = cell.rgb(0.2).astype(float).sum(-1)  # ambient light only = 100 %
+    ratio = lit / np.maximum(amb, 1)
+    # lit surfaces reach ~1.0 of the ambient-only picture, shadowed ones ~0.25
+    assert (ratio > 0.85).mean() > 0.3 and ((ratio > 0.15) & (ratio < 0.4)).mean() > 0.01

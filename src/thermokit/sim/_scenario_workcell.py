@@ -53,6 +53,8 @@ DEPTH_SCALE = 1000.0  # PNG units per metre
 DEFAULT_DURATION_S = 4.0
 THERMAL_DISTORTION = (-0.22, 0.07, 0.0006, -0.0004, -0.01)
 PROJECTOR_DISTORTION = (0.03, -0.01, 0.0, 0.0, 0.0)
+#: Share of the colour camera's light that is ambient when the projector shows a pattern.
+PATTERN_AMBIENT = 0.25
 
 
 def _look_at(position: object, target: object) -> np.ndarray:
@@ -136,12 +138,15 @@ class Workcell:
         depth = self.cameras["depth"]
         self._depth_rays = depth.unproject(depth.pixel_grid())
         self._renderers: dict[str, Renderer] = {}
+        self._rgb_rays: np.ndarray | None = None
         self._albedo = workcell_albedo_scene()
 
     def renderer(self, name: str) -> Renderer:
         if name not in self._renderers:
             if name == "thermal":
                 r = Renderer(self.cameras[name], supersample=2, psf_sigma_px=0.5)
+            elif name in ("depth", "projector"):  # for Renderer.cast only
+                r = Renderer(self.cameras[name], supersample=1, psf_sigma_px=0)
             else:
                 r = Renderer(self.cameras[name], supersample=1, psf_sigma_px=0.5)
             self._renderers[name] = r
@@ -170,17 +175,74 @@ class Workcell:
         z[rng.random(z.shape) < DEPTH_DROPOUT] = np.nan
         return (np.round(z * DEPTH_SCALE) / DEPTH_SCALE).astype(np.float32)
 
-    def rgb(self, t_s: float) -> np.ndarray:
-        """(H, W, 3) uint8 colour picture (ambient light only) at ``t_s``."""
+    def rgb(
+        self,
+        t_s: float,
+        pattern: np.ndarray | None = None,
+        *,
+        ambient: float = PATTERN_AMBIENT,
+    ) -> np.ndarray:
+        """(H, W, 3) uint8 colour picture at ``t_s`` (the scene's albedo × light, plus noise).
+
+        Without ``pattern``: ambient light only. With ``pattern`` ((1200, 1920) uint8, what
+        the projector shows): each surface point is lit by ``ambient`` plus the projector
+        pixel it lies on (nearest pixel, × (1 − ambient)) when the projector sees it (points
+        in the projector's shadow get the ambient light only) — the captures of a Gray-code
+        or chessboard projector calibration.
+        """
         res = self.renderer("rgb").render(self._albedo, self.cell_from_cam["rgb"], t_s)
         tint = np.zeros((max(TINTS) + 2, 3))
         for k, v in TINTS.items():
             tint[k] = v
         ids = np.array([o.object_id for o in self._albedo.objects] + [0])
         obj = ids[res.object_index]
-        img = res.temperature_c[..., None] / 100.0 * tint[obj] * 255.0
+        light = np.ones(res.depth_m.shape)
+        if pattern is not None:
+            light = self._projector_light(res.depth_m, pattern, ambient, t_s)
+        img = res.temperature_c[..., None] / 100.0 * tint[obj] * 255.0 * light[..., None]
         img += self.rgb_rng.normal(0.0, 2.0, img.shape)
         return np.clip(np.rint(img), 0, 255).astype(np.uint8)
+
+    def _projector_light(
+        self, depth_m: np.ndarray, pattern: np.ndarray, ambient: float, t_s: float
+    ) -> np.ndarray:
+        """(H, W) light factor of the colour camera's pixels under a projected pattern."""
+        proj = self.cameras["projector"]
+        pw, ph = proj.resolution_wh
+        pat = np.asarray(pattern)
+        if pat.shape != (ph, pw) or pat.dtype != np.uint8:
+            raise InvalidInputError(
+                f"the projector pattern must be ({ph}, {pw}) uint8 (the projector's pixels), "
+                f"got {pat.shape} {pat.dtype}"
+            )
+        if not 0.0 <= ambient <= 1.0:
+            raise InvalidInputError(f"ambient must be in [0, 1], got {ambient!r}")
+        cam = self.cameras["rgb"]
+        if self._rgb_rays is None:
+            self._rgb_rays = cam.unproject(cam.pixel_grid())
+        hit = np.isfinite(depth_m.ravel())
+        pose = self.cell_from_cam["rgb"]
+        pts = pose[:3, 3] + (self._rgb_rays[hit] @ pose[:3, :3].T) * depth_m.ravel()[hit, None]
+        proj_from_cell = invert_transform(self.cell_from_cam["projector"])
+        p_p = pts @ proj_from_cell[:3, :3].T + proj_from_cell[:3, 3]
+        uv, ok = proj.project(p_p, return_valid=True)
+        ok &= proj.in_image(np.nan_to_num(uv, nan=-1e9))
+        dist = np.linalg.norm(p_p, axis=1)
+        # in the projector's shadow when something lies between it and the point
+        first = np.full(len(p_p), np.inf, np.float32)
+        if ok.any():
+            first[ok], _ = self.renderer("projector").cast(
+                workcell_scene(t_s), self.cell_from_cam["projector"], p_p[ok] / dist[ok, None],
+                t_s,
+            )  # fmt: skip
+        lit = ok & (first >= dist - 0.002)
+        value = np.zeros(len(p_p))
+        iu = np.clip(np.rint(uv[lit, 0]).astype(np.int64), 0, pw - 1)
+        iv = np.clip(np.rint(uv[lit, 1]).astype(np.int64), 0, ph - 1)
+        value[lit] = pat[iv, iu] / 255.0
+        light = np.full(depth_m.size, ambient)
+        light[hit] = ambient + (1.0 - ambient) * value
+        return light.reshape(depth_m.shape)
 
     # -- truth ----------------------------------------------------------------------------
     def to_depth(self, points_cell: np.ndarray) -> np.ndarray:
