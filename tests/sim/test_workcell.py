@@ -157,3 +157,45 @@ def test_projector_shadow(cell: Workcell) -> None:
     ratio = lit / np.maximum(amb, 1)
     # lit surfaces reach ~1.0 of the ambient-only picture, shadowed ones ~0.25
     assert (ratio > 0.85).mean() > 0.3 and ((ratio > 0.15) & (ratio < 0.4)).mean() > 0.01
+
+
+def test_gray_code_captures_decode_to_the_true_projector_pixel(tmp_path) -> None:
+    import cv2
+
+    out = simulate_workcell(tmp_path / "gc", seed=1, duration_s=0.05, rgb_scale=0.1,
+                            gray_code=True).folder  # fmt: skip
+    rec = Recording.open(out)
+    table = rec.groundtruth.table("gray_code")
+    assert table is not None and list(table["pattern"][-2:]) == ["white", "black"]
+    frames = [f.image for f in rec.images("rgb_gray")]
+    assert len(frames) == len(table["pattern"]) == 46
+    grey = [cv2.cvtColor(f, cv2.COLOR_RGB2GRAY) for f in frames]
+    gc = cv2.structured_light.GrayCodePattern.create(1920, 1200)
+    gc.setWhiteThreshold(5)
+    gc.setBlackThreshold(10)
+    cell = Workcell(seed=1, rgb_scale=0.1)
+    rig = cell.rig
+    rgb, proj = rig.cameras["rgb"], rig.cameras["projector"]
+    # camera pixels on the bulb board: the 3D point each sees, then its projector pixel
+    d_from_r = rig.rig_from_cam["rgb"]
+    r_from_d = invert_transform(d_from_r)
+    hits, errs = 0, []
+    for b in cell.bulb_points_depth()[::5]:
+        uv = rgb.project((r_from_d[:3, :3] @ b + r_from_d[:3, 3])[None])[0]
+        x, y = round(uv[0]), round(uv[1])
+        err, pix = gc.getProjPixel(grey[:44], x, y)
+        if err:
+            continue
+        hits += 1
+        ray = rgb.unproject(np.array([[x, y]], float))[0]
+        # the surface point seen at this camera pixel: cast it with the depth camera's truth
+        # (the board plane through the bulbs)
+        pts = cell.bulb_points_depth()
+        c = pts.mean(0)
+        n = np.linalg.svd(pts - c)[2][2]
+        o, d = d_from_r[:3, 3], d_from_r[:3, :3] @ ray
+        p = o + d * ((n @ (c - o)) / (n @ d))
+        q = proj.project((rig.cam_from_rig("projector")[:3, :3] @ p
+                          + rig.cam_from_rig("projector")[:3, 3])[None])[0]  # fmt: skip
+        errs.append(np.hypot(*(np.asarray(pix, float) - q)))
+    assert hits >= 4 and max(errs) <= 1.0  # nearest projector pixel: ≤ √2 / 2

@@ -23,6 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
@@ -33,6 +34,7 @@ from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._scenarios import check_duration
 from thermokit.sim._sensor import SensorParams, ThermalSensor
 from thermokit.sim._workcell_scene import (
+    SPOT_PEAK_C,
     TINTS,
     bulb_c,
     bulb_points_cell,
@@ -266,6 +268,21 @@ class Workcell:
         return self.depth_phase_s + np.arange(max(n, 0)) / DEPTH_RATE_HZ
 
 
+def gray_code_patterns(projector: PinholeCamera) -> list[tuple[str, np.ndarray]]:
+    """The Gray-code sequence of OpenCV's ``structured_light`` for ``projector``.
+
+    Returns ``(name, (H, W) uint8)`` pairs: ``gray00`` … (pattern and inverse pairs, the
+    order ``GrayCodePattern.generate`` gives), then ``white`` and ``black`` (shadow masks).
+    """
+    w, h = projector.resolution_wh
+    gc = cv2.structured_light.GrayCodePattern.create(w, h)
+    _, patterns = gc.generate()
+    black, white = gc.getImagesForShadowMasks(np.zeros((h, w), np.uint8),
+                                              np.zeros((h, w), np.uint8))  # fmt: skip
+    out = [(f"gray{k:02d}", np.asarray(p)) for k, p in enumerate(patterns)]
+    return [*out, ("white", np.asarray(white)), ("black", np.asarray(black))]
+
+
 def simulate_workcell(
     out: str | Path,
     *,
@@ -274,8 +291,13 @@ def simulate_workcell(
     rgb_scale: float = 1.0,
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
+    gray_code: bool = False,
 ) -> Recording:
     """Simulate the workcell and write it (cameras ``thermal``, ``depth``, ``rgb``) to ``out``.
+
+    With ``gray_code`` the colour camera also captures the projector's Gray-code sequence
+    (:func:`gray_code_patterns`) as camera ``rgb_gray`` (kind color, frame index = pattern
+    index; table ``gray_code`` names each frame's pattern), for projector calibration.
 
     Ground truth in ``out/groundtruth``: ``cameras/{thermal,depth,rgb,projector}.yaml``,
     ``rig.yaml`` (world = depth camera frame), ``cell.yaml`` (``cell_from_depth``), and the
@@ -299,7 +321,11 @@ def simulate_workcell(
         "render_model_version": RENDER_MODEL_VERSION,
     }  # fmt: skip
     cams = {k: cell.cameras[k] for k in ("thermal", "depth", "rgb")}
-    rec = Recording.create(out, cams, kinds={"depth": "depth", "rgb": "color"},
+    kinds = {"depth": "depth", "rgb": "color"}
+    if gray_code:
+        cams["rgb_gray"] = cell.cameras["rgb"]
+        kinds["rgb_gray"] = "color"
+    rec = Recording.create(out, cams, kinds=kinds,
                            radiometry={"thermal": sensor.radiometry}, depth_scale=DEPTH_SCALE,
                            metadata=metadata, overwrite=overwrite)  # fmt: skip
     cap: dict[str, list[Any]] = {k: [] for k in ("camera_id", "frame_index", "capture_time_s",
@@ -310,7 +336,6 @@ def simulate_workcell(
                                                   "temperature_c")}  # fmt: skip
     motor: dict[str, list[Any]] = {"time_s": [], "frame_index": [], "temperature_c": []}
     bulb_pts = cell.bulb_points_depth()
-    from thermokit.sim._workcell_scene import SPOT_PEAK_C
 
     with rec:
         rec.write_calibration_truth(cell.rig)
@@ -343,6 +368,15 @@ def simulate_workcell(
                     cap[key].append(value)
             if progress is not None:
                 progress(done, len(events))
+        if gray_code:
+            names = []
+            for k, (name, pattern) in enumerate(gray_code_patterns(cell.cameras["projector"])):
+                rec.append_image(
+                    "rgb_gray", k, duration + k / DEPTH_RATE_HZ, cell.rgb(0.0, pattern)
+                )
+                names.append(name)
+            rec.write_table("gray_code", {"frame_index": list(range(len(names))),
+                                          "pattern": names})  # fmt: skip
         rec.write_table("capture_times", cap)
         rec.write_table("bulbs", bulbs)
         rec.write_table("hotspot", spot)
