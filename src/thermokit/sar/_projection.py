@@ -102,7 +102,8 @@ def lens_params(camera: PinholeCamera) -> tuple[int, np.ndarray, float]:
         if len(c) > 8:
             raise InvalidInputError(
                 f"the compiled projection handles radtan lenses with up to 8 coefficients, this "
-                f"one has {len(c)} (thin prism / tilt): use backend='numpy' (sar: backend: numpy)"
+                f"one has {len(c)} (thin prism / tilt): use backend='numpy' (configuration: "
+                "projection: {backend: numpy})"
             )
         coef[: len(c)] = c
         return 1, coef, float(dist.max_radius)

@@ -60,7 +60,8 @@ class SarSetup:
             if name not in rig.cameras:
                 raise InvalidInputError(
                     f"the rig has no camera {name!r} (cameras: {', '.join(rig.names)}): name "
-                    "the devices with depth_id / thermal_id / projector_id"
+                    "the devices (load_setup(ids=...); configuration: calibration: depth_id, "
+                    "thermal_id, projector_id)"
                 )
         return cls(
             _pinhole(rig[depth], depth),
