@@ -92,7 +92,7 @@ def spot_errors_mm(cell: Workcell, latency_s: float) -> np.ndarray:
     setup = SarSetup.from_rig(cell.rig)
     sensor = cell.thermal_sensor
     sched = [t for t in sensor.schedule(0.0, 3.0) if not t.dropped]
-    sync = ThermalSync(latency_s, "nearest", max_gap_s=0.1)
+    sync = ThermalSync(latency_s, "nearest", max_gap_s=0.1, history=len(sched))
     for k, t in enumerate(sched):  # the image is its index: rendered when chosen
         sync.add(t.timestamp_s, np.full((1, 1), k, np.float32), t.nuc)
     scale = ColourScale(20.0, 120.0)

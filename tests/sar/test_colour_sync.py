@@ -73,3 +73,30 @@ def test_thermal_sync_interpolates() -> None:
         ThermalSync(mode="cubic")
     with pytest.raises(InvalidInputError, match="max_gap_s"):
         ThermalSync(max_gap_s=0)
+
+
+def test_latency_compensation_on_the_simulated_clocks() -> None:
+    # the workcell's depth camera stamps its frames DEPTH_LATENCY_S late; with the true
+    # latency the chosen thermal frame was exposed within half a frame period of the depth
+    # frame, without it ~45 ms off
+    from thermokit.sim import Workcell
+    from thermokit.sim._scenario_workcell import DEPTH_LATENCY_S
+
+    cell = Workcell(seed=5, rgb_scale=0.1)
+    sched = [t for t in cell.thermal_sensor.schedule(0.0, 3.0) if not t.dropped]
+    period = 1.0 / cell.thermal_sensor.params.frame_rate_hz
+    offsets = {}
+    for name, latency in (("compensated", cell.latency_s), ("none", 0.0)):
+        sync = ThermalSync(latency, "nearest", max_gap_s=0.1, history=len(sched))
+        for k, t in enumerate(sched):
+            sync.add(t.timestamp_s, np.full((1, 1), k, np.float32), t.nuc)
+        got = []
+        for t_d in cell.depth_times(2.5)[5:]:
+            match = sync.at(t_d + DEPTH_LATENCY_S)
+            # (during a NUC the nearest radiometric frame is farther: those are left out)
+            if match is not None and abs(match.offset_s) <= period / 2 + 0.003:
+                got.append(abs(sched[int(match.image_c[0, 0])].capture_s - t_d))
+        offsets[name] = np.array(got)
+    assert len(offsets["compensated"]) > 50
+    assert offsets["compensated"].max() < period / 2 + 0.006  # + the cameras' clock offsets
+    assert offsets["none"].mean() > 0.03
