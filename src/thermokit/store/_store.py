@@ -1,0 +1,676 @@
+"""The central store: ingest in batched transactions, read back for the dashboard and export."""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from sqlalchemy import Engine, create_engine, event, func, insert, select
+from sqlalchemy.engine import make_url
+from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError, SQLAlchemyError
+
+from thermokit._errors import InvalidInputError, ThermokitError
+from thermokit.store import _schema as s
+from thermokit.store._migrations import migrate
+from thermokit.transport import KIND_TO_PROTO, OBJECT_CLASS_TO_PROTO, AckBook, Incoming, pb
+
+_KIND_NAME = {v: k for k, v in KIND_TO_PROTO.items()} | {pb.EVENT_KIND_DATA_LOST: "data_lost"}
+_CLASS_NAME = {v: k for k, v in OBJECT_CLASS_TO_PROTO.items()} | {
+    pb.OBJECT_CLASS_UNSPECIFIED: "none"
+}
+_REASON_NAME = {
+    pb.LOSS_REASON_OUTBOX_FULL: "outbox_full",
+    pb.LOSS_REASON_DISK_FULL: "disk_full",
+    pb.LOSS_REASON_OUTBOX_CORRUPT: "outbox_corrupt",
+}
+
+
+class StoreUnavailableError(ThermokitError):
+    """The database cannot be reached or refused a write; nothing of the batch was stored."""
+
+
+@dataclass
+class IngestResult:
+    """What one :meth:`Store.ingest` call did.
+
+    Attributes
+    ----------
+    acks : dict
+        node id → {boot epoch → cumulative ack} to send, for every node in the batch
+        (duplicates are acknowledged again).
+    stored : int
+        New reliable-stream messages stored.
+    duplicates : int
+        Reliable-stream messages already stored (resends), not stored again.
+    events, oois : int
+        Rows added to ``events`` (rule events and DataLost records) and ``oois``.
+    live : int
+        Live-position messages applied (older ones than those stored are skipped).
+    """
+
+    acks: dict[str, dict[int, int]] = field(default_factory=dict)
+    stored: int = 0
+    duplicates: int = 0
+    events: int = 0
+    oois: int = 0
+    live: int = 0
+
+
+def _normalise_url(url: str) -> str:
+    if not isinstance(url, str) or not url:
+        raise InvalidInputError(
+            "the store URL must be a non-empty string, e.g. sqlite:///central.sqlite or "
+            "postgresql+psycopg://user:password@host/db"
+        )
+    if "://" not in url:  # a bare path: an SQLite file
+        return f"sqlite:///{Path(url).resolve()}"
+    if url.startswith("postgresql://") or url.startswith("postgres://"):
+        return "postgresql+psycopg://" + url.split("://", 1)[1]
+    return url
+
+
+def _optional(msg: Any, name: str) -> bool:
+    return bool(msg.HasField(name))
+
+
+class Store:
+    """The central's database: SQLite (WAL) by default, PostgreSQL by URL.
+
+    Opening migrates the schema to the current version (``docs/central.md``) and loads the
+    ack bookkeeping. Writes go through :meth:`ingest` only, one transaction per batch.
+
+    Parameters
+    ----------
+    url : str
+        ``sqlite:///PATH`` (or a bare path), ``postgresql+psycopg://USER:PW@HOST:PORT/DB``
+        (``postgresql://`` is read as psycopg 3).
+    durable : bool
+        SQLite: ``synchronous=FULL`` (default), so that a commit — and the Ack after it —
+        survives a power loss; False = ``NORMAL`` (survives a crash of the process only).
+
+    Raises
+    ------
+    InvalidInputError
+        The URL is not understood.
+    StoreUnavailableError
+        The database cannot be reached.
+    SchemaError
+        The database holds a newer schema or is not a thermokit store.
+    """
+
+    def __init__(self, url: str, *, durable: bool = True) -> None:
+        self.url = _normalise_url(url)
+        try:
+            parsed = make_url(self.url)
+        except ArgumentError as exc:
+            raise InvalidInputError(f"cannot read the store URL {url!r}: {exc}") from exc
+        self.dialect = parsed.get_backend_name()
+        if self.dialect not in ("sqlite", "postgresql"):
+            raise InvalidInputError(
+                f"the store supports sqlite:/// and postgresql+psycopg:// URLs, got {url!r}"
+            )
+        if self.dialect == "sqlite" and parsed.database not in (None, "", ":memory:"):
+            folder = Path(parsed.database).parent
+            if not folder.is_dir():
+                raise InvalidInputError(
+                    f"the folder {folder} of the SQLite store does not exist: create it or "
+                    "give another --db path"
+                )
+        try:
+            kwargs: dict[str, Any] = {"pool_pre_ping": True}
+            if self.dialect == "postgresql":
+                kwargs["connect_args"] = {"connect_timeout": 5}
+            self.engine: Engine = create_engine(self.url, **kwargs)
+        except (NoSuchModuleError, ImportError) as exc:
+            raise InvalidInputError(
+                f"no database driver for {url!r}: pip install 'thermokit[central]' "
+                "(psycopg 3 for PostgreSQL)"
+            ) from exc
+        if self.dialect == "sqlite":
+            sync = "FULL" if durable else "NORMAL"
+
+            @event.listens_for(self.engine, "connect")
+            def _pragmas(dbapi_conn: Any, _record: Any) -> None:
+                cur = dbapi_conn.cursor()
+                cur.execute("PRAGMA journal_mode=WAL")
+                cur.execute(f"PRAGMA synchronous={sync}")
+                cur.execute("PRAGMA busy_timeout=10000")
+                cur.close()
+
+        try:
+            migrate(self.engine)
+        except DBAPIError as exc:
+            raise StoreUnavailableError(
+                f"cannot open the store {self.safe_url}: {exc.orig}; check --db and that "
+                "the database server runs"
+            ) from exc
+        self.book = AckBook()
+        self._book_stale = True
+        self._live_seen: dict[str, tuple[int, int]] = {}
+        self._insert = self._insert_fn()
+        self._reload_book()
+
+    @property
+    def safe_url(self) -> str:
+        """The URL with the password hidden (for messages and logs)."""
+        return make_url(self.url).render_as_string(hide_password=True)
+
+    def _insert_fn(self) -> Any:
+        if self.dialect == "postgresql":
+            from sqlalchemy.dialects.postgresql import insert as dialect_insert
+        else:
+            from sqlalchemy.dialects.sqlite import insert as dialect_insert
+        return dialect_insert
+
+    def _reload_book(self) -> None:
+        """Rebuild the ack bookkeeping from the tables (at start and after a failed write)."""
+        book = AckBook()
+        try:
+            with self.engine.connect() as conn:
+                acked = {
+                    (r.node_id, r.boot_epoch): r.acked_seq
+                    for r in conn.execute(select(s.streams))
+                }
+                for (node, epoch), seq in acked.items():
+                    book.set_contiguous(node, epoch, seq)
+                q = select(s.messages.c.node_id, s.messages.c.boot_epoch, s.messages.c.seq).join(
+                    s.streams,
+                    (s.streams.c.node_id == s.messages.c.node_id)
+                    & (s.streams.c.boot_epoch == s.messages.c.boot_epoch),
+                    isouter=True,
+                )
+                q = q.where(s.messages.c.seq > func.coalesce(s.streams.c.acked_seq, 0))
+                for r in conn.execute(q):
+                    book.mark_stored(r.node_id, r.boot_epoch, [r.seq])
+                for r in conn.execute(select(s.data_lost)):
+                    ranges = [tuple(x) for x in json.loads(r.seq_ranges_json)]
+                    book.mark_lost(r.node_id, r.boot_epoch, ranges)  # type: ignore[arg-type]
+        except DBAPIError as exc:
+            raise StoreUnavailableError(
+                f"the store {self.safe_url} is unavailable: {exc.orig}"
+            ) from exc
+        self.book = book
+        self._book_stale = False
+
+    # -- writing ------------------------------------------------------------------------
+
+    def ingest(self, batch: Sequence[Incoming]) -> IngestResult:
+        """Store a batch of checked envelopes in one transaction; returns the Acks to send.
+
+        New reliable-stream messages are stored (a resend of a stored message is counted
+        as a duplicate and only acknowledged again), live positions replace older ones.
+        The Acks are computed after the commit: send them only when this returns.
+
+        Raises
+        ------
+        StoreUnavailableError
+            The database went away or refused the write: nothing of the batch is stored,
+            nothing may be acknowledged; call again with the same batch later.
+        """
+        if self._book_stale:
+            self._reload_book()
+        result = IngestResult()
+        rows: dict[str, list[dict[str, Any]]] = {
+            k: [] for k in ("messages", "events", "oois", "data_lost")
+        }
+        node_rows: dict[str, dict[str, Any]] = {}
+        live: dict[str, Incoming] = {}
+        touched: dict[str, set[int]] = {}
+        stored: dict[tuple[str, int], list[int]] = {}
+        lost: list[tuple[str, int, list[tuple[int, int]]]] = []
+        seen: set[tuple[str, int, int]] = set()
+        for inc in batch:
+            env, node = inc.envelope, inc.node_id
+            which = env.WhichOneof("payload")
+            nrow = node_rows.get(node)
+            if nrow is None:
+                nrow = node_rows[node] = {
+                    "node_id": node,
+                    "first_seen_unix_ns": inc.received_unix_ns,
+                    "last_seen_unix_ns": inc.received_unix_ns,
+                    "boot_epoch": env.boot_epoch,
+                    "messages": 0,
+                }
+            nrow["last_seen_unix_ns"] = max(nrow["last_seen_unix_ns"], inc.received_unix_ns)
+            nrow["boot_epoch"] = max(nrow["boot_epoch"], env.boot_epoch)
+            if which == "live_positions":
+                prev = live.get(node)
+                if prev is None or (prev.envelope.boot_epoch, prev.envelope.seq) < (
+                    env.boot_epoch,
+                    env.seq,
+                ):
+                    live[node] = inc
+                continue
+            touched.setdefault(node, set()).add(env.boot_epoch)
+            key = (node, env.boot_epoch, env.seq)
+            if key in seen or not self.book.is_new(*key):
+                result.duplicates += 1
+                continue
+            seen.add(key)
+            nrow["messages"] += 1
+            stored.setdefault((node, env.boot_epoch), []).append(env.seq)
+            rows["messages"].append(
+                {
+                    "node_id": node,
+                    "boot_epoch": env.boot_epoch,
+                    "seq": env.seq,
+                    "kind": which,
+                    "sensor_time_s": env.sensor_time_s,
+                    "wall_time_unix_ns": env.wall_time_unix_ns,
+                    "received_unix_ns": inc.received_unix_ns,
+                    "nbytes": inc.nbytes,
+                }
+            )
+            if which == "event_batch":
+                self._event_rows(inc, rows["events"])
+            elif which == "ooi_batch":
+                self._ooi_rows(inc, rows["oois"])
+            elif which == "health":
+                self._health(env.health, inc, nrow)
+            elif which == "data_lost":
+                dl = env.data_lost
+                ranges = [(r.first, r.last) for r in dl.seq_ranges]
+                lost.append((node, dl.boot_epoch, ranges))
+                rows["data_lost"].append(
+                    {
+                        "node_id": node,
+                        "report_boot_epoch": env.boot_epoch,
+                        "report_seq": env.seq,
+                        "boot_epoch": dl.boot_epoch,
+                        "reason": _REASON_NAME.get(dl.reason, "unknown"),
+                        "ooi_batches": dl.ooi_batches,
+                        "oois": dl.oois,
+                        "events": dl.events,
+                        "other_messages": dl.other_messages,
+                        "bytes": dl.bytes,
+                        "first_sensor_time_s": dl.first_sensor_time_s,
+                        "last_sensor_time_s": dl.last_sensor_time_s,
+                        "seq_ranges_json": json.dumps(ranges),
+                    }
+                )
+                rows["events"].append(self._data_lost_event(inc, ranges))
+        # Streams: the cumulative acks as they will be after this batch.
+        for (node, epoch), seqs in stored.items():
+            self.book.mark_stored(node, epoch, seqs)
+        for node, epoch, ranges in lost:
+            self.book.mark_lost(node, epoch, ranges)
+            touched.setdefault(node, set()).add(epoch)
+        stream_rows = [
+            {"node_id": node, "boot_epoch": epoch, "acked_seq": self.book.contiguous(node, epoch)}
+            for node, epochs in touched.items()
+            for epoch in epochs
+            if self.book.contiguous(node, epoch) > 0
+        ]
+        try:
+            with self.engine.begin() as conn:
+                ins = self._insert
+                for name in ("messages", "events", "oois", "data_lost"):
+                    if rows[name]:
+                        conn.execute(
+                            ins(s.metadata.tables[name]).on_conflict_do_nothing(), rows[name]
+                        )
+                if stream_rows:
+                    stmt = ins(s.streams)
+                    conn.execute(
+                        stmt.on_conflict_do_update(
+                            index_elements=["node_id", "boot_epoch"],
+                            set_={"acked_seq": stmt.excluded.acked_seq},
+                        ),
+                        stream_rows,
+                    )
+                for nrow in node_rows.values():
+                    self._upsert_node(conn, nrow)
+                for node, inc in live.items():
+                    result.live += self._apply_live(conn, node, inc)
+        except (DBAPIError, SQLAlchemyError) as exc:
+            self._book_stale = True  # the marks above were not committed
+            orig = getattr(exc, "orig", exc)
+            raise StoreUnavailableError(
+                f"the store {self.safe_url} refused the batch: {orig}; nothing was "
+                "acknowledged, retry"
+            ) from exc
+        result.stored = len(rows["messages"])
+        result.events = len(rows["events"])
+        result.oois = len(rows["oois"])
+        result.acks = {node: self.book.acks(node, epochs) for node, epochs in touched.items()}
+        return result
+
+    @staticmethod
+    def _event_rows(inc: Incoming, out: list[dict[str, Any]]) -> None:
+        env = inc.envelope
+        for i, ev in enumerate(env.event_batch.events):
+            attrs: dict[str, Any] = {}
+            for k, v in ev.attributes.items():
+                member = v.WhichOneof("value")
+                if member == "int_list":
+                    attrs[k] = list(v.int_list.values)
+                elif member is not None:
+                    attrs[k] = getattr(v, member)
+            pos = ev.position if _optional(ev, "position") else None
+            geo = ev.wgs84 if _optional(ev, "wgs84") else None
+            out.append(
+                {
+                    "node_id": inc.node_id,
+                    "boot_epoch": env.boot_epoch,
+                    "seq": env.seq,
+                    "event_index": i,
+                    "kind": _KIND_NAME.get(ev.kind, "unknown"),
+                    "time_s": ev.time_s,
+                    "wall_time_unix_ns": env.wall_time_unix_ns or inc.received_unix_ns,
+                    "received_unix_ns": inc.received_unix_ns,
+                    "track_id": ev.track_id,
+                    "rule": ev.rule,
+                    "frame": ev.frame,
+                    "object_class": _CLASS_NAME.get(ev.object_class, "unknown"),
+                    "x_m": pos.x_m if pos else None,
+                    "y_m": pos.y_m if pos else None,
+                    "z_m": pos.z_m if pos else None,
+                    "lat_deg": geo.lat_deg if geo else None,
+                    "lon_deg": geo.lon_deg if geo else None,
+                    "alt_m": geo.alt_m if geo else None,
+                    "attributes_json": json.dumps(attrs, sort_keys=True),
+                    "has_thumbnail": _optional(ev, "thumbnail"),
+                }
+            )
+
+    @staticmethod
+    def _data_lost_event(inc: Incoming, ranges: list[tuple[int, int]]) -> dict[str, Any]:
+        env, dl = inc.envelope, inc.envelope.data_lost
+        attrs = {
+            "boot_epoch": dl.boot_epoch,
+            "reason": _REASON_NAME.get(dl.reason, "unknown"),
+            "ooi_batches": dl.ooi_batches,
+            "oois": dl.oois,
+            "events": dl.events,
+            "other_messages": dl.other_messages,
+            "bytes": dl.bytes,
+            "seq_ranges": ranges,
+        }
+        return {
+            "node_id": inc.node_id,
+            "boot_epoch": env.boot_epoch,
+            "seq": env.seq,
+            "event_index": 0,
+            "kind": "data_lost",
+            "time_s": env.sensor_time_s,
+            "wall_time_unix_ns": env.wall_time_unix_ns or inc.received_unix_ns,
+            "received_unix_ns": inc.received_unix_ns,
+            "track_id": -1,
+            "rule": "",
+            "frame": "",
+            "object_class": "none",
+            "x_m": None, "y_m": None, "z_m": None,
+            "lat_deg": None, "lon_deg": None, "alt_m": None,
+            "attributes_json": json.dumps(attrs, sort_keys=True),
+            "has_thumbnail": False,
+        }  # fmt: skip
+
+    @staticmethod
+    def _ooi_rows(inc: Incoming, out: list[dict[str, Any]]) -> None:
+        env = inc.envelope
+        b = env.ooi_batch
+        wall = env.wall_time_unix_ns or inc.received_unix_ns
+        for i, o in enumerate(b.oois):
+            geo = o.wgs84 if o.HasField("wgs84") else None
+            vel = o.velocity if o.HasField("velocity") else None
+            temp = o.temperature if o.HasField("temperature") else None
+            out.append(
+                {
+                    "node_id": inc.node_id,
+                    "boot_epoch": env.boot_epoch,
+                    "seq": env.seq,
+                    "ooi_index": i,
+                    "frame_index": b.frame_index,
+                    "time_s": b.time_s,
+                    "wall_time_unix_ns": wall,
+                    "frame": b.frame,
+                    "ooi_id": o.id,
+                    "object_class": _CLASS_NAME.get(o.object_class, "unknown"),
+                    "track_id": o.track_id,
+                    "confidence": o.confidence,
+                    "x_m": o.position.x_m,
+                    "y_m": o.position.y_m,
+                    "z_m": o.position.z_m,
+                    "lat_deg": geo.lat_deg if geo else None,
+                    "lon_deg": geo.lon_deg if geo else None,
+                    "alt_m": geo.alt_m if geo else None,
+                    "vx_m_per_s": vel.vx_m_per_s if vel else None,
+                    "vy_m_per_s": vel.vy_m_per_s if vel else None,
+                    "area_m2": o.area_m2 if o.HasField("area_m2") else None,
+                    "temperature_mean_c": temp.mean_c if temp else None,
+                    "temperature_min_c": temp.min_c if temp else None,
+                    "temperature_max_c": temp.max_c if temp else None,
+                    "boxes": len(o.boxes),
+                }
+            )
+
+    @staticmethod
+    def _health(h: pb.Health, inc: Incoming, nrow: dict[str, Any]) -> None:
+        nrow.update(
+            health_unix_ns=inc.envelope.wall_time_unix_ns or inc.received_unix_ns,
+            uptime_s=h.uptime_s,
+            cpu_percent=h.cpu_percent,
+            queue_depth=max([h.queue_depth, *(c.queue_depth for c in h.cameras)]),
+            dropped_frames=sum(c.dropped_frames for c in h.cameras),
+            outbox_messages=h.outbox_messages,
+            outbox_bytes=h.outbox_bytes,
+            disk_free_bytes=h.disk_free_bytes,
+            clock_offset_s=h.clock_offset_s if h.HasField("clock_offset_s") else None,
+            cameras_json=json.dumps(
+                [
+                    {
+                        "camera_id": c.camera_id,
+                        "frames": c.frames,
+                        "dropped_frames": c.dropped_frames,
+                        "queue_depth": c.queue_depth,
+                        "restarts": c.restarts,
+                        "running": c.running,
+                    }
+                    for c in h.cameras
+                ]
+            ),
+        )
+
+    def _upsert_node(self, conn: Any, nrow: dict[str, Any]) -> None:
+        t = s.nodes
+        stmt = self._insert(t).values(**nrow)
+        update: dict[str, Any] = {
+            "last_seen_unix_ns": func.max(t.c.last_seen_unix_ns, stmt.excluded.last_seen_unix_ns)
+            if self.dialect == "sqlite"
+            else func.greatest(t.c.last_seen_unix_ns, stmt.excluded.last_seen_unix_ns),
+            "boot_epoch": func.max(t.c.boot_epoch, stmt.excluded.boot_epoch)
+            if self.dialect == "sqlite"
+            else func.greatest(t.c.boot_epoch, stmt.excluded.boot_epoch),
+            "messages": t.c.messages + stmt.excluded.messages,
+        }
+        for k in nrow:
+            if k not in ("node_id", "first_seen_unix_ns", "messages", "last_seen_unix_ns"):
+                if k != "boot_epoch":
+                    update[k] = getattr(stmt.excluded, k)
+        conn.execute(stmt.on_conflict_do_update(index_elements=["node_id"], set_=update))
+
+    def _apply_live(self, conn: Any, node: str, inc: Incoming) -> int:
+        env = inc.envelope
+        key = (env.boot_epoch, env.seq)
+        last = self._live_seen.get(node)
+        if last is not None and key <= last:
+            return 0  # an older position arriving after a newer one
+        self._live_seen[node] = key
+        lp = env.live_positions
+        conn.execute(s.live_positions.delete().where(s.live_positions.c.node_id == node))
+        rows = [
+            {
+                "node_id": node,
+                "track_id": p.track_id,
+                "boot_epoch": env.boot_epoch,
+                "live_seq": env.seq,
+                "time_s": lp.time_s,
+                "received_unix_ns": inc.received_unix_ns,
+                "frame": lp.frame,
+                "object_class": _CLASS_NAME.get(p.object_class, "unknown"),
+                "x_m": p.position.x_m,
+                "y_m": p.position.y_m,
+                "z_m": p.position.z_m,
+                "lat_deg": p.wgs84.lat_deg if p.HasField("wgs84") else None,
+                "lon_deg": p.wgs84.lon_deg if p.HasField("wgs84") else None,
+                "vx_m_per_s": p.velocity.vx_m_per_s if p.HasField("velocity") else None,
+                "vy_m_per_s": p.velocity.vy_m_per_s if p.HasField("velocity") else None,
+            }
+            for p in lp.positions
+        ]
+        # A track listed twice keeps its last entry (the primary key is per track).
+        unique = list({r["track_id"]: r for r in rows}.values())
+        if unique:
+            conn.execute(insert(s.live_positions), unique)
+        return 1
+
+    # -- reading ------------------------------------------------------------------------
+
+    def _rows(self, query: Any) -> list[dict[str, Any]]:
+        try:
+            with self.engine.connect() as conn:
+                return [dict(r._mapping) for r in conn.execute(query)]
+        except DBAPIError as exc:
+            raise StoreUnavailableError(
+                f"the store {self.safe_url} is unavailable: {exc.orig}"
+            ) from exc
+
+    def events(
+        self,
+        *,
+        since_unix_ns: int | None = None,
+        until_unix_ns: int | None = None,
+        node_id: str | None = None,
+        kind: str | Iterable[str] | None = None,
+        after_id: int | None = None,
+        limit: int | None = 1000,
+    ) -> list[dict[str, Any]]:
+        """Stored events, oldest first, filtered by wall-time range, node and kind.
+
+        Parameters
+        ----------
+        since_unix_ns, until_unix_ns : int, optional
+            Half-open range ``[since, until)`` of the node's wall time, ns since 1970 UTC.
+        node_id : str, optional
+        kind : str or iterable of str, optional
+            ``enter``, ``leave``, ``dwell``, ``count``, ``cross``, ``data_lost``.
+        after_id : int, optional
+            Only rows with ``id`` above this (paging and live polling).
+        limit : int or None
+            Most rows.
+        """
+        t = s.events
+        q = select(t)
+        if since_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns >= since_unix_ns)
+        if until_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns < until_unix_ns)
+        if node_id is not None:
+            q = q.where(t.c.node_id == node_id)
+        if kind is not None:
+            q = q.where(t.c.kind.in_([kind] if isinstance(kind, str) else list(kind)))
+        if after_id is not None:
+            q = q.where(t.c.id > after_id)
+        q = q.order_by(t.c.wall_time_unix_ns, t.c.id)
+        if limit is not None:
+            q = q.limit(limit)
+        out = self._rows(q)
+        for r in out:
+            r["attributes"] = json.loads(r.pop("attributes_json"))
+        return out
+
+    def oois(
+        self,
+        *,
+        since_unix_ns: int | None = None,
+        until_unix_ns: int | None = None,
+        node_id: str | None = None,
+        limit: int | None = 10_000,
+    ) -> list[dict[str, Any]]:
+        """Stored objects of interest, oldest first (same filters as :meth:`events`)."""
+        t = s.oois
+        q = select(t)
+        if since_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns >= since_unix_ns)
+        if until_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns < until_unix_ns)
+        if node_id is not None:
+            q = q.where(t.c.node_id == node_id)
+        q = q.order_by(t.c.wall_time_unix_ns, t.c.id)
+        if limit is not None:
+            q = q.limit(limit)
+        return self._rows(q)
+
+    def nodes(self) -> list[dict[str, Any]]:
+        """The node registry with each node's latest health, by node id."""
+        out = self._rows(select(s.nodes).order_by(s.nodes.c.node_id))
+        for r in out:
+            r["cameras"] = json.loads(r.pop("cameras_json") or "[]")
+        return out
+
+    def live_positions(self, node_id: str | None = None) -> list[dict[str, Any]]:
+        """The newest position of every live track (per node)."""
+        t = s.live_positions
+        q = select(t).order_by(t.c.node_id, t.c.track_id)
+        if node_id is not None:
+            q = q.where(t.c.node_id == node_id)
+        return self._rows(q)
+
+    def data_lost(self, node_id: str | None = None) -> list[dict[str, Any]]:
+        """The DataLost reports, in the order stored."""
+        t = s.data_lost
+        q = select(t).order_by(t.c.id)
+        if node_id is not None:
+            q = q.where(t.c.node_id == node_id)
+        out = self._rows(q)
+        for r in out:
+            r["seq_ranges"] = json.loads(r.pop("seq_ranges_json"))
+        return out
+
+    def messages(self, node_id: str | None = None) -> list[dict[str, Any]]:
+        """Every stored reliable-stream message's identity, kind, times and size."""
+        t = s.messages
+        q = select(t).order_by(t.c.node_id, t.c.boot_epoch, t.c.seq)
+        if node_id is not None:
+            q = q.where(t.c.node_id == node_id)
+        return self._rows(q)
+
+    def counts(self) -> dict[str, int]:
+        """Rows per table."""
+        out = {}
+        try:
+            with self.engine.connect() as conn:
+                for name in ("nodes", "messages", "events", "oois", "live_positions", "data_lost"):
+                    tbl = s.metadata.tables[name]
+                    out[name] = int(conn.execute(select(func.count()).select_from(tbl)).scalar_one())
+        except DBAPIError as exc:
+            raise StoreUnavailableError(
+                f"the store {self.safe_url} is unavailable: {exc.orig}"
+            ) from exc
+        return out
+
+    def close(self) -> None:
+        """Release the connection pool."""
+        self.engine.dispose()
+
+    def __enter__(self) -> Store:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def wait_for(store_url: str, timeout_s: float) -> Store:
+    """Open a store, retrying while the database is unavailable (a server still starting)."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return Store(store_url)
+        except StoreUnavailableError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
