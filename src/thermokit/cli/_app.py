@@ -31,6 +31,8 @@ _COMMAND_MODULES = [
     "thermokit.cli._register",
     "thermokit.cli._calibrate",
     "thermokit.cli._run",
+    "thermokit.cli._keys",
+    "thermokit.cli._central",
 ]
 
 for _name in _COMMAND_MODULES:

@@ -58,6 +58,7 @@ messages = Table(
     Column("sensor_time_s", Float, nullable=False),
     Column("wall_time_unix_ns", BigInteger, nullable=False),
     Column("received_unix_ns", BigInteger, nullable=False),
+    Column("stored_unix_ns", BigInteger, nullable=False),
     Column("nbytes", Integer, nullable=False),
 )
 

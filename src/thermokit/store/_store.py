@@ -29,6 +29,33 @@ _REASON_NAME = {
 }
 
 
+#: Column order of the rows :meth:`Store.ingest` builds (tuples, inserted with the driver's
+#: executemany: SQLAlchemy's per-row parameter processing was half the ingest time).
+_COLS = {
+    "messages": ("node_id", "boot_epoch", "seq", "kind", "sensor_time_s", "wall_time_unix_ns",
+                 "received_unix_ns", "stored_unix_ns", "nbytes"),
+    "events": ("node_id", "boot_epoch", "seq", "event_index", "kind", "time_s",
+               "wall_time_unix_ns", "received_unix_ns", "track_id", "rule", "frame",
+               "object_class", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_m",
+               "attributes_json", "has_thumbnail"),
+    "oois": ("node_id", "boot_epoch", "seq", "ooi_index", "frame_index", "time_s",
+             "wall_time_unix_ns", "frame", "ooi_id", "object_class", "track_id", "confidence",
+             "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "alt_m", "vx_m_per_s", "vy_m_per_s",
+             "area_m2", "temperature_mean_c", "temperature_min_c", "temperature_max_c", "boxes"),
+    "data_lost": ("node_id", "report_boot_epoch", "report_seq", "boot_epoch", "reason",
+                  "ooi_batches", "oois", "events", "other_messages", "bytes",
+                  "first_sensor_time_s", "last_sensor_time_s", "seq_ranges_json"),
+}  # fmt: skip
+
+
+def _insert_sql(table: str, placeholder: str) -> str:
+    cols = _COLS[table]
+    return (
+        f"INSERT INTO {table} ({', '.join(cols)}) VALUES "
+        f"({', '.join([placeholder] * len(cols))}) ON CONFLICT DO NOTHING"
+    )
+
+
 class StoreUnavailableError(ThermokitError):
     """The database cannot be reached or refused a write; nothing of the batch was stored."""
 
@@ -122,6 +149,8 @@ class Store:
                 )
         try:
             kwargs: dict[str, Any] = {"pool_pre_ping": True}
+            if self.dialect == "sqlite":  # the HTTP API reads from its worker threads
+                kwargs["connect_args"] = {"check_same_thread": False}
             if self.dialect == "postgresql":
                 kwargs["connect_args"] = {"connect_timeout": 5}
             self.engine: Engine = create_engine(self.url, **kwargs)
@@ -152,6 +181,8 @@ class Store:
         self._book_stale = True
         self._live_seen: dict[str, tuple[int, int]] = {}
         self._insert = self._insert_fn()
+        ph = "?" if self.dialect == "sqlite" else "%s"
+        self._sql = {name: _insert_sql(name, ph) for name in _COLS}
         self._reload_book()
 
     @property
@@ -165,6 +196,16 @@ class Store:
         else:
             from sqlalchemy.dialects.sqlite import insert as dialect_insert
         return dialect_insert
+
+    def _driver_errors(self) -> tuple[type[BaseException], ...]:
+        """The DBAPI's error base class (raised by the driver-level executemany)."""
+        if self.dialect == "postgresql":
+            import psycopg
+
+            return (psycopg.Error,)
+        import sqlite3
+
+        return (sqlite3.Error,)
 
     def _reload_book(self) -> None:
         """Rebuild the ack bookkeeping from the tables (at start and after a failed write)."""
@@ -214,7 +255,8 @@ class Store:
         if self._book_stale:
             self._reload_book()
         result = IngestResult()
-        rows: dict[str, list[dict[str, Any]]] = {
+        stored_ns = time.time_ns()  # when the central began storing this batch
+        rows: dict[str, list[tuple[Any, ...]]] = {
             k: [] for k in ("messages", "events", "oois", "data_lost")
         }
         node_rows: dict[str, dict[str, Any]] = {}
@@ -254,17 +296,9 @@ class Store:
             nrow["messages"] += 1
             stored.setdefault((node, env.boot_epoch), []).append(env.seq)
             rows["messages"].append(
-                {
-                    "node_id": node,
-                    "boot_epoch": env.boot_epoch,
-                    "seq": env.seq,
-                    "kind": which,
-                    "sensor_time_s": env.sensor_time_s,
-                    "wall_time_unix_ns": env.wall_time_unix_ns,
-                    "received_unix_ns": inc.received_unix_ns,
-                    "nbytes": inc.nbytes,
-                }
-            )
+                (node, env.boot_epoch, env.seq, which, env.sensor_time_s,
+                 env.wall_time_unix_ns, inc.received_unix_ns, stored_ns, inc.nbytes)
+            )  # fmt: skip
             if which == "event_batch":
                 self._event_rows(inc, rows["events"])
             elif which == "ooi_batch":
@@ -276,22 +310,11 @@ class Store:
                 ranges = [(r.first, r.last) for r in dl.seq_ranges]
                 lost.append((node, dl.boot_epoch, ranges))
                 rows["data_lost"].append(
-                    {
-                        "node_id": node,
-                        "report_boot_epoch": env.boot_epoch,
-                        "report_seq": env.seq,
-                        "boot_epoch": dl.boot_epoch,
-                        "reason": _REASON_NAME.get(dl.reason, "unknown"),
-                        "ooi_batches": dl.ooi_batches,
-                        "oois": dl.oois,
-                        "events": dl.events,
-                        "other_messages": dl.other_messages,
-                        "bytes": dl.bytes,
-                        "first_sensor_time_s": dl.first_sensor_time_s,
-                        "last_sensor_time_s": dl.last_sensor_time_s,
-                        "seq_ranges_json": json.dumps(ranges),
-                    }
-                )
+                    (node, env.boot_epoch, env.seq, dl.boot_epoch,
+                     _REASON_NAME.get(dl.reason, "unknown"), dl.ooi_batches, dl.oois,
+                     dl.events, dl.other_messages, dl.bytes, dl.first_sensor_time_s,
+                     dl.last_sensor_time_s, json.dumps(ranges))
+                )  # fmt: skip
                 rows["events"].append(self._data_lost_event(inc, ranges))
         # Streams: the cumulative acks as they will be after this batch.
         for (node, epoch), seqs in stored.items():
@@ -308,11 +331,11 @@ class Store:
         try:
             with self.engine.begin() as conn:
                 ins = self._insert
+                cursor = conn.connection.dbapi_connection.cursor()  # type: ignore[union-attr]
                 for name in ("messages", "events", "oois", "data_lost"):
                     if rows[name]:
-                        conn.execute(
-                            ins(s.metadata.tables[name]).on_conflict_do_nothing(), rows[name]
-                        )
+                        cursor.executemany(self._sql[name], rows[name])
+                cursor.close()
                 if stream_rows:
                     stmt = ins(s.streams)
                     conn.execute(
@@ -326,7 +349,7 @@ class Store:
                     self._upsert_node(conn, nrow)
                 for node, inc in live.items():
                     result.live += self._apply_live(conn, node, inc)
-        except (DBAPIError, SQLAlchemyError) as exc:
+        except (DBAPIError, SQLAlchemyError, *self._driver_errors()) as exc:
             self._book_stale = True  # the marks above were not committed
             orig = getattr(exc, "orig", exc)
             raise StoreUnavailableError(
@@ -340,7 +363,7 @@ class Store:
         return result
 
     @staticmethod
-    def _event_rows(inc: Incoming, out: list[dict[str, Any]]) -> None:
+    def _event_rows(inc: Incoming, out: list[tuple[Any, ...]]) -> None:
         env = inc.envelope
         for i, ev in enumerate(env.event_batch.events):
             attrs: dict[str, Any] = {}
@@ -353,32 +376,17 @@ class Store:
             pos = ev.position if _optional(ev, "position") else None
             geo = ev.wgs84 if _optional(ev, "wgs84") else None
             out.append(
-                {
-                    "node_id": inc.node_id,
-                    "boot_epoch": env.boot_epoch,
-                    "seq": env.seq,
-                    "event_index": i,
-                    "kind": _KIND_NAME.get(ev.kind, "unknown"),
-                    "time_s": ev.time_s,
-                    "wall_time_unix_ns": env.wall_time_unix_ns or inc.received_unix_ns,
-                    "received_unix_ns": inc.received_unix_ns,
-                    "track_id": ev.track_id,
-                    "rule": ev.rule,
-                    "frame": ev.frame,
-                    "object_class": _CLASS_NAME.get(ev.object_class, "unknown"),
-                    "x_m": pos.x_m if pos else None,
-                    "y_m": pos.y_m if pos else None,
-                    "z_m": pos.z_m if pos else None,
-                    "lat_deg": geo.lat_deg if geo else None,
-                    "lon_deg": geo.lon_deg if geo else None,
-                    "alt_m": geo.alt_m if geo else None,
-                    "attributes_json": json.dumps(attrs, sort_keys=True),
-                    "has_thumbnail": _optional(ev, "thumbnail"),
-                }
-            )
+                (inc.node_id, env.boot_epoch, env.seq, i, _KIND_NAME.get(ev.kind, "unknown"),
+                 ev.time_s, env.wall_time_unix_ns or inc.received_unix_ns, inc.received_unix_ns,
+                 ev.track_id, ev.rule, ev.frame, _CLASS_NAME.get(ev.object_class, "unknown"),
+                 pos.x_m if pos else None, pos.y_m if pos else None, pos.z_m if pos else None,
+                 geo.lat_deg if geo else None, geo.lon_deg if geo else None,
+                 geo.alt_m if geo else None, json.dumps(attrs) if attrs else "{}",
+                 _optional(ev, "thumbnail"))
+            )  # fmt: skip
 
     @staticmethod
-    def _data_lost_event(inc: Incoming, ranges: list[tuple[int, int]]) -> dict[str, Any]:
+    def _data_lost_event(inc: Incoming, ranges: list[tuple[int, int]]) -> tuple[Any, ...]:
         env, dl = inc.envelope, inc.envelope.data_lost
         attrs = {
             "boot_epoch": dl.boot_epoch,
@@ -390,27 +398,14 @@ class Store:
             "bytes": dl.bytes,
             "seq_ranges": ranges,
         }
-        return {
-            "node_id": inc.node_id,
-            "boot_epoch": env.boot_epoch,
-            "seq": env.seq,
-            "event_index": 0,
-            "kind": "data_lost",
-            "time_s": env.sensor_time_s,
-            "wall_time_unix_ns": env.wall_time_unix_ns or inc.received_unix_ns,
-            "received_unix_ns": inc.received_unix_ns,
-            "track_id": -1,
-            "rule": "",
-            "frame": "",
-            "object_class": "none",
-            "x_m": None, "y_m": None, "z_m": None,
-            "lat_deg": None, "lon_deg": None, "alt_m": None,
-            "attributes_json": json.dumps(attrs, sort_keys=True),
-            "has_thumbnail": False,
-        }  # fmt: skip
+        return (
+            inc.node_id, env.boot_epoch, env.seq, 0, "data_lost", env.sensor_time_s,
+            env.wall_time_unix_ns or inc.received_unix_ns, inc.received_unix_ns, -1, "", "",
+            "none", None, None, None, None, None, None, json.dumps(attrs, sort_keys=True), False,
+        )  # fmt: skip
 
     @staticmethod
-    def _ooi_rows(inc: Incoming, out: list[dict[str, Any]]) -> None:
+    def _ooi_rows(inc: Incoming, out: list[tuple[Any, ...]]) -> None:
         env = inc.envelope
         b = env.ooi_batch
         wall = env.wall_time_unix_ns or inc.received_unix_ns
@@ -419,34 +414,15 @@ class Store:
             vel = o.velocity if o.HasField("velocity") else None
             temp = o.temperature if o.HasField("temperature") else None
             out.append(
-                {
-                    "node_id": inc.node_id,
-                    "boot_epoch": env.boot_epoch,
-                    "seq": env.seq,
-                    "ooi_index": i,
-                    "frame_index": b.frame_index,
-                    "time_s": b.time_s,
-                    "wall_time_unix_ns": wall,
-                    "frame": b.frame,
-                    "ooi_id": o.id,
-                    "object_class": _CLASS_NAME.get(o.object_class, "unknown"),
-                    "track_id": o.track_id,
-                    "confidence": o.confidence,
-                    "x_m": o.position.x_m,
-                    "y_m": o.position.y_m,
-                    "z_m": o.position.z_m,
-                    "lat_deg": geo.lat_deg if geo else None,
-                    "lon_deg": geo.lon_deg if geo else None,
-                    "alt_m": geo.alt_m if geo else None,
-                    "vx_m_per_s": vel.vx_m_per_s if vel else None,
-                    "vy_m_per_s": vel.vy_m_per_s if vel else None,
-                    "area_m2": o.area_m2 if o.HasField("area_m2") else None,
-                    "temperature_mean_c": temp.mean_c if temp else None,
-                    "temperature_min_c": temp.min_c if temp else None,
-                    "temperature_max_c": temp.max_c if temp else None,
-                    "boxes": len(o.boxes),
-                }
-            )
+                (inc.node_id, env.boot_epoch, env.seq, i, b.frame_index, b.time_s, wall, b.frame,
+                 o.id, _CLASS_NAME.get(o.object_class, "unknown"), o.track_id, o.confidence,
+                 o.position.x_m, o.position.y_m, o.position.z_m,
+                 geo.lat_deg if geo else None, geo.lon_deg if geo else None,
+                 geo.alt_m if geo else None, vel.vx_m_per_s if vel else None,
+                 vel.vy_m_per_s if vel else None, o.area_m2 if o.HasField("area_m2") else None,
+                 temp.mean_c if temp else None, temp.min_c if temp else None,
+                 temp.max_c if temp else None, len(o.boxes))
+            )  # fmt: skip
 
     @staticmethod
     def _health(h: pb.Health, inc: Incoming, nrow: dict[str, Any]) -> None:

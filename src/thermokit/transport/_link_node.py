@@ -83,7 +83,7 @@ class NodeLink:
         Most messages in flight beyond the central's cumulative Ack.
     resend_after_s : float
         Go back and resend when no Ack moved forward for this long while messages are in
-        flight.
+        flight; doubled after each resend without progress (at most 8×), reset by an Ack.
     rate_limit_bytes_per_s : float or None
         Most wire bytes per second this link sends (a metered link); None = unlimited.
     """
@@ -258,6 +258,7 @@ class NodeLink:
         cursor: tuple[int, int] | None = None  # last (epoch, seq) sent
         acked: dict[int, int] = {}
         last_progress = time.monotonic()
+        backoff = 1.0  # resend timeout factor: doubles per resend without progress, max 8
         in_flight: deque[tuple[int, int]] = deque()
         tokens, t_tokens = 0.0, time.monotonic()
         try:
@@ -295,14 +296,17 @@ class NodeLink:
                             acked[a.boot_epoch] = a.seq
                             self.outbox.ack(a.boot_epoch, a.seq)
                             last_progress = time.monotonic()
+                            backoff = 1.0
                     while in_flight and in_flight[0][1] <= acked.get(in_flight[0][0], 0):
                         in_flight.popleft()
                 self._wake.clear()
-                # 2. Resend when the Acks stalled.
-                if in_flight and time.monotonic() - last_progress > self._resend_after_s:
+                # 2. Resend when the Acks stalled (backing off: a slow central must not be
+                #    flooded with copies of what it is still storing).
+                if in_flight and time.monotonic() - last_progress > self._resend_after_s * backoff:
                     cursor, in_flight = None, deque()
                     self._counts["resends"] += 1
                     last_progress = time.monotonic()
+                    backoff = min(8.0, backoff * 2)
                 # 3. Live positions (latest-only; dropped if the pipe is full).
                 with self._lock:
                     live, self._live = self._live, None

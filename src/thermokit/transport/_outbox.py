@@ -110,6 +110,9 @@ class Outbox:
         pages and indexes). Default 64 MiB.
     max_message_bytes : int
         Largest envelope accepted by :meth:`append`.
+    durable : bool
+        ``synchronous=FULL`` (default): an appended message survives a power loss; False =
+        ``NORMAL``: it survives a crash of the process, not of the machine (faster).
 
     Raises
     ------
@@ -124,6 +127,7 @@ class Outbox:
         *,
         capacity_bytes: int = 64 << 20,
         max_message_bytes: int = MAX_MESSAGE_BYTES,
+        durable: bool = True,
     ) -> None:
         if isinstance(capacity_bytes, bool) or not isinstance(capacity_bytes, int):
             raise InvalidInputError(f"capacity_bytes must be an int, got {capacity_bytes!r}")
@@ -140,7 +144,7 @@ class Outbox:
             self.path.parent.mkdir(parents=True, exist_ok=True)
             self._db = sqlite3.connect(self.path, check_same_thread=False, isolation_level=None)
             self._db.execute("PRAGMA journal_mode=WAL")
-            self._db.execute("PRAGMA synchronous=FULL")
+            self._db.execute(f"PRAGMA synchronous={'FULL' if durable else 'NORMAL'}")
             self._db.executescript(_SCHEMA)
             row = self._db.execute("SELECT value FROM meta WHERE key='boot_epoch'").fetchone()
             self.boot_epoch = (row[0] if row else 0) + 1
