@@ -13,6 +13,7 @@ most ``window`` messages ahead of the central's cumulative Ack; when no Ack arri
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import deque
@@ -59,6 +60,45 @@ class NodeLinkStats:
     outbox_messages: int
     outbox_bytes: int
     clock_offset_s: float | None
+
+
+class _Wake:
+    """A self-pipe: other threads wake the link's ``zmq.Poller`` (which polls its read end)."""
+
+    def __init__(self) -> None:
+        self.r, self.w = os.pipe()
+        os.set_blocking(self.r, False)
+        os.set_blocking(self.w, False)
+        self._flag = threading.Event()
+
+    def set(self) -> None:
+        if not self._flag.is_set():
+            self._flag.set()
+            try:
+                os.write(self.w, b"x")
+            except OSError:  # pragma: no cover - full (already woken) or closed (link stopped)
+                pass
+
+    def is_set(self) -> bool:
+        return self._flag.is_set()
+
+    def clear(self) -> None:
+        self._flag.clear()
+        try:
+            while os.read(self.r, 4096):
+                pass
+        except BlockingIOError:
+            pass
+
+    def wait(self, timeout: float) -> None:
+        self._flag.wait(timeout)
+
+    def close(self) -> None:
+        for fd in (self.r, self.w):
+            try:
+                os.close(fd)
+            except OSError:  # pragma: no cover
+                pass
 
 
 class NodeLink:
@@ -135,7 +175,7 @@ class NodeLink:
         self._live: bytes | None = None
         self._live_seq = 0
         self._lock = threading.Lock()
-        self._wake = threading.Event()
+        self._wake = _Wake()
         self._stop = threading.Event()
         self._connected = threading.Event()
         self._connected.set()
@@ -274,9 +314,14 @@ class NodeLink:
                     sock = self._socket(ctx)  # type: ignore[assignment]
                     cursor, in_flight = None, deque()
                     last_progress = time.monotonic()
+                    poller = zmq.Poller()
+                    poller.register(sock, zmq.POLLIN)
+                    poller.register(self._wake.r, zmq.POLLIN)
                 assert sock is not None
-                # 1. Acks.
-                while sock.poll(0 if in_flight or self._wake.is_set() else 5, zmq.POLLIN):
+                # 1. Wait for an Ack, a new message, or the resend / retry timer.
+                if not self._wake.is_set():
+                    poller.poll(20 if in_flight or len(self.outbox) else 200)
+                while sock.poll(0, zmq.POLLIN):
                     data = sock.recv(zmq.NOBLOCK)
                     try:
                         ack = decode_ack(data)
@@ -356,3 +401,4 @@ class NodeLink:
             if sock is not None:
                 sock.close(linger=0)
             ctx.term()
+            self._wake.close()

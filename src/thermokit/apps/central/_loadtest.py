@@ -13,10 +13,12 @@ What it does:
 5. Stops the nodes' producers, waits until every outbox is empty (``backlog_drained``),
    stops the central with SIGTERM and checks the store against what the nodes sent.
 
-Latency is node → stored: the store's ``stored_unix_ns`` (start of the transaction that
-stored the message) minus the envelope's ``wall_time_unix_ns`` (when the node made it),
-both on this machine's clock; messages made during an outage (from the kill or cut to 2 s
-after the central is ready again / the link is back) are left out of ``p99_ms``.
+Latency is node → stored: the store's ``stored_unix_ns`` (when the central began storing
+the batch that held the message) minus the envelope's ``wall_time_unix_ns`` (when the node
+made it), both on this machine's clock. ``p99_ms`` leaves out the messages an outage
+caught: those made from 1 s before a kill (or the cut) to 2 s after the central was ready
+again (or the link back) — a message made 1 s before a kill is stored long before it when
+the link meets its 100 ms target, so only messages in flight at the kill are left out.
 """
 
 from __future__ import annotations
@@ -43,6 +45,7 @@ from thermokit.store import Store
 from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
 
 _RECOVER_S = 2.0
+_CAUGHT_BEFORE_S = 1.0
 
 
 class LoadtestError(ThermokitError):
@@ -306,6 +309,10 @@ def run_loadtest(
             central.proc.kill()
     result = _check(db, node_list, outages, cut_window)
     result.update(
+        outages_s=[[round(a - t_start, 2), round(b - _RECOVER_S - t_start, 2)] for a, b in outages],
+        restart_s=[round(b - _RECOVER_S - a, 2) for a, b in outages],
+    )
+    result.update(
         backlog_drained=bool(drained), drain_s=round(drain_s, 3), central_kills=kill_central,
         cut_node=node_list[0].node_id if cut_window else None, cut_s=cut_s, resends=resends,
         central_exit_code=exit_code, nodes=nodes, rate_hz=rate_hz, duration_s=duration_s,
@@ -357,9 +364,13 @@ def _check(
     lat = []
     for key, (_kind, wall_ns, stored_ns) in stored_msgs.items():
         t = wall_ns / 1e9
-        if any(a <= t <= b for a, b in outages):
+        if any(a - _CAUGHT_BEFORE_S <= t <= b for a, b in outages):
             continue
-        if cut_window and key[0] == cut_node and cut_window[0] <= t <= cut_window[1]:
+        if (
+            cut_window
+            and key[0] == cut_node
+            and cut_window[0] - _CAUGHT_BEFORE_S <= t <= cut_window[1]
+        ):
             continue
         lat.append((stored_ns - wall_ns) / 1e6)
     lat_a = np.asarray(lat) if lat else np.asarray([np.nan])
