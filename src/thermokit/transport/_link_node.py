@@ -359,8 +359,12 @@ class NodeLink:
                     try:
                         sock.send(pack_frame([live], "none"), zmq.NOBLOCK)
                         self._counts["live"] += 1
-                    except zmq.Again:
-                        self._counts["replaced"] += 1
+                    except zmq.Again:  # not connected: keep it unless a newer one came
+                        with self._lock:
+                            if self._live is None:
+                                self._live = live
+                            else:
+                                self._counts["replaced"] += 1
                 # 4. The outbox, in order, within the window.
                 while len(in_flight) < self._window:
                     room = min(self._max_batch, self._window - len(in_flight))

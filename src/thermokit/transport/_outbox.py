@@ -9,7 +9,8 @@ a seq names one content).
 The outbox is bounded: when the stored bytes exceed ``capacity_bytes`` the oldest OOI
 batches go first, then health reports, then events; ``DataLost`` reports are never
 dropped. Every drop is announced by a ``DataLost`` message appended to the outbox (one per
-boot epoch of the dropped messages) that lists the dropped seqs as ranges.
+boot epoch of the dropped messages) that lists the dropped seqs as ranges. A full outbox
+frees 10 % of its capacity at once, so that one report covers many dropped messages.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from thermokit.transport._pb import node_pb2 as pb
 #: Drop order when the outbox is full (lowest first); DataLost is never dropped.
 _PRIORITY = {"ooi_batch": 0, "health": 1, "event_batch": 2, "data_lost": 3}
 _NEVER_DROPPED = 3
+#: When full, the outbox frees this fraction of its capacity at once.
+_DROP_FRACTION = 0.1
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value INTEGER NOT NULL);
@@ -243,7 +246,10 @@ class Outbox:
 
     def _enforce_capacity(self) -> None:
         if self._bytes > self.capacity_bytes:
-            self._drop(self._bytes - self.capacity_bytes, pb.LOSS_REASON_OUTBOX_FULL)
+            # Free down to 90 %: drops come in chunks, so that one DataLost report covers
+            # many messages (reports are never dropped themselves).
+            target = int(self.capacity_bytes * (1 - _DROP_FRACTION))
+            self._drop(self._bytes - target, pb.LOSS_REASON_OUTBOX_FULL)
 
     def _drop(self, need_bytes: int, reason: int) -> None:
         """Delete the lowest-priority, oldest messages until ``need_bytes`` are freed."""
