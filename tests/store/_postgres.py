@@ -60,6 +60,19 @@ class PgCluster:
             [*self._run_as, *args], check=check, capture_output=True, text=True, timeout=60
         )
 
+    def new_database(self) -> str:
+        """A fresh empty database in the cluster; returns its URL."""
+        import uuid
+
+        import psycopg
+
+        name = "t_" + uuid.uuid4().hex[:12]
+        with psycopg.connect(
+            f"host=127.0.0.1 port={self.port} user=postgres dbname=postgres", autocommit=True
+        ) as conn:
+            conn.execute(f"CREATE DATABASE {name}")
+        return f"postgresql+psycopg://postgres@127.0.0.1:{self.port}/{name}"
+
     def start(self) -> None:
         self._run(
             _bin("pg_ctl") or "pg_ctl", "-D", str(self.data), "-l", str(self.root / "log"),

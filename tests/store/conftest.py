@@ -1,10 +1,13 @@
 from __future__ import annotations
 
 from collections.abc import Iterator
+from pathlib import Path
 
 import pytest
 
-from tests.store._postgres import PgCluster, postgres_cluster, postgres_missing
+pytest.importorskip("sqlalchemy")
+
+from tests.store._postgres import PgCluster, postgres_cluster, postgres_missing  # noqa: E402
 
 
 @pytest.fixture(scope="session")
@@ -14,3 +17,12 @@ def pg_cluster() -> Iterator[PgCluster]:
         pytest.skip(why)
     with postgres_cluster() as cluster:
         yield cluster
+
+
+@pytest.fixture(params=["sqlite", "postgresql"])
+def store_url(request: pytest.FixtureRequest, tmp_path: Path) -> str:
+    """A new empty store on each database this machine has (PostgreSQL: a temp cluster)."""
+    if request.param == "sqlite":
+        return f"sqlite:///{tmp_path / 'central.sqlite'}"
+    cluster = request.getfixturevalue("pg_cluster")
+    return cluster.new_database()
