@@ -3,9 +3,10 @@
 Every route but ``POST /api/login`` needs a session: the ``thermokit_session`` cookie the
 login sets, or ``Authorization: Bearer TOKEN`` with the token it returns. Without one a
 route answers 401. The operator dashboard (a later issue) is built on these routes.
-"""
 
-from __future__ import annotations
+No ``from __future__ import annotations`` here: FastAPI reads the route functions'
+annotations at run time, and the names they use are imported inside :func:`make_app`.
+"""
 
 from typing import Any
 
