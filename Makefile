@@ -11,8 +11,17 @@ $(BIN)/python:
 	$(PY) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
-# Debian libraries the extras need (Open3D links libusb-1.0); installed only when missing.
+# Debian packages the extras and tests need, installed only when missing: libusb-1.0 (Open3D
+# links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl).
 system-deps:
+	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing postgresql (the central's tests run a throw-away cluster)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq postgresql; \
+	  else \
+	    echo "postgresql is missing: run 'sudo apt-get install postgresql' (tests of the central)"; \
+	  fi; \
+	fi
 	@if ! ldconfig -p 2>/dev/null | grep -q 'libusb-1.0.so.0'; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing libusb-1.0-0 (needed by open3d)"; \

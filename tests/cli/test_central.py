@@ -7,9 +7,9 @@ from typer.testing import CliRunner
 
 pytest.importorskip("zmq")
 
-from thermokit import InvalidInputError  # noqa: E402
-from thermokit.cli import app  # noqa: E402
-from thermokit.transport import load_allow_list  # noqa: E402
+from thermokit import InvalidInputError
+from thermokit.cli import app
+from thermokit.transport import load_allow_list
 
 runner = CliRunner(env={"COLUMNS": "200"})
 

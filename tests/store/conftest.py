@@ -7,7 +7,7 @@ import pytest
 
 pytest.importorskip("sqlalchemy")
 
-from tests.store._postgres import PgCluster, postgres_cluster, postgres_missing  # noqa: E402
+from tests.store._postgres import PgCluster, postgres_cluster, postgres_missing
 
 
 @pytest.fixture(scope="session")

@@ -134,12 +134,9 @@ def test_event_queries_by_time_node_and_kind(store_url):
 
 
 def test_schema_is_versioned(store_url):
-    with Store(store_url) as store:
-        with store.engine.begin() as conn:
-            assert conn.execute(text("SELECT version FROM schema_version")).scalar() == (
-                SCHEMA_VERSION
-            )
-            conn.execute(text("UPDATE schema_version SET version = 99"))
+    with Store(store_url) as store, store.engine.begin() as conn:
+        assert conn.execute(text("SELECT version FROM schema_version")).scalar() == (SCHEMA_VERSION)
+        conn.execute(text("UPDATE schema_version SET version = 99"))
     with pytest.raises(SchemaError, match="update thermokit"):
         Store(store_url)
 

@@ -10,8 +10,8 @@ import pytest
 
 pytest.importorskip("zmq")
 
-from thermokit import InvalidInputError  # noqa: E402
-from thermokit.transport import (  # noqa: E402
+from thermokit import InvalidInputError
+from thermokit.transport import (
     AckBook,
     CentralLink,
     NodeLink,
@@ -91,11 +91,13 @@ def test_messages_arrive_once_in_order_and_the_outbox_drains(setup):
     root, server, node = setup
     central = FakeCentral("tcp://127.0.0.1:0", root)
     central.start()
-    with Outbox(root / "ob.sqlite", "n1", durable=False) as ob:
-        with NodeLink(central.link.endpoint, ob, node, server.public, compression="zstd") as link:
-            seqs = [link.send(_ooi(i), float(i)) for i in range(200)]
-            assert link.wait_drained(10)
-            st = link.stats()
+    with (
+        Outbox(root / "ob.sqlite", "n1", durable=False) as ob,
+        NodeLink(central.link.endpoint, ob, node, server.public, compression="zstd") as link,
+    ):
+        seqs = [link.send(_ooi(i), float(i)) for i in range(200)]
+        assert link.wait_drained(10)
+        st = link.stats()
     central.halt()
     assert [s for _, s, _ in central.stored] == seqs
     assert st.acks >= 1 and st.outbox_messages == 0 and st.clock_offset_s is not None
@@ -155,7 +157,14 @@ def test_node_reboot_resends_the_old_epoch_then_the_new(setup):
             link.send(_ooi(9), 9.0)
             assert link.wait_drained(10)
     central.halt()
-    assert [(e, s) for e, s, _ in central.stored] == [(1, 1), (1, 2), (1, 3), (1, 4), (1, 5), (2, 1)]
+    assert [(e, s) for e, s, _ in central.stored] == [
+        (1, 1),
+        (1, 2),
+        (1, 3),
+        (1, 4),
+        (1, 5),
+        (2, 1),
+    ]
 
 
 def test_cut_link_with_a_full_outbox_reports_data_lost_and_still_drains(setup):

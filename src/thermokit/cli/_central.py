@@ -37,7 +37,11 @@ def serve(
     console = Console(stderr=True)
     service = CentralService(
         CentralConfig(
-            db=db, bind=bind, http=http, keys=keys, rate_limit_per_s=rate_limit,
+            db=db,
+            bind=bind,
+            http=http,
+            keys=keys,
+            rate_limit_per_s=rate_limit,
             ready_file=ready_file,
         )
     )
@@ -88,7 +92,9 @@ def loadtest(
     rate: float = typer.Option(30.0, help="OOI batches per second per node"),
     duration: float = typer.Option(60.0, help="seconds of sending"),
     kill_central: int = typer.Option(3, help="times the central is SIGKILLed and restarted"),
-    cut: float | None = typer.Option(None, help="seconds node 0's link is cut (default duration/5)"),
+    cut: float | None = typer.Option(
+        None, help="seconds node 0's link is cut (default duration/5)"
+    ),
     db: str | None = typer.Option(None, help="store URL (default: a temporary SQLite file)"),
     work_dir: Path | None = typer.Option(None, help="keep keys, outboxes and logs here"),
     as_json: bool = typer.Option(False, "--json", help="print only the JSON result"),

@@ -191,21 +191,20 @@ class Store:
         return make_url(self.url).render_as_string(hide_password=True)
 
     def _insert_fn(self) -> Any:
-        if self.dialect == "postgresql":
-            from sqlalchemy.dialects.postgresql import insert as dialect_insert
-        else:
-            from sqlalchemy.dialects.sqlite import insert as dialect_insert
-        return dialect_insert
+        from sqlalchemy.dialects import postgresql, sqlite
 
-    def _driver_errors(self) -> tuple[type[BaseException], ...]:
+        return postgresql.insert if self.dialect == "postgresql" else sqlite.insert
+
+    @property
+    def _driver_error(self) -> type[Exception]:
         """The DBAPI's error base class (raised by the driver-level executemany)."""
         if self.dialect == "postgresql":
             import psycopg
 
-            return (psycopg.Error,)
+            return psycopg.Error
         import sqlite3
 
-        return (sqlite3.Error,)
+        return sqlite3.Error
 
     def _reload_book(self) -> None:
         """Rebuild the ack bookkeeping from the tables (at start and after a failed write)."""
@@ -213,8 +212,7 @@ class Store:
         try:
             with self.engine.connect() as conn:
                 acked = {
-                    (r.node_id, r.boot_epoch): r.acked_seq
-                    for r in conn.execute(select(s.streams))
+                    (r.node_id, r.boot_epoch): r.acked_seq for r in conn.execute(select(s.streams))
                 }
                 for (node, epoch), seq in acked.items():
                     book.set_contiguous(node, epoch, seq)
@@ -228,8 +226,8 @@ class Store:
                 for r in conn.execute(q):
                     book.mark_stored(r.node_id, r.boot_epoch, [r.seq])
                 for r in conn.execute(select(s.data_lost)):
-                    ranges = [tuple(x) for x in json.loads(r.seq_ranges_json)]
-                    book.mark_lost(r.node_id, r.boot_epoch, ranges)  # type: ignore[arg-type]
+                    ranges = [(int(a), int(b)) for a, b in json.loads(r.seq_ranges_json)]
+                    book.mark_lost(r.node_id, r.boot_epoch, ranges)
         except DBAPIError as exc:
             raise StoreUnavailableError(
                 f"the store {self.safe_url} is unavailable: {exc.orig}"
@@ -349,7 +347,7 @@ class Store:
                     self._upsert_node(conn, nrow)
                 for node, inc in live.items():
                     result.live += self._apply_live(conn, node, inc)
-        except (DBAPIError, SQLAlchemyError, *self._driver_errors()) as exc:
+        except (DBAPIError, SQLAlchemyError, self._driver_error) as exc:
             self._book_stale = True  # the marks above were not committed
             orig = getattr(exc, "orig", exc)
             raise StoreUnavailableError(
@@ -463,10 +461,10 @@ class Store:
             else func.greatest(t.c.boot_epoch, stmt.excluded.boot_epoch),
             "messages": t.c.messages + stmt.excluded.messages,
         }
+        fixed = ("node_id", "first_seen_unix_ns", "messages", "last_seen_unix_ns", "boot_epoch")
         for k in nrow:
-            if k not in ("node_id", "first_seen_unix_ns", "messages", "last_seen_unix_ns"):
-                if k != "boot_epoch":
-                    update[k] = getattr(stmt.excluded, k)
+            if k not in fixed:
+                update[k] = getattr(stmt.excluded, k)
         conn.execute(stmt.on_conflict_do_update(index_elements=["node_id"], set_=update))
 
     def _apply_live(self, conn: Any, node: str, inc: Incoming) -> int:
@@ -622,7 +620,9 @@ class Store:
             with self.engine.connect() as conn:
                 for name in ("nodes", "messages", "events", "oois", "live_positions", "data_lost"):
                     tbl = s.metadata.tables[name]
-                    out[name] = int(conn.execute(select(func.count()).select_from(tbl)).scalar_one())
+                    out[name] = int(
+                        conn.execute(select(func.count()).select_from(tbl)).scalar_one()
+                    )
         except DBAPIError as exc:
             raise StoreUnavailableError(
                 f"the store {self.safe_url} is unavailable: {exc.orig}"

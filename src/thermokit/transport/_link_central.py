@@ -92,7 +92,7 @@ class _RateLimit:
 def _authenticator_class() -> type:
     from zmq.auth.thread import ThreadAuthenticator
 
-    class NodeAuthenticator(ThreadAuthenticator):  # type: ignore[misc]
+    class NodeAuthenticator(ThreadAuthenticator):
         """ZAP handler whose User-Id is the node id of the client's key."""
 
         key_to_node: dict[bytes, str] = {}  # noqa: RUF012 - replaced per instance
@@ -185,7 +185,7 @@ class CentralLink:
             raise LinkError(f"cannot bind {bind}: {exc}; give --bind tcp://HOST:PORT") from exc
         self._sock = sock
         self.bind = bind
-        self.endpoint = sock.getsockopt(zmq.LAST_ENDPOINT).decode()
+        self.endpoint = sock.getsockopt_string(zmq.LAST_ENDPOINT)
 
     def reload_allow_list(self) -> int:
         """Re-read the allow-list folder (keys added or removed); returns the number of nodes."""
@@ -199,7 +199,7 @@ class CentralLink:
         self.stats.rejected_by_node[node_id or "?"] += 1
 
     def receive(self, timeout_ms: int, max_frames: int = 1000) -> list[Incoming]:
-        """Wait up to ``timeout_ms`` for frames and return the checked envelopes of up to ``max_frames``."""
+        """Wait up to ``timeout_ms``; the checked envelopes of up to ``max_frames`` frames."""
         import zmq
 
         out: list[Incoming] = []
@@ -216,7 +216,7 @@ class CentralLink:
                 self._reject("", "malformed")
                 continue
             route, frame = parts
-            node_id = frame.get("User-Id") or ""
+            node_id = str(frame.get("User-Id") or "")
             if not node_id:
                 self._reject("", "no_identity")
                 continue
@@ -268,7 +268,7 @@ class CentralLink:
         """Close the socket, stop the authenticator, terminate the context."""
         if getattr(self, "_sock", None) is not None:
             self._sock.close(linger=0)
-            self._sock = None
+            self._sock = None  # type: ignore[assignment]
             self._auth.stop()
             self._ctx.term()
 
@@ -277,4 +277,3 @@ class CentralLink:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-

@@ -13,6 +13,7 @@ most ``window`` messages ahead of the central's cumulative Ack; when no Ack arri
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
@@ -24,7 +25,7 @@ from thermokit.transport._codec import Payload, decode_ack, encode_envelope
 from thermokit.transport._errors import MessageError
 from thermokit.transport._keys import KeyPair
 from thermokit.transport._link_wire import check_codec, pack_frame
-from thermokit.transport._outbox import Outbox
+from thermokit.transport._outbox import Outbox, OutboxMessage
 from thermokit.transport._pb import node_pb2 as pb
 
 
@@ -74,31 +75,26 @@ class _Wake:
     def set(self) -> None:
         if not self._flag.is_set():
             self._flag.set()
-            try:
+            # OSError: the pipe is full (already woken) or closed (the link stopped).
+            with contextlib.suppress(OSError):
                 os.write(self.w, b"x")
-            except OSError:  # pragma: no cover - full (already woken) or closed (link stopped)
-                pass
 
     def is_set(self) -> bool:
         return self._flag.is_set()
 
     def clear(self) -> None:
         self._flag.clear()
-        try:
+        with contextlib.suppress(BlockingIOError):
             while os.read(self.r, 4096):
                 pass
-        except BlockingIOError:
-            pass
 
     def wait(self, timeout: float) -> None:
         self._flag.wait(timeout)
 
     def close(self) -> None:
         for fd in (self.r, self.w):
-            try:
+            with contextlib.suppress(OSError):
                 os.close(fd)
-            except OSError:  # pragma: no cover
-                pass
 
 
 class NodeLink:
@@ -373,7 +369,7 @@ class NodeLink:
                     batch = [m for m in batch if m.seq > acked.get(m.boot_epoch, 0)]
                     if not batch:
                         break
-                    size, take = 0, []
+                    size, take = 0, list[OutboxMessage]()
                     for m in batch:
                         if take and size + len(m.data) > self._max_batch_bytes:
                             break

@@ -15,6 +15,7 @@ frees 10 % of its capacity at once, so that one report covers many dropped messa
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sqlite3
 import threading
@@ -283,7 +284,7 @@ class Outbox:
         for epoch, rows in sorted(by_epoch.items()):
             lost = pb.DataLost(
                 boot_epoch=epoch,
-                reason=reason,
+                reason=reason,  # type: ignore[arg-type]  # an int is a LossReason value
                 ooi_batches=sum(1 for r in rows if r[2] == "ooi_batch"),
                 oois=sum(r[3] for r in rows if r[2] == "ooi_batch"),
                 events=sum(r[3] for r in rows if r[2] == "event_batch"),
@@ -348,15 +349,11 @@ class Outbox:
 
     def close(self) -> None:
         """Close the file (safe to call twice)."""
-        with self._lock:
-            try:
-                self._db.close()
-            except sqlite3.Error:  # pragma: no cover - closing a broken connection
-                pass
+        with self._lock, contextlib.suppress(sqlite3.Error):  # a broken connection
+            self._db.close()
 
     def __enter__(self) -> Outbox:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-

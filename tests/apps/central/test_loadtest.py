@@ -6,8 +6,8 @@ import pytest
 
 pytest.importorskip("sqlalchemy")
 
-from thermokit import InvalidInputError  # noqa: E402
-from thermokit.apps.central import run_loadtest  # noqa: E402
+from thermokit import InvalidInputError
+from thermokit.apps.central import run_loadtest
 
 
 def test_small_loadtest_loses_and_doubles_nothing(tmp_path):

@@ -20,8 +20,8 @@ import pytest
 pytest.importorskip("fastapi")
 pytest.importorskip("uvicorn")
 
-from thermokit.apps.central import CentralConfig, CentralService  # noqa: E402
-from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb  # noqa: E402
+from thermokit.apps.central import CentralConfig, CentralService
+from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
 
 ROOT = Path(__file__).resolve().parents[3]
 
@@ -62,8 +62,9 @@ def service(tmp_path: Path):
     shutil.copy(tmp_path / "node" / "node-a.key", keys / "nodes" / "node-a.key")
     http = f"127.0.0.1:{_port()}"
     svc = CentralService(
-        CentralConfig(db=f"sqlite:///{tmp_path / 'c.sqlite'}", bind="tcp://127.0.0.1:0",
-                      http=http, keys=keys)  # fmt: skip
+        CentralConfig(
+            db=f"sqlite:///{tmp_path / 'c.sqlite'}", bind="tcp://127.0.0.1:0", http=http, keys=keys
+        )
     )
     ready = threading.Event()
     thread = threading.Thread(
@@ -95,13 +96,15 @@ def test_api_needs_a_login_and_shows_what_a_node_sent(service, tmp_path):
 
     server = load_keypair(keys / "central.key_secret")
     assert svc.link is not None
-    with Outbox(tmp_path / "ob.sqlite", "node-a", durable=False) as ob:
-        with NodeLink(svc.link.endpoint, ob, node, server.public) as link:
-            batch = pb.EventBatch()
-            batch.events.add(kind=pb.EVENT_KIND_CROSS, time_s=1.0, track_id=5, rule="gate",
+    with (
+        Outbox(tmp_path / "ob.sqlite", "node-a", durable=False) as ob,
+        NodeLink(svc.link.endpoint, ob, node, server.public) as link,
+    ):
+        batch = pb.EventBatch()
+        batch.events.add(kind=pb.EVENT_KIND_CROSS, time_s=1.0, track_id=5, rule="gate",
                              frame="site")  # fmt: skip
-            link.send(batch, 1.0)
-            assert link.wait_drained(15)  # acknowledged = committed
+        link.send(batch, 1.0)
+        assert link.wait_drained(15)  # acknowledged = committed
     status, events = _request(f"{base}/api/events?node_id=node-a&kind=cross", token=token)
     assert status == 200
     assert [(e["node_id"], e["kind"], e["track_id"]) for e in events] == [("node-a", "cross", 5)]
@@ -141,7 +144,7 @@ def test_cli_serve_refuses_a_port_in_use_and_stops_on_sigterm(tmp_path):
         with pytest.raises(LinkError, match="--http"):
             third.start()
         first.send_signal(signal.SIGTERM)
-        out, err = first.communicate(timeout=30)
+        _, err = first.communicate(timeout=30)
         assert first.returncode == 0, err
         assert "central stopped" in err
     finally:

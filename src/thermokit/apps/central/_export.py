@@ -75,7 +75,9 @@ def export_store(
             "events": store.events(
                 since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, limit=None
             ),
-            "oois": store.oois(since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, limit=None),
+            "oois": store.oois(
+                since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, limit=None
+            ),
             "nodes": store.nodes(),
             "data_lost": store.data_lost(),
             "live_positions": store.live_positions(),

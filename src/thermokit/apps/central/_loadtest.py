@@ -68,7 +68,9 @@ class _Central:
                   "ready_file": str(log.with_suffix(".ready"))}  # fmt: skip
         self.cmd = [
             sys.executable, "-c",
-            "import sys, faulthandler, signal; faulthandler.register(signal.SIGUSR1); from thermokit.apps.central._service import serve_json; "
+            # SIGUSR1 dumps the child's stacks into its log (a hung central can be inspected).
+            "import sys, faulthandler, signal; faulthandler.register(signal.SIGUSR1); "
+            "from thermokit.apps.central._service import serve_json; "
             "serve_json(sys.argv[1])",
             json.dumps(config),
         ]  # fmt: skip
@@ -219,7 +221,8 @@ def run_loadtest(
     dict
         ``events_sent``, ``events_stored``, ``lost``, ``duplicates``, ``messages_sent``,
         ``messages_stored``, ``messages_lost``, ``p99_ms``, ``p50_ms``, ``backlog_drained``,
-        ``drain_s``, ``central_kills``, ``cut_node``, ``cut_s``, ``resends``, ``rejected``,
+        ``drain_s``, ``central_kills``, ``cut_node``, ``cut_s``, ``resends``,
+        ``outages_s`` (kill and ready times, seconds into the run), ``restart_s``,
         ``central_exit_code``, ``db``.
     """
     for name, value in (("nodes", nodes), ("kill_central", kill_central)):
@@ -335,22 +338,20 @@ def _check(
 
     from thermokit.store import tables
 
-    with Store(db) as store:
-        with store.engine.connect() as conn:
-            ev = tables.tables["events"]
-            m = tables.tables["messages"]
-            stored_msgs = {
-                (r.node_id, r.boot_epoch, r.seq): (r.kind, r.wall_time_unix_ns, r.stored_unix_ns)
-                for r in conn.execute(select(m))
-            }
-            ev_rows = conn.execute(
-                select(ev.c.node_id, ev.c.boot_epoch, ev.c.seq, ev.c.event_index,
-                       ev.c.track_id, ev.c.time_s).where(ev.c.kind != "data_lost")
-            ).all()  # fmt: skip
-            n_lost_reports = conn.execute(
-                select(func.count()).select_from(tables.tables["data_lost"])
-            ).scalar_one()
-        rejected = {}
+    with Store(db) as store, store.engine.connect() as conn:
+        ev = tables.tables["events"]
+        m = tables.tables["messages"]
+        stored_msgs = {
+            (r.node_id, r.boot_epoch, r.seq): (r.kind, r.wall_time_unix_ns, r.stored_unix_ns)
+            for r in conn.execute(select(m))
+        }
+        ev_rows = conn.execute(
+            select(ev.c.node_id, ev.c.boot_epoch, ev.c.seq, ev.c.event_index,
+                   ev.c.track_id, ev.c.time_s).where(ev.c.kind != "data_lost")
+        ).all()  # fmt: skip
+        n_lost_reports = conn.execute(
+            select(func.count()).select_from(tables.tables["data_lost"])
+        ).scalar_one()
     sent_msgs = {(n.node_id, e, s): k for n in node_list for e, s, k in n.sent}
     sent_events = {key for key, k in sent_msgs.items() if k == "event_batch"}
     stored_event_keys = [(r.node_id, r.boot_epoch, r.seq) for r in ev_rows]
@@ -387,5 +388,4 @@ def _check(
         "p50_ms": round(float(np.nanpercentile(lat_a, 50)), 2),
         "p99_ms": round(float(np.nanpercentile(lat_a, 99)), 2),
         "latency_samples": len(lat),
-        "rejected": rejected,
     }

@@ -227,7 +227,7 @@ class CentralService:
             self.store.close()
 
     def run(self, *, handle_signals: bool = True, ready: Any = None) -> None:
-        """:meth:`start`, :meth:`serve` until SIGTERM / SIGINT (or :attr:`stop_event`), :meth:`close`."""
+        """Start, serve until SIGTERM / SIGINT (or :attr:`stop_event`), close."""
         if handle_signals and threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGINT):
                 signal.signal(sig, lambda *_: self.stop_event.set())
