@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import Engine, create_engine, event, func, insert, select
+from sqlalchemy import Engine, create_engine, event, func, select
 from sqlalchemy.engine import make_url
 from sqlalchemy.exc import ArgumentError, DBAPIError, NoSuchModuleError, SQLAlchemyError
 
@@ -333,7 +333,10 @@ class Store:
                 for name in ("messages", "events", "oois", "data_lost"):
                     if rows[name]:
                         cursor.executemany(self._sql[name], rows[name])
-                cursor.close()
+                if node_rows:
+                    self._upsert_nodes(cursor, list(node_rows.values()))
+                if live:
+                    result.live = self._apply_live(cursor, live)
                 if stream_rows:
                     stmt = ins(s.streams)
                     conn.execute(
@@ -343,10 +346,7 @@ class Store:
                         ),
                         stream_rows,
                     )
-                for nrow in node_rows.values():
-                    self._upsert_node(conn, nrow)
-                for node, inc in live.items():
-                    result.live += self._apply_live(conn, node, inc)
+                cursor.close()
         except (DBAPIError, SQLAlchemyError, self._driver_error) as exc:
             self._book_stale = True  # the marks above were not committed
             orig = getattr(exc, "orig", exc)
@@ -449,58 +449,68 @@ class Store:
             ),
         )
 
-    def _upsert_node(self, conn: Any, nrow: dict[str, Any]) -> None:
-        t = s.nodes
-        stmt = self._insert(t).values(**nrow)
-        update: dict[str, Any] = {
-            "last_seen_unix_ns": func.max(t.c.last_seen_unix_ns, stmt.excluded.last_seen_unix_ns)
-            if self.dialect == "sqlite"
-            else func.greatest(t.c.last_seen_unix_ns, stmt.excluded.last_seen_unix_ns),
-            "boot_epoch": func.max(t.c.boot_epoch, stmt.excluded.boot_epoch)
-            if self.dialect == "sqlite"
-            else func.greatest(t.c.boot_epoch, stmt.excluded.boot_epoch),
-            "messages": t.c.messages + stmt.excluded.messages,
-        }
-        fixed = ("node_id", "first_seen_unix_ns", "messages", "last_seen_unix_ns", "boot_epoch")
-        for k in nrow:
-            if k not in fixed:
-                update[k] = getattr(stmt.excluded, k)
-        conn.execute(stmt.on_conflict_do_update(index_elements=["node_id"], set_=update))
+    _HEALTH = ("health_unix_ns", "uptime_s", "cpu_percent", "queue_depth", "dropped_frames",
+               "outbox_messages", "outbox_bytes", "disk_free_bytes", "clock_offset_s",
+               "cameras_json")  # fmt: skip
+    _LIVE = ("node_id", "track_id", "boot_epoch", "live_seq", "time_s", "received_unix_ns",
+             "frame", "object_class", "x_m", "y_m", "z_m", "lat_deg", "lon_deg", "vx_m_per_s",
+             "vy_m_per_s")  # fmt: skip
 
-    def _apply_live(self, conn: Any, node: str, inc: Incoming) -> int:
-        env = inc.envelope
-        key = (env.boot_epoch, env.seq)
-        last = self._live_seen.get(node)
-        if last is not None and key <= last:
-            return 0  # an older position arriving after a newer one
-        self._live_seen[node] = key
-        lp = env.live_positions
-        conn.execute(s.live_positions.delete().where(s.live_positions.c.node_id == node))
-        rows = [
-            {
-                "node_id": node,
-                "track_id": p.track_id,
-                "boot_epoch": env.boot_epoch,
-                "live_seq": env.seq,
-                "time_s": lp.time_s,
-                "received_unix_ns": inc.received_unix_ns,
-                "frame": lp.frame,
-                "object_class": _CLASS_NAME.get(p.object_class, "unknown"),
-                "x_m": p.position.x_m,
-                "y_m": p.position.y_m,
-                "z_m": p.position.z_m,
-                "lat_deg": p.wgs84.lat_deg if p.HasField("wgs84") else None,
-                "lon_deg": p.wgs84.lon_deg if p.HasField("wgs84") else None,
-                "vx_m_per_s": p.velocity.vx_m_per_s if p.HasField("velocity") else None,
-                "vy_m_per_s": p.velocity.vy_m_per_s if p.HasField("velocity") else None,
-            }
-            for p in lp.positions
-        ]
-        # A track listed twice keeps its last entry (the primary key is per track).
-        unique = list({r["track_id"]: r for r in rows}.values())
-        if unique:
-            conn.execute(insert(s.live_positions), unique)
-        return 1
+    def _upsert_nodes(self, cursor: Any, node_rows: list[dict[str, Any]]) -> None:
+        """The registry rows of a batch: three statements whatever the number of nodes."""
+        ph = "?" if self.dialect == "sqlite" else "%s"
+        top = "MAX" if self.dialect == "sqlite" else "GREATEST"
+        cursor.executemany(
+            "INSERT INTO nodes (node_id, first_seen_unix_ns, last_seen_unix_ns, boot_epoch, "
+            f"messages) VALUES ({ph}, {ph}, {ph}, {ph}, {ph}) ON CONFLICT (node_id) DO UPDATE "
+            f"SET last_seen_unix_ns = {top}(nodes.last_seen_unix_ns, "
+            f"excluded.last_seen_unix_ns), boot_epoch = {top}(nodes.boot_epoch, "
+            "excluded.boot_epoch), messages = nodes.messages + excluded.messages",
+            [(r["node_id"], r["first_seen_unix_ns"], r["last_seen_unix_ns"], r["boot_epoch"],
+              r["messages"]) for r in node_rows],
+        )  # fmt: skip
+        health = [r for r in node_rows if "health_unix_ns" in r]
+        if health:
+            sets = ", ".join(f"{k} = {ph}" for k in self._HEALTH)
+            cursor.executemany(
+                f"UPDATE nodes SET {sets} WHERE node_id = {ph}",
+                [(*(r[k] for k in self._HEALTH), r["node_id"]) for r in health],
+            )
+
+    def _apply_live(self, cursor: Any, live: dict[str, Incoming]) -> int:
+        """Replace the live positions of each node whose message is newer than the stored."""
+        ph = "?" if self.dialect == "sqlite" else "%s"
+        nodes, rows = [], []
+        for node, inc in live.items():
+            env = inc.envelope
+            key = (env.boot_epoch, env.seq)
+            last = self._live_seen.get(node)
+            if last is not None and key <= last:
+                continue  # an older position arriving after a newer one
+            self._live_seen[node] = key
+            nodes.append((node,))
+            lp = env.live_positions
+            by_track = {}  # a track listed twice keeps its last entry (one row per track)
+            for p in lp.positions:
+                geo = p.wgs84 if p.HasField("wgs84") else None
+                vel = p.velocity if p.HasField("velocity") else None
+                by_track[p.track_id] = (
+                    node, p.track_id, env.boot_epoch, env.seq, lp.time_s, inc.received_unix_ns,
+                    lp.frame, _CLASS_NAME.get(p.object_class, "unknown"), p.position.x_m,
+                    p.position.y_m, p.position.z_m, geo.lat_deg if geo else None,
+                    geo.lon_deg if geo else None, vel.vx_m_per_s if vel else None,
+                    vel.vy_m_per_s if vel else None,
+                )  # fmt: skip
+            rows.extend(by_track.values())
+        if nodes:
+            cursor.executemany(f"DELETE FROM live_positions WHERE node_id = {ph}", nodes)
+        if rows:
+            cursor.executemany(
+                f"INSERT INTO live_positions ({', '.join(self._LIVE)}) VALUES "
+                f"({', '.join([ph] * len(self._LIVE))})",
+                rows,
+            )
+        return len(nodes)
 
     # -- reading ------------------------------------------------------------------------
 
