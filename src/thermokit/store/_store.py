@@ -480,7 +480,8 @@ class Store:
     def _apply_live(self, cursor: Any, live: dict[str, Incoming]) -> int:
         """Replace the live positions of each node whose message is newer than the stored."""
         ph = "?" if self.dialect == "sqlite" else "%s"
-        nodes, rows = [], []
+        nodes: list[tuple[str]] = []
+        rows: list[tuple[Any, ...]] = []
         for node, inc in live.items():
             env = inc.envelope
             key = (env.boot_epoch, env.seq)
