@@ -199,3 +199,30 @@ def test_fuzzed_frames_are_rejected_and_counted_and_the_central_keeps_serving(
     assert [m.envelope.seq for m in got] == [7]
     assert sum(central.stats.rejected.values()) - before == 2 * len(garbage)
     sock.close()
+
+
+def test_wrong_schema_version_and_oversized_frames_are_rejected_and_counted(central, keys, ctx):
+    sock = _client(ctx, central.endpoint, keys.a, keys.server.public)
+    env = pb.Envelope(schema_version=2, node_id="node-a", boot_epoch=1, seq=1)
+    env.ooi_batch.frame = "site"
+    sock.send(pack_frame([env.SerializeToString()], "none"))
+    sock.send(pack_frame([b"\0" * (5 << 20)], "zlib"))  # 5 MiB once decompressed
+    sock.send(_frame("node-a", 3))
+    got = _drain(central, 1.5)
+    assert [m.envelope.seq for m in got] == [3]
+    assert central.stats.rejected["schema_version"] == 1
+    assert central.stats.rejected["too_large"] == 1
+
+
+def test_rate_limit_per_node_drops_frames_unacknowledged_and_counts_them(keys, ctx):
+    link = CentralLink("tcp://127.0.0.1:0", keys.server, keys.allow, rate_limit_per_s=0.01,
+                       burst=2)  # fmt: skip
+    try:
+        sock = _client(ctx, link.endpoint, keys.a, keys.server.public)
+        for seq in range(1, 6):
+            sock.send(_frame("node-a", seq))
+        got = _drain(link, 1.5)
+        assert [m.envelope.seq for m in got] == [1, 2]
+        assert link.stats.rejected["rate_limited"] == 3
+    finally:
+        link.close()
