@@ -48,6 +48,10 @@ _COLS = {
 }  # fmt: skip
 
 
+#: Attribute dictionaries to JSON (one encoder: ``json.dumps`` re-creates one per call).
+_JSON = json.JSONEncoder(separators=(",", ":"))
+
+
 def _insert_sql(table: str, placeholder: str) -> str:
     cols = _COLS[table]
     return (
@@ -364,23 +368,25 @@ class Store:
     def _event_rows(inc: Incoming, out: list[tuple[Any, ...]]) -> None:
         env = inc.envelope
         for i, ev in enumerate(env.event_batch.events):
-            attrs: dict[str, Any] = {}
-            for k, v in ev.attributes.items():
-                member = v.WhichOneof("value")
-                if member == "int_list":
-                    attrs[k] = list(v.int_list.values)
-                elif member is not None:
-                    attrs[k] = getattr(v, member)
-            pos = ev.position if _optional(ev, "position") else None
-            geo = ev.wgs84 if _optional(ev, "wgs84") else None
+            attrs_json = "{}"
+            if ev.attributes:
+                attrs: dict[str, Any] = {}
+                for k, v in ev.attributes.items():
+                    member = v.WhichOneof("value")
+                    if member == "int_list":
+                        attrs[k] = list(v.int_list.values)
+                    elif member is not None:
+                        attrs[k] = getattr(v, member)
+                attrs_json = _JSON.encode(attrs)
+            pos = ev.position if ev.HasField("position") else None
+            geo = ev.wgs84 if ev.HasField("wgs84") else None
             out.append(
                 (inc.node_id, env.boot_epoch, env.seq, i, _KIND_NAME.get(ev.kind, "unknown"),
                  ev.time_s, env.wall_time_unix_ns or inc.received_unix_ns, inc.received_unix_ns,
                  ev.track_id, ev.rule, ev.frame, _CLASS_NAME.get(ev.object_class, "unknown"),
                  pos.x_m if pos else None, pos.y_m if pos else None, pos.z_m if pos else None,
                  geo.lat_deg if geo else None, geo.lon_deg if geo else None,
-                 geo.alt_m if geo else None, json.dumps(attrs) if attrs else "{}",
-                 _optional(ev, "thumbnail"))
+                 geo.alt_m if geo else None, attrs_json, ev.HasField("thumbnail"))
             )  # fmt: skip
 
     @staticmethod
