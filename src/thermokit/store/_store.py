@@ -104,10 +104,6 @@ def _normalise_url(url: str) -> str:
     return url
 
 
-def _optional(msg: Any, name: str) -> bool:
-    return bool(msg.HasField(name))
-
-
 class Store:
     """The central's database: SQLite (WAL) by default, PostgreSQL by URL.
 
