@@ -2,7 +2,7 @@
 PY      ?= python3
 VENV    ?= .venv
 BIN     := $(VENV)/bin
-EXTRAS  ?= dev,mapping,node,onnx,flir,central
+EXTRAS  ?= dev,mapping,node,onnx,flir,central,sar
 STAMP   := $(VENV)/.thermokit-installed
 
 .PHONY: demo test test-slow lint typecheck format bench clean system-deps
