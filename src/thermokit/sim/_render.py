@@ -312,6 +312,26 @@ class Renderer:
         objects = np.array([p.object_index for p in parts] + [-1], np.int32)
         return RenderResult(temp, depth, index, objects[index], parts)
 
+    def trace(
+        self, scene: Scene, world_from_cam: np.ndarray, t_s: float = 0.0
+    ) -> tuple[np.ndarray, np.ndarray, list[PosedPart]]:
+        """First hits of the pixels' central rays only (no shading): a depth / id camera.
+
+        Returns
+        -------
+        depth_m : (H, W) float32 distance along each pixel's ray (inf = nothing hit)
+        part_index : (H, W) int32 index into ``parts`` (−1 = nothing hit)
+        parts : the posed parts traced
+        """
+        world_from_cam = check_transform(world_from_cam, "world_from_cam")
+        parts = scene.posed_parts(t_s)
+        pk = self._pack(parts, world_from_cam)
+        r = self._rays
+        depth = np.full(r.x.shape, np.inf, np.float32)
+        index = np.full(r.x.shape, -1, np.int32)
+        trace_grid(r.x, r.y, r.z, pk.kinds, pk.params, pk.rot, pk.origin, pk.rects, depth, index)
+        return depth, index, parts
+
     def _antialias(
         self,
         scene: Scene,
