@@ -11,15 +11,17 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 from rich.table import Table
 
-from thermokit.sim import SCENARIOS, simulate
+from thermokit.sim import RGBD_SCENARIOS, ROOM_VARIANTS, SCENARIOS, simulate
 
 
 def sim(
-    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS)}"),
+    scenario: str = typer.Argument(
+        ..., help=f"one of: {', '.join(SCENARIOS + RGBD_SCENARIOS)}"
+    ),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (must be new or empty)"),
     seed: int = typer.Option(0, help="random seed: the same seed gives identical recordings"),
     duration: float | None = typer.Option(
-        None, help="seconds (blindspot: 20, parking: 30; not for calibration)"
+        None, help="seconds (blindspot: 20, parking: 30, room: 20; not for calibration)"
     ),
     board: str | None = typer.Option(
         None,
@@ -33,6 +35,12 @@ def sim(
         "image border), centres (farther, board centres on a 3x3 grid) or partial (charuco "
         "boards: as edges, but partly past the image border)",
     ),
+    variant: str | None = typer.Option(
+        None,
+        help=f"room only: {' | '.join(ROOM_VARIANTS)} (walk: through two rooms, default; "
+        "timecal: a hot bright ball moved in front of the still rig, for calibrate time)",
+    ),
+    dark: bool = typer.Option(False, help="room only: lights off (RGB near black)"),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -54,13 +62,14 @@ def sim(
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
-            workers=workers,
+            workers=workers, variant=variant, dark=dark,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
-    for key in ("seed", "duration_s", "board", "views_per_camera", "placement"):
+    for key in ("seed", "duration_s", "board", "views_per_camera", "placement", "variant",
+                "dark"):  # fmt: skip
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())

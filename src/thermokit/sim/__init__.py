@@ -12,7 +12,10 @@
 - targets: :func:`board_target`, :func:`marker_target`, :func:`bucket_target`;
 - rigs: the PanoTherm roof rig and the mast camera;
 - scenarios: :func:`build_scenario`, :func:`simulate` (``calibration``, ``blindspot``,
-  ``parking``) → a :class:`thermokit.io.Recording` with ground truth.
+  ``parking``) → a :class:`thermokit.io.Recording` with ground truth;
+- the RGB-D + thermal ``room`` scenario (3D thermal mapping): :func:`build_room_scenario`,
+  :func:`run_room` (also through :func:`simulate`), the truth mesh :func:`read_ply` /
+  :func:`write_ply`.
 """
 
 from thermokit.sim._motion import KeyframePoses, Stationary, WaypointPath, WindShake
@@ -63,7 +66,11 @@ from thermokit.sim._scene import (
     Sphere,
 )
 from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
-from thermokit.sim._simulate import SCENARIOS, build_scenario, simulate
+from thermokit.sim._ply import read_ply, write_ply
+from thermokit.sim._room_run import RoomFrame, room_frames, run_room
+from thermokit.sim._scenario_room import VARIANTS as ROOM_VARIANTS
+from thermokit.sim._scenario_room import RoomScenario, build_room_scenario
+from thermokit.sim._simulate import RGBD_SCENARIOS, SCENARIOS, build_scenario, simulate
 from thermokit.sim._targets import (
     BoardTexture,
     MarkerTexture,
@@ -83,6 +90,8 @@ __all__ = [
     "PANOTHERM_RESOLUTION_WH",
     "PLACEMENTS",
     "RENDER_MODEL_VERSION",
+    "RGBD_SCENARIOS",
+    "ROOM_VARIANTS",
     "SCENARIOS",
     "BoardTexture",
     "Box",
@@ -100,6 +109,8 @@ __all__ = [
     "PosedPart",
     "Rect",
     "RenderResult",
+    "RoomFrame",
+    "RoomScenario",
     "Renderer",
     "Scenario",
     "Scene",
@@ -118,6 +129,7 @@ __all__ = [
     "board_target",
     "bucket",
     "bucket_target",
+    "build_room_scenario",
     "build_scenario",
     "building",
     "calibration_scenario",
@@ -135,7 +147,11 @@ __all__ = [
     "panotherm_vehicle_from_rig",
     "parking_scenario",
     "person",
+    "read_ply",
+    "room_frames",
+    "run_room",
     "run",
     "simulate",
     "tree",
+    "write_ply",
 ]

@@ -78,7 +78,8 @@ def kinect_depth(
                       borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
     drop = cv2.remap(dropout.astype(np.float32), jx, jy, cv2.INTER_NEAREST,
                      borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-    valid = z > 0
+    valid = (z >= p.min_range_m) & (z <= p.max_range_m)  # no pattern is decoded beyond
+    z[~valid] = 0.0
     fb = np.float32(focal_px * p.baseline_m)
     disparity = np.zeros_like(z)
     disparity[valid] = fb / z[valid]

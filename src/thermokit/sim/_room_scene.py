@@ -445,7 +445,7 @@ def build_room_scene(seed: int, *, dark: bool = False) -> RoomScene:
     b.finish("lamp")
     lit = Lighting(ambient=(0.22, 0.22, 0.21),
                    lights=tuple(((lx, ly, h - 0.15), (1.6, 1.5, 1.35)) for lx, ly in lamps))  # fmt: skip
-    dark = Lighting(ambient=(0.0015, 0.0015, 0.002), lights=(), emission_on=True, dark=True)
+    dark = Lighting(ambient=(0.0003, 0.0003, 0.0004), lights=(), emission_on=True, dark=True)
     return RoomScene(b.scene, b.looks, b.meshing, lit, dark, b._names)
 
 

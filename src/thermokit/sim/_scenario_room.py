@@ -358,6 +358,7 @@ def build_room_scenario(
         "reference_clock": "depth",
         "world_frame": "the first depth frame's camera frame (OpenCV axes)",
         "reflected_temperature_c": room.scene.reflected_c,
+        "object_classes": {int(k): v for k, v in room.class_names.items()},
     }
     return RoomScenario(seed, duration, variant, dark, room, rig, path, schedules, nuc_windows,
                         rgb_offset, thermal, sensor, ColorSensorParams(), DepthNoise(), ball,

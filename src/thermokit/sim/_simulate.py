@@ -9,10 +9,15 @@ from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.io import Recording
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
+from thermokit.sim._room_run import RoomFrame, run_room
 from thermokit.sim._scenario_outdoor import blindspot_scenario, parking_scenario
+from thermokit.sim._scenario_room import build_room_scenario
 from thermokit.sim._scenarios import Scenario, SimFrame, run
 
+#: Scenarios of thermal rigs (:func:`build_scenario` → :class:`Scenario`).
 SCENARIOS = ("calibration", "blindspot", "parking")
+#: Scenarios of RGB-D + thermal rigs (:func:`~thermokit.sim.build_room_scenario`).
+RGBD_SCENARIOS = ("room",)
 DEFAULT_DURATION_S = {"blindspot": 20.0, "parking": 30.0}
 
 
@@ -43,6 +48,11 @@ def build_scenario(
     InvalidInputError
         Unknown scenario, options that do not apply to it, or impossible values.
     """
+    if name in RGBD_SCENARIOS:
+        raise InvalidInputError(
+            f"{name!r} is an RGB-D + thermal scenario: build it with build_room_scenario() or "
+            "write it with simulate()"
+        )
     if name not in SCENARIOS:
         raise InvalidInputError(f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -75,16 +85,32 @@ def simulate(
     placement: str | None = None,
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
-    on_frame: Callable[[SimFrame], None] | None = None,
+    on_frame: Callable[[SimFrame], None] | Callable[[RoomFrame], None] | None = None,
     workers: int = 1,
+    variant: str | None = None,
+    dark: bool = False,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth.
 
     See :func:`build_scenario` for the parameters and ``docs/recording-format.md``;
     ``workers`` render processes (the recording is the same for any number, see
-    :func:`~thermokit.sim.frames`).
+    :func:`~thermokit.sim.frames`). ``variant`` (``walk`` | ``timecal``) and ``dark`` apply
+    to the ``room`` scenario only (see :func:`~thermokit.sim.build_room_scenario`).
     """
+    if name in RGBD_SCENARIOS:
+        if board is not None or views is not None or placement is not None:
+            raise InvalidInputError(
+                "--board, --views and --placement apply to the calibration scenario only, "
+                f"not to {name!r}"
+            )
+        room = build_room_scenario(seed, duration_s, variant=variant or "walk", dark=dark)
+        return run_room(room, out, overwrite=overwrite, progress=progress,
+                        on_frame=on_frame, workers=workers)  # type: ignore[arg-type]  # fmt: skip
+    if variant is not None or dark:
+        raise InvalidInputError(
+            f"--variant and --dark apply to the room scenario only, not to {name!r}"
+        )
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
                               placement=placement)  # fmt: skip
-    return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame,
-               workers=workers)  # fmt: skip
+    return run(scenario, out, overwrite=overwrite, progress=progress,
+               on_frame=on_frame, workers=workers)  # type: ignore[arg-type]  # fmt: skip

@@ -245,8 +245,8 @@ class ColorSensorParams:
 
     target_mean: float = 0.18
     smoothing: float = 0.35
-    exposure_range: tuple[float, float] = (0.05, 12.0)
-    read_noise: float = 0.002
+    exposure_range: tuple[float, float] = (0.05, 8.0)
+    read_noise: float = 0.0006
     shot_noise: float = 0.0004
     blur_px: float = 0.6
 
