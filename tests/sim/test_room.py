@@ -8,6 +8,7 @@ temperatures, the timing matches ``time.yaml``.
 from __future__ import annotations
 
 import dataclasses
+import itertools
 from pathlib import Path
 
 import numpy as np
@@ -82,7 +83,7 @@ def test_trajectory_starts_at_identity_on_the_depth_clock(walk: Path) -> None:
     assert np.allclose(poses[0], np.eye(4), atol=1e-9)
     stamps = [f.timestamp_s for f in Recording.open(walk).images("depth")]
     assert np.allclose(times, stamps, atol=1e-6)
-    steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in zip(poses, poses[1:], strict=False)]
+    steps = [np.linalg.norm(b[:3, 3] - a[:3, 3]) for a, b in itertools.pairwise(poses)]
     assert 0 < max(steps) < 0.05  # smooth: < 1.5 m/s between frames
 
 
@@ -178,12 +179,17 @@ def test_thermal_delays_and_nuc_schedule_over_a_minute() -> None:
     th = sc.schedules["thermal"]
     delay = np.array([t.timestamp_s - t.capture_s for t in th]) - sc.thermal_timing.offset_s
     assert delay.min() >= 0
-    assert 0.6 * sc.thermal_timing.delay_mean_s < np.median(delay) < 2 * sc.thermal_timing.delay_mean_s
+    assert (
+        0.6 * sc.thermal_timing.delay_mean_s < np.median(delay) < 2 * sc.thermal_timing.delay_mean_s
+    )
     assert np.all(np.diff([t.timestamp_s for t in th]) > 0)  # arrival order = capture order
     windows = np.array(sc.nuc_windows_s)
     assert len(windows) >= 7
     gaps = np.diff(windows[:, 0])
-    assert np.all(np.abs(gaps - sc.thermal_timing.nuc_interval_s) <= 0.1 * sc.thermal_timing.nuc_interval_s + 1e-9)
+    assert np.all(
+        np.abs(gaps - sc.thermal_timing.nuc_interval_s)
+        <= 0.1 * sc.thermal_timing.nuc_interval_s + 1e-9
+    )
     nuc = np.array([t.nuc for t in th])
     cap = np.array([t.capture_s for t in th])
     inside = np.zeros(len(th), bool)
@@ -298,7 +304,7 @@ def test_bad_input(tmp_path: Path) -> None:
         build_room_scenario(duration_s=-1.0)
     with pytest.raises(InvalidInputError, match="duration must be > 0"):
         build_room_scenario(duration_s=float("nan"))
-    with pytest.raises(InvalidInputError, match="unknown room variant 'nope'.*walk, timecal"):
+    with pytest.raises(InvalidInputError, match=r"unknown room variant 'nope'.*walk, timecal"):
         build_room_scenario(variant="nope")
     with pytest.raises(InvalidInputError, match="seed"):
         build_room_scenario(seed=-1)

@@ -15,9 +15,7 @@ from thermokit.sim import RGBD_SCENARIOS, ROOM_VARIANTS, SCENARIOS, simulate
 
 
 def sim(
-    scenario: str = typer.Argument(
-        ..., help=f"one of: {', '.join(SCENARIOS + RGBD_SCENARIOS)}"
-    ),
+    scenario: str = typer.Argument(..., help=f"one of: {', '.join(SCENARIOS + RGBD_SCENARIOS)}"),
     out: Path = typer.Option(..., "--out", "-o", help="output folder (must be new or empty)"),
     seed: int = typer.Option(0, help="random seed: the same seed gives identical recordings"),
     duration: float | None = typer.Option(

@@ -31,6 +31,7 @@ from thermokit.sim._objects import (
     person,
     tree,
 )
+from thermokit.sim._ply import read_ply, write_ply
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer, RenderResult
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,
@@ -44,6 +45,7 @@ from thermokit.sim._rigs import (
     panotherm_rig,
     panotherm_vehicle_from_rig,
 )
+from thermokit.sim._room_run import RoomFrame, room_frames, run_room
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, PLACEMENTS, calibration_scenario
 from thermokit.sim._scenario_drone import DroneSequence, drone_sequence
 from thermokit.sim._scenario_outdoor import (
@@ -51,6 +53,8 @@ from thermokit.sim._scenario_outdoor import (
     blindspot_scenario,
     parking_scenario,
 )
+from thermokit.sim._scenario_room import VARIANTS as ROOM_VARIANTS
+from thermokit.sim._scenario_room import RoomScenario, build_room_scenario
 from thermokit.sim._scenarios import Scenario, SimFrame, frames, make_renderers, run
 from thermokit.sim._scene import (
     Box,
@@ -66,10 +70,6 @@ from thermokit.sim._scene import (
     Sphere,
 )
 from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
-from thermokit.sim._ply import read_ply, write_ply
-from thermokit.sim._room_run import RoomFrame, room_frames, run_room
-from thermokit.sim._scenario_room import VARIANTS as ROOM_VARIANTS
-from thermokit.sim._scenario_room import RoomScenario, build_room_scenario
 from thermokit.sim._simulate import RGBD_SCENARIOS, SCENARIOS, build_scenario, simulate
 from thermokit.sim._targets import (
     BoardTexture,
@@ -109,9 +109,9 @@ __all__ = [
     "PosedPart",
     "Rect",
     "RenderResult",
+    "Renderer",
     "RoomFrame",
     "RoomScenario",
-    "Renderer",
     "Scenario",
     "Scene",
     "SceneObject",
@@ -149,8 +149,8 @@ __all__ = [
     "person",
     "read_ply",
     "room_frames",
-    "run_room",
     "run",
+    "run_room",
     "simulate",
     "tree",
     "write_ply",

@@ -25,11 +25,23 @@ _PLY_TYPES = {
     np.dtype("<i1"): "char",
 }
 _FROM_PLY = {
-    "float": "<f4", "float32": "<f4", "double": "<f8", "float64": "<f8", "int": "<i4",
-    "int32": "<i4", "uint": "<u4", "uint32": "<u4", "uchar": "<u1", "uint8": "<u1",
-    "char": "<i1", "int8": "<i1", "short": "<i2", "int16": "<i2", "ushort": "<u2",
+    "float": "<f4",
+    "float32": "<f4",
+    "double": "<f8",
+    "float64": "<f8",
+    "int": "<i4",
+    "int32": "<i4",
+    "uint": "<u4",
+    "uint32": "<u4",
+    "uchar": "<u1",
+    "uint8": "<u1",
+    "char": "<i1",
+    "int8": "<i1",
+    "short": "<i2",
+    "int16": "<i2",
+    "ushort": "<u2",
     "uint16": "<u2",
-}  # fmt: skip
+}
 
 
 def write_ply(

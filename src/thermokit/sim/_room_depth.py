@@ -10,7 +10,8 @@ From the ideal per-pixel z (metres, camera frame) and the surface's incidence an
    (σ_z ≈ z² σ_d / (f·b): 1.4 mm at 1 m, 1.2 cm at 3 m with the defaults) and z takes
    discrete values;
 3. **holes**: beyond ``max_range_m`` or nearer than ``min_range_m``; at grazing incidence
-   (dropout probability rising from 0 at ``grazing_deg[0]`` to 1 at ``grazing_deg[1]``, linear in the cosine); on
+   (dropout probability rising from 0 at ``grazing_deg[0]`` to 1 at ``grazing_deg[1]``,
+   linear in the cosine); on
    surfaces that return no pattern (glass, black plastic: a per-part probability); in the
    projector's shadow — a band on the background side of each depth edge, as wide as the
    disparity jump (projector to the right of the camera, baseline ``baseline_m``);
@@ -73,11 +74,15 @@ def kinect_depth(
     gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
     jitter = rng.standard_normal((2, h, w), np.float32) * np.float32(p.lateral_sigma_px)
     jx, jy = gx + jitter[0], gy + jitter[1]
-    z = cv2.remap(z, jx, jy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE)
-    cos_i = cv2.remap(cos_incidence.astype(np.float32), jx, jy, cv2.INTER_NEAREST,
-                      borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
-    drop = cv2.remap(dropout.astype(np.float32), jx, jy, cv2.INTER_NEAREST,
-                     borderMode=cv2.BORDER_REPLICATE)  # fmt: skip
+    z = np.asarray(
+        cv2.remap(z, jx, jy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE), np.float32
+    )
+    cos_i = cv2.remap(
+        cos_incidence.astype(np.float32), jx, jy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE
+    )
+    drop = cv2.remap(
+        dropout.astype(np.float32), jx, jy, cv2.INTER_NEAREST, borderMode=cv2.BORDER_REPLICATE
+    )
     valid = (z >= p.min_range_m) & (z <= p.max_range_m)  # no pattern is decoded beyond
     z[~valid] = 0.0
     fb = np.float32(focal_px * p.baseline_m)

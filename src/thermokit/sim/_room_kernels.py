@@ -35,8 +35,9 @@ def pack_parts(
 
 
 @numba.njit(cache=True)
-def hit_geometry(rx, ry, rz, depth, index, kinds, params, rot, origin, p_local, n_local,
-                 n_cam, cos_inc):  # fmt: skip
+def hit_geometry(
+    rx, ry, rz, depth, index, kinds, params, rot, origin, p_local, n_local, n_cam, cos_inc
+):
     """Per pixel: local hit point, local and camera-frame normal (facing the camera), |cos|.
 
     Pixels without a hit (index < 0) get zeros.
@@ -90,8 +91,7 @@ def hit_geometry(rx, ry, rz, depth, index, kinds, params, rot, origin, p_local, 
 
 
 @numba.njit(cache=True)
-def point_light_irradiance(rx, ry, rz, depth, index, n_cam, ambient, lights_cam, intensity,
-                           out):  # fmt: skip
+def point_light_irradiance(rx, ry, rz, depth, index, n_cam, ambient, lights_cam, intensity, out):
     """(3, N) irradiance: ambient + Σ point lights · max(0, cos) / max(r², 0.05)."""
     n = rx.size
     for i in range(n):

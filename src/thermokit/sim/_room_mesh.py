@@ -68,8 +68,19 @@ def _cylinder(cyl: Cylinder, spec: MeshSpec) -> list[tuple[np.ndarray, np.ndarra
         rings = _steps(r, res)
         ra, rb, rf = _grid(n_around, rings)
         rad = r * rb
-        out.append((np.stack([rad * np.cos(2 * np.pi * ra), rad * np.sin(2 * np.pi * ra),
-                              np.full_like(ra, z)], 1), rf))  # fmt: skip
+        out.append(
+            (
+                np.stack(
+                    [
+                        rad * np.cos(2 * np.pi * ra),
+                        rad * np.sin(2 * np.pi * ra),
+                        np.full_like(ra, z),
+                    ],
+                    1,
+                ),
+                rf,
+            )
+        )
     return out
 
 
@@ -78,8 +89,14 @@ def _sphere(sph: Sphere, spec: MeshSpec) -> list[tuple[np.ndarray, np.ndarray]]:
     a, b, f = _grid(n, n // 2)
     lon, lat = 2 * np.pi * a, np.pi * (b - 0.5)
     r = sph.radius
-    return [(np.stack([r * np.cos(lat) * np.cos(lon), r * np.cos(lat) * np.sin(lon),
-                       r * np.sin(lat)], 1), f)]  # fmt: skip
+    return [
+        (
+            np.stack(
+                [r * np.cos(lat) * np.cos(lon), r * np.cos(lat) * np.sin(lon), r * np.sin(lat)], 1
+            ),
+            f,
+        )
+    ]
 
 
 def part_mesh(part: PosedPart, spec: MeshSpec) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -136,6 +153,10 @@ def scene_mesh(
     temperature = np.concatenate(temps).astype(np.float32)
     emissivity = np.concatenate(emis).astype(np.float32)
     apparent = emissivity * temperature + (1.0 - emissivity) * np.float32(scene.reflected_c)
-    props = {"temperature": temperature, "apparent_temperature": apparent.astype(np.float32),
-             "emissivity": emissivity, "object_id": np.concatenate(ids)}  # fmt: skip
+    props = {
+        "temperature": temperature,
+        "apparent_temperature": apparent.astype(np.float32),
+        "emissivity": emissivity,
+        "object_id": np.concatenate(ids),
+    }
     return v_world, np.concatenate(faces), props

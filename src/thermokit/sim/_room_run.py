@@ -75,13 +75,20 @@ def render_depth(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming
     t = timing.capture_s
     pose = scenario.site_from_cam("depth", t)
     dist, index, parts = renderer.trace(scenario.room.scene, pose, t)
-    hits = surface_hits(parts, scenario.room.looks, _rays(renderer), pose, dist.ravel(),
-                        index.ravel())  # fmt: skip
+    hits = surface_hits(
+        parts, scenario.room.looks, _rays(renderer), pose, dist.ravel(), index.ravel()
+    )
     h, w = dist.shape
     z = dist * renderer._rays.z
     rng = np.random.default_rng([scenario.seed, _CAMERA_CODE["depth"], timing.frame_index])
-    return kinect_depth(z, hits.cos_incidence.reshape(h, w), hits.dropout.reshape(h, w),
-                        renderer.camera.fx, rng, scenario.depth_noise)  # fmt: skip
+    return kinect_depth(
+        z,
+        hits.cos_incidence.reshape(h, w),
+        hits.dropout.reshape(h, w),
+        renderer.camera.fx,
+        rng,
+        scenario.depth_noise,
+    )
 
 
 def render_rgb(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming) -> np.ndarray:
@@ -92,8 +99,9 @@ def render_rgb(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming) 
     room = scenario.room
     lighting = room.lighting_dark if scenario.dark else room.lighting
     rays = _rays(renderer)
-    hits = surface_hits(parts, room.looks, rays, pose, dist.ravel(), index.ravel(),
-                        lighting=lighting)  # fmt: skip
+    hits = surface_hits(
+        parts, room.looks, rays, pose, dist.ravel(), index.ravel(), lighting=lighting
+    )
     h, w = dist.shape
     return radiance(hits, rays, pose, lighting).reshape(h, w, 3)
 
@@ -101,15 +109,18 @@ def render_rgb(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming) 
 def render_thermal(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming) -> np.ndarray:
     """(H, W) float32 apparent temperature, °C, of one thermal frame."""
     t = timing.capture_s
-    return renderer.render(scenario.room.scene, scenario.site_from_cam("thermal", t), t).temperature_c
+    return renderer.render(
+        scenario.room.scene, scenario.site_from_cam("thermal", t), t
+    ).temperature_c
 
 
 _RENDER = {"depth": render_depth, "rgb": render_rgb, "thermal": render_thermal}
 
 
 def _order(scenario: RoomScenario) -> list[tuple[str, FrameTiming]]:
-    jobs = [(t.capture_s, k, cid, t) for k, cid in enumerate(CAMERAS)
-            for t in scenario.schedules[cid]]  # fmt: skip
+    jobs = [
+        (t.capture_s, k, cid, t) for k, cid in enumerate(CAMERAS) for t in scenario.schedules[cid]
+    ]
     jobs.sort(key=lambda e: (e[0], e[1]))
     return [(cid, t) for _, _, cid, t in jobs]
 
@@ -140,9 +151,12 @@ def _worker_render(k: int) -> np.ndarray:
 
 
 def _renders(
-    scenario: RoomScenario, renderers: dict[str, Renderer], order: list[tuple[str, FrameTiming]],
-    wanted: list[bool], workers: int,
-) -> Iterator[np.ndarray | None]:  # fmt: skip
+    scenario: RoomScenario,
+    renderers: dict[str, Renderer],
+    order: list[tuple[str, FrameTiming]],
+    wanted: list[bool],
+    workers: int,
+) -> Iterator[np.ndarray | None]:
     if workers == 1 or len(order) < 2 or "fork" not in multiprocessing.get_all_start_methods():
         for (cid, timing), want in zip(order, wanted, strict=True):
             yield _RENDER[cid](scenario, renderers[cid], timing) if want else None
@@ -152,8 +166,9 @@ def _renders(
         if sched:
             _RENDER[cid](scenario, renderers[cid], sched[0])
     context = multiprocessing.get_context("fork")
-    with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
-                             initargs=(scenario, renderers)) as pool:  # fmt: skip
+    with ProcessPoolExecutor(
+        workers, mp_context=context, initializer=_init_worker, initargs=(scenario, renderers)
+    ) as pool:
         pending: deque[Future[np.ndarray] | None] = deque()
         todo = iter(range(len(order)))
         for k in todo:
@@ -176,8 +191,9 @@ def room_frames(scenario: RoomScenario, *, workers: int = 1) -> Iterator[RoomFra
     wanted = _wanted(order)
     color = ColorSensor(np.random.default_rng([scenario.seed, 6]), scenario.color_params)
     thermal = scenario.thermal_sensor
-    for (cid, timing), img in zip(order, _renders(scenario, renderers, order, wanted, workers),
-                                  strict=True):  # fmt: skip
+    for (cid, timing), img in zip(
+        order, _renders(scenario, renderers, order, wanted, workers), strict=True
+    ):
         if cid == "depth":
             assert img is not None
             yield RoomFrame(cid, timing, img)
@@ -208,22 +224,33 @@ def _time_yaml(scenario: RoomScenario) -> dict[str, Any]:
         "definition": "timestamp_s = capture_time_s + offset_s + delay_s (delay_s >= 0, thermal "
         "only); capture times are on the depth clock",
         "depth": {"frame_rate_hz": 30.0, "first_capture_s": 0.0, "offset_s": 0.0},
-        "rgb": {"frame_rate_hz": 30.0, "first_capture_s": rgb0,
-                "offset_s": scenario.rgb_offset_s, "delay": {"model": "none"}},
+        "rgb": {
+            "frame_rate_hz": 30.0,
+            "first_capture_s": rgb0,
+            "offset_s": scenario.rgb_offset_s,
+            "delay": {"model": "none"},
+        },
         "thermal": {
             "frame_rate_hz": 25.0,
             "first_capture_s": th0,
             "offset_s": th.offset_s,
-            "delay": {"model": "exponential_plus_spikes", "mean_s": th.delay_mean_s,
-                      "spike_probability": th.spike_probability,
-                      "spike_s": list(th.spike_s), "max_s": th.delay_max_s},
-            "nuc": {"interval_s": th.nuc_interval_s, "interval_jitter": 0.1,
-                    "duration_s": th.nuc_duration_s,
-                    "windows_s": [[a, b] for a, b in scenario.nuc_windows_s]},
+            "delay": {
+                "model": "exponential_plus_spikes",
+                "mean_s": th.delay_mean_s,
+                "spike_probability": th.spike_probability,
+                "spike_s": list(th.spike_s),
+                "max_s": th.delay_max_s,
+            },
+            "nuc": {
+                "interval_s": th.nuc_interval_s,
+                "interval_jitter": 0.1,
+                "duration_s": th.nuc_duration_s,
+                "windows_s": [[a, b] for a, b in scenario.nuc_windows_s],
+            },
         },
         "rgb_minus_depth_offset_s": scenario.rgb_offset_s,
         "thermal_minus_depth_offset_s": th.offset_s,
-    }  # fmt: skip
+    }
 
 
 def run_room(
@@ -239,11 +266,18 @@ def run_room(
     check_workers(workers)
     cams = scenario.rig.cameras
     metadata = {**scenario.metadata, "render_model_version": RENDER_MODEL_VERSION}
-    rec = Recording.create(out, cams, kinds={"depth": "depth", "rgb": "color"},
-                           radiometry={"thermal": scenario.thermal_sensor.radiometry},
-                           depth_scale=1000.0, metadata=metadata, overwrite=overwrite)  # fmt: skip
-    capture: dict[str, list[Any]] = {k: [] for k in (
-        "camera_id", "frame_index", "capture_time_s", "timestamp_s", "nuc")}  # fmt: skip
+    rec = Recording.create(
+        out,
+        cams,
+        kinds={"depth": "depth", "rgb": "color"},
+        radiometry={"thermal": scenario.thermal_sensor.radiometry},
+        depth_scale=1000.0,
+        metadata=metadata,
+        overwrite=overwrite,
+    )
+    capture: dict[str, list[Any]] = {
+        k: [] for k in ("camera_id", "frame_index", "capture_time_s", "timestamp_s", "nuc")
+    }
     exposure: dict[str, list[Any]] = {"frame_index": [], "capture_time_s": [], "exposure": []}
     total = scenario.frame_count()
     with rec:
@@ -258,9 +292,13 @@ def run_room(
                 exposure["frame_index"].append(t.frame_index)
                 exposure["capture_time_s"].append(t.capture_s)
                 exposure["exposure"].append(frame.exposure)
-            for key, value in (("camera_id", frame.camera_id), ("frame_index", t.frame_index),
-                               ("capture_time_s", t.capture_s), ("timestamp_s", t.timestamp_s),
-                               ("nuc", t.nuc)):  # fmt: skip
+            for key, value in (
+                ("camera_id", frame.camera_id),
+                ("frame_index", t.frame_index),
+                ("capture_time_s", t.capture_s),
+                ("timestamp_s", t.timestamp_s),
+                ("nuc", t.nuc),
+            ):
                 capture[key].append(value)
             if on_frame is not None:
                 on_frame(frame)
@@ -278,30 +316,49 @@ def write_truth(scenario: RoomScenario, gt: Path) -> None:
     """Trajectories, ``time.yaml`` and ``scene.ply`` into the folder ``gt``."""
     gt.mkdir(parents=True, exist_ok=True)
     world_from_site = scenario.world_from_site
-    for cid, name in (("depth", "trajectory.txt"), ("rgb", "trajectory_rgb.txt"),
-                      ("thermal", "trajectory_thermal.txt")):  # fmt: skip
+    for cid, name in (
+        ("depth", "trajectory.txt"),
+        ("rgb", "trajectory_rgb.txt"),
+        ("thermal", "trajectory_thermal.txt"),
+    ):
         sched = scenario.schedules[cid]
         times = [t.capture_s for t in sched]
         poses = [world_from_site @ scenario.site_from_cam(cid, t) for t in times]
         _tum(gt / name, times, poses)
-    (gt / "time.yaml").write_text(yaml.safe_dump(_time_yaml(scenario), sort_keys=False),
-                                  encoding="utf-8")  # fmt: skip
-    vertices, faces, props = scene_mesh(scenario.room.scene, scenario.room.meshing,
-                                        world_from_site, 0.0)  # fmt: skip
-    write_ply(gt / "scene.ply", vertices, faces, props,
-              comment="thermokit sim room: world = first depth frame camera frame, temperatures in degC")  # fmt: skip
+    (gt / "time.yaml").write_text(
+        yaml.safe_dump(_time_yaml(scenario), sort_keys=False), encoding="utf-8"
+    )
+    vertices, faces, props = scene_mesh(
+        scenario.room.scene, scenario.room.meshing, world_from_site, 0.0
+    )
+    write_ply(
+        gt / "scene.ply",
+        vertices,
+        faces,
+        props,
+        comment="thermokit sim room: world = first depth frame camera frame, temperatures in degC",
+    )
 
 
 def _target_track(scenario: RoomScenario) -> dict[str, list[Any]]:
     assert scenario.ball is not None
     world_from_site = scenario.world_from_site
-    cols: dict[str, list[Any]] = {k: [] for k in (
-        "camera_id", "frame_index", "capture_time_s", "x_m", "y_m", "z_m")}  # fmt: skip
+    cols: dict[str, list[Any]] = {
+        k: [] for k in ("camera_id", "frame_index", "capture_time_s", "x_m", "y_m", "z_m")
+    }
     for cid in CAMERAS:
         for t in scenario.schedules[cid]:
-            p = world_from_site[:3, :3] @ scenario.ball.position(t.capture_s) + world_from_site[:3, 3]
-            for key, value in (("camera_id", cid), ("frame_index", t.frame_index),
-                               ("capture_time_s", t.capture_s), ("x_m", p[0]), ("y_m", p[1]),
-                               ("z_m", p[2])):  # fmt: skip
+            p = (
+                world_from_site[:3, :3] @ scenario.ball.position(t.capture_s)
+                + world_from_site[:3, 3]
+            )
+            for key, value in (
+                ("camera_id", cid),
+                ("frame_index", t.frame_index),
+                ("capture_time_s", t.capture_s),
+                ("x_m", p[0]),
+                ("y_m", p[1]),
+                ("z_m", p[2]),
+            ):
                 cols[key].append(value)
     return cols

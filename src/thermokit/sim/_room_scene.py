@@ -15,6 +15,7 @@ paint, wood, tiles, posters), plus how finely the ground-truth mesh samples it.
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -131,8 +132,14 @@ class ZoneThermal:
     def __call__(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
         t = np.full(x.shape, self.base_c, np.float32)
         for lo, hi, temp_c in self.zones:
-            inside = ((x >= lo[0]) & (x <= hi[0]) & (y >= lo[1]) & (y <= hi[1]) & (z >= lo[2])
-                      & (z <= hi[2]))  # fmt: skip
+            inside = (
+                (x >= lo[0])
+                & (x <= hi[0])
+                & (y >= lo[1])
+                & (y <= hi[1])
+                & (z >= lo[2])
+                & (z <= hi[2])
+            )
             t[inside] = temp_c
         return t, self.emissivity
 
@@ -148,7 +155,9 @@ class GlassThermal:
 
     def __call__(self, x: np.ndarray, y: np.ndarray, z: np.ndarray) -> tuple[np.ndarray, float]:
         f = np.clip(y / self.height_m, 0.0, 1.0)
-        return (self.bottom_c + (self.top_c - self.bottom_c) * f).astype(np.float32), self.emissivity
+        return (self.bottom_c + (self.top_c - self.bottom_c) * f).astype(
+            np.float32
+        ), self.emissivity
 
 
 # ----------------------------------------------------------------------------- scene
@@ -181,8 +190,14 @@ class _Builder:
         self._parts: list[Part] = []
         self._names: dict[int, str] = {}
 
-    def part(self, shape: Shape, material: Material, look: Look, pose: np.ndarray | None = None,
-             mesh: MeshSpec | None = None) -> None:  # fmt: skip
+    def part(
+        self,
+        shape: Shape,
+        material: Material,
+        look: Look,
+        pose: np.ndarray | None = None,
+        mesh: MeshSpec | None = None,
+    ) -> None:
         self._parts.append(Part(shape, material, np.eye(4) if pose is None else pose))
         self.looks.append(look)
         self.meshing.append(mesh or MeshSpec())
@@ -194,8 +209,9 @@ class _Builder:
         self._parts = []
 
 
-def _frame(origin: tuple[float, float, float], u: tuple[float, float, float],
-           v: tuple[float, float, float]) -> np.ndarray:  # fmt: skip
+def _frame(
+    origin: tuple[float, float, float], u: tuple[float, float, float], v: tuple[float, float, float]
+) -> np.ndarray:
     """``site_from_local`` with local x along ``u``, y along ``v``, z = u × v."""
     ux, vy = np.asarray(u, float), np.asarray(v, float)
     out = np.eye(4)
@@ -210,15 +226,16 @@ def _translate(x: float, y: float, z: float) -> np.ndarray:
     return out
 
 
-def _wall_cells(width: float, height: float,
-                holes: list[tuple[float, float, float, float]]) -> list[Rect]:  # fmt: skip
+def _wall_cells(
+    width: float, height: float, holes: list[tuple[float, float, float, float]]
+) -> list[Rect]:
     """Rectangles covering ``[0, width] × [0, height]`` minus the ``holes`` (x0, y0, x1, y1)."""
     xs = sorted({0.0, width, *(h[0] for h in holes), *(h[2] for h in holes)})
     ys = sorted({0.0, height, *(h[1] for h in holes), *(h[3] for h in holes)})
     out = []
-    for y0, y1 in zip(ys[:-1], ys[1:], strict=True):
+    for y0, y1 in itertools.pairwise(ys):
         run: list[float] | None = None
-        for x0, x1 in zip(xs[:-1], xs[1:], strict=True):
+        for x0, x1 in itertools.pairwise(xs):
             cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
             hole = any(h[0] < cx < h[2] and h[1] < cy < h[3] for h in holes)
             if not hole:
@@ -244,8 +261,12 @@ def build_room_scene(seed: int, *, dark: bool = False) -> RoomScene:
     bx0, bx1 = ROOM_B_X
     y0, y1 = ROOM_Y
 
-    def poster_decals(width: float, count: int, height_band: tuple[float, float] = (0.9, 2.1),
-                      avoid: tuple[tuple[float, float], ...] = ()) -> tuple:  # fmt: skip
+    def poster_decals(
+        width: float,
+        count: int,
+        height_band: tuple[float, float] = (0.9, 2.1),
+        avoid: tuple[tuple[float, float], ...] = (),
+    ) -> tuple:
         out = []
         slots = np.linspace(0.35, width - 0.35, count + 2)[1:-1]
         for s in slots:
@@ -267,10 +288,17 @@ def build_room_scene(seed: int, *, dark: bool = False) -> RoomScene:
     tiles = tile_texture(rng, (0.6, 0.62, 0.64))
     px = 0.004  # metres per texel of the paint / wood / tile images
 
-    def wall(origin: tuple[float, float, float], u: tuple[float, float, float], width: float,
-             thermal: WallThermal, paint: np.ndarray, holes: list | None = None,
-             decals: tuple = (), height: float = h,
-             v: tuple[float, float, float] = (0.0, 0.0, 1.0)) -> None:  # fmt: skip
+    def wall(
+        origin: tuple[float, float, float],
+        u: tuple[float, float, float],
+        width: float,
+        thermal: WallThermal,
+        paint: np.ndarray,
+        holes: list | None = None,
+        decals: tuple = (),
+        height: float = h,
+        v: tuple[float, float, float] = (0.0, 0.0, 1.0),
+    ) -> None:
         pose = _frame(origin, u, v)
         look = Look(Decals(Tiled(paint, px, (float(origin[0]), float(origin[1]))), decals))
         for cell in _wall_cells(width, height, holes or []):
@@ -280,173 +308,347 @@ def build_room_scene(seed: int, *, dark: bool = False) -> RoomScene:
     win = (WINDOW_X[0] - ax0, WINDOW_Z[0], WINDOW_X[1] - ax0, WINDOW_Z[1])
     north_a = WallThermal(
         18.5,
-        spots=tuple((cx, cy, 0.12, 0.12, -3.5) for cx in (win[0], win[2]) for cy in (win[1], win[3]))
-        + ((0.06, 1.3, 0.07, 2.0, 1.8),),  # warm strip next to the riser pipe
+        spots=(
+            *tuple(
+                (cx, cy, 0.12, 0.12, -3.5) for cx in (win[0], win[2]) for cy in (win[1], win[3])
+            ),
+            (0.06, 1.3, 0.07, 2.0, 1.8),
+        ),  # warm strip next to the riser pipe
         edges=((1, h, 0.25, -2.0), (1, 0.0, 0.2, -1.2), (0, 0.0, 0.3, -1.0)),
         plumes=((win[0] + 0.1, win[2] - 0.1, 0.75, 1.9, 6.0),),
-    )  # fmt: skip
-    wall((ax0, y1, 0.0), (1.0, 0.0, 0.0), ax1 - ax0, north_a, white, [win],
-         poster_decals(ax1 - ax0, 2, avoid=((win[0] - 0.2, win[2] + 0.2),)))  # fmt: skip
+    )
+    wall(
+        (ax0, y1, 0.0),
+        (1.0, 0.0, 0.0),
+        ax1 - ax0,
+        north_a,
+        white,
+        [win],
+        poster_decals(ax1 - ax0, 2, avoid=((win[0] - 0.2, win[2] + 0.2),)),
+    )
     # west (outer) wall of A: seen from inside (normal +x); local x runs north → south
     west_a = WallThermal(19.0, edges=((1, h, 0.25, -1.5), (0, 0.0, 0.3, -1.8)))
-    wall((ax0, y1, 0.0), (0.0, -1.0, 0.0), y1 - y0, west_a, green, None,
-         poster_decals(y1 - y0, 3))  # fmt: skip
+    wall((ax0, y1, 0.0), (0.0, -1.0, 0.0), y1 - y0, west_a, green, None, poster_decals(y1 - y0, 3))
     # south (inner) wall of A
-    wall((ax1, y0, 0.0), (-1.0, 0.0, 0.0), ax1 - ax0, WallThermal(21.0), white, None,
-         poster_decals(ax1 - ax0, 3))  # fmt: skip
+    wall(
+        (ax1, y0, 0.0),
+        (-1.0, 0.0, 0.0),
+        ax1 - ax0,
+        WallThermal(21.0),
+        white,
+        None,
+        poster_decals(ax1 - ax0, 3),
+    )
     # the shared wall, A side (x = 4.5, normal −x), with the door
-    wall((ax1, y0, 0.0), (0.0, 1.0, 0.0), y1 - y0, WallThermal(21.2), white,
-         [(DOOR_Y[0], 0.0, DOOR_Y[1], DOOR_HEIGHT_M)], poster_decals(y1 - y0, 1, avoid=((DOOR_Y[0] - 0.2, DOOR_Y[1] + 0.2),)))  # fmt: skip
+    wall(
+        (ax1, y0, 0.0),
+        (0.0, 1.0, 0.0),
+        y1 - y0,
+        WallThermal(21.2),
+        white,
+        [(DOOR_Y[0], 0.0, DOOR_Y[1], DOOR_HEIGHT_M)],
+        poster_decals(y1 - y0, 1, avoid=((DOOR_Y[0] - 0.2, DOOR_Y[1] + 0.2),)),
+    )
     # ---- room B walls
-    wall((bx0, y1, 0.0), (1.0, 0.0, 0.0), bx1 - bx0,
-         WallThermal(18.8, edges=((1, h, 0.25, -1.8), (0, bx1 - bx0, 0.3, -2.0)),
-                     spots=((bx1 - bx0 - 0.05, h - 0.05, 0.3, 0.3, -2.5),)), green, None,
-         poster_decals(bx1 - bx0, 2))  # fmt: skip
+    wall(
+        (bx0, y1, 0.0),
+        (1.0, 0.0, 0.0),
+        bx1 - bx0,
+        WallThermal(
+            18.8,
+            edges=((1, h, 0.25, -1.8), (0, bx1 - bx0, 0.3, -2.0)),
+            spots=((bx1 - bx0 - 0.05, h - 0.05, 0.3, 0.3, -2.5),),
+        ),
+        green,
+        None,
+        poster_decals(bx1 - bx0, 2),
+    )
     rad_b_y = (1.2, 2.4)
-    wall((bx1, y1, 0.0), (0.0, -1.0, 0.0), y1 - y0,
-         WallThermal(18.6, edges=((1, h, 0.25, -1.6), (0, 0.0, 0.3, -2.0)),
-                     plumes=((y1 - rad_b_y[1] + 0.1, y1 - rad_b_y[0] - 0.1, 0.7, 1.8, 5.0),)),
-         white, None, poster_decals(y1 - y0, 1, avoid=((0.9, 2.6),)))  # fmt: skip
-    wall((bx1, y0, 0.0), (-1.0, 0.0, 0.0), bx1 - bx0, WallThermal(21.0), white, None,
-         poster_decals(bx1 - bx0, 2))  # fmt: skip
-    wall((bx0, y1, 0.0), (0.0, -1.0, 0.0), y1 - y0, WallThermal(21.3), green,
-         [(y1 - DOOR_Y[1], 0.0, y1 - DOOR_Y[0], DOOR_HEIGHT_M)],
-         poster_decals(y1 - y0, 1, avoid=((y1 - DOOR_Y[1] - 0.2, y1 - DOOR_Y[0] + 0.2),)))  # fmt: skip
+    wall(
+        (bx1, y1, 0.0),
+        (0.0, -1.0, 0.0),
+        y1 - y0,
+        WallThermal(
+            18.6,
+            edges=((1, h, 0.25, -1.6), (0, 0.0, 0.3, -2.0)),
+            plumes=((y1 - rad_b_y[1] + 0.1, y1 - rad_b_y[0] - 0.1, 0.7, 1.8, 5.0),),
+        ),
+        white,
+        None,
+        poster_decals(y1 - y0, 1, avoid=((0.9, 2.6),)),
+    )
+    wall(
+        (bx1, y0, 0.0),
+        (-1.0, 0.0, 0.0),
+        bx1 - bx0,
+        WallThermal(21.0),
+        white,
+        None,
+        poster_decals(bx1 - bx0, 2),
+    )
+    wall(
+        (bx0, y1, 0.0),
+        (0.0, -1.0, 0.0),
+        y1 - y0,
+        WallThermal(21.3),
+        green,
+        [(y1 - DOOR_Y[1], 0.0, y1 - DOOR_Y[0], DOOR_HEIGHT_M)],
+        poster_decals(y1 - y0, 1, avoid=((y1 - DOOR_Y[1] - 0.2, y1 - DOOR_Y[0] + 0.2),)),
+    )
     # door reveal (jambs and lintel inside the 12 cm wall)
     t_wall = bx0 - ax1
     for yy in DOOR_Y:
-        wall((ax1, yy, 0.0), (1.0, 0.0, 0.0), t_wall, WallThermal(21.1), white,
-             height=DOOR_HEIGHT_M)  # fmt: skip
-    wall((ax1, DOOR_Y[0], DOOR_HEIGHT_M), (1.0, 0.0, 0.0), t_wall, WallThermal(21.3), white,
-         height=DOOR_Y[1] - DOOR_Y[0], v=(0.0, 1.0, 0.0))  # fmt: skip
+        wall(
+            (ax1, yy, 0.0), (1.0, 0.0, 0.0), t_wall, WallThermal(21.1), white, height=DOOR_HEIGHT_M
+        )
+    wall(
+        (ax1, DOOR_Y[0], DOOR_HEIGHT_M),
+        (1.0, 0.0, 0.0),
+        t_wall,
+        WallThermal(21.3),
+        white,
+        height=DOOR_Y[1] - DOOR_Y[0],
+        v=(0.0, 1.0, 0.0),
+    )
     b.finish("wall")
     # ---- floors and ceilings (floor local x east, y north; ceiling seen from below)
     for (x0, x1), floor_tex, cold in (((ax0, ax1), oak, True), ((bx0, bx1), tiles, False)):
         pose = _frame((x0, y0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
-        th = WallThermal(19.5 if cold else 20.0,
-                         edges=((1, y1 - y0, 0.3, -1.5),) if cold else ((0, x1 - x0, 0.3, -1.2),))  # fmt: skip
-        b.part(Rect(0.0, 0.0, x1 - x0, y1 - y0), Material(texture=th),
-               Look(Tiled(floor_tex, px, (x0, 0.0))), pose, MeshSpec(0.03))  # fmt: skip
-    b.part(Rect(0.0, DOOR_Y[0], t_wall, DOOR_Y[1]), Material(20.0, 0.93),
-           Look(Tiled(oak, px)), _frame((ax1, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
-           MeshSpec(0.03))  # fmt: skip
+        th = WallThermal(
+            19.5 if cold else 20.0,
+            edges=((1, y1 - y0, 0.3, -1.5),) if cold else ((0, x1 - x0, 0.3, -1.2),),
+        )
+        b.part(
+            Rect(0.0, 0.0, x1 - x0, y1 - y0),
+            Material(texture=th),
+            Look(Tiled(floor_tex, px, (x0, 0.0))),
+            pose,
+            MeshSpec(0.03),
+        )
+    b.part(
+        Rect(0.0, DOOR_Y[0], t_wall, DOOR_Y[1]),
+        Material(20.0, 0.93),
+        Look(Tiled(oak, px)),
+        _frame((ax1, 0.0, 0.0), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+        MeshSpec(0.03),
+    )
     b.finish("floor")
     for x0, x1 in ((ax0, ax1), (bx0, bx1)):
         pose = _frame((x0, y0, h), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
         th = WallThermal(22.5, edges=((1, y1 - y0, 0.3, -2.0),))
-        b.part(Rect(0.0, 0.0, x1 - x0, y1 - y0), Material(texture=th),
-               Look(Tiled(ceiling, px)), pose, MeshSpec(0.04))  # fmt: skip
+        b.part(
+            Rect(0.0, 0.0, x1 - x0, y1 - y0),
+            Material(texture=th),
+            Look(Tiled(ceiling, px)),
+            pose,
+            MeshSpec(0.04),
+        )
     b.finish("ceiling")
     # ---- window (room A north wall): glass set back in a reveal
     gw, gh = WINDOW_X[1] - WINDOW_X[0], WINDOW_Z[1] - WINDOW_Z[0]
     daylight = Uniform((1.6, 1.7, 1.9))
-    b.part(Rect(0.0, 0.0, gw, gh), Material(texture=GlassThermal(9.0, 13.0, gh)),
-           Look(Uniform((0.05, 0.05, 0.06)), emission=daylight, depth_dropout=0.35),
-           _frame((WINDOW_X[0], y1 + WINDOW_REVEAL_M, WINDOW_Z[0]), (1.0, 0.0, 0.0),
-                  (0.0, 0.0, 1.0)), MeshSpec(0.02))  # fmt: skip
+    b.part(
+        Rect(0.0, 0.0, gw, gh),
+        Material(texture=GlassThermal(9.0, 13.0, gh)),
+        Look(Uniform((0.05, 0.05, 0.06)), emission=daylight, depth_dropout=0.35),
+        _frame((WINDOW_X[0], y1 + WINDOW_REVEAL_M, WINDOW_Z[0]), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+        MeshSpec(0.02),
+    )
     reveal = WallThermal(16.0, emissivity=0.93)
     frame_look = Look(Uniform((0.85, 0.85, 0.85)))
     for zz in WINDOW_Z:  # sill and head: local x east, y north
-        b.part(Rect(0.0, 0.0, gw, WINDOW_REVEAL_M), Material(texture=reveal), frame_look,
-               _frame((WINDOW_X[0], y1, zz), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)), MeshSpec(0.02))  # fmt: skip
+        b.part(
+            Rect(0.0, 0.0, gw, WINDOW_REVEAL_M),
+            Material(texture=reveal),
+            frame_look,
+            _frame((WINDOW_X[0], y1, zz), (1.0, 0.0, 0.0), (0.0, 1.0, 0.0)),
+            MeshSpec(0.02),
+        )
     for xx in WINDOW_X:  # jambs: local x north, y up
-        b.part(Rect(0.0, 0.0, WINDOW_REVEAL_M, gh), Material(texture=reveal), frame_look,
-               _frame((xx, y1, WINDOW_Z[0]), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)), MeshSpec(0.02))  # fmt: skip
+        b.part(
+            Rect(0.0, 0.0, WINDOW_REVEAL_M, gh),
+            Material(texture=reveal),
+            frame_look,
+            _frame((xx, y1, WINDOW_Z[0]), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0)),
+            MeshSpec(0.02),
+        )
     b.finish("window")
     # ---- radiators (local box frame: x along the radiator, z up)
     radiator_look = Look(Tiled(_fins(), 0.005))
     rad_a = (1.3, 2.5)
-    b.part(Box((0.0, -0.08, 0.15), (rad_a[1] - rad_a[0], 0.0, 0.75)),
-           Material(texture=RadiatorThermal(58.0, 40.0, 0.15, 0.75, 0.0, rad_a[1] - rad_a[0])),
-           radiator_look, _translate(rad_a[0], y1 - 0.03, 0.0), MeshSpec(0.02, ("+y",)))  # fmt: skip
+    b.part(
+        Box((0.0, -0.08, 0.15), (rad_a[1] - rad_a[0], 0.0, 0.75)),
+        Material(texture=RadiatorThermal(58.0, 40.0, 0.15, 0.75, 0.0, rad_a[1] - rad_a[0])),
+        radiator_look,
+        _translate(rad_a[0], y1 - 0.03, 0.0),
+        MeshSpec(0.02, ("+y",)),
+    )
     b.finish("radiator")
-    b.part(Box((0.0, -0.08, 0.15), (rad_b_y[1] - rad_b_y[0], 0.0, 0.7)),
-           Material(texture=RadiatorThermal(52.0, 36.0, 0.15, 0.7, rad_b_y[1] - rad_b_y[0],
-                                            rad_b_y[1] - rad_b_y[0])),
-           radiator_look, _frame((bx1 - 0.03, rad_b_y[1], 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)),
-           MeshSpec(0.02, ("+y",)))  # fmt: skip
+    b.part(
+        Box((0.0, -0.08, 0.15), (rad_b_y[1] - rad_b_y[0], 0.0, 0.7)),
+        Material(
+            texture=RadiatorThermal(
+                52.0, 36.0, 0.15, 0.7, rad_b_y[1] - rad_b_y[0], rad_b_y[1] - rad_b_y[0]
+            )
+        ),
+        radiator_look,
+        _frame((bx1 - 0.03, rad_b_y[1], 0.0), (0.0, -1.0, 0.0), (1.0, 0.0, 0.0)),
+        MeshSpec(0.02, ("+y",)),
+    )
     b.finish("radiator")
     # ---- pipes (cylinders about their local z)
     pipe_look = Look(Uniform((0.8, 0.8, 0.78)))
     r_pipe = 0.011
     # hot riser in the NW corner of room A, floor to ceiling
-    b.part(Cylinder(r_pipe * 1.4, 0.0, h), Material(texture=PipeThermal(62.0, 58.0, 0.0, h)),
-           pipe_look, _translate(0.06, y1 - 0.06, 0.0), MeshSpec(0.015, ("caps",)))  # fmt: skip
+    b.part(
+        Cylinder(r_pipe * 1.4, 0.0, h),
+        Material(texture=PipeThermal(62.0, 58.0, 0.0, h)),
+        pipe_look,
+        _translate(0.06, y1 - 0.06, 0.0),
+        MeshSpec(0.015, ("caps",)),
+    )
     # flow and return along the north wall at 8 and 4 cm above the floor, riser → radiator
     along_x = _frame((0, 0, 0), (0.0, 0.0, -1.0), (0.0, 1.0, 0.0))  # local z → site +x
-    for z_pipe, x_end, (t0, t1) in ((0.1, rad_a[0] + 0.05, (60.0, 57.0)),
-                                    (0.05, rad_a[1] - 0.05, (42.0, 40.5))):  # fmt: skip
+    for z_pipe, x_end, (t0, t1) in (
+        (0.1, rad_a[0] + 0.05, (60.0, 57.0)),
+        (0.05, rad_a[1] - 0.05, (42.0, 40.5)),
+    ):
         length = x_end - 0.06
-        b.part(Cylinder(r_pipe, 0.0, length), Material(texture=PipeThermal(t0, t1, 0.0, length)),
-               pipe_look, _translate(0.06, y1 - 0.05, z_pipe) @ along_x,
-               MeshSpec(0.015, ("caps",)))  # fmt: skip
-        b.part(Cylinder(r_pipe, z_pipe, 0.15), Material(t1, 0.9), pipe_look,
-               _translate(x_end, y1 - 0.05, 0.0), MeshSpec(0.015, ("caps",)))  # fmt: skip
+        b.part(
+            Cylinder(r_pipe, 0.0, length),
+            Material(texture=PipeThermal(t0, t1, 0.0, length)),
+            pipe_look,
+            _translate(0.06, y1 - 0.05, z_pipe) @ along_x,
+            MeshSpec(0.015, ("caps",)),
+        )
+        b.part(
+            Cylinder(r_pipe, z_pipe, 0.15),
+            Material(t1, 0.9),
+            pipe_look,
+            _translate(x_end, y1 - 0.05, 0.0),
+            MeshSpec(0.015, ("caps",)),
+        )
     b.finish("pipe")
     # ---- furniture, room A: desk (top + two side panels), monitor, PC, cabinet, boxes
     wood_look = Look(Tiled(oak, px))
     birch_look = Look(Tiled(birch, px))
     dark_look = Look(Tiled(dark_wood, px))
     desk_x = (2.7, 4.2)
-    b.part(Box((desk_x[0], 0.0, 0.72), (desk_x[1], 0.75, 0.75)), Material(21.0, 0.9), birch_look,
-           mesh=MeshSpec(0.03))  # fmt: skip
+    b.part(
+        Box((desk_x[0], 0.0, 0.72), (desk_x[1], 0.75, 0.75)),
+        Material(21.0, 0.9),
+        birch_look,
+        mesh=MeshSpec(0.03),
+    )
     for xx in (desk_x[0], desk_x[1] - 0.03):
-        b.part(Box((xx, 0.02, 0.0), (xx + 0.03, 0.72, 0.72)), Material(20.8, 0.9), birch_look,
-               mesh=MeshSpec(0.03, ("-z",)))  # fmt: skip
+        b.part(
+            Box((xx, 0.02, 0.0), (xx + 0.03, 0.72, 0.72)),
+            Material(20.8, 0.9),
+            birch_look,
+            mesh=MeshSpec(0.03, ("-z",)),
+        )
     b.finish("desk")
     mon_x = 3.2
     monitor = ZoneThermal(31.0, (((0.0, -0.04, 0.2), (0.6, -0.03, 0.38), 42.0),))  # back vents
     plastic = Look(Uniform((0.03, 0.03, 0.035)), depth_dropout=0.05)
-    b.part(Box((0.0, -0.04, 0.0), (0.6, 0.04, 0.38)), Material(texture=monitor), plastic,
-           _translate(mon_x, 0.25, 0.95), MeshSpec(0.02))  # fmt: skip
-    b.part(Rect(0.02, 0.02, 0.58, 0.36), Material(34.0, 0.9),
-           Look(Uniform((0.02, 0.02, 0.02)),
-                emission=Decals(Uniform((0, 0, 0)), ((0.02, 0.02, 0.58, 0.36, screen_image(rng)),)),
-                emits_when_dark=True),
-           _frame((mon_x, 0.25 + 0.0405, 0.95), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
-           MeshSpec(0.02))  # fmt: skip
-    b.part(Box((0.25, -0.03, 0.75), (0.35, 0.03, 0.95)), Material(27.0, 0.92), plastic,
-           _translate(mon_x, 0.25, 0.0), MeshSpec(0.02, ("-z",)))  # fmt: skip
+    b.part(
+        Box((0.0, -0.04, 0.0), (0.6, 0.04, 0.38)),
+        Material(texture=monitor),
+        plastic,
+        _translate(mon_x, 0.25, 0.95),
+        MeshSpec(0.02),
+    )
+    b.part(
+        Rect(0.02, 0.02, 0.58, 0.36),
+        Material(34.0, 0.9),
+        Look(
+            Uniform((0.02, 0.02, 0.02)),
+            emission=Decals(Uniform((0, 0, 0)), ((0.02, 0.02, 0.58, 0.36, screen_image(rng)),)),
+            emits_when_dark=True,
+        ),
+        _frame((mon_x, 0.25 + 0.0405, 0.95), (1.0, 0.0, 0.0), (0.0, 0.0, 1.0)),
+        MeshSpec(0.02),
+    )
+    b.part(
+        Box((0.25, -0.03, 0.75), (0.35, 0.03, 0.95)),
+        Material(27.0, 0.92),
+        plastic,
+        _translate(mon_x, 0.25, 0.0),
+        MeshSpec(0.02, ("-z",)),
+    )
     b.finish("monitor")
     pc = ZoneThermal(28.0, (((0.0, 0.0, 0.25), (0.2, 0.02, 0.42), 37.0),))
-    b.part(Box((0.0, 0.0, 0.0), (0.2, 0.45, 0.45)), Material(texture=pc),
-           Look(Uniform((0.08, 0.08, 0.1))), _translate(3.9, 0.1, 0.0), MeshSpec(0.02, ("-z",)))  # fmt: skip
+    b.part(
+        Box((0.0, 0.0, 0.0), (0.2, 0.45, 0.45)),
+        Material(texture=pc),
+        Look(Uniform((0.08, 0.08, 0.1))),
+        _translate(3.9, 0.1, 0.0),
+        MeshSpec(0.02, ("-z",)),
+    )
     b.finish("computer")
-    b.part(Box((0.0, 0.8, 0.0), (0.5, 2.0, 1.9)), Material(20.5, 0.9), dark_look,
-           mesh=MeshSpec(0.03, ("-z", "-x")))  # fmt: skip
+    b.part(
+        Box((0.0, 0.8, 0.0), (0.5, 2.0, 1.9)),
+        Material(20.5, 0.9),
+        dark_look,
+        mesh=MeshSpec(0.03, ("-z", "-x")),
+    )
     b.finish("cabinet")
     for k, (bx, by, sz) in enumerate(((0.8, 0.4, 0.4), (1.25, 0.35, 0.3), (0.9, 0.45, 0.25))):
         z0 = 0.0 if k < 2 else 0.4
-        b.part(Box((bx - sz / 2, by - sz / 2, z0), (bx + sz / 2, by + sz / 2, z0 + sz)),
-               Material(20.0 + 0.3 * k, 0.92), Look(Tiled(_cardboard(rng), 0.003)),
-               mesh=MeshSpec(0.03, ("-z",)))  # fmt: skip
+        b.part(
+            Box((bx - sz / 2, by - sz / 2, z0), (bx + sz / 2, by + sz / 2, z0 + sz)),
+            Material(20.0 + 0.3 * k, 0.92),
+            Look(Tiled(_cardboard(rng), 0.003)),
+            mesh=MeshSpec(0.03, ("-z",)),
+        )
     b.finish("box")
     # ---- furniture, room B: shelf, sofa, boxes
-    b.part(Box((5.2, y1 - 0.35, 0.0), (6.6, y1, 1.8)), Material(20.4, 0.9), wood_look,
-           mesh=MeshSpec(0.03, ("-z", "+y")))  # fmt: skip
+    b.part(
+        Box((5.2, y1 - 0.35, 0.0), (6.6, y1, 1.8)),
+        Material(20.4, 0.9),
+        wood_look,
+        mesh=MeshSpec(0.03, ("-z", "+y")),
+    )
     b.finish("shelf")
     fabric = Look(Tiled(_fabric(rng), 0.003))
-    b.part(Box((5.6, 0.0, 0.0), (7.6, 0.85, 0.42)), Material(21.5, 0.95), fabric,
-           mesh=MeshSpec(0.03, ("-z", "-y")))  # fmt: skip
-    b.part(Box((5.6, 0.0, 0.42), (7.6, 0.2, 0.85)), Material(21.5, 0.95), fabric,
-           mesh=MeshSpec(0.03, ("-y",)))  # fmt: skip
+    b.part(
+        Box((5.6, 0.0, 0.0), (7.6, 0.85, 0.42)),
+        Material(21.5, 0.95),
+        fabric,
+        mesh=MeshSpec(0.03, ("-z", "-y")),
+    )
+    b.part(
+        Box((5.6, 0.0, 0.42), (7.6, 0.2, 0.85)),
+        Material(21.5, 0.95),
+        fabric,
+        mesh=MeshSpec(0.03, ("-y",)),
+    )
     b.finish("sofa")
     for bx, by, sz in ((7.6, 3.0, 0.45), (5.3, 1.6, 0.35)):
-        b.part(Box((bx - sz / 2, by - sz / 2, 0.0), (bx + sz / 2, by + sz / 2, sz)),
-               Material(20.2, 0.92), Look(Tiled(_cardboard(rng), 0.003)),
-               mesh=MeshSpec(0.03, ("-z",)))  # fmt: skip
+        b.part(
+            Box((bx - sz / 2, by - sz / 2, 0.0), (bx + sz / 2, by + sz / 2, sz)),
+            Material(20.2, 0.92),
+            Look(Tiled(_cardboard(rng), 0.003)),
+            mesh=MeshSpec(0.03, ("-z",)),
+        )
     b.finish("box")
     # ---- ceiling lamps (warm when lit)
     lamps = ((2.25, 1.8), (6.5, 1.8))
     for lx, ly in lamps:
-        b.part(Cylinder(0.18, h - 0.08, h), Material(AIR_C if dark else 28.0, 0.9),
-               Look(Uniform((0.9, 0.9, 0.85)), emission=Uniform((3.0, 2.8, 2.4))),
-               _translate(lx, ly, 0.0), MeshSpec(0.03, ("+z",)))  # fmt: skip
+        b.part(
+            Cylinder(0.18, h - 0.08, h),
+            Material(AIR_C if dark else 28.0, 0.9),
+            Look(Uniform((0.9, 0.9, 0.85)), emission=Uniform((3.0, 2.8, 2.4))),
+            _translate(lx, ly, 0.0),
+            MeshSpec(0.03, ("+z",)),
+        )
     b.finish("lamp")
-    lit = Lighting(ambient=(0.22, 0.22, 0.21),
-                   lights=tuple(((lx, ly, h - 0.15), (1.6, 1.5, 1.35)) for lx, ly in lamps))  # fmt: skip
-    dark = Lighting(ambient=(0.0003, 0.0003, 0.0004), lights=(), emission_on=True, dark=True)
-    return RoomScene(b.scene, b.looks, b.meshing, lit, dark, b._names)
+    lit = Lighting(
+        ambient=(0.22, 0.22, 0.21),
+        lights=tuple(((lx, ly, h - 0.15), (1.6, 1.5, 1.35)) for lx, ly in lamps),
+    )
+    night = Lighting(ambient=(0.0003, 0.0003, 0.0004), lights=(), emission_on=True, dark=True)
+    return RoomScene(b.scene, b.looks, b.meshing, lit, night, b._names)
 
 
 def ball_part() -> tuple[Sphere, Material, Look]:

@@ -32,8 +32,8 @@ from thermokit.camera import PinholeCamera, RadTanDistortion, Rig
 from thermokit.geometry import invert_transform, transform_from
 from thermokit.sim._motion import Trajectory
 from thermokit.sim._objects import SceneObject
-from thermokit.sim._room_scene import MeshSpec, RoomScene, ball_part, build_room_scene
 from thermokit.sim._room_depth import DepthNoise
+from thermokit.sim._room_scene import MeshSpec, RoomScene, ball_part, build_room_scene
 from thermokit.sim._scene import Part
 from thermokit.sim._sensor import FrameTiming, SensorParams, ThermalSensor
 from thermokit.sim._visible import ColorSensorParams
@@ -54,9 +54,14 @@ def room_rig(rng: np.random.Generator) -> Rig:
     """Depth, colour and thermal cameras; ``rig_from_cam`` with seeded mounting errors."""
     depth = PinholeCamera(np.array([[575.0, 0, 319.5], [0, 575.0, 239.5], [0, 0, 1]]), (640, 480))
     c = rng.uniform(-3.0, 3.0, 2)
-    rgb = PinholeCamera(np.array([[525.0, 0, 319.5 + c[0]], [0, 525.0, 239.5 + c[1]], [0, 0, 1]]),
-                        (640, 480), RadTanDistortion((0.03, -0.06, 0.0, 0.0, 0.0)))  # fmt: skip
-    thermal = PinholeCamera.from_hfov((640, 480), 60.0, RadTanDistortion((-0.12, 0.05, 0.0, 0.0, 0.0)))  # fmt: skip
+    rgb = PinholeCamera(
+        np.array([[525.0, 0, 319.5 + c[0]], [0, 525.0, 239.5 + c[1]], [0, 0, 1]]),
+        (640, 480),
+        RadTanDistortion((0.03, -0.06, 0.0, 0.0, 0.0)),
+    )
+    thermal = PinholeCamera.from_hfov(
+        (640, 480), 60.0, RadTanDistortion((-0.12, 0.05, 0.0, 0.0, 0.0))
+    )
 
     def mount(nominal_m: tuple[float, float, float], rot_deg: float, trans_m: float) -> np.ndarray:
         rot = Rotation.from_rotvec(np.deg2rad(rot_deg) * rng.standard_normal(3)).as_matrix()
@@ -101,19 +106,23 @@ class HandHeld:
     bob_m: float = 0.006
     time_scale: float = 1.0
     _terms: np.ndarray = field(init=False, repr=False)
+    _pos: CubicSpline = field(init=False, repr=False)
+    _tgt: CubicSpline = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         rng = np.random.default_rng([self.seed, 7])
         terms = np.stack([rng.uniform(0.8, 6.0, (7, 3)), rng.uniform(0, 2 * np.pi, (7, 3))], -1)
         object.__setattr__(self, "_terms", terms)
-        object.__setattr__(self, "_pos", CubicSpline(self.times_s, self.positions, bc_type="clamped"))
+        object.__setattr__(
+            self, "_pos", CubicSpline(self.times_s, self.positions, bc_type="clamped")
+        )
         object.__setattr__(self, "_tgt", CubicSpline(self.times_s, self.targets, bc_type="clamped"))
 
     def site_from_cam(self, t_s: float) -> np.ndarray:
         """(4, 4) pose at scenario time ``t_s``."""
         tr = float(np.clip(t_s * self.time_scale, self.times_s[0], self.times_s[-1]))
-        pos = np.asarray(getattr(self, "_pos")(tr), float)
-        tgt = np.asarray(getattr(self, "_tgt")(tr), float)
+        pos = np.asarray(self._pos(tr), np.float64)
+        tgt = np.asarray(self._tgt(tr), np.float64)
         freq, phase = self._terms[..., 0], self._terms[..., 1]
         waves = np.sin(2 * np.pi * freq * t_s + phase)  # (7, 3)
         roll = np.deg2rad(2.0) * np.sin(2 * np.pi * 0.07 * t_s + phase[6, 0])
@@ -179,7 +188,9 @@ class BallMotion:
         t = np.asarray(t_s, float)[..., None]
         f, ph = self._terms[..., 0], self._terms[..., 1]
         a = np.asarray(self.amplitude_m)
-        wave = 0.6 * np.sin(2 * np.pi * f[0] * t + ph[0]) + 0.4 * np.sin(2 * np.pi * f[1] * t + ph[1])
+        wave = 0.6 * np.sin(2 * np.pi * f[0] * t + ph[0]) + 0.4 * np.sin(
+            2 * np.pi * f[1] * t + ph[1]
+        )
         return np.asarray(self.centre) + a * wave
 
     def pose(self, t_s: float) -> np.ndarray:
@@ -294,7 +305,9 @@ def build_room_scenario(
     if not np.isfinite(duration) or duration <= 0:
         raise InvalidInputError(f"duration must be > 0 seconds, got {duration_s!r}")
     if duration > 600:
-        raise InvalidInputError(f"duration must be at most 600 s for the room scenario, got {duration}")
+        raise InvalidInputError(
+            f"duration must be at most 600 s for the room scenario, got {duration}"
+        )
     rng = np.random.default_rng([seed, 1])
     room = build_room_scene(seed, dark=dark)
     rig = room_rig(rng)
@@ -303,8 +316,11 @@ def build_room_scenario(
         path = hold_still_path(seed, duration)
         ball = BallMotion((1.5, 1.8, 1.25), (0.1, 0.3, 0.2), seed)
         shape, material, look = ball_part()
-        room.scene.add(SceneObject(room.scene.next_id(), "lamp_ball", (Part(shape, material),),
-                                   cast(Trajectory, ball)))  # fmt: skip
+        room.scene.add(
+            SceneObject(
+                room.scene.next_id(), "lamp_ball", (Part(shape, material),), cast(Trajectory, ball)
+            )
+        )
         room.looks.append(look)
         room.meshing.append(MeshSpec(0.01, static=False))
         room.class_names[room.scene.objects[-1].object_id] = "lamp_ball"
@@ -312,12 +328,14 @@ def build_room_scenario(
         path = walk_path(seed, duration)
     # clocks: depth = reference (capture at 0, 1/30, …); rgb and thermal at their own phase
     rgb_offset = float(rng.uniform(-0.03, 0.03))
-    thermal = ThermalTiming(offset_s=float(rng.uniform(0.04, 0.09)),
-                            nuc_first_s=float(rng.uniform(2.0, 4.0)))  # fmt: skip
-    cap = {"depth": _schedule(DEPTH_RATE_HZ, 0.0, duration),
-           "rgb": _schedule(RGB_RATE_HZ, float(rng.uniform(0, 1 / RGB_RATE_HZ)), duration),
-           "thermal": _schedule(THERMAL_RATE_HZ, float(rng.uniform(0, 1 / THERMAL_RATE_HZ)),
-                                duration)}  # fmt: skip
+    thermal = ThermalTiming(
+        offset_s=float(rng.uniform(0.04, 0.09)), nuc_first_s=float(rng.uniform(2.0, 4.0))
+    )
+    cap = {
+        "depth": _schedule(DEPTH_RATE_HZ, 0.0, duration),
+        "rgb": _schedule(RGB_RATE_HZ, float(rng.uniform(0, 1 / RGB_RATE_HZ)), duration),
+        "thermal": _schedule(THERMAL_RATE_HZ, float(rng.uniform(0, 1 / THERMAL_RATE_HZ)), duration),
+    }
     nuc_windows = []
     t = thermal.nuc_first_s
     while t < duration:
@@ -341,13 +359,23 @@ def build_room_scenario(
         if cid == "thermal":
             for a, b in nuc_windows:
                 nuc |= (times >= a) & (times < b)
-        schedules[cid] = [FrameTiming(i, float(times[i]), float(stamps[i]), bool(nuc[i]), False)
-                          for i in range(len(times))]  # fmt: skip
-    params = SensorParams(netd_c=0.05, column_fpn_c=0.03, row_fpn_c=0.02, vignetting=0.0,
-                          frame_rate_hz=THERMAL_RATE_HZ, timestamp_offset_s=0.0, jitter_s=0.0,
-                          nuc_interval_s=None)  # fmt: skip
-    sensor = ThermalSensor("thermal", rig.cameras["thermal"].resolution_wh,
-                           np.random.default_rng([seed, 2]), params)  # fmt: skip
+        schedules[cid] = [
+            FrameTiming(i, float(times[i]), float(stamps[i]), bool(nuc[i]), False)
+            for i in range(len(times))
+        ]
+    params = SensorParams(
+        netd_c=0.05,
+        column_fpn_c=0.03,
+        row_fpn_c=0.02,
+        vignetting=0.0,
+        frame_rate_hz=THERMAL_RATE_HZ,
+        timestamp_offset_s=0.0,
+        jitter_s=0.0,
+        nuc_interval_s=None,
+    )
+    sensor = ThermalSensor(
+        "thermal", rig.cameras["thermal"].resolution_wh, np.random.default_rng([seed, 2]), params
+    )
     metadata = {
         "scenario": "room",
         "seed": seed,
@@ -360,6 +388,21 @@ def build_room_scenario(
         "reflected_temperature_c": room.scene.reflected_c,
         "object_classes": {int(k): v for k, v in room.class_names.items()},
     }
-    return RoomScenario(seed, duration, variant, dark, room, rig, path, schedules, nuc_windows,
-                        rgb_offset, thermal, sensor, ColorSensorParams(), DepthNoise(), ball,
-                        metadata)  # fmt: skip
+    return RoomScenario(
+        seed,
+        duration,
+        variant,
+        dark,
+        room,
+        rig,
+        path,
+        schedules,
+        nuc_windows,
+        rgb_offset,
+        thermal,
+        sensor,
+        ColorSensorParams(),
+        DepthNoise(),
+        ball,
+        metadata,
+    )

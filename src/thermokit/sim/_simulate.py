@@ -8,8 +8,8 @@ from pathlib import Path
 from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.io import Recording
-from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
 from thermokit.sim._room_run import RoomFrame, run_room
+from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
 from thermokit.sim._scenario_outdoor import blindspot_scenario, parking_scenario
 from thermokit.sim._scenario_room import build_room_scenario
 from thermokit.sim._scenarios import Scenario, SimFrame, run

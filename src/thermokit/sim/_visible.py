@@ -173,8 +173,21 @@ def surface_hits(
     n_cam = np.empty((3, n), np.float32)
     cos_inc = np.empty(n, np.float32)
     depth = np.where(part_index >= 0, depth_m, 0.0).astype(np.float32)
-    hit_geometry(rays_cam[0], rays_cam[1], rays_cam[2], depth, part_index, kinds, params, rot,
-                 origin, p_local, n_local, n_cam, cos_inc)  # fmt: skip
+    hit_geometry(
+        rays_cam[0],
+        rays_cam[1],
+        rays_cam[2],
+        depth,
+        part_index,
+        kinds,
+        params,
+        rot,
+        origin,
+        p_local,
+        n_local,
+        n_cam,
+        cos_inc,
+    )
     drop_by_part = np.array([lk.depth_dropout for lk in looks] + [0.0], np.float32)
     out = SurfaceHits(depth_m, part_index, n_cam, cos_inc, drop_by_part[part_index])
     if lighting is None:
@@ -192,8 +205,10 @@ def surface_hits(
         pl, nl = p_local[:, sel], n_local[:, sel]
         look = looks[k]
         albedo[sel] = look.albedo(pl, nl)
-        if look.emission is not None and lighting.emission_on and (
-            not lighting.dark or look.emits_when_dark
+        if (
+            look.emission is not None
+            and lighting.emission_on
+            and (not lighting.dark or look.emits_when_dark)
         ):
             emission[sel] = look.emission(pl, nl)
     out.albedo, out.emission = albedo, emission
@@ -222,9 +237,18 @@ def radiance(
     n = len(hits.part_index)
     e = np.empty((3, n), np.float32)
     depth = np.where(hits.part_index >= 0, hits.depth_m, 0.0).astype(np.float32)
-    point_light_irradiance(rays_cam[0], rays_cam[1], rays_cam[2], depth, hits.part_index,
-                           hits.normals_cam, np.asarray(lighting.ambient, float), lights_cam,
-                           intensity, e)  # fmt: skip
+    point_light_irradiance(
+        rays_cam[0],
+        rays_cam[1],
+        rays_cam[2],
+        depth,
+        hits.part_index,
+        hits.normals_cam,
+        np.asarray(lighting.ambient, float),
+        lights_cam,
+        intensity,
+        e,
+    )
     return hits.albedo * e.T + hits.emission
 
 
@@ -265,7 +289,7 @@ class ColorSensor:
         used = self.exposure
         img = radiance_img * np.float32(used)
         if p.blur_px > 0:
-            img = cv2.GaussianBlur(img, (0, 0), p.blur_px)
+            img = np.asarray(cv2.GaussianBlur(img, (0, 0), p.blur_px), np.float32)
         gain = max(used, 1.0)  # beyond gain 1 the noise is amplified with the signal
         sigma = np.sqrt(p.shot_noise * gain * np.clip(img, 0, 1) + (p.read_noise * gain) ** 2)
         img = img + sigma.astype(np.float32) * self.rng.standard_normal(img.shape, np.float32)
@@ -292,15 +316,21 @@ def _noise(rng: np.random.Generator, shape: tuple[int, int], cell: float) -> np.
     return (big - big.mean()) / max(float(big.std()), 1e-6)
 
 
-def paint_texture(rng: np.random.Generator, rgb: tuple[float, float, float],
-                  size: int = 256) -> np.ndarray:  # fmt: skip
+def paint_texture(
+    rng: np.random.Generator, rgb: tuple[float, float, float], size: int = 256
+) -> np.ndarray:
     """Painted plaster: a colour with faint blotches and grain (256² texels)."""
     tone = 1.0 + 0.05 * _noise(rng, (size, size), 40) + 0.025 * _noise(rng, (size, size), 3)
     return (np.asarray(rgb, np.float32)[None, None, :] * tone[..., None]).astype(np.float32)
 
 
-def wood_texture(rng: np.random.Generator, rgb: tuple[float, float, float],
-                 planks: int = 8, plank_texels: int = 36, length: int = 1024) -> np.ndarray:  # fmt: skip
+def wood_texture(
+    rng: np.random.Generator,
+    rgb: tuple[float, float, float],
+    planks: int = 8,
+    plank_texels: int = 36,
+    length: int = 1024,
+) -> np.ndarray:
     """Wood planks along the columns: per-plank tone, grain lines, joints, knots."""
     h, w = planks * plank_texels, length
     rows = np.arange(h)[:, None].astype(np.float32)
@@ -315,14 +345,30 @@ def wood_texture(rng: np.random.Generator, rgb: tuple[float, float, float],
         for joint in rng.uniform(0, w, 2).astype(int):
             img[band, joint : joint + 2] *= 0.5
         for _ in range(rng.integers(0, 3)):
-            cx, cy = int(rng.uniform(0, w)), int(k * plank_texels + rng.uniform(8, plank_texels - 8))
-            cv2.ellipse(img, (cx, cy), (int(rng.uniform(4, 9)), int(rng.uniform(2, 5))), 0, 0,
-                        360, tuple(float(v) * 0.45 for v in rgb), -1)  # fmt: skip
+            cx, cy = (
+                int(rng.uniform(0, w)),
+                int(k * plank_texels + rng.uniform(8, plank_texels - 8)),
+            )
+            cv2.ellipse(
+                img,
+                (cx, cy),
+                (int(rng.uniform(4, 9)), int(rng.uniform(2, 5))),
+                0,
+                0,
+                360,
+                tuple(float(v) * 0.45 for v in rgb),
+                -1,
+            )
     return img.astype(np.float32)
 
 
-def tile_texture(rng: np.random.Generator, rgb: tuple[float, float, float],
-                 tiles: int = 4, tile_texels: int = 60, grout: int = 2) -> np.ndarray:  # fmt: skip
+def tile_texture(
+    rng: np.random.Generator,
+    rgb: tuple[float, float, float],
+    tiles: int = 4,
+    tile_texels: int = 60,
+    grout: int = 2,
+) -> np.ndarray:
     """Square floor tiles with grout lines, per-tile tint and speckle."""
     size = tiles * tile_texels
     img = np.empty((size, size, 3), np.float32)
@@ -330,7 +376,9 @@ def tile_texture(rng: np.random.Generator, rgb: tuple[float, float, float],
     for i in range(tiles):
         for j in range(tiles):
             tint = np.asarray(rgb, np.float32) * np.float32(rng.uniform(0.9, 1.1))
-            img[i * tile_texels : (i + 1) * tile_texels, j * tile_texels : (j + 1) * tile_texels] = tint
+            img[
+                i * tile_texels : (i + 1) * tile_texels, j * tile_texels : (j + 1) * tile_texels
+            ] = tint
     img *= (1.0 + speck)[..., None]
     for k in range(tiles):
         img[k * tile_texels : k * tile_texels + grout] = 0.25
@@ -374,6 +422,11 @@ def screen_image(rng: np.random.Generator, size_wh: tuple[int, int] = (160, 96))
         cv2.rectangle(img, (x0, y0), (x1, y1), (0.9, 0.9, 0.9), -1)
         cv2.rectangle(img, (x0, y0), (x1, y0 + 5), (0.2, 0.3, 0.7), -1)
         for y in range(y0 + 9, y1 - 3, 5):
-            cv2.line(img, (x0 + 3, y), (x0 + int((x1 - x0) * rng.uniform(0.3, 0.9)), y),
-                     (0.2, 0.2, 0.2), 1)  # fmt: skip
+            cv2.line(
+                img,
+                (x0 + 3, y),
+                (x0 + int((x1 - x0) * rng.uniform(0.3, 0.9)), y),
+                (0.2, 0.2, 0.2),
+                1,
+            )
     return img
