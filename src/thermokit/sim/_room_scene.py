@@ -267,11 +267,13 @@ def build_room_scene(seed: int, *, dark: bool = False) -> RoomScene:
         height_band: tuple[float, float] = (0.9, 2.1),
         avoid: tuple[tuple[float, float], ...] = (),
     ) -> tuple:
+        """Posters and framed pictures: at least ``count``, about one per 0.8 m of wall."""
         out = []
-        slots = np.linspace(0.35, width - 0.35, count + 2)[1:-1]
+        n = max(count, int(width / 0.8))
+        slots = np.linspace(0.35, width - 0.35, n + 2)[1:-1]
         for s in slots:
-            pw, ph = rng.uniform(0.45, 0.8), rng.uniform(0.55, 0.9)
-            x0 = float(np.clip(s - pw / 2 + rng.uniform(-0.15, 0.15), 0.1, width - pw - 0.1))
+            pw, ph = rng.uniform(0.3, 0.75), rng.uniform(0.35, 0.9)
+            x0 = float(np.clip(s - pw / 2 + rng.uniform(-0.1, 0.1), 0.1, width - pw - 0.1))
             if any(a - pw < x0 < bb for a, bb in avoid):
                 continue
             yb = float(rng.uniform(height_band[0], height_band[1] - ph))

@@ -54,7 +54,9 @@ def build_scenario(
             "write it with simulate()"
         )
     if name not in SCENARIOS:
-        raise InvalidInputError(f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}")
+        raise InvalidInputError(
+            f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS + RGBD_SCENARIOS)}"
+        )
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InvalidInputError(f"seed must be an int >= 0, got {seed!r}")
     if name == "calibration":

@@ -300,11 +300,20 @@ class ColorSensor:
         return srgb_u8(img), used
 
 
-def srgb_u8(linear: np.ndarray) -> np.ndarray:
-    """Linear RGB (clipped to [0, 1]) → sRGB-encoded uint8."""
-    x = np.clip(linear, 0.0, 1.0)
+def _srgb_table(n: int = 16384) -> np.ndarray:
+    x = np.linspace(0.0, 1.0, n)
     s = np.where(x <= 0.0031308, 12.92 * x, 1.055 * np.power(x, 1 / 2.4) - 0.055)
     return np.rint(s * 255.0).astype(np.uint8)
+
+
+_SRGB = _srgb_table()
+
+
+def srgb_u8(linear: np.ndarray) -> np.ndarray:
+    """Linear RGB (clipped to [0, 1]) → sRGB-encoded uint8 (a 14-bit look-up table)."""
+    n = len(_SRGB) - 1
+    index = (np.clip(linear, 0.0, 1.0) * np.float32(n) + np.float32(0.5)).astype(np.int32)
+    return _SRGB[index]
 
 
 # ----------------------------------------------------------------------------- textures
