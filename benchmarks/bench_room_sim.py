@@ -72,8 +72,10 @@ def main() -> None:
             "default_run_cpu_s_estimate": default_frames / (n / cpu),
         },
     }
-    print(f"pipeline: {n} frames, {n / wall:.1f} frames/s wall, {n / cpu:.1f} frames/s CPU; "
-          f"default 20 s run ({default_frames} frames) ≈ {default_frames / (n / cpu):.0f} CPU s")  # fmt: skip
+    print(
+        f"pipeline: {n} frames, {n / wall:.1f} frames/s wall, {n / cpu:.1f} frames/s CPU; "
+        f"default 20 s run ({default_frames} frames) ≈ {default_frames * cpu / n:.0f} CPU s"
+    )
     write_result("bench_room_sim", result)
 
 
