@@ -320,3 +320,33 @@ def test_bad_input(tmp_path: Path) -> None:
         (tmp_path / "full").mkdir()
         (tmp_path / "full" / "f").write_text("x")
         simulate("room", tmp_path / "full", duration_s=0.05)
+
+
+def test_default_walk_looks_at_walls_from_working_distance() -> None:
+    from scipy.spatial.transform import Rotation
+
+    from thermokit.sim import Renderer
+
+    sc = build_room_scenario(seed=0)  # the default 20 s
+    assert sc.duration_s == 20.0
+    renderer = Renderer(sc.rig.cameras["depth"], supersample=1, psf_sigma_px=0.0)  # type: ignore[arg-type]
+    cam = sc.rig.cameras["depth"]
+    uv = np.array([[u, v] for u in (160.0, 320.0, 480.0) for v in (120.0, 240.0, 360.0)])
+    rays = cam.unproject(uv)
+    medians, poses = [], []
+    for timing in sc.schedules["depth"][::3]:
+        pose = sc.site_from_cam("depth", timing.capture_s)
+        dist, _ = renderer.cast(sc.room.scene, pose, rays, timing.capture_s)
+        medians.append(float(np.median(dist * rays[:, 2])))
+        poses.append(pose)
+    medians_a = np.array(medians)
+    assert medians_a.min() > 0.7 and medians_a.max() < 4.5
+    assert 1.5 < np.median(medians_a) < 3.0
+    rot = Rotation.from_matrix(np.array([p[:3, :3] for p in poses]))
+    step_deg = np.degrees((rot[1:] * rot[:-1].inv()).magnitude()) / 3  # per depth frame
+    step_m = np.linalg.norm(np.diff([p[:3, 3] for p in poses], axis=0), axis=1) / 3
+    assert step_deg.max() < 2.5  # ≤ 75°/s: consecutive frames overlap for odometry
+    assert step_m.max() < 0.03  # ≤ 0.9 m/s
+    # both rooms are visited: the route crosses the shared wall (x = 4.5 … 4.62 m)
+    xs = np.array([p[0, 3] for p in poses])
+    assert xs.min() < 3.0 and xs.max() > 5.0

@@ -33,6 +33,7 @@ from thermokit.sim._visible import (
     poster_image,
     screen_image,
     tile_texture,
+    value_noise,
     wood_texture,
 )
 
@@ -671,19 +672,15 @@ def _fins() -> np.ndarray:
 
 
 def _cardboard(rng: np.random.Generator) -> np.ndarray:
-    from thermokit.sim._visible import _noise
-
-    tone = 1.0 + 0.08 * _noise(rng, (128, 128), 10) + 0.04 * _noise(rng, (128, 128), 1.5)
+    tone = 1.0 + 0.08 * value_noise(rng, (128, 128), 10) + 0.04 * value_noise(rng, (128, 128), 1.5)
     img = np.asarray((0.55, 0.42, 0.27), np.float32)[None, None, :] * tone[..., None]
     img[60:66] *= 0.6  # tape
     return img.astype(np.float32)
 
 
 def _fabric(rng: np.random.Generator) -> np.ndarray:
-    from thermokit.sim._visible import _noise
-
     weave = (np.indices((96, 96)).sum(0) % 4 < 2).astype(np.float32)
-    tone = 1.0 + 0.1 * weave + 0.1 * _noise(rng, (96, 96), 12)
+    tone = 1.0 + 0.1 * weave + 0.1 * value_noise(rng, (96, 96), 12)
     return (np.asarray((0.2, 0.28, 0.45), np.float32)[None, None, :] * tone[..., None]).astype(
         np.float32
     )

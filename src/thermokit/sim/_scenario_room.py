@@ -144,7 +144,7 @@ def walk_path(seed: int, duration_s: float) -> HandHeld:
         (6.0, (1.6, 1.7, 1.4), (0.2, 3.4, 1.1)),  # the riser pipe in the NW corner
         (9.0, (1.7, 1.6, 1.5), (0.0, 1.4, 1.0)),  # the west wall and the cabinet
         (12.0, (2.6, 1.6, 1.5), (3.4, 0.1, 0.9)),  # desk and monitor
-        (15.0, (3.7, 1.75, 1.5), (5.5, 1.75, 1.2)),  # towards the door
+        (15.0, (3.7, 1.75, 1.5), (5.8, 1.5, 0.5)),  # through the door: floor, box, sofa of B
         (17.5, (5.1, 1.75, 1.5), (8.4, 1.9, 0.8)),  # room B: the radiator on the east wall
         (20.0, (6.0, 1.6, 1.45), (8.3, 3.4, 1.2)),  # the cold NE corner
     ]

@@ -317,7 +317,7 @@ def srgb_u8(linear: np.ndarray) -> np.ndarray:
 
 
 # ----------------------------------------------------------------------------- textures
-def _noise(rng: np.random.Generator, shape: tuple[int, int], cell: float) -> np.ndarray:
+def value_noise(rng: np.random.Generator, shape: tuple[int, int], cell: float) -> np.ndarray:
     """Smooth value noise, zero mean, unit σ, features about ``cell`` texels wide."""
     h, w = shape
     small = rng.standard_normal((max(2, int(h / cell) + 2), max(2, int(w / cell) + 2)))
@@ -329,7 +329,9 @@ def paint_texture(
     rng: np.random.Generator, rgb: tuple[float, float, float], size: int = 256
 ) -> np.ndarray:
     """Painted plaster: a colour with faint blotches and grain (256² texels)."""
-    tone = 1.0 + 0.05 * _noise(rng, (size, size), 40) + 0.025 * _noise(rng, (size, size), 3)
+    tone = (
+        1.0 + 0.05 * value_noise(rng, (size, size), 40) + 0.025 * value_noise(rng, (size, size), 3)
+    )
     return (np.asarray(rgb, np.float32)[None, None, :] * tone[..., None]).astype(np.float32)
 
 
@@ -343,9 +345,9 @@ def wood_texture(
     """Wood planks along the columns: per-plank tone, grain lines, joints, knots."""
     h, w = planks * plank_texels, length
     rows = np.arange(h)[:, None].astype(np.float32)
-    warp = 6.0 * _noise(rng, (h, w), 60)
+    warp = 6.0 * value_noise(rng, (h, w), 60)
     grain = 0.5 + 0.5 * np.sin(2 * np.pi * (rows + warp) / rng.uniform(5, 8))
-    tone = 1.0 + 0.12 * (grain - 0.5) + 0.04 * _noise(rng, (h, w), 2)
+    tone = 1.0 + 0.12 * (grain - 0.5) + 0.04 * value_noise(rng, (h, w), 2)
     img = np.asarray(rgb, np.float32)[None, None, :] * tone[..., None].astype(np.float32)
     for k in range(planks):
         band = slice(k * plank_texels, (k + 1) * plank_texels)
@@ -381,7 +383,7 @@ def tile_texture(
     """Square floor tiles with grout lines, per-tile tint and speckle."""
     size = tiles * tile_texels
     img = np.empty((size, size, 3), np.float32)
-    speck = 0.05 * _noise(rng, (size, size), 1.5)
+    speck = 0.05 * value_noise(rng, (size, size), 1.5)
     for i in range(tiles):
         for j in range(tiles):
             tint = np.asarray(rgb, np.float32) * np.float32(rng.uniform(0.9, 1.1))
