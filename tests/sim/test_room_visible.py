@@ -107,3 +107,17 @@ def test_srgb_encoding() -> None:
     x = np.array([0.0, 0.0031308, 0.18, 0.5, 1.0, 2.0, -1.0], np.float32)
     want = np.array([0, 10, 118, 188, 255, 255, 0])  # 12.92 · 0.0031308 · 255 = 10.3
     assert np.abs(srgb_u8(x).astype(int) - want).max() <= 1
+
+
+def test_tight_culling_traces_the_same_hits() -> None:
+    from thermokit.sim import build_room_scenario
+    from thermokit.sim._room_kernels import trace_tight
+
+    sc = build_room_scenario(seed=1)
+    for cid in ("depth", "rgb"):
+        renderer = Renderer(sc.rig.cameras[cid], supersample=1, psf_sigma_px=0.0)  # type: ignore[arg-type]
+        for timing in sc.schedules[cid][::75]:  # along the whole walk, both rooms
+            pose = sc.site_from_cam(cid, timing.capture_s)
+            want_d, want_i, parts = renderer.trace(sc.room.scene, pose, timing.capture_s)
+            got_d, got_i = trace_tight(renderer, parts, pose)
+            assert np.array_equal(got_i, want_i) and np.array_equal(got_d, want_d)

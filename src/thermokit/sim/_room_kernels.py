@@ -12,8 +12,11 @@ import math
 import numba
 import numpy as np
 
-from thermokit.sim._kernels import KIND, pack_params
+from thermokit.camera import PinholeCamera
+from thermokit.sim._kernels import KIND, pack_params, trace_grid
 from thermokit.sim._objects import PosedPart
+from thermokit.sim._render import Renderer
+from thermokit.sim._scene import Rect
 
 
 def pack_parts(
@@ -111,3 +114,82 @@ def point_light_irradiance(rx, ry, rz, depth, index, n_cam, ambient, lights_cam,
                 g = cos / max(d2, 0.05)
                 for c in range(3):
                     out[c, i] += g * intensity[j, c]
+
+
+def _clip_near(poly: np.ndarray, z_near: float) -> np.ndarray:
+    """Sutherland–Hodgman: the part of the convex polygon (M, 3) with z ≥ ``z_near``."""
+    out = []
+    m = len(poly)
+    for i in range(m):
+        a, b = poly[i], poly[(i + 1) % m]
+        if a[2] >= z_near:
+            out.append(a)
+        if (a[2] >= z_near) != (b[2] >= z_near):
+            f = (z_near - a[2]) / (b[2] - a[2])
+            out.append(a + f * (b - a))
+    return np.array(out).reshape(-1, 3)
+
+
+def _edge_samples(poly: np.ndarray, n: int = 9) -> np.ndarray:
+    """Points along every edge of the closed polygon (M, 3) (edges curve under distortion)."""
+    f = np.linspace(0.0, 1.0, n, endpoint=False)[:, None]
+    nxt = np.roll(poly, -1, axis=0)
+    return np.concatenate([a + f * (b - a) for a, b in zip(poly, nxt, strict=True)])
+
+
+def tight_rects(
+    parts: list[PosedPart],
+    rot: np.ndarray,
+    origin: np.ndarray,
+    camera: PinholeCamera,
+    sphere_rects: np.ndarray,
+) -> np.ndarray:
+    """(P, 4) int32 pixel rectangles ``(row0, row1, col0, col1)`` holding each part's image.
+
+    For rectangles (walls, floors, ceilings): the quad clipped to z ≥ 5 cm in the camera
+    frame, its edges sampled and projected, the bounding box grown by 2 px — intersected with
+    the bounding-sphere rectangle ``sphere_rects`` the renderer computes (both contain the
+    part's image, so their intersection does). Other shapes keep the sphere rectangle.
+    ``row0 = −1``: out of view.
+    """
+    w, h = camera.resolution_wh
+    rects = sphere_rects.astype(np.int32).copy()
+    for k, part in enumerate(parts):
+        shape = part.shape
+        if rects[k, 0] < 0 or not isinstance(shape, Rect):
+            continue
+        quad = np.array([[shape.x0, shape.y0, 0.0], [shape.x1, shape.y0, 0.0],
+                         [shape.x1, shape.y1, 0.0], [shape.x0, shape.y1, 0.0]])  # fmt: skip
+        poly = _clip_near((quad - origin[k]) @ rot[k], 0.05)  # rows: cam_from_local · (p − o)
+        if len(poly) < 3:
+            rects[k] = (-1, -1, -1, -1)
+            continue
+        uv, valid = camera.project(_edge_samples(poly), return_valid=True)
+        if not np.all(valid):
+            continue
+        c0, r0 = np.floor(uv.min(axis=0) - 2.0)
+        c1, r1 = np.ceil(uv.max(axis=0) + 2.0)
+        r0, c0 = max(int(np.clip(r0, 0, h)), rects[k, 0]), max(int(np.clip(c0, 0, w)), rects[k, 2])
+        r1 = min(int(np.clip(r1 + 1, 0, h)), rects[k, 1])
+        c1 = min(int(np.clip(c1 + 1, 0, w)), rects[k, 3])
+        rects[k] = (r0, r1, c0, c1) if (r1 > r0 and c1 > c0) else (-1, -1, -1, -1)
+    return rects
+
+
+def trace_tight(
+    renderer: Renderer, parts: list[PosedPart], world_from_cam: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """First hits of the renderer's pixel rays with tighter culling of rectangles.
+
+    Returns ``depth_m`` (H, W) float32 (inf: nothing hit) and ``part_index`` (H, W) int32
+    (−1) — the same as :meth:`~thermokit.sim.Renderer.trace`, faster in rooms.
+    """
+    kinds, params, rot, origin = pack_parts(parts, world_from_cam)
+    rects = tight_rects(
+        parts, rot, origin, renderer.camera, renderer._pack(parts, world_from_cam).rects
+    )
+    rays = renderer._rays
+    depth = np.full(rays.x.shape, np.inf, np.float32)
+    index = np.full(rays.x.shape, -1, np.int32)
+    trace_grid(rays.x, rays.y, rays.z, kinds, params, rot, origin, rects, depth, index)
+    return depth, index

@@ -29,9 +29,11 @@ import yaml
 
 from thermokit.geometry import quaternion_from_transform
 from thermokit.io import Recording
+from thermokit.sim._objects import PosedPart
 from thermokit.sim._ply import write_ply
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._room_depth import kinect_depth
+from thermokit.sim._room_kernels import trace_tight
 from thermokit.sim._room_mesh import scene_mesh
 from thermokit.sim._scenario_room import CAMERAS, RoomScenario
 from thermokit.sim._scenarios import check_workers
@@ -65,6 +67,15 @@ def make_room_renderers(scenario: RoomScenario) -> dict[str, Renderer]:
     }
 
 
+def _trace(
+    renderer: Renderer, scenario: RoomScenario, pose: np.ndarray, t_s: float
+) -> tuple[np.ndarray, np.ndarray, list[PosedPart]]:
+    """:meth:`Renderer.trace` with the room's tight culling (same result, faster)."""
+    parts = scenario.room.scene.posed_parts(t_s)
+    depth, index = trace_tight(renderer, parts, pose)
+    return depth, index, parts
+
+
 def _rays(renderer: Renderer) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     r = renderer._rays
     return r.x.ravel(), r.y.ravel(), r.z.ravel()
@@ -74,7 +85,7 @@ def render_depth(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming
     """(H, W) float32 noisy depth (z, metres, 0 = none) of one depth frame."""
     t = timing.capture_s
     pose = scenario.site_from_cam("depth", t)
-    dist, index, parts = renderer.trace(scenario.room.scene, pose, t)
+    dist, index, parts = _trace(renderer, scenario, pose, t)
     hits = surface_hits(
         parts, scenario.room.looks, _rays(renderer), pose, dist.ravel(), index.ravel()
     )
@@ -95,7 +106,7 @@ def render_rgb(scenario: RoomScenario, renderer: Renderer, timing: FrameTiming) 
     """(H, W, 3) float32 linear radiance seen by the colour camera (before the sensor)."""
     t = timing.capture_s
     pose = scenario.site_from_cam("rgb", t)
-    dist, index, parts = renderer.trace(scenario.room.scene, pose, t)
+    dist, index, parts = _trace(renderer, scenario, pose, t)
     room = scenario.room
     lighting = room.lighting_dark if scenario.dark else room.lighting
     rays = _rays(renderer)
