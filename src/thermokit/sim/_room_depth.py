@@ -71,7 +71,7 @@ def kinect_depth(
     h, w = z_m.shape
     z = np.where(np.isfinite(z_m) & (z_m > 0), z_m, 0.0).astype(np.float32)
     # 1. lateral jitter (nearest sample: no averaging across edges)
-    gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+    gx, gy = _pixel_grid(h, w)
     jitter = rng.standard_normal((2, h, w), np.float32) * np.float32(p.lateral_sigma_px)
     jx, jy = gx + jitter[0], gy + jitter[1]
     z = np.asarray(
@@ -120,6 +120,18 @@ def kinect_depth(
     lost |= (out < p.min_range_m) | (out > p.max_range_m)
     out[lost] = 0.0
     return out.astype(np.float32)
+
+
+_GRIDS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray]] = {}
+
+
+def _pixel_grid(h: int, w: int) -> tuple[np.ndarray, np.ndarray]:
+    """Column and row coordinates (H, W) float32 (cached per image size; read-only)."""
+    if (h, w) not in _GRIDS:
+        gx, gy = np.meshgrid(np.arange(w, dtype=np.float32), np.arange(h, dtype=np.float32))
+        gx.flags.writeable = gy.flags.writeable = False
+        _GRIDS[(h, w)] = (gx, gy)
+    return _GRIDS[(h, w)]
 
 
 def _edges(z: np.ndarray, valid: np.ndarray, jump: float) -> np.ndarray:

@@ -172,7 +172,7 @@ def surface_hits(
     n_local = np.empty((3, n), np.float32)
     n_cam = np.empty((3, n), np.float32)
     cos_inc = np.empty(n, np.float32)
-    depth = np.where(part_index >= 0, depth_m, 0.0).astype(np.float32)
+    depth = np.where(part_index >= 0, depth_m, np.float32(0.0))
     hit_geometry(
         rays_cam[0],
         rays_cam[1],
@@ -236,7 +236,7 @@ def radiance(
         lights_cam, intensity = np.zeros((0, 3)), np.zeros((0, 3))
     n = len(hits.part_index)
     e = np.empty((3, n), np.float32)
-    depth = np.where(hits.part_index >= 0, hits.depth_m, 0.0).astype(np.float32)
+    depth = np.where(hits.part_index >= 0, hits.depth_m, np.float32(0.0))
     point_light_irradiance(
         rays_cam[0],
         rays_cam[1],
