@@ -32,6 +32,9 @@ _COMMAND_MODULES = [
     "thermokit.cli._calibrate",
     "thermokit.cli._calibrate_time",  # adds time / thermal-depth to the calibrate group
     "thermokit.cli._run",
+    "thermokit.cli._keys",
+    "thermokit.cli._central",
+    "thermokit.cli._sar",
 ]
 
 for _name in _COMMAND_MODULES:
