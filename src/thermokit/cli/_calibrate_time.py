@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import csv
 from pathlib import Path
 from typing import Annotated, Any
 
@@ -45,27 +44,10 @@ def _check_cameras(rec: Recording, wanted: dict[str, str]) -> None:
             )
 
 
-def _index(rec: Recording, camera_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """frame_index, timestamp_s, nuc of one camera from ``frames.csv`` (no image decoding)."""
-    path = rec.folder / "frames.csv"
-    idx, ts, nuc = [], [], []
-    try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            for row in csv.DictReader(fh):
-                if row["camera_id"] == camera_id:
-                    idx.append(int(row["frame_index"]))
-                    ts.append(float(row["timestamp_s"]))
-                    nuc.append(row.get("nuc", "0") in ("1", "True", "true"))
-    except (OSError, KeyError, ValueError) as exc:
-        raise ThermokitIOError(f"cannot read {path}: {exc}") from exc
-    order = np.argsort(np.asarray(idx), kind="stable")
-    return np.asarray(idx)[order], np.asarray(ts)[order], np.asarray(nuc, dtype=bool)[order]
-
-
 def _stream(
     rec: Recording, camera_id: str, option: str, dejitter: bool, background: str, console: Console
 ) -> tuple[BlobTrack, Dejittered | None, int]:
-    idx, ts, nuc = _index(rec, camera_id)
+    idx, ts, nuc = rec.index(camera_id)
     if len(idx) < MIN_TRACK_FRAMES:
         raise InvalidInputError(
             f"camera {camera_id!r} has {len(idx)} frames (need ≥ {MIN_TRACK_FRAMES}): record "
@@ -293,8 +275,8 @@ def thermal_depth(
     cam_t = _camera(thermal_camera, rec, thermal, "--thermal-camera", console)
     cam_d = _camera(depth_camera, rec, depth, "--depth-camera", console)
     guess = np.eye(4) if initial is None else load_transform(initial)
-    idx_t, ts_t, nuc_t = _index(rec, thermal)
-    idx_d, ts_d, _ = _index(rec, depth)
+    idx_t, ts_t, nuc_t = rec.index(thermal)
+    idx_d, ts_d, _ = rec.index(depth)
     if len(ts_t) == 0 or len(ts_d) == 0:
         raise InvalidInputError("a camera has no frames: check --thermal / --depth")
     if time_file is not None:

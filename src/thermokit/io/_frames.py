@@ -298,7 +298,7 @@ def _open_recording(
             f"{folder} has no thermal camera {camera!r}: pass --camera with one of "
             f"{', '.join(thermal) or '(none)'}"
         )
-    times = np.array([f.timestamp_s for f in rec._rows if f.camera_id == camera])
+    _, times, _ = rec.index(camera)
     steps = np.diff(np.sort(times)) if times.size > 1 else np.zeros(0)
     steps = steps[steps > 0]
     rate = 1.0 / float(np.median(steps)) if steps.size else None

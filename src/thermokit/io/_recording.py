@@ -611,6 +611,24 @@ class Recording:
             )
         return float(self.config["cameras"][camera_id].get("depth_scale", DEFAULT_DEPTH_SCALE))
 
+    def index(self, camera_id: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """One camera's ``frames.csv`` rows without reading an image, in frame-index order.
+
+        Returns
+        -------
+        frame_index : (N,) int64
+        timestamp_s : (N,) float64, the camera's clock
+        nuc : (N,) bool
+        """
+        self.kind(camera_id)  # an unknown camera raises
+        rows = sorted((r for r in self._rows if r.camera_id == camera_id),
+                      key=lambda r: r.frame_index)  # fmt: skip
+        return (
+            np.array([r.frame_index for r in rows], np.int64),
+            np.array([r.timestamp_s for r in rows], np.float64),
+            np.array([r.nuc for r in rows], bool),
+        )
+
     @property
     def thermal_ids(self) -> list[str]:
         """The thermal cameras, in the recording's order."""
