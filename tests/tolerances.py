@@ -101,3 +101,12 @@ INTR_STD_AGREEMENT_REL = 0.15  # our Jacobian σ vs OpenCV's stdDeviationsIntrin
 FILTER_VELOCITY_MPS = 0.15  # GroundFilter velocity vs a walking person's, 0.15 m noise, 2 s in
 REMEMBERED_HEIGHT_REL = 0.01  # feet hidden, exact boxes: position with the remembered height
 REMEMBERED_SIZE_REL = 0.03  # same, height + width fused (the width is biased by parallax < 5 m)
+
+# --- 3D mapping (thermokit.mapping; synthetic box room of tests/mapping/_synth.py) ------------
+MAP_SPLINE_POS_M = 2e-4  # spline poses at 25 Hz between 30 Hz samples of a smooth hand-held path
+MAP_SPLINE_ROT_DEG = 0.02  # the same, rotation
+MAP_TEMPERATURE_MEDIAN_K = 0.1  # per-vertex temperature from exact poses, smooth field
+MAP_TEMPERATURE_P95_K = 0.5
+MAP_ODOMETRY_ATE_M = 0.02  # 12 frames of the synthetic room (≈ 13 cm path), 320×240
+MAP_TRAJECTORY_IO_M = 1e-6  # TUM trajectory written (6 decimals) and read back
+MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample log (README: 2.0 mm)

@@ -31,6 +31,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._register",
     "thermokit.cli._calibrate",
     "thermokit.cli._run",
+    "thermokit.cli._map",
 ]
 
 for _name in _COMMAND_MODULES:

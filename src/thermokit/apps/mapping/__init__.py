@@ -1,0 +1,28 @@
+"""3D thermal mapping app: an RGB-D(+thermal) sequence → mesh with per-vertex temperature.
+
+:func:`run_mapping` wires the capability :mod:`thermokit.mapping` (readers, Open3D tracking +
+TSDF fusion, mesh, spline thermal poses, raycast temperature fusion); :func:`write_outputs`
+writes ``mesh.ply`` (float vertex properties ``temperature``, ``temperature_count``,
+``temperature_spread``), ``mesh.glb``, ``render.png``, ``trajectory.txt``, ``summary.json`` and
+``report.html``. ``thermokit map`` is the command line.
+"""
+
+from thermokit.apps.mapping._outputs import summary_dict, write_outputs, write_report
+from thermokit.apps.mapping._pipeline import (
+    MappingOptions,
+    MappingResult,
+    ThermalSummary,
+    run_mapping,
+    thermal_poses,
+)
+
+__all__ = [
+    "MappingOptions",
+    "MappingResult",
+    "ThermalSummary",
+    "run_mapping",
+    "summary_dict",
+    "thermal_poses",
+    "write_outputs",
+    "write_report",
+]
