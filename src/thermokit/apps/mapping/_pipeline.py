@@ -169,6 +169,7 @@ def thermal_poses(
     or None when outside the tracked span / in a tracking gap)``."""
     cam_id = options.thermal_camera
     assert cam_id is not None
+    thermal_frames(rec, cam_id)  # checks that the camera exists and is thermal
     summary = ThermalSummary(cam_id)
     camera = recording_camera(rec, cam_id, options.thermal_intrinsics)
     depth_from_thermal = recording_extrinsics(rec, options.depth_camera, cam_id, options.depth_from_thermal)
