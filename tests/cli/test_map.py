@@ -24,9 +24,22 @@ def _run(*args: object) -> object:
 
 
 def test_map_a_recording(tmp_path: Path) -> None:
-    _synth.write_recording(tmp_path / "rec", n_depth=5, size_wh=(160, 120), thermal_wh=(64, 48), nuc_every=2)
-    res = _run(tmp_path / "rec", "-o", tmp_path / "out", "--tracking", "frame-to-frame",
-               "--method", "point-to-plane", "--voxel-size", "0.03", "--max-triangles", "5000")
+    _synth.write_recording(
+        tmp_path / "rec", n_depth=5, size_wh=(160, 120), thermal_wh=(64, 48), nuc_every=2
+    )
+    res = _run(
+        tmp_path / "rec",
+        "-o",
+        tmp_path / "out",
+        "--tracking",
+        "frame-to-frame",
+        "--method",
+        "point-to-plane",
+        "--voxel-size",
+        "0.03",
+        "--max-triangles",
+        "5000",
+    )
     assert res.exit_code == 0, res.output
     assert "ATE RMSE vs reference" in res.output and "thermal frames used" in res.output
     assert "nuc" in res.output

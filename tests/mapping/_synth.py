@@ -88,8 +88,10 @@ def render(
 
 
 def trajectory(n: int, dt_s: float, *, speed: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """(times (n,), world_from_cam (n, 4, 4)): a smooth sideways walk with a slow pan; the
-    first pose is the identity (world = first camera frame)."""
+    """(times (n,), world_from_cam (n, 4, 4)): a smooth walk with a slow pan.
+
+    The first pose is the identity (world = first camera frame).
+    """
     t = np.arange(n) * dt_s
     s = speed * t
     pos = np.stack([0.25 * np.sin(0.8 * s), 0.05 * np.sin(1.7 * s), 0.3 * s - 0.08 * s**2], axis=1)
@@ -125,9 +127,15 @@ def write_redwood(folder: Path, n: int = 12, size_wh: tuple[int, int] = (160, 12
         cv2.imwrite(str(folder / "depth" / f"{i:05d}.png"), np.rint(depth * 1000).astype(np.uint16))
         cv2.imwrite(str(folder / "color" / f"{i:05d}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
     k = cam.K
-    (folder / "camera.json").write_text(json.dumps({
-        "width": size_wh[0], "height": size_wh[1],
-        "intrinsic_matrix": [k[0, 0], 0, 0, 0, k[1, 1], 0, k[0, 2], k[1, 2], 1]}))
+    (folder / "camera.json").write_text(
+        json.dumps(
+            {
+                "width": size_wh[0],
+                "height": size_wh[1],
+                "intrinsic_matrix": [k[0, 0], 0, 0, 0, k[1, 1], 0, k[0, 2], k[1, 2], 1],
+            }
+        )
+    )
     lines = []
     for i, pose in enumerate(poses):
         lines.append(f"{i} {i} {i + 1}")
@@ -145,8 +153,13 @@ def thermal_from_depth_offset() -> np.ndarray:
 
 
 def write_recording(
-    folder: Path, *, n_depth: int = 12, thermal_rate: float = 25.0, nuc_every: int = 0,
-    size_wh: tuple[int, int] = (160, 120), thermal_wh: tuple[int, int] = (128, 96),
+    folder: Path,
+    *,
+    n_depth: int = 12,
+    thermal_rate: float = 25.0,
+    nuc_every: int = 0,
+    size_wh: tuple[int, int] = (160, 120),
+    thermal_wh: tuple[int, int] = (128, 96),
     thermal_offset_s: float = 0.0,
 ) -> dict[str, object]:
     """A thermokit recording (depth, rgb, thermal) of the synthetic room, with truth.
@@ -164,26 +177,32 @@ def write_recording(
     times, poses = trajectory(n_depth, dt)
     rig_from_thermal = thermal_from_depth_offset()
     rec = Recording.create(
-        folder, {"depth": dcam, "rgb": dcam, "thermal": tcam},
-        kinds={"depth": "depth", "rgb": "color"}, radiometry={"thermal": RADIOMETRY},
-    )
-    rec.write_calibration_truth(Rig(
+        folder,
         {"depth": dcam, "rgb": dcam, "thermal": tcam},
-        {"depth": np.eye(4), "rgb": np.eye(4), "thermal": rig_from_thermal},
-    ))
+        kinds={"depth": "depth", "rgb": "color"},
+        radiometry={"thermal": RADIOMETRY},
+    )
+    rec.write_calibration_truth(
+        Rig(
+            {"depth": dcam, "rgb": dcam, "thermal": tcam},
+            {"depth": np.eye(4), "rgb": np.eye(4), "thermal": rig_from_thermal},
+        )
+    )
     for i, (t, pose) in enumerate(zip(times, poses, strict=True)):
         depth, rgb, _, _ = render(scene, dcam, pose)
-        rec.append_image("depth", i, float(t), np.where(depth > 0, depth, np.nan).astype(np.float32))
+        rec.append_image(
+            "depth", i, float(t), np.where(depth > 0, depth, np.nan).astype(np.float32)
+        )
         rec.append_image("rgb", i, float(t), rgb)
     # Thermal poses from the same smooth trajectory function, at the thermal capture times.
     s_max = times[-1]
     k_max = int(np.floor(s_max * thermal_rate))
     t_capture = np.arange(k_max + 1) / thermal_rate
-    fine_t, fine_poses = trajectory(int(round(s_max / 1e-3)) + 2, 1e-3)
+    _, fine_poses = trajectory(round(s_max / 1e-3) + 2, 1e-3)
     last = None
     nuc_flags = []
     for k, tc in enumerate(t_capture):
-        pose = fine_poses[int(round(tc / 1e-3))] @ rig_from_thermal
+        pose = fine_poses[round(tc / 1e-3)] @ rig_from_thermal
         nuc = nuc_every > 0 and k > 0 and k % nuc_every == 0
         if nuc and last is not None:
             temp = last + 8.0
@@ -191,13 +210,18 @@ def write_recording(
             _, _, temp, _ = render(scene, tcam, pose)
             last = temp
         counts = np.clip(np.rint(RADIOMETRY.counts_from_celsius(temp)), 0, 65535).astype(np.uint16)
-        rec.append(ThermalFrame(counts, RADIOMETRY, "thermal", k, float(tc - thermal_offset_s), bool(nuc)))
+        rec.append(
+            ThermalFrame(counts, RADIOMETRY, "thermal", k, float(tc - thermal_offset_s), bool(nuc))
+        )
         nuc_flags.append(nuc)
     rec.close()
     gt = folder / "groundtruth"
     (gt / "time.yaml").write_text(f"thermal:\n  offset_s: {float(thermal_offset_s)!r}\n")
     quats = Rotation.from_matrix(poses[:, :3, :3]).as_quat()
-    (gt / "trajectory.txt").write_text("".join(
-        " ".join(repr(float(v)) for v in (t, *p[:3, 3], *q)) + "\n"
-        for t, p, q in zip(times, poses, quats, strict=True)))
+    (gt / "trajectory.txt").write_text(
+        "".join(
+            " ".join(repr(float(v)) for v in (t, *p[:3, 3], *q)) + "\n"
+            for t, p, q in zip(times, poses, quats, strict=True)
+        )
+    )
     return {"poses": poses, "times": times, "nuc": np.array(nuc_flags), "t_capture": t_capture}

@@ -13,7 +13,7 @@ from thermokit.mapping import Trajectory, interpolate_poses
 def _errors(method: str) -> tuple[float, float]:
     t, poses = _synth.trajectory(31, 1 / 30)  # 1 s of the hand-held path at 30 Hz
     t_q = np.arange(1, 24) / 25.0 + 0.003  # thermal frames at 25 Hz, off the depth grid
-    dense_t, dense = _synth.trajectory(1001, 1e-3)
+    _, dense = _synth.trajectory(1001, 1e-3)
     truth = dense[np.rint(t_q / 1e-3).astype(int)]
     # The truth at 1 ms steps: the query times are rounded to the grid, so compare at the grid.
     t_q = np.rint(t_q / 1e-3) * 1e-3
@@ -30,9 +30,9 @@ def test_spline_on_so3_matches_truth() -> None:
 
 
 def test_spline_beats_linear_beats_nearest() -> None:
-    s, l, n = _errors("spline"), _errors("linear"), _errors("nearest")
-    assert s[0] < l[0] < n[0]
-    assert s[1] < l[1] < n[1]
+    spline, linear, nearest = _errors("spline"), _errors("linear"), _errors("nearest")
+    assert spline[0] < linear[0] < nearest[0]
+    assert spline[1] < linear[1] < nearest[1]
 
 
 def test_rotations_stay_orthonormal() -> None:
@@ -52,7 +52,9 @@ def test_outside_and_gaps() -> None:
     traj = Trajectory(t, np.tile(np.eye(4), (5, 1, 1)))
     with pytest.raises(ThermokitError, match="return_valid=True"):
         interpolate_poses(traj, np.array([2.0]))
-    _, valid = interpolate_poses(traj, np.array([-1.0, 0.05, 0.5, 1.05]), max_gap_s=0.25, return_valid=True)
+    _, valid = interpolate_poses(
+        traj, np.array([-1.0, 0.05, 0.5, 1.05]), max_gap_s=0.25, return_valid=True
+    )
     assert valid.tolist() == [False, True, False, True]
 
 

@@ -12,12 +12,16 @@ from thermokit import ThermokitError
 from thermokit.mapping import RGBDFrame, detect_layout, open_rgbd, read_intrinsics
 
 
-def _write_png_pair(folder: Path, name: str, depth_m: np.ndarray, rgb: np.ndarray, scale: float) -> None:
+def _write_png_pair(
+    folder: Path, name: str, depth_m: np.ndarray, rgb: np.ndarray, scale: float
+) -> None:
     cv2.imwrite(str(folder / f"depth/{name}.png"), np.rint(depth_m * scale).astype(np.uint16))
     cv2.imwrite(str(folder / f"rgb/{name}.png"), cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR))
 
 
-def _frames(n: int = 4, wh: tuple[int, int] = (64, 48)) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
+def _frames(
+    n: int = 4, wh: tuple[int, int] = (64, 48)
+) -> tuple[list[np.ndarray], list[np.ndarray], np.ndarray]:
     cam = _synth.depth_camera(*wh)
     scene = _synth.raycasting_scene()
     _, poses = _synth.trajectory(n, 1 / 30)
@@ -101,7 +105,10 @@ def test_bad_frames_are_skipped_and_counted(tmp_path: Path) -> None:
     frames = list(seq)
     assert [f.timestamp_s for f in frames] == [1.0, 1.4]
     assert seq.skipped_counts == {
-        "no_depth": 1, "unreadable": 1, "size_mismatch": 1, "duplicate_timestamp": 1,
+        "no_depth": 1,
+        "unreadable": 1,
+        "size_mismatch": 1,
+        "duplicate_timestamp": 1,
         "out_of_order": 1,
     }
 
@@ -109,7 +116,7 @@ def test_bad_frames_are_skipped_and_counted(tmp_path: Path) -> None:
 def test_nothing_readable_raises(tmp_path: Path) -> None:
     folder = tmp_path / "freiburg3_empty"
     _tum(folder, [1.0, 1.1], bad={0: "zero", 1: "zero"})
-    with pytest.raises(ThermokitError, match="no usable RGB-D frame.*2 no_depth"):
+    with pytest.raises(ThermokitError, match=r"no usable RGB-D frame.*2 no_depth"):
         list(open_rgbd(folder))
 
 
@@ -119,7 +126,9 @@ def test_frame_layout(tmp_path: Path) -> None:
         raw = np.rint(depth[i] * 1000).astype(np.uint16)
         raw[0, 0] = 65535  # 7-Scenes' "no data"
         cv2.imwrite(str(tmp_path / f"frame-{i:06d}.depth.png"), raw)
-        cv2.imwrite(str(tmp_path / f"frame-{i:06d}.color.png"), cv2.cvtColor(rgb[i], cv2.COLOR_RGB2BGR))
+        cv2.imwrite(
+            str(tmp_path / f"frame-{i:06d}.color.png"), cv2.cvtColor(rgb[i], cv2.COLOR_RGB2BGR)
+        )
         np.savetxt(tmp_path / f"frame-{i:06d}.pose.txt", poses[i])
     k = _synth.depth_camera(64, 48).K
     np.savetxt(tmp_path / "camera-intrinsics.txt", k)
@@ -127,12 +136,16 @@ def test_frame_layout(tmp_path: Path) -> None:
     frames = list(seq)
     assert seq.layout == "frames" and len(frames) == 3
     assert frames[0].depth_m[0, 0] == 0.0
-    assert np.allclose(frames[2].depth_m[5:, 5:], np.rint(depth[2][5:, 5:] * 1000) / 1000, atol=1e-6)
+    assert np.allclose(
+        frames[2].depth_m[5:, 5:], np.rint(depth[2][5:, 5:] * 1000) / 1000, atol=1e-6
+    )
     assert seq.reference is not None and np.allclose(seq.reference.world_from_cam, poses)
 
 
 def test_recording(tmp_path: Path) -> None:
-    info = _synth.write_recording(tmp_path / "rec", n_depth=3, size_wh=(64, 48), thermal_wh=(32, 24))
+    info = _synth.write_recording(
+        tmp_path / "rec", n_depth=3, size_wh=(64, 48), thermal_wh=(32, 24)
+    )
     seq = open_rgbd(tmp_path / "rec")
     frames = list(seq)
     assert seq.layout == "recording" and len(frames) == 3 and len(seq) == 3
@@ -168,7 +181,9 @@ def test_frame_validation() -> None:
 
 def test_intrinsics_files(tmp_path: Path) -> None:
     p = tmp_path / "c.json"
-    p.write_text('{"width": 640, "height": 480, "intrinsic_matrix": [525, 0, 0, 0, 525, 0, 319.5, 239.5, 1]}')
+    p.write_text(
+        '{"width": 640, "height": 480, "intrinsic_matrix": [525, 0, 0, 0, 525, 0, 319.5, 239.5, 1]}'
+    )
     cam = read_intrinsics(p)
     assert cam.resolution_wh == (640, 480) and cam.K[0, 2] == 319.5
     with pytest.raises(ThermokitError, match="does not exist"):
@@ -186,4 +201,28 @@ def test_livingroom(shared_data: Path) -> None:
     assert seq.reference is not None and len(seq.reference) == 211
     first = next(iter(seq))
     valid = first.depth_m[first.depth_m > 0]
-    assert 0.6 < valid.min() and valid.max() < 3.5
+    assert valid.min() > 0.6 and valid.max() < 3.5
+
+
+def test_time_offsets_of_both_writers(tmp_path: Path) -> None:
+    from thermokit.mapping import read_time_offset
+
+    sim = tmp_path / "sim.yaml"
+    sim.write_text(
+        "reference_clock: depth\n"
+        "definition: timestamp_s = capture_time_s + offset_s + delay_s (thermal only)\n"
+        "thermal: {offset_s: 0.03}\nrgb: {offset_s: -0.004}\n"
+    )
+    assert read_time_offset(sim, "thermal") == pytest.approx(-0.03)
+    assert read_time_offset(sim, "rgb") == pytest.approx(0.004)
+    minus = tmp_path / "minus.yaml"
+    minus.write_text("thermal_minus_depth_offset_s: 0.02\n")
+    assert read_time_offset(minus, "thermal") == pytest.approx(-0.02)
+    cal = tmp_path / "cal.yaml"
+    cal.write_text("# t_reference = t_camera + offset_s\ncamera: thermal\nreference: depth\noffset_s: 0.0125\n")
+    assert read_time_offset(cal, "thermal") == pytest.approx(0.0125)
+    with pytest.raises(ThermokitError, match="calibrates camera 'thermal'"):
+        read_time_offset(cal, "lwir")
+    (tmp_path / "none.yaml").write_text("foo: 1\n")
+    with pytest.raises(ThermokitError, match="--time-offset"):
+        read_time_offset(tmp_path / "none.yaml", "thermal")

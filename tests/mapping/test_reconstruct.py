@@ -50,7 +50,9 @@ def test_tracks_the_synthetic_room(room: tuple[list[RGBDFrame], np.ndarray]) -> 
     olo, ohi = _synth.OBSTACLE_MIN, _synth.OBSTACLE_MAX
     outside = np.maximum(np.maximum(olo - v, v - ohi), 0)
     inside = np.minimum(v - olo, ohi - v)
-    d_obst = np.where(np.all(outside == 0, axis=1), inside.min(axis=1), np.linalg.norm(outside, axis=1))
+    d_obst = np.where(
+        np.all(outside == 0, axis=1), inside.min(axis=1), np.linalg.norm(outside, axis=1)
+    )
     assert np.median(np.minimum(d_room, d_obst)) < 0.02
 
 
@@ -61,7 +63,9 @@ def test_jump_is_lost_and_reported(room: tuple[list[RGBDFrame], np.ndarray]) -> 
     far = _synth.render(_synth.raycasting_scene(), frames[0].camera, _far_pose())[0]
     broken = list(frames)
     for i in (4, 5):
-        broken[i] = RGBDFrame(far, frames[i].rgb, frames[i].timestamp_s, frames[i].frame_index, frames[i].camera)
+        broken[i] = RGBDFrame(
+            far, frames[i].rgb, frames[i].timestamp_s, frames[i].frame_index, frames[i].camera
+        )
     rec = reconstruct(broken, CONFIG)
     assert [t.status for t in rec.tracks][4:6] != ["ok", "ok"]
     assert len(rec.lost_spans) == 1 and rec.lost_spans[0][:2] == (4, 5)

@@ -48,14 +48,21 @@ def test_recovers_known_field(truth_mesh: Mesh, views: list[ThermalView]) -> Non
 def test_hot_patch_is_hot(truth_mesh: Mesh, views: list[ThermalView]) -> None:
     res = project_temperatures(truth_mesh, views)
     v = truth_mesh.vertices_m
-    inside = (np.abs(v[:, 2] - _synth.ROOM_MAX[2]) < 1e-6) & (np.abs(v[:, 0] - 0.8) < 0.4) & (np.abs(v[:, 1] - 0.2) < 0.2)
+    inside = (
+        (np.abs(v[:, 2] - _synth.ROOM_MAX[2]) < 1e-6)
+        & (np.abs(v[:, 0] - 0.8) < 0.4)
+        & (np.abs(v[:, 1] - 0.2) < 0.2)
+    )
     got = res.temperature_c[inside & (res.count > 0)]
     assert len(got) > 10 and np.median(got) > 40.0
 
 
 def test_nuc_frames_skipped(truth_mesh: Mesh, views: list[ThermalView]) -> None:
     # Every second frame a frozen NUC frame reading 8 K too warm.
-    nuc = [ThermalView(v.temperature_c + 8.0, v.world_from_cam, v.camera, True, v.frame_index) for v in views[::2]]
+    nuc = [
+        ThermalView(v.temperature_c + 8.0, v.world_from_cam, v.camera, True, v.frame_index)
+        for v in views[::2]
+    ]
     mixed = views + nuc
     skipped = project_temperatures(truth_mesh, mixed)
     used = project_temperatures(truth_mesh, mixed, skip_nuc=False, outlier_k=None)
@@ -86,6 +93,7 @@ def test_incidence_limit_honoured(truth_mesh: Mesh) -> None:
     limited = project_temperatures(truth_mesh, [view], max_incidence_deg=30.0, stride=1)
     free = project_temperatures(truth_mesh, [view], max_incidence_deg=None, stride=1)
     assert free.coverage > limited.coverage
+
     # The limited run colours (almost) only left-wall vertices facing the camera within 30°
     # (a vertex is the nearest corner of the hit triangle, so a few lie just beyond); the
     # free run colours mostly grazing ones.
@@ -104,7 +112,12 @@ def test_occlusion_respected(truth_mesh: Mesh, views: list[ThermalView]) -> None
     # it must not pick that up.
     res = project_temperatures(truth_mesh, views)
     v = truth_mesh.vertices_m
-    behind = (np.abs(v[:, 2] - _synth.ROOM_MAX[2]) < 1e-6) & (v[:, 0] > -0.3) & (v[:, 0] < 0.2) & (v[:, 1] > 0.5)
+    behind = (
+        (np.abs(v[:, 2] - _synth.ROOM_MAX[2]) < 1e-6)
+        & (v[:, 0] > -0.3)
+        & (v[:, 0] < 0.2)
+        & (v[:, 1] > 0.5)
+    )
     err = _errors(truth_mesh, np.where(behind, res.temperature_c, np.nan))
     assert len(err) == 0 or np.median(err) <= tol.MAP_TEMPERATURE_MEDIAN_K
 

@@ -95,5 +95,7 @@ def test_livingroom_log_matches_open3d_sample(shared_data: Path) -> None:
     assert len(full) == 211 and len(sample) == 5
     rel_full = [np.linalg.inv(full[0]) @ p for p in full[:5]]
     rel_sample = [np.linalg.inv(sample[0]) @ p for p in sample]
-    err = max(np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(rel_full, rel_sample, strict=True))
+    err = max(
+        np.linalg.norm(a[:3, 3] - b[:3, 3]) for a, b in zip(rel_full, rel_sample, strict=True)
+    )
     assert err <= tol.MAP_REDWOOD_SAMPLE_M

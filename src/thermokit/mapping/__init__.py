@@ -18,6 +18,7 @@ Open3D is imported inside the functions that need it.
 from thermokit.mapping._frames import RGBD_SKIP_REASONS, RGBDFrame
 from thermokit.mapping._intrinsics import TUM_INTRINSICS, read_intrinsics
 from thermokit.mapping._mesh import Mesh, extract_mesh
+from thermokit.mapping._open import detect_layout, open_rgbd
 from thermokit.mapping._ply import read_ply, write_ply
 from thermokit.mapping._poses import POSE_METHODS, interpolate_poses
 from thermokit.mapping._readers import (
@@ -25,8 +26,6 @@ from thermokit.mapping._readers import (
     LAYOUTS,
     RGBDSequence,
     describe_skips,
-    detect_layout,
-    open_rgbd,
 )
 from thermokit.mapping._reconstruct import (
     ODOMETRY_METHODS,

@@ -62,9 +62,7 @@ class RGBDFrame:
         if self.rgb is not None:
             rgb = np.asarray(self.rgb)
             if rgb.ndim != 3 or rgb.shape[2] != 3 or rgb.dtype != np.uint8:
-                raise InvalidInputError(
-                    f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}"
-                )
+                raise InvalidInputError(f"rgb must be (H, W, 3) uint8, got {rgb.shape} {rgb.dtype}")
             if rgb.shape[:2] != depth.shape:
                 raise InvalidInputError(
                     f"rgb is {rgb.shape[1]}×{rgb.shape[0]} but depth is "

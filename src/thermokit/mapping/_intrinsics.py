@@ -22,7 +22,9 @@ def _pinhole(fx: float, fy: float, cx: float, cy: float, wh: tuple[int, int]) ->
     return PinholeCamera(np.array([[fx, 0, cx], [0, fy, cy], [0, 0, 1.0]]), wh)
 
 
-def read_intrinsics(path: str | Path, resolution_wh: tuple[int, int] | None = None) -> PinholeCamera:
+def read_intrinsics(
+    path: str | Path, resolution_wh: tuple[int, int] | None = None
+) -> PinholeCamera:
     """A pinhole camera from an intrinsics file.
 
     Parameters

@@ -8,6 +8,7 @@ from typing import Any
 import numpy as np
 
 from thermokit._errors import InvalidInputError, ThermokitError
+from thermokit.mapping._open3d import open3d
 
 
 @dataclass(eq=False)
@@ -36,20 +37,25 @@ class Mesh:
         if len(self.triangles) and (self.triangles.min() < 0 or self.triangles.max() >= n):
             raise InvalidInputError(f"triangle indices must lie in [0, {n})")
         if self.colours_rgb is not None and np.shape(self.colours_rgb) != (n, 3):
-            raise InvalidInputError(f"colours_rgb must be ({n}, 3), got {np.shape(self.colours_rgb)}")
+            raise InvalidInputError(
+                f"colours_rgb must be ({n}, 3), got {np.shape(self.colours_rgb)}"
+            )
 
     def __len__(self) -> int:
         return len(self.vertices_m)
 
     def to_legacy(self) -> Any:
         """An ``open3d.geometry.TriangleMesh`` (positions, triangles, colours, normals)."""
-        import open3d as o3d
+        o3d = open3d()
 
         m = o3d.geometry.TriangleMesh(
-            o3d.utility.Vector3dVector(self.vertices_m), o3d.utility.Vector3iVector(self.triangles.astype(np.int32))
+            o3d.utility.Vector3dVector(self.vertices_m),
+            o3d.utility.Vector3iVector(self.triangles.astype(np.int32)),
         )
         if self.colours_rgb is not None:
-            m.vertex_colors = o3d.utility.Vector3dVector(self.colours_rgb.astype(np.float64) / 255.0)
+            m.vertex_colors = o3d.utility.Vector3dVector(
+                self.colours_rgb.astype(np.float64) / 255.0
+            )
         if self.normals is not None:
             m.vertex_normals = o3d.utility.Vector3dVector(self.normals)
         return m
@@ -57,7 +63,9 @@ class Mesh:
     def surface_area_m2(self) -> float:
         """Total triangle area, square metres."""
         v = self.vertices_m[self.triangles]
-        return float(0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum())
+        return float(
+            0.5 * np.linalg.norm(np.cross(v[:, 1] - v[:, 0], v[:, 2] - v[:, 0]), axis=1).sum()
+        )
 
 
 def _from_legacy(m: Any) -> Mesh:
@@ -65,8 +73,12 @@ def _from_legacy(m: Any) -> Mesh:
     colours = None
     if m.has_vertex_colors():
         colours = np.clip(np.rint(np.asarray(m.vertex_colors) * 255.0), 0, 255).astype(np.uint8)
-    return Mesh(np.asarray(m.vertices).copy(), np.asarray(m.triangles).astype(np.int64),
-                colours, np.asarray(m.vertex_normals).copy())
+    return Mesh(
+        np.asarray(m.vertices).copy(),
+        np.asarray(m.triangles).astype(np.int64),
+        colours,
+        np.asarray(m.vertex_normals).copy(),
+    )
 
 
 def extract_mesh(

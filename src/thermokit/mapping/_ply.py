@@ -8,15 +8,29 @@ big endian and ASCII; vertex properties of any scalar type; faces as lists).
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
 from thermokit._errors import ThermokitIOError
 
 _TYPES = {
-    "char": "i1", "int8": "i1", "uchar": "u1", "uint8": "u1", "short": "i2", "int16": "i2",
-    "ushort": "u2", "uint16": "u2", "int": "i4", "int32": "i4", "uint": "u4", "uint32": "u4",
-    "float": "f4", "float32": "f4", "double": "f8", "float64": "f8",
+    "char": "i1",
+    "int8": "i1",
+    "uchar": "u1",
+    "uint8": "u1",
+    "short": "i2",
+    "int16": "i2",
+    "ushort": "u2",
+    "uint16": "u2",
+    "int": "i4",
+    "int32": "i4",
+    "uint": "u4",
+    "uint32": "u4",
+    "float": "f4",
+    "float32": "f4",
+    "double": "f8",
+    "float64": "f8",
 }
 
 
@@ -66,8 +80,12 @@ def write_ply(
     face["n"] = 3
     face["i"] = f
     ply_type = {"<f4": "float", "u1": "uchar"}
-    header = ["ply", "format binary_little_endian 1.0", "comment thermokit mapping",
-              f"element vertex {n}"]
+    header = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment thermokit mapping",
+        f"element vertex {n}",
+    ]
     header += [f"property {ply_type[t]} {name}" for name, t in fields]
     header += [f"element face {len(f)}", "property list uchar int vertex_indices", "end_header"]
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -123,6 +141,7 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
     vertices = np.zeros((0, 3))
     triangles = np.zeros((0, 3), dtype=np.int64)
     props: dict[str, np.ndarray] = {}
+    arr: Any
     try:
         if fmt == "ascii":
             tokens = data[body_start:].split()
@@ -130,7 +149,9 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
             for name, count, fields in elements:
                 if name == "vertex":
                     k = len(fields)
-                    arr = np.array(tokens[pos : pos + k * count], dtype=np.float64).reshape(count, k)
+                    arr = np.array(tokens[pos : pos + k * count], dtype=np.float64).reshape(
+                        count, k
+                    )
                     pos += k * count
                     cols = {f[0]: arr[:, i] for i, f in enumerate(fields)}
                     vertices, props = _split_vertex(cols)
@@ -161,9 +182,13 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
                     pos += rec.itemsize * count
                     if name == "face":
                         idx = arr["i"].astype(np.int64)
-                        triangles = np.concatenate(
-                            [idx[:, [0, j, j + 1]] for j in range(1, idx.shape[1] - 1)]
-                        ) if idx.shape[1] >= 3 else np.zeros((0, 3), dtype=np.int64)
+                        triangles = (
+                            np.concatenate(
+                                [idx[:, [0, j, j + 1]] for j in range(1, idx.shape[1] - 1)]
+                            )
+                            if idx.shape[1] >= 3
+                            else np.zeros((0, 3), dtype=np.int64)
+                        )
                 else:
                     rec = np.dtype([(f[0], order + f[1]) for f in fields])
                     arr = np.frombuffer(data, rec, count, pos)
@@ -179,4 +204,6 @@ def _split_vertex(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np
     if not all(k in cols for k in "xyz"):
         raise ThermokitIOError("PLY vertex element has no x, y, z")
     v = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
-    return v, {k: np.asarray(c, dtype=np.float64) for k, c in cols.items() if k not in {"x", "y", "z"}}
+    return v, {
+        k: np.asarray(c, dtype=np.float64) for k, c in cols.items() if k not in {"x", "y", "z"}
+    }

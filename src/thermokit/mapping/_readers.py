@@ -30,7 +30,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from thermokit._errors import InvalidInputError, ThermokitError, ThermokitIOError
+from thermokit._errors import ThermokitError, ThermokitIOError
 from thermokit.camera import PinholeCamera
 from thermokit.io import read_image
 from thermokit.mapping._frames import RGBD_SKIP_REASONS, RGBDFrame
@@ -158,7 +158,9 @@ def _colour(path: Path | None) -> np.ndarray | None:
         return None
     img = read_image(path)
     if img.ndim == 2:
-        img = cv2.cvtColor(img if img.dtype == np.uint8 else (img >> 8).astype(np.uint8), cv2.COLOR_GRAY2RGB)
+        img = cv2.cvtColor(
+            img if img.dtype == np.uint8 else (img >> 8).astype(np.uint8), cv2.COLOR_GRAY2RGB
+        )
     return img
 
 
@@ -168,8 +170,10 @@ def _image_size(path: Path) -> tuple[int, int]:
 
 
 def _camera_or(
-    camera: PinholeCamera | str | Path | None, fallback: Callable[[], PinholeCamera | None],
-    size_from: Path | None, where: Path,
+    camera: PinholeCamera | str | Path | None,
+    fallback: Callable[[], PinholeCamera | None],
+    size_from: Path | None,
+    where: Path,
 ) -> tuple[PinholeCamera, str]:
     if isinstance(camera, PinholeCamera):
         return camera, "given camera"
@@ -241,8 +245,10 @@ def _open_tum(
                 raise ThermokitIOError(f"{assoc}:{n}: expected 't_rgb rgb t_depth depth'")
             # Either order is in use; the depth file is the one under depth/.
             a, b = (parts[0], parts[1]), (parts[2], parts[3])
-            (t_d, f_d), (_, f_c) = (b, a) if "depth" in b[1] or "depth" not in a[1] else (a, b)
-            pairs.append((float(t_d), f_d, f_c))
+            (t_dep, file_dep), (_, file_col) = (
+                (b, a) if "depth" in b[1] or "depth" not in a[1] else (a, b)
+            )
+            pairs.append((float(t_dep), file_dep, file_col))
     else:
         depth_list = _read_list(folder / "depth.txt")
         rgb_list = _read_list(folder / "rgb.txt") if (folder / "rgb.txt").is_file() else []
@@ -256,6 +262,7 @@ def _open_tum(
     )
     entries = []
     for i, (t, f_d, f_c) in enumerate(pairs):
+
         def load(f_d: str = f_d, f_c: str | None = f_c) -> tuple[np.ndarray, np.ndarray | None]:
             if f_c is None:
                 raise _Skip("no_colour_match")
@@ -269,7 +276,9 @@ def _open_tum(
     return seq
 
 
-def _match_reference(gt: Trajectory, entries: list[_Entry], max_dt_s: float = 0.02) -> Trajectory | None:
+def _match_reference(
+    gt: Trajectory, entries: list[_Entry], max_dt_s: float = 0.02
+) -> Trajectory | None:
     """Ground-truth poses interpolated at the frames' timestamps (within ``max_dt_s`` of a pose)."""
     from thermokit.mapping._poses import interpolate_poses
 
@@ -284,7 +293,7 @@ def _match_reference(gt: Trajectory, entries: list[_Entry], max_dt_s: float = 0.
     sel = np.flatnonzero(inside)[first]
     if len(sel) < 2:
         return None
-    poses = interpolate_poses(gt, times[sel], method="linear")
+    poses = np.asarray(interpolate_poses(gt, times[sel], method="linear"))
     return Trajectory(times[sel], poses, idx[sel])
 
 
@@ -293,7 +302,9 @@ _FRAME_RE = re.compile(r"^frame-(\d+)\.depth\.png$")
 
 
 def _open_frames(
-    folder: Path, camera: PinholeCamera | str | Path | None, depth_scale: float | None,
+    folder: Path,
+    camera: PinholeCamera | str | Path | None,
+    depth_scale: float | None,
     frame_rate: float,
 ) -> RGBDSequence:
     scale = 1000.0 if depth_scale is None else depth_scale
@@ -301,8 +312,11 @@ def _open_frames(
     first = depth_files[0]
 
     def find() -> PinholeCamera | None:
-        for cand in (folder / "camera-intrinsics.txt", folder.parent / "camera-intrinsics.txt",
-                     folder / "intrinsics.txt"):
+        for cand in (
+            folder / "camera-intrinsics.txt",
+            folder.parent / "camera-intrinsics.txt",
+            folder / "intrinsics.txt",
+        ):
             if cand.is_file():
                 return read_intrinsics(cand, _image_size(first))
         return None
@@ -314,7 +328,9 @@ def _open_frames(
         assert m is not None
         n = int(m.group(1))
         stem = folder / f"frame-{m.group(1)}"
-        colour = next((c for c in (Path(f"{stem}.color.png"), Path(f"{stem}.color.jpg")) if c.is_file()), None)
+        colour = next(
+            (c for c in (Path(f"{stem}.color.png"), Path(f"{stem}.color.jpg")) if c.is_file()), None
+        )
 
         def load(p: Path = p, colour: Path | None = colour) -> tuple[np.ndarray, np.ndarray | None]:
             return _depth_png(p, scale, invalid=65535), _colour(colour)
@@ -330,23 +346,40 @@ def _open_frames(
                 poses.append(mat)
                 pose_idx.append(n)
     seq = RGBDSequence(
-        "frames", folder, cam, entries,
-        notes=[note, f"depth scale {scale:g}/m", f"no timestamps: frame number / {frame_rate:g} Hz"],
+        "frames",
+        folder,
+        cam,
+        entries,
+        notes=[
+            note,
+            f"depth scale {scale:g}/m",
+            f"no timestamps: frame number / {frame_rate:g} Hz",
+        ],
     )
     if len(poses) >= 2:
-        seq.reference = Trajectory(np.array(pose_idx) / frame_rate, np.array(poses), np.array(pose_idx))
+        seq.reference = Trajectory(
+            np.array(pose_idx) / frame_rate, np.array(poses), np.array(pose_idx)
+        )
     return seq
 
 
 # -- Redwood ---------------------------------------------------------------------------------
 def _open_redwood(
-    folder: Path, camera: PinholeCamera | str | Path | None, depth_scale: float | None,
+    folder: Path,
+    camera: PinholeCamera | str | Path | None,
+    depth_scale: float | None,
     frame_rate: float,
 ) -> RGBDSequence:
     scale = 1000.0 if depth_scale is None else depth_scale
     depth_files = _sorted_listing(folder / "depth", (".png",))
-    colour_dir = next((folder / d for d in ("color", "colour", "image", "rgb") if (folder / d).is_dir()), None)
-    colours = {} if colour_dir is None else {p.stem: p for p in _sorted_listing(colour_dir, (".jpg", ".jpeg", ".png"))}
+    colour_dir = next(
+        (folder / d for d in ("color", "colour", "image", "rgb") if (folder / d).is_dir()), None
+    )
+    colours = (
+        {}
+        if colour_dir is None
+        else {p.stem: p for p in _sorted_listing(colour_dir, (".jpg", ".jpeg", ".png"))}
+    )
     if not depth_files:
         raise ThermokitIOError(f"{folder / 'depth'} holds no PNG depth image")
 
@@ -366,8 +399,15 @@ def _open_redwood(
 
         entries.append(_Entry(n, n / frame_rate, f"depth/{p.name}", load))
     seq = RGBDSequence(
-        "redwood", folder, cam, entries,
-        notes=[note, f"depth scale {scale:g}/m", f"no timestamps: frame number / {frame_rate:g} Hz"],
+        "redwood",
+        folder,
+        cam,
+        entries,
+        notes=[
+            note,
+            f"depth scale {scale:g}/m",
+            f"no timestamps: frame number / {frame_rate:g} Hz",
+        ],
     )
     log = folder / "trajectory.log"
     if log.is_file():
@@ -380,90 +420,3 @@ def _open_redwood(
                 f"trajectory.log has {len(poses)} poses for {len(entries)} frames: not used"
             )
     return seq
-
-
-# -- detection -------------------------------------------------------------------------------
-def detect_layout(folder: str | Path) -> str:
-    """Which of :data:`LAYOUTS` a folder holds.
-
-    Raises
-    ------
-    ThermokitIOError
-        The folder is missing or matches no layout (the message lists what each needs).
-    """
-    folder = Path(folder)
-    if not folder.is_dir():
-        raise ThermokitIOError(f"{folder} is not a folder")
-    if (folder / "recording.yaml").is_file():
-        return "recording"
-    if (folder / "depth.txt").is_file() or (folder / "associations.txt").is_file():
-        return "tum"
-    if any(_FRAME_RE.match(p.name) for p in folder.iterdir()):
-        return "frames"
-    if (folder / "depth").is_dir():
-        return "redwood"
-    raise ThermokitIOError(
-        f"{folder} is no RGB-D layout thermokit reads: expected a thermokit recording "
-        "(recording.yaml), TUM RGB-D (depth.txt / associations.txt), frame-XXXXXX.depth.png "
-        "files, or depth/ + color/ folders (Redwood)"
-    )
-
-
-def open_rgbd(
-    folder: str | Path,
-    *,
-    intrinsics: PinholeCamera | str | Path | None = None,
-    depth_scale: float | None = None,
-    frame_rate: float = DEFAULT_FRAME_RATE,
-    layout: str | None = None,
-    depth_camera: str = "depth",
-    colour_camera: str | None = "rgb",
-    colour_offset_s: float | None = None,
-) -> RGBDSequence:
-    """Open an RGB-D sequence in any of :data:`LAYOUTS`.
-
-    Parameters
-    ----------
-    folder : str or Path
-    intrinsics : PinholeCamera, a file (Open3D JSON, thermokit YAML, 3×3 text) or None
-        None: the intrinsics shipped with the data (Redwood JSON, ``camera-intrinsics.txt``,
-        TUM's published values for ``freiburg1/2/3`` folders, a recording's
-        ``groundtruth/cameras/<depth>.yaml``).
-    depth_scale : float or None
-        PNG units per metre; None = the layout's (TUM 5000, others 1000, a recording's own).
-    frame_rate : float
-        Frames per second for layouts without timestamps.
-    layout : str or None
-        Force a layout instead of detecting it.
-    depth_camera, colour_camera : str
-        Camera ids in a recording (``colour_camera=None``: depth only).
-    colour_offset_s : float or None
-        Recording only: added to colour timestamps to put them on the depth clock (None: from
-        ``groundtruth/time.yaml`` when present, else 0).
-
-    Examples
-    --------
-    >>> seq = open_rgbd("../shared/data/rgbd/livingroom1_micro")  # doctest: +SKIP
-    >>> seq.layout, len(seq), seq.camera.resolution_wh  # doctest: +SKIP
-    ('redwood', 211, (640, 480))
-    """
-    folder = Path(folder)
-    if not frame_rate > 0:
-        raise InvalidInputError(f"frame_rate must be > 0, got {frame_rate}")
-    if depth_scale is not None and not depth_scale > 0:
-        raise InvalidInputError(f"depth_scale must be > 0 (PNG units per metre), got {depth_scale}")
-    kind = detect_layout(folder) if layout is None else layout
-    if kind not in LAYOUTS:
-        raise InvalidInputError(f"layout must be one of {', '.join(LAYOUTS)}, got {layout!r}")
-    if kind == "tum":
-        return _open_tum(folder, intrinsics, depth_scale)
-    if kind == "frames":
-        return _open_frames(folder, intrinsics, depth_scale, frame_rate)
-    if kind == "redwood":
-        return _open_redwood(folder, intrinsics, depth_scale, frame_rate)
-    from thermokit.mapping._recording import open_recording_rgbd
-
-    return open_recording_rgbd(
-        folder, intrinsics=intrinsics, depth_camera=depth_camera, colour_camera=colour_camera,
-        colour_offset_s=colour_offset_s,
-    )

@@ -21,6 +21,7 @@ import numpy as np
 
 from thermokit._errors import InvalidInputError, ThermokitError
 from thermokit.mapping._frames import RGBDFrame
+from thermokit.mapping._open3d import open3d
 from thermokit.mapping._trajectory import Trajectory
 
 TRACKING_MODES = ("frame-to-model", "frame-to-frame")
@@ -70,8 +71,14 @@ class ReconstructionConfig:
             raise InvalidInputError(
                 f"method must be one of {', '.join(ODOMETRY_METHODS)}, got {self.method!r}"
             )
-        for name in ("voxel_size_m", "depth_max_m", "depth_diff_m", "trunc_voxel_multiplier",
-                     "max_step_m", "max_step_deg"):
+        for name in (
+            "voxel_size_m",
+            "depth_max_m",
+            "depth_diff_m",
+            "trunc_voxel_multiplier",
+            "max_step_m",
+            "max_step_deg",
+        ):
             if not getattr(self, name) > 0:
                 raise InvalidInputError(f"{name} must be > 0, got {getattr(self, name)}")
         if not 0 <= self.depth_min_m < self.depth_max_m:
@@ -123,7 +130,7 @@ class Reconstruction:
 
 
 def _o3d() -> Any:
-    import open3d as o3d
+    o3d = open3d()
 
     return o3d
 
@@ -172,7 +179,12 @@ class _Integrator:
     def track_to_model(self, method: str) -> Any:
         c = self.config
         return self.model.track_frame_to_model(
-            self.input, self.raycast, 1.0, c.depth_max_m, c.depth_diff_m, _method(self.o3d, method),
+            self.input,
+            self.raycast,
+            1.0,
+            c.depth_max_m,
+            c.depth_diff_m,
+            _method(self.o3d, method),
             self.criteria,
         )
 
@@ -262,8 +274,14 @@ def reconstruct(
             else:
                 cur = _rgbd(o3d, frame)
                 result = odo.rgbd_odometry_multi_scale(
-                    cur, prev_rgbd, integ.K, o3d.core.Tensor(np.eye(4)), 1.0, config.depth_max_m,
-                    integ.criteria, _method(o3d, method),
+                    cur,
+                    prev_rgbd,
+                    integ.K,
+                    o3d.core.Tensor(np.eye(4)),
+                    1.0,
+                    config.depth_max_m,
+                    integ.criteria,
+                    _method(o3d, method),
                     odo.OdometryLossParams(config.depth_diff_m),
                 )
                 world_from_cam = world_from_last @ result.transformation.numpy()
@@ -279,8 +297,10 @@ def reconstruct(
                 status = "odometry_failed"
             elif fitness < config.min_fitness:
                 status = "low_fitness"
-            elif (np.linalg.norm(rel[:3, 3]) > config.max_step_m * steps
-                  or _rotation_deg(rel) > config.max_step_deg * steps):
+            elif (
+                np.linalg.norm(rel[:3, 3]) > config.max_step_m * steps
+                or _rotation_deg(rel) > config.max_step_deg * steps
+            ):
                 status = "jump"
         track = FrameTrack(frame.frame_index, frame.timestamp_s, fitness, rmse, status)
         tracks.append(track)
@@ -309,7 +329,11 @@ def reconstruct(
         )
     return Reconstruction(
         Trajectory(np.array(stamps), np.array(poses), np.array(indices)),
-        tracks, lost_spans(tracks), integ.model.voxel_grid, config, seconds,
+        tracks,
+        lost_spans(tracks),
+        integ.model.voxel_grid,
+        config,
+        seconds,
     )
 
 

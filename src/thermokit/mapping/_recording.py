@@ -24,16 +24,21 @@ from thermokit.mapping._intrinsics import read_intrinsics
 from thermokit.mapping._readers import RGBDSequence, _Entry
 from thermokit.mapping._trajectory import Trajectory, read_tum_trajectory
 
-_OFFSET_KEYS = ("offset_s", "time_offset_s", "clock_offset_s")
-
 
 def read_time_offset(path: str | Path, camera_id: str) -> float:
     """A camera's clock offset from a time-calibration YAML: ``t_depth = t_camera + offset``.
 
-    Accepted layouts (the first that matches): ``{<camera_id>: {offset_s: x}}``,
-    ``{<camera_id>_offset_s: x}``, ``{offsets_s: {<camera_id>: x}}``, ``{offset_s: x}``
-    (a file for one camera pair, as ``thermokit calibrate time`` writes). ``time_offset_s``
-    and ``clock_offset_s`` are read like ``offset_s``.
+    Two writers are understood:
+
+    - ``thermokit calibrate time`` (``t_reference = t_camera + offset_s``): top-level
+      ``offset_s`` with ``camera`` (must be ``camera_id`` when present); the reference must
+      be the depth camera's clock.
+    - the simulator's ``groundtruth/time.yaml`` (``timestamp_s = capture_time_s + offset_s +
+      delay_s``, capture times on the depth clock): ``<camera_id>_minus_depth_offset_s`` or
+      ``<camera_id>: {offset_s}``, returned with the sign flipped.
+
+    Also read: ``{<camera_id>: {offset_s}}`` and ``{offsets_s: {<camera_id>: x}}`` in the
+    ``t_depth = t_camera + offset`` sense.
 
     Raises
     ------
@@ -47,25 +52,33 @@ def read_time_offset(path: str | Path, camera_id: str) -> float:
         raise ThermokitIOError(f"cannot read time calibration {path}: {exc}") from exc
     if not isinstance(doc, dict):
         raise ThermokitIOError(f"{path} is not a YAML mapping")
+
+    def num(value: Any) -> bool:
+        return isinstance(value, int | float) and not isinstance(value, bool)
+
+    minus = doc.get(f"{camera_id}_minus_depth_offset_s")
+    if num(minus):
+        return -float(minus)
+    definition = " ".join(str(doc.get("definition", "")).split())
+    stamp_minus_capture = "timestamp_s = capture_time_s + offset_s" in definition
     sub = doc.get(camera_id)
-    if isinstance(sub, dict):
-        for key in _OFFSET_KEYS:
-            if isinstance(sub.get(key), int | float):
-                return float(sub[key])
-    for key in _OFFSET_KEYS:
-        name = f"{camera_id}_{key}"
-        if isinstance(doc.get(name), int | float):
-            return float(doc[name])
+    if isinstance(sub, dict) and num(sub.get("offset_s")):
+        return -float(sub["offset_s"]) if stamp_minus_capture else float(sub["offset_s"])
     table = doc.get("offsets_s")
-    if isinstance(table, dict) and isinstance(table.get(camera_id), int | float):
+    if isinstance(table, dict) and num(table.get(camera_id)):
         return float(table[camera_id])
-    for key in _OFFSET_KEYS:
-        if isinstance(doc.get(key), int | float):
-            return float(doc[key])
+    if num(doc.get("offset_s")):
+        named = doc.get("camera")
+        if named is not None and named != camera_id:
+            raise ThermokitIOError(
+                f"{path} calibrates camera {named!r}, not {camera_id!r}: pass the file made "
+                "for this camera (--time-calibration) or --time-offset"
+            )
+        return float(doc["offset_s"])
     raise ThermokitIOError(
-        f"{path} has no clock offset for camera {camera_id!r} (looked for {camera_id}.offset_s, "
-        f"{camera_id}_offset_s, offsets_s.{camera_id}, offset_s): pass the offset explicitly "
-        "(--time-offset)"
+        f"{path} has no clock offset for camera {camera_id!r} (looked for offset_s, "
+        f"{camera_id}.offset_s, {camera_id}_minus_depth_offset_s, offsets_s.{camera_id}): pass "
+        "the offset explicitly (--time-offset)"
     )
 
 
@@ -91,8 +104,10 @@ def recording_camera(
 def recording_extrinsics(
     rec: Recording, dst: str, src: str, given: str | Path | np.ndarray | None = None
 ) -> np.ndarray | None:
-    """``dst_from_src`` between two rig cameras: given (file or matrix), else from
-    ``groundtruth/rig.yaml``; None when neither exists."""
+    """``dst_from_src`` between two rig cameras.
+
+    Given (a file or a matrix), else from ``groundtruth/rig.yaml``; None when neither exists.
+    """
     if isinstance(given, np.ndarray):
         return given
     if given is not None:
@@ -104,7 +119,10 @@ def recording_extrinsics(
 
 
 def _register(
-    depth_m: np.ndarray, depth_cam: PinholeCamera, rgb: np.ndarray, rgb_cam: PinholeCamera,
+    depth_m: np.ndarray,
+    depth_cam: PinholeCamera,
+    rgb: np.ndarray,
+    rgb_cam: PinholeCamera,
     rgb_from_depth: np.ndarray,
 ) -> np.ndarray:
     """The colour of each depth pixel (black where there is no depth or no colour)."""
@@ -122,8 +140,14 @@ def _register(
     idx = np.flatnonzero(ok)[valid]
     map_x[idx] = uv_c[valid, 0]
     map_y[idx] = uv_c[valid, 1]
-    return cv2.remap(rgb, map_x.reshape(h, w), map_y.reshape(h, w), cv2.INTER_LINEAR,
-                     borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+    return cv2.remap(
+        rgb,
+        map_x.reshape(h, w),
+        map_y.reshape(h, w),
+        cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
 
 
 def open_recording_rgbd(
@@ -156,7 +180,9 @@ def open_recording_rgbd(
     rgb_from_depth: np.ndarray | None = None
     if colour_camera is not None and colour_camera in rec.camera_ids:
         if rec.kind(colour_camera) != "color":
-            raise InvalidInputError(f"camera {colour_camera!r} is {rec.kind(colour_camera)}, not color")
+            raise InvalidInputError(
+                f"camera {colour_camera!r} is {rec.kind(colour_camera)}, not color"
+            )
         try:
             rgb_cam = recording_camera(rec, colour_camera, colour_intrinsics)
         except ThermokitIOError:
@@ -173,7 +199,9 @@ def open_recording_rgbd(
             if tfile.is_file():
                 try:
                     colour_offset_s = read_time_offset(tfile, colour_camera)
-                    notes.append(f"colour clock offset {colour_offset_s * 1e3:.2f} ms from {tfile.name}")
+                    notes.append(
+                        f"colour clock offset {colour_offset_s * 1e3:.2f} ms from {tfile.name}"
+                    )
                 except ThermokitIOError:
                     pass
     elif colour_camera is not None:
@@ -182,9 +210,13 @@ def open_recording_rgbd(
     n_depth = sum(1 for _ in _rows(rec, depth_camera))
     colour_used = rgb_cam is not None and rgb_from_depth is not None
     same = (
-        colour_used and rgb_cam is not None and rgb_from_depth is not None
-        and rgb_cam.resolution_wh == cam.resolution_wh and np.allclose(rgb_cam.K, cam.K)
-        and rgb_cam.model == cam.model and np.allclose(rgb_from_depth, np.eye(4), atol=1e-9)
+        colour_used
+        and rgb_cam is not None
+        and rgb_from_depth is not None
+        and rgb_cam.resolution_wh == cam.resolution_wh
+        and np.allclose(rgb_cam.K, cam.K)
+        and rgb_cam.model == cam.model
+        and np.allclose(rgb_from_depth, np.eye(4), atol=1e-9)
     )
 
     def entries() -> Iterator[_Entry]:
@@ -208,9 +240,15 @@ def open_recording_rgbd(
                 period = _period(window)
                 if abs(best.timestamp_s + offset - t) <= 0.5 * period + 1e-6:
                     assert rgb_cam is not None and rgb_from_depth is not None
-                    rgb = best.image if same else _register(depth, cam, best.image, rgb_cam, rgb_from_depth)
+                    rgb = (
+                        best.image
+                        if same
+                        else _register(depth, cam, best.image, rgb_cam, rgb_from_depth)
+                    )
 
-            def load(depth: np.ndarray = depth, rgb: np.ndarray | None = rgb) -> tuple[np.ndarray, np.ndarray | None]:
+            def load(
+                depth: np.ndarray = depth, rgb: np.ndarray | None = rgb
+            ) -> tuple[np.ndarray, np.ndarray | None]:
                 return depth, rgb
 
             yield _Entry(frame.frame_index, t, f"{depth_camera}/{frame.frame_index:06d}", load)
@@ -248,7 +286,9 @@ def _reference_by_time(ref: Trajectory, rows: np.ndarray) -> Trajectory | None:
     idx, stamps = rows[:, 0].astype(np.int64), rows[:, 1]
     k = np.clip(np.searchsorted(ref.timestamps_s, stamps), 0, len(ref) - 1)
     k0 = np.clip(k - 1, 0, len(ref) - 1)
-    near = np.where(np.abs(ref.timestamps_s[k] - stamps) <= np.abs(ref.timestamps_s[k0] - stamps), k, k0)
+    near = np.where(
+        np.abs(ref.timestamps_s[k] - stamps) <= np.abs(ref.timestamps_s[k0] - stamps), k, k0
+    )
     ok = np.abs(ref.timestamps_s[near] - stamps) <= 1e-3
     if np.count_nonzero(ok) < 2 and len(ref) == len(stamps):
         # Truth at capture times, frames stamped otherwise: one pose per frame, in order.

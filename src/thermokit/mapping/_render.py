@@ -11,10 +11,13 @@ import numpy as np
 
 from thermokit._errors import InvalidInputError
 from thermokit.mapping._mesh import Mesh
+from thermokit.mapping._open3d import open3d
 from thermokit.thermal import colorbar, palette_lut, with_colorbar
 
 
-def temperature_range(temperature_c: np.ndarray, low_pct: float = 1.0, high_pct: float = 99.0) -> tuple[float, float]:
+def temperature_range(
+    temperature_c: np.ndarray, low_pct: float = 1.0, high_pct: float = 99.0
+) -> tuple[float, float]:
     """Percentile range of the finite temperatures (a 1 K span at least)."""
     t = np.asarray(temperature_c, dtype=np.float64)
     t = t[np.isfinite(t)]
@@ -28,7 +31,9 @@ def temperature_range(temperature_c: np.ndarray, low_pct: float = 1.0, high_pct:
 
 
 def palette_colours(
-    temperature_c: np.ndarray, range_c: tuple[float, float], palette: str = "ironbow",
+    temperature_c: np.ndarray,
+    range_c: tuple[float, float],
+    palette: str = "ironbow",
     missing_rgb: tuple[int, int, int] = (128, 128, 128),
 ) -> np.ndarray:
     """(N, 3) uint8 palette colour per value; NaN gets ``missing_rgb``."""
@@ -44,11 +49,15 @@ def palette_colours(
 
 
 def intensity_hue(
-    temperature_c: np.ndarray, rgb: np.ndarray | None, range_c: tuple[float, float],
+    temperature_c: np.ndarray,
+    rgb: np.ndarray | None,
+    range_c: tuple[float, float],
     palette: str = "ironbow",
 ) -> np.ndarray:
-    """Intensity-hue colours: hue from the colour-mapped temperature, full saturation,
-    luminance from the RGB's grey level remapped to 0.2–0.8 (0.5 without RGB).
+    """Intensity-hue colours.
+
+    Hue from the colour-mapped temperature, full saturation, luminance from the RGB's grey
+    level remapped to 0.2–0.8 (0.5 without RGB).
 
     Parameters
     ----------
@@ -83,7 +92,9 @@ def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray | None = Non
     eye = np.asarray(eye_m, dtype=np.float64)
     z = np.asarray(target_m, dtype=np.float64) - eye
     z /= np.linalg.norm(z)
-    up_v = np.array([0.0, -1.0, 0.0]) if up is None else np.asarray(up, dtype=np.float64)  # world up
+    up_v = (
+        np.array([0.0, -1.0, 0.0]) if up is None else np.asarray(up, dtype=np.float64)
+    )  # world up
     x = np.cross(z, up_v)
     if np.linalg.norm(x) < 1e-6:
         x = np.cross(z, [1.0, 0.0, 0.0])
@@ -104,8 +115,10 @@ def render_mesh(
     hfov_deg: float = 70.0,
     background_rgb: tuple[int, int, int] = (24, 24, 24),
 ) -> np.ndarray:
-    """Raycast a picture of the mesh coloured per vertex (barycentric interpolation, simple
-    Lambert shading from the viewing direction).
+    """Raycast a picture of the mesh coloured per vertex.
+
+    Barycentric interpolation of the vertex colours, simple Lambert shading from the viewing
+    direction.
 
     Parameters
     ----------
@@ -119,22 +132,27 @@ def render_mesh(
     -------
     (H, W, 3) uint8 RGB
     """
-    import open3d as o3d
+    o3d = open3d()
 
     w, h = size_wh
     if len(mesh.triangles) == 0:
         raise InvalidInputError("the mesh has no triangles to render")
     f = 0.5 * w / np.tan(np.radians(hfov_deg) / 2)
     rows, cols = np.mgrid[0:h, 0:w]
-    dirs = np.stack([(cols - (w - 1) / 2) / f, (rows - (h - 1) / 2) / f, np.ones_like(cols, dtype=np.float64)], -1).reshape(-1, 3)
+    dirs = np.stack(
+        [(cols - (w - 1) / 2) / f, (rows - (h - 1) / 2) / f, np.ones_like(cols, dtype=np.float64)],
+        -1,
+    ).reshape(-1, 3)
     dirs /= np.linalg.norm(dirs, axis=1, keepdims=True)
     dirs_w = dirs @ world_from_cam[:3, :3].T
     rays = np.empty((len(dirs), 6), dtype=np.float32)
     rays[:, :3] = world_from_cam[:3, 3]
     rays[:, 3:] = dirs_w
     scene = o3d.t.geometry.RaycastingScene()
-    scene.add_triangles(o3d.core.Tensor(mesh.vertices_m.astype(np.float32)),
-                        o3d.core.Tensor(mesh.triangles.astype(np.uint32)))
+    scene.add_triangles(
+        o3d.core.Tensor(mesh.vertices_m.astype(np.float32)),
+        o3d.core.Tensor(mesh.triangles.astype(np.uint32)),
+    )
     hit = scene.cast_rays(o3d.core.Tensor(rays))
     ok = np.isfinite(hit["t_hit"].numpy())
     prim = hit["primitive_ids"].numpy()[ok].astype(np.int64)
@@ -144,7 +162,9 @@ def render_mesh(
     col = np.asarray(vertex_rgb, dtype=np.float64)
     w3 = np.stack([1 - uv[:, 0] - uv[:, 1], uv[:, 0], uv[:, 1]], axis=1)
     c = (col[tri] * w3[:, :, None]).sum(axis=1)
-    shade = 0.55 + 0.45 * np.abs(np.einsum("ij,ij->i", nrm, dirs_w[ok])) / np.maximum(np.linalg.norm(nrm, axis=1), 1e-9)
+    shade = 0.55 + 0.45 * np.abs(np.einsum("ij,ij->i", nrm, dirs_w[ok])) / np.maximum(
+        np.linalg.norm(nrm, axis=1), 1e-9
+    )
     img = np.empty((h * w, 3), dtype=np.uint8)
     img[:] = background_rgb
     img[ok] = np.clip(c * shade[:, None], 0, 255).astype(np.uint8)
@@ -152,8 +172,10 @@ def render_mesh(
 
 
 def overview_pose(mesh: Mesh, first_world_from_cam: np.ndarray) -> np.ndarray:
-    """A viewpoint that shows the whole map: behind and above the first camera, looking at the
-    mesh's centre."""
+    """A viewpoint that shows the whole map.
+
+    Behind and above the first camera, looking at the mesh's centre.
+    """
     centre = np.median(mesh.vertices_m, axis=0)
     cam_pos = first_world_from_cam[:3, 3]
     back = -first_world_from_cam[:3, 2]
@@ -163,6 +185,8 @@ def overview_pose(mesh: Mesh, first_world_from_cam: np.ndarray) -> np.ndarray:
     return look_at(eye, centre, up=up)
 
 
-def picture_with_colorbar(image: np.ndarray, range_c: tuple[float, float], palette: str = "ironbow") -> np.ndarray:
+def picture_with_colorbar(
+    image: np.ndarray, range_c: tuple[float, float], palette: str = "ironbow"
+) -> np.ndarray:
     """The picture with a labelled °C colour bar on its right."""
     return with_colorbar(image, colorbar(palette, range_c, height_px=image.shape[0]))

@@ -17,13 +17,13 @@ from __future__ import annotations
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import Any
 
 import numpy as np
 
 from thermokit._errors import InvalidInputError
 from thermokit.camera import PinholeCamera
 from thermokit.mapping._mesh import Mesh
+from thermokit.mapping._open3d import open3d
 
 #: Largest incidence angle of a usable ray (issue #21).
 MAX_INCIDENCE_DEG = 30.0
@@ -121,18 +121,22 @@ class TemperatureProjector:
         stride: int = 2,
         outlier_k: float | None = OUTLIER_K,
     ) -> None:
-        import open3d as o3d
+        o3d = open3d()
 
         if len(mesh.triangles) == 0:
             raise InvalidInputError("the mesh has no triangles: nothing to project onto")
         if max_incidence_deg is not None and not 0 < max_incidence_deg <= 90:
-            raise InvalidInputError(f"max_incidence_deg must be in (0, 90], got {max_incidence_deg}")
+            raise InvalidInputError(
+                f"max_incidence_deg must be in (0, 90], got {max_incidence_deg}"
+            )
         if isinstance(stride, bool) or int(stride) != stride or stride < 1:
             raise InvalidInputError(f"stride must be an int >= 1, got {stride!r}")
         if outlier_k is not None and not outlier_k > 0:
             raise InvalidInputError(f"outlier_k must be > 0 or None, got {outlier_k}")
         self.mesh = mesh
-        self.cos_limit = -1.0 if max_incidence_deg is None else float(np.cos(np.radians(max_incidence_deg)))
+        self.cos_limit = (
+            -1.0 if max_incidence_deg is None else float(np.cos(np.radians(max_incidence_deg)))
+        )
         self.skip_nuc = skip_nuc
         self.stride = int(stride)
         self.outlier_k = outlier_k
@@ -145,7 +149,9 @@ class TemperatureProjector:
         self._ids: list[np.ndarray] = []
         self._temps: list[np.ndarray] = []
         self._weights: list[np.ndarray] = []
-        self._rays_cache: dict[tuple[bytes, tuple[int, int], str], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._rays_cache: dict[
+            tuple[bytes, tuple[int, int], str], tuple[np.ndarray, np.ndarray, np.ndarray]
+        ] = {}
         self.frames_used = 0
         self.frames_skipped_nuc = 0
         self.seconds = 0.0
@@ -184,7 +190,13 @@ class TemperatureProjector:
         keep = cos_inc >= self.cos_limit
         temps = np.asarray(view.temperature_c, dtype=np.float32)[rows[ok], cols[ok]]
         keep &= np.isfinite(temps)
-        prim, bary, cos_inc, temps, dist = prim[keep], bary[keep], cos_inc[keep], temps[keep], t_hit[ok][keep]
+        prim, bary, cos_inc, temps, dist = (
+            prim[keep],
+            bary[keep],
+            cos_inc[keep],
+            temps[keep],
+            t_hit[ok][keep],
+        )
         w3 = np.stack([1.0 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]], axis=1)
         corner = np.argmax(w3, axis=1)
         vid = self.mesh.triangles[prim, corner]
@@ -233,11 +245,20 @@ class TemperatureProjector:
             count[:] = cnt
         self.seconds += time.perf_counter() - t0
         return VertexTemperatures(
-            temp, count, spread, self.frames_used, self.frames_skipped_nuc, 0, rejected, self.seconds
+            temp,
+            count,
+            spread,
+            self.frames_used,
+            self.frames_skipped_nuc,
+            0,
+            rejected,
+            self.seconds,
         )
 
 
-def _weighted_median(ids: np.ndarray, values: np.ndarray, weights: np.ndarray, n: int) -> np.ndarray:
+def _weighted_median(
+    ids: np.ndarray, values: np.ndarray, weights: np.ndarray, n: int
+) -> np.ndarray:
     """Per-group weighted median (lower median), groups given by ``ids`` in [0, n)."""
     order = np.lexsort((values, ids))
     ids_s, v_s, w_s = ids[order], values[order], weights[order]
@@ -280,7 +301,10 @@ def project_temperatures(
     VertexTemperatures
     """
     proj = TemperatureProjector(
-        mesh, max_incidence_deg=max_incidence_deg, skip_nuc=skip_nuc, stride=stride,
+        mesh,
+        max_incidence_deg=max_incidence_deg,
+        skip_nuc=skip_nuc,
+        stride=stride,
         outlier_k=outlier_k,
     )
     for view in views:
@@ -288,5 +312,3 @@ def project_temperatures(
         if on_view is not None:
             on_view(view, used)
     return proj.result()
-
-

@@ -39,8 +39,7 @@ class Trajectory:
             raise InvalidInputError("a trajectory must be finite (timestamps and poses)")
         if len(t) > 1 and np.any(np.diff(t) <= 0):
             raise InvalidInputError(
-                "trajectory timestamps must increase strictly: sort the poses and drop "
-                "duplicates"
+                "trajectory timestamps must increase strictly: sort the poses and drop duplicates"
             )
         idx = (
             np.arange(len(t), dtype=np.int64)
@@ -72,7 +71,8 @@ class Trajectory:
 
     def select(self, frame_index: np.ndarray) -> Trajectory:
         """The poses of the given source frame numbers (each must be present)."""
-        lookup = {int(f): i for i, f in enumerate(self.frame_index)}  # type: ignore[union-attr]
+        frames = np.asarray(self.frame_index)
+        lookup = {int(f): i for i, f in enumerate(frames)}
         missing = [int(f) for f in frame_index if int(f) not in lookup]
         if missing:
             raise InvalidInputError(
@@ -80,7 +80,7 @@ class Trajectory:
                 "frames both trajectories contain"
             )
         rows = np.array([lookup[int(f)] for f in frame_index], dtype=np.intp)
-        return Trajectory(self.timestamps_s[rows], self.world_from_cam[rows], self.frame_index[rows])  # type: ignore[index]
+        return Trajectory(self.timestamps_s[rows], self.world_from_cam[rows], frames[rows])
 
 
 def read_tum_trajectory(path: str | Path) -> Trajectory:
@@ -136,7 +136,9 @@ def write_tum_trajectory(path: str | Path, trajectory: Trajectory) -> Path:
     lines = ["# timestamp tx ty tz qx qy qz qw (world_from_camera, metres)"]
     if len(trajectory):
         quats = Rotation.from_matrix(trajectory.world_from_cam[:, :3, :3]).as_quat()
-        for t, pose, q in zip(trajectory.timestamps_s, trajectory.world_from_cam, quats, strict=True):
+        for t, pose, q in zip(
+            trajectory.timestamps_s, trajectory.world_from_cam, quats, strict=True
+        ):
             x, y, z = pose[:3, 3]
             lines.append(
                 f"{t:.6f} {x:.6f} {y:.6f} {z:.6f} {q[0]:.8f} {q[1]:.8f} {q[2]:.8f} {q[3]:.8f}"
@@ -221,7 +223,7 @@ def absolute_trajectory_error(
     -------
     dict with ``rmse_m``, ``mean_m``, ``median_m``, ``max_m`` and ``frames``.
     """
-    common = np.intersect1d(estimate.frame_index, reference.frame_index)  # type: ignore[arg-type]
+    common = np.intersect1d(np.asarray(estimate.frame_index), np.asarray(reference.frame_index))
     if len(common) < 2:
         raise InvalidInputError(
             f"the trajectories share {len(common)} frame(s); need at least 2 to compare"
@@ -238,5 +240,5 @@ def absolute_trajectory_error(
         "mean_m": float(np.mean(err)),
         "median_m": float(np.median(err)),
         "max_m": float(np.max(err)),
-        "frames": int(len(common)),
+        "frames": len(common),
     }

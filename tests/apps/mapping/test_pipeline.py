@@ -14,7 +14,9 @@ from thermokit.mapping import ReconstructionConfig, Trajectory, read_ply
 
 OFFSET_S = 0.012
 OPTIONS = MappingOptions(
-    reconstruction=ReconstructionConfig(tracking="frame-to-frame", method="point-to-plane", voxel_size_m=0.02),
+    reconstruction=ReconstructionConfig(
+        tracking="frame-to-frame", method="point-to-plane", voxel_size_m=0.02
+    ),
     max_triangles=40_000,
 )
 
@@ -23,15 +25,19 @@ OPTIONS = MappingOptions(
 def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict[str, object]]:
     folder = tmp_path_factory.mktemp("map") / "rec"
     info = _synth.write_recording(
-        folder, n_depth=10, size_wh=(320, 240), thermal_wh=(96, 72), nuc_every=3,
+        folder,
+        n_depth=10,
+        size_wh=(320, 240),
+        thermal_wh=(96, 72),
+        nuc_every=3,
         thermal_offset_s=OFFSET_S,
     )
     return folder, info
 
 
 def _true_thermal_pose(t_capture: float) -> np.ndarray:
-    _, fine = _synth.trajectory(int(round(t_capture / 1e-3)) + 2, 1e-3)
-    return fine[int(round(t_capture / 1e-3))] @ _synth.thermal_from_depth_offset()
+    _, fine = _synth.trajectory(round(t_capture / 1e-3) + 2, 1e-3)
+    return fine[round(t_capture / 1e-3)] @ _synth.thermal_from_depth_offset()
 
 
 def test_thermal_poses_use_offset_and_extrinsics(recording: tuple[Path, dict[str, object]]) -> None:
@@ -57,7 +63,9 @@ def test_thermal_poses_use_offset_and_extrinsics(recording: tuple[Path, dict[str
     assert np.median(errs_wrong) > 10 * np.median(errs)
 
 
-def test_maps_the_room_with_temperature(recording: tuple[Path, dict[str, object]], tmp_path: Path) -> None:
+def test_maps_the_room_with_temperature(
+    recording: tuple[Path, dict[str, object]], tmp_path: Path
+) -> None:
     folder, info = recording
     result = run_mapping(folder, OPTIONS)
     assert result.thermal is not None and result.temperatures is not None
@@ -70,7 +78,14 @@ def test_maps_the_room_with_temperature(recording: tuple[Path, dict[str, object]
     err = np.abs(temp[ok] - _synth.temperature_at(result.mesh.vertices_m[ok]))
     assert np.median(err) < 0.5
     paths = write_outputs(result, tmp_path / "out")
-    for name in ("mesh.ply", "mesh.glb", "render.png", "trajectory.txt", "summary.json", "report.html"):
+    for name in (
+        "mesh.ply",
+        "mesh.glb",
+        "render.png",
+        "trajectory.txt",
+        "summary.json",
+        "report.html",
+    ):
         assert paths[name].is_file() and paths[name].stat().st_size > 0
     _, tris, props = read_ply(paths["mesh.ply"])
     assert {"temperature", "temperature_count", "temperature_spread"} <= set(props)
@@ -82,12 +97,14 @@ def test_maps_the_room_with_temperature(recording: tuple[Path, dict[str, object]
     assert "data:image/png;base64," in paths["report.html"].read_text()
 
 
-def test_missing_extrinsics_is_an_error(recording: tuple[Path, dict[str, object]], tmp_path: Path) -> None:
+def test_missing_extrinsics_is_an_error(
+    recording: tuple[Path, dict[str, object]], tmp_path: Path
+) -> None:
     folder, info = recording
     rec = Recording.open(folder)
     truth = Trajectory(np.asarray(info["times"]), np.asarray(info["poses"]))
     bare = MappingOptions(depth_from_thermal=tmp_path / "none.yaml")
-    with pytest.raises(ThermokitError, match="none.yaml"):
+    with pytest.raises(ThermokitError, match=r"none\.yaml"):
         thermal_poses(rec, truth, bare)
     with pytest.raises(ThermokitError, match="--thermal-camera"):
         thermal_poses(rec, truth, MappingOptions(thermal_camera="lwir"))

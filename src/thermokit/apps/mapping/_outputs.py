@@ -1,10 +1,14 @@
-"""Files of a mapping run: mesh.ply / mesh.glb / render.png / trajectory.txt / summary.json /
-report.html (matplotlib figures embedded, works offline)."""
+"""Files of a mapping run.
+
+``mesh.ply``, ``mesh.glb``, ``render.png``, ``trajectory.txt``, ``summary.json`` and
+``report.html`` (matplotlib figures embedded, works offline).
+"""
 
 from __future__ import annotations
 
 import base64
 import html
+import importlib
 import io
 import json
 from pathlib import Path
@@ -67,8 +71,9 @@ def summary_dict(result: MappingResult) -> dict[str, Any]:
             "dejittered": result.thermal.dejittered,
             "coverage": temps.coverage,
             "rejected_observations": temps.rejected,
-            "temperature_c": None if len(t) == 0 else {
-                "min": float(t.min()), "median": float(np.median(t)), "max": float(t.max())},
+            "temperature_c": None
+            if len(t) == 0
+            else {"min": float(t.min()), "median": float(np.median(t)), "max": float(t.max())},
         }
     return out
 
@@ -77,7 +82,11 @@ def _vertex_colours(result: MappingResult) -> tuple[np.ndarray, tuple[float, flo
     mesh = result.mesh
     temp = mesh.properties.get("temperature")
     if temp is None or not np.any(np.isfinite(temp)):
-        base = mesh.colours_rgb if mesh.colours_rgb is not None else np.full((len(mesh), 3), 180, np.uint8)
+        base = (
+            mesh.colours_rgb
+            if mesh.colours_rgb is not None
+            else np.full((len(mesh), 3), 180, np.uint8)
+        )
         return base, None
     rng = temperature_range(temp)
     return intensity_hue(temp, mesh.colours_rgb, rng, PALETTE), rng
@@ -96,15 +105,21 @@ def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]
     mesh = result.mesh
     paths: dict[str, Path] = {}
     paths["mesh.ply"] = write_ply(
-        out / "mesh.ply", mesh.vertices_m, mesh.triangles, colours_rgb=mesh.colours_rgb,
-        normals=mesh.normals, properties=mesh.properties,
+        out / "mesh.ply",
+        mesh.vertices_m,
+        mesh.triangles,
+        colours_rgb=mesh.colours_rgb,
+        normals=mesh.normals,
+        properties=mesh.properties,
     )
     colours, rng = _vertex_colours(result)
     glb = mesh.to_legacy()
-    import open3d as o3d
+    o3d: Any = importlib.import_module("open3d")
 
     glb.vertex_colors = o3d.utility.Vector3dVector(colours.astype(np.float64) / 255.0)
-    o3d.io.write_triangle_mesh(str(out / "mesh.glb"), glb, write_vertex_normals=True, write_vertex_colors=True)
+    o3d.io.write_triangle_mesh(
+        str(out / "mesh.glb"), glb, write_vertex_normals=True, write_vertex_colors=True
+    )
     paths["mesh.glb"] = out / "mesh.glb"
     view = overview_pose(mesh, result.trajectory.world_from_cam[0])
     picture = render_mesh(mesh, colours, view)
@@ -120,7 +135,9 @@ def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]
     return paths
 
 
-def write_report(result: MappingResult, summary: dict[str, Any], picture: np.ndarray, path: Path) -> Path:
+def write_report(
+    result: MappingResult, summary: dict[str, Any], picture: np.ndarray, path: Path
+) -> Path:
     """A small offline HTML page: trajectory plot, temperature histogram, the rendering."""
     import matplotlib
 
@@ -149,14 +166,15 @@ def write_report(result: MappingResult, summary: dict[str, Any], picture: np.nda
         t = temp[np.isfinite(temp)]
         fig, ax = plt.subplots(figsize=(5, 3))
         rng = temperature_range(temp)
-        counts, edges, patches = ax.hist(t, bins=60)
+        _, edges, patches = ax.hist(t, bins=60)
         centres = 0.5 * (edges[:-1] + edges[1:])
         cols = palette_colours(centres, rng, PALETTE) / 255.0
-        for patch, c in zip(patches, cols, strict=True):
+        for patch, c in zip(list(patches), cols, strict=True):  # type: ignore[arg-type]
             patch.set_facecolor(c)
         ax.set_xlabel("temperature (°C)")
         ax.set_ylabel("vertices")
-        ax.set_title(f"per-vertex temperature ({100 * result.temperatures.coverage if result.temperatures else 0:.0f} % covered)")
+        cover = 100 * result.temperatures.coverage if result.temperatures else 0.0
+        ax.set_title(f"per-vertex temperature ({cover:.0f} % covered)")
         figs.append(("Temperature histogram", _png(fig)))
         plt.close(fig)
     ok, buf = cv2.imencode(".png", cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
@@ -165,7 +183,9 @@ def write_report(result: MappingResult, summary: dict[str, Any], picture: np.nda
         f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v))}</td></tr>"
         for k, v in summary.items()
     )
-    body = "".join(f"<h2>{html.escape(t)}</h2><img src='data:image/png;base64,{b}'>" for t, b in figs)
+    body = "".join(
+        f"<h2>{html.escape(t)}</h2><img src='data:image/png;base64,{b}'>" for t, b in figs
+    )
     page = (
         "<!doctype html><html><head><meta charset='utf-8'><title>thermokit map</title>"
         "<style>body{font-family:sans-serif;margin:2em;background:#fafafa}table{border-collapse:"

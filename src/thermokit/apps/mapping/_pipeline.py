@@ -7,7 +7,6 @@ import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -32,9 +31,9 @@ from thermokit.mapping import (
     interpolate_poses,
     open_rgbd,
     read_time_offset,
+    reconstruct,
     recording_camera,
     recording_extrinsics,
-    reconstruct,
     thermal_frames,
 )
 
@@ -158,30 +157,44 @@ def _thermal_rows(rec: Recording, camera_id: str) -> tuple[np.ndarray, np.ndarra
     from thermokit.mapping._recording import _rows
 
     rows = np.array(list(_rows(rec, camera_id)), dtype=np.float64).reshape(-1, 2)
-    order = np.argsort(rows[:, 1], kind="stable")
+    order = np.argsort(rows[:, 0], kind="stable")  # frame-index order (de-jitter wants it)
     return rows[order, 0].astype(np.int64), rows[order, 1]
 
 
 def thermal_poses(
-    rec: Recording, trajectory: Trajectory, options: MappingOptions,
+    rec: Recording,
+    trajectory: Trajectory,
+    options: MappingOptions,
 ) -> tuple[dict[int, tuple[float, np.ndarray | None]], ThermalSummary, PinholeCamera]:
-    """Pose of every thermal frame: ``frame_index → (time on the depth clock, world_from_thermal
-    or None when outside the tracked span / in a tracking gap)``."""
+    """Pose of every thermal frame.
+
+    Returns ``frame_index → (time on the depth clock, world_from_thermal)`` — the pose is None
+    outside the tracked span or in a tracking gap — with a summary and the thermal camera.
+    """
     cam_id = options.thermal_camera
     assert cam_id is not None
     thermal_frames(rec, cam_id)  # checks that the camera exists and is thermal
     summary = ThermalSummary(cam_id)
     camera = recording_camera(rec, cam_id, options.thermal_intrinsics)
-    depth_from_thermal = recording_extrinsics(rec, options.depth_camera, cam_id, options.depth_from_thermal)
+    depth_from_thermal = recording_extrinsics(
+        rec, options.depth_camera, cam_id, options.depth_from_thermal
+    )
     if depth_from_thermal is None:
         raise ThermokitError(
             f"no extrinsics between {options.depth_camera!r} and {cam_id!r} in {rec.folder}: "
             "pass --thermal-extrinsics (a transform YAML from thermokit calibrate thermal-depth)"
         )
     if options.time_offset_s is not None:
-        summary.time_offset_s, summary.time_offset_source = float(options.time_offset_s), "--time-offset"
+        summary.time_offset_s, summary.time_offset_source = (
+            float(options.time_offset_s),
+            "--time-offset",
+        )
     else:
-        tfile = Path(options.time_calibration) if options.time_calibration else rec.folder / "groundtruth" / "time.yaml"
+        tfile = (
+            Path(options.time_calibration)
+            if options.time_calibration
+            else rec.folder / "groundtruth" / "time.yaml"
+        )
         if tfile.is_file():
             summary.time_offset_s = read_time_offset(tfile, cam_id)
             summary.time_offset_source = str(tfile)
@@ -195,7 +208,10 @@ def thermal_poses(
             times, summary.dejittered = fixed, True
     times = times + summary.time_offset_s
     poses, valid = interpolate_poses(
-        trajectory, times, method=options.pose_method, max_gap_s=options.max_pose_gap_s,
+        trajectory,
+        times,
+        method=options.pose_method,
+        max_gap_s=options.max_pose_gap_s,
         return_valid=True,
     )
     out: dict[int, tuple[float, np.ndarray | None]] = {}
@@ -227,8 +243,11 @@ def run_mapping(
     source = Path(source)
     seconds: dict[str, float] = {}
     seq = open_rgbd(
-        source, intrinsics=options.intrinsics, depth_scale=options.depth_scale,
-        frame_rate=options.frame_rate, depth_camera=options.depth_camera,
+        source,
+        intrinsics=options.intrinsics,
+        depth_scale=options.depth_scale,
+        frame_rate=options.frame_rate,
+        depth_camera=options.depth_camera,
         colour_camera=options.colour_camera,
     )
     total = len(seq)
@@ -245,7 +264,9 @@ def run_mapping(
     if progress is not None:
         progress("mesh", 0, 1)
     t0 = time.perf_counter()
-    mesh = extract_mesh(recon.grid, weight_threshold=options.weight_threshold, max_triangles=options.max_triangles)
+    mesh = extract_mesh(
+        recon.grid, weight_threshold=options.weight_threshold, max_triangles=options.max_triangles
+    )
     seconds["mesh"] = time.perf_counter() - t0
     if progress is not None:
         progress("mesh", 1, 1)
@@ -276,13 +297,19 @@ def run_mapping(
 
 
 def _project(
-    rec: Recording, trajectory: Trajectory, mesh: Mesh, options: MappingOptions,
+    rec: Recording,
+    trajectory: Trajectory,
+    mesh: Mesh,
+    options: MappingOptions,
     progress: Progress | None,
 ) -> tuple[VertexTemperatures, ThermalSummary]:
     poses, summary, camera = thermal_poses(rec, trajectory, options)
     proj = TemperatureProjector(
-        mesh, max_incidence_deg=options.max_incidence_deg, skip_nuc=options.skip_nuc,
-        stride=options.ray_stride, outlier_k=options.outlier_k,
+        mesh,
+        max_incidence_deg=options.max_incidence_deg,
+        skip_nuc=options.skip_nuc,
+        stride=options.ray_stride,
+        outlier_k=options.outlier_k,
     )
     skipped: dict[str, int] = {}
     total = len(poses)
@@ -296,7 +323,9 @@ def _project(
         elif frame.image.shape != (camera.resolution_wh[1], camera.resolution_wh[0]):
             skipped["size_mismatch"] = skipped.get("size_mismatch", 0) + 1
         else:
-            view = ThermalView(frame.image, entry[1], camera, frame.nuc, frame.frame_index, entry[0])
+            view = ThermalView(
+                frame.image, entry[1], camera, frame.nuc, frame.frame_index, entry[0]
+            )
             if not proj.add(view):
                 skipped["nuc"] = skipped.get("nuc", 0) + 1
         if progress is not None:
@@ -312,5 +341,3 @@ def _project(
     if result.frames_used == 0:
         result.notes.append("no thermal frame could be used: the mesh carries no temperature")
     return result, summary
-
-
