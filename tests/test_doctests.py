@@ -29,6 +29,7 @@ MODULES = (
     "thermokit.io._recording",  # Recording: write, read, frame sets
     "thermokit.rules._monitor",  # ZoneMonitor: enter / leave events
     "thermokit.apps.panotherm.demo._evaluate",  # score_zone_alerts
+    "thermokit.mapping._poses",  # interpolate_poses (spline on SE(3))
 )
 
 FLAGS = doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE

@@ -219,7 +219,9 @@ def test_time_offsets_of_both_writers(tmp_path: Path) -> None:
     minus.write_text("thermal_minus_depth_offset_s: 0.02\n")
     assert read_time_offset(minus, "thermal") == pytest.approx(-0.02)
     cal = tmp_path / "cal.yaml"
-    cal.write_text("# t_reference = t_camera + offset_s\ncamera: thermal\nreference: depth\noffset_s: 0.0125\n")
+    cal.write_text(
+        "# t_reference = t_camera + offset_s\ncamera: thermal\nreference: depth\noffset_s: 0.0125\n"
+    )
     assert read_time_offset(cal, "thermal") == pytest.approx(0.0125)
     with pytest.raises(ThermokitError, match="calibrates camera 'thermal'"):
         read_time_offset(cal, "lwir")
