@@ -1,4 +1,4 @@
-"""ATE of thermokit's tracking on livingroom1_micro vs its trajectory.log, beside Open3D's plain pipeline.
+"""ATE of thermokit tracking on livingroom1_micro vs its trajectory.log, beside plain Open3D.
 
 Claim (issue #21): on ``../shared/data/rgbd/livingroom1_micro`` (211 rendered ICL-NUIM frames;
 the reference is Open3D's own reconstruction-system estimate, not ground truth) thermokit's
