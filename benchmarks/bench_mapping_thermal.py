@@ -49,6 +49,24 @@ def _truth(recording: Path | None) -> Any:
     return lookup
 
 
+def _geometry_m(mesh: Any, recording: Path | None) -> dict[str, float]:
+    """Distance of the map's vertices to the true surface (median, p95), metres."""
+    import open3d as o3d
+
+    if recording is None:
+        from tests.mapping import _synth
+
+        v, f = _synth.scene_mesh()
+    else:
+        from thermokit.mapping import read_ply
+
+        v, f, _ = read_ply(recording / "groundtruth" / "scene.ply")
+    scene = o3d.t.geometry.RaycastingScene()
+    scene.add_triangles(o3d.core.Tensor(v.astype(np.float32)), o3d.core.Tensor(f.astype(np.uint32)))
+    d = scene.compute_distance(o3d.core.Tensor(mesh.vertices_m.astype(np.float32))).numpy()
+    return {"median_m": float(np.median(d)), "p95_m": float(np.percentile(d, 95))}
+
+
 def _errors(mesh: Any, temperature: np.ndarray, truth: Any) -> dict[str, float]:
     ok = np.isfinite(temperature)
     err = np.abs(temperature[ok] - truth(mesh.vertices_m[ok]))
@@ -150,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
         "runs": {"plain": len(plain_times), "thermal": len(thermal_times)},
         "ate_rmse_m": None,
         "temperature": _errors(mesh, result.temperature_c, truth),
+        "geometry_vertex_to_truth": _geometry_m(mesh, args.recording),
         "ablations": {},
     }
     seq = open_rgbd(source)

@@ -123,3 +123,23 @@ def test_ply_round_trip(tmp_path: Path) -> None:
     (tmp_path / "bad.ply").write_bytes(b"not a ply")
     with pytest.raises(ThermokitError, match="not a PLY"):
         read_ply(tmp_path / "bad.ply")
+
+
+def test_dark_frames_track_on_depth(room: tuple[list[RGBDFrame], np.ndarray]) -> None:
+    frames, poses = room
+    rng = np.random.default_rng(5)
+    dark = [
+        RGBDFrame(
+            f.depth_m,
+            rng.integers(0, 4, f.depth_m.shape + (3,), dtype=np.uint8),
+            f.timestamp_s,
+            f.frame_index,
+            f.camera,
+        )
+        for f in frames
+    ]
+    from thermokit.mapping import Trajectory
+
+    rec = reconstruct(dark, replace(CONFIG, method="hybrid"))
+    ate = absolute_trajectory_error(rec.trajectory, Trajectory(rec.trajectory.timestamps_s, poses))
+    assert rec.frames_lost == 0 and ate["rmse_m"] <= tol.MAP_ODOMETRY_ATE_M

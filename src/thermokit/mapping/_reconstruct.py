@@ -61,6 +61,7 @@ class ReconstructionConfig:
     min_fitness: float = 0.3
     max_step_m: float = 0.15
     max_step_deg: float = 15.0
+    dark_luma: float = 0.04
 
     def __post_init__(self) -> None:
         if self.tracking not in TRACKING_MODES:
@@ -145,6 +146,14 @@ def _colour_f32(frame: RGBDFrame) -> np.ndarray:
         h, w = frame.depth_m.shape
         return np.full((h, w, 3), 0.5, dtype=np.float32)
     return np.ascontiguousarray(frame.rgb, dtype=np.float32) / np.float32(255.0)
+
+
+def _lit(frame: RGBDFrame, dark_luma: float) -> bool:
+    """The frame has colour bright enough for the intensity term."""
+    if frame.rgb is None:
+        return False
+    luma = frame.rgb[::4, ::4].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32)
+    return float(luma.mean()) / 255.0 >= dark_luma
 
 
 def _rotation_deg(rel: np.ndarray) -> float:
@@ -263,7 +272,7 @@ def reconstruct(
                 f"frame {frame.frame_index} is {frame.camera.resolution_wh}, the first was "
                 f"{first_wh}: one reconstruction needs one depth camera"
             )
-        method = config.method if frame.rgb is not None else "point-to-plane"
+        method = config.method if _lit(frame, config.dark_luma) else "point-to-plane"
         integ.set_frame(frame)
         t0 = time.perf_counter()
         status = "ok"
