@@ -95,7 +95,7 @@ def test_incidence_limit_honoured(truth_mesh: Mesh) -> None:
     assert free.coverage > limited.coverage
 
     # The limited run colours (almost) only left-wall vertices facing the camera within 30°
-    # (a vertex is the nearest corner of the hit triangle, so a few lie just beyond); the
+    # (a hit feeds the corners of its triangle, so a few lie just beyond); the
     # free run colours mostly grazing ones.
     def grazing_fraction(count: np.ndarray) -> float:
         v = truth_mesh.vertices_m[count > 0]

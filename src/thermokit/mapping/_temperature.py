@@ -4,9 +4,9 @@ For each thermal frame (NUC frames skipped: their image is frozen and not radiom
 valid) a ray is cast through every ``stride``-th pixel with Open3D's ``RaycastingScene``: the
 first triangle hit is what that pixel sees, so occlusion is respected. A hit whose incidence
 angle (between the ray and the triangle normal) exceeds ``max_incidence_deg`` is ignored —
-at grazing angles emissivity drops and one pixel smears over a long strip. Each hit goes to
-the triangle's nearest corner (largest barycentric weight); the frame's hits of one vertex are
-averaged into one observation weighted by ``cos(incidence) / distance²``. Across frames the
+at grazing angles emissivity drops and one pixel smears over a long strip. Each hit feeds the
+three corners of its triangle with its barycentric weights; the frame's hits of one vertex are
+averaged into one observation weighted by ``barycentric · cos(incidence) / distance²``. Across frames the
 observations of a vertex are fused robustly: weighted median, MAD, observations further than
 ``outlier_k`` robust sigmas from the median rejected, weighted mean of the rest. Count and
 spread (weighted standard deviation of the kept observations) are kept per vertex.
@@ -198,9 +198,14 @@ class TemperatureProjector:
             t_hit[ok][keep],
         )
         w3 = np.stack([1.0 - bary[:, 0] - bary[:, 1], bary[:, 0], bary[:, 1]], axis=1)
-        corner = np.argmax(w3, axis=1)
-        vid = self.mesh.triangles[prim, corner]
-        weight = cos_inc / np.maximum(dist, 0.3) ** 2
+        # Each hit feeds its triangle's three corners, by barycentric weight.
+        vid = self.mesh.triangles[prim].reshape(-1)
+        weight = (np.clip(w3, 0.0, 1.0) * (cos_inc / np.maximum(dist, 0.3) ** 2)[:, None]).reshape(
+            -1
+        )
+        temps = np.repeat(temps, 3)
+        nz = weight > 0
+        vid, weight, temps = vid[nz], weight[nz], temps[nz]
         # One observation per vertex and frame: the frame's weighted mean.
         uniq, inv = np.unique(vid, return_inverse=True)
         wsum = np.bincount(inv, weight, len(uniq))
