@@ -7,14 +7,14 @@ pipeline on the same frames.
 
 Runs, on the same frames:
 
-- ``thermokit`` — ``thermokit.mapping.reconstruct`` with its defaults (frame-to-model,
-  hybrid, 30/20/10 iterations, depth ≤ 4 m, 1 cm voxels);
-- ``thermokit f2f`` — the same odometry frame-to-frame (the alternative the default was
+- ``thermokit`` — ``thermokit.mapping.reconstruct`` with its defaults (frame-to-frame,
+  hybrid with per-frame gain normalisation, 30/20/10 iterations, depth ≤ 4 m, 1 cm voxels);
+- ``thermokit f2m`` — the same odometry frame-to-model (the alternative the default was
   chosen against);
 - ``open3d plain`` — Open3D's tensor ``rgbd_odometry_multi_scale`` frame-to-frame with its
   default settings (hybrid, 10/5/3 iterations, depth ≤ 3 m), poses chained.
 
-The default (frame-to-model vs frame-to-frame) was chosen on the first half (frames 0–104);
+The default (frame-to-frame vs frame-to-model) was chosen on the first half (frames 0–104);
 both halves are reported, the second (105–210, its own first frame = identity) is held out.
 ATE is reported unaligned (both trajectories relative to the first frame) and after a rigid
 Umeyama alignment (the TUM ``evaluate_ate`` convention).
@@ -87,7 +87,7 @@ def main(argv: list[str] | None = None) -> int:
         rows: dict[str, Any] = {}
         for label, cfg in (
             ("thermokit", ReconstructionConfig()),
-            ("thermokit f2f", ReconstructionConfig(tracking="frame-to-frame")),
+            ("thermokit f2m", ReconstructionConfig(tracking="frame-to-model")),
         ):
             t0 = time.perf_counter()
             rec = reconstruct(part, cfg)
@@ -103,7 +103,7 @@ def main(argv: list[str] | None = None) -> int:
         rows["open3d plain"] = {**_ate(poses, idx, seq.reference), "seconds_per_frame": per_frame}
         print(name, "open3d plain", rows["open3d plain"], flush=True)
         base = rows["open3d plain"]["aligned_rmse_m"]
-        for label in ("thermokit", "thermokit f2f"):
+        for label in ("thermokit", "thermokit f2m"):
             rows[label]["aligned_ratio_to_open3d_plain"] = rows[label]["aligned_rmse_m"] / base
         out["splits"][name] = rows
     held = out["splits"]["second_half_held_out"]["thermokit"]

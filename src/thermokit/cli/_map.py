@@ -27,7 +27,7 @@ def map_command(
     ),
     out: Path = typer.Option(..., "-o", "--out", help="Output folder."),
     tracking: str = typer.Option(
-        "frame-to-model", "--tracking", help=f"{' | '.join(TRACKING_MODES)}."
+        "frame-to-frame", "--tracking", help=f"{' | '.join(TRACKING_MODES)}."
     ),
     method: str = typer.Option(
         "hybrid", "--method", help=f"Odometry: {' | '.join(ODOMETRY_METHODS)}."

@@ -52,7 +52,7 @@ class ReconstructionConfig:
     voxel_size_m: float = 0.01
     depth_min_m: float = 0.1
     depth_max_m: float = 4.0
-    tracking: str = "frame-to-model"
+    tracking: str = "frame-to-frame"
     method: str = "hybrid"
     iterations: tuple[int, ...] = (30, 20, 10)
     depth_diff_m: float = 0.07
@@ -141,11 +141,22 @@ def _method(o3d: Any, name: str) -> Any:
     return {"hybrid": m.Hybrid, "point-to-plane": m.PointToPlane, "intensity": m.Intensity}[name]
 
 
-def _colour_f32(frame: RGBDFrame) -> np.ndarray:
+def _colour_f32(frame: RGBDFrame, normalise: bool = True) -> np.ndarray:
+    """Colour as float32 0–1; with ``normalise`` scaled so that its mean grey is 0.5.
+
+    The gain normalisation undoes auto-exposure between frames: Open3D's intensity term
+    assumes brightness constancy, and a camera that re-exposes by 5 % per frame (seen in the
+    simulated room) otherwise biases hybrid odometry by centimetres.
+    """
     if frame.rgb is None:
         h, w = frame.depth_m.shape
         return np.full((h, w, 3), 0.5, dtype=np.float32)
-    return np.ascontiguousarray(frame.rgb, dtype=np.float32) / np.float32(255.0)
+    rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32) / np.float32(255.0)
+    if normalise:
+        mean = float(rgb[::4, ::4].mean())
+        if mean > 1e-3:
+            rgb = np.clip(rgb * np.float32(0.5 / mean), 0.0, 1.0)
+    return rgb
 
 
 def _lit(frame: RGBDFrame, dark_luma: float) -> bool:
@@ -245,6 +256,7 @@ def reconstruct(
     world_from_last = np.eye(4)
     last_t = 0.0
     prev_rgbd: Any = None
+    prev_lit = False
     first_wh = (0, 0)
     for frame in frames:
         if integ is None:
@@ -263,6 +275,7 @@ def reconstruct(
             last_t = frame.timestamp_s
             if config.tracking == "frame-to-frame":
                 prev_rgbd = _rgbd(o3d, frame)
+                prev_lit = _lit(frame, config.dark_luma)
             tracks.append(track)
             if on_frame is not None:
                 on_frame(track)
@@ -272,7 +285,10 @@ def reconstruct(
                 f"frame {frame.frame_index} is {frame.camera.resolution_wh}, the first was "
                 f"{first_wh}: one reconstruction needs one depth camera"
             )
-        method = config.method if _lit(frame, config.dark_luma) else "point-to-plane"
+        lit = _lit(frame, config.dark_luma)
+        # Frame-to-frame, the intensity term needs colour in both frames.
+        both_lit = lit and (prev_lit or config.tracking == "frame-to-model")
+        method = config.method if both_lit else "point-to-plane"
         integ.set_frame(frame)
         t0 = time.perf_counter()
         status = "ok"
@@ -320,6 +336,7 @@ def reconstruct(
                 integ.synthesize()
             else:
                 prev_rgbd = cur
+                prev_lit = lit
             seconds["integration"] += time.perf_counter() - t0
             poses.append(world_from_cam)
             stamps.append(frame.timestamp_s)
