@@ -81,6 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--recording", type=Path, default=None)
     ap.add_argument("--frames", type=int, default=40, help="depth frames of the synthetic room")
+    ap.add_argument("--plain-runs", type=int, default=3, help="runs of odometry + fusion")
     args = ap.parse_args(argv)
     from thermokit.apps.mapping import MappingOptions, thermal_poses
     from thermokit.io import Recording
@@ -110,17 +111,17 @@ def main(argv: list[str] | None = None) -> int:
             thermal_offset_s=0.012,
         )
         options = MappingOptions(
-            reconstruction=ReconstructionConfig(tracking="frame-to-frame", method="point-to-plane"),
+            reconstruction=ReconstructionConfig(method="point-to-plane"),
         )
         data = f"synthetic box room, {args.frames} depth frames 320x240, thermal 160x120 @ 25 Hz"
     else:
         options = MappingOptions()
-        data = str(source)
+        data = f"{source} (thermokit sim room)"
     truth = _truth(args.recording)
     frames = list(open_rgbd(source))
 
     plain_times, recon, mesh = [], None, None
-    for _ in range(3):
+    for _ in range(max(1, args.plain_runs)):
         t0 = time.perf_counter()
         recon = reconstruct(frames, options.reconstruction)
         mesh = extract_mesh(
@@ -186,7 +187,7 @@ def main(argv: list[str] | None = None) -> int:
         out["ablations"][name] = _errors(mesh, thermal_part(opts).temperature_c, truth)
     for k, v in out.items():
         print(f"{k}: {v}")
-    write_result("bench_mapping_thermal", out)
+    write_result("bench_mapping_thermal" + ("" if args.recording is None else "_room"), out)
     if tmp is not None:
         tmp.cleanup()
     return 0
