@@ -47,6 +47,10 @@ class ReconstructionConfig:
     min_fitness : odometry fitness (inlier fraction) below which a frame is lost.
     max_step_m, max_step_deg : largest motion between consecutive frames before a frame is
         lost (a jump), per frame period of 1/30 s — scaled by the actual time step.
+    exposure_compensation : undo auto-exposure: each frame's colour is scaled by its
+        brightness ratio to the last tracked frame (:func:`exposure_ratio`), cumulatively.
+    dark_luma : frames whose mean colour luma (0–1) is below this are tracked on depth only
+        (point-to-plane): in the dark the intensity term sees only sensor noise.
     """
 
     voxel_size_m: float = 0.01
@@ -62,6 +66,7 @@ class ReconstructionConfig:
     max_step_m: float = 0.15
     max_step_deg: float = 15.0
     dark_luma: float = 0.04
+    exposure_compensation: bool = True
 
     def __post_init__(self) -> None:
         if self.tracking not in TRACKING_MODES:
@@ -141,22 +146,40 @@ def _method(o3d: Any, name: str) -> Any:
     return {"hybrid": m.Hybrid, "point-to-plane": m.PointToPlane, "intensity": m.Intensity}[name]
 
 
-def _colour_f32(frame: RGBDFrame, normalise: bool = True) -> np.ndarray:
-    """Colour as float32 0–1; with ``normalise`` scaled so that its mean grey is 0.5.
-
-    The gain normalisation undoes auto-exposure between frames: Open3D's intensity term
-    assumes brightness constancy, and a camera that re-exposes by 5 % per frame (seen in the
-    simulated room) otherwise biases hybrid odometry by centimetres.
-    """
+def _colour_f32(frame: RGBDFrame, gain: float = 1.0) -> np.ndarray:
+    """Colour as float32 0–1, multiplied by ``gain`` (exposure compensation), clipped."""
     if frame.rgb is None:
         h, w = frame.depth_m.shape
         return np.full((h, w, 3), 0.5, dtype=np.float32)
     rgb = np.ascontiguousarray(frame.rgb, dtype=np.float32) / np.float32(255.0)
-    if normalise:
-        mean = float(rgb[::4, ::4].mean())
-        if mean > 1e-3:
-            rgb = np.clip(rgb * np.float32(0.5 / mean), 0.0, 1.0)
+    if gain != 1.0:
+        rgb = np.clip(rgb * np.float32(gain), 0.0, 1.0)
     return rgb
+
+
+def _grey_small(frame: RGBDFrame) -> np.ndarray | None:
+    if frame.rgb is None:
+        return None
+    return (
+        frame.rgb[::4, ::4].astype(np.float32) @ np.array([0.299, 0.587, 0.114], np.float32) / 255.0
+    )
+
+
+def exposure_ratio(previous: np.ndarray, current: np.ndarray) -> float:
+    """Brightness ratio current / previous of two consecutive grey images (0–1).
+
+    The median of the per-pixel ratio over pixels that are flat (small gradient) and
+    unsaturated in both: at 30 Hz consecutive frames see nearly the same surfaces at the same
+    pixels, so flat regions change by the exposure only, while edges and newly visible
+    content — which move with the camera — are left out. 1.0 when too few pixels qualify.
+    """
+    gy_p, gx_p = np.gradient(previous)
+    gy_c, gx_c = np.gradient(current)
+    flat = (np.hypot(gx_p, gy_p) < 0.01) & (np.hypot(gx_c, gy_c) < 0.01)
+    ok = flat & (previous > 0.05) & (previous < 0.95) & (current > 0.05) & (current < 0.95)
+    if np.count_nonzero(ok) < 200:
+        return 1.0
+    return float(np.median(current[ok] / previous[ok]))
 
 
 def _lit(frame: RGBDFrame, dark_luma: float) -> bool:
@@ -191,10 +214,10 @@ class _Integrator:
             o3d.t.pipelines.odometry.OdometryConvergenceCriteria(int(i)) for i in config.iterations
         ]
 
-    def set_frame(self, frame: RGBDFrame) -> None:
+    def set_frame(self, frame: RGBDFrame, gain: float = 1.0) -> None:
         img = self.o3d.t.geometry.Image
         self.input.set_data_from_image("depth", img(frame.depth_m))
-        self.input.set_data_from_image("color", img(_colour_f32(frame)))
+        self.input.set_data_from_image("color", img(_colour_f32(frame, gain)))
 
     def track_to_model(self, method: str) -> Any:
         c = self.config
@@ -257,6 +280,8 @@ def reconstruct(
     last_t = 0.0
     prev_rgbd: Any = None
     prev_lit = False
+    prev_grey: np.ndarray | None = None
+    prev_gain = 1.0
     first_wh = (0, 0)
     for frame in frames:
         if integ is None:
@@ -273,6 +298,7 @@ def reconstruct(
             stamps.append(frame.timestamp_s)
             indices.append(frame.frame_index)
             last_t = frame.timestamp_s
+            prev_grey = _grey_small(frame)
             if config.tracking == "frame-to-frame":
                 prev_rgbd = _rgbd(o3d, frame)
                 prev_lit = _lit(frame, config.dark_luma)
@@ -289,7 +315,12 @@ def reconstruct(
         # Frame-to-frame, the intensity term needs colour in both frames.
         both_lit = lit and (prev_lit or config.tracking == "frame-to-model")
         method = config.method if both_lit else "point-to-plane"
-        integ.set_frame(frame)
+        # Exposure: this frame's brightness relative to the last tracked one, undone.
+        grey = _grey_small(frame)
+        gain = prev_gain
+        if config.exposure_compensation and grey is not None and prev_grey is not None:
+            gain = prev_gain / max(exposure_ratio(prev_grey, grey), 1e-3)
+        integ.set_frame(frame, gain)
         t0 = time.perf_counter()
         status = "ok"
         try:
@@ -297,7 +328,7 @@ def reconstruct(
                 result = integ.track_to_model(method)
                 world_from_cam = world_from_last @ result.transformation.numpy()
             else:
-                cur = _rgbd(o3d, frame)
+                cur = _rgbd(o3d, frame, gain)
                 result = odo.rgbd_odometry_multi_scale(
                     cur,
                     prev_rgbd,
@@ -337,6 +368,8 @@ def reconstruct(
             else:
                 prev_rgbd = cur
                 prev_lit = lit
+            if grey is not None:
+                prev_grey, prev_gain = grey, gain
             seconds["integration"] += time.perf_counter() - t0
             poses.append(world_from_cam)
             stamps.append(frame.timestamp_s)
@@ -363,9 +396,9 @@ def reconstruct(
     )
 
 
-def _rgbd(o3d: Any, frame: RGBDFrame) -> Any:
+def _rgbd(o3d: Any, frame: RGBDFrame, gain: float = 1.0) -> Any:
     img = o3d.t.geometry.Image
-    return o3d.t.geometry.RGBDImage(img(_colour_f32(frame)), img(frame.depth_m))
+    return o3d.t.geometry.RGBDImage(img(_colour_f32(frame, gain)), img(frame.depth_m))
 
 
 def lost_spans(tracks: list[FrameTrack]) -> list[tuple[int, int, str]]:
