@@ -143,3 +143,14 @@ def test_dark_frames_track_on_depth(room: tuple[list[RGBDFrame], np.ndarray]) ->
     rec = reconstruct(dark, replace(CONFIG, method="hybrid"))
     ate = absolute_trajectory_error(rec.trajectory, Trajectory(rec.trajectory.timestamps_s, poses))
     assert rec.frames_lost == 0 and ate["rmse_m"] <= tol.MAP_ODOMETRY_ATE_M
+
+
+def test_exposure_ratio(room: tuple[list[RGBDFrame], np.ndarray]) -> None:
+    from thermokit.mapping import exposure_ratio
+
+    frames, _ = room
+    grey = [f.rgb.astype(np.float32).mean(axis=2) / 255.0 for f in frames[:2] if f.rgb is not None]
+    # Consecutive views of a fixed-exposure scene: ratio ~1; the next frame 12 % darker: 0.88.
+    assert exposure_ratio(grey[0], grey[1]) == pytest.approx(1.0, abs=0.02)
+    assert exposure_ratio(grey[0], 0.88 * grey[1]) == pytest.approx(0.88, abs=0.02)
+    assert exposure_ratio(np.zeros((4, 4)), np.zeros((4, 4))) == 1.0  # too few pixels

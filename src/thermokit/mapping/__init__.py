@@ -33,6 +33,7 @@ from thermokit.mapping._reconstruct import (
     FrameTrack,
     Reconstruction,
     ReconstructionConfig,
+    exposure_ratio,
     lost_spans,
     reconstruct,
 )
@@ -84,6 +85,7 @@ __all__ = [
     "align_umeyama",
     "describe_skips",
     "detect_layout",
+    "exposure_ratio",
     "extract_mesh",
     "interpolate_poses",
     "lost_spans",
