@@ -131,7 +131,7 @@ def test_dark_frames_track_on_depth(room: tuple[list[RGBDFrame], np.ndarray]) ->
     dark = [
         RGBDFrame(
             f.depth_m,
-            rng.integers(0, 4, f.depth_m.shape + (3,), dtype=np.uint8),
+            rng.integers(0, 4, (*f.depth_m.shape, 3), dtype=np.uint8),
             f.timestamp_s,
             f.frame_index,
             f.camera,
