@@ -109,4 +109,4 @@ MAP_TEMPERATURE_MEDIAN_K = 0.1  # per-vertex temperature from exact poses, smoot
 MAP_TEMPERATURE_P95_K = 0.5
 MAP_ODOMETRY_ATE_M = 0.02  # 12 frames of the synthetic room (≈ 13 cm path), 320×240
 MAP_TRAJECTORY_IO_M = 1e-6  # TUM trajectory written (6 decimals) and read back
-MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample log (README: 2.0 mm)
+MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample (2.0 mm)

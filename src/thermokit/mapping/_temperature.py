@@ -7,9 +7,9 @@ angle (between the ray and the triangle normal) exceeds ``max_incidence_deg`` is
 at grazing angles emissivity drops and one pixel smears over a long strip. Each hit feeds the
 three corners of its triangle with its barycentric weights; the frame's hits of one vertex are
 averaged into one observation weighted by ``barycentric · cos(incidence) / distance²``.
-Across frames the observations of a vertex are fused robustly: weighted median, MAD, observations further than
-``outlier_k`` robust sigmas from the median rejected, weighted mean of the rest. Count and
-spread (weighted standard deviation of the kept observations) are kept per vertex.
+Across frames the observations of a vertex are fused robustly: weighted median, MAD,
+observations further than ``outlier_k`` robust sigmas from the median rejected, weighted mean
+of the rest. Count and spread (weighted standard deviation of the kept observations) are kept per vertex.
 """
 
 from __future__ import annotations
