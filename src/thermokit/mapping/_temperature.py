@@ -9,7 +9,8 @@ three corners of its triangle with its barycentric weights; the frame's hits of 
 averaged into one observation weighted by ``barycentric · cos(incidence) / distance²``.
 Across frames the observations of a vertex are fused robustly: weighted median, MAD,
 observations further than ``outlier_k`` robust sigmas from the median rejected, weighted mean
-of the rest. Count and spread (weighted standard deviation of the kept observations) are kept per vertex.
+of the rest. Count and spread (weighted standard deviation of the kept observations) are
+kept per vertex.
 """
 
 from __future__ import annotations
