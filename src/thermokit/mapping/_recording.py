@@ -56,7 +56,7 @@ def read_time_offset(path: str | Path, camera_id: str) -> float:
     def num(value: Any) -> bool:
         return isinstance(value, int | float) and not isinstance(value, bool)
 
-    minus = doc.get(f"{camera_id}_minus_depth_offset_s")
+    minus: Any = doc.get(f"{camera_id}_minus_depth_offset_s")
     if num(minus):
         return -float(minus)
     definition = " ".join(str(doc.get("definition", "")).split())
