@@ -31,6 +31,9 @@ _COMMAND_MODULES = [
     "thermokit.cli._register",
     "thermokit.cli._calibrate",
     "thermokit.cli._run",
+    "thermokit.cli._keys",
+    "thermokit.cli._central",
+    "thermokit.cli._sar",
     "thermokit.cli._map",
 ]
 

@@ -12,7 +12,12 @@
 - targets: :func:`board_target`, :func:`marker_target`, :func:`bucket_target`;
 - rigs: the PanoTherm roof rig and the mast camera;
 - scenarios: :func:`build_scenario`, :func:`simulate` (``calibration``, ``blindspot``,
-  ``parking``) → a :class:`thermokit.io.Recording` with ground truth.
+  ``parking``) → a :class:`thermokit.io.Recording` with ground truth; ``workcell``
+  (:class:`Workcell`, :func:`simulate_workcell`: thermal + depth + colour cameras and a
+  projector, for thermal SAR);
+- the RGB-D + thermal ``room`` scenario (3D thermal mapping): :func:`build_room_scenario`,
+  :func:`run_room` (also through :func:`simulate`), the truth mesh :func:`read_ply` /
+  :func:`write_ply`.
 """
 
 from thermokit.sim._motion import KeyframePoses, Stationary, WaypointPath, WindShake
@@ -28,6 +33,7 @@ from thermokit.sim._objects import (
     person,
     tree,
 )
+from thermokit.sim._ply import read_ply, write_ply
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer, RenderResult
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,
@@ -41,6 +47,7 @@ from thermokit.sim._rigs import (
     panotherm_rig,
     panotherm_vehicle_from_rig,
 )
+from thermokit.sim._room_run import RoomFrame, room_frames, run_room
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, PLACEMENTS, calibration_scenario
 from thermokit.sim._scenario_drone import DroneSequence, drone_sequence
 from thermokit.sim._scenario_outdoor import (
@@ -48,6 +55,9 @@ from thermokit.sim._scenario_outdoor import (
     blindspot_scenario,
     parking_scenario,
 )
+from thermokit.sim._scenario_room import VARIANTS as ROOM_VARIANTS
+from thermokit.sim._scenario_room import RoomScenario, build_room_scenario
+from thermokit.sim._scenario_workcell import Workcell, simulate_workcell
 from thermokit.sim._scenarios import Scenario, SimFrame, frames, make_renderers, run
 from thermokit.sim._scene import (
     Box,
@@ -63,7 +73,13 @@ from thermokit.sim._scene import (
     Sphere,
 )
 from thermokit.sim._sensor import FrameTiming, SensorOutput, SensorParams, ThermalSensor
-from thermokit.sim._simulate import SCENARIOS, build_scenario, simulate
+from thermokit.sim._simulate import (
+    MULTI_KIND_SCENARIOS,
+    RGBD_SCENARIOS,
+    SCENARIOS,
+    build_scenario,
+    simulate,
+)
 from thermokit.sim._targets import (
     BoardTexture,
     MarkerTexture,
@@ -78,11 +94,14 @@ __all__ = [
     "CAR_WIDTH_M",
     "DEFAULT_BOARD",
     "HOOD_MARKER_SIZE_M",
+    "MULTI_KIND_SCENARIOS",
     "PANOTHERM_DISTORTION",
     "PANOTHERM_HFOV_DEG",
     "PANOTHERM_RESOLUTION_WH",
     "PLACEMENTS",
     "RENDER_MODEL_VERSION",
+    "RGBD_SCENARIOS",
+    "ROOM_VARIANTS",
     "SCENARIOS",
     "BoardTexture",
     "Box",
@@ -101,6 +120,8 @@ __all__ = [
     "Rect",
     "RenderResult",
     "Renderer",
+    "RoomFrame",
+    "RoomScenario",
     "Scenario",
     "Scene",
     "SceneObject",
@@ -114,10 +135,12 @@ __all__ = [
     "ThermalSensor",
     "WaypointPath",
     "WindShake",
+    "Workcell",
     "blindspot_scenario",
     "board_target",
     "bucket",
     "bucket_target",
+    "build_room_scenario",
     "build_scenario",
     "building",
     "calibration_scenario",
@@ -135,7 +158,12 @@ __all__ = [
     "panotherm_vehicle_from_rig",
     "parking_scenario",
     "person",
+    "read_ply",
+    "room_frames",
     "run",
+    "run_room",
     "simulate",
+    "simulate_workcell",
     "tree",
+    "write_ply",
 ]
