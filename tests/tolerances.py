@@ -117,3 +117,12 @@ TEMPORAL_Z_MAX = 5.0  # |offset error| / reported σ
 BLOB_CENTROID_PX = 0.05  # Gaussian blob centroid vs its true centre (σ 2 px, SNR 100)
 LINES_ROTATION_DEG = 0.3  # target: thermal_from_depth from box-room lines (3 views)
 LINES_TRANSLATION_M = 0.005  # target, same data
+
+# --- 3D mapping (thermokit.mapping; synthetic box room of tests/mapping/_synth.py) ------------
+MAP_SPLINE_POS_M = 2e-4  # spline poses at 25 Hz between 30 Hz samples of a smooth hand-held path
+MAP_SPLINE_ROT_DEG = 0.02  # the same, rotation
+MAP_TEMPERATURE_MEDIAN_K = 0.1  # per-vertex temperature from exact poses, smooth field
+MAP_TEMPERATURE_P95_K = 0.5
+MAP_ODOMETRY_ATE_M = 0.02  # 10 frames of the synthetic room (≈ 10 cm path), 320×240
+MAP_TRAJECTORY_IO_M = 1e-6  # TUM trajectory written (6 decimals) and read back
+MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample (2.0 mm)

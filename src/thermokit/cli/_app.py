@@ -35,6 +35,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._keys",
     "thermokit.cli._central",
     "thermokit.cli._sar",
+    "thermokit.cli._map",
 ]
 
 for _name in _COMMAND_MODULES:
