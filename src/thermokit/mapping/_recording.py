@@ -207,7 +207,7 @@ def open_recording_rgbd(
     elif colour_camera is not None:
         notes.append(f"no colour camera {colour_camera!r}: depth-only tracking")
     offset = 0.0 if colour_offset_s is None else float(colour_offset_s)
-    n_depth = sum(1 for _ in _rows(rec, depth_camera))
+    n_depth = len(rec.index(depth_camera)[0])
     colour_used = rgb_cam is not None and rgb_from_depth is not None
     same = (
         colour_used
@@ -257,7 +257,8 @@ def open_recording_rgbd(
     traj = rec.folder / "groundtruth" / "trajectory.txt"
     if traj.is_file():
         ref = read_tum_trajectory(traj)
-        stamps = np.array([r for r in _rows(rec, depth_camera)])
+        idx, ts, _ = rec.index(depth_camera)
+        stamps = np.column_stack([idx.astype(np.float64), ts])
         if len(stamps):
             seq.reference = _reference_by_time(ref, stamps)
     return seq
@@ -267,18 +268,6 @@ def _period(window: list[Any]) -> float:
     if len(window) < 2:
         return 1.0 / 30.0
     return float(np.median(np.diff([c.timestamp_s for c in window])))
-
-
-def _rows(rec: Recording, camera_id: str) -> Iterator[tuple[int, float]]:
-    import csv
-
-    with (rec.folder / "frames.csv").open(newline="", encoding="utf-8") as f:
-        for row in csv.DictReader(f):
-            if row.get("camera_id") == camera_id:
-                try:
-                    yield int(row["frame_index"]), float(row["timestamp_s"])
-                except (KeyError, TypeError, ValueError):
-                    continue
 
 
 def _reference_by_time(ref: Trajectory, rows: np.ndarray) -> Trajectory | None:

@@ -69,6 +69,7 @@ def summary_dict(result: MappingResult) -> dict[str, Any]:
             "time_offset_s": result.thermal.time_offset_s,
             "time_offset_source": result.thermal.time_offset_source,
             "dejittered": result.thermal.dejittered,
+            "notes": result.thermal.notes,
             "coverage": temps.coverage,
             "rejected_observations": temps.rejected,
             "temperature_c": None

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -11,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from thermokit._errors import InvalidInputError, ThermokitError
+from thermokit.calib import dejitter_timestamps
 from thermokit.camera import PinholeCamera
 from thermokit.io import Recording
 from thermokit.mapping import (
@@ -103,6 +103,7 @@ class ThermalSummary:
     time_offset_source: str = "none"
     dejittered: bool = False
     seconds: float = 0.0
+    notes: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -127,38 +128,6 @@ class MappingResult:
 
 
 Progress = Callable[[str, int, int | None], None]
-
-
-def _dejitter(times_s: np.ndarray, index: np.ndarray) -> np.ndarray | None:
-    """``thermokit.calib.dejitter_timestamps`` when it exists (issue #21 item 2), else None."""
-    try:
-        calib = importlib.import_module("thermokit.calib")
-    except ImportError:  # pragma: no cover - calib is part of the package
-        return None
-    fn = getattr(calib, "dejitter_timestamps", None)
-    if fn is None:
-        return None
-    for call in (lambda: fn(times_s, index), lambda: fn(times_s)):
-        try:
-            out = call()
-        except (TypeError, ThermokitError):
-            continue
-        for name in ("timestamps_s", "corrected_s", "times_s", "timestamps"):
-            if hasattr(out, name):
-                out = getattr(out, name)
-                break
-        arr = np.asarray(out, dtype=np.float64)
-        if arr.shape == times_s.shape and np.all(np.isfinite(arr)):
-            return arr
-    return None
-
-
-def _thermal_rows(rec: Recording, camera_id: str) -> tuple[np.ndarray, np.ndarray]:
-    from thermokit.mapping._recording import _rows
-
-    rows = np.array(list(_rows(rec, camera_id)), dtype=np.float64).reshape(-1, 2)
-    order = np.argsort(rows[:, 0], kind="stable")  # frame-index order (de-jitter wants it)
-    return rows[order, 0].astype(np.int64), rows[order, 1]
 
 
 def thermal_poses(
@@ -200,12 +169,14 @@ def thermal_poses(
             summary.time_offset_source = str(tfile)
         elif options.time_calibration:
             raise InvalidInputError(f"time calibration {tfile} does not exist")
-    index, stamps = _thermal_rows(rec, cam_id)
+    index, stamps, _ = rec.index(cam_id)  # frame-index order, as de-jitter wants it
     times = stamps
     if options.dejitter and len(stamps) >= 3:
-        fixed = _dejitter(stamps, index)
-        if fixed is not None:
-            times, summary.dejittered = fixed, True
+        try:
+            times = dejitter_timestamps(stamps, index).timestamps_s
+            summary.dejittered = True
+        except InvalidInputError as exc:  # e.g. arrival times that go backwards
+            summary.notes.append(f"thermal timestamps not de-jittered: {exc}")
     times = times + summary.time_offset_s
     poses, valid = interpolate_poses(
         trajectory,
