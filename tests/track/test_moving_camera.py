@@ -131,7 +131,7 @@ def test_warp_and_buffer_errors() -> None:
     with pytest.raises(InvalidInputError, match=r"\(3, 3\) homography or \(2, 3\) affine"):
         ByteTrack().update(Detections.empty(), warp=np.eye(2))
     with pytest.raises(InvalidInputError, match="drop warp= or wrap_width"):
-        ByteTrack(wrap_width=100).update(Detections.empty(), warp=np.eye(3))
+        ByteTrack(wrap_width=100).update(Detections.empty(), warp=np.diag([1.1, 1.1, 1.0]))
     with pytest.raises(InvalidInputError, match="buffer_ratios must be increasing"):
         ByteTrack(buffer_ratios=(0.5, 0.3))
     with pytest.raises(InvalidInputError, match="min_hits must be >= 1"):

@@ -21,6 +21,12 @@ from thermokit.io._thermal_image import (
     grey_from_rgb,
     read_thermal_image,
 )
+from thermokit.io._vehicle import (
+    VEHICLE_FILE,
+    VehicleSignals,
+    read_vehicle_signals,
+    write_vehicle_signals,
+)
 
 __all__ = [
     "IMAGE_SUFFIXES",
@@ -28,6 +34,7 @@ __all__ = [
     "PALETTE_MAX_MEDIAN_ERROR",
     "PALETTE_MAX_P90_ERROR",
     "SKIP_REASONS",
+    "VEHICLE_FILE",
     "VIDEO_SUFFIXES",
     "FlirMetadata",
     "FrameSequence",
@@ -35,6 +42,7 @@ __all__ = [
     "ImageInfo",
     "InputFrame",
     "Recording",
+    "VehicleSignals",
     "describe_conversions",
     "grey_from_rgb",
     "has_flir_segment",
@@ -43,5 +51,7 @@ __all__ = [
     "read_flir_rjpeg",
     "read_image",
     "read_thermal_image",
+    "read_vehicle_signals",
     "write_image",
+    "write_vehicle_signals",
 ]

@@ -66,7 +66,14 @@ _DATA_KEYS = (
 
 
 class RayModel(Protocol):
-    """How panorama pixels were formed: :class:`thermokit.pano.Stitcher` is one."""
+    """How panorama pixels were formed: :class:`thermokit.pano.Stitcher` is one.
+
+    A ray model whose rays change between panoramas (:class:`thermokit.pano.ProfileRayModel`:
+    a per-column projection radius) also has ``fixed``, a ray model whose rays never change,
+    and ``varying_columns``, (W,) bool or None: the columns where its rays currently differ
+    from ``fixed``'s. The :class:`Localizer` caches ``fixed``'s rays and asks ``rays`` for
+    the pixels in varying columns.
+    """
 
     camera: CylindricalCamera
 
@@ -148,6 +155,8 @@ class Localizer:
                     "made these panoramas"
                 )
         self.ray_model = ray_model
+        # the rays the lattice table caches: a changing ray model's fixed part
+        self._table_model = getattr(ray_model, "fixed", ray_model)
         w, h = panorama_camera.resolution_wh
         if valid_mask is None:
             mask = np.ones((h, w), bool)
@@ -190,7 +199,11 @@ class Localizer:
         return origins @ rot.T + t, dirs @ rot.T
 
     def _rays_cached(self, uv: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`rays_vehicle`, from the half-pixel lattice table when every pixel is on it."""
+        """:meth:`rays_vehicle`, from the half-pixel lattice table when every pixel is on it.
+
+        Pixels in the ray model's ``varying_columns`` (a seam profile is active there) are
+        not cached: their rays come from :meth:`rays_vehicle`.
+        """
         w, h = self.camera.resolution_wh
         twice = 2.0 * uv
         node = np.rint(twice)
@@ -207,7 +220,13 @@ class Localizer:
             self._fill_columns(np.unique(iu[missing]))
         table = self._ray_table[iu, iv]  # type: ignore[index]
         rot, t = self.vehicle_from_rig[:3, :3], self.vehicle_from_rig[:3, 3]
-        return table[:, :3] @ rot.T + t, table[:, 3:] @ rot.T
+        origins, dirs = table[:, :3] @ rot.T + t, table[:, 3:] @ rot.T
+        varying = getattr(self.ray_model, "varying_columns", None)
+        if varying is not None:
+            live = varying[np.mod(np.rint(uv[:, 0]).astype(np.int64), w)]  # the rays' column
+            if live.any():
+                origins[live], dirs[live] = self.rays_vehicle(uv[live])
+        return origins, dirs
 
     def _fill_columns(self, columns: np.ndarray) -> None:
         w, h = self.camera.resolution_wh
@@ -217,8 +236,8 @@ class Localizer:
         u = np.repeat(columns / 2.0, rows)
         v = np.tile((np.arange(rows) - 2) / 2.0, len(columns))
         uv = np.stack([u, v], axis=1)
-        if self.ray_model is not None:
-            origins, dirs, _ = self.ray_model.rays(uv)
+        if self._table_model is not None:
+            origins, dirs, _ = self._table_model.rays(uv)
         else:
             dirs = self.camera.unproject(uv)
             origins = np.zeros_like(dirs)

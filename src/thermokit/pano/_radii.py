@@ -35,6 +35,7 @@ MIN_RADIUS_M = 0.5
 _Table = tuple[np.ndarray, np.ndarray, np.ndarray]  # x, y (n, W, H) float32; active (n, W)
 _NO_PIXEL = -1e4  # a source "pixel" far outside every image (the ray does not project)
 _SAME_INVERSE = 1e-4  # 1/m: columns this close to the stitcher's radius keep the fast path
+_COARSE = 4  # table builds: every 4th row and column first finds the columns a camera sees
 
 
 def check_radius_profile(radius_by_column: object, width: int, min_radius_m: float) -> np.ndarray:
@@ -116,17 +117,29 @@ class RadiusTables:
         inv = float(self.inverse_grid[j])
         radius = None if inv == 0 else 1.0 / inv
         w, h = self.camera.resolution_wh
-        pts = _cylinder_points(self.camera, self.camera.pixel_grid(), radius)
+        grid = self.camera.pixel_grid().reshape(h, w, 2)
+        coarse = grid[::_COARSE, ::_COARSE].reshape(-1, 2)
+        coarse_pts = _cylinder_points(self.camera, coarse, radius)
         n = len(self.names)
-        xs = np.empty((n, w, h), np.float32)
-        ys = np.empty((n, w, h), np.float32)
+        xs = np.full((n, w, h), _NO_PIXEL, np.float32)
+        ys = np.full((n, w, h), _NO_PIXEL, np.float32)
         active = np.zeros((n, w), bool)
         for k, name in enumerate(self.names):
-            uv, ok = _source_pixels(self.rig, name, pts, radius)
+            # a coarse pass finds the columns this camera may see; only those are projected
+            _, ok = _source_pixels(self.rig, name, coarse_pts, radius)
+            seen = ok.reshape(-1, len(range(0, w, _COARSE))).any(axis=0)
+            cols = np.zeros(w, bool)
+            for c in np.flatnonzero(seen) * _COARSE:
+                cols[np.arange(c - _COARSE, c + _COARSE + 1) % w] = True
+            cols = np.flatnonzero(cols)
+            uv, ok = _source_pixels(
+                self.rig, name, _cylinder_points(self.camera, grid[:, cols].reshape(-1, 2), radius),
+                radius,
+            )  # fmt: skip
             uv = np.where(np.isfinite(uv), uv, _NO_PIXEL)
-            xs[k] = uv[:, 0].reshape(h, w).T
-            ys[k] = uv[:, 1].reshape(h, w).T
-            active[k] = ok.reshape(h, w).any(axis=0)
+            xs[k, cols] = uv[:, 0].reshape(h, len(cols)).T
+            ys[k, cols] = uv[:, 1].reshape(h, len(cols)).T
+            active[k, cols] = ok.reshape(h, len(cols)).any(axis=0)
         self._tables[j] = (xs, ys, active)
         return xs, ys, active
 

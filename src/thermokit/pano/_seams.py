@@ -13,7 +13,7 @@ import numpy as np
 
 from thermokit._check import check_positive
 from thermokit._errors import InvalidInputError
-from thermokit.pano._radii import check_radius_profile
+from thermokit.pano._radii import _SAME_INVERSE, check_radius_profile
 from thermokit.pano._stitcher import Stitcher
 
 
@@ -188,6 +188,11 @@ class ProfileRayModel:
     panorama was stitched with (:meth:`Stitcher.rays` with ``radius_by_column`` and the
     panorama's ``source_camera``). Until :meth:`use` is called it is the stitcher's rays.
 
+    A localiser that caches rays (:class:`thermokit.localize.Localizer` does, on the
+    half-pixel lattice) may cache those of :attr:`fixed` (the stitcher) and must ask
+    :meth:`rays` for the columns in :attr:`varying_columns`: only there do the rays differ
+    from the stitcher's.
+
     Parameters
     ----------
     stitcher : the :class:`~thermokit.pano.Stitcher` composing the panoramas.
@@ -200,8 +205,12 @@ class ProfileRayModel:
             )
         self.stitcher = stitcher
         self.camera = stitcher.camera
+        #: The ray model whose rays never change (cacheable): the stitcher's own.
+        self.fixed = stitcher
         self.radius_by_column: np.ndarray | None = None
         self.source_camera: np.ndarray | None = None
+        #: (W,) bool: columns whose rays differ from :attr:`fixed`'s now, or None (none do).
+        self.varying_columns: np.ndarray | None = None
 
     def use(self, radius_by_column: object, source_camera: object = None) -> None:
         """Rays from now on follow this profile (None: the stitcher's radius).
@@ -217,9 +226,25 @@ class ProfileRayModel:
         if radius_by_column is not None:
             check_radius_profile(radius_by_column, self.camera.width, self.stitcher.min_radius_m)
             radius_by_column = np.asarray(radius_by_column, dtype=np.float64)
-        self.stitcher.rays(np.zeros((1, 2)), radius_by_column, source_camera)  # validates
+        if source_camera is not None:
+            h, w = self.camera.height, self.camera.width
+            src = np.asarray(source_camera)
+            if src.shape != (h, w) or src.dtype != np.int8:
+                raise InvalidInputError(
+                    f"source_camera must be the ({h}, {w}) int8 source_camera of a panorama "
+                    f"of this stitcher, got {src.shape} {src.dtype}"
+                )
         self.radius_by_column = radius_by_column
         self.source_camera = None if source_camera is None else np.asarray(source_camera)
+        varying = np.zeros(self.camera.width, bool)
+        if radius_by_column is not None:
+            r0 = self.stitcher.projection_radius_m
+            base = 0.0 if r0 is None else 1.0 / r0
+            with np.errstate(divide="ignore"):
+                varying |= np.abs(1.0 / radius_by_column - base) > _SAME_INVERSE
+        if self.source_camera is not None:
+            varying |= (self.source_camera != self.stitcher.source_camera).any(axis=0)
+        self.varying_columns = varying if varying.any() else None
 
     def rays(self, uv: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """As :meth:`Stitcher.rays` with the current profile."""

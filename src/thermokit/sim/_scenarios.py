@@ -23,7 +23,7 @@ from scipy.spatial.transform import Rotation
 from thermokit._errors import InvalidInputError
 from thermokit.camera import PinholeCamera, Rig
 from thermokit.geometry import invert_transform
-from thermokit.io import Recording
+from thermokit.io import Recording, VehicleSignals, write_vehicle_signals
 from thermokit.io._recording import MOT_CLASSES
 from thermokit.sim._objects import Scene, SceneObject
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
@@ -483,6 +483,20 @@ def _ego(scenario: Scenario) -> dict[str, list[Any]]:
     return cols
 
 
+def _vehicle_signals(scenario: Scenario) -> VehicleSignals:
+    """What the ego car's CAN bus would say: yaw rate and speed every 1/27 s.
+
+    Central differences of ``world_from_vehicle`` over ±1 ms.
+    """
+    pose, dt = scenario.world_from_vehicle, 1e-3
+    t = np.arange(int(np.floor(scenario.duration_s / TRACK_PERIOD_S)) + 1) * TRACK_PERIOD_S
+    a, b = np.stack([pose(x - dt) for x in t]), np.stack([pose(x + dt) for x in t])  # type: ignore[misc]
+    dyaw = np.arctan2(b[:, 1, 0], b[:, 0, 0]) - np.arctan2(a[:, 1, 0], a[:, 0, 0])
+    yaw_rate = (np.mod(dyaw + np.pi, 2 * np.pi) - np.pi) / (2 * dt)
+    fwd = np.einsum("ni,ni->n", b[:, :3, 3] - a[:, :3, 3], a[:, :3, 0]) / (2 * dt)
+    return VehicleSignals(t, yaw_rate, fwd)
+
+
 def run(
     scenario: Scenario,
     out: str | Path,
@@ -526,6 +540,7 @@ def run(
                                 b["class_id"], b["visibility"])  # fmt: skip
         if scenario.world_from_vehicle is not None:
             rec.write_table("ego", _ego(scenario))
+            write_vehicle_signals(Path(out), _vehicle_signals(scenario))
         if scenario.cam_shake is not None:
             rec.write_table("camera_poses", truth.poses)
         for name, cols in scenario.tables.items():

@@ -302,8 +302,9 @@ class ByteTrack:
             homography or an affine map, e.g. from :class:`CameraMotion`). Every track's
             Kalman state is moved by it after the prediction, as BoT-SORT's camera-motion
             compensation does: centre through the map, velocity through its Jacobian there,
-            height, height rate and covariance scaled by the local scale. Not with
-            ``wrap_width``.
+            height, height rate and covariance scaled by the local scale. With
+            ``wrap_width`` only a translation ``[[1, 0, dx], [0, 1, dy]]`` (e.g. the vehicle's
+            yaw as a cyclic horizontal shift of a 360° panorama), applied cyclically.
 
         Returns
         -------
@@ -348,7 +349,10 @@ class ByteTrack:
                 mean[:, 0] %= wrap
             self._mean[moving], self._cov[moving] = mean, cov
         if warp_h is not None and len(self._id):
-            self._mean, self._cov = _warp_states(self._mean, self._cov, warp_h)
+            if wrap is not None:  # a translation (checked): cyclic in x
+                self.translate(warp_h[0, 2], warp_h[1, 2])
+            else:
+                self._mean, self._cov = _warp_states(self._mean, self._cov, warp_h)
         track_boxes = kf.xyxy_from_xyah(self._mean)
         det_of_track = np.full(len(self._id), -1, np.int64)
 
@@ -469,12 +473,31 @@ class ByteTrack:
             dets = dets[_unmatched(len(dets), d_idx)]
         return np.concatenate(t_all), np.concatenate(d_all), tracks, dets
 
-    def _check_warp(self, warp: np.ndarray) -> np.ndarray:
+    def translate(self, dx_px: float, dy_px: float = 0.0) -> None:
+        """Move every track (tracked, lost, unconfirmed) by ``(dx_px, dy_px)`` pixels now.
+
+        The camera-motion compensation of a pure translation — e.g. the vehicle turning
+        by Δψ shifts a 360° panorama by ``Δψ · W / 2π`` columns — applied between two
+        :meth:`update` calls (the same as the next call's ``warp=[[1, 0, dx], [0, 1, dy]]``:
+        a translation commutes with the constant-velocity prediction). With ``wrap_width``
+        the centres wrap. Velocities and covariances are unchanged.
+
+        Raises
+        ------
+        InvalidInputError
+            A shift that is not finite.
+        """
+        dx, dy = float(dx_px), float(dy_px)
+        if not (np.isfinite(dx) and np.isfinite(dy)):
+            raise InvalidInputError(f"translate() needs a finite shift, got ({dx_px}, {dy_px})")
+        if not len(self._id) or (dx == 0.0 and dy == 0.0):
+            return
+        self._mean[:, 0] += dx
+        self._mean[:, 1] += dy
         if self.wrap_width is not None:
-            raise InvalidInputError(
-                "a camera-motion warp cannot be applied on a 360° panorama (wrap_width): "
-                "drop warp= or wrap_width"
-            )
+            self._mean[:, 0] %= self.wrap_width
+
+    def _check_warp(self, warp: np.ndarray) -> np.ndarray:
         h = np.asarray(warp, dtype=np.float64)
         if h.shape == (2, 3):
             h = np.vstack([h, [0.0, 0.0, 1.0]])
@@ -482,6 +505,15 @@ class ByteTrack:
             raise InvalidInputError(
                 f"warp must be a finite (3, 3) homography or (2, 3) affine map, got shape "
                 f"{np.shape(warp)}"
+            )
+        h = h / h[2, 2] if h[2, 2] != 0 else h
+        if self.wrap_width is not None and not np.allclose(
+            h[[0, 0, 1, 1, 2, 2], [0, 1, 0, 1, 0, 1]], [1, 0, 0, 1, 0, 0], atol=1e-9
+        ):
+            raise InvalidInputError(
+                "on a 360° panorama (wrap_width) the warp must be a translation "
+                "[[1, 0, dx], [0, 1, dy]] (the cyclic shift of a yaw): a homography does not "
+                "wrap; drop warp= or wrap_width"
             )
         return h
 

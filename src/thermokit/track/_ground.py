@@ -464,6 +464,29 @@ class GroundFilter:
             [np.array(self._history[int(ids[i])], np.float64).reshape(-1, 3) for i in have],
         )
 
+    def rotate(self, yaw_change_rad: float) -> None:
+        """The vehicle turned by ``yaw_change_rad`` (+ = left) since the last update.
+
+        Every track's state is moved into the new vehicle frame: position, velocity and
+        covariance rotated by −``yaw_change_rad`` about the vehicle origin (ego-motion
+        compensation; the vehicle's translation stays in the constant-velocity model).
+
+        Raises
+        ------
+        InvalidInputError
+            A yaw change that is not finite.
+        """
+        a = float(yaw_change_rad)
+        if not np.isfinite(a):
+            raise InvalidInputError(f"rotate() needs a finite yaw change, got {yaw_change_rad}")
+        if a == 0.0 or not self._state:
+            return
+        c, s = np.cos(-a), np.sin(-a)
+        rot = np.zeros((4, 4))
+        rot[:2, :2] = rot[2:, 2:] = [[c, -s], [s, c]]
+        for tid, (x, p, t) in self._state.items():
+            self._state[tid] = (rot @ x, rot @ p @ rot.T, t)
+
     def _initial(self, z: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         x = np.zeros(4)
         x[:2] = z

@@ -9,7 +9,8 @@
   detect, track across the seam, localise, zone events), the vehicle's own body
   (:func:`vehicle_mask` of a :class:`thermokit.vehicle.VehicleShape`), :class:`PipelineStats`;
   its tracking stage is :class:`thermokit.track.CoastingTracker` (id bridging over blind
-  spells).
+  spells); ego-motion (:class:`EgoMotion`: the vehicle's yaw from ``vehicle.csv`` or the
+  panorama's own shift, :class:`PanoramaShift`) keeps tracks through turns.
 - Outputs: :class:`RunOutputs` (track CSV / JSON lines, zone events, MOT file; panorama and
   radar MP4 and Rerun through an injected :class:`PicturesFactory` — the interface layer's
   ``thermokit.viz.PanoThermPictures``, since an app never imports ``viz``).
@@ -37,6 +38,7 @@ from thermokit.apps.panotherm._config import (
     load_config,
 )
 from thermokit.apps.panotherm._defaults import default_detector, default_tracker
+from thermokit.apps.panotherm._ego import EGO_MOTION_MODES, EgoMotion, PanoramaShift
 from thermokit.apps.panotherm._outputs import (
     TRACK_FIELDS,
     PicturesFactory,
@@ -51,17 +53,20 @@ from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.apps.panotherm._vehicle import vehicle_mask
 
 __all__ = [
+    "EGO_MOTION_MODES",
     "SCHEMA_VERSION",
     "SOURCE_KINDS",
     "STAGES",
     "TRACK_FIELDS",
     "ConfigError",
+    "EgoMotion",
     "FlirpySourceConfig",
     "OutputsConfig",
     "PanoThermConfig",
     "PanoThermPipeline",
     "PanoThermRun",
     "PanoramaConfig",
+    "PanoramaShift",
     "PicturesFactory",
     "PipelineResult",
     "PipelineStats",

@@ -142,11 +142,15 @@ class PanoramaConfig:
     776 px for four 320 px, 105° cameras — what ``thermokit demo`` uses; 1440 px costs about
     twice as much per frame set); ``rows`` None = the rows the cameras see at that width. The
     default radius is :data:`thermokit.pano.DEFAULT_PROJECTION_RADIUS_M` (5 m).
+    ``seam_profile`` (default true): in the overlap columns where a tracked person stands,
+    stitch at that person's distance (:class:`thermokit.pano.SeamRadiusProfile`), so people
+    crossing a seam near the car are not doubled or cut.
     """
 
     width: int | None = None
     rows: int | None = None
     projection_radius_m: float = DEFAULT_PROJECTION_RADIUS_M
+    seam_profile: bool = True
 
 
 @dataclass(frozen=True)
@@ -197,6 +201,7 @@ class PanoThermConfig:
     tracker: StageConfig
     zones: tuple[Zone, ...]
     outputs: OutputsConfig
+    ego_motion: str = "auto"
 
 
 _TOP_KEYS = (
@@ -210,7 +215,10 @@ _TOP_KEYS = (
     "tracker",
     "zones",
     "outputs",
+    "ego_motion",
 )
+#: ``ego_motion:`` values (:data:`thermokit.apps.panotherm.EGO_MOTION_MODES`).
+_EGO_MOTION = ("auto", "vehicle", "panorama", "off")
 
 
 def load_config(path: str | Path) -> PanoThermConfig:
@@ -270,7 +278,18 @@ def config_from_dict(
         tracker=_stage(ctx, top.get("tracker"), "tracker", _TRACKERS, "bytetrack"),
         zones=_zones(ctx, top.get("zones", "default")),
         outputs=_outputs(ctx, top.get("outputs")),
+        ego_motion=_ego_motion(ctx, top.get("ego_motion", "auto")),
     )
+
+
+def _ego_motion(ctx: _Ctx, raw: object) -> str:
+    if raw not in _EGO_MOTION:
+        raise ctx.fail(
+            "ego_motion",
+            f"expected one of {', '.join(_EGO_MOTION)} (auto: the recording's vehicle.csv yaw "
+            f"rate when it has one, else the panorama's own shift), got {raw!r}",
+        )
+    return str(raw)
 
 
 def _kinds_hint() -> str:
@@ -504,7 +523,7 @@ def _sync(ctx: _Ctx, raw: object) -> SyncConfig:
 
 def _panorama(ctx: _Ctx, raw: object) -> PanoramaConfig:
     d = ctx.mapping(raw, "panorama", allow_none=True)
-    ctx.keys(d, ("width", "rows", "projection_radius_m"), "panorama")
+    ctx.keys(d, ("width", "rows", "projection_radius_m", "seam_profile"), "panorama")
     width, rows = d.get("width"), d.get("rows")
     return PanoramaConfig(
         width=None if width is None else int(ctx.number(width, "panorama.width", integer=True)),
@@ -513,6 +532,7 @@ def _panorama(ctx: _Ctx, raw: object) -> PanoramaConfig:
             d.get("projection_radius_m", DEFAULT_PROJECTION_RADIUS_M),
             "panorama.projection_radius_m",
         ),
+        seam_profile=ctx.boolean(d.get("seam_profile", True), "panorama.seam_profile"),
     )
 
 

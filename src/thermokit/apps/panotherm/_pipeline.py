@@ -5,14 +5,24 @@ glue: which pixels the detector may use in this frame set (the stitcher's validi
 per-pixel source camera, minus the vehicle's own body, minus cameras in NUC) and which
 azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
 
-1. **stitch** — :class:`thermokit.pano.Stitcher` (raw counts → °C per camera inside);
+1. **stitch** — :class:`thermokit.pano.Stitcher` (raw counts → °C per camera inside); with
+   the seam profile on (default) the overlap columns where a tracked person stood in the
+   previous frame set are stitched at that person's distance
+   (:class:`thermokit.pano.SeamRadiusProfile` from the filtered tracks, smoothed in time), so
+   a person crossing a seam at 2–5 m is neither doubled nor cut, and the Localizer uses the
+   rays of that geometry (:class:`thermokit.pano.ProfileRayModel`);
 2. **detect** — :class:`thermokit.detect.HotSpotDetector` on the °C panorama with the frame
    set's valid mask (an ONNX detector gets the 8-bit AGC panorama; its boxes centred on
    masked pixels are dropped); a detection within 2 px of a blind area (a camera missing or
    in NUC) is cut by it and dropped;
 3. **localise** — :class:`thermokit.localize.Localizer` with the stitcher's exact rays;
    detections localised on the vehicle's own footprint (warm car parts) are dropped;
-4. **track** — :class:`thermokit.track.CoastingTracker`: :class:`thermokit.track.ByteTrack`
+4. **track** — first the ego-motion (:class:`EgoMotion`): the vehicle's yaw change since the
+   previous frame set, from its yaw rate (``vehicle_signals``, ``vehicle.csv``) or from the
+   panorama's own global shift, moves ByteTrack's tracks by the cyclic shift
+   (:meth:`ByteTrack.translate`) and the ground filter's states by the rotation
+   (:meth:`GroundFilter.rotate`), so tracks do not break in turns; then
+   :class:`thermokit.track.CoastingTracker`: :class:`thermokit.track.ByteTrack`
    with ``wrap_width`` = panorama width (ids survive the seam; the metric columns travel
    with each box). When ByteTrack starts a new track for a person it lost (after a NUC
    freeze, an occlusion, a merge with a passer-by), :class:`thermokit.track.Reacquirer`
@@ -50,15 +60,19 @@ from thermokit.apps.panotherm._defaults import (
     default_tracker,
     panorama_camera_from_config,
 )
+from thermokit.apps.panotherm._ego import EgoMotion
 from thermokit.apps.panotherm._stats import PipelineStats, StatsCounter
 from thermokit.apps.panotherm._vehicle import vehicle_mask
 from thermokit.camera import Rig, load_rig, load_transform
 from thermokit.detect import Detections, HotSpotDetector
-from thermokit.geometry import check_transform
+from thermokit.geometry import check_transform, invert_transform
+from thermokit.io import VehicleSignals
 from thermokit.localize import HeightMemory, Localizer
 from thermokit.pano import (
     DEFAULT_PROJECTION_RADIUS_M,
     Panorama,
+    ProfileRayModel,
+    SeamRadiusProfile,
     Stitcher,
     panorama_camera_for_rig,
 )
@@ -125,6 +139,17 @@ class PipelineResult:
         The rig's position on the vehicle, metres (apex of the sectors).
     timings_s : dict[str, float]
         Seconds spent per stage (:data:`STAGES`).
+    radius_by_column : (W,) float64 or None
+        The seam profile this panorama was stitched with (metres per column), None when it
+        used the stitcher's radius everywhere.
+    yaw_change_rad : float
+        The vehicle's yaw change since the previous frame set (+ = left) the tracking
+        compensated, 0 without one.
+    yaw_source : str
+        Where it came from: ``"vehicle"``, ``"panorama"`` or ``"none"``.
+    detected : Detections or None
+        The detector's boxes of this frame set (before localisation and tracking; those cut
+        by a blind area already dropped).
     """
 
     index: int
@@ -140,6 +165,10 @@ class PipelineResult:
     nuc_sectors_rad: tuple[Sector, ...]
     rig_xy_m: tuple[float, float]
     timings_s: dict[str, float] = field(default_factory=dict)
+    radius_by_column: np.ndarray | None = None
+    yaw_change_rad: float = 0.0
+    yaw_source: str = "none"
+    detected: Detections | None = None
 
 
 class PanoThermPipeline:
@@ -164,7 +193,9 @@ class PanoThermPipeline:
         Default: the config's (``wrap_width`` set to the panorama width), else
         :func:`default_tracker`.
     localizer : Localizer, optional
-        Default: exact stitcher rays, valid mask = panorama minus the vehicle body.
+        Default: exact stitcher rays (with the seam profile: a
+        :class:`~thermokit.pano.ProfileRayModel` of the stitcher), valid mask = panorama
+        minus the vehicle body.
     zones : sequence of Zone, optional
         Default: the config's, else :func:`default_zones` of ``vehicle``.
     vehicle : VehicleShape, optional
@@ -181,6 +212,17 @@ class PanoThermPipeline:
         always use the localizer's prior height).
     ground_filter : GroundFilter or bool
         True (default): ``GroundFilter()``; False: no filtered track columns.
+    seam_profile : SeamRadiusProfile or bool, optional
+        True: a :class:`~thermokit.pano.SeamRadiusProfile` of the stitcher; False: every
+        column at the stitcher's radius. Default: the config's ``panorama.seam_profile``,
+        else True.
+    ego_motion : str, optional
+        One of :data:`EGO_MOTION_MODES`: ``auto`` (``vehicle_signals`` where they cover the
+        frame sets, else the panorama's shift), ``vehicle``, ``panorama`` or ``off``.
+        Default: the config's ``ego_motion``, else ``auto``.
+    vehicle_signals : VehicleSignals, optional
+        The vehicle's yaw rate (:func:`thermokit.io.read_vehicle_signals` of a recording's
+        ``vehicle.csv``), on the frames' clock.
 
     Attributes
     ----------
@@ -214,6 +256,9 @@ class PanoThermPipeline:
         reacquire: bool = True,
         height_memory: HeightMemory | bool = True,
         ground_filter: GroundFilter | bool = True,
+        seam_profile: SeamRadiusProfile | bool | None = None,
+        ego_motion: str | None = None,
+        vehicle_signals: VehicleSignals | None = None,
     ) -> None:
         if config is not None and not isinstance(config, PanoThermConfig):
             raise InvalidInputError(
@@ -241,15 +286,35 @@ class PanoThermPipeline:
         self.ground_mask = stitcher.valid_mask & ~self.vehicle_pixels
         self.detector = detector if detector is not None else self._detector(config)
         self.tracker = tracker if tracker is not None else self._tracker(config)
+        if seam_profile is None:
+            seam_profile = config.panorama.seam_profile if config is not None else True
+        if seam_profile is True:
+            seam_profile = SeamRadiusProfile(stitcher)
+        elif isinstance(seam_profile, SeamRadiusProfile) and seam_profile.camera != self.camera:
+            raise ThermokitError(
+                "the seam profile was made for another panorama: build it with "
+                "SeamRadiusProfile(pipeline stitcher), or pass seam_profile=True"
+            )
+        self.seam_profile: SeamRadiusProfile | None = seam_profile or None
         if localizer is None:
+            rays = ProfileRayModel(stitcher) if self.seam_profile is not None else stitcher
             localizer = Localizer(
-                self.camera, self.vehicle_from_rig, ray_model=stitcher, valid_mask=self.ground_mask
+                self.camera, self.vehicle_from_rig, ray_model=rays, valid_mask=self.ground_mask
             )
         elif localizer.camera != self.camera:
             raise ThermokitError(
                 "the localizer was made for another panorama: build it with the stitcher's camera"
             )
+        elif self.seam_profile is not None and not isinstance(localizer.ray_model, ProfileRayModel):
+            raise ThermokitError(
+                "with the seam profile on, the localizer must follow it: build it with "
+                "ray_model=ProfileRayModel(stitcher), or pass seam_profile=False"
+            )
         self.localizer = localizer
+        self._rig_from_vehicle = invert_transform(self.vehicle_from_rig)
+        if ego_motion is None:
+            ego_motion = config.ego_motion if config is not None else "auto"
+        self.ego_motion = EgoMotion(ego_motion, self.camera, self.vehicle_from_rig, vehicle_signals)
         if height_memory is True:
             height_memory = HeightMemory(localizer)
         elif isinstance(height_memory, HeightMemory) and height_memory.localizer is not localizer:
@@ -473,7 +538,15 @@ class PanoThermPipeline:
         names = self.stitcher.names
         nuc_names = tuple(c for c in names if c in frames and frames[c].nuc)  # type: ignore[attr-defined]
         slots = {c: frames.get(c) for c in names}
-        pano = self.stitcher.compose(FrameSet(slots, frame_set.index, frame_set.timestamp_s))  # type: ignore[arg-type]
+        radius = self._seam_radius()
+        pano = self.stitcher.compose(
+            FrameSet(slots, frame_set.index, frame_set.timestamp_s),  # type: ignore[arg-type]
+            radius_by_column=radius,
+        )
+        if self.seam_profile is not None:
+            self.localizer.ray_model.use(  # type: ignore[union-attr]
+                radius, None if radius is None else pano.source_camera
+            )
         t1 = time.perf_counter()
         timings["stitch"] = t1 - t0
         nuc = frozenset(names.index(c) for c in nuc_names)
@@ -492,6 +565,13 @@ class PanoThermPipeline:
         # One record per frame set for every stage with state; its index counts the frame
         # sets this pipeline processed (a set the caller skipped is not a gap to the tracker).
         frame = FrameInfo(self._frame, frame_set.timestamp_s, blind_now)
+        yaw, yaw_source = self.ego_motion.update(
+            frame_set.timestamp_s, pano.image, mask, detections.xyxy
+        )
+        if yaw != 0.0:
+            self.tracker.translate(self.ego_motion.columns_from_yaw(yaw))
+            if self.ground_filter is not None:
+                self.ground_filter.rotate(yaw)
         located = self.tracking.update(located, frame)
         self._frame += 1
         t4 = time.perf_counter()
@@ -499,6 +579,7 @@ class PanoThermPipeline:
             located = self.height_memory.update(located, frame_set.timestamp_s)
         t5 = time.perf_counter()
         located = self._filtered(located, frame)
+        self._update_seam_profile(located, frame_set.timestamp_s)
         t6 = time.perf_counter()
         timings["localize"] += t5 - t4
         timings["track"] = (t4 - t3) + (t6 - t5)
@@ -523,9 +604,46 @@ class PanoThermPipeline:
             nuc_sectors,
             self.rig_xy_m,
             timings,
+            radius,
+            yaw,
+            yaw_source,
+            detections,
         )
 
     __call__ = process
+
+    def _seam_radius(self) -> np.ndarray | None:
+        """The seam profile for this frame set (from the previous one's tracks), or None."""
+        if self.seam_profile is None:
+            return None
+        radius = self.seam_profile.radius_by_column
+        r0 = self.seam_profile.default_radius_m
+        with np.errstate(divide="ignore"):
+            if np.abs(1.0 / radius - 1.0 / r0).max() <= 1e-4:  # the stitcher's radius
+                return None
+        return radius
+
+    def _update_seam_profile(self, located: Detections, time_s: float) -> None:
+        """Fold the tracked people's columns and filtered distances into the seam profile.
+
+        The distance is horizontal, from the rig's axis (the cylinder's), of the filtered
+        position (the per-frame one where there is none yet); rows without a position are
+        left out.
+        """
+        if self.seam_profile is None:
+            return
+        n = len(located)
+        xy = located.data.get("track_xy_m")
+        if xy is None:
+            xy = np.full((n, 2), np.nan)
+        raw = located.data.get("ground_xy_m", np.full((n, 2), np.nan))
+        xy = np.where(np.isfinite(xy).all(axis=1, keepdims=True), xy, raw)
+        keep = (located.tracker_id >= 0) & np.isfinite(xy).all(axis=1)
+        xyxy = located.xyxy[keep]
+        u = (xyxy[:, 0] + xyxy[:, 2]) / 2
+        p = xy[keep] @ self._rig_from_vehicle[:2, :2].T + self._rig_from_vehicle[:2, 3]
+        d = np.hypot(p[:, 0], p[:, 1]) if len(p) else np.zeros(0)
+        self.seam_profile.update(u, np.maximum(d, 1e-3), time_s)
 
     def _outside_vehicle(self, located: Detections) -> Detections:
         """Drop detections localised on the vehicle's own footprint.

@@ -26,7 +26,7 @@ from thermokit.apps.panotherm._outputs import PicturesFactory, RunOutputs
 from thermokit.apps.panotherm._pipeline import PanoThermPipeline, PipelineResult
 from thermokit.apps.panotherm._stats import PipelineStats
 from thermokit.camera import Rig, load_rig, load_transform
-from thermokit.io import Recording
+from thermokit.io import VEHICLE_FILE, Recording, VehicleSignals, read_vehicle_signals
 from thermokit.rules import Event
 from thermokit.sources import (
     DEFAULT_TOLERANCE_PERIODS,
@@ -166,8 +166,12 @@ class PanoThermRun:
         self.recordings: list[Recording] = []
         self.expected_sets: int | None = None
         rate = config.sync.rate_hz
+        signals: VehicleSignals | None = None
         if isinstance(src, RecordingSourceConfig):
             rec = Recording.open(src.folder)
+            if (Path(src.folder) / VEHICLE_FILE).is_file() and config.ego_motion != "off":
+                signals = read_vehicle_signals(src.folder)
+                self.notes.append(f"ego-motion from the vehicle's yaw rate ({VEHICLE_FILE})")
             md = rec.metadata
             vehicle = VehicleShape(
                 md.get("car_length_m", vehicle.length_m),
@@ -258,7 +262,11 @@ class PanoThermRun:
         try:
             _check_cameras(self.sources, rig, where, resolutions)
             self.pipeline = PanoThermPipeline(
-                config, rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle
+                config,
+                rig=rig,
+                vehicle_from_rig=vehicle_from_rig,
+                vehicle=vehicle,
+                vehicle_signals=signals,
             )
             self.outputs = RunOutputs(
                 config.outputs,

@@ -8,7 +8,8 @@ Not part of the product pipeline (:mod:`thermokit.apps.panotherm`): this package
   marker, run the pipeline, score and write ``report.html``.
 - Scoring a run against a simulated recording: :class:`GroundTruthBoxes` (the true people in
   the run's panorama) and :class:`RunEvaluation` (HOTA / CLEAR / identity, seam crossings,
-  localisation error); :data:`PEOPLE_CLASSES`, :data:`IGNORED_CLASSES`.
+  localisation error); :data:`PEOPLE_CLASSES`, :data:`IGNORED_CLASSES`; :class:`SeamDoubling`
+  (people in an overlap strip near the car: whole, doubled, cut or missed).
 - :func:`register`: ``vehicle_from_rig`` from the hood marker in a drive's parked frame sets.
 """
 
@@ -19,6 +20,7 @@ from thermokit.apps.panotherm.demo._evaluate import (
     RunEvaluation,
 )
 from thermokit.apps.panotherm.demo._run import Progress, register, run_demo
+from thermokit.apps.panotherm.demo._seams import SeamDoubling
 from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings
 
 __all__ = [
@@ -29,6 +31,7 @@ __all__ = [
     "GroundTruthBoxes",
     "Progress",
     "RunEvaluation",
+    "SeamDoubling",
     "register",
     "run_demo",
 ]

@@ -38,7 +38,7 @@ from thermokit.geometry import invert_transform
 from thermokit.io import Recording
 from thermokit.pano import Stitcher
 from thermokit.rules import Zone
-from thermokit.sim import build_scenario, make_renderers
+from thermokit.sim import blindspot_scenario, make_renderers
 from thermokit.thermal import FrameSet
 from thermokit.track import box_iou, evaluate_mot
 
@@ -94,8 +94,8 @@ class GroundTruthBoxes:
                 f"recording {recording.folder} is not a simulated vehicle scenario (metadata "
                 "scenario: blindspot, seed): ground-truth boxes need `thermokit sim blindspot`"
             )
-        scenario = build_scenario(
-            md["scenario"], seed=int(md["seed"]), duration_s=md.get("duration_s")
+        scenario = blindspot_scenario(
+            int(md["seed"]), md.get("duration_s", 20.0), drive=md.get("drive", "straight")
         )
         gt = recording.groundtruth
         truth_rig, captures = gt.rig, gt.table("capture_times")
@@ -175,7 +175,10 @@ class GroundTruthBoxes:
         return sorted(out)
 
     def for_frame_set(
-        self, frame_set: FrameSet, source_camera: np.ndarray | None = None
+        self,
+        frame_set: FrameSet,
+        source_camera: np.ndarray | None = None,
+        radius_by_column: np.ndarray | None = None,
     ) -> Detections:
         """The ground truth of one frame set, in panorama pixels.
 
@@ -186,6 +189,10 @@ class GroundTruthBoxes:
         source_camera : (H, W) int8, optional
             The panorama's source-camera map for this frame set (``Panorama.source_camera``;
             default: the stitcher's with every camera present).
+        radius_by_column : (W,) float, metres, optional
+            The seam profile the panorama was stitched with (``PipelineResult.
+            radius_by_column``): camera pixels are mapped through that geometry (the ray
+            meets the cylinder of its column's radius). Default: the stitcher's radius.
 
         Returns
         -------
@@ -194,10 +201,31 @@ class GroundTruthBoxes:
             ``confidence`` 1 (evaluated) or 0 (ignore region); ``data["ground_xy_m"]``
             (N, 2) float64, metres, vehicle frame, and ``data["distance_m"]`` (N,).
         """
+        return self.for_views(frame_set, [(source_camera, radius_by_column)])[0]
+
+    def for_views(
+        self,
+        frame_set: FrameSet,
+        views: Sequence[tuple[np.ndarray | None, np.ndarray | None]],
+    ) -> list[Detections]:
+        """:meth:`for_frame_set` for several panoramas of one frame set at once.
+
+        ``views``: ``(source_camera, radius_by_column)`` per panorama (e.g. runs with and
+        without a seam profile); the visibility of the samples is ray-cast once.
+        """
+        return [
+            self._boxes(frame_set, points, times)
+            for points, times in self._view_points(frame_set, views)
+        ]
+
+    def _view_points(
+        self,
+        frame_set: FrameSet,
+        views: Sequence[tuple[np.ndarray | None, np.ndarray | None]],
+    ) -> list[tuple[dict[int, list[np.ndarray]], list[float]]]:
         st = self.stitcher
-        source = st.source_camera if source_camera is None else source_camera
         w, h = st.camera.resolution_wh
-        points: dict[int, list[np.ndarray]] = {}
+        out: list[tuple[dict[int, list[np.ndarray]], list[float]]] = [({}, []) for _ in views]
         times: list[float] = []
         for k, cam in enumerate(st.names):
             frame = frame_set.frames.get(cam)
@@ -232,15 +260,27 @@ class GroundTruthBoxes:
             )
             scene_index = self._scene_index[who]
             seen = (hit == scene_index) | (depth >= dist - _OCCLUSION_TOLERANCE_M)
-            uv_p, ok_p = st.panorama_from_camera(cam, uv[seen])
+            uv_p0, ok_p = st.panorama_from_camera(cam, uv[seen])
             who = who[seen][ok_p]
-            uv_p = uv_p[ok_p]
-            col = np.mod(np.rint(uv_p[:, 0]).astype(np.int64), w)
-            row = np.rint(uv_p[:, 1]).astype(np.int64)
-            inside = (row >= 0) & (row < h)
-            inside[inside] = source[row[inside], col[inside]] == k
-            for i in np.unique(who[inside]):
-                points.setdefault(int(i), []).append(uv_p[inside & (who == i)])
+            uv_p0, uv_c = uv_p0[ok_p], uv[seen][ok_p]
+            for (source_camera, radius), (points, _) in zip(views, out, strict=True):
+                source = st.source_camera if source_camera is None else source_camera
+                uv_p = uv_p0 if radius is None else _profiled_uv(st, cam, uv_c, uv_p0, radius)
+                col = np.mod(np.rint(uv_p[:, 0]).astype(np.int64), w)
+                row = np.rint(uv_p[:, 1]).astype(np.int64)
+                inside = (row >= 0) & (row < h)
+                inside[inside] = source[row[inside], col[inside]] == k
+                for i in np.unique(who[inside]):
+                    points.setdefault(int(i), []).append(uv_p[inside & (who == i)])
+        for _, t in out:
+            t.extend(times)
+        return out
+
+    def _boxes(
+        self, frame_set: FrameSet, points: dict[int, list[np.ndarray]], times: list[float]
+    ) -> Detections:
+        st = self.stitcher
+        w = st.camera.width
         rows, ids, xy, evaluated = [], [], [], []
         t_set = float(np.mean(times)) if times else frame_set.timestamp_s
         for i, chunks in points.items():
@@ -264,6 +304,36 @@ class GroundTruthBoxes:
             np.array(ids, dtype=np.int64),
             {"ground_xy_m": ground, "distance_m": dist},
         )
+
+
+def _profiled_uv(
+    st: Stitcher, cam: str, uv_cam: np.ndarray, uv_p: np.ndarray, radius_by_column: np.ndarray
+) -> np.ndarray:
+    """Camera pixels → panorama pixels through a seam profile (per-column radius).
+
+    The ray of each camera pixel meets the cylinder of radius ``R(u)`` at the column ``u`` it
+    lands in; solved by fixed-point iteration from ``uv_p`` (the stitcher's radius).
+    """
+    rays, ok = st.rig[cam].unproject(uv_cam, return_valid=True)
+    rig_from_cam = st.rig.rig_from_cam[cam]
+    d = np.where(ok[:, None], rays, 0.0) @ rig_from_cam[:3, :3].T
+    c = rig_from_cam[:3, 3]
+    cam_p, w = st.camera, st.camera.width
+    out = uv_p.copy()
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2 * (c[0] * d[:, 0] + c[1] * d[:, 1])
+    for _ in range(4):
+        radius = radius_by_column[np.mod(np.rint(out[:, 0]).astype(np.int64), w)]
+        finite = np.isfinite(radius)
+        cc = c[0] ** 2 + c[1] ** 2 - np.where(finite, radius, 1.0) ** 2
+        with np.errstate(invalid="ignore", divide="ignore"):
+            s = (-b + np.sqrt(np.maximum(b * b - 4 * a * cc, 0.0))) / (2 * np.where(a > 0, a, 1))
+        pts = np.where(finite[:, None], c + s[:, None] * d, d)
+        rho = np.hypot(pts[:, 0], pts[:, 1])
+        u = cam_p.u_from_azimuth(np.arctan2(pts[:, 1], pts[:, 0]))
+        v = cam_p.cy - cam_p.focal_px * pts[:, 2] / np.where(rho > 0, rho, 1.0)
+        out = np.where((ok & (a > 1e-12))[:, None], np.stack([u, v], axis=1), out)
+    return out
 
 
 def score_zone_alerts(

@@ -41,7 +41,7 @@ from thermokit.apps.panotherm.demo._report import write_report
 from thermokit.apps.panotherm.demo._types import DemoResult, DemoSettings, Progress
 from thermokit.camera import Rig, load_rig
 from thermokit.geometry import invert_transform, rotation_angle_rad
-from thermokit.io import Recording
+from thermokit.io import VEHICLE_FILE, Recording, read_vehicle_signals
 from thermokit.sim import simulate
 from thermokit.sources import OfflineSynchronizer, recording_sources
 from thermokit.vehicle import DEFAULT_VEHICLE, VehicleShape
@@ -150,7 +150,12 @@ def _run_pipeline(
         md.get("car_width_m", DEFAULT_VEHICLE.width_m),
         md.get("car_height_m", DEFAULT_VEHICLE.height_m),
     )
-    pipeline = PanoThermPipeline(rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle)
+    signals = (
+        read_vehicle_signals(drive.folder) if (drive.folder / VEHICLE_FILE).is_file() else None
+    )
+    pipeline = PanoThermPipeline(
+        rig=rig, vehicle_from_rig=vehicle_from_rig, vehicle=vehicle, vehicle_signals=signals
+    )
     outputs = RunOutputs(
         OutputsConfig(
             out,
