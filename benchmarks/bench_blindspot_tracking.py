@@ -27,14 +27,15 @@ calibrated rig): ``straight`` (parked 8 s, then 1.5 m/s) and ``turns`` (parked 3
 2.5 m/s through a 90° left and a 90° right turn of radius 6 m; two more people at the
 junction). Variants in the same run:
 
-- ``ours``: the defaults — seam profile on, ego-motion ``auto`` (the recording's
-  ``vehicle.csv`` yaw rate), ByteTrack with ``wrap_width`` + the Reacquirer;
+- ``ours``: the defaults — ego-motion ``auto`` (the recording's ``vehicle.csv`` yaw rate),
+  every column at the 5 m radius (seam profile off), ByteTrack with ``wrap_width`` + the
+  Reacquirer;
 - ``ego from panorama``: ego-motion from the panorama's own shift (``vehicle.csv`` unused);
 - ``no ego-motion``: ``ego_motion="off"``;
-- ``no seam profile``: every column at the 5 m radius;
+- ``seam profile``: ``seam_profile=True`` (the overlap columns where a tracked person stands
+  stitched at that person's distance);
 - ``wrap, no reacquirer``: as ours without the Reacquirer;
-- ``baseline (no wrap_width)``: plain ByteTrack, no Reacquirer, no seam profile, no
-  ego-motion.
+- ``baseline (no wrap_width)``: plain ByteTrack, no Reacquirer, no ego-motion.
 
 Ground truth: :class:`~thermokit.apps.panotherm.demo.GroundTruthBoxes` (the true people projected
 into the panorama through the true cameras, visible extent, mapped through each run's own
@@ -74,17 +75,20 @@ VARIANTS = (
     "ours",
     "ego from panorama",
     "no ego-motion",
-    "no seam profile",
+    "seam profile",
     "wrap, no reacquirer",
     "baseline (no wrap_width)",
 )
+#: What ``--variants`` runs by default (the other two measure the Reacquirer and wrap_width,
+#: which this benchmark established before; ``--variants`` adds them back).
+DEFAULT_VARIANTS = VARIANTS[:4]
 _KWARGS: dict[str, dict[str, Any]] = {
     "ours": {},
     "ego from panorama": {"ego_motion": "panorama"},
     "no ego-motion": {"ego_motion": "off"},
-    "no seam profile": {"seam_profile": False},
+    "seam profile": {"seam_profile": True},
     "wrap, no reacquirer": {"reacquire": False},
-    "baseline (no wrap_width)": {"reacquire": False, "seam_profile": False, "ego_motion": "off"},
+    "baseline (no wrap_width)": {"reacquire": False, "ego_motion": "off"},
 }
 
 
@@ -106,16 +110,18 @@ def _pipeline(rec: Recording, variant: str) -> PanoThermPipeline:
     return PanoThermPipeline(rig=gt.rig, vehicle_from_rig=gt.registration, **kwargs)
 
 
-def evaluate(rec: Recording) -> dict[str, Any]:
-    pipes = {v: _pipeline(rec, v) for v in VARIANTS}
-    plain = pipes["no seam profile"]
+def evaluate(rec: Recording, variants: tuple[str, ...] = DEFAULT_VARIANTS) -> dict[str, Any]:
+    if "ours" not in variants:
+        raise SystemExit("--variants must include 'ours'")
+    pipes = {v: _pipeline(rec, v) for v in variants}
+    plain = pipes["ours"]
     truth = GroundTruthBoxes(rec, plain.stitcher)
     width = plain.camera.width
-    evals = {v: RunEvaluation(width) for v in VARIANTS}
+    evals = {v: RunEvaluation(width) for v in variants}
     strips = plain.stitcher.overlap_columns()
-    seams = {v: SeamDoubling(width, strips) for v in VARIANTS}
+    seams = {v: SeamDoubling(width, strips) for v in variants}
     signals = read_vehicle_signals(rec.folder)
-    profiled = dict.fromkeys(VARIANTS, 0)
+    profiled = dict.fromkeys(variants, 0)
     yaw_err_px: list[float] = []
     yaw_true_px: list[float] = []
     sync = OfflineSynchronizer(recording_sources(rec.folder), rate_hz=27.0, tolerance_s=0.6 / 27)
@@ -130,7 +136,7 @@ def evaluate(rec: Recording) -> dict[str, Any]:
             evals[v].add(k + 1, gt, r.detections)
             seams[v].add(gt, r.detected)  # type: ignore[arg-type]
             profiled[v] += r.radius_by_column is not None
-        if prev_t is not None:
+        if prev_t is not None and "ego from panorama" in results:
             est = results["ego from panorama"]
             true = signals.yaw_change_rad(prev_t, frame_set.timestamp_s)
             yaw_true_px.append(pipes["ours"].ego_motion.columns_from_yaw(true))
@@ -138,7 +144,7 @@ def evaluate(rec: Recording) -> dict[str, Any]:
         prev_t = frame_set.timestamp_s
         n = k + 1
     out: dict[str, Any] = {}
-    for v in VARIANTS:
+    for v in variants:
         s = evals[v].summary(n)
         out[v] = {k: s[k] for k in ("IDF1", "HOTA", "MOTA", "IDSW", "Recall", "Precision",
                                     "FP", "FN", "num_gt_ids", "num_pred_ids")}  # fmt: skip
@@ -152,14 +158,20 @@ def evaluate(rec: Recording) -> dict[str, Any]:
         out[v]["yaw_sources"] = dict(pipes[v].ego_motion.counts)
     err, true = np.abs(np.array(yaw_err_px)), np.abs(np.array(yaw_true_px))
     turning = true > 0.05
-    out["panorama_shift_error_px"] = {
-        "turning_sets": int(turning.sum()),
-        "turning_median": float(np.median(err[turning])) if turning.any() else float("nan"),
-        "turning_p95": float(np.percentile(err[turning], 95)) if turning.any() else float("nan"),
-        "straight_p95": float(np.percentile(err[~turning], 95)) if (~turning).any() else 0.0,
-        "true_total_px": float(np.sum(yaw_true_px)),
-        "estimated_total_px": float(np.sum(yaw_true_px) + np.sum(yaw_err_px)),
-    }
+    out["panorama_shift_error_px"] = (
+        {}
+        if not len(err)
+        else {
+            "turning_sets": int(turning.sum()),
+            "turning_median": float(np.median(err[turning])) if turning.any() else float("nan"),
+            "turning_p95": float(np.percentile(err[turning], 95))
+            if turning.any()
+            else float("nan"),
+            "straight_p95": float(np.percentile(err[~turning], 95)) if (~turning).any() else 0.0,
+            "true_total_px": float(np.sum(yaw_true_px)),
+            "estimated_total_px": float(np.sum(yaw_true_px) + np.sum(yaw_err_px)),
+        }
+    )
     out["frame_sets"] = n
     out["nuc_frames"] = dict(pipes["ours"].stats().nuc)
     out["bridged_by_reacquirer"] = pipes["ours"].reacquirer.bridged  # type: ignore[union-attr]
@@ -182,8 +194,9 @@ def main() -> None:
     parser.add_argument("--recordings", type=Path, default=None)
     parser.add_argument("--seeds", type=int, nargs="+", default=list(SEEDS))
     parser.add_argument("--drives", nargs="+", choices=DRIVES, default=list(DRIVES))
+    parser.add_argument("--variants", nargs="+", choices=VARIANTS, default=list(DEFAULT_VARIANTS))
     args = parser.parse_args()
-    seeds, drives = tuple(args.seeds), tuple(args.drives)
+    seeds, drives, variants = tuple(args.seeds), tuple(args.drives), tuple(args.variants)
     cv2.setNumThreads(1)
     per_run: dict[str, dict[str, Any]] = {}
     with tempfile.TemporaryDirectory() as tmp:
@@ -191,14 +204,14 @@ def main() -> None:
         root.mkdir(parents=True, exist_ok=True)
         for drive in drives:
             for seed in seeds:
-                res = evaluate(_recording(root, drive, seed))
+                res = evaluate(_recording(root, drive, seed), variants)
                 per_run[f"{drive}/{seed}"] = res
-                for v in VARIANTS:
+                for v in variants:
                     print(_line(drive, seed, v, res[v]), flush=True)
                 print(f"{drive:8s} seed {seed} panorama shift error: "
                       f"{res['panorama_shift_error_px']}", flush=True)  # fmt: skip
     summary: dict[str, Any] = {}
-    for v in VARIANTS:
+    for v in variants:
         rows = list(per_run.values())
         s: dict[str, Any] = {
             k: float(np.mean([r[v][k] for r in rows])) for k in ("IDF1", "HOTA", "MOTA", "IDSW")
@@ -228,7 +241,7 @@ def main() -> None:
     ours["target_met"] = bool(ours["IDF1_min"] >= TARGET_IDF1 and ours["seam_id_switches"] == 0)
     for v, s in summary.items():
         print(f"over all {v:25s} " + ", ".join(f"{k} {val}" for k, val in s.items()))
-    default = seeds == SEEDS and drives == DRIVES
+    default = seeds == SEEDS and drives == DRIVES and variants == DEFAULT_VARIANTS
     write_result(
         "bench_blindspot_tracking"
         + ("" if default else "_" + "_".join(drives) + "_seeds_" + "_".join(map(str, seeds))),
@@ -242,7 +255,7 @@ def main() -> None:
             "rig": "the recordings' true rig and registration (detection + tracking only)",
             "ground_truth": "true people projected into the panorama through the true cameras "
             "(visible extent); cyclists and people beyond 15 m are ignore regions",
-            "variants": {v: repr(_KWARGS[v]) for v in VARIANTS},
+            "variants": {v: repr(_KWARGS[v]) for v in variants},
             "summary": summary,
             "per_run": per_run,
         },

@@ -45,6 +45,12 @@ panorama:
   # rows: 188                      # default: the rows the cameras see at that width
   projection_radius_m: 5.0         # cylinder radius the images are projected on (default 5 m:
                                    # people 2-15 m from the car are stitched with least parallax)
+  # seam_profile: false            # true: overlap columns where a tracked person stands are
+                                   # stitched at their distance (~2x stitch time while they do)
+
+# ego_motion: auto                 # the vehicle's turns move the tracks: auto = the recording's
+                                   # vehicle.csv yaw rate, else the panorama's own shift;
+                                   # vehicle | panorama | off
 
 detector:
   kind: hotspot                    # hotspot | onnx

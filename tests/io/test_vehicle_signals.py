@@ -50,7 +50,7 @@ def test_speed_may_be_missing(tmp_path) -> None:
 
 
 def test_errors(tmp_path) -> None:
-    with pytest.raises(ThermokitIOError, match="no vehicle signals.*time_s,yaw_rate_rad_s"):
+    with pytest.raises(ThermokitIOError, match=r"no vehicle signals.*time_s,yaw_rate_rad_s"):
         read_vehicle_signals(tmp_path)
     f = tmp_path / VEHICLE_FILE
     f.write_text("time,yaw\n0,0\n")

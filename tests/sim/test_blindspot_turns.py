@@ -7,7 +7,7 @@ import pytest
 
 from thermokit import InvalidInputError
 from thermokit.io import read_vehicle_signals
-from thermokit.sim import blindspot_scenario, simulate
+from thermokit.sim import blindspot_scenario, build_scenario, simulate
 from thermokit.sim._scenario_outdoor import (
     TURNS_RADIUS_M,
     TURNS_SPEED_MPS,
@@ -69,3 +69,11 @@ def test_simulate_writes_vehicle_csv(tmp_path) -> None:
     parked = s.time_s < 0.4 * 0.2 - 1e-3  # parked for 40 % of the duration, then 1.5 m/s
     np.testing.assert_array_equal(s.speed_mps[parked], 0.0)
     np.testing.assert_allclose(s.speed_mps[s.time_s > 0.4 * 0.2 + 1e-3], 1.5)
+
+
+def test_build_scenario_passes_the_drive() -> None:
+    assert build_scenario("blindspot", drive="turns").metadata["drive"] == "turns"
+    assert build_scenario("blindspot").metadata["drive"] == "straight"
+    for name in ("parking", "calibration"):
+        with pytest.raises(InvalidInputError, match="--drive applies to the blindspot"):
+            build_scenario(name, drive="turns")

@@ -33,6 +33,9 @@ def sim(
         "image border), centres (farther, board centres on a 3x3 grid) or partial (charuco "
         "boards: as edges, but partly past the image border)",
     ),
+    drive: str | None = typer.Option(
+        None, help="blindspot: straight (default) or turns (90° left and right turns)"
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -54,13 +57,13 @@ def sim(
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
-            workers=workers,
+            workers=workers, drive=drive,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
-    for key in ("seed", "duration_s", "board", "views_per_camera", "placement"):
+    for key in ("seed", "duration_s", "drive", "board", "views_per_camera", "placement"):
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())

@@ -24,6 +24,7 @@ def build_scenario(
     board: str | BoardSpec | None = None,
     views: int | None = None,
     placement: str | None = None,
+    drive: str | None = None,
 ) -> Scenario:
     """Build a named scenario.
 
@@ -37,6 +38,7 @@ def build_scenario(
     views : views per camera (calibration only; default 12)
     placement : how the calibration views are placed (calibration only; default
         ``"edges"``, see :func:`~thermokit.sim.calibration_scenario`)
+    drive : the ego car's drive (blindspot only): ``straight`` (default) or ``turns``
 
     Raises
     ------
@@ -47,6 +49,8 @@ def build_scenario(
         raise InvalidInputError(f"unknown scenario {name!r}: choose one of {', '.join(SCENARIOS)}")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InvalidInputError(f"seed must be an int >= 0, got {seed!r}")
+    if drive is not None and name != "blindspot":
+        raise InvalidInputError(f"--drive applies to the blindspot scenario only, not to {name!r}")
     if name == "calibration":
         if duration_s is not None:
             raise InvalidInputError(
@@ -60,6 +64,8 @@ def build_scenario(
             f"{name!r}"
         )
     duration = DEFAULT_DURATION_S[name] if duration_s is None else duration_s
+    if name == "blindspot":
+        return blindspot_scenario(seed, duration, drive=drive or "straight")
     builder = blindspot_scenario if name == "blindspot" else parking_scenario
     return builder(seed, duration)
 
@@ -77,6 +83,7 @@ def simulate(
     progress: Callable[[int, int], None] | None = None,
     on_frame: Callable[[SimFrame], None] | None = None,
     workers: int = 1,
+    drive: str | None = None,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth.
 
@@ -85,6 +92,6 @@ def simulate(
     :func:`~thermokit.sim.frames`).
     """
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
-                              placement=placement)  # fmt: skip
+                              placement=placement, drive=drive)  # fmt: skip
     return run(scenario, out, overwrite=overwrite, progress=progress, on_frame=on_frame,
                workers=workers)  # fmt: skip

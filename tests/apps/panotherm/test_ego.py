@@ -95,7 +95,7 @@ def test_ego_motion_sources_and_sign() -> None:
     off = EgoMotion("off", CAM, level, signals)
     off.update(0.0, scene[:, :480])
     assert off.update(0.1, scene[:, :480]) == (0.0, "none")
-    with pytest.raises(ThermokitError, match="put vehicle.csv"):
+    with pytest.raises(ThermokitError, match=r"put vehicle\.csv"):
         EgoMotion("vehicle", CAM, level)
     with pytest.raises(InvalidInputError, match="unknown ego_motion 'imu'"):
         EgoMotion("imu", CAM, level)

@@ -51,11 +51,11 @@ def _errors(clip: Recording, results) -> list[float]:
     return out
 
 
-def test_seam_profile_is_on_and_localises_with_its_rays(clip, frame_sets) -> None:
-    pipe = _pipeline(clip)
+def test_seam_profile_localises_with_its_rays(clip, frame_sets) -> None:
+    pipe = _pipeline(clip, seam_profile=True)
     assert isinstance(pipe.seam_profile, SeamRadiusProfile)
     assert isinstance(pipe.localizer.ray_model, ProfileRayModel)
-    plain = _pipeline(clip, seam_profile=False)
+    plain = _pipeline(clip)  # off by default
     assert plain.seam_profile is None and plain.localizer.ray_model is plain.stitcher
     on = [pipe.process(fs) for fs in frame_sets]
     off = [plain.process(fs) for fs in frame_sets]
@@ -88,23 +88,23 @@ def test_config_keys_and_errors(clip) -> None:
     cfg = config_from_dict(
         {
             "sources": {"simulator": None},
-            "panorama": {"seam_profile": False},
+            "panorama": {"seam_profile": True},
             "ego_motion": "panorama",
         }
     )
-    assert cfg.panorama.seam_profile is False and cfg.ego_motion == "panorama"
+    assert cfg.panorama.seam_profile is True and cfg.ego_motion == "panorama"
     pipe = PanoThermPipeline(cfg, rig=gt.rig, vehicle_from_rig=gt.registration)
-    assert pipe.seam_profile is None and pipe.ego_motion.mode == "panorama"
+    assert pipe.seam_profile is not None and pipe.ego_motion.mode == "panorama"
     default = config_from_dict({"sources": {"simulator": None}})
-    assert default.panorama.seam_profile is True and default.ego_motion == "auto"
+    assert default.panorama.seam_profile is False and default.ego_motion == "auto"
     with pytest.raises(ConfigError, match="ego_motion: expected one of auto, vehicle"):
         config_from_dict({"sources": {"simulator": None}, "ego_motion": "sideways"})
-    with pytest.raises(ConfigError, match="panorama.seam_profile: expected true or false"):
+    with pytest.raises(ConfigError, match=r"panorama\.seam_profile: expected true or false"):
         config_from_dict({"sources": {"simulator": None}, "panorama": {"seam_profile": "yes"}})
-    with pytest.raises(ThermokitError, match="put vehicle.csv"):
+    with pytest.raises(ThermokitError, match=r"put vehicle\.csv"):
         _pipeline(clip, ego_motion="vehicle")
     st = _pipeline(clip, seam_profile=False).stitcher
     plain = Localizer(st.camera, gt.registration, ray_model=st)
     with pytest.raises(ThermokitError, match="ray_model=ProfileRayModel"):
-        _pipeline(clip, stitcher=st, localizer=plain)
-    _pipeline(clip, stitcher=st, localizer=plain, seam_profile=False)  # consistent: fine
+        _pipeline(clip, stitcher=st, localizer=plain, seam_profile=True)
+    _pipeline(clip, stitcher=st, localizer=plain)  # consistent: fine

@@ -142,15 +142,16 @@ class PanoramaConfig:
     776 px for four 320 px, 105° cameras — what ``thermokit demo`` uses; 1440 px costs about
     twice as much per frame set); ``rows`` None = the rows the cameras see at that width. The
     default radius is :data:`thermokit.pano.DEFAULT_PROJECTION_RADIUS_M` (5 m).
-    ``seam_profile`` (default true): in the overlap columns where a tracked person stands,
+    ``seam_profile`` (default false): in the overlap columns where a tracked person stands,
     stitch at that person's distance (:class:`thermokit.pano.SeamRadiusProfile`), so people
-    crossing a seam near the car are not doubled or cut.
+    crossing a seam near the car are not doubled or cut; it costs about twice the stitch
+    time while someone stands near a seam (see ``PanoThermPipeline``).
     """
 
     width: int | None = None
     rows: int | None = None
     projection_radius_m: float = DEFAULT_PROJECTION_RADIUS_M
-    seam_profile: bool = True
+    seam_profile: bool = False
 
 
 @dataclass(frozen=True)
@@ -532,7 +533,7 @@ def _panorama(ctx: _Ctx, raw: object) -> PanoramaConfig:
             d.get("projection_radius_m", DEFAULT_PROJECTION_RADIUS_M),
             "panorama.projection_radius_m",
         ),
-        seam_profile=ctx.boolean(d.get("seam_profile", True), "panorama.seam_profile"),
+        seam_profile=ctx.boolean(d.get("seam_profile", False), "panorama.seam_profile"),
     )
 
 

@@ -6,8 +6,8 @@ per-pixel source camera, minus the vehicle's own body, minus cameras in NUC) and
 azimuth sectors are blind. Per frame set (:meth:`PanoThermPipeline.process`):
 
 1. **stitch** — :class:`thermokit.pano.Stitcher` (raw counts → °C per camera inside); with
-   the seam profile on (default) the overlap columns where a tracked person stood in the
-   previous frame set are stitched at that person's distance
+   the seam profile on (``seam_profile=True``, off by default) the overlap columns where a
+   tracked person stood in the previous frame set are stitched at that person's distance
    (:class:`thermokit.pano.SeamRadiusProfile` from the filtered tracks, smoothed in time), so
    a person crossing a seam at 2–5 m is neither doubled nor cut, and the Localizer uses the
    rays of that geometry (:class:`thermokit.pano.ProfileRayModel`);
@@ -215,7 +215,9 @@ class PanoThermPipeline:
     seam_profile : SeamRadiusProfile or bool, optional
         True: a :class:`~thermokit.pano.SeamRadiusProfile` of the stitcher; False: every
         column at the stitcher's radius. Default: the config's ``panorama.seam_profile``,
-        else True.
+        else False — on the simulated drives (``benchmarks/bench_blindspot_tracking.py``)
+        the profile about doubles the stitch stage's time while people stand near a seam
+        and changes neither doubling nor tracking measurably with the hot-spot detector.
     ego_motion : str, optional
         One of :data:`EGO_MOTION_MODES`: ``auto`` (``vehicle_signals`` where they cover the
         frame sets, else the panorama's shift), ``vehicle``, ``panorama`` or ``off``.
@@ -287,7 +289,7 @@ class PanoThermPipeline:
         self.detector = detector if detector is not None else self._detector(config)
         self.tracker = tracker if tracker is not None else self._tracker(config)
         if seam_profile is None:
-            seam_profile = config.panorama.seam_profile if config is not None else True
+            seam_profile = config.panorama.seam_profile if config is not None else False
         if seam_profile is True:
             seam_profile = SeamRadiusProfile(stitcher)
         elif isinstance(seam_profile, SeamRadiusProfile) and seam_profile.camera != self.camera:
