@@ -149,7 +149,7 @@ def read_vehicle_signals(path: str | Path) -> VehicleSignals:
                     cols[c].append(float(text) if text else math.nan)
             except ValueError as exc:
                 raise ThermokitIOError(f"{p}, line {line}: not a number ({exc})") from exc
-    return VehicleSignals(cols["time_s"], cols["yaw_rate_rad_s"], cols["speed_mps"])
+    return VehicleSignals(*(np.array(cols[c], dtype=np.float64) for c in _COLUMNS))
 
 
 def write_vehicle_signals(path: str | Path, signals: VehicleSignals) -> Path:

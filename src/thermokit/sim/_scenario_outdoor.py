@@ -178,7 +178,8 @@ def blindspot_scenario(
         if drive == "straight"
         else turns_drive()
     )
-    ego = scene.add(car(scene.next_id(), ego_path, length_m=DEFAULT_VEHICLE.length_m,
+    ego = scene.add(car(scene.next_id(), ego_path,  # type: ignore[arg-type]  # ArcDrive: state + pose
+                        length_m=DEFAULT_VEHICLE.length_m,
                         width_m=DEFAULT_VEHICLE.width_m, height_m=EGO_HEIGHT_M, tracked=False,
                         cabin_front_m=_EGO_CABIN_FRONT_M))  # fmt: skip
     world_from_vehicle = ego.world_from_object

@@ -272,8 +272,8 @@ class GroundTruthBoxes:
                 inside[inside] = source[row[inside], col[inside]] == k
                 for i in np.unique(who[inside]):
                     points.setdefault(int(i), []).append(uv_p[inside & (who == i)])
-        for _, t in out:
-            t.extend(times)
+        for _, view_times in out:
+            view_times.extend(times)
         return out
 
     def _boxes(
