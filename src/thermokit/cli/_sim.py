@@ -42,6 +42,9 @@ def sim(
         "timecal: a hot bright ball moved in front of the still rig, for calibrate time)",
     ),
     dark: bool = typer.Option(False, help="room only: lights off (RGB near black)"),
+    drive: str | None = typer.Option(
+        None, help="blindspot: straight (default) or turns (90° left and right turns)"
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -63,7 +66,7 @@ def sim(
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
-            workers=workers, variant=variant, dark=dark,
+            workers=workers, variant=variant, dark=dark, drive=drive,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     if scenario == "workcell":
@@ -71,8 +74,8 @@ def sim(
     table = Table(title=f"thermokit sim {scenario}", show_header=False)
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
-    for key in ("seed", "duration_s", "board", "views_per_camera", "placement", "variant",
-                "dark"):  # fmt: skip
+    for key in ("seed", "duration_s", "drive", "board", "views_per_camera", "placement",
+                "variant", "dark"):  # fmt: skip
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())

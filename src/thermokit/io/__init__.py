@@ -21,6 +21,12 @@ from thermokit.io._thermal_image import (
     grey_from_rgb,
     read_thermal_image,
 )
+from thermokit.io._vehicle import (
+    VEHICLE_FILE,
+    VehicleSignals,
+    read_vehicle_signals,
+    write_vehicle_signals,
+)
 
 __all__ = [
     "DEFAULT_DEPTH_SCALE",
@@ -30,6 +36,7 @@ __all__ = [
     "PALETTE_MAX_MEDIAN_ERROR",
     "PALETTE_MAX_P90_ERROR",
     "SKIP_REASONS",
+    "VEHICLE_FILE",
     "VIDEO_SUFFIXES",
     "FlirMetadata",
     "FrameSequence",
@@ -38,6 +45,7 @@ __all__ = [
     "ImageInfo",
     "InputFrame",
     "Recording",
+    "VehicleSignals",
     "describe_conversions",
     "grey_from_rgb",
     "has_flir_segment",
@@ -46,5 +54,7 @@ __all__ = [
     "read_flir_rjpeg",
     "read_image",
     "read_thermal_image",
+    "read_vehicle_signals",
     "write_image",
+    "write_vehicle_signals",
 ]

@@ -33,6 +33,7 @@ def build_scenario(
     board: str | BoardSpec | None = None,
     views: int | None = None,
     placement: str | None = None,
+    drive: str | None = None,
 ) -> Scenario:
     """Build a named scenario.
 
@@ -46,6 +47,7 @@ def build_scenario(
     views : views per camera (calibration only; default 12)
     placement : how the calibration views are placed (calibration only; default
         ``"edges"``, see :func:`~thermokit.sim.calibration_scenario`)
+    drive : the ego car's drive (blindspot only): ``straight`` (default) or ``turns``
 
     Raises
     ------
@@ -69,6 +71,8 @@ def build_scenario(
         )
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InvalidInputError(f"seed must be an int >= 0, got {seed!r}")
+    if drive is not None and name != "blindspot":
+        raise InvalidInputError(f"--drive applies to the blindspot scenario only, not to {name!r}")
     if name == "calibration":
         if duration_s is not None:
             raise InvalidInputError(
@@ -82,6 +86,8 @@ def build_scenario(
             f"{name!r}"
         )
     duration = DEFAULT_DURATION_S[name] if duration_s is None else duration_s
+    if name == "blindspot":
+        return blindspot_scenario(seed, duration, drive=drive or "straight")
     builder = blindspot_scenario if name == "blindspot" else parking_scenario
     return builder(seed, duration)
 
@@ -101,6 +107,7 @@ def simulate(
     workers: int = 1,
     variant: str | None = None,
     dark: bool = False,
+    drive: str | None = None,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth.
 
@@ -111,6 +118,8 @@ def simulate(
     ``timecal``) and ``dark`` apply to the ``room`` scenario only (see
     :func:`~thermokit.sim.build_room_scenario`).
     """
+    if drive is not None and name != "blindspot":
+        raise InvalidInputError(f"--drive applies to the blindspot scenario only, not to {name!r}")
     if name not in RGBD_SCENARIOS and (variant is not None or dark):
         raise InvalidInputError(
             f"--variant and --dark apply to the room scenario only, not to {name!r}"
@@ -133,6 +142,6 @@ def simulate(
         return run_room(room, out, overwrite=overwrite, progress=progress,
                         on_frame=on_frame, workers=workers)  # type: ignore[arg-type]  # fmt: skip
     scenario = build_scenario(name, seed=seed, duration_s=duration_s, board=board, views=views,
-                              placement=placement)  # fmt: skip
+                              placement=placement, drive=drive)  # fmt: skip
     return run(scenario, out, overwrite=overwrite, progress=progress,
                on_frame=on_frame, workers=workers)  # type: ignore[arg-type]  # fmt: skip
