@@ -24,7 +24,14 @@ SRC = ROOT / "src" / "thermokit"
 DOCS = ROOT / "docs"
 _OPTION = re.compile(r"(?<![\w-])--[a-z][a-z0-9-]+")
 #: A string or doc line naming one of these is advice about another tool's options.
-_OTHER_TOOLS = ("pip install", "v4l2-ctl", "python -m pytest", "ruff ", "mypy ")
+_OTHER_TOOLS = (
+    "pip install",
+    "v4l2-ctl",
+    "python -m pytest",
+    "python -m benchmarks",
+    "ruff ",
+    "mypy ",
+)
 
 
 def _cli_options() -> set[str]:
