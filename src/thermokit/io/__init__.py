@@ -11,6 +11,7 @@ from thermokit.io._frames import (
     open_frames,
 )
 from thermokit.io._image import read_image, write_image
+from thermokit.io._ply import read_ply, write_ply
 from thermokit.io._recording import DEFAULT_DEPTH_SCALE, KINDS, GroundTruth, ImageFrame, Recording
 from thermokit.io._thermal_image import (
     KNOWN_PALETTES,
@@ -53,8 +54,10 @@ __all__ = [
     "open_frames",
     "read_flir_rjpeg",
     "read_image",
+    "read_ply",
     "read_thermal_image",
     "read_vehicle_signals",
     "write_image",
+    "write_ply",
     "write_vehicle_signals",
 ]

@@ -15,11 +15,11 @@ Pipeline pieces (the app ``thermokit.apps.mapping`` wires them):
 Open3D is imported inside the functions that need it.
 """
 
+from thermokit.io import read_ply, write_ply  # re-exported: the map's mesh format
 from thermokit.mapping._frames import RGBD_SKIP_REASONS, RGBDFrame
 from thermokit.mapping._intrinsics import TUM_INTRINSICS, read_intrinsics
 from thermokit.mapping._mesh import Mesh, extract_mesh
 from thermokit.mapping._open import detect_layout, open_rgbd
-from thermokit.mapping._ply import read_ply, write_ply
 from thermokit.mapping._poses import POSE_METHODS, interpolate_poses
 from thermokit.mapping._readers import (
     DEFAULT_FRAME_RATE,

@@ -20,6 +20,7 @@
   :func:`write_ply`.
 """
 
+from thermokit.io import read_ply, write_ply  # re-exported: the truth mesh's format
 from thermokit.sim._motion import KeyframePoses, Stationary, WaypointPath, WindShake
 from thermokit.sim._objects import (
     PosedPart,
@@ -33,7 +34,6 @@ from thermokit.sim._objects import (
     person,
     tree,
 )
-from thermokit.sim._ply import read_ply, write_ply
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer, RenderResult
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,

@@ -28,9 +28,8 @@ import numpy as np
 import yaml
 
 from thermokit.geometry import quaternion_from_transform
-from thermokit.io import Recording
+from thermokit.io import Recording, write_ply
 from thermokit.sim._objects import PosedPart
-from thermokit.sim._ply import write_ply
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._room_depth import kinect_depth
 from thermokit.sim._room_kernels import trace_tight

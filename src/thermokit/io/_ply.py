@@ -1,18 +1,21 @@
-"""Binary PLY triangle meshes with named float vertex properties (numpy only).
+"""Binary PLY triangle meshes with named vertex properties (numpy only).
 
-Open3D's mesh writers drop custom vertex attributes (``temperature``), so the map's PLY is
-written here; the reader reads what this writer and common tools write (binary little /
-big endian and ASCII; vertex properties of any scalar type; faces as lists).
+The simulator's truth meshes (``groundtruth/scene.ply``) and the map's meshes carry a
+temperature per vertex, which Open3D's mesh writers drop; both are written here. The
+reader reads what this writer and common tools write (binary little / big endian and ASCII;
+vertex properties of any scalar type, kept in their type; faces as lists, polygons fanned
+into triangles).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from thermokit._errors import ThermokitIOError
+from thermokit._errors import InvalidInputError, ThermokitIOError
 
 _TYPES = {
     "char": "i1",
@@ -34,66 +37,82 @@ _TYPES = {
 }
 
 
+_PLY_NAME = {"<f4": "float", "<i4": "int", "u1": "uchar"}
+
+
 def write_ply(
     path: str | Path,
-    vertices_m: np.ndarray,
-    triangles: np.ndarray,
+    vertices: np.ndarray,
+    faces: np.ndarray,
+    properties: Mapping[str, np.ndarray] | None = None,
     *,
     colours_rgb: np.ndarray | None = None,
     normals: np.ndarray | None = None,
-    properties: dict[str, np.ndarray] | None = None,
+    comment: str | None = None,
 ) -> Path:
-    """Write a binary little-endian PLY mesh.
+    """Write a triangle mesh as binary little-endian PLY.
 
     Parameters
     ----------
-    vertices_m : (N, 3) float, metres (written as float32 x, y, z)
-    triangles : (M, 3) int vertex indices
-    colours_rgb : (N, 3) uint8 or None (``red green blue``)
-    normals : (N, 3) float or None (``nx ny nz``)
-    properties : name → (N,) float arrays, written as float32 vertex properties
+    vertices : (V, 3) float, metres (written as float32 x, y, z)
+    faces : (F, 3) int vertex indices
+    properties : name → (V,) array per vertex; integer arrays are written as int32, all
+        others as float32 (e.g. ``temperature`` in °C)
+    colours_rgb : (V, 3) uint8 (``red green blue``), optional
+    normals : (V, 3) float (``nx ny nz``), optional
+    comment : one line of ASCII for the header
+
+    Raises
+    ------
+    InvalidInputError
+        Arrays of the wrong shape, face indices outside the vertices, a multi-line comment.
     """
-    path = Path(path)
-    v = np.asarray(vertices_m, dtype=np.float64).reshape(-1, 3)
-    f = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise InvalidInputError(f"vertices must be (V, 3), got {v.shape}")
     n = len(v)
+    if f.ndim != 2 or f.shape[1] != 3 or (f.size and (f.min() < 0 or f.max() >= n)):
+        raise InvalidInputError(f"faces must be (F, 3) indices into {n} vertices")
     fields: list[tuple[str, str]] = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
     cols: list[np.ndarray] = [v[:, 0], v[:, 1], v[:, 2]]
-    if normals is not None:
-        nn = np.asarray(normals, dtype=np.float64).reshape(n, 3)
-        fields += [("nx", "<f4"), ("ny", "<f4"), ("nz", "<f4")]
-        cols += [nn[:, 0], nn[:, 1], nn[:, 2]]
-    if colours_rgb is not None:
-        c = np.asarray(colours_rgb, dtype=np.uint8).reshape(n, 3)
-        fields += [("red", "u1"), ("green", "u1"), ("blue", "u1")]
-        cols += [c[:, 0], c[:, 1], c[:, 2]]
+    for name, arr, dt in (("n", normals, "<f4"), ("", colours_rgb, "u1")):
+        if arr is None:
+            continue
+        a = np.asarray(arr)
+        if a.shape != (n, 3):
+            what = "normals" if name else "colours_rgb"
+            raise InvalidInputError(f"{what} must be ({n}, 3), got {a.shape}")
+        names = ("nx", "ny", "nz") if name else ("red", "green", "blue")
+        fields += [(k, dt) for k in names]
+        cols += [a[:, i] for i in range(3)]
     for name, values in (properties or {}).items():
-        arr = np.asarray(values, dtype=np.float32).reshape(-1)
-        if len(arr) != n:
-            raise ThermokitIOError(f"property {name!r} has {len(arr)} values for {n} vertices")
-        fields.append((name, "<f4"))
-        cols.append(arr)
-    vert = np.empty(n, dtype=fields)
-    for (name, _), col in zip(fields, cols, strict=True):
-        vert[name] = col
-    face = np.empty(len(f), dtype=[("n", "u1"), ("i", "<i4", (3,))])
+        a = np.asarray(values)
+        if a.shape != (n,):
+            raise InvalidInputError(f"property {name!r} must be ({n},), got {a.shape}")
+        fields.append((name, "<i4" if np.issubdtype(a.dtype, np.integer) else "<f4"))
+        cols.append(a)
+    vert = np.empty(n, np.dtype(fields))
+    for (name, dt), c in zip(fields, cols, strict=True):
+        vert[name] = np.asarray(c).astype(dt)
+    face = np.empty(len(f), np.dtype([("n", "u1"), ("i", "<i4", (3,))]))
     face["n"] = 3
     face["i"] = f
-    ply_type = {"<f4": "float", "u1": "uchar"}
-    header = [
-        "ply",
-        "format binary_little_endian 1.0",
-        "comment thermokit mapping",
-        f"element vertex {n}",
-    ]
-    header += [f"property {ply_type[t]} {name}" for name, t in fields]
+    header = ["ply", "format binary_little_endian 1.0"]
+    if comment:
+        if not comment.isascii() or "\n" in comment:
+            raise InvalidInputError(f"a PLY comment must be one line of ASCII, got {comment!r}")
+        header.append(f"comment {comment}")
+    header.append(f"element vertex {n}")
+    header += [f"property {_PLY_NAME[dt]} {name}" for name, dt in fields]
     header += [f"element face {len(f)}", "property list uchar int vertex_indices", "end_header"]
-    path.parent.mkdir(parents=True, exist_ok=True)
-    with path.open("wb") as fh:
-        fh.write(("\n".join(header) + "\n").encode("ascii"))
-        fh.write(vert.tobytes())
-        fh.write(face.tobytes())
-    return path
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    with p.open("wb") as out:
+        out.write(("\n".join(header) + "\n").encode("ascii"))
+        out.write(vert.tobytes())
+        out.write(face.tobytes())
+    return p
 
 
 def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
@@ -103,7 +122,8 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray, dict[str, np.nda
     -------
     vertices_m : (N, 3) float64
     triangles : (M, 3) int64 (polygons with more corners are fanned into triangles)
-    properties : every other vertex property by name, (N,) float64 (``red`` … included)
+    properties : every other vertex property by name, (N,) in its stored type (``red`` …
+        included; ASCII files: float64)
 
     Raises
     ------
@@ -204,6 +224,4 @@ def _split_vertex(cols: dict[str, np.ndarray]) -> tuple[np.ndarray, dict[str, np
     if not all(k in cols for k in "xyz"):
         raise ThermokitIOError("PLY vertex element has no x, y, z")
     v = np.stack([cols["x"], cols["y"], cols["z"]], axis=1).astype(np.float64)
-    return v, {
-        k: np.asarray(c, dtype=np.float64) for k, c in cols.items() if k not in {"x", "y", "z"}
-    }
+    return v, {k: np.array(c) for k, c in cols.items() if k not in {"x", "y", "z"}}
