@@ -17,9 +17,8 @@ Ground truth (``groundtruth/``): ``cameras/*.yaml``, ``rig.yaml``, ``trajectory.
 from __future__ import annotations
 
 import multiprocessing
-from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ import yaml
 from thermokit.geometry import quaternion_from_transform
 from thermokit.io import Recording, write_ply
 from thermokit.sim._objects import PosedPart
+from thermokit.sim._pool import windowed_results
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._room_depth import kinect_depth
 from thermokit.sim._room_kernels import trace_tight
@@ -179,18 +179,7 @@ def _renders(
     with ProcessPoolExecutor(
         workers, mp_context=context, initializer=_init_worker, initargs=(scenario, renderers)
     ) as pool:
-        pending: deque[Future[np.ndarray] | None] = deque()
-        todo = iter(range(len(order)))
-        for k in todo:
-            pending.append(pool.submit(_worker_render, k) if wanted[k] else None)
-            if len(pending) >= 3 * workers:
-                break
-        while pending:
-            head = pending.popleft()
-            nxt = next(todo, None)
-            if nxt is not None:
-                pending.append(pool.submit(_worker_render, nxt) if wanted[nxt] else None)
-            yield None if head is None else head.result()
+        yield from windowed_results(pool, _worker_render, wanted, 3 * workers)
 
 
 def room_frames(scenario: RoomScenario, *, workers: int = 1) -> Iterator[RoomFrame]:

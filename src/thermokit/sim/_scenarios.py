@@ -10,9 +10,8 @@ ground truth: calibration files, tracks, MOTChallenge boxes, target corners, cap
 from __future__ import annotations
 
 import multiprocessing
-from collections import deque
 from collections.abc import Callable, Iterator
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -26,6 +25,7 @@ from thermokit.geometry import invert_transform
 from thermokit.io import Recording, VehicleSignals, write_vehicle_signals
 from thermokit.io._recording import MOT_CLASSES
 from thermokit.sim._objects import Scene, SceneObject
+from thermokit.sim._pool import windowed_results
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._sensor import FrameTiming, SensorOutput, ThermalSensor
 from thermokit.sim._targets import Target
@@ -325,18 +325,7 @@ def _pool_renders(
     context = multiprocessing.get_context("fork")  # the scenario holds closures: inherit it
     with ProcessPoolExecutor(workers, mp_context=context, initializer=_init_worker,
                              initargs=(scenario, renderers, with_truth)) as pool:  # fmt: skip
-        pending: deque[Future[_Rendered] | None] = deque()
-        todo = iter(range(len(order)))
-        for k in todo:  # fill the window
-            pending.append(pool.submit(_worker_render, k) if wanted[k] else None)
-            if len(pending) >= 4 * workers:
-                break
-        while pending:
-            head = pending.popleft()
-            nxt = next(todo, None)
-            if nxt is not None:
-                pending.append(pool.submit(_worker_render, nxt) if wanted[nxt] else None)
-            yield None if head is None else head.result()
+        yield from windowed_results(pool, _worker_render, wanted, 4 * workers)
 
 
 def frames(
