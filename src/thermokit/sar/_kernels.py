@@ -230,6 +230,36 @@ def _triangle(q: np.ndarray, ra: int, ca: int, rb: int, cb: int, rc: int, cc: in
 
 
 @numba.njit(cache=True, nogil=True)
+def _to_projector(
+    pts: np.ndarray, valid: np.ndarray, temp: np.ndarray, rot: np.ndarray, tr: np.ndarray,
+    kind: int, coef: np.ndarray, max_r: float, fx: float, fy: float, cx: float, cy: float,
+    q: np.ndarray, ok: np.ndarray,
+) -> None:  # fmt: skip
+    """Each valid point in projector pixels, written into ``q`` and ``ok``.
+
+    ``q[r, c] = (u, v, z, temperature)`` in ``q``'s own dtype; ``ok`` False where the point
+    is invalid or cannot be projected.
+    """
+    h, w = valid.shape
+    ok[:, :] = False
+    for r in range(h):
+        for col in range(w):
+            if not valid[r, col]:
+                continue
+            x, y, z = pts[r, col, 0], pts[r, col, 1], pts[r, col, 2]
+            xq = rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z + tr[0]
+            yq = rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z + tr[1]
+            zq = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z + tr[2]
+            u, v, good = _project(xq, yq, zq, kind, coef, max_r, fx, fy, cx, cy)
+            if good:
+                q[r, col, 0] = u
+                q[r, col, 1] = v
+                q[r, col, 2] = zq
+                q[r, col, 3] = temp[r, col]
+                ok[r, col] = True
+
+
+@numba.njit(cache=True, nogil=True)
 def rasterise(
     pts: np.ndarray, valid: np.ndarray, temp: np.ndarray, rot: np.ndarray, tr: np.ndarray,
     kind: int, coef: np.ndarray, max_r: float, fx: float, fy: float, cx: float, cy: float,
@@ -246,22 +276,8 @@ def rasterise(
     zbuf[:, :] = np.inf
     tbuf[:, :] = np.nan
     q = np.empty((h, w, 4), np.float64)  # projector u, v, z and the temperature
-    ok = np.zeros((h, w), np.bool_)
-    for r in range(h):
-        for col in range(w):
-            if not valid[r, col]:
-                continue
-            x, y, z = pts[r, col, 0], pts[r, col, 1], pts[r, col, 2]
-            xq = rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z + tr[0]
-            yq = rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z + tr[1]
-            zq = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z + tr[2]
-            u, v, good = _project(xq, yq, zq, kind, coef, max_r, fx, fy, cx, cy)
-            if good:
-                q[r, col, 0] = u
-                q[r, col, 1] = v
-                q[r, col, 2] = zq
-                q[r, col, 3] = temp[r, col]
-                ok[r, col] = True
+    ok = np.empty((h, w), np.bool_)
+    _to_projector(pts, valid, temp, rot, tr, kind, coef, max_r, fx, fy, cx, cy, q, ok)
     drawn = 0
     big = 0
     for r in range(h - 1):
@@ -302,22 +318,9 @@ def splat_squares(
     hp, wp = zbuf.shape
     zbuf[:, :] = np.inf
     tbuf[:, :] = np.nan
-    q = np.empty((h, w, 3), np.float32)
-    ok = np.zeros((h, w), np.bool_)
-    for r in range(h):
-        for col in range(w):
-            if not valid[r, col]:
-                continue
-            x, y, z = pts[r, col, 0], pts[r, col, 1], pts[r, col, 2]
-            xq = rot[0, 0] * x + rot[0, 1] * y + rot[0, 2] * z + tr[0]
-            yq = rot[1, 0] * x + rot[1, 1] * y + rot[1, 2] * z + tr[1]
-            zq = rot[2, 0] * x + rot[2, 1] * y + rot[2, 2] * z + tr[2]
-            u, v, good = _project(xq, yq, zq, kind, coef, max_r, fx, fy, cx, cy)
-            if good:
-                q[r, col, 0] = u
-                q[r, col, 1] = v
-                q[r, col, 2] = zq
-                ok[r, col] = True
+    q = np.empty((h, w, 4), np.float32)  # the square extents are taken at float32 precision
+    ok = np.empty((h, w), np.bool_)
+    _to_projector(pts, valid, temp, rot, tr, kind, coef, max_r, fx, fy, cx, cy, q, ok)
     drawn = 0
     big = 0
     for r in range(h):
