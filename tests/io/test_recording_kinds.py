@@ -148,3 +148,17 @@ def test_open_frames_reads_the_thermal_camera_of_a_mixed_recording(tmp_path, rng
     np.testing.assert_allclose(RAD.celsius_from_counts(raw[0].image), frames[0].image, atol=1e-3)
     with pytest.raises(InvalidInputError, match="no thermal camera 'depth'"):
         open_frames([tmp_path / "r"], camera="depth")
+
+
+def test_hdr_camera_round_trips_16_bit_linear_grey(tmp_path) -> None:
+    rec = Recording.create(tmp_path / "r", ["hdr"], kinds={"hdr": "hdr"})
+    img = np.random.default_rng(3).integers(0, 65536, size=(6, 8), dtype=np.uint16)
+    rec.append_image("hdr", 0, 0.0, img)
+    with pytest.raises(InvalidInputError, match="uint16 linear grey"):
+        rec.append_image("hdr", 1, 0.1, img.astype(np.uint8))
+    rec.close()
+    back = Recording.open(tmp_path / "r")
+    assert back.kind("hdr") == "hdr"
+    (frame,) = list(back.images("hdr"))
+    assert frame.image.dtype == np.uint16
+    np.testing.assert_array_equal(frame.image, img)

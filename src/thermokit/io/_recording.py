@@ -38,7 +38,7 @@ _FRAME_COLUMNS = ["camera_id", "frame_index", "timestamp_s", "nuc", "file"]
 _TEXT_COLUMNS = {"class", "camera_id", "target", "object_class", "frame"}
 MOT_CLASSES = {"person": 1, "cyclist": 2, "car": 3, "static_person": 7}
 #: Camera kinds a recording holds; ``thermal`` is the default (absent ``kind`` key).
-KINDS = ("thermal", "depth", "color")
+KINDS = ("thermal", "depth", "color", "hdr")
 DEFAULT_DEPTH_SCALE = 1000.0  # PNG units per metre: millimetres, as Kinect / TUM / Redwood
 
 
@@ -50,8 +50,9 @@ class ImageFrame:
     ----------
     camera_id, frame_index, timestamp_s, nuc : as in ``frames.csv``
     image : thermal: (H, W) float32 °C; depth: (H, W) float32 metres, NaN = no measurement;
-        colour: (H, W, 3) uint8 RGB
-    kind : ``thermal``, ``depth`` or ``color``
+        colour: (H, W, 3) uint8 RGB; hdr: (H, W) uint16 linear grey (high-dynamic-range
+        camera: counts proportional to irradiance × exposure, 0 … 65535)
+    kind : ``thermal``, ``depth``, ``color`` or ``hdr``
     """
 
     camera_id: str
@@ -243,7 +244,7 @@ class Recording:
         metadata : scenario description etc. (YAML-serialisable values)
         calibration : references to calibration files, relative to ``folder``
         overwrite : delete an existing folder's contents first
-        kinds : camera id → ``thermal`` (default), ``depth`` or ``color`` for the cameras
+        kinds : camera id → ``thermal`` (default), ``depth``, ``color`` or ``hdr`` for the cameras
             that are not thermal; depth and colour frames are written with
             :meth:`append_image`
         depth_scale : PNG units per metre of the depth cameras (default 1000: millimetres)
@@ -350,12 +351,12 @@ class Recording:
 
         Parameters
         ----------
-        camera_id : a camera created with ``kinds={camera_id: "depth" | "color"}``
+        camera_id : a camera created with ``kinds={camera_id: "depth" | "color" | "hdr"}``
         frame_index : the camera's frame counter (>= 0; gaps are dropped frames)
         timestamp_s : the camera's own clock, seconds
         image : depth: (H, W) float metres (NaN, inf, 0 and negative values = no
             measurement; stored as ``round(metres × depth_scale)`` in a 16-bit PNG);
-            colour: (H, W, 3) uint8 RGB
+            colour: (H, W, 3) uint8 RGB; hdr: (H, W) uint16 linear grey (16-bit PNG)
         nuc : recorded in ``frames.csv`` (meaningful for thermal cameras; default False)
 
         Raises
@@ -395,6 +396,13 @@ class Recording:
                 )
             stored = np.zeros(arr.shape, np.uint16)
             stored[valid] = np.rint(arr[valid] * scale).astype(np.uint16)
+        elif kind == "hdr":
+            if arr.ndim != 2 or arr.dtype != np.uint16 or arr.size == 0:
+                raise InvalidInputError(
+                    f"hdr image for {camera_id!r} must be (H, W) uint16 linear grey, got shape "
+                    f"{arr.shape} dtype {arr.dtype}"
+                )
+            stored = arr
         else:
             if arr.ndim != 3 or arr.shape[2] != 3 or arr.dtype != np.uint8 or arr.size == 0:
                 raise InvalidInputError(
@@ -595,7 +603,7 @@ class Recording:
         return self.config["metadata"]
 
     def kind(self, camera_id: str) -> str:
-        """The camera's kind: ``thermal``, ``depth`` or ``color``."""
+        """The camera's kind: ``thermal``, ``depth``, ``color`` or ``hdr``."""
         entry = self.config["cameras"].get(camera_id)
         if entry is None:
             raise InvalidInputError(
@@ -715,6 +723,11 @@ class Recording:
             if kind == "depth" and (image.dtype != np.uint16 or image.ndim != 2):
                 self.skipped.append(
                     (row.file, f"not a 16-bit grey depth PNG ({image.dtype}, {image.shape})")
+                )
+                continue
+            if kind == "hdr" and (image.dtype != np.uint16 or image.ndim != 2):
+                self.skipped.append(
+                    (row.file, f"not a 16-bit grey HDR PNG ({image.dtype}, {image.shape})")
                 )
                 continue
             if kind == "color" and (image.dtype != np.uint8 or image.ndim != 3):
