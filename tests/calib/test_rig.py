@@ -348,13 +348,18 @@ def test_the_prior_leaves_out_the_views_the_rig_uses_again(
     made: list[dict] = []
     real = _rig._priors
 
+    class _Made(Exception):
+        pass
+
     def spy(intrinsics, cameras, in_rig):
         made.append(real(intrinsics, cameras, in_rig))
-        return made[-1]
+        raise _Made  # the priors are what this test checks: skip the joint optimisation
 
     monkeypatch.setattr(_rig, "_priors", spy)
-    calibrate_rig(shared, BOARD, cams, "cam0", intrinsics=results)
-    calibrate_rig(instants, BOARD, cams, "cam0", intrinsics=results)  # other view objects
+    with pytest.raises(_Made):
+        calibrate_rig(shared, BOARD, cams, "cam0", intrinsics=results)
+    with pytest.raises(_Made):
+        calibrate_rig(instants, BOARD, cams, "cam0", intrinsics=results)  # other view objects
     with_shared, other_objects = made
     for c, (_, w, _) in with_shared.items():
         res = results[c]
