@@ -45,6 +45,9 @@ def test_map_a_recording(tmp_path: Path) -> None:
     assert "nuc" in res.output
     _, _, props = read_ply(tmp_path / "out" / "mesh.ply")
     assert "temperature" in props
+    for name in ("viewer.html", "render_highlight.png", "render.png", "report.html"):
+        assert (tmp_path / "out" / name).is_file(), name
+    assert "viewer.html" in (tmp_path / "out" / "report.html").read_text()
     summary = json.loads((tmp_path / "out" / "summary.json").read_text())
     assert summary["thermal"]["skipped"]["nuc"] >= 1
 

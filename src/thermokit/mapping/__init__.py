@@ -10,6 +10,8 @@ Pipeline pieces (the app ``thermokit.apps.mapping`` wires them):
 - :func:`interpolate_poses`: thermal-frame poses on SE(3) (cubic spline over the four
   neighbouring poses; linear and nearest baselines);
 - :func:`project_temperatures`: raycast thermal frames onto the mesh, robust per-vertex fusion;
+- measurements (:func:`temperature_area`, :func:`region_stats`, :func:`point_distance`) on
+  the temperature mesh;
 - files: TUM / Redwood trajectories, PLY with float vertex properties.
 
 Open3D is imported inside the functions that need it.
@@ -18,6 +20,16 @@ Open3D is imported inside the functions that need it.
 from thermokit.io import read_ply, write_ply  # re-exported: the map's mesh format
 from thermokit.mapping._frames import RGBD_SKIP_REASONS, RGBDFrame
 from thermokit.mapping._intrinsics import TUM_INTRINSICS, read_intrinsics
+from thermokit.mapping._measure import (
+    Distance,
+    RegionStats,
+    TemperatureArea,
+    point_distance,
+    region_mask,
+    region_stats,
+    temperature_area,
+    triangle_areas_m2,
+)
 from thermokit.mapping._mesh import Mesh, extract_mesh
 from thermokit.mapping._open import detect_layout, open_rgbd
 from thermokit.mapping._poses import POSE_METHODS, interpolate_poses
@@ -71,12 +83,15 @@ __all__ = [
     "RGBD_SKIP_REASONS",
     "TRACKING_MODES",
     "TUM_INTRINSICS",
+    "Distance",
     "FrameTrack",
     "Mesh",
     "RGBDFrame",
     "RGBDSequence",
     "Reconstruction",
     "ReconstructionConfig",
+    "RegionStats",
+    "TemperatureArea",
     "TemperatureProjector",
     "ThermalView",
     "Trajectory",
@@ -91,6 +106,7 @@ __all__ = [
     "lost_spans",
     "open_recording_rgbd",
     "open_rgbd",
+    "point_distance",
     "project_temperatures",
     "read_intrinsics",
     "read_ply",
@@ -100,7 +116,11 @@ __all__ = [
     "reconstruct",
     "recording_camera",
     "recording_extrinsics",
+    "region_mask",
+    "region_stats",
+    "temperature_area",
     "thermal_frames",
+    "triangle_areas_m2",
     "write_ply",
     "write_tum_trajectory",
 ]

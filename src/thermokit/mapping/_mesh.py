@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -40,6 +41,38 @@ class Mesh:
             raise InvalidInputError(
                 f"colours_rgb must be ({n}, 3), got {np.shape(self.colours_rgb)}"
             )
+
+    @classmethod
+    def from_ply(cls, path: str | Path) -> Mesh:
+        """Read a PLY mesh as ``thermokit map`` writes it.
+
+        Positions, triangles, ``red`` / ``green`` / ``blue`` colours, ``nx`` / ``ny`` / ``nz``
+        normals, and every other vertex property as a float ``properties`` entry
+        (``temperature`` …).
+
+        Raises
+        ------
+        ThermokitIOError
+            Missing, truncated or malformed file.
+        """
+        from thermokit.io import read_ply
+
+        verts, tris, props = read_ply(path)
+        rgb = None
+        if all(k in props for k in ("red", "green", "blue")):
+            rgb = np.stack([props.pop(k) for k in ("red", "green", "blue")], axis=1)
+            rgb = np.clip(rgb, 0, 255).astype(np.uint8)
+        normals = None
+        if all(k in props for k in ("nx", "ny", "nz")):
+            normals = np.stack([props.pop(k) for k in ("nx", "ny", "nz")], axis=1)
+        props.pop("alpha", None)
+        return cls(
+            verts,
+            tris,
+            colours_rgb=rgb,
+            normals=normals,
+            properties={k: np.asarray(v, dtype=np.float64) for k, v in props.items()},
+        )
 
     def __len__(self) -> int:
         return len(self.vertices_m)

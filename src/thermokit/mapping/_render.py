@@ -87,6 +87,53 @@ def intensity_hue(
     return out
 
 
+def thermal_highlight(
+    temperature_c: np.ndarray,
+    rgb: np.ndarray | None,
+    range_c: tuple[float, float],
+    palette: str = "ironbow",
+    *,
+    low_z: float = 1.5,
+    high_z: float = 3.0,
+) -> np.ndarray:
+    """Thermal highlighting: the RGB look for ordinary temperatures, thermal colour for extremes.
+
+    Each vertex's deviation from the scene's typical temperature, in robust standard
+    deviations ``z = |t − median| / (1.4826 · MAD)`` (MAD at least 0.25 K), sets a weight
+    ``w`` that rises smoothly (smoothstep) from 0 at ``low_z`` to 1 at ``high_z``; the colour
+    is ``(1 − w) · RGB + w · palette(t)``. Walls at room temperature keep their appearance,
+    a radiator, a hot pipe or a cold window bridge stand out in the palette's colours.
+    Vertices without temperature keep their RGB (grey 128 without RGB).
+
+    Parameters
+    ----------
+    temperature_c : (N,) float °C (NaN: none)
+    rgb : (N, 3) uint8 or None
+    range_c : (lo, hi) °C of the palette
+    low_z, high_z : where the blend starts and where it is pure palette, 0 ≤ low_z < high_z
+    """
+    if not 0 <= low_z < high_z:
+        raise InvalidInputError(f"need 0 <= low_z < high_z, got {low_z} and {high_z}")
+    t = np.asarray(temperature_c, dtype=np.float64).reshape(-1)
+    base = (
+        np.full((len(t), 3), 128.0)
+        if rgb is None
+        else np.asarray(rgb, dtype=np.float64).reshape(-1, 3)
+    )
+    if len(base) != len(t):
+        raise InvalidInputError(f"rgb has {len(base)} rows for {len(t)} temperatures")
+    finite = np.isfinite(t)
+    w = np.zeros(len(t))
+    if finite.any():
+        med = float(np.median(t[finite]))
+        mad = max(1.4826 * float(np.median(np.abs(t[finite] - med))), 0.25)
+        x = np.clip((np.abs(t[finite] - med) / mad - low_z) / (high_z - low_z), 0.0, 1.0)
+        w[finite] = x * x * (3.0 - 2.0 * x)
+    pal = palette_colours(t, range_c, palette).astype(np.float64)
+    out = (1.0 - w[:, None]) * base + w[:, None] * pal
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def look_at(eye_m: np.ndarray, target_m: np.ndarray, up: np.ndarray | None = None) -> np.ndarray:
     """``world_from_cam`` of an OpenCV camera at ``eye_m`` looking at ``target_m``."""
     eye = np.asarray(eye_m, dtype=np.float64)

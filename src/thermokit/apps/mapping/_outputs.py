@@ -1,7 +1,8 @@
 """Files of a mapping run.
 
 ``mesh.ply``, ``mesh.glb``, ``render.png``, ``trajectory.txt``, ``summary.json`` and
-``report.html`` (matplotlib figures embedded, works offline).
+``report.html`` (matplotlib figures embedded, works offline), ``render_highlight.png`` and the
+3D viewer ``viewer.html``.
 """
 
 from __future__ import annotations
@@ -18,6 +19,7 @@ import cv2
 import numpy as np
 
 from thermokit.apps.mapping._pipeline import MappingResult
+from thermokit.apps.mapping._viewer import write_viewer
 from thermokit.mapping import write_ply, write_tum_trajectory
 from thermokit.mapping._render import (
     intensity_hue,
@@ -26,6 +28,7 @@ from thermokit.mapping._render import (
     picture_with_colorbar,
     render_mesh,
     temperature_range,
+    thermal_highlight,
 )
 
 PALETTE = "ironbow"
@@ -128,18 +131,39 @@ def write_outputs(result: MappingResult, out_dir: str | Path) -> dict[str, Path]
         picture = picture_with_colorbar(picture, rng, PALETTE)
     cv2.imwrite(str(out / "render.png"), cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
     paths["render.png"] = out / "render.png"
+    highlight = None
+    temp = mesh.properties.get("temperature")
+    if rng is not None and temp is not None:
+        hl = thermal_highlight(temp, mesh.colours_rgb, rng, PALETTE)
+        highlight = picture_with_colorbar(render_mesh(mesh, hl, view), rng, PALETTE)
+        cv2.imwrite(str(out / "render_highlight.png"), cv2.cvtColor(highlight, cv2.COLOR_RGB2BGR))
+        paths["render_highlight.png"] = out / "render_highlight.png"
+    paths["viewer.html"] = write_viewer(
+        mesh, out / "viewer.html", title=f"thermokit map — {result.source}"
+    )
     paths["trajectory.txt"] = write_tum_trajectory(out / "trajectory.txt", result.trajectory)
     summary = summary_dict(result)
     (out / "summary.json").write_text(json.dumps(summary, indent=2), encoding="utf-8")
     paths["summary.json"] = out / "summary.json"
-    paths["report.html"] = write_report(result, summary, picture, out / "report.html")
+    paths["report.html"] = write_report(
+        result, summary, picture, out / "report.html", highlight=highlight
+    )
     return paths
 
 
 def write_report(
-    result: MappingResult, summary: dict[str, Any], picture: np.ndarray, path: Path
+    result: MappingResult,
+    summary: dict[str, Any],
+    picture: np.ndarray,
+    path: Path,
+    *,
+    highlight: np.ndarray | None = None,
 ) -> Path:
-    """A small offline HTML page: trajectory plot, temperature histogram, the rendering."""
+    """A small offline HTML page: renderings, trajectory plot, temperature histogram.
+
+    ``highlight`` is the thermal-highlighting rendering (shown next to the intensity-hue one
+    when given); the page links ``viewer.html`` (the 3D viewer written next to it).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -178,8 +202,14 @@ def write_report(
         ax.set_title(f"per-vertex temperature ({cover:.0f} % covered)")
         figs.append(("Temperature histogram", _png(fig)))
         plt.close(fig)
-    ok, buf = cv2.imencode(".png", cv2.cvtColor(picture, cv2.COLOR_RGB2BGR))
-    render_b64 = base64.b64encode(buf.tobytes()).decode("ascii") if ok else ""
+    renders = [("intensity-hue", picture)]
+    if highlight is not None:
+        renders.append(("thermal highlighting", highlight))
+    render_html = ""
+    for name, img in renders:
+        ok, buf = cv2.imencode(".png", cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
+        b64 = base64.b64encode(buf.tobytes()).decode("ascii") if ok else ""
+        render_html += f"<h3>{html.escape(name)}</h3><img src='data:image/png;base64,{b64}'>"
     rows = "".join(
         f"<tr><th>{html.escape(str(k))}</th><td>{html.escape(json.dumps(v))}</td></tr>"
         for k, v in summary.items()
@@ -193,7 +223,9 @@ def write_report(
         "collapse}th,td{border:1px solid #ccc;padding:2px 6px;text-align:left;font-size:12px}"
         "img{max-width:100%}</style></head><body>"
         f"<h1>thermokit map — {html.escape(str(result.source))}</h1>"
-        f"<h2>Rendering</h2><img src='data:image/png;base64,{render_b64}'>{body}"
+        "<p><a href='viewer.html'>Open the 3D viewer</a> (viewer.html next to this page: "
+        "orbit, colourings, click for temperature and distance)</p>"
+        f"<h2>Renderings</h2>{render_html}{body}"
         f"<h2>Summary</h2><table>{rows}</table></body></html>"
     )
     path.write_text(page, encoding="utf-8")
