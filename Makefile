@@ -12,8 +12,17 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 # Debian packages the extras and tests need, installed only when missing: libusb-1.0 (Open3D
-# links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl).
+# links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl),
+# nats-server (the JetStream scale-out's tests start a 3-server cluster).
 system-deps:
+	@if ! command -v nats-server >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing nats-server (the central's JetStream tests run a local cluster)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq nats-server; \
+	  else \
+	    echo "nats-server is missing: run 'sudo apt-get install nats-server' (JetStream tests)"; \
+	  fi; \
+	fi
 	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then \
 	    echo "installing postgresql (the central's tests run a throw-away cluster)"; \

@@ -34,6 +34,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._run",
     "thermokit.cli._keys",
     "thermokit.cli._central",
+    "thermokit.cli._central_bus",  # adds gateway / worker to the central group
     "thermokit.cli._sar",
     "thermokit.cli._map",
 ]

@@ -118,6 +118,13 @@ class Store:
     durable : bool
         SQLite: ``synchronous=FULL`` (default), so that a commit — and the Ack after it —
         survives a power loss; False = ``NORMAL`` (survives a crash of the process only).
+    track_acks : bool
+        Keep the ack bookkeeping (default): duplicates are recognised before the insert and
+        :meth:`ingest` returns the Acks to send. False for the JetStream ingest workers
+        (``docs/central-scaleout.md``): the gateway acknowledges the nodes, several workers
+        share the streams, so each only inserts and the tables' identity constraints (``ON
+        CONFLICT DO NOTHING``) keep every message once; ``IngestResult.acks`` stays empty and
+        ``stored`` counts the messages offered, not the ones the database kept.
 
     Raises
     ------
@@ -129,8 +136,9 @@ class Store:
         The database holds a newer schema or is not a thermokit store.
     """
 
-    def __init__(self, url: str, *, durable: bool = True) -> None:
+    def __init__(self, url: str, *, durable: bool = True, track_acks: bool = True) -> None:
         self.url = _normalise_url(url)
+        self.track_acks = track_acks
         try:
             parsed = make_url(self.url)
         except ArgumentError as exc:
@@ -183,7 +191,8 @@ class Store:
         self._insert = self._insert_fn()
         ph = "?" if self.dialect == "sqlite" else "%s"
         self._sql = {name: _insert_sql(name, ph) for name in _COLS}
-        self._reload_book()
+        if track_acks:
+            self._reload_book()
 
     @property
     def safe_url(self) -> str:
@@ -250,7 +259,8 @@ class Store:
             The database went away or refused the write: nothing of the batch is stored,
             nothing may be acknowledged; call again with the same batch later.
         """
-        if self._book_stale:
+        track = self.track_acks
+        if track and self._book_stale:
             self._reload_book()
         result = IngestResult()
         stored_ns = time.time_ns()  # when the central began storing this batch
@@ -287,7 +297,7 @@ class Store:
                 continue
             touched.setdefault(node, set()).add(env.boot_epoch)
             key = (node, env.boot_epoch, env.seq)
-            if key in seen or not self.book.is_new(*key):
+            if key in seen or (track and not self.book.is_new(*key)):
                 result.duplicates += 1
                 continue
             seen.add(key)
@@ -315,17 +325,20 @@ class Store:
                 )  # fmt: skip
                 rows["events"].append(self._data_lost_event(inc, ranges))
         # Streams: the cumulative acks as they will be after this batch.
-        for (node, epoch), seqs in stored.items():
-            self.book.mark_stored(node, epoch, seqs)
-        for node, epoch, ranges in lost:
-            self.book.mark_lost(node, epoch, ranges)
-            touched.setdefault(node, set()).add(epoch)
-        stream_rows = [
-            {"node_id": node, "boot_epoch": epoch, "acked_seq": self.book.contiguous(node, epoch)}
-            for node, epochs in touched.items()
-            for epoch in epochs
-            if self.book.contiguous(node, epoch) > 0
-        ]
+        stream_rows: list[dict[str, Any]] = []
+        if track:
+            for (node, epoch), seqs in stored.items():
+                self.book.mark_stored(node, epoch, seqs)
+            for node, epoch, ranges in lost:
+                self.book.mark_lost(node, epoch, ranges)
+                touched.setdefault(node, set()).add(epoch)
+            stream_rows = [
+                {"node_id": node, "boot_epoch": epoch,
+                 "acked_seq": self.book.contiguous(node, epoch)}
+                for node, epochs in touched.items()
+                for epoch in epochs
+                if self.book.contiguous(node, epoch) > 0
+            ]  # fmt: skip
         try:
             with self.engine.begin() as conn:
                 ins = self._insert
@@ -357,7 +370,8 @@ class Store:
         result.stored = len(rows["messages"])
         result.events = len(rows["events"])
         result.oois = len(rows["oois"])
-        result.acks = {node: self.book.acks(node, epochs) for node, epochs in touched.items()}
+        if track:
+            result.acks = {node: self.book.acks(node, epochs) for node, epochs in touched.items()}
         return result
 
     @staticmethod
