@@ -101,8 +101,67 @@ def _check_scalar(kind: int, value: Any, where: str) -> None:
         )
 
 
+def _fields_ok(msg: Message) -> bool:
+    """:func:`check_fields` without the messages: True when every field is fine.
+
+    The fast path of every decoded envelope: it builds no field paths (string formatting
+    per field was a third of the check's time); only a message that fails it is walked
+    again by :func:`_check_fields` to say where and why.
+    """
+    isfinite = math.isfinite
+    for fd, value in msg.ListFields():
+        kind = _KIND.get(fd)
+        if kind is None:
+            kind = _kind(fd)
+        if kind == _SKIP:
+            continue
+        if kind == _FLOAT:
+            if fd.is_repeated:
+                if not all(map(isfinite, value)):
+                    return False
+            elif not isfinite(value):
+                return False
+        elif kind == _MESSAGE:
+            if fd.is_repeated:
+                for item in value:
+                    if not _fields_ok(item):
+                        return False
+            elif not _fields_ok(value):
+                return False
+        elif kind == _STRING:
+            if fd.is_repeated:
+                if any(len(v) > MAX_NAME_CHARS for v in value):
+                    return False
+            elif len(value) > MAX_NAME_CHARS:
+                return False
+        elif kind == _BYTES:
+            if fd.is_repeated:
+                if any(len(v) > MAX_THUMBNAIL_BYTES for v in value):
+                    return False
+            elif len(value) > MAX_THUMBNAIL_BYTES:
+                return False
+        else:  # a map (event attributes): keys and values
+            entry = fd.message_type
+            key_kind = _kind(entry.fields_by_name["key"])
+            value_kind = _kind(entry.fields_by_name["value"])
+            for key, item in value.items():
+                if key_kind == _STRING and len(key) > MAX_NAME_CHARS:
+                    return False
+                if value_kind == _MESSAGE:
+                    if not _fields_ok(item):
+                        return False
+                elif value_kind != _SKIP:
+                    return False  # scalar map values: the full walk checks them
+    return True
+
+
 def check_fields(msg: Message, path: str) -> None:
     """Every set field of ``msg`` and its parts: floats finite, strings and bytes bounded."""
+    if not _fields_ok(msg):
+        _check_fields(msg, path)
+
+
+def _check_fields(msg: Message, path: str) -> None:
     isfinite = math.isfinite
     for fd, value in msg.ListFields():
         kind = _KIND.get(fd)
@@ -118,16 +177,16 @@ def check_fields(msg: Message, path: str) -> None:
         if kind == _MESSAGE:
             if fd.is_repeated:
                 for i, item in enumerate(value):
-                    check_fields(item, f"{where}[{i}]")
+                    _check_fields(item, f"{where}[{i}]")
             else:
-                check_fields(value, where)
+                _check_fields(value, where)
         elif kind == _MAP:
             key_kind = _kind(fd.message_type.fields_by_name["key"])
             value_kind = _kind(fd.message_type.fields_by_name["value"])
             for key, item in value.items():
                 _check_scalar(key_kind, key, f"{where} key {_short(str(key))}")
                 if value_kind == _MESSAGE:
-                    check_fields(item, f"{where}[{_short(str(key))}]")
+                    _check_fields(item, f"{where}[{_short(str(key))}]")
                 else:
                     _check_scalar(value_kind, item, f"{where}[{_short(str(key))}]")
         elif fd.is_repeated:

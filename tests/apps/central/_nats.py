@@ -93,6 +93,9 @@ class NatsCluster:
     def wait_ready(self, timeout_s: float = 30.0) -> None:
         """Until JetStream answers on every server (the cluster has a meta leader)."""
 
+        async def quiet(_exc: Exception) -> None:  # refused while a server starts: expected
+            return None
+
         async def ready() -> None:
             import nats
 
@@ -100,7 +103,9 @@ class NatsCluster:
                 deadline = time.monotonic() + timeout_s
                 while True:
                     try:
-                        nc = await nats.connect(url, connect_timeout=1, allow_reconnect=False)
+                        nc = await nats.connect(
+                            url, connect_timeout=1, allow_reconnect=False, error_cb=quiet
+                        )
                         try:
                             await nc.jetstream().account_info()
                             break

@@ -1,0 +1,208 @@
+"""The JetStream path (#20 item 4): throughput and loss with 1 and 2 ingest workers.
+
+Set-up per run, all real and on 127.0.0.1: a throw-away PostgreSQL cluster (a fresh database
+per run), a fresh 3-server ``nats-server`` cluster (stream with 3 replicas), one gateway and
+W ingest workers as child processes, ``--nodes`` real node links (CurveZMQ, on-disk outboxes)
+sending ``--events`` single-event batches in all, as fast as their windows allow.
+
+Measured per run: end-to-end events/s (first send → the last event in the store), events
+lost and doubled in the store (against what the nodes sent), and the run's CPU seconds of
+the gateway and the workers. Runs: W = 1, W = 2 (the ratio of their throughputs is the
+figure; on this 2-core machine the nodes, the gateway, three NATS servers and PostgreSQL
+share the cores, so more workers need not mean more throughput), and W = 2 with one of the
+three NATS servers SIGKILLed a third of the way through (loss and duplicates must be 0).
+
+    python -m benchmarks.bench_central_bus [--events 3000] [--nodes 4]
+
+Needs ``nats-server`` and PostgreSQL's server binaries (``make test`` installs both).
+Writes ``benchmarks/results/bench_central_bus.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import shutil
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from tests.apps.central._nats import nats_cluster, nats_missing
+from tests.store._postgres import postgres_cluster, postgres_missing
+
+from benchmarks._common import write_result
+from thermokit.apps.central._service import prepare_keys
+from thermokit.store import Store
+from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _child(kind: str, config: dict[str, Any], log: Path) -> subprocess.Popen[bytes]:
+    return subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys; from thermokit.apps.central._bus import run_json; run_json(*sys.argv[1:])",
+         kind, json.dumps(config)],
+        stdout=log.open("ab"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+
+
+def _wait(path: Path, proc: subprocess.Popen[bytes], timeout_s: float = 90.0) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise SystemExit(f"{path.name} never appeared (exit {proc.poll()})")
+        time.sleep(0.1)
+
+
+def _cpu_s(pid: int) -> float:
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / 100.0  # utime + stime, clock ticks
+    except (OSError, IndexError, ValueError):
+        return float("nan")
+
+
+def _event(k: int) -> pb.EventBatch:
+    batch = pb.EventBatch()
+    ev = batch.events.add(
+        kind=pb.EVENT_KIND_ENTER, time_s=float(k), track_id=k + 1, rule="gate", frame="site",
+        object_class=pb.OBJECT_CLASS_PERSON,
+    )  # fmt: skip
+    ev.position.x_m, ev.position.y_m = float(k % 17), float(k % 5)
+    return batch
+
+
+def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> dict[str, Any]:
+    root = Path(tempfile.mkdtemp(prefix="thermokit-bench-bus-"))
+    try:
+        with nats_cluster(3) as nats:
+            db = pg.new_database()
+            Store(db).close()  # the schema, before the workers race to create it
+            keys = root / "central-keys"
+            prepare_keys(keys)
+            bind = f"tcp://127.0.0.1:{_free_port()}"
+            made = []  # the nodes' keys go into the allow-list before the gateway binds
+            for n in range(nodes):
+                pair = new_keypair(f"node-{n}", root / "node-keys")
+                shutil.copy(root / "node-keys" / f"node-{n}.key", keys / "nodes" / f"node-{n}.key")
+                made.append((pair, Outbox(root / f"outbox-{n}.sqlite", f"node-{n}", durable=False)))
+            gw = _child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
+                                    "replicas": 3, "ready_file": str(root / "gw.ready")},
+                        root / "gateway.log")  # fmt: skip
+            ws = [
+                _child(
+                    "worker",
+                    {
+                        "nats": nats.urls,
+                        "db": db,
+                        "replicas": 3,
+                        "name": f"w{i}",
+                        "ready_file": str(root / f"w{i}.ready"),
+                    },
+                    root / f"w{i}.log",
+                )
+                for i in range(workers)
+            ]
+            procs = [gw, *ws]
+            try:
+                _wait(root / "gw.ready", gw)
+                for i, w in enumerate(ws):
+                    _wait(root / f"w{i}.ready", w)
+                server = load_keypair(keys / "central.key_secret")
+                links = [(NodeLink(bind, ob, pair, server.public).start(), ob) for pair, ob in made]
+                cpu0 = {p.pid: _cpu_s(p.pid) for p in procs}
+                per_node = events // nodes
+                t0 = time.perf_counter()
+
+                def send(link: NodeLink, offset: int) -> None:
+                    for k in range(per_node):
+                        link.send(_event(offset + k), float(k))
+
+                threads = [threading.Thread(target=send, args=(ln, i * per_node))
+                           for i, (ln, _) in enumerate(links)]  # fmt: skip
+                for th in threads:
+                    th.start()
+                if kill_server:
+                    time.sleep(0.5)
+                    nats.kill(1)
+                for th in threads:
+                    th.join()
+                sent = per_node * nodes
+                store = Store(db)
+                deadline = time.monotonic() + 300
+                while store.counts()["events"] < sent and time.monotonic() < deadline:
+                    time.sleep(0.05)
+                wall = time.perf_counter() - t0
+                rows = store.events(limit=10 * sent)
+                store.close()
+                cpu = {p.pid: _cpu_s(p.pid) - cpu0[p.pid] for p in procs}
+                drained = all(ln.wait_drained(30) for ln, _ in links)
+                for ln, ob in links:
+                    ln.close()
+                    ob.close()
+            finally:
+                for p in procs:
+                    if p.poll() is None:
+                        p.send_signal(signal.SIGTERM)
+                for p in procs:
+                    try:
+                        p.wait(timeout=20)
+                    except subprocess.TimeoutExpired:
+                        p.kill()
+        ids = [(r["node_id"], r["seq"]) for r in rows]
+        return {
+            "workers": workers,
+            "nats_server_killed": kill_server,
+            "events_sent": sent,
+            "events_stored": len(ids),
+            "lost": sent - len(set(ids)),
+            "duplicates": len(ids) - len(set(ids)),
+            "outboxes_drained": drained,
+            "wall_s": round(wall, 3),
+            "events_per_s": round(sent / wall, 1),
+            "cpu_s": {
+                "gateway": round(cpu[gw.pid], 2),
+                "workers": [round(cpu[w.pid], 2) for w in ws],
+            },
+        }
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--events", type=int, default=3000)
+    ap.add_argument("--nodes", type=int, default=4)
+    args = ap.parse_args()
+    missing = nats_missing() or postgres_missing()
+    if missing:
+        raise SystemExit(f"cannot run: {missing}")
+    result: dict[str, Any] = {"events": args.events, "nodes": args.nodes, "nats_servers": 3,
+                              "replicas": 3, "runs": []}  # fmt: skip
+    with postgres_cluster() as pg:
+        for workers, kill in ((1, False), (2, False), (2, True)):
+            r = run(pg, workers, args.events, args.nodes, kill)
+            print(json.dumps(r), flush=True)
+            result["runs"].append(r)
+    one, two = result["runs"][0], result["runs"][1]
+    result["throughput_ratio_2_vs_1_workers"] = round(two["events_per_s"] / one["events_per_s"], 3)
+    result["lost_total"] = sum(r["lost"] for r in result["runs"])
+    result["duplicates_total"] = sum(r["duplicates"] for r in result["runs"])
+    write_result("bench_central_bus", result)
+    print(json.dumps({k: v for k, v in result.items() if k != "runs"}, indent=1))
+
+
+if __name__ == "__main__":
+    main()
