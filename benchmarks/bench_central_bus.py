@@ -5,14 +5,19 @@ per run), a fresh 3-server ``nats-server`` cluster (stream with 3 replicas), one
 W ingest workers as child processes, ``--nodes`` real node links (CurveZMQ, on-disk outboxes)
 sending ``--events`` single-event batches in all, as fast as their windows allow.
 
-Measured per run: end-to-end events/s (first send → the last event in the store), events
-lost and doubled in the store (against what the nodes sent), and the run's CPU seconds of
-the gateway and the workers. Runs: W = 1, W = 2 (the ratio of their throughputs is the
-figure; on this 2-core machine the nodes, the gateway, three NATS servers and PostgreSQL
-share the cores, so more workers need not mean more throughput), and W = 2 with one of the
-three NATS servers SIGKILLed a third of the way through (loss and duplicates must be 0).
+Measured per run: events/s, events lost and doubled in the store (against what the nodes
+sent), and the CPU seconds of the gateway and the workers. Runs:
 
-    python -m benchmarks.bench_central_bus [--events 3000] [--nodes 4]
+1. **backlog, W = 1 and W = 2** — the nodes fill the stream through the gateway first (the
+   workers are not running), then the workers start and drain it: events/s from the
+   workers' start to the last event stored. The ratio W = 2 / W = 1 is the scaling figure
+   (on this 2-core machine three NATS servers, PostgreSQL and the workers share the cores).
+2. **end to end, W = 1** — first send → last event stored, nodes sending as fast as their
+   windows allow (the node side, one SQLite outbox insert per message, is the limit here).
+3. **end to end, W = 2, one of the three NATS servers SIGKILLed** shortly after the start:
+   loss and duplicates must be 0.
+
+    python -m benchmarks.bench_central_bus [--events 10000] [--nodes 4]
 
 Needs ``nats-server`` and PostgreSQL's server binaries (``make test`` installs both).
 Writes ``benchmarks/results/bench_central_bus.json``.
@@ -84,7 +89,10 @@ def _event(k: int) -> pb.EventBatch:
     return batch
 
 
-def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> dict[str, Any]:
+def run(
+    pg: Any, workers: int, events: int, nodes: int, kill_server: bool, backlog: bool = False
+) -> dict[str, Any]:
+    """One run; ``backlog``: the workers start only once everything is in the stream."""
     root = Path(tempfile.mkdtemp(prefix="thermokit-bench-bus-"))
     try:
         with nats_cluster(3) as nats:
@@ -101,20 +109,19 @@ def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> di
             gw = _child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
                                     "replicas": 3, "ready_file": str(root / "gw.ready")},
                         root / "gateway.log")  # fmt: skip
-            ws = [
-                _child(
-                    "worker",
-                    {
-                        "nats": nats.urls,
-                        "db": db,
-                        "replicas": 3,
-                        "name": f"w{i}",
-                        "ready_file": str(root / f"w{i}.ready"),
-                    },
-                    root / f"w{i}.log",
-                )
-                for i in range(workers)
-            ]
+
+            def start_workers() -> list[subprocess.Popen[bytes]]:
+                return [
+                    _child(
+                        "worker",
+                        {"nats": nats.urls, "db": db, "replicas": 3, "name": f"w{i}",
+                         "ready_file": str(root / f"w{i}.ready")},
+                        root / f"w{i}.log",
+                    )
+                    for i in range(workers)
+                ]  # fmt: skip
+
+            ws = [] if backlog else start_workers()
             procs = [gw, *ws]
             try:
                 _wait(root / "gw.ready", gw)
@@ -140,6 +147,14 @@ def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> di
                 for th in threads:
                     th.join()
                 sent = per_node * nodes
+                if backlog:  # everything acknowledged = everything in the stream
+                    assert all(ln.wait_drained(120) for ln, _ in links), "gateway stalled"
+                    ws = start_workers()
+                    procs += ws
+                    for i, w in enumerate(ws):
+                        _wait(root / f"w{i}.ready", w)
+                    cpu0.update({w.pid: _cpu_s(w.pid) for w in ws})
+                    t0 = time.perf_counter()
                 store = Store(db)
                 deadline = time.monotonic() + 300
                 while store.counts()["events"] < sent and time.monotonic() < deadline:
@@ -165,6 +180,7 @@ def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> di
         return {
             "workers": workers,
             "nats_server_killed": kill_server,
+            "mode": "backlog (workers drain a full stream)" if backlog else "end to end",
             "events_sent": sent,
             "events_stored": len(ids),
             "lost": sent - len(set(ids)),
@@ -183,7 +199,7 @@ def run(pg: Any, workers: int, events: int, nodes: int, kill_server: bool) -> di
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--events", type=int, default=3000)
+    ap.add_argument("--events", type=int, default=10000)
     ap.add_argument("--nodes", type=int, default=4)
     args = ap.parse_args()
     missing = nats_missing() or postgres_missing()
@@ -192,11 +208,14 @@ def main() -> None:
     result: dict[str, Any] = {"events": args.events, "nodes": args.nodes, "nats_servers": 3,
                               "replicas": 3, "runs": []}  # fmt: skip
     with postgres_cluster() as pg:
-        for workers, kill in ((1, False), (2, False), (2, True)):
-            r = run(pg, workers, args.events, args.nodes, kill)
+        plan = ((1, False, True), (2, False, True), (1, False, False), (2, True, False))
+        for workers, kill, backlog in plan:
+            r = run(pg, workers, args.events, args.nodes, kill, backlog)
             print(json.dumps(r), flush=True)
             result["runs"].append(r)
     one, two = result["runs"][0], result["runs"][1]
+    result["backlog_events_per_s"] = {"1_worker": one["events_per_s"],
+                                      "2_workers": two["events_per_s"]}  # fmt: skip
     result["throughput_ratio_2_vs_1_workers"] = round(two["events_per_s"] / one["events_per_s"], 3)
     result["lost_total"] = sum(r["lost"] for r in result["runs"])
     result["duplicates_total"] = sum(r["duplicates"] for r in result["runs"])
