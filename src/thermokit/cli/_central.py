@@ -27,8 +27,11 @@ def serve(
     ),
     rate_limit: float = typer.Option(5000.0, help="most envelopes per second per node"),
     ready_file: Path | None = typer.Option(None, help="touch this file once serving"),
+    site: Path | None = typer.Option(
+        None, help="the dashboard's site plan: GeoJSON outline, zones, node positions / views"
+    ),
 ) -> None:
-    """Receive from the allow-listed nodes, store, acknowledge; serve the HTTP API."""
+    """Receive from the allow-listed nodes, store, acknowledge; serve the HTTP API and dashboard."""
     import logging
 
     from thermokit.apps.central import CentralConfig, CentralService
@@ -43,6 +46,7 @@ def serve(
             keys=keys,
             rate_limit_per_s=rate_limit,
             ready_file=ready_file,
+            site=site,
         )
     )
 
@@ -51,7 +55,7 @@ def serve(
         pw = keys / "operator.password"
         console.print(
             f"central ready: link {svc.link.endpoint}, store {svc.store.safe_url}"
-            + (f", http://{http}" if http else "")
+            + (f", dashboard http://{http}/" if http else "")
             + (f" (operator password in {pw})" if http and pw.exists() else "")
         )
 

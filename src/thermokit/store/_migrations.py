@@ -27,8 +27,17 @@ def _v1(conn: Connection) -> None:
     s.metadata.create_all(conn)
 
 
+def _v2(conn: Connection) -> None:
+    """Version 2: ``acknowledgements`` (who acknowledged which event, when).
+
+    ``_v1`` builds every table of the current ``_schema``, so on a new database the table
+    exists already; an upgraded version-1 database gets it here.
+    """
+    s.acknowledgements.create(conn, checkfirst=True)
+
+
 #: Migration i + 1 brings the schema from version i to i + 1.
-MIGRATIONS: list[Callable[[Connection], None]] = [_v1]
+MIGRATIONS: list[Callable[[Connection], None]] = [_v1, _v2]
 #: The version this code writes and reads.
 SCHEMA_VERSION = len(MIGRATIONS)
 

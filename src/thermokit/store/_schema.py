@@ -1,4 +1,4 @@
-"""The central store's tables (SQLAlchemy Core), schema version 1; ``docs/central.md``."""
+"""The central store's tables (SQLAlchemy Core), schema version 2; ``docs/central.md``."""
 
 from __future__ import annotations
 
@@ -177,4 +177,14 @@ data_lost = Table(
     Column("last_sensor_time_s", Float, nullable=False),
     Column("seq_ranges_json", Text, nullable=False),
     UniqueConstraint("node_id", "report_boot_epoch", "report_seq", name="data_lost_identity"),
+)
+
+#: Version 2: the operator's acknowledgement of an event (at most one per event: the first).
+acknowledgements = Table(
+    "acknowledgements",
+    metadata,
+    Column("event_id", BigInteger, primary_key=True),
+    Column("operator", String(128), nullable=False),
+    Column("acknowledged_unix_ns", BigInteger, nullable=False),
+    Column("note", Text, nullable=False),
 )

@@ -64,6 +64,10 @@ class StoreUnavailableError(ThermokitError):
     """The database cannot be reached or refused a write; nothing of the batch was stored."""
 
 
+class UnknownEventError(InvalidInputError):
+    """An event id that is not in the store (acknowledging, looking up)."""
+
+
 @dataclass
 class IngestResult:
     """What one :meth:`Store.ingest` call did.
@@ -108,7 +112,8 @@ class Store:
     """The central's database: SQLite (WAL) by default, PostgreSQL by URL.
 
     Opening migrates the schema to the current version (``docs/central.md``) and loads the
-    ack bookkeeping. Writes go through :meth:`ingest` only, one transaction per batch.
+    ack bookkeeping. Writes go through :meth:`ingest`, one transaction per batch, and the
+    operator's :meth:`acknowledge`.
 
     Parameters
     ----------
@@ -592,6 +597,184 @@ class Store:
             q = q.limit(limit)
         return self._rows(q)
 
+    def _event_filters(
+        self,
+        q: Any,
+        *,
+        node_id: str | Iterable[str] | None,
+        kind: str | Iterable[str] | None,
+        object_class: str | Iterable[str] | None,
+        rule: str | Iterable[str] | None,
+        since_unix_ns: int | None,
+        until_unix_ns: int | None,
+        acknowledged: bool | None,
+    ) -> Any:
+        t, a = s.events, s.acknowledgements
+        for col, value in (
+            (t.c.node_id, node_id), (t.c.kind, kind), (t.c.object_class, object_class),
+            (t.c.rule, rule),
+        ):  # fmt: skip
+            if value is not None:
+                q = q.where(col.in_([value] if isinstance(value, str) else list(value)))
+        if since_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns >= since_unix_ns)
+        if until_unix_ns is not None:
+            q = q.where(t.c.wall_time_unix_ns < until_unix_ns)
+        if acknowledged is True:
+            q = q.where(a.c.event_id.is_not(None))
+        elif acknowledged is False:
+            q = q.where(a.c.event_id.is_(None))
+        return q
+
+    def event_page(
+        self,
+        *,
+        node_id: str | Iterable[str] | None = None,
+        kind: str | Iterable[str] | None = None,
+        object_class: str | Iterable[str] | None = None,
+        rule: str | Iterable[str] | None = None,
+        since_unix_ns: int | None = None,
+        until_unix_ns: int | None = None,
+        acknowledged: bool | None = None,
+        before_id: int | None = None,
+        after_id: int | None = None,
+        limit: int = 100,
+    ) -> list[dict[str, Any]]:
+        """One page of events, newest (highest ``id``) first, with their acknowledgement.
+
+        The dashboard's list: keyset paging on ``id`` (``before_id`` = the last id of the
+        previous page), so that a page costs the same however many events are stored.
+
+        Parameters
+        ----------
+        node_id, kind, object_class, rule : str or iterable of str, optional
+            Keep events whose column is one of these (``rule`` is the zone or line name).
+        since_unix_ns, until_unix_ns : int, optional
+            Half-open wall-time range ``[since, until)``, ns since 1970 UTC.
+        acknowledged : bool, optional
+            True: only acknowledged events; False: only unacknowledged ones.
+        before_id, after_id : int, optional
+            Only ids below / above these.
+        limit : int
+            Most rows, >= 1.
+
+        Returns
+        -------
+        list of dict
+            The ``events`` columns (``attributes`` decoded), plus ``acknowledged_by`` and
+            ``acknowledged_unix_ns`` (None when not acknowledged).
+        """
+        if limit < 1:
+            raise InvalidInputError(f"an event page holds at least 1 event, got limit={limit}")
+        t, a = s.events, s.acknowledgements
+        q = select(
+            t, a.c.operator.label("acknowledged_by"), a.c.acknowledged_unix_ns
+        ).select_from(t.outerjoin(a, a.c.event_id == t.c.id))
+        q = self._event_filters(
+            q, node_id=node_id, kind=kind, object_class=object_class, rule=rule,
+            since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, acknowledged=acknowledged,
+        )  # fmt: skip
+        if before_id is not None:
+            q = q.where(t.c.id < before_id)
+        if after_id is not None:
+            q = q.where(t.c.id > after_id)
+        out = self._rows(q.order_by(t.c.id.desc()).limit(limit))
+        for r in out:
+            r["attributes"] = json.loads(r.pop("attributes_json"))
+        return out
+
+    def count_events(
+        self,
+        *,
+        node_id: str | Iterable[str] | None = None,
+        kind: str | Iterable[str] | None = None,
+        object_class: str | Iterable[str] | None = None,
+        rule: str | Iterable[str] | None = None,
+        since_unix_ns: int | None = None,
+        until_unix_ns: int | None = None,
+        acknowledged: bool | None = None,
+    ) -> int:
+        """How many events match the filters of :meth:`event_page`."""
+        t, a = s.events, s.acknowledgements
+        q = select(func.count().label("n")).select_from(t.outerjoin(a, a.c.event_id == t.c.id))
+        q = self._event_filters(
+            q, node_id=node_id, kind=kind, object_class=object_class, rule=rule,
+            since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, acknowledged=acknowledged,
+        )  # fmt: skip
+        return int(self._rows(q)[0]["n"])
+
+    def event_facets(self) -> dict[str, list[str]]:
+        """The distinct ``node_id``, ``kind``, ``object_class`` and ``rule`` values stored."""
+        t = s.events
+        out = {}
+        for name in ("node_id", "kind", "object_class", "rule"):
+            col = t.c[name]
+            rows = self._rows(select(col.label("v")).distinct().order_by(col))
+            out[name] = [r["v"] for r in rows if r["v"]]
+        return out
+
+    def max_event_id(self) -> int:
+        """The highest event ``id`` stored; 0 for none (ids grow with every stored event)."""
+        rows = self._rows(select(func.max(s.events.c.id).label("m")))
+        return int(rows[0]["m"] or 0)
+
+    def acknowledge(self, event_id: int, operator: str, *, note: str = "") -> dict[str, Any]:
+        """Record that an operator acknowledged an event; the first acknowledgement stays.
+
+        Parameters
+        ----------
+        event_id : int
+            The event's ``id``.
+        operator : str
+            Who (the logged-in operator's name), 1-128 characters.
+        note : str
+            A remark, at most 1000 characters.
+
+        Returns
+        -------
+        dict
+            ``event_id``, ``operator``, ``acknowledged_unix_ns``, ``note`` as stored, and
+            ``new``: False when the event was acknowledged before (then who and when are
+            those of the first acknowledgement).
+
+        Raises
+        ------
+        UnknownEventError
+            No event has this id.
+        InvalidInputError
+            An empty or too long operator name or note.
+        StoreUnavailableError
+            The database is unavailable.
+        """
+        if not 1 <= len(operator) <= 128:
+            raise InvalidInputError("an acknowledging operator's name has 1-128 characters")
+        if len(note) > 1000:
+            raise InvalidInputError(f"an acknowledgement note has at most 1000 characters, got {len(note)}")
+        t, a = s.events, s.acknowledgements
+        try:
+            with self.engine.begin() as conn:
+                if conn.execute(select(t.c.id).where(t.c.id == event_id)).first() is None:
+                    raise UnknownEventError(
+                        f"no event with id {event_id} in the store: take the id from "
+                        "GET /api/dashboard/events"
+                    )
+                ins = self._insert(a).values(
+                    event_id=event_id, operator=operator,
+                    acknowledged_unix_ns=time.time_ns(), note=note,
+                ).on_conflict_do_nothing(index_elements=["event_id"])  # fmt: skip
+                new = conn.execute(ins.returning(a.c.event_id)).first() is not None
+                row = conn.execute(select(a).where(a.c.event_id == event_id)).one()
+        except DBAPIError as exc:
+            raise StoreUnavailableError(
+                f"the store {self.safe_url} refused the acknowledgement: {exc.orig}; retry"
+            ) from exc
+        return {**dict(row._mapping), "new": new}
+
+    def acknowledgements(self) -> list[dict[str, Any]]:
+        """Every acknowledgement, by event id."""
+        t = s.acknowledgements
+        return self._rows(select(t).order_by(t.c.event_id))
+
     def nodes(self) -> list[dict[str, Any]]:
         """The node registry with each node's latest health, by node id."""
         out = self._rows(select(s.nodes).order_by(s.nodes.c.node_id))
@@ -631,7 +814,8 @@ class Store:
         out = {}
         try:
             with self.engine.connect() as conn:
-                for name in ("nodes", "messages", "events", "oois", "live_positions", "data_lost"):
+                for name in ("nodes", "messages", "events", "oois", "live_positions", "data_lost",
+                             "acknowledgements"):  # fmt: skip
                     tbl = s.metadata.tables[name]
                     out[name] = int(
                         conn.execute(select(func.count()).select_from(tbl)).scalar_one()

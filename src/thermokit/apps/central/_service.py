@@ -4,7 +4,10 @@ One ingest loop (the main thread): receive checked envelopes for up to ``batch_w
 (or ``batch_max`` of them), store them in one transaction, and only after the commit send
 each node its cumulative Ack. When the database is unavailable the loop retries the same
 batch (backing off up to 2 s) and sends no Ack; the nodes keep their messages and resend.
-The HTTP API (uvicorn) runs in a second thread. SIGTERM / SIGINT stop both cleanly.
+The HTTP API and the dashboard (uvicorn) run in a second thread; after each commit the
+ingest loop publishes the batch's new events (and, at most every ``live_interval_s``,
+live positions and node health) to open dashboards (:class:`LiveHub`, Server-Sent
+Events). SIGTERM / SIGINT stop both cleanly.
 """
 
 from __future__ import annotations
@@ -21,6 +24,7 @@ from typing import Any
 
 from thermokit._errors import InvalidInputError
 from thermokit.apps.central._auth import Sessions, add_user, read_users
+from thermokit.apps.central._dashboard_live import LiveHub
 from thermokit.store import Store, StoreUnavailableError
 from thermokit.transport import CentralLink, Incoming, LinkError, load_keypair, new_keypair
 
@@ -52,6 +56,10 @@ class CentralConfig:
         Longest wait to fill a transaction, seconds.
     ready_file : path or None
         Written once the service is serving (for supervisors and the load test).
+    site : path or None
+        The dashboard's site plan, a GeoJSON file (``docs/central.md``, "Dashboard").
+    live_interval_s : float
+        Shortest interval between two live-position / node-health pushes to dashboards.
     """
 
     db: str
@@ -62,6 +70,8 @@ class CentralConfig:
     batch_max: int = 5000
     batch_wait_s: float = 0.005
     ready_file: Path | None = None
+    site: Path | None = None
+    live_interval_s: float = 0.1
 
 
 def _http_socket(http: str) -> socket.socket:
@@ -111,6 +121,11 @@ class CentralService:
         self.link: CentralLink | None = None
         self._http_server: Any = None
         self._http_thread: threading.Thread | None = None
+        self.hub = LiveHub()
+        self._site: dict[str, Any] | None = None
+        self._pushed_event_id = 0  # the newest event id the dashboards have been sent
+        self._live_due = False  # live positions / health changed since the last push
+        self._live_pushed = 0.0
 
     def status(self) -> dict[str, Any]:
         """Counters of the ingest loop and the link (for ``GET /api/status``)."""
@@ -139,6 +154,10 @@ class CentralService:
         """Open the store, bind the link and the HTTP port (errors raise here, before serving)."""
         cfg = self.config
         prepare_keys(cfg.keys)
+        if cfg.site is not None:
+            from thermokit.apps.central._dashboard import load_site_plan
+
+            self._site = load_site_plan(cfg.site)
         http_sock = _http_socket(cfg.http) if cfg.http else None
         try:
             self.store = self._open_store()
@@ -150,6 +169,7 @@ class CentralService:
             if http_sock is not None:
                 http_sock.close()
             raise
+        self._pushed_event_id = self.store.max_event_id()
         if http_sock is not None:
             self._start_http(http_sock)
 
@@ -160,8 +180,11 @@ class CentralService:
 
         assert self.store is not None
         sessions = Sessions(read_users(self.config.keys / "operators"))
-        app = make_app(self.store, sessions, self.status)
-        config = uvicorn.Config(app, log_level="warning", lifespan="off")
+        app = make_app(self.store, sessions, self.status, hub=self.hub, site=self._site)
+        # Open SSE streams end when the hub closes; the grace period bounds the rest.
+        config = uvicorn.Config(
+            app, log_level="warning", lifespan="off", timeout_graceful_shutdown=3
+        )
         server = uvicorn.Server(config)
         self._http_server = server
         self._http_thread = threading.Thread(
@@ -193,6 +216,49 @@ class CentralService:
         self.counters["batches"] += 1
         self.counters["stored"] += result.stored
         self.counters["duplicates"] += result.duplicates
+        if result.events:
+            self._push_events()
+        if self.hub.active and (
+            result.live or any(inc.envelope.WhichOneof("payload") == "health" for inc in batch)
+        ):
+            self._live_due = True
+        self._push_live()
+
+    def _push_events(self) -> None:
+        """Send the events this commit stored to the open dashboards (one query)."""
+        assert self.store is not None
+        try:
+            if not self.hub.active:  # nobody listens: only move the cursor (an index lookup)
+                self._pushed_event_id = self.store.max_event_id()
+                return
+            rows = self.store.event_page(after_id=self._pushed_event_id, limit=500)
+        except StoreUnavailableError as exc:  # stored and acknowledged; dashboards reload
+            log.warning("cannot read the new events for the dashboards: %s", exc)
+            self.hub.publish("resync", {"reason": "store unavailable"})
+            return
+        if len(rows) == 500:  # a backlog: the dashboards reload their list instead
+            self.hub.publish("resync", {"reason": "backlog"})
+        else:
+            for row in reversed(rows):  # oldest first
+                self.hub.publish("event", row)
+        if rows:
+            self._pushed_event_id = rows[0]["id"]
+
+    def _push_live(self) -> None:
+        """Live positions and node health, at most every ``live_interval_s``."""
+        assert self.store is not None
+        now = time.monotonic()
+        if not self._live_due or now - self._live_pushed < self.config.live_interval_s:
+            return
+        self._live_due = False
+        self._live_pushed = now
+        if not self.hub.active:
+            return
+        try:
+            self.hub.publish("live", self.store.live_positions())
+            self.hub.publish("nodes", self.store.nodes())
+        except StoreUnavailableError as exc:
+            log.warning("cannot read live positions for the dashboards: %s", exc)
 
     def serve(self) -> None:
         """Run the ingest loop until :attr:`stop_event` is set."""
@@ -203,6 +269,7 @@ class CentralService:
             # (resends after an outage) becomes several bounded transactions, not one huge one.
             batch = self.link.receive(50, max_frames=16)
             if not batch:
+                self._push_live()  # a throttled push still due
                 continue
             deadline = time.monotonic() + cfg.batch_wait_s
             while len(batch) < cfg.batch_max:
@@ -217,6 +284,7 @@ class CentralService:
 
     def close(self) -> None:
         """Stop the HTTP server, close the link and the store."""
+        self.hub.close()
         if self._http_server is not None:
             self._http_server.should_exit = True
             if self._http_thread is not None:
@@ -253,8 +321,9 @@ def serve_json(config_json: str) -> None:
     logging.basicConfig(level=logging.WARNING, format="%(asctime)s %(levelname)s %(message)s")
     raw = json.loads(config_json)
     raw["keys"] = Path(raw["keys"])
-    if raw.get("ready_file"):
-        raw["ready_file"] = Path(raw["ready_file"])
+    for key in ("ready_file", "site"):
+        if raw.get(key):
+            raw[key] = Path(raw[key])
     service = CentralService(CentralConfig(**raw))
     service.run()
     log.warning("central stopped: %s", json.dumps(service.counters))
