@@ -124,8 +124,10 @@ class CentralService:
         self.hub = LiveHub()
         self._site: dict[str, Any] | None = None
         self._pushed_event_id = 0  # the newest event id the dashboards have been sent
-        self._live_due = False  # live positions / health changed since the last push
+        self._live_due = False  # live positions changed since the last push
         self._live_pushed = 0.0
+        self._nodes_due = False  # the node registry / health changed since the last push
+        self._nodes_pushed = 0.0
 
     def status(self) -> dict[str, Any]:
         """Counters of the ingest loop and the link (for ``GET /api/status``)."""
@@ -218,10 +220,9 @@ class CentralService:
         self.counters["duplicates"] += result.duplicates
         if result.events:
             self._push_events()
-        if self.hub.active and (
-            result.live or any(inc.envelope.WhichOneof("payload") == "health" for inc in batch)
-        ):
-            self._live_due = True
+        if self.hub.active:
+            self._live_due = self._live_due or result.live > 0
+            self._nodes_due = True  # last seen, at least
         self._push_live()
 
     def _push_events(self) -> None:
@@ -245,20 +246,22 @@ class CentralService:
             self._pushed_event_id = rows[0]["id"]
 
     def _push_live(self) -> None:
-        """Live positions and node health, at most every ``live_interval_s``."""
+        """Live positions (at most every ``live_interval_s``) and node health (every 1 s)."""
         assert self.store is not None
         now = time.monotonic()
-        if not self._live_due or now - self._live_pushed < self.config.live_interval_s:
-            return
-        self._live_due = False
-        self._live_pushed = now
-        if not self.hub.active:
+        live = self._live_due and now - self._live_pushed >= self.config.live_interval_s
+        nodes = self._nodes_due and now - self._nodes_pushed >= 1.0
+        if not (live or nodes):
             return
         try:
-            self.hub.publish("live", self.store.live_positions())
-            self.hub.publish("nodes", self.store.nodes())
+            if live:
+                self._live_due, self._live_pushed = False, now
+                self.hub.publish("live", self.store.live_positions())
+            if nodes:
+                self._nodes_due, self._nodes_pushed = False, now
+                self.hub.publish("nodes", self.store.nodes())
         except StoreUnavailableError as exc:
-            log.warning("cannot read live positions for the dashboards: %s", exc)
+            log.warning("cannot read live positions / nodes for the dashboards: %s", exc)
 
     def serve(self) -> None:
         """Run the ingest loop until :attr:`stop_event` is set."""

@@ -402,7 +402,7 @@ function drawEvents(list) {
     if (!xy) continue;
     const [sx, sy] = P(xy[0], xy[1]);
     svg("circle", {cx: sx, cy: sy, r: 9, fill: ev.acknowledged_by ? "#4caf50" : "#ff6600",
-      "fill-opacity": 0.85, class: "event-marker", "data-id": ev.id}, g);
+      stroke: "#000", class: "event-marker", "data-id": ev.id}, g);
   }
 }
 
