@@ -12,7 +12,9 @@ $(BIN)/python:
 	$(BIN)/python -m pip install --quiet --upgrade pip
 
 # Debian packages the extras and tests need, installed only when missing: libusb-1.0 (Open3D
-# links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl).
+# links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl),
+# chromium (the dashboard's browser tests drive it with Playwright; `playwright install`
+# cannot download browsers here).
 system-deps:
 	@if ! ls /usr/lib/postgresql/*/bin/initdb >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then \
@@ -28,6 +30,14 @@ system-deps:
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
 	  else \
 	    echo "libusb-1.0-0 is missing: run 'sudo apt-get install libusb-1.0-0' (needed by open3d)"; exit 1; \
+	  fi; \
+	fi
+	@if ! command -v chromium >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing chromium (the dashboard's browser tests)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	  else \
+	    echo "chromium is missing: run 'sudo apt-get install chromium' (dashboard browser tests)"; \
 	  fi; \
 	fi
 

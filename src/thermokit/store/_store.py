@@ -696,7 +696,8 @@ class Store:
     ) -> int:
         """How many events match the filters of :meth:`event_page`."""
         t, a = s.events, s.acknowledgements
-        q = select(func.count().label("n")).select_from(t.outerjoin(a, a.c.event_id == t.c.id))
+        src = t if acknowledged is None else t.outerjoin(a, a.c.event_id == t.c.id)
+        q = select(func.count().label("n")).select_from(src)
         q = self._event_filters(
             q, node_id=node_id, kind=kind, object_class=object_class, rule=rule,
             since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, acknowledged=acknowledged,

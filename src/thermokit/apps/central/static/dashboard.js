@@ -525,13 +525,13 @@ function connect() {
 
 async function main() {
   const t0 = performance.now();
-  const session = await api("/api/session");
+  // Everything the first view needs, in parallel; the live stream opens afterwards (its
+  // "hello" names the newest event id, so an event stored in between is not missed).
+  const [session, site, nodes, live] = await Promise.all([
+    api("/api/session"), api("/api/site"), api("/api/nodes"), api("/api/live"), loadEvents(),
+  ]);
   state.csrf = session.csrf_token;
   $("user").textContent = session.username;
-  connect();
-  const [site, nodes, live] = await Promise.all([
-    api("/api/site"), api("/api/nodes"), api("/api/live"), loadEvents(), loadFacets(),
-  ]);
   state.site = site;
   state.nodes = nodes;
   $("site-name").textContent = site ? site.name : "(no site plan: --site)";
@@ -539,7 +539,10 @@ async function main() {
   applyLive(live);
   redrawMap();
   state.loaded = true;
-  document.body.dataset.loadedMs = String(performance.now() - t0);
+  document.body.dataset.loadedMs = String(performance.now() - t0);  // this script's part
+  document.body.dataset.navigationMs = String(performance.now());  // since the navigation
+  connect();
+  loadFacets().catch((e) => showError(e.message));
 
   for (const id of ["f-node", "f-kind", "f-class", "f-zone", "f-ack", "f-since", "f-until"]) {
     $(id).addEventListener("change", () => loadEvents().catch((e) => showError(e.message)));
