@@ -222,8 +222,10 @@ def run(events: int, runs: int, live: int) -> dict[str, Any]:
         for k in range(live):
             track = 1_000_000 + k
             b = pb.EventBatch()
-            b.events.add(kind=pb.EVENT_KIND_ENTER, time_s=float(k), track_id=track,
-                         rule="gate", frame="site", object_class=pb.OBJECT_CLASS_PERSON)  # fmt: skip
+            b.events.add(
+                kind=pb.EVENT_KIND_ENTER, time_s=float(k), track_id=track, rule="gate",
+                frame="site", object_class=pb.OBJECT_CLASS_PERSON,
+            )  # fmt: skip
             sent = time.time()
             link.send(b, float(k))
             row = page.wait_for_selector(f'#events-body tr[data-track="{track}"]', timeout=10_000)
@@ -244,8 +246,10 @@ def run(events: int, runs: int, live: int) -> dict[str, Any]:
             "target_ms": 1000,
             "meets_target": pushed[-1] <= 1000,
         }
-        print(f"live: push median {statistics.median(pushed):.0f} ms (max {pushed[-1]:.0f}), "
-              f"1 s polling median {statistics.median(polled):.0f} ms (max {polled[-1]:.0f})")  # fmt: skip
+        print(
+            f"live: push median {statistics.median(pushed):.0f} ms (max {pushed[-1]:.0f}), "
+            f"1 s polling median {statistics.median(polled):.0f} ms (max {polled[-1]:.0f})"
+        )
         browser.close()
     link.close()
     ob.close()

@@ -57,7 +57,8 @@ def test_acknowledge_stores_who_and_when_and_keeps_the_first(store):
     assert again["acknowledged_unix_ns"] == ack["acknowledged_unix_ns"]
     row = store.event_page(limit=1)[0]
     assert (row["acknowledged_by"], row["acknowledged_unix_ns"]) == (
-        "alice", ack["acknowledged_unix_ns"]
+        "alice",
+        ack["acknowledged_unix_ns"],
     )
     assert [a["event_id"] for a in store.acknowledgements()] == [ev["id"]]
     assert store.counts()["acknowledgements"] == 1

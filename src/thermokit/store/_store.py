@@ -667,9 +667,9 @@ class Store:
         if limit < 1:
             raise InvalidInputError(f"an event page holds at least 1 event, got limit={limit}")
         t, a = s.events, s.acknowledgements
-        q = select(
-            t, a.c.operator.label("acknowledged_by"), a.c.acknowledged_unix_ns
-        ).select_from(t.outerjoin(a, a.c.event_id == t.c.id))
+        q = select(t, a.c.operator.label("acknowledged_by"), a.c.acknowledged_unix_ns).select_from(
+            t.outerjoin(a, a.c.event_id == t.c.id)
+        )
         q = self._event_filters(
             q, node_id=node_id, kind=kind, object_class=object_class, rule=rule,
             since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, acknowledged=acknowledged,
@@ -750,7 +750,9 @@ class Store:
         if not 1 <= len(operator) <= 128:
             raise InvalidInputError("an acknowledging operator's name has 1-128 characters")
         if len(note) > 1000:
-            raise InvalidInputError(f"an acknowledgement note has at most 1000 characters, got {len(note)}")
+            raise InvalidInputError(
+                f"an acknowledgement note has at most 1000 characters, got {len(note)}"
+            )
         t, a = s.events, s.acknowledgements
         try:
             with self.engine.begin() as conn:

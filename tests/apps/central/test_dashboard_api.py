@@ -208,8 +208,12 @@ def test_a_missing_site_plan_is_refused_by_the_command(tmp_path):
     from thermokit.apps.central import CentralConfig, CentralService
 
     svc = CentralService(
-        CentralConfig(db=f"sqlite:///{tmp_path / 'c.sqlite'}", bind="tcp://127.0.0.1:0",
-                      keys=tmp_path / "keys", site=tmp_path / "nope.geojson")  # fmt: skip
+        CentralConfig(
+            db=f"sqlite:///{tmp_path / 'c.sqlite'}",
+            bind="tcp://127.0.0.1:0",
+            keys=tmp_path / "keys",
+            site=tmp_path / "nope.geojson",
+        )
     )
     with pytest.raises(SitePlanError, match="cannot read the site plan"):
         svc.start()

@@ -21,19 +21,20 @@ import pytest
 
 pytest.importorskip("fastapi")
 pytest.importorskip("uvicorn")
-sync_api = pytest.importorskip("playwright.sync_api")
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-if CHROMIUM is None:
-    pytest.skip(
-        "Debian's chromium is not installed (make install-dev installs it as root: "
-        "apt-get install chromium)",
-        allow_module_level=True,
-    )
-
+pytest.importorskip("playwright.sync_api")
 from PIL import Image
+from playwright.sync_api import sync_playwright
 
 from thermokit.apps.central import CentralConfig, CentralService
 from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+if CHROMIUM is None:
+    pytest.skip(
+        "Debian's chromium is not installed: 'make test' installs it when run as root, "
+        "or run 'sudo apt-get install chromium'",
+        allow_module_level=True,
+    )
 
 #: The colour of an unacknowledged event in the list and on the map (common.css --unack).
 UNACK_RGB = (255, 102, 0)
@@ -78,8 +79,13 @@ def central(tmp_path_factory):
         shutil.copy(tmp / "nodes" / f"{name}.key", keys / "nodes" / f"{name}.key")
     http = f"127.0.0.1:{_port()}"
     svc = CentralService(
-        CentralConfig(db=f"sqlite:///{tmp / 'c.sqlite'}", bind="tcp://127.0.0.1:0", http=http,
-                      keys=keys, site=_site_plan(tmp / "site.geojson"))  # fmt: skip
+        CentralConfig(
+            db=f"sqlite:///{tmp / 'c.sqlite'}",
+            bind="tcp://127.0.0.1:0",
+            http=http,
+            keys=keys,
+            site=_site_plan(tmp / "site.geojson"),
+        )
     )
     ready = threading.Event()
     thread = threading.Thread(
@@ -105,7 +111,7 @@ def central(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def browser():
-    with sync_api.sync_playwright() as p:
+    with sync_playwright() as p:
         b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
         yield b
         b.close()
@@ -206,10 +212,11 @@ def test_acknowledgement_persists_across_a_reload(page, central):
 
 def test_filters_show_only_matching_events(page, central):
     links = central["links"]
-    sent = [("node-b", pb.EVENT_KIND_CROSS, "cross", 901, "line1", pb.OBJECT_CLASS_CAR, "car"),
-            ("node-a", pb.EVENT_KIND_LEAVE, "leave", 902, "gate", pb.OBJECT_CLASS_PERSON,
-             "person"),
-            ("node-b", pb.EVENT_KIND_ENTER, "enter", 903, "gate", pb.OBJECT_CLASS_CAR, "car")]
+    sent = [
+        ("node-b", pb.EVENT_KIND_CROSS, "cross", 901, "line1", pb.OBJECT_CLASS_CAR, "car"),
+        ("node-a", pb.EVENT_KIND_LEAVE, "leave", 902, "gate", pb.OBJECT_CLASS_PERSON, "person"),
+        ("node-b", pb.EVENT_KIND_ENTER, "enter", 903, "gate", pb.OBJECT_CLASS_CAR, "car"),
+    ]
     for node, kind, _, track, rule, cls, _ in sent:
         _send_event(links[node], kind, track, rule, cls)
     for node in ("node-a", "node-b"):

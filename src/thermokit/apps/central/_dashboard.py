@@ -25,8 +25,13 @@ EARTH_RADIUS_M = 6_371_007.2
 #: Static files anyone may fetch (the login page's); every other asset needs a session.
 PUBLIC_ASSETS = frozenset({"login.html", "login.js", "common.css"})
 
-_MEDIA = {".html": "text/html; charset=utf-8", ".js": "text/javascript; charset=utf-8",
-          ".css": "text/css; charset=utf-8", ".svg": "image/svg+xml", ".txt": "text/plain"}  # fmt: skip
+_MEDIA = {
+    ".html": "text/html; charset=utf-8",
+    ".js": "text/javascript; charset=utf-8",
+    ".css": "text/css; charset=utf-8",
+    ".svg": "image/svg+xml",
+    ".txt": "text/plain",
+}
 
 
 class SitePlanError(InvalidInputError):
@@ -128,12 +133,15 @@ def _position(value: Any, where: str) -> tuple[float, float]:
 def _rings(geometry: dict[str, Any], where: str) -> list[list[tuple[float, float]]]:
     kind = geometry.get("type")
     coords = geometry.get("coordinates")
+    polygons: Any
     if kind == "Polygon":
         polygons = [coords]
     elif kind == "MultiPolygon":
         polygons = coords
     else:
-        raise SitePlanError(f"{where}: an outline or zone is a Polygon or MultiPolygon, got {kind!r}")
+        raise SitePlanError(
+            f"{where}: an outline or zone is a Polygon or MultiPolygon, got {kind!r}"
+        )
     if not isinstance(polygons, list) or not polygons:
         raise SitePlanError(f"{where}: a {kind} without coordinates")
     rings = []
@@ -236,11 +244,15 @@ def load_site_plan(path: str | Path) -> dict[str, Any]:
         raise SitePlanError(f"{where}: no feature of kind 'outline' (the site's boundary)")
     origin: tuple[float, float] | None = None
     if not local:
-        origin = _position(meta["origin"], f"{where}: thermokit.origin") if "origin" in meta else outline[0][0]
+        origin = (
+            _position(meta["origin"], f"{where}: thermokit.origin")
+            if "origin" in meta
+            else outline[0][0]
+        )
         if not (-180 <= origin[0] <= 180 and -90 < origin[1] < 90):
             raise SitePlanError(
                 f"{where}: the origin {origin} is not a WGS84 lon / lat; for a plan in metres "
-                "set \"thermokit\": {\"crs\": \"local\"}"
+                'set "thermokit": {"crs": "local"}'
             )
 
     def conv(p: tuple[float, float]) -> tuple[float, float]:
@@ -249,7 +261,7 @@ def load_site_plan(path: str | Path) -> dict[str, Any]:
         if not (-180 <= p[0] <= 180 and -90 <= p[1] <= 90):
             raise SitePlanError(
                 f"{where}: {p} is not a WGS84 lon / lat; for metres set "
-                "\"thermokit\": {\"crs\": \"local\"}"
+                '"thermokit": {"crs": "local"}'
             )
         return _lonlat_to_local(p[0], p[1], origin)
 

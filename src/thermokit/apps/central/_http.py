@@ -223,7 +223,7 @@ def make_app(
     ) -> dict[str, Any]:
         if not 1 <= limit <= 1000:
             raise HTTPException(status_code=422, detail="limit must be 1..1000 (a page)")
-        filters = dict(
+        filters: dict[str, Any] = dict(
             node_id=_csv(node_id), kind=_csv(kind), object_class=_csv(object_class),
             rule=_csv(rule), since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns,
             acknowledged=acknowledged,
