@@ -54,6 +54,11 @@ class LiveHub:
         self.published = 0
 
     @property
+    def subscribers(self) -> int:
+        """Open streams."""
+        return len(self._subs)
+
+    @property
     def active(self) -> bool:
         """True while at least one dashboard listens (publishers may skip work otherwise)."""
         return bool(self._subs)

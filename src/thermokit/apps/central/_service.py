@@ -132,6 +132,7 @@ class CentralService:
     def status(self) -> dict[str, Any]:
         """Counters of the ingest loop and the link (for ``GET /api/status``)."""
         out: dict[str, Any] = dict(self.counters)
+        out.update(dashboards=self.hub.subscribers, live_messages=self.hub.published)
         if self.link is not None:
             st = self.link.stats
             out.update(
