@@ -14,6 +14,7 @@ annotations at run time, and the names they use are imported inside :func:`make_
 """
 
 import asyncio
+import json
 import secrets
 from typing import Any
 
@@ -29,6 +30,7 @@ from thermokit.apps.central._dashboard_live import LiveHub, sse_message
 from thermokit.store import Store, StoreUnavailableError, UnknownEventError
 
 COOKIE = "thermokit_session"
+_JSON = json.JSONEncoder(separators=(",", ":"), allow_nan=False)
 CSRF_HEADER = "X-CSRF-Token"
 
 _SECURITY_HEADERS = {
@@ -131,6 +133,9 @@ def make_app(
     def _unavailable(_request: Request, exc: StoreUnavailableError) -> JSONResponse:
         return JSONResponse(status_code=503, content={"detail": str(exc)})
 
+    def _json(body: Any) -> Response:
+        return Response(_JSON.encode(body), media_type="application/json")
+
     def _asset(name: str) -> Response:
         content, media = assets[name]
         return Response(content, media_type=media, headers={"Cache-Control": "no-cache"})
@@ -198,13 +203,13 @@ def make_app(
         after_id: int | None = None,
         limit: int = 1000,
         _user: str = Depends(operator),
-    ) -> list[dict[str, Any]]:
+    ) -> Response:
         if not 1 <= limit <= 100_000:
             raise HTTPException(status_code=422, detail="limit must be 1..100000")
-        return store.events(
+        return _json(store.events(
             since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, node_id=node_id,
             kind=_csv(kind), after_id=after_id, limit=limit,
-        )  # fmt: skip
+        ))  # fmt: skip
 
     @app.get("/api/dashboard/events")
     def event_page(
@@ -220,7 +225,7 @@ def make_app(
         limit: int = 100,
         total: bool = True,
         _user: str = Depends(operator),
-    ) -> dict[str, Any]:
+    ) -> Response:
         if not 1 <= limit <= 1000:
             raise HTTPException(status_code=422, detail="limit must be 1..1000 (a page)")
         filters: dict[str, Any] = dict(
@@ -229,11 +234,13 @@ def make_app(
             acknowledged=acknowledged,
         )  # fmt: skip
         rows = store.event_page(**filters, before_id=before_id, after_id=after_id, limit=limit)
-        return {
+        body = {
             "events": rows,
             "total": store.count_events(**filters) if total else None,
             "next_before_id": rows[-1]["id"] if len(rows) == limit else None,
         }
+        # Plain JSON of plain rows: FastAPI's response validation cost 10× the query.
+        return _json(body)
 
     @app.get("/api/dashboard/facets")
     def facets(_user: str = Depends(operator)) -> dict[str, list[str]]:
@@ -257,13 +264,13 @@ def make_app(
         node_id: str | None = None,
         limit: int = 10_000,
         _user: str = Depends(operator),
-    ) -> list[dict[str, Any]]:
+    ) -> Response:
         if not 1 <= limit <= 100_000:
             raise HTTPException(status_code=422, detail="limit must be 1..100000")
-        return store.oois(
+        return _json(store.oois(
             since_unix_ns=since_unix_ns, until_unix_ns=until_unix_ns, node_id=node_id,
             limit=limit,
-        )  # fmt: skip
+        ))  # fmt: skip
 
     @app.get("/api/nodes")
     def nodes(_user: str = Depends(operator)) -> list[dict[str, Any]]:
