@@ -6,6 +6,7 @@
 const PAGE = 100;            // events per page
 const TRACK_S = 30;          // seconds of track drawn behind a live object
 const EVENT_MARK_S = 60;     // seconds an event stays marked on the live map
+const PLAYBACK_MAX = 50000;  // most OOIs and events a history range loads
 const SVG_NS = "http://www.w3.org/2000/svg";
 const EARTH_R = 6371007.2;   // as the server's site plan (_dashboard.EARTH_RADIUS_M)
 
@@ -443,17 +444,19 @@ async function loadPlayback() {
   }
   const q = new URLSearchParams({since_unix_ns: since, until_unix_ns: until});
   $("pb-info").textContent = "loading…";
-  const [oois, page] = await Promise.all([
-    api(`/api/oois?${q}&limit=50000`),
-    api(`/api/dashboard/events?${q}&limit=1000&total=false`),
+  // Oldest first, as stored: the whole range up to the limits (said when reached).
+  const [oois, events] = await Promise.all([
+    api(`/api/oois?${q}&limit=${PLAYBACK_MAX}`),
+    api(`/api/events?${q}&limit=${PLAYBACK_MAX}`),
   ]);
-  state.playback = {since: Number(since), until: Number(until), oois, events: page.events};
+  state.playback = {since: Number(since), until: Number(until), oois, events};
   $("pb-time").disabled = false;
   $("pb-time").value = "1000";
   $("pb-live").disabled = false;
   $("map-mode").textContent = "history";
-  $("pb-info").textContent = `${oois.length} objects, ${page.events.length} events` +
-    (oois.length >= 50000 ? " (first 50000 objects: narrow the range)" : "");
+  const cut = oois.length >= PLAYBACK_MAX || events.length >= PLAYBACK_MAX;
+  $("pb-info").textContent = `${oois.length} objects, ${events.length} events` +
+    (cut ? ` (the first ${PLAYBACK_MAX} of each: narrow the range)` : "");
   scrub();
 }
 
