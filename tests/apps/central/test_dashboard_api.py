@@ -218,3 +218,36 @@ def test_a_missing_site_plan_is_refused_by_the_command(tmp_path):
     with pytest.raises(SitePlanError, match="cannot read the site plan"):
         svc.start()
     svc.close()
+
+
+def test_live_hub_tells_a_slow_stream_to_resync_and_then_carries_on():
+    import asyncio
+
+    from thermokit.apps.central._dashboard_live import QUEUE_SIZE, LiveHub
+
+    hub = LiveHub()
+
+    async def main() -> list[str]:
+        sub = hub.subscribe()
+        assert hub.active and hub.subscribers == 1
+
+        def publish() -> None:  # the ingest thread; nobody reads meanwhile
+            for i in range(QUEUE_SIZE + 10):
+                hub.publish("event", {"i": i})
+            hub.close()
+
+        await asyncio.to_thread(publish)
+        got = []
+        while (msg := await asyncio.wait_for(sub.queue.get(), 5)) is not None:
+            got.append(msg)
+        hub.unsubscribe(sub)
+        return got
+
+    got = asyncio.run(main())
+    kinds = [m.split("\n", 1)[0] for m in got]
+    # The first QUEUE_SIZE waited; the next one found the queue full: one resync replaced
+    # them, followed by that message and the 9 after it, then the end of the stream.
+    assert kinds == ["event: resync"] + ["event: event"] * 10
+    assert got[1] == f'event: event\ndata: {{"i":{QUEUE_SIZE}}}\n\n'
+    assert got[-1] == f'event: event\ndata: {{"i":{QUEUE_SIZE + 9}}}\n\n'
+    assert not hub.active

@@ -4,7 +4,8 @@ The ingest loop calls :meth:`LiveHub.publish` right after a batch's commit (new 
 live positions, node health); each open ``GET /api/stream`` holds a bounded asyncio queue
 on uvicorn's event loop, filled through ``loop.call_soon_threadsafe``, so that publishing
 never blocks the ingest loop. A dashboard that cannot keep up (its queue is full) gets one
-``resync`` message instead of the messages it missed and reloads its lists.
+``resync`` message instead of the messages waiting, reloads its lists, and gets the
+newer messages as usual.
 """
 
 from __future__ import annotations
@@ -29,18 +30,16 @@ class _Subscriber:
     def __init__(self, loop: asyncio.AbstractEventLoop) -> None:
         self.loop = loop
         self.queue: asyncio.Queue[str | None] = asyncio.Queue(QUEUE_SIZE + 2)
-        self.overflowed = False
+        self.resyncs = 0
 
     def put(self, message: str | None) -> None:  # runs on the subscriber's loop
-        if message is _CLOSE:
-            self.queue.put_nowait(_CLOSE)
-            return
-        if self.overflowed:
-            return
-        if self.queue.qsize() >= QUEUE_SIZE:
-            self.overflowed = True
+        if message is not _CLOSE and self.queue.qsize() >= QUEUE_SIZE:
+            # Too slow: drop what waits, tell the page to reload; newer messages follow.
+            while not self.queue.empty():
+                if self.queue.get_nowait() is _CLOSE:
+                    message = _CLOSE
+            self.resyncs += 1
             self.queue.put_nowait(sse_message("resync", {"reason": "too slow"}))
-            return
         self.queue.put_nowait(message)
 
 

@@ -290,8 +290,9 @@ def make_app(
 
     @app.get("/api/stream")
     async def stream(request: Request, _user: str = Depends(operator)) -> StreamingResponse:
-        sub = hub.subscribe()
+        token, _ = _token(request)
         first = await run_in_threadpool(store.max_event_id)
+        sub = hub.subscribe()
 
         async def messages() -> Any:
             try:
@@ -300,10 +301,9 @@ def make_app(
                     try:
                         msg = await asyncio.wait_for(sub.queue.get(), 15.0)
                     except TimeoutError:
-                        yield ": keep-alive\n\n"
-                        continue
-                    if msg is None:
-                        return
+                        msg = ": keep-alive\n\n"
+                    if msg is None or sessions.user(token) is None:
+                        return  # the service stops, or the session ended (logout, expiry)
                     yield msg
             finally:
                 hub.unsubscribe(sub)
