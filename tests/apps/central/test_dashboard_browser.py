@@ -294,3 +294,16 @@ def test_node_health_live_objects_and_playback(page, central):
     assert page.locator('#layer-objects circle.object[data-track="55"]').count() == 0
     page.click("#pb-live")
     page.wait_for_selector('#layer-objects circle.object[data-track="55"]')
+
+
+def test_logging_out_ends_the_session(page, central):
+    token_cookie = [c for c in page.context.cookies() if c["name"] == "thermokit_session"]
+    assert token_cookie
+    page.click("#logout")
+    page.wait_for_url("**/login")
+    assert page.context.request.get(central["base"] + "/api/events").status == 401
+    # The old cookie is dead on the server too, not only deleted in this browser.
+    ctx = page.context.browser.new_context()
+    ctx.add_cookies(token_cookie)
+    assert ctx.request.get(central["base"] + "/api/events").status == 401
+    ctx.close()

@@ -3,7 +3,9 @@
 - :class:`CentralService` / :class:`CentralConfig` — ``thermokit central serve``: the
   CurveZMQ link (``thermokit.transport.CentralLink``) → the store (``thermokit.store``) in
   batched transactions, Acks only after the commit; the HTTP API (FastAPI + uvicorn,
-  :func:`make_app`) with operator login (:class:`Sessions`, :func:`add_user`).
+  :func:`make_app`) with operator login (:class:`Sessions`, :func:`add_user`) and the
+  operator dashboard (static pages in ``static/``, live updates over Server-Sent Events
+  pushed after each commit, a GeoJSON site plan: ``--site``).
 - :func:`export_store` — ``thermokit central export``: Parquet / CSV / GeoJSON.
 - :func:`run_loadtest` — ``thermokit central loadtest``: simulated nodes against a real
   central process that is killed and restarted.
