@@ -4,6 +4,7 @@
 "use strict";
 
 const PAGE = 100;            // events per page
+const MAX_ROWS = 1000;       // most rows the list keeps while live events arrive
 const TRACK_S = 30;          // seconds of track drawn behind a live object
 const EVENT_MARK_S = 60;     // seconds an event stays marked on the live map
 const PLAYBACK_MAX = 50000;  // most OOIs and events a history range loads
@@ -172,6 +173,14 @@ function addLiveEvent(ev) {
     if (Number(tr.dataset.id) < ev.id) { before = tr; break; }
   }
   body.insertBefore(eventRow(ev, true), before);
+  // A dashboard left open for hours: keep the newest MAX_ROWS, the rest is a page away.
+  while (body.children.length > MAX_ROWS) {
+    const last = body.lastElementChild;
+    state.events.delete(Number(last.dataset.id));
+    last.remove();
+    state.nextBefore = Number(body.lastElementChild.dataset.id);
+    $("events-more").hidden = false;
+  }
   if (state.total !== undefined) {
     state.total += 1;
     $("events-total").textContent = `${state.total} matching`;
@@ -395,7 +404,8 @@ function drawEvents(list) {
   let events = list;
   if (!events) {
     if (state.playback) return;
-    const newest = Math.max(0, ...[...state.events.values()].map((e) => Number(e.received_unix_ns)));
+    let newest = 0;
+    for (const e of state.events.values()) newest = Math.max(newest, Number(e.received_unix_ns));
     events = [...state.events.values()].filter((e) => Number(e.received_unix_ns) > newest - EVENT_MARK_S * 1e9);
   }
   for (const ev of events) {
@@ -500,7 +510,8 @@ function connect() {
     status.textContent = "live";
     status.className = "status-on";
     const {max_event_id: maxId} = JSON.parse(m.data);
-    const newest = Math.max(0, ...state.events.keys());
+    let newest = 0;
+    for (const id of state.events.keys()) newest = Math.max(newest, id);
     if (state.loaded && maxId > newest) loadEvents().catch((e) => showError(e.message));
   });
   es.addEventListener("event", (m) => {
