@@ -255,6 +255,14 @@ function noteFacets(ev) {
 
 // -- node health ------------------------------------------------------------------------
 
+function ago(s) {
+  s = Math.max(0, s);
+  if (s < 120) return `${s.toFixed(0)} s ago`;
+  if (s < 7200) return `${(s / 60).toFixed(0)} min ago`;
+  if (s < 172800) return `${(s / 3600).toFixed(0)} h ago`;
+  return `${(s / 86400).toFixed(0)} days ago`;
+}
+
 function renderNodes() {
   const body = $("nodes-body");
   body.replaceChildren();
@@ -266,7 +274,7 @@ function renderNodes() {
     if (age > 30) tr.classList.add("stale");
     const num = (v, d, unit) => (v === null || v === undefined ? "—" : `${Number(v).toFixed(d)}${unit}`);
     cell(tr, n.node_id);
-    cell(tr, `${fmtTime(n.last_seen_unix_ns).slice(11)} (${Math.max(0, age).toFixed(0)} s ago)`, "last-seen");
+    cell(tr, `${fmtTime(n.last_seen_unix_ns)} (${ago(age)})`, "last-seen");
     cell(tr, num(n.clock_offset_s, 3, " s"));
     cell(tr, num(n.queue_depth, 0, ""));
     cell(tr, num(n.dropped_frames, 0, ""));
