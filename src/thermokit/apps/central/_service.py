@@ -5,9 +5,9 @@ One ingest loop (the main thread): receive checked envelopes for up to ``batch_w
 each node its cumulative Ack. When the database is unavailable the loop retries the same
 batch (backing off up to 2 s) and sends no Ack; the nodes keep their messages and resend.
 The HTTP API and the dashboard (uvicorn) run in a second thread; after each commit the
-ingest loop publishes the batch's new events (and, at most every ``live_interval_s``,
-live positions and node health) to open dashboards (:class:`LiveHub`, Server-Sent
-Events). SIGTERM / SIGINT stop both cleanly.
+ingest loop publishes the batch's new events (and live positions at most every
+``live_interval_s``, the node registry and health at most every second) to the open
+dashboards (:class:`LiveHub`, Server-Sent Events). SIGTERM / SIGINT stop both cleanly.
 """
 
 from __future__ import annotations
