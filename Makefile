@@ -13,7 +13,9 @@ $(BIN)/python:
 
 # Debian packages the extras and tests need, installed only when missing: libusb-1.0 (Open3D
 # links it), PostgreSQL's server (tests start a throw-away cluster with initdb / pg_ctl),
-# nats-server (the JetStream scale-out's tests start a 3-server cluster).
+# nats-server (the JetStream scale-out's tests start a 3-server cluster), chromium (the
+# dashboard's and the map viewer's browser tests drive it with Playwright; `playwright
+# install` cannot download browsers here).
 system-deps:
 	@if ! command -v nats-server >/dev/null 2>&1; then \
 	  if [ "$$(id -u)" = 0 ]; then \
@@ -37,6 +39,14 @@ system-deps:
 	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libusb-1.0-0; \
 	  else \
 	    echo "libusb-1.0-0 is missing: run 'sudo apt-get install libusb-1.0-0' (needed by open3d)"; exit 1; \
+	  fi; \
+	fi
+	@if ! command -v chromium >/dev/null 2>&1; then \
+	  if [ "$$(id -u)" = 0 ]; then \
+	    echo "installing chromium (the dashboard's browser tests)"; \
+	    apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium; \
+	  else \
+	    echo "chromium is missing: run 'sudo apt-get install chromium' (dashboard browser tests)"; \
 	  fi; \
 	fi
 
