@@ -9,7 +9,6 @@ import typer
 from rich.console import Console
 
 import thermokit
-from thermokit import ThermokitError
 
 app = typer.Typer(
     name="thermokit",
@@ -59,9 +58,7 @@ def version() -> None:
 
 
 def main() -> None:
-    """Entry point: turn a :class:`ThermokitError` into a one-line message and exit code 2."""
-    try:
-        app()
-    except ThermokitError as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        raise SystemExit(2) from None
+    """Entry point with the whole app (``thermokit.cli.main`` may build a smaller one)."""
+    from thermokit.cli import run_app
+
+    run_app(app)
