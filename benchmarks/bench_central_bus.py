@@ -28,22 +28,27 @@ from __future__ import annotations
 import argparse
 import json
 import shutil
-import signal
 import subprocess
-import sys
 import tempfile
 import threading
 import time
 from pathlib import Path
 from typing import Any
 
-from tests.apps.central._nats import nats_cluster, nats_missing
+from tests.apps.central._nats import (
+    bus_child,
+    event_batch,
+    nats_cluster,
+    nats_missing,
+    stop_children,
+    wait_file,
+)
 from tests.store._postgres import postgres_cluster, postgres_missing
 
 from benchmarks._common import write_result
 from thermokit.apps.central._service import prepare_keys
 from thermokit.store import Store
-from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
+from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair
 
 
 def _free_port() -> int:
@@ -54,39 +59,12 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _child(kind: str, config: dict[str, Any], log: Path) -> subprocess.Popen[bytes]:
-    return subprocess.Popen(
-        [sys.executable, "-c",
-         "import sys; from thermokit.apps.central._bus import run_json; run_json(*sys.argv[1:])",
-         kind, json.dumps(config)],
-        stdout=log.open("ab"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
-
-
-def _wait(path: Path, proc: subprocess.Popen[bytes], timeout_s: float = 90.0) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not path.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise SystemExit(f"{path.name} never appeared (exit {proc.poll()})")
-        time.sleep(0.1)
-
-
 def _cpu_s(pid: int) -> float:
     try:
         fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
         return (int(fields[11]) + int(fields[12])) / 100.0  # utime + stime, clock ticks
     except (OSError, IndexError, ValueError):
         return float("nan")
-
-
-def _event(k: int) -> pb.EventBatch:
-    batch = pb.EventBatch()
-    ev = batch.events.add(
-        kind=pb.EVENT_KIND_ENTER, time_s=float(k), track_id=k + 1, rule="gate", frame="site",
-        object_class=pb.OBJECT_CLASS_PERSON,
-    )  # fmt: skip
-    ev.position.x_m, ev.position.y_m = float(k % 17), float(k % 5)
-    return batch
 
 
 def run(
@@ -106,13 +84,13 @@ def run(
                 pair = new_keypair(f"node-{n}", root / "node-keys")
                 shutil.copy(root / "node-keys" / f"node-{n}.key", keys / "nodes" / f"node-{n}.key")
                 made.append((pair, Outbox(root / f"outbox-{n}.sqlite", f"node-{n}", durable=False)))
-            gw = _child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
+            gw = bus_child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
                                     "replicas": 3, "ready_file": str(root / "gw.ready")},
                         root / "gateway.log")  # fmt: skip
 
             def start_workers() -> list[subprocess.Popen[bytes]]:
                 return [
-                    _child(
+                    bus_child(
                         "worker",
                         {"nats": nats.urls, "db": db, "replicas": 3, "name": f"w{i}",
                          "ready_file": str(root / f"w{i}.ready")},
@@ -124,9 +102,9 @@ def run(
             ws = [] if backlog else start_workers()
             procs = [gw, *ws]
             try:
-                _wait(root / "gw.ready", gw)
+                wait_file(root / "gw.ready", gw, root / "gateway.log", 90)
                 for i, w in enumerate(ws):
-                    _wait(root / f"w{i}.ready", w)
+                    wait_file(root / f"w{i}.ready", w, root / f"w{i}.log", 90)
                 server = load_keypair(keys / "central.key_secret")
                 links = [(NodeLink(bind, ob, pair, server.public).start(), ob) for pair, ob in made]
                 cpu0 = {p.pid: _cpu_s(p.pid) for p in procs}
@@ -135,7 +113,7 @@ def run(
 
                 def send(link: NodeLink, offset: int) -> None:
                     for k in range(per_node):
-                        link.send(_event(offset + k), float(k))
+                        link.send(event_batch(offset + k), float(k))
 
                 threads = [threading.Thread(target=send, args=(ln, i * per_node))
                            for i, (ln, _) in enumerate(links)]  # fmt: skip
@@ -152,7 +130,7 @@ def run(
                     ws = start_workers()
                     procs += ws
                     for i, w in enumerate(ws):
-                        _wait(root / f"w{i}.ready", w)
+                        wait_file(root / f"w{i}.ready", w, root / f"w{i}.log", 90)
                     cpu0.update({w.pid: _cpu_s(w.pid) for w in ws})
                     t0 = time.perf_counter()
                 store = Store(db)
@@ -168,14 +146,7 @@ def run(
                     ln.close()
                     ob.close()
             finally:
-                for p in procs:
-                    if p.poll() is None:
-                        p.send_signal(signal.SIGTERM)
-                for p in procs:
-                    try:
-                        p.wait(timeout=20)
-                    except subprocess.TimeoutExpired:
-                        p.kill()
+                stop_children(procs)
         ids = [(r["node_id"], r["seq"]) for r in rows]
         return {
             "workers": workers,

@@ -132,3 +132,50 @@ def nats_cluster(servers: int = 3) -> Iterator[NatsCluster]:
     finally:
         c.stop()
         shutil.rmtree(root, ignore_errors=True)
+
+
+def bus_child(kind: str, config: dict[str, object], log: Path) -> subprocess.Popen[bytes]:
+    """A gateway or worker child: ``central gateway|worker`` without the CLI's imports."""
+    import json
+    import sys
+
+    return subprocess.Popen(
+        [sys.executable, "-c",
+         "import sys; from thermokit.apps.central._bus import run_json; run_json(*sys.argv[1:])",
+         kind, json.dumps(config)],
+        stdout=log.open("ab"), stderr=subprocess.STDOUT,
+    )  # fmt: skip
+
+
+def wait_file(path: Path, proc: subprocess.Popen[bytes], log: Path, timeout_s: float = 60) -> None:
+    """Until a child writes its ready file (fails with the child's log when it dies)."""
+    deadline = time.monotonic() + timeout_s
+    while not path.exists():
+        if proc.poll() is not None or time.monotonic() > deadline:
+            raise AssertionError(f"{path.name} never appeared:\n{log.read_text()[-3000:]}")
+        time.sleep(0.1)
+
+
+def stop_children(procs: list[subprocess.Popen[bytes]], timeout_s: float = 20) -> None:
+    """SIGTERM every child still running, wait, SIGKILL what does not stop."""
+    for p in procs:
+        if p.poll() is None:
+            p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=timeout_s)
+        except subprocess.TimeoutExpired:
+            p.kill()
+
+
+def event_batch(k: int) -> object:
+    """The k-th test event: one ``enter`` per ``EventBatch``, as a node sends it."""
+    from thermokit.transport import pb
+
+    batch = pb.EventBatch()
+    ev = batch.events.add(
+        kind=pb.EVENT_KIND_ENTER, time_s=float(k), track_id=k + 1, rule="gate", frame="site",
+        object_class=pb.OBJECT_CLASS_PERSON,
+    )  # fmt: skip
+    ev.position.x_m, ev.position.y_m = float(k % 17), float(k % 5)
+    return batch

@@ -8,23 +8,27 @@ mid-stream and one worker is SIGKILLed too; every event must be stored exactly o
 
 from __future__ import annotations
 
-import json
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
 
-from tests.apps.central._nats import nats_cluster, nats_missing
+from tests.apps.central._nats import (
+    bus_child,
+    event_batch,
+    nats_cluster,
+    nats_missing,
+    stop_children,
+    wait_file,
+)
 from tests.store._postgres import postgres_cluster, postgres_missing
 from thermokit import InvalidInputError
 from thermokit.apps.central import Gateway, GatewayConfig, IngestWorker, WorkerConfig
 from thermokit.apps.central._bus import parse_servers
 from thermokit.apps.central._service import prepare_keys
-from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair, pb
+from thermokit.transport import NodeLink, Outbox, load_keypair, new_keypair
 
 missing = nats_missing() or postgres_missing()
 
@@ -35,38 +39,6 @@ def _free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return int(s.getsockname()[1])
-
-
-def _child(kind: str, config: dict, log: Path) -> subprocess.Popen[bytes]:
-    """A gateway or worker child: ``central gateway|worker`` without the CLI's imports."""
-    return subprocess.Popen(
-        [sys.executable, "-c",
-         "import sys; from thermokit.apps.central._bus import run_json; run_json(*sys.argv[1:])",
-         kind, json.dumps(config)],
-        stdout=log.open("ab"), stderr=subprocess.STDOUT,
-    )  # fmt: skip
-
-
-def _wait_file(path: Path, proc: subprocess.Popen[bytes], log: Path, timeout_s: float = 60) -> None:
-    deadline = time.monotonic() + timeout_s
-    while not path.exists():
-        if proc.poll() is not None or time.monotonic() > deadline:
-            raise AssertionError(f"{path.name} never appeared:\n{log.read_text()[-3000:]}")
-        time.sleep(0.1)
-
-
-def _event(k: int) -> pb.EventBatch:
-    batch = pb.EventBatch()
-    ev = batch.events.add(
-        kind=pb.EVENT_KIND_ENTER,
-        time_s=float(k),
-        track_id=k + 1,
-        rule="gate",
-        frame="site",
-        object_class=pb.OBJECT_CLASS_PERSON,
-    )
-    ev.position.x_m, ev.position.y_m = float(k % 17), float(k % 5)
-    return batch
 
 
 def test_server_urls_and_options_are_checked() -> None:
@@ -98,11 +70,11 @@ def test_cluster_loses_and_doubles_nothing_when_a_server_and_a_worker_die(tmp_pa
         shutil.copy(tmp_path / "node-keys" / "node-a.key", keys / "nodes" / "node-a.key")
         bind = f"tcp://127.0.0.1:{_free_port()}"
         logs = {n: tmp_path / f"{n}.log" for n in ("gateway", "w1", "w2")}
-        gw = _child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
+        gw = bus_child("gateway", {"bind": bind, "nats": nats.urls, "keys": str(keys),
                                 "replicas": 3, "ready_file": str(tmp_path / "gw.ready")},
                     logs["gateway"])  # fmt: skip
         workers = {
-            w: _child(
+            w: bus_child(
                 "worker",
                 {
                     "nats": nats.urls,
@@ -118,14 +90,14 @@ def test_cluster_loses_and_doubles_nothing_when_a_server_and_a_worker_die(tmp_pa
         }
         procs = [gw, *workers.values()]
         try:
-            _wait_file(tmp_path / "gw.ready", gw, logs["gateway"])
+            wait_file(tmp_path / "gw.ready", gw, logs["gateway"])
             for w, p in workers.items():
-                _wait_file(tmp_path / f"{w}.ready", p, logs[w])
+                wait_file(tmp_path / f"{w}.ready", p, logs[w])
             outbox = Outbox(tmp_path / "outbox.sqlite", "node-a", durable=False)
             server = load_keypair(keys / "central.key_secret")
             link = NodeLink(bind, outbox, node, server.public).start()
             for k in range(n_events):
-                link.send(_event(k), float(k))
+                link.send(event_batch(k), float(k))
                 if k == n_events // 3:
                     nats.kill(1)  # one of the three JetStream servers dies mid-stream
                 if k == n_events // 2:
@@ -144,14 +116,7 @@ def test_cluster_loses_and_doubles_nothing_when_a_server_and_a_worker_die(tmp_pa
             rows = store.events(limit=10 * n_events)
             store.close()
         finally:
-            for p in procs:
-                if p.poll() is None:
-                    p.send_signal(signal.SIGTERM)
-            for p in procs:
-                try:
-                    p.wait(timeout=20)
-                except subprocess.TimeoutExpired:
-                    p.kill()
+            stop_children(procs)
         keys_seen = [(r["node_id"], r["boot_epoch"], r["seq"]) for r in rows]
         assert len(keys_seen) == n_events, (len(keys_seen), logs["w1"].read_text()[-2000:])
         assert len(set(keys_seen)) == n_events  # nothing doubled

@@ -164,6 +164,32 @@ def _stop_on_signals(loop: asyncio.AbstractEventLoop, stop: asyncio.Event) -> No
             loop.add_signal_handler(sig, stop.set)  # refused outside the main thread
 
 
+class _AsyncService:
+    """An asyncio main loop run by :meth:`run`, stopped by SIGTERM / SIGINT or :meth:`stop`."""
+
+    _stop: asyncio.Event | None = None
+    _loop: asyncio.AbstractEventLoop | None = None
+
+    def stop(self) -> None:
+        """Ask the running service to stop (thread-safe)."""
+        if self._stop is not None and self._loop is not None:
+            self._loop.call_soon_threadsafe(self._stop.set)
+
+    def run(self) -> None:
+        """Serve until stopped; closes everything on the way out."""
+        asyncio.run(self._main())
+
+    def _begin(self) -> asyncio.AbstractEventLoop:
+        """In :meth:`_main`: the loop, the stop event and the signal handlers."""
+        self._loop = asyncio.get_running_loop()
+        self._stop = asyncio.Event()
+        _stop_on_signals(self._loop, self._stop)
+        return self._loop
+
+    async def _main(self) -> None:  # pragma: no cover - overridden
+        raise NotImplementedError
+
+
 @dataclass
 class GatewayConfig:
     """What ``thermokit central gateway`` runs.
@@ -189,7 +215,7 @@ class GatewayConfig:
     ready_file: Path | None = None
 
 
-class Gateway:
+class Gateway(_AsyncService):
     """Node link → JetStream (module docstring). :meth:`run` blocks until SIGTERM / SIGINT."""
 
     def __init__(self, config: GatewayConfig) -> None:
@@ -201,24 +227,11 @@ class Gateway:
              "acks_sent", "kv_failures"), 0,
         )  # fmt: skip
         self.book = AckBook()
-        self._stop: asyncio.Event | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
-
-    def stop(self) -> None:
-        """Ask a running gateway to stop (thread-safe)."""
-        if self._stop is not None and self._loop is not None:
-            self._loop.call_soon_threadsafe(self._stop.set)
-
-    def run(self) -> None:
-        """Serve until stopped; closes everything on the way out."""
-        asyncio.run(self._main())
 
     async def _main(self) -> None:
         cfg = self.config
-        loop = asyncio.get_running_loop()
-        self._loop = loop
-        self._stop = asyncio.Event()
-        _stop_on_signals(loop, self._stop)
+        loop = self._begin()
+        assert self._stop is not None
         prepare_keys(cfg.keys)
         link_thread = ThreadPoolExecutor(1, thread_name_prefix="gateway-link")  # owns the socket
         link = await loop.run_in_executor(
@@ -362,7 +375,7 @@ class WorkerConfig:
     ready_file: Path | None = None
 
 
-class IngestWorker:
+class IngestWorker(_AsyncService):
     """JetStream → the store (module docstring). :meth:`run` blocks until SIGTERM / SIGINT."""
 
     def __init__(self, config: WorkerConfig) -> None:
@@ -376,17 +389,6 @@ class IngestWorker:
         self.counters: dict[str, int] = dict.fromkeys(
             ("fetched", "stored", "rejected", "db_retries", "fetch_errors", "batches"), 0
         )
-        self._stop: asyncio.Event | None = None
-        self._loop: asyncio.AbstractEventLoop | None = None
-
-    def stop(self) -> None:
-        """Ask a running worker to stop (thread-safe)."""
-        if self._stop is not None and self._loop is not None:
-            self._loop.call_soon_threadsafe(self._stop.set)
-
-    def run(self) -> None:
-        """Consume until stopped."""
-        asyncio.run(self._main())
 
     async def _open_store(self) -> Store:
         assert self._stop is not None
@@ -426,9 +428,8 @@ class IngestWorker:
         from nats.js import api
 
         cfg = self.config
-        self._loop = asyncio.get_running_loop()
-        self._stop = asyncio.Event()
-        _stop_on_signals(self._loop, self._stop)
+        self._begin()
+        assert self._stop is not None
         store = await self._open_store()
         nc = None
         try:
