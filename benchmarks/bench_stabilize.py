@@ -79,7 +79,7 @@ class OrbBaseline:
 def render_shaken(seed: int, resolution_wh: tuple[int, int], n: int, fps: float = 9.0):
     """(images, true ref_from_frame maps, camera, ground-pixel grid) of the windy mast."""
     sc = parking_scenario(seed, max(10.0, n / fps + 1.0))
-    mast = sc.rig["cam0"]
+    mast = sc.rig["thermal"]
     if tuple(resolution_wh) == tuple(mast.resolution_wh):
         cam = PinholeCamera(mast.K, mast.resolution_wh)
     else:
@@ -93,7 +93,7 @@ def render_shaken(seed: int, resolution_wh: tuple[int, int], n: int, fps: float 
     images, truth = [], []
     s0 = sc.cam_shake(0.0)
     for t in times:
-        out = renderer.render(sc.scene, sc.world_from_cam("cam0", float(t)), float(t))
+        out = renderer.render(sc.scene, sc.world_from_cam("thermal", float(t)), float(t))
         noise = rng.normal(0.0, NOISE_K, out.temperature_c.shape)
         images.append((out.temperature_c + noise).astype(np.float32))
         truth.append(k @ s0.T @ sc.cam_shake(float(t)) @ k_inv)

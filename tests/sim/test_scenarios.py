@@ -44,10 +44,11 @@ def test_blindspot_recording_layout(tmp_path) -> None:
 
 
 def test_parking_has_camera_poses(tmp_path) -> None:
-    rec = simulate("parking", tmp_path / "p", seed=2, duration_s=0.3)
+    rec = simulate("parking", tmp_path / "p", seed=2, duration_s=0.3, color_scale=0.125)
     poses = rec.groundtruth.table("camera_poses")
-    assert len(poses["rx_rad"]) == len(rec) and np.ptp(poses["rx_rad"]) > 0
-    assert rec.groundtruth.registration is None and rec.groundtruth.rig.names == ["cam0"]
+    assert len(poses["rx_rad"]) == 3 * len(rec.index("hdr")[0]) and np.ptp(poses["rx_rad"]) > 0
+    assert rec.groundtruth.registration is None
+    assert rec.groundtruth.rig.names == ["thermal", "hdr", "color"]
 
 
 @pytest.mark.parametrize(

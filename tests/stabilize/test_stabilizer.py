@@ -25,7 +25,7 @@ def _residual(est: np.ndarray, true: np.ndarray, points: np.ndarray) -> float:
 def windy_mast() -> tuple[list[np.ndarray], list[np.ndarray], PinholeCamera, np.ndarray]:
     """Frames of the simulated parking mast in the wind and the true frame → reference maps."""
     sc = parking_scenario(3, 10.0)
-    mast = sc.rig["cam0"]
+    mast = sc.rig["thermal"]
     cam = PinholeCamera(mast.K, mast.resolution_wh)  # the node undistorts before stabilising
     renderer = Renderer(cam, supersample=1)
     rng = np.random.default_rng(3)
@@ -33,7 +33,7 @@ def windy_mast() -> tuple[list[np.ndarray], list[np.ndarray], PinholeCamera, np.
     s0 = sc.cam_shake(0.0)
     images, truth = [], []
     for t in np.arange(12) / 4.0:
-        out = renderer.render(sc.scene, sc.world_from_cam("cam0", float(t)), float(t))
+        out = renderer.render(sc.scene, sc.world_from_cam("thermal", float(t)), float(t))
         images.append(out.temperature_c + rng.normal(0, 0.05, out.temperature_c.shape))
         truth.append(k @ s0.T @ sc.cam_shake(float(t)) @ np.linalg.inv(k))
     gx, gy = np.meshgrid(np.linspace(20, 300, 8), np.linspace(110, 232, 5))

@@ -45,6 +45,16 @@ def sim(
     drive: str | None = typer.Option(
         None, help="blindspot: straight (default) or turns (90° left and right turns)"
     ),
+    lighting: str | None = typer.Option(
+        None,
+        help="parking only: sun (default: sunlit, hard shadows), shade (overcast) or "
+        "night (street lamps, headlights)",
+    ),
+    color_scale: float | None = typer.Option(
+        None,
+        help="parking only: resolution factor of the 6 MP (3072x2048) colour camera, "
+        "in (0, 1] (default 0.5; tests use 0.125)",
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -67,6 +77,7 @@ def sim(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
             workers=workers, variant=variant, dark=dark, drive=drive,
+            lighting=lighting, color_scale=color_scale,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     if scenario == "workcell":
@@ -75,7 +86,7 @@ def sim(
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
     for key in ("seed", "duration_s", "drive", "board", "views_per_camera", "placement",
-                "variant", "dark"):  # fmt: skip
+                "variant", "dark", "lighting", "color_scale"):  # fmt: skip
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())

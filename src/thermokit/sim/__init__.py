@@ -15,6 +15,9 @@
   ``parking``) → a :class:`thermokit.io.Recording` with ground truth; ``workcell``
   (:class:`Workcell`, :func:`simulate_workcell`: thermal + depth + colour cameras and a
   projector, for thermal SAR);
+- the sensor node's ``parking`` test bed (thermal + HDR + colour head over a lot of three
+  planes, survey, events): :func:`build_parking`, :func:`run_parking` (also through
+  :func:`simulate`), :func:`parking_frames`, :func:`events_from_tracks`;
 - the RGB-D + thermal ``room`` scenario (3D thermal mapping): :func:`build_room_scenario`,
   :func:`run_room` (also through :func:`simulate`), the truth mesh :func:`read_ply` /
   :func:`write_ply`.
@@ -33,6 +36,14 @@ from thermokit.sim._objects import (
     ground,
     person,
     tree,
+)
+from thermokit.sim._parking_run import (
+    ParkingFrame,
+    ParkingScenario,
+    build_parking,
+    events_from_tracks,
+    parking_frames,
+    run_parking,
 )
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer, RenderResult
 from thermokit.sim._rigs import (
@@ -114,6 +125,8 @@ __all__ = [
     "KeyframePoses",
     "MarkerTexture",
     "Material",
+    "ParkingFrame",
+    "ParkingScenario",
     "Part",
     "Plane",
     "PosedPart",
@@ -140,6 +153,7 @@ __all__ = [
     "board_target",
     "bucket",
     "bucket_target",
+    "build_parking",
     "build_room_scenario",
     "build_scenario",
     "building",
@@ -147,6 +161,7 @@ __all__ = [
     "car",
     "cyclist",
     "drone_sequence",
+    "events_from_tracks",
     "frames",
     "ground",
     "look_rotation",
@@ -156,11 +171,13 @@ __all__ = [
     "panotherm_camera",
     "panotherm_rig",
     "panotherm_vehicle_from_rig",
+    "parking_frames",
     "parking_scenario",
     "person",
     "read_ply",
     "room_frames",
     "run",
+    "run_parking",
     "run_room",
     "simulate",
     "simulate_workcell",

@@ -13,12 +13,11 @@ import numpy as np
 
 from thermokit._errors import InvalidInputError
 from thermokit.camera import Rig
-from thermokit.sim._motion import Stationary, WaypointPath, WindShake, _pose
+from thermokit.sim._motion import Stationary, WaypointPath, _pose
 from thermokit.sim._objects import Scene, building, car, cyclist, ground, person, tree
 from thermokit.sim._rigs import (
     CAR_LENGTH_M,
     CAR_WIDTH_M,
-    mast_camera,
     panotherm_rig,
     panotherm_vehicle_from_rig,
 )
@@ -252,54 +251,20 @@ def blindspot_scenario(
 def parking_scenario(
     seed: int, duration_s: float = 30.0, *, sensor_params: SensorParams | None = None
 ) -> Scenario:
-    """The mast camera (10 m, 60° down) over a parking lot.
+    """The parking test bed seen by its thermal camera alone (``thermal``, 640×480, 10 Hz).
 
-    A car arrives and parks, its driver walks away; a parked car's driver walks to it and it
-    leaves; a pedestrian crosses; the mast shakes in the wind (ground truth in
-    ``camera_poses.csv``).
+    The mast head 10 m up, 26° down, looking east over a lot of three planes (lot, ramp,
+    pavement) with parked cars, cars arriving over the ramp and leaving, people walking,
+    getting out of and into cars; the mast shakes in the wind (``cam_shake``). The whole
+    test bed (three cameras, survey, events) is :func:`thermokit.sim.simulate` ``("parking")``;
+    this is its thermal part, for stabilisation and rendering work.
     """
+    from thermokit.sim._parking_run import thermal_scenario
+    from thermokit.sim._parking_scene import build_world, head_cameras
+
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise InvalidInputError(f"seed must be an int >= 0, got {seed!r}")
     duration_s = check_duration(duration_s)
-    seeds = np.random.SeedSequence(seed).spawn(4)
-    rng = np.random.default_rng(seeds[0])
-    cam, world_from_cam = mast_camera()
-    rig = Rig({"cam0": cam}, {"cam0": world_from_cam})
-    shake = WindShake(np.deg2rad(0.15), int(rng.integers(1 << 31)))
-    scene = Scene(sky=Sky(-35.0, -5.0), reflected_c=-15.0)
-    patches = [((2.0, y - 0.06, 10.0, y + 0.06), 10.0, 0.9) for y in np.arange(-7.5, 7.6, 2.5)]
-    patches.append(((14.0, -30.0, 40.0, 30.0), 8.0, 0.98))  # grass beyond the lot
-    # Asphalt grain 0.4 K RMS: what a thermal camera sees of a real lot (aggregate, cracks,
-    # stains), and what stabilising the mast camera against its wind shake tracks.
-    tex = GroundTexture(14.0, 0.95, tuple(patches), 0.5, int(rng.integers(1 << 31)), grain_c=0.4)
-    scene.add(ground(Material(texture=tex)))
-    scene.add(building(scene.next_id(), (26.0, 0.0), (6.0, 30.0, 8.0), window_rows=2))
-    d = duration_s
-    arrive = _path([(3.5, -25.0), (3.5, -3.75), (7.5, -3.75)], 5.0, dwell_s=(0.05 * d, 0.0, 0.0))
-    scene.add(car(scene.next_id(), arrive, hood_c=42.0))
-    park_at = arrive.end_s
-    scene.add(person(scene.next_id(), _path([(6.0, -2.4), (2.0, -12.0)], 1.3,
-                                            start_s=park_at + 1.0),
-                     active_s=(park_at + 1.0, np.inf)))  # fmt: skip
-    leave_s = 0.5 * d
-    leave = _path([(7.5, 1.25), (13.0, 1.25), (13.0, 30.0)], 4.0, dwell_s=(leave_s, 0.0, 0.0))
-    scene.add(car(scene.next_id(), leave, body_c=9.0, hood_c=9.5))
-    walk = _path([(2.0, 12.0), (6.0, 2.5)], 1.4)
-    scene.add(person(scene.next_id(), walk, active_s=(-np.inf, leave_s - 0.5)))
-    scene.add(person(scene.next_id(), _path([(3.0, 9.0), (11.0, -9.0)], 1.1, start_s=0.2 * d)))
-    scene.add(car(scene.next_id(), Stationary(7.5, 6.25, 0.0), engine_running=False,
-                  body_c=8.0, hood_c=8.5))  # fmt: skip
-    params = sensor_params or _DEFAULT_SENSOR
-    sensors, schedules = _sensors(rig, seeds[1], params, duration_s)
-    metadata = {
-        "scenario": "parking",
-        "seed": int(seed),
-        "duration_s": duration_s,
-        "world_frame": "ground, origin below the mast (x along the view, y left, z up)",
-        "mast_height_m": float(world_from_cam[2, 3]),
-        "wind_shake_rms_deg": 0.15,
-        "camera_poses": "groundtruth/camera_poses.csv (shake rotation vector per frame, "
-        "camera frame: world_from_cam = world_from_cam_nominal @ R(rotvec))",
-    }
-    return Scenario(
-        "parking", scene, rig, lambda t: np.eye(4), sensors, schedules, [], duration_s,
-        metadata, cam_shake=shake.rotation, supersample=2,
-    )  # fmt: skip
+    world = build_world(seed, duration_s)
+    camera = head_cameras(0.125)["thermal"]
+    return thermal_scenario(world, camera, seed, duration_s, sensor_params)

@@ -8,12 +8,14 @@ from pathlib import Path
 from thermokit._errors import InvalidInputError
 from thermokit.boards import BoardSpec
 from thermokit.io import Recording
+from thermokit.sim._parking_run import build_parking, run_parking
+from thermokit.sim._parking_scene import DEFAULT_COLOR_SCALE
 from thermokit.sim._room_run import RoomFrame, run_room
 from thermokit.sim._scenario_calibration import DEFAULT_BOARD, calibration_scenario
 from thermokit.sim._scenario_outdoor import blindspot_scenario, parking_scenario
 from thermokit.sim._scenario_room import build_room_scenario
 from thermokit.sim._scenario_workcell import simulate_workcell
-from thermokit.sim._scenarios import Scenario, SimFrame, run
+from thermokit.sim._scenarios import Scenario, SimFrame, check_workers, run
 
 #: Scenarios of thermal rigs (:func:`build_scenario` → :class:`Scenario`).
 SCENARIOS = ("calibration", "blindspot", "parking")
@@ -108,6 +110,8 @@ def simulate(
     variant: str | None = None,
     dark: bool = False,
     drive: str | None = None,
+    lighting: str | None = None,
+    color_scale: float | None = None,
 ) -> Recording:
     """Build the scenario and write it to ``out`` as a recording with ground truth.
 
@@ -116,8 +120,37 @@ def simulate(
     :func:`~thermokit.sim.frames`). ``workcell`` (:func:`~thermokit.sim.simulate_workcell`)
     renders in this process and ignores ``workers`` and ``on_frame``. ``variant`` (``walk`` |
     ``timecal``) and ``dark`` apply to the ``room`` scenario only (see
-    :func:`~thermokit.sim.build_room_scenario`).
+    :func:`~thermokit.sim.build_room_scenario`). ``parking`` writes the sensor node's test bed
+    (three cameras, survey, calibration, events; :func:`~thermokit.sim.build_parking`):
+    ``lighting`` (``sun`` default, ``shade``, ``night``) and ``color_scale`` (the colour
+    camera's resolution factor, default 0.5) apply to it only.
     """
+    if name != "parking" and (lighting is not None or color_scale is not None):
+        raise InvalidInputError(
+            f"--lighting and --color-scale apply to the parking scenario only, not to {name!r}"
+        )
+    if name == "parking":
+        if board is not None or views is not None or placement is not None:
+            raise InvalidInputError(
+                "--board, --views and --placement apply to the calibration scenario only, not "
+                "to 'parking'"
+            )
+        if drive is not None:
+            raise InvalidInputError(
+                "--drive applies to the blindspot scenario only, not to 'parking'"
+            )
+        if variant is not None or dark:
+            raise InvalidInputError(
+                "--variant and --dark apply to the room scenario only, not to 'parking'"
+            )
+        check_workers(workers)
+        sc = build_parking(
+            seed, DEFAULT_DURATION_S["parking"] if duration_s is None else duration_s,
+            lighting=lighting or "sun",
+            color_scale=DEFAULT_COLOR_SCALE if color_scale is None else color_scale,
+        )  # fmt: skip
+        return run_parking(sc, out, overwrite=overwrite, progress=progress,
+                           on_frame=on_frame, workers=workers)  # type: ignore[arg-type]  # fmt: skip
     if drive is not None and name != "blindspot":
         raise InvalidInputError(f"--drive applies to the blindspot scenario only, not to {name!r}")
     if name not in RGBD_SCENARIOS and (variant is not None or dark):
