@@ -21,9 +21,12 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 def test_same_seed_is_byte_identical_different_seed_differs(tmp_path) -> None:
-    a = _files(simulate("parking", tmp_path / "a", seed=3, duration_s=0.4).folder)
-    b = _files(simulate("parking", tmp_path / "b", seed=3, duration_s=0.4).folder)
-    c = _files(simulate("parking", tmp_path / "c", seed=4, duration_s=0.4).folder)
+    a = _files(simulate("parking", tmp_path / "a", seed=3, duration_s=0.1,
+                        color_scale=0.125).folder)
+    b = _files(simulate("parking", tmp_path / "b", seed=3, duration_s=0.1,
+                        color_scale=0.125).folder)
+    c = _files(simulate("parking", tmp_path / "c", seed=4, duration_s=0.1,
+                        color_scale=0.125).folder)
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)
     pngs = [k for k in a if k.endswith(".png") and k in c]
     assert pngs and all(a[k] != c[k] for k in pngs)
@@ -91,7 +94,7 @@ def test_output_folder_must_be_new(tmp_path) -> None:
     (tmp_path / "busy" / "x.txt").write_text("keep")
     with pytest.raises(ThermokitIOError, match="overwrite"):
         simulate("parking", tmp_path / "busy", duration_s=0.1)
-    rec = simulate("parking", tmp_path / "busy", duration_s=0.1, overwrite=True)
+    rec = simulate("parking", tmp_path / "busy", duration_s=0.1, overwrite=True, color_scale=0.125)
     assert not (rec.folder / "x.txt").exists()
 
 

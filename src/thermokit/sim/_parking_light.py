@@ -38,9 +38,10 @@ from thermokit.sim._visible import Lighting, SurfaceHits
 
 #: objects that only receive light (the ground planes)
 GROUND_CLASSES = ("ground", "pavement", "ramp", "road")
-#: sun: from the south-south-west, 40° up
-SUN_AZIMUTH_DEG = 215.0  # clockwise from north
-SUN_ELEVATION_DEG = 40.0
+#: sun: a morning sun low in the east-south-east, the camera looking into it (the hard case
+#: of a surveillance camera: long shadows towards it, glints on the cars)
+SUN_AZIMUTH_DEG = 90.0  # clockwise from north
+SUN_ELEVATION_DEG = 20.0
 _UNDER_CAR_GAP_M = 0.25  # the car body's lower face (see thermokit.sim.car)
 
 
@@ -71,7 +72,7 @@ def sun_direction(
 def outdoor_light(name: str, lamp_heads: list[tuple[float, float, float]]) -> OutdoorLight:
     """``sun`` (clear day), ``shade`` (overcast: sky only) or ``night`` (street lamps)."""
     if name == "sun":
-        return OutdoorLight("sun", 1.0, 0.12)
+        return OutdoorLight("sun", 1.0, 0.09)
     if name == "shade":
         return OutdoorLight("shade", 0.0, 0.3)
     warm = (0.011, 0.0088, 0.006)  # ~30 lux under a 6 m lamp (sun = 100 klux)
@@ -88,7 +89,7 @@ class SunShadow:
 
     def __init__(
         self, sun_dir: np.ndarray, centre: tuple[float, float, float] = (26.0, 0.0, 0.0),
-        extent_m: float = 90.0, resolution: int = 1536,
+        extent_m: float = 80.0, resolution: int = 1024,
     ) -> None:  # fmt: skip
         distance = 3000.0
         f = distance * resolution / extent_m
@@ -148,10 +149,12 @@ def _irradiance(
     car_origin,
     car_ext,
     out,
+    sun_vis,
 ):  # pragma: no cover - compiled
     n = pts.shape[1]
     res = depth.shape[0]
     for i in range(n):
+        sun_vis[i] = 0.0
         if not hit[i]:
             out[i] = 0.0
             continue
@@ -199,6 +202,7 @@ def _irradiance(
                                     acc += wgt
                         lit = acc
                 e += sun_e * cos * lit
+                sun_vis[i] = lit
         out[i] = e
 
 
@@ -206,16 +210,18 @@ def sun_and_sky(
     hits: SurfaceHits, points_world: np.ndarray, world_from_cam: np.ndarray,
     light: OutdoorLight, scene: Scene, t_s: float, shadow: SunShadow | None,
     shadow_depth: np.ndarray | None,
-) -> np.ndarray:  # fmt: skip
+) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
     """(N,) float32 irradiance from the sun (with shadows) and the sky (with occlusion).
 
-    ``points_world``: (3, N) float32 hit points, site frame.
+    ``points_world``: (3, N) float32 hit points, site frame. Also returns (N,) float32 the
+    fraction of the sun each point sees (0 … 1: shadow map, facing away → 0).
     """
     hit = hits.part_index >= 0
     n_world = np.ascontiguousarray(world_from_cam[:3, :3].astype(np.float32) @ hits.normals_cam)
     bounce = 0.1 * (light.sun_irradiance * light.sun_dir[2] + light.sky_irradiance)
     rot, origin, ext = _cars(scene, t_s)
     out = np.empty(len(hit), np.float32)
+    sun_vis = np.empty(len(hit), np.float32)
     use = shadow is not None and shadow_depth is not None
     sun_from_world = shadow.cam_from_world if shadow is not None else np.eye(4)
     f = float(shadow.camera.K[0, 0]) if shadow is not None else 1.0
@@ -225,8 +231,31 @@ def sun_and_sky(
     _irradiance(np.ascontiguousarray(points_world, np.float32), n_world, hit,
                 np.asarray(light.sun_dir, float), float(light.sun_irradiance),
                 float(light.sky_irradiance), float(bounce), use, sun_from_world, f, c, depth,
-                bias, rot, origin, ext, out)  # fmt: skip
-    return out
+                bias, rot, origin, ext, out, sun_vis)  # fmt: skip
+    return out, sun_vis
+
+
+def sun_glint(
+    normals_world: np.ndarray, view_world: np.ndarray, sun_dir: np.ndarray, alpha: np.ndarray,
+    sun_e: float,
+) -> np.ndarray:  # fmt: skip
+    """(N,) radiance of the sun's specular reflection on glossy surfaces (clear coat, glass).
+
+    Microfacet (GGX) lobe of roughness ``alpha`` (N,), Schlick Fresnel with F0 = 0.04:
+    ``L = F · D(n·h) / (4 · n·v) · E_sun`` where the surface sees the sun (the caller
+    multiplies by the shadow). ``normals_world`` (N, 3) facing the viewer, ``view_world`` (N, 3)
+    unit vectors towards the camera.
+    """
+    h = view_world + sun_dir[None, :]
+    h /= np.linalg.norm(h, axis=1, keepdims=True)
+    n_h = np.clip(np.sum(normals_world * h, 1), 0.0, 1.0)
+    n_v = np.clip(np.sum(normals_world * view_world, 1), 0.05, 1.0)
+    n_l = np.sum(normals_world * sun_dir[None, :], 1)
+    a2 = alpha**2
+    d = a2 / (np.pi * (n_h**2 * (a2 - 1.0) + 1.0) ** 2)
+    v_h = np.clip(np.sum(view_world * h, 1), 0.0, 1.0)
+    f = 0.04 + 0.96 * (1.0 - v_h) ** 5
+    return np.where(n_l > 0, f * d / (4.0 * n_v) * sun_e, 0.0).astype(np.float32)
 
 
 def sky_radiance(rays_world_z: np.ndarray, light: OutdoorLight) -> np.ndarray:

@@ -38,6 +38,7 @@ from thermokit.sim._parking_light import (
     outdoor_light,
     sky_radiance,
     sun_and_sky,
+    sun_glint,
     tca_remap,
 )
 from thermokit.sim._parking_scene import (
@@ -213,9 +214,16 @@ def render_visible(
     rot = pose[:3, :3].astype(np.float32)
     points = rot @ np.stack([rays[0] * dist, rays[1] * dist, rays[2] * dist])
     points += pose[:3, 3:4].astype(np.float32)
-    e = sun_and_sky(hits, points, pose, sc.light, scene, t_s, shadow, shadow_depth)
+    e, sun_vis = sun_and_sky(hits, points, pose, sc.light, scene, t_s, shadow, shadow_depth)
     assert hits.albedo is not None
     rad = rad + hits.albedo * e[:, None]
+    alpha = np.array([*world.gloss_for(t_s), 0.0], np.float32)[i]
+    glossy = np.flatnonzero((alpha > 0) & (sun_vis > 0))
+    if len(glossy) and sc.light.sun_irradiance > 0:
+        n_w = (pose[:3, :3] @ hits.normals_cam[:, glossy]).T
+        view = -(pose[:3, :3] @ np.stack([r[glossy] for r in rays])).T
+        spec = sun_glint(n_w, view, sc.light.sun_dir, alpha[glossy], sc.light.sun_irradiance)
+        rad[glossy] += (spec * sun_vis[glossy])[:, None]
     sky = i < 0
     if sky.any():
         r32 = pose[2, :3].astype(np.float32)
@@ -568,7 +576,7 @@ def run_parking(
     exposure: dict[str, list[Any]] = {"camera_id": [], "frame_index": [], "exposure": []}
     poses: dict[str, list[Any]] = {k: [] for k in ("camera_id", "frame_index", "time_s",
                                                     "rx_rad", "ry_rad", "rz_rad", "x_m", "y_m",
-                                                    "z_m")}  # fmt: skip
+                                                    "z_m", "qx", "qy", "qz", "qw")}  # fmt: skip
     boxes: dict[str, dict[str, list[Any]]] = {
         c: {k: [] for k in ("frame_index", "object_id", "xyxy", "class_id", "visibility")}
         for c in CAMERAS
@@ -598,10 +606,12 @@ def run_parking(
                     exposure["frame_index"].append(tm.frame_index)
                     exposure["exposure"].append(exp)
                 pose = sc.world_from_cam(cid, tm.capture_s)
+                q = Rotation.from_matrix(pose[:3, :3]).as_quat()
                 for key, value in (("camera_id", cid), ("frame_index", tm.frame_index),
                                    ("time_s", tm.capture_s), ("rx_rad", rv[0]), ("ry_rad", rv[1]),
                                    ("rz_rad", rv[2]), ("x_m", pose[0, 3]), ("y_m", pose[1, 3]),
-                                   ("z_m", pose[2, 3])):  # fmt: skip
+                                   ("z_m", pose[2, 3]), ("qx", q[0]), ("qy", q[1]), ("qz", q[2]),
+                                   ("qw", q[3])):  # fmt: skip
                     poses[key].append(value)
                 for key, values in f.render.boxes.get(cid, {}).items():
                     boxes[cid][key].extend(values)

@@ -100,12 +100,16 @@ def ground_height(x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
 
 
 def plane_of(x: float, y: float) -> str:
-    """The survey plane under site ``(x, y)`` (``lot`` also outside the lot's zone)."""
+    """The plane under site ``(x, y)``: a survey plane (``lot`` also outside the lot's zone,
+    z = 0) or ``road`` (the road the ramp comes up from, z = 1 m, not surveyed)."""
     px0, py0, px1, py1 = PAVEMENT_XY
     if px0 <= x <= px1 and py0 <= y <= py1:
         return "pavement"
     if RAMP_X[0] <= x <= RAMP_X[1] and abs(y) <= RAMP_HALF_WIDTH_M:
         return "ramp"
+    rx0, ry0, rx1, ry1 = ROAD_XY
+    if rx0 < x <= rx1 and ry0 <= y <= ry1:
+        return "road"
     return "lot"
 
 
@@ -245,6 +249,15 @@ class ParkingWorld:
                 out.extend(looks)
         return out
 
+    def gloss_for(self, t_s: float) -> list[float]:
+        """Per posed part: the specular roughness (GGX α; 0 = matte) — cars' paint and glass."""
+        out: list[float] = []
+        for obj, looks in zip(self.scene.objects, self.looks, strict=True):
+            if obj.is_active(t_s):
+                glossy = obj.class_name == "car"
+                out.extend(CAR_GLOSS[: len(looks)] if glossy else [0.0] * len(looks))
+        return out
+
 
 #: the visible ground grain: a seeded tile of 1024² texels of 3 cm (repeats every 30.7 m)
 _TILE_TEXELS = 1024
@@ -330,6 +343,8 @@ class Headlights:
         return out
 
 
+#: GGX roughness of a car's parts: clear-coated body, cabin glass, then tyres (matte)
+CAR_GLOSS = [0.03, 0.012] + [0.0] * 8
 _CAR_COLOURS = ((0.80, 0.80, 0.80), (0.04, 0.04, 0.045), (0.55, 0.05, 0.04), (0.05, 0.12, 0.45),
                 (0.45, 0.46, 0.48), (0.6, 0.55, 0.35))  # fmt: skip
 
