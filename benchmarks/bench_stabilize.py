@@ -12,8 +12,10 @@
    the ORB baseline.
 
 Frames are rendered by the simulator's renderer with an undistorted pinhole of the mast
-camera's pose (the node undistorts before it stabilises): the 320×240 thermal mast camera
-for accuracy and a 1280×800 (1.02 MP) camera for speed, with 0.05 K sensor noise.
+camera's pose (the node undistorts before it stabilises): the head's thermal camera
+(``thermal``, 640×480, 50° HFOV) rendered at 320×240 with the same field of view for
+accuracy (as the earlier 320×240 mast camera: the figures stay comparable) and a 1280×800
+(1.02 MP) camera for speed, with 0.05 K sensor noise.
 
     python -m benchmarks.bench_stabilize [--frames 40] [--seeds 1 2 3]
 """

@@ -46,5 +46,6 @@ def test_sim_errors(tmp_path) -> None:
     assert isinstance(result.exception, ThermokitIOError)
     assert "--overwrite" in str(result.exception)
     result = runner.invoke(app, ["sim", "parking", "--out", str(tmp_path / "full"),
-                                 "--duration", "0.1", "--overwrite", "--color-scale", "0.125"])  # fmt: skip
+                                 "--duration", "0.1", "--overwrite",
+                                 "--color-scale", "0.125"])  # fmt: skip
     assert result.exit_code == 0, result.output

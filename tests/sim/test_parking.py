@@ -153,8 +153,8 @@ def test_buckets_and_marks_are_where_surveyed(rec: Recording) -> None:
         if not (3 <= u < 637 and 3 <= v < 477 and 3 <= u2 < 637 and 3 <= v2 < 477):
             continue
         seen += 1
-        near = thermal[int(round(v)) - 1 : int(round(v)) + 2, int(round(u)) - 1 : int(round(u)) + 2]
-        hits += int(near.max() > 35.0 and thermal[int(round(v2)), int(round(u2))] < 25.0)
+        r, c, r2, c2 = round(v), round(u), round(v2), round(u2)
+        hits += int(thermal[r - 1 : r + 2, c - 1 : c + 2].max() > 35.0 and thermal[r2, c2] < 25.0)
     assert seen >= 15 and hits >= seen - 1, (seen, hits)
     for cid in ("hdr", "color"):
         image = next(survey.images(cid)).image.astype(np.float64)
@@ -166,7 +166,7 @@ def test_buckets_and_marks_are_where_surveyed(rec: Recording) -> None:
             if p["kind"] != "mark":
                 continue
             here = xyz[p["point_id"]]
-            uv = _project(cams[cid], pose, np.stack([here, here + (0.6, 0.0, 0.0)]))
+            uv = _project(cams[cid], pose, np.stack([here, here + np.array([0.6, 0.0, 0.0])]))
             if not np.all((uv >= 2) & (uv < (w - 2, h - 2))):
                 continue
             seen += 1
@@ -250,8 +250,8 @@ def test_tracks_stand_on_the_surveyed_planes(long_sc) -> None:
         coef, *_ = np.linalg.lstsq(np.c_[pts[:, :2], np.ones(len(pts))], pts[:, 2], rcond=None)
         fit[plane] = coef
     on = {"lot": 0, "ramp": 0, "pavement": 0}
-    for x, y, z, plane, cls in zip(tracks["x_m"], tracks["y_m"], tracks["z_m"], tracks["plane"],
-                                   tracks["class"], strict=True):  # fmt: skip
+    for x, y, z, plane in zip(tracks["x_m"], tracks["y_m"], tracks["z_m"], tracks["plane"],
+                              strict=True):  # fmt: skip
         if plane in fit:
             assert abs(z - fit[plane] @ (x, y, 1.0)) < 1e-6
             on[plane] += 1

@@ -21,12 +21,15 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 def test_same_seed_is_byte_identical_different_seed_differs(tmp_path) -> None:
-    a = _files(simulate("parking", tmp_path / "a", seed=3, duration_s=0.1,
-                        color_scale=0.125).folder)
-    b = _files(simulate("parking", tmp_path / "b", seed=3, duration_s=0.1,
-                        color_scale=0.125).folder)
-    c = _files(simulate("parking", tmp_path / "c", seed=4, duration_s=0.1,
-                        color_scale=0.125).folder)
+    a = _files(
+        simulate("parking", tmp_path / "a", seed=3, duration_s=0.1, color_scale=0.125).folder
+    )
+    b = _files(
+        simulate("parking", tmp_path / "b", seed=3, duration_s=0.1, color_scale=0.125).folder
+    )
+    c = _files(
+        simulate("parking", tmp_path / "c", seed=4, duration_s=0.1, color_scale=0.125).folder
+    )
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)
     pngs = [k for k in a if k.endswith(".png") and k in c]
     assert pngs and all(a[k] != c[k] for k in pngs)

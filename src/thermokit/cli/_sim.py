@@ -73,11 +73,21 @@ def sim(
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
+        render_s: dict[str, float] = {}
+
+        def on_frame(frame: object) -> None:  # parking: per-camera render seconds
+            seconds = getattr(getattr(frame, "render", None), "seconds", None)
+            if seconds:
+                render_s["frames"] = render_s.get("frames", 0.0) + 1.0
+                for key, value in seconds.items():
+                    render_s[key] = render_s.get(key, 0.0) + value
+
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
             workers=workers, variant=variant, dark=dark, drive=drive,
             lighting=lighting, color_scale=color_scale,
+            on_frame=on_frame if scenario == "parking" else None,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     if scenario == "workcell":
@@ -96,6 +106,11 @@ def sim(
         f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.1f} camera frames/s, "
         f"{workers} render process{'es' if workers > 1 else ''})",
     )
+    if render_s:  # parking: what each camera costs one render process per frame
+        n = max(render_s.pop("frames"), 1.0)
+        table.add_row("render per frame", ", ".join(
+            f"{cid} {s / n * 1000:.0f} ms ({n / s if s > 0 else 0:.1f} frames/s)"
+            for cid, s in render_s.items()))  # fmt: skip
     console.print(table)
 
 

@@ -16,6 +16,7 @@ number of workers.
 from __future__ import annotations
 
 import multiprocessing
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
@@ -242,6 +243,7 @@ class _Trigger:
     hdr: np.ndarray  # (H, W) float32 linear grey radiance
     color: np.ndarray  # (H, W, 3) float32 linear radiance, TCA applied
     boxes: dict[str, dict[str, list[Any]]]
+    seconds: dict[str, float] = field(default_factory=dict)  # render time per camera
 
 
 def _render_trigger(
@@ -249,11 +251,16 @@ def _render_trigger(
     timing: FrameTiming,
 ) -> _Trigger:  # fmt: skip
     t = timing.capture_s
+    start = time.perf_counter()
     th = _render_one(sc.thermal, renderers["thermal"], "thermal", timing, True)
     boxes = {"thermal": th.boxes or {}}
+    seconds = {"thermal": time.perf_counter() - start}
+    start = time.perf_counter()
     shadow_depth = shadow.depth(sc.world.scene, t) if shadow is not None else None
+    seconds["shadow"] = time.perf_counter() - start
     out: dict[str, np.ndarray] = {}
     for cid in ("hdr", "color"):
+        start = time.perf_counter()
         rad, object_map = render_visible(sc, renderers[cid], cid, t, shadow, shadow_depth)
         rows = _Truth()
         _boxes(sc.thermal, renderers[cid], cid, timing, sc.world_from_cam(cid, t), object_map,
@@ -264,7 +271,8 @@ def _render_trigger(
         else:
             k = sc.cameras["color"].K
             out[cid] = tca_remap(rad, (float(k[0, 2]), float(k[1, 2])), TCA_SCALE)
-    return _Trigger(th.temperature_c, out["hdr"], out["color"], boxes)
+        seconds[cid] = time.perf_counter() - start
+    return _Trigger(th.temperature_c, out["hdr"], out["color"], boxes, seconds)
 
 
 _WORKER: dict[str, Any] = {}

@@ -100,8 +100,11 @@ def ground_height(x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
 
 
 def plane_of(x: float, y: float) -> str:
-    """The plane under site ``(x, y)``: a survey plane (``lot`` also outside the lot's zone,
-    z = 0) or ``road`` (the road the ramp comes up from, z = 1 m, not surveyed)."""
+    """The plane under site ``(x, y)``: a survey plane or ``road``.
+
+    ``lot`` also outside the lot's zone (z = 0); ``road`` is the road the ramp comes up from
+    (z = 1 m, not surveyed).
+    """
     px0, py0, px1, py1 = PAVEMENT_XY
     if px0 <= x <= px1 and py0 <= y <= py1:
         return "pavement"
