@@ -21,6 +21,7 @@ from thermokit import InvalidInputError
 from thermokit.camera import PinholeCamera, load
 from thermokit.io import Recording
 from thermokit.sim import build_parking, events_from_tracks, simulate
+from thermokit.vehicle import DEFAULT_VEHICLE
 
 CAMS = ("thermal", "hdr", "color")
 
@@ -229,7 +230,8 @@ def test_footprints_project_to_the_box_bottoms(rec: Recording) -> None:
             else:
                 fwd = np.array([np.cos(heading), np.sin(heading), 0.0])
                 left = np.array([-fwd[1], fwd[0], 0.0])
-                corners = [c + a * 2.25 * fwd + s * 0.9 * left for a in (-1, 1) for s in (-1, 1)]
+                hl, hw = DEFAULT_VEHICLE.length_m / 2, DEFAULT_VEHICLE.width_m / 2
+                corners = [c + a * hl * fwd + s * hw * left for a in (-1, 1) for s in (-1, 1)]
                 v_c = _project(cams[cid], pose, c[None])[0, 1]
                 v_near = _project(cams[cid], pose, np.array(corners))[:, 1].max()
                 assert v_c < y1 <= v_near + 1.5 * px, (cid, oid, v_c, y1, v_near)

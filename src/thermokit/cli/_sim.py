@@ -53,7 +53,7 @@ def sim(
     color_scale: float | None = typer.Option(
         None,
         help="parking only: resolution factor of the 6 MP (3072x2048) colour camera, "
-        "in (0, 1] (default 0.5; tests use 0.125)",
+        "in (0, 1] (default 0.25 = 768x512: 30 s ~ 0.7 GB; tests use 0.125)",
     ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(

@@ -602,9 +602,8 @@ def run_parking(
             for cid, stamp, exp in (("thermal", tm.timestamp_s, None),
                                     ("hdr", f.hdr_timestamp_s, f.hdr_exposure),
                                     ("color", f.color_timestamp_s, f.color_exposure)):  # fmt: skip
-                if cid == "thermal" and f.thermal is None:
-                    pass
-                else:
+                written = not (cid == "thermal" and f.thermal is None)  # a dropped frame
+                if written:
                     for key, value in (("camera_id", cid), ("frame_index", tm.frame_index),
                                        ("capture_time_s", tm.capture_s), ("timestamp_s", stamp),
                                        ("nuc", tm.nuc and cid == "thermal")):  # fmt: skip
@@ -621,7 +620,7 @@ def run_parking(
                                    ("z_m", pose[2, 3]), ("qx", q[0]), ("qy", q[1]), ("qz", q[2]),
                                    ("qw", q[3])):  # fmt: skip
                     poses[key].append(value)
-                for key, values in f.render.boxes.get(cid, {}).items():
+                for key, values in (f.render.boxes.get(cid, {}) if written else {}).items():
                     boxes[cid][key].extend(values)
             if on_frame is not None:
                 on_frame(f)

@@ -67,7 +67,7 @@ TCA_SCALE = {"r": 1.0015, "g": 1.0, "b": 0.9985}
 FRAME_RATE_HZ = 10.0
 WIND_SHAKE_RMS_DEG = 0.15
 LIGHTINGS = ("sun", "shade", "night")
-DEFAULT_COLOR_SCALE = 0.5
+DEFAULT_COLOR_SCALE = 0.25
 
 # the layout (site metres)
 LOT_XY = (10.0, -8.0, 34.0, 8.0)  # x0, y0, x1, y1

@@ -123,7 +123,7 @@ def simulate(
     :func:`~thermokit.sim.build_room_scenario`). ``parking`` writes the sensor node's test bed
     (three cameras, survey, calibration, events; :func:`~thermokit.sim.build_parking`):
     ``lighting`` (``sun`` default, ``shade``, ``night``) and ``color_scale`` (the colour
-    camera's resolution factor, default 0.5) apply to it only.
+    camera's resolution factor, default 0.25: 768x512) apply to it only.
     """
     if name != "parking" and (lighting is not None or color_scale is not None):
         raise InvalidInputError(
