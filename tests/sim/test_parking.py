@@ -385,7 +385,7 @@ def test_night_makes_the_colour_camera_dark_and_noisy() -> None:
     from thermokit.sim._visible import ColorSensor
 
     out = {}
-    for lighting in ("sun", "night"):
+    for lighting in ("sun", "shade", "night"):
         sc = build_parking(0, 2.0, color_scale=0.125, lighting=lighting)
         renderer = make_parking_renderers(sc.cameras)["color"]
         rad, _ = render_visible(sc, renderer, "color", 0.5, None, None)
@@ -394,7 +394,7 @@ def test_night_makes_the_colour_camera_dark_and_noisy() -> None:
         (a, _), (b, exposure) = frames[-2], frames[-1]
         diff = a.astype(float) - b.astype(float)  # same scene: the difference is the noise
         out[lighting] = (a.mean(), diff.std() / max(a.mean(), 1e-3), exposure)
-    assert out["sun"][0] > 60 and out["night"][0] < 20
+    assert out["sun"][0] > 60 and out["shade"][0] > 60 and out["night"][0] < 20
     assert out["night"][2] >= 7.9  # at the longest exposure / highest gain
     assert out["night"][1] > 3 * out["sun"][1]  # relatively far noisier
 
@@ -438,3 +438,16 @@ def test_cli_refuses_a_bad_colour_scale(tmp_path: Path) -> None:
                                       "--lighting", "moon"])  # fmt: skip
     assert isinstance(result.exception, InvalidInputError)
     assert "--lighting sun | shade | night" in str(result.exception)
+
+
+@pytest.mark.slow
+def test_recording_does_not_depend_on_the_render_processes(tmp_path: Path) -> None:
+    def files(folder: Path) -> dict[str, bytes]:
+        return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+                if p.is_file()}  # fmt: skip
+
+    kw = {"seed": 2, "duration_s": 1.5, "color_scale": 0.125, "lighting": "night"}
+    one = files(simulate("parking", tmp_path / "one", workers=1, **kw).folder)
+    two = files(simulate("parking", tmp_path / "two", workers=2, **kw).folder)
+    assert one.keys() == two.keys() and [k for k in one if one[k] != two[k]] == []
+    assert sum(k.startswith("frames/hdr/") for k in one) == 15  # 10 Hz for 1.5 s
