@@ -12,8 +12,10 @@
    the ORB baseline.
 
 Frames are rendered by the simulator's renderer with an undistorted pinhole of the mast
-camera's pose (the node undistorts before it stabilises): the 320×240 thermal mast camera
-for accuracy and a 1280×800 (1.02 MP) camera for speed, with 0.05 K sensor noise.
+camera's pose (the node undistorts before it stabilises): the head's thermal camera
+(``thermal``, 640×480, 50° HFOV) rendered at 320×240 with the same field of view for
+accuracy (as the earlier 320×240 mast camera: the figures stay comparable) and a 1280×800
+(1.02 MP) camera for speed, with 0.05 K sensor noise.
 
     python -m benchmarks.bench_stabilize [--frames 40] [--seeds 1 2 3]
 """
@@ -79,7 +81,7 @@ class OrbBaseline:
 def render_shaken(seed: int, resolution_wh: tuple[int, int], n: int, fps: float = 9.0):
     """(images, true ref_from_frame maps, camera, ground-pixel grid) of the windy mast."""
     sc = parking_scenario(seed, max(10.0, n / fps + 1.0))
-    mast = sc.rig["cam0"]
+    mast = sc.rig["thermal"]
     if tuple(resolution_wh) == tuple(mast.resolution_wh):
         cam = PinholeCamera(mast.K, mast.resolution_wh)
     else:
@@ -93,7 +95,7 @@ def render_shaken(seed: int, resolution_wh: tuple[int, int], n: int, fps: float 
     images, truth = [], []
     s0 = sc.cam_shake(0.0)
     for t in times:
-        out = renderer.render(sc.scene, sc.world_from_cam("cam0", float(t)), float(t))
+        out = renderer.render(sc.scene, sc.world_from_cam("thermal", float(t)), float(t))
         noise = rng.normal(0.0, NOISE_K, out.temperature_c.shape)
         images.append((out.temperature_c + noise).astype(np.float32))
         truth.append(k @ s0.T @ sc.cam_shake(float(t)) @ k_inv)

@@ -45,6 +45,16 @@ def sim(
     drive: str | None = typer.Option(
         None, help="blindspot: straight (default) or turns (90° left and right turns)"
     ),
+    lighting: str | None = typer.Option(
+        None,
+        help="parking only: sun (default: sunlit, hard shadows), shade (overcast) or "
+        "night (street lamps, headlights)",
+    ),
+    color_scale: float | None = typer.Option(
+        None,
+        help="parking only: resolution factor of the 6 MP (3072x2048) colour camera, "
+        "in (0, 1] (default 0.25 = 768x512: 30 s ~ 0.7 GB; tests use 0.125)",
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -63,10 +73,21 @@ def sim(
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
+        render_s: dict[str, float] = {}
+
+        def on_frame(frame: object) -> None:  # parking: per-camera render seconds
+            seconds = getattr(getattr(frame, "render", None), "seconds", None)
+            if seconds:
+                render_s["frames"] = render_s.get("frames", 0.0) + 1.0
+                for key, value in seconds.items():
+                    render_s[key] = render_s.get(key, 0.0) + value
+
         rec = simulate(
             scenario, out, seed=seed, duration_s=duration, board=board, views=views,
             placement=placement, overwrite=overwrite, progress=progress,
             workers=workers, variant=variant, dark=dark, drive=drive,
+            lighting=lighting, color_scale=color_scale,
+            on_frame=on_frame if scenario == "parking" else None,
         )  # fmt: skip
     elapsed = time.perf_counter() - start
     if scenario == "workcell":
@@ -75,7 +96,7 @@ def sim(
     table.add_row("output", str(out))
     table.add_row("frames", f"{len(rec)} ({', '.join(rec.camera_ids)})")
     for key in ("seed", "duration_s", "drive", "board", "views_per_camera", "placement",
-                "variant", "dark"):  # fmt: skip
+                "variant", "dark", "lighting", "color_scale"):  # fmt: skip
         if key in rec.metadata:
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())
@@ -85,6 +106,11 @@ def sim(
         f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.1f} camera frames/s, "
         f"{workers} render process{'es' if workers > 1 else ''})",
     )
+    if render_s:  # parking: what each camera costs one render process per frame
+        n = max(render_s.pop("frames"), 1.0)
+        table.add_row("render per frame", ", ".join(
+            f"{cid} {s / n * 1000:.0f} ms ({n / s if s > 0 else 0:.1f} frames/s)"
+            for cid, s in render_s.items()))  # fmt: skip
     console.print(table)
 
 
