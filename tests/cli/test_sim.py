@@ -13,8 +13,9 @@ runner = CliRunner(env={"COLUMNS": "200"})
 
 def test_sim_writes_a_recording(tmp_path) -> None:
     out = tmp_path / "rec"
-    result = runner.invoke(app, ["sim", "parking", "--out", str(out), "--duration", "0.2",
-                                 "--seed", "5", "--color-scale", "0.125"])  # fmt: skip
+    result = runner.invoke(app, ["sim", "parking", "--out", str(out), "--duration", "0.1",
+                                 "--workers", "1", "--seed", "5",
+                                 "--color-scale", "0.125"])  # fmt: skip
     assert result.exit_code == 0, result.output
     assert "frames" in result.output and "tracks.csv" in result.output
     rec = Recording.open(out)
@@ -41,11 +42,10 @@ def test_sim_errors(tmp_path) -> None:
     assert isinstance(result.exception, InvalidInputError)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "f").write_text("x")
-    result = runner.invoke(app, ["sim", "parking", "--out", str(tmp_path / "full"),
+    result = runner.invoke(app, ["sim", "blindspot", "--out", str(tmp_path / "full"),
                                  "--duration", "0.1"])  # fmt: skip
     assert isinstance(result.exception, ThermokitIOError)
     assert "--overwrite" in str(result.exception)
-    result = runner.invoke(app, ["sim", "parking", "--out", str(tmp_path / "full"),
-                                 "--duration", "0.1", "--overwrite",
-                                 "--color-scale", "0.125"])  # fmt: skip
+    result = runner.invoke(app, ["sim", "blindspot", "--out", str(tmp_path / "full"),
+                                 "--duration", "0.1", "--overwrite"])  # fmt: skip
     assert result.exit_code == 0, result.output

@@ -34,7 +34,8 @@ def _csv(path: Path) -> list[dict[str, str]]:
 @pytest.fixture(scope="module")
 def rec(tmp_path_factory: pytest.TempPathFactory) -> Recording:
     out = tmp_path_factory.mktemp("parking") / "R"
-    return simulate("parking", out, seed=1, duration_s=0.2, color_scale=0.125)
+    # one render process: the renderers are built once (the hdr camera's 1 MP rays cost ~2 s)
+    return simulate("parking", out, seed=1, duration_s=0.2, color_scale=0.125, workers=1)
 
 
 @pytest.fixture(scope="module")

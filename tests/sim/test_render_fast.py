@@ -135,8 +135,8 @@ def test_process_pool_writes_the_same_recording_as_one_process(tmp_path: Path) -
 def test_process_pool_frames_match_including_nuc_frames() -> None:
     # frequent NUCs: frozen frames are not rendered, the first one of a camera is
     def capture(workers: int) -> list[tuple[str, int, bool, np.ndarray]]:
-        scenario = build_scenario("parking", seed=1, duration_s=1.2)
-        (cid,) = scenario.rig.names
+        scenario = build_scenario("blindspot", seed=1, duration_s=1.2)
+        cid = "cam0"  # one camera of the rig (the others are not scheduled)
         params = SensorParams(nuc_interval_s=(0.2, 0.4), nuc_duration_s=0.15)
         sensor = ThermalSensor(cid, scenario.rig[cid].resolution_wh,
                                np.random.default_rng(7), params)  # fmt: skip

@@ -21,15 +21,11 @@ def _files(folder: Path) -> dict[str, bytes]:
 
 
 def test_same_seed_is_byte_identical_different_seed_differs(tmp_path) -> None:
-    a = _files(
-        simulate("parking", tmp_path / "a", seed=3, duration_s=0.1, color_scale=0.125).folder
-    )
-    b = _files(
-        simulate("parking", tmp_path / "b", seed=3, duration_s=0.1, color_scale=0.125).folder
-    )
-    c = _files(
-        simulate("parking", tmp_path / "c", seed=4, duration_s=0.1, color_scale=0.125).folder
-    )
+    # blindspot: the cheapest multi-camera scenario (parking's own determinism, across
+    # process counts, is tests/sim/test_parking.py's slow test)
+    a = _files(simulate("blindspot", tmp_path / "a", seed=3, duration_s=0.1).folder)
+    b = _files(simulate("blindspot", tmp_path / "b", seed=3, duration_s=0.1).folder)
+    c = _files(simulate("blindspot", tmp_path / "c", seed=4, duration_s=0.1).folder)
     assert a.keys() == b.keys() and all(a[k] == b[k] for k in a)
     pngs = [k for k in a if k.endswith(".png") and k in c]
     assert pngs and all(a[k] != c[k] for k in pngs)
@@ -47,14 +43,6 @@ def test_blindspot_recording_layout(tmp_path) -> None:
         assert (rec.folder / "groundtruth" / name).is_file(), name
     frame = next(back.frames("cam0"))
     assert frame.image.dtype == np.uint16 and frame.image.max() < 2**14
-
-
-def test_parking_has_camera_poses(tmp_path) -> None:
-    rec = simulate("parking", tmp_path / "p", seed=2, duration_s=0.3, color_scale=0.125)
-    poses = rec.groundtruth.table("camera_poses")
-    assert len(poses["rx_rad"]) == 3 * len(rec.index("hdr")[0]) and np.ptp(poses["rx_rad"]) > 0
-    assert rec.groundtruth.registration is None
-    assert rec.groundtruth.rig.names == ["thermal", "hdr", "color"]
 
 
 @pytest.mark.parametrize(
@@ -96,8 +84,8 @@ def test_output_folder_must_be_new(tmp_path) -> None:
     (tmp_path / "busy").mkdir()
     (tmp_path / "busy" / "x.txt").write_text("keep")
     with pytest.raises(ThermokitIOError, match="overwrite"):
-        simulate("parking", tmp_path / "busy", duration_s=0.1)
-    rec = simulate("parking", tmp_path / "busy", duration_s=0.1, overwrite=True, color_scale=0.125)
+        simulate("blindspot", tmp_path / "busy", duration_s=0.1)
+    rec = simulate("blindspot", tmp_path / "busy", duration_s=0.1, overwrite=True)
     assert not (rec.folder / "x.txt").exists()
 
 
