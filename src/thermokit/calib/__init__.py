@@ -10,12 +10,23 @@ rig extrinsics (:func:`calibrate_rig` → :class:`RigResult`); reports (:func:`w
 rig ↔ vehicle registration (:func:`register_marker`, :func:`register_ground_points`);
 temporal calibration (:func:`track_blob`, :func:`estimate_time_offset`) and timestamp de-jitter
 (:func:`dejitter_timestamps`); thermal ↔ depth extrinsics from natural lines
-(:func:`depth_lines`, :func:`thermal_lines`, :func:`calibrate_from_lines`).
+(:func:`depth_lines`, :func:`thermal_lines`, :func:`calibrate_from_lines`); ground-plane
+calibration of a sensor node from surveyed buckets / marks (:func:`calibrate_ground` →
+:class:`GroundCalibration`, :func:`find_targets`).
 """
 
 from thermokit.calib._compare import reprojection_difference_px
 from thermokit.calib._dejitter import Dejittered, dejitter_timestamps, least_squares_timestamps
 from thermokit.calib._detection import BoardDetection, Rejection, detect_board, find_board
+from thermokit.calib._ground import CameraGround, GroundCalibration, PlaneCalibration
+from thermokit.calib._ground_calibrate import (
+    TargetModel,
+    calibrate_camera_ground,
+    calibrate_ground,
+    undistort,
+)
+from thermokit.calib._ground_detect import TargetDetections, TargetRejection, find_targets
+from thermokit.calib._ground_survey import SitePoints, read_planes, read_points
 from thermokit.calib._intrinsics import (
     MODELS,
     IntrinsicsPrior,
@@ -118,4 +129,19 @@ __all__ += [  # temporal calibration, de-jitter, thermal ↔ depth extrinsics fr
     "ransac_planes",
     "thermal_lines",
     "track_blob",
+]
+__all__ += [  # ground-plane calibration of a sensor node (issue #19)
+    "CameraGround",
+    "GroundCalibration",
+    "PlaneCalibration",
+    "SitePoints",
+    "TargetDetections",
+    "TargetModel",
+    "TargetRejection",
+    "calibrate_camera_ground",
+    "calibrate_ground",
+    "find_targets",
+    "read_planes",
+    "read_points",
+    "undistort",
 ]
