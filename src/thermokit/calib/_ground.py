@@ -170,6 +170,8 @@ class GroundCalibration:
                 raise InvalidInputError(f"camera {c.camera!r} is given twice")
             self._cams[c.camera] = c
         self.site_anchor = None if site_anchor is None else dict(site_anchor)
+        #: camera id → picture of its fit, when :func:`calibrate_ground` drew one
+        self.pictures: dict[str, Path] = {}
 
     # -- queries ---------------------------------------------------------------------------
     @property

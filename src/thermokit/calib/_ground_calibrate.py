@@ -442,6 +442,7 @@ def calibrate_ground(
     ransac_threshold_px: float = 2.0,
     rough_site_from_cam: np.ndarray | Mapping[str, np.ndarray] | None = None,
     skip_bad_planes: bool = False,
+    picture_stem: str | Path | None = None,
 ) -> GroundCalibration:
     """Ground-plane calibration of one or more cameras from an installer's survey.
 
@@ -461,6 +462,8 @@ def calibrate_ground(
     range_m : nearest / farthest target distance, metres
     rough_site_from_cam : a rough (4, 4) camera pose (or id → pose) to start matching from
     skip_bad_planes : leave out planes that cannot be calibrated instead of raising
+    picture_stem : draw each camera's fit to ``<picture_stem>_<camera>.png``
+        (listed in ``GroundCalibration.pictures``)
 
     Returns
     -------
@@ -486,6 +489,7 @@ def calibrate_ground(
     polys = read_planes(Path(planes) if planes else folder / "planes.yaml")
     cal_dir = None if calibration_dir is None else Path(calibration_dir)
     out = []
+    pictures: dict[str, Path] = {}
     for cid in cams:
         if cid not in polys:
             raise InvalidInputError(
@@ -514,11 +518,18 @@ def calibrate_ground(
         prior = rough_site_from_cam
         if isinstance(prior, Mapping):
             prior = prior.get(cid)
-        cg, _ = calibrate_camera_ground(
+        cg, det = calibrate_camera_ground(
             image, ck, model, pts, polys[cid], camera_id=cid, targets=targets, range_m=range_m,
             polarity=polarity, min_contrast=min_contrast,
             ransac_threshold_px=ransac_threshold_px, rough_site_from_cam=prior,
             skip_bad_planes=skip_bad_planes,
         )  # fmt: skip
         out.append(cg)
-    return GroundCalibration(out, anchor)
+        if picture_stem is not None:
+            from thermokit.calib._ground_plot import plot_ground_fit
+
+            undist, _ = undistort(image, model)
+            pictures[cid] = plot_ground_fit(cg, undist, ck, det, f"{picture_stem}_{cid}.png")
+    result = GroundCalibration(out, anchor)
+    result.pictures = pictures
+    return result
