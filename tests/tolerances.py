@@ -126,3 +126,8 @@ MAP_TEMPERATURE_P95_K = 0.5
 MAP_ODOMETRY_ATE_M = 0.02  # 10 frames of the synthetic room (≈ 10 cm path), 320×240
 MAP_TRAJECTORY_IO_M = 1e-6  # TUM trajectory written (6 decimals) and read back
 MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample (2.0 mm)
+
+# --- ground-plane calibration (tests/calib/test_ground.py; drawn survey, 320x240 thermal) ----
+GROUND_LOO_MEDIAN_M = 0.1  # leave-one-out median per plane: the target
+GROUND_TRUTH_M = 0.1  # true ground point's pixel mapped by the fitted homography vs surveyed
+GROUND_CENTROID_PX = 0.05  # sub-pixel centroid of a blurred, anti-aliased 8 px disc

@@ -32,7 +32,9 @@ PLANES = {"pavement": (-14.0, -5.0), "lot": (-5.0, 6.0), "ramp": (6.0, 16.0)}
 Y_RANGE = (6.0, 45.0)
 BUCKET_R, BUCKET_H = 0.15, 0.3
 MARK_D = 0.3
-DISTRACTORS_XY = [np.array([1.0, 20.0]), np.array([-8.0, 26.0])]  # a person, a warm box
+#: a person and a warm box: (base point, radius, height)
+DISTRACTORS = [(np.array([1.0, 20.0, 0.0]), 0.25, 1.7), (np.array([-8.0, 26.0, 0.15]), 0.9, 0.8)]
+DISTRACTORS_XY = [q[:2] for q, _, _ in DISTRACTORS]
 
 
 def plane_z(name: str, x: np.ndarray) -> np.ndarray:
@@ -93,29 +95,53 @@ def place_points(
     n = 0
     for name, (x0, x1) in PLANES.items():
         for kind in ("bucket", "mark"):
-            placed: list[np.ndarray] = []
-            tries = 0
-            while len(placed) < per_plane and tries < 5000:
-                tries += 1
-                x = rng.uniform(x0 + 0.6, x1 - 0.6)
-                y = rng.uniform(Y_RANGE[0] + 1.0, 34.0)
-                p = np.array([x, y, float(plane_z(name, np.array([x]))[0])])
-                if any(np.linalg.norm(p[:2] - q[:2]) < 2.0 for q in list(pts.values()) + placed):
+            m = 3000
+            xy = np.c_[rng.uniform(x0 + 0.6, x1 - 0.6, m), rng.uniform(Y_RANGE[0] + 1.0, 34.0, m)]
+            cand = np.c_[xy, plane_z(name, xy[:, 0])]
+            ok = np.ones(m, bool)
+            uvs = []
+            for c in cams:
+                pc = cand @ c.cam_from_site[:3, :3].T + c.cam_from_site[:3, 3]
+                uv, valid = c.camera.project(pc, return_valid=True)
+                uv = np.nan_to_num(uv, nan=-1e9)
+                ok &= valid & c.camera.in_image(uv, 0.08 * c.camera.width)
+                for q, r, hh in DISTRACTORS:  # not hidden behind a distractor
+                    box = q + np.array(
+                        [[i * r, j * r, k * hh] for i in (-1, 1) for j in (-1, 1) for k in (0, 1)]
+                    )
+                    buv = c.camera.project(box @ c.cam_from_site[:3, :3].T + c.cam_from_site[:3, 3])
+                    inside = np.all(uv > buv.min(axis=0) - 6, axis=1)
+                    ok &= ~(inside & np.all(uv < buv.max(axis=0) + 6, axis=1))
+                uvs.append((uv, 0.04 * c.camera.width))
+            chosen: list[int] = []
+            prev = np.array(list(pts.values())).reshape(-1, 3)
+            prev_uv = []
+            for c in cams:
+                if len(prev):
+                    pc = prev @ c.cam_from_site[:3, :3].T + c.cam_from_site[:3, 3]
+                    prev_uv.append(c.camera.project(pc))
+                else:
+                    prev_uv.append(np.zeros((0, 2)))
+            for i in np.flatnonzero(ok):
+                if len(chosen) >= per_plane:
+                    break
+                if len(prev) and np.min(np.linalg.norm(prev[:, :2] - cand[i, :2], axis=1)) < 2.0:
                     continue
-                if any(np.hypot(*(p[:2] - q)) < 2.0 for q in DISTRACTORS_XY):
+                if chosen and np.min(np.linalg.norm(cand[chosen, :2] - cand[i, :2], axis=1)) < 2.0:
                     continue
-                ok = True
-                for c in cams:
-                    pc = c.cam_from_site[:3, :3] @ p + c.cam_from_site[:3, 3]
-                    uv = c.camera.project(pc[None])[0]
-                    if not c.camera.in_image(uv[None], 0.08 * c.camera.width)[0]:
-                        ok = False
-                if ok:
-                    placed.append(p)
-            for p in placed:
+                if any(np.hypot(*(cand[i, :2] - q)) < 2.0 for q in DISTRACTORS_XY):
+                    continue
+                far = True
+                for (uv, gap), puv in zip(uvs, prev_uv, strict=True):
+                    others = np.r_[puv, uv[chosen]]
+                    if len(others) and np.min(np.linalg.norm(others - uv[i], axis=1)) < gap:
+                        far = False
+                if far:
+                    chosen.append(int(i))
+            for i in chosen:
                 n += 1
                 pid = f"{'B' if kind == 'bucket' else 'M'}{n:02d}"
-                pts[pid], kinds[pid], planes[pid] = p, kind, name
+                pts[pid], kinds[pid], planes[pid] = cand[i], kind, name
     return pts, kinds, planes
 
 
@@ -185,8 +211,9 @@ def render(
             for pid, q in points.items()
             if kinds[pid] == "bucket"
         ]
-        cyl.append((np.array([1.0, 20.0, 0.0]), 0.25, 1.7, 29.0, 33.0, 0.3))  # a person
-        cyl.append((np.array([-8.0, 26.0, 0.15]), 0.9, 0.8, 45.0, 55.0, 0.4))  # a warm box
+        (p0, r0, h0), (p1, r1, h1) = DISTRACTORS
+        cyl.append((p0, r0, h0, 29.0, 33.0, 0.3))  # a person
+        cyl.append((p1, r1, h1, 45.0, 55.0, 0.4))  # a warm box
         grid = np.arange(len(d)).reshape(h * s, w * s)
         for q, r, hh, wall, top, alb in cyl:
             corners = q + np.array(

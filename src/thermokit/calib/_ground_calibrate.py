@@ -32,6 +32,7 @@ from thermokit.calib._ground_match import assign_uv, match_plane, match_with_pri
 from thermokit.calib._ground_survey import SitePoints, read_planes, read_points
 from thermokit.calib._ground_targets import (
     pose_from_homography,
+    project_points,
     refine_pose,
     target_offsets_px,
 )
@@ -262,15 +263,23 @@ def calibrate_camera_ground(
     main = max(fits, key=lambda n: int(fits[n].inliers.sum()))
     pose = pose_from_homography(k, np.linalg.inv(fits[main].site_from_px), heights[main])
 
-    def inlier_set() -> tuple[np.ndarray, np.ndarray]:
+    def inlier_set(only: str | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """The inlier targets of the planes that agree with the pose (or of one plane)."""
         xyz, uv = [], []
         for n, f in fits.items():
+            if only is not None and n != only:
+                continue
             _, s_i = pairs_by_plane[n]
-            xyz.append(cand.xyz_m[s_i][f.inliers])
-            uv.append(ground[n][f.inliers])
+            p_xyz, p_uv = cand.xyz_m[s_i][f.inliers], ground[n][f.inliers]
+            if only is None and n != main:
+                err = np.linalg.norm(project_points(k, pose, p_xyz) - p_uv, axis=1)
+                if not np.median(err) <= 3.0 * ransac_threshold_px:
+                    continue  # a plane whose match disagrees with the camera: not in the pose
+            xyz.append(p_xyz)
+            uv.append(p_uv)
         return np.concatenate(xyz), np.concatenate(uv)
 
-    pose = refine_pose(k, pose, *inlier_set())
+    pose = refine_pose(k, pose, *inlier_set(main))
     # the other planes again, from the pose: one camera sees all planes, so a plane whose own
     # search found a wrong (or no) match is matched from the camera the main plane gave
     for name, (det_idx, site_idx) in cands.items():

@@ -209,7 +209,7 @@ def find_targets(
     range_m: tuple[float, float] = (4.0, 80.0),
     polarity: str = "bright",
     min_contrast: float | None = None,
-    k_sigma: float = 6.0,
+    k_sigma: float = 4.0,
     min_axis_ratio: float = 0.35,
     valid: np.ndarray | None = None,
 ) -> TargetDetections:
