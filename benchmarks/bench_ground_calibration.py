@@ -6,6 +6,11 @@ Baseline in the same run, on the *same correspondences*: plain ``cv2.findHomogra
 (method 0, least squares) on the raw blob centres — no bucket-height correction, no
 RANSAC, no LM on the pixel error — with the same leave-one-out.
 
+Leave-one-out cannot see a bias shared by all targets (a bucket's blob centre is above its
+base: a homography of a raised plane is self-consistent), so the script also reports the
+**truth error**: each surveyed point's true ground pixel (the simulator's nominal camera
+pose, calm air during the survey) mapped by the fitted homography, minus the survey.
+
     python -m benchmarks.bench_ground_calibration [--seeds 21 22] [--keep DIR]
 """
 
@@ -22,6 +27,7 @@ import numpy as np
 
 from benchmarks._common import machine, write_result
 from thermokit.calib import calibrate_ground
+from thermokit.sim._parking_scene import head_from_cam, world_from_head_nominal
 
 
 def baseline_loo_m(uv: np.ndarray, xyz: np.ndarray, height: np.ndarray) -> np.ndarray:
@@ -60,22 +66,45 @@ def main() -> None:
                 inl = p.inlier
                 ours = gc.loo_error_m(cid, name)
                 base = baseline_loo_m(p.uv[inl], p.xyz_m[inl], p.height)
+                cam = gc.camera(cid)
+                cam_from_site = np.linalg.inv(world_from_head_nominal() @ head_from_cam(cid))
+                pc = p.xyz_m[inl] @ cam_from_site[:3, :3].T + cam_from_site[:3, 3]
+                true_uv = ((pc / pc[:, 2:3]) @ cam.K.T)[:, :2]
+                xy = np.c_[true_uv, np.ones(len(pc))] @ p.site_from_px.T
+                xy = xy[:, :2] / xy[:, 2:]
+                ours_truth = np.linalg.norm(
+                    np.c_[xy, xy @ p.height[:2] + p.height[2]] - p.xyz_m[inl], axis=1
+                )
+                hb, _ = cv2.findHomography(p.uv[inl], p.xyz_m[inl, :2], 0)
+                xb = np.c_[true_uv, np.ones(len(pc))] @ hb.T
+                xb = xb[:, :2] / xb[:, 2:]
+                base_truth = np.linalg.norm(
+                    np.c_[xb, xb @ p.height[:2] + p.height[2]] - p.xyz_m[inl], axis=1
+                )
                 rows.append({
                     "seed": seed, "camera": cid, "plane": name, "points": int(inl.sum()),
                     "kind": "bucket" if cid == "thermal" else "mark",
                     "rms_m": p.rms_m, "loo_median_m": float(np.nanmedian(ours)),
                     "baseline_loo_median_m": float(np.nanmedian(base)),
+                    "truth_median_m": float(np.median(ours_truth)),
+                    "baseline_truth_median_m": float(np.median(base_truth)),
                 })  # fmt: skip
                 r = rows[-1]
                 print(f"seed {seed} {cid:8s} {name:9s} n={r['points']:2d}  LOO median "
-                      f"{r['loo_median_m']:.3f} m  (findHomography "
-                      f"{r['baseline_loo_median_m']:.3f} m)")  # fmt: skip
+                      f"{r['loo_median_m']:.3f} m (findHomography "
+                      f"{r['baseline_loo_median_m']:.3f})  truth median "
+                      f"{r['truth_median_m']:.3f} m (findHomography "
+                      f"{r['baseline_truth_median_m']:.3f})")  # fmt: skip
     therm = [r for r in rows if r["camera"] == "thermal" and r["points"] >= 6]
     summary = {
         "thermal_planes_with_6_buckets": len(therm),
         "thermal_worst_loo_median_m": max((r["loo_median_m"] for r in therm), default=None),
         "thermal_worst_baseline_loo_median_m": max(
             (r["baseline_loo_median_m"] for r in therm), default=None
+        ),
+        "thermal_worst_truth_median_m": max((r["truth_median_m"] for r in therm), default=None),
+        "thermal_worst_baseline_truth_median_m": max(
+            (r["baseline_truth_median_m"] for r in therm), default=None
         ),
         "target_m": 0.1,
     }

@@ -24,6 +24,7 @@ MODULES = (
     "thermokit.camera._pinhole",  # PinholeCamera.project / unproject
     "thermokit.calib._intrinsics",  # calibrate_intrinsics on drawn board views
     "thermokit.calib._dejitter",  # dejitter_timestamps: the convex-hull line
+    "thermokit.calib._ground_detect",  # find_targets: a hot disc
     "thermokit.pano._stitcher",  # Stitcher
     "thermokit.detect._hotspot",  # HotSpotDetector
     "thermokit.track._bytetrack",  # ByteTrack across the panorama seam

@@ -9,7 +9,12 @@ import numpy as np
 import pytest
 
 from tests.calib._ground_drawn import DrawnSurvey, mast, write_survey
-from tests.tolerances import GROUND_CENTROID_PX, GROUND_LOO_MEDIAN_M, GROUND_TRUTH_M
+from tests.tolerances import (
+    GROUND_CENTROID_PX,
+    GROUND_LOO_MEDIAN_M,
+    GROUND_TRUTH_M,
+    GROUND_WGS84_M,
+)
 from thermokit import CalibrationError, InvalidInputError, PatternNotFoundError, ThermokitIOError
 from thermokit.calib import GroundCalibration, calibrate_ground, find_targets, read_points
 from thermokit.calib._ground_homography import fit_plane
@@ -111,27 +116,22 @@ def test_image_to_site_and_back(thermal_gc: GroundCalibration):
         gc.planes("hdr")
 
 
-def test_wgs84_points_give_the_same_calibration(survey: DrawnSurvey, thermal_gc, tmp_path: Path):
-    folder = _copy(survey, tmp_path)
-    rows = (folder / "points.csv").read_text().splitlines()
+def test_wgs84_points_are_site_metres(survey: DrawnSurvey, tmp_path: Path):
     import pymap3d
 
-    out = ["point_id,kind,plane,lat_deg,lon_deg,alt_m"]
-    for line in rows[1:]:
-        pid, kind, plane, x, y, z, _, _ = line.split(",")
-        lat, lon, alt = pymap3d.enu2geodetic(float(x), float(y), float(z), 48.137, 11.575, 520.0)
-        out.append(f"{pid},{kind},{plane},{lat:.10f},{lon:.10f},{alt:.4f}")
-    (folder / "points.csv").write_text("\n".join(out[:1] + out[1:][::-1]) + "\n")  # reversed order
-    pts = read_points(folder / "points.csv", {"lat_deg": 48.137, "lon_deg": 11.575, "alt_m": 520})
-    assert len(pts) == len(rows) - 1
-    gc = calibrate_ground(folder, "thermal")
-    for name in gc.planes("thermal"):
-        np.testing.assert_allclose(
-            gc.homography("thermal", name),
-            thermal_gc.homography("thermal", name),
-            rtol=1e-3,
-            atol=1e-6,
-        )
+    anchor = {"lat_deg": 48.137, "lon_deg": 11.575, "alt_m": 520.0}
+    site = read_points(survey.folder / "points.csv")
+    lines = ["point_id,kind,plane,lat_deg,lon_deg,alt_m"]
+    for pid, kind, plane, (x, y, z) in zip(site.point_id, site.kind, site.plane, site.xyz_m,
+                                           strict=True):  # fmt: skip
+        lat, lon, alt = pymap3d.enu2geodetic(x, y, z, *anchor.values())
+        lines.append(f"{pid},{kind},{plane},{lat:.10f},{lon:.10f},{alt:.4f}")
+    path = tmp_path / "wgs84.csv"
+    path.write_text("\n".join(lines[:1] + lines[1:][::-1]) + "\n")  # another order, too
+    ll = read_points(path, anchor)
+    order = [list(ll.point_id).index(p) for p in site.point_id]
+    np.testing.assert_allclose(ll.xyz_m[order], site.xyz_m, atol=GROUND_WGS84_M)
+    assert list(ll.plane[order]) == list(site.plane)
 
 
 def test_rough_pose_prior_path(survey: DrawnSurvey, thermal_gc: GroundCalibration):

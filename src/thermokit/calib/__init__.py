@@ -19,13 +19,9 @@ from thermokit.calib._compare import reprojection_difference_px
 from thermokit.calib._dejitter import Dejittered, dejitter_timestamps, least_squares_timestamps
 from thermokit.calib._detection import BoardDetection, Rejection, detect_board, find_board
 from thermokit.calib._ground import CameraGround, GroundCalibration, PlaneCalibration
-from thermokit.calib._ground_calibrate import (
-    TargetModel,
-    calibrate_camera_ground,
-    calibrate_ground,
-    undistort,
-)
+from thermokit.calib._ground_calibrate import TargetModel, calibrate_camera_ground, undistort
 from thermokit.calib._ground_detect import TargetDetections, TargetRejection, find_targets
+from thermokit.calib._ground_folder import calibrate_ground
 from thermokit.calib._ground_survey import SitePoints, read_planes, read_points
 from thermokit.calib._intrinsics import (
     MODELS,

@@ -153,10 +153,7 @@ def _refine(g0: np.ndarray, xy: np.ndarray, uv: np.ndarray) -> np.ndarray:
         return (q[:, :2] / q[:, 2:3] - uv).ravel()
 
     p0 = gn.ravel()[free]
-    if len(xy) * 2 < 8:  # pragma: no cover - callers pass ≥ 4 points
-        return g0
-    method = "lm" if len(xy) * 2 >= 8 else "trf"
-    sol = least_squares(resid, p0, method=method, x_scale="jac")
+    sol = least_squares(resid, p0, method="lm", x_scale="jac")  # 2N ≥ 8 residuals, 8 unknowns
     g = model(sol.x) @ t_xy
     return g / g[2, 2] if abs(g[2, 2]) > 1e-12 else g
 
