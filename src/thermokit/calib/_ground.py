@@ -139,6 +139,7 @@ class CameraGround:
         outline that holds a pixel decides its plane)
     cam_from_site : (4, 4) float64, the camera pose estimated from all planes' targets
     missing : ``(point id, why)`` for the surveyed points of this camera's kind not found
+    rejected : reason → count of the detector's rejected candidates
     """
 
     camera: str
@@ -147,6 +148,7 @@ class CameraGround:
     planes: dict[str, PlaneCalibration]
     cam_from_site: np.ndarray
     missing: tuple[tuple[str, str], ...] = field(default=())
+    rejected: dict[str, int] = field(default_factory=dict)
 
 
 class GroundCalibration:
@@ -290,6 +292,7 @@ class GroundCalibration:
                 "cam_from_site": c.cam_from_site.tolist(),
                 "planes": {n: p.to_dict() for n, p in c.planes.items()},
                 "missing": [{"id": i, "why": w} for i, w in c.missing],
+                "rejected_candidates": dict(c.rejected),
             }
             for cid, c in self._cams.items()
         }
@@ -338,6 +341,7 @@ class GroundCalibration:
                         (int(c["resolution_wh"][0]), int(c["resolution_wh"][1])), planes,
                         np.asarray(c["cam_from_site"], float).reshape(4, 4),
                         tuple((str(m["id"]), str(m["why"])) for m in c.get("missing") or []),
+                        {str(k): int(v) for k, v in (c.get("rejected_candidates") or {}).items()},
                     )
                 )  # fmt: skip
         except (KeyError, TypeError, ValueError, IndexError) as exc:

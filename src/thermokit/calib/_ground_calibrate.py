@@ -73,6 +73,15 @@ def undistort(image: np.ndarray, camera: PinholeCamera) -> tuple[np.ndarray, np.
     return out, valid
 
 
+def rejection_counts(det: TargetDetections) -> dict[str, int]:
+    """Rejected candidates counted by reason (the reason's words before any figures)."""
+    out: dict[str, int] = {}
+    for r in det.rejected:
+        key = r.reason.split(" (")[0]
+        out[key] = out.get(key, 0) + 1
+    return dict(sorted(out.items(), key=lambda kv: -kv[1]))
+
+
 def _plane_matrix(cam_from_site: np.ndarray, height: np.ndarray) -> np.ndarray:
     """``[R·(1,0,a), R·(0,1,b), R·(0,0,c) + t]``: site x, y on ``z = ax + by + c`` → camera."""
     a_mat = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [height[0], height[1], height[2]]])
@@ -165,10 +174,7 @@ def calibrate_camera_ground(
     want = TARGET_KIND[kind]
     noun = "bucket" if want == "bucket" else "mark"
     if len(det) == 0:
-        reasons: dict[str, int] = {}
-        for r in det.rejected:
-            key = r.reason.split(" (")[0]
-            reasons[key] = reasons.get(key, 0) + 1
+        reasons = rejection_counts(det)
         summary = ", ".join(f"{v} {k_}" for k_, v in reasons.items()) or "no candidate at all"
         raise PatternNotFoundError(
             f"no {noun} found in camera {camera_id!r} ({summary}): check that the {noun}s are "
@@ -379,5 +385,7 @@ def calibrate_camera_ground(
                 (str(cand.point_id[s]), _why_missing(pred, wh, polygons[name], det,
                                                      float(np.median(gate))))
             )  # fmt: skip
-    # keep the outlines' order; pose as refined
-    return CameraGround(camera_id, k.copy(), wh, planes, pose, tuple(missing)), det
+    return (
+        CameraGround(camera_id, k.copy(), wh, planes, pose, tuple(missing), rejection_counts(det)),
+        det,
+    )

@@ -119,7 +119,7 @@ def expected_diameter_px(
 
 def _candidates(
     img: np.ndarray, ok: np.ndarray, largest_px: float, k_sigma: float, floor: float
-) -> tuple[list[tuple[int, int, int, int, np.ndarray]], list[tuple[int, int, int, int]]]:
+) -> tuple[list[tuple[int, int, int, int, np.ndarray, float]], list[tuple[int, int, int, int]]]:
     """Multi-scale white top-hat candidates: ``(x0, y0, w, h, mask)`` boxes, and the too-big.
 
     Square openings of 5, 9, 17, … px up to ``1.3 ×`` the largest target, largest first: a
@@ -133,7 +133,7 @@ def _candidates(
     while sizes[-1] < largest_px:
         sizes.append(2 * sizes[-1] - 1)
     taken = np.zeros(img.shape, bool)
-    out: list[tuple[int, int, int, int, np.ndarray]] = []
+    out: list[tuple[int, int, int, int, np.ndarray, float]] = []
     big: list[tuple[int, int, int, int]] = []
     h, w = img.shape
     for j, k in enumerate(sizes[::-1]):
@@ -152,7 +152,8 @@ def _candidates(
                     big.append((x0, y0, bw, bh))
                 continue
             mask = labels[y0 : y0 + bh, x0 : x0 + bw] == lab
-            out.append((x0, y0, bw, bh, mask))
+            peak = float(tophat[y0 : y0 + bh, x0 : x0 + bw][mask].max())
+            out.append((x0, y0, bw, bh, mask, peak))
             taken[max(y0 - 2, 0) : y0 + bh + 2, max(x0 - 2, 0) : x0 + bw + 2] = True
     return out, big
 
@@ -280,7 +281,14 @@ def find_targets(
         for x0, y0, bw, bh in too_big
     ]  # fmt: skip
     lo_d, hi_d = 0.7 * dmin, 1.3 * dmax
-    for x0, y0, bw, bh, comp_small in comps:
+    for x0, y0, bw, bh, comp_small, peak in comps:
+        centre0 = ((x0 + bw / 2) * sx, (y0 + bh / 2) * sy)
+        if peak < min_c:  # cheap gates first: most candidates of a textured scene end here
+            rejected.append(TargetRejection(centre0, f"weak contrast ({peak:.2f} < {min_c:g})"))
+            continue
+        if x0 == 0 or y0 == 0 or x0 + bw >= small.shape[1] or y0 + bh >= small.shape[0]:
+            rejected.append(TargetRejection(centre0, "touches the image border"))
+            continue
         # the seed at full resolution; the blob is grown from it at half its contrast
         su0, sv0 = int(np.floor(x0 * sx)), int(np.floor(y0 * sy))
         seed = cv2.resize(
@@ -296,7 +304,7 @@ def find_targets(
         v1, u1 = v0 + patch.shape[0], u0 + patch.shape[1]
         rough = ((u0 + u1 - 1) / 2.0, (v0 + v1 - 1) / 2.0)
         if c < min_c:
-            rejected.append(TargetRejection(rough, f"contrast {c:.2f} < {min_c:g}"))
+            rejected.append(TargetRejection(rough, f"weak contrast ({c:.2f} < {min_c:g})"))
             continue
         grown = cv2.dilate(blob, np.ones((5, 5), np.uint8), iterations=1).astype(bool)
         cov = np.clip((patch - bg) / c, 0.0, 1.0) * grown

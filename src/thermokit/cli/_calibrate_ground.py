@@ -90,6 +90,10 @@ def ground(
             table.add_row(cid, name, str(p.points_used), f"{p.rms_m:.3f}", f"{p.loo_median_m:.3f}")
     console.print(table)
     for cid in gc.cameras:
+        rej = gc.camera(cid).rejected
+        if rej:
+            text = ", ".join(f"{n} {why}" for why, n in rej.items())
+            console.print(f"{cid}: {sum(rej.values())} candidate blobs rejected ({text})")
         for pid, why in gc.camera(cid).missing:
             console.print(f"[yellow]{cid}: {pid} not used:[/] {why}", highlight=False)
     pics = ", ".join(str(p) for p in gc.pictures.values())
