@@ -134,16 +134,6 @@ def test_wgs84_points_are_site_metres(survey: DrawnSurvey, tmp_path: Path):
     assert list(ll.plane[order]) == list(site.plane)
 
 
-def test_rough_pose_prior_path(survey: DrawnSurvey, thermal_gc: GroundCalibration):
-    rough = np.linalg.inv(survey.cameras["thermal"].cam_from_site).copy()
-    rough[:3, 3] += (0.5, -0.4, 0.3)
-    gc = calibrate_ground(survey.folder, "thermal", rough_site_from_cam=rough)
-    for name in gc.planes("thermal"):
-        assert set(gc.plane("thermal", name).point_id) == set(
-            thermal_gc.plane("thermal", name).point_id
-        )
-
-
 def test_too_few_points_on_a_plane_is_refused(survey: DrawnSurvey, tmp_path: Path):
     folder = _copy(survey, tmp_path)
     lines = (folder / "points.csv").read_text().splitlines()

@@ -31,6 +31,26 @@ def test_calibrate_ground_writes_yaml_and_picture(folder: Path, tmp_path: Path):
     assert (tmp_path / "ground_thermal.png").stat().st_size > 10_000
 
 
+def test_calibrate_ground_rough_pose(folder: Path, tmp_path: Path):
+    from thermokit.camera import save_transform
+
+    cam_from_site = mast("thermal", "thermal", (320, 240), 50.0, 0.0).cam_from_site
+    rough = np.linalg.inv(cam_from_site)
+    rough[:3, 3] += (0.4, 0.3, -0.2)
+    pose = save_transform(tmp_path / "pose.yaml", "site_from_cam", rough)
+    out = tmp_path / "g.yaml"
+    res = CliRunner().invoke(app, ["calibrate", "ground", str(folder), "-o", str(out),
+                                   "--rough-pose", f"thermal={pose}"])  # fmt: skip
+    assert res.exit_code == 0, res.output
+    lot_buckets = {ln.split(",")[0] for ln in (folder / "points.csv").read_text().splitlines()
+                   if ",bucket,lot," in ln}  # fmt: skip
+    p = GroundCalibration.load(out).plane("thermal", "lot")
+    assert set(p.point_id[p.inlier]) == lot_buckets
+    res = CliRunner().invoke(app, ["calibrate", "ground", str(folder), "-o", str(out),
+                                   "--rough-pose", str(pose)])  # fmt: skip
+    assert res.exit_code != 0 and "CAMERA=FILE" in str(res.exception)
+
+
 def test_calibrate_ground_bad_input(folder: Path, tmp_path: Path):
     runner = CliRunner()
     res = runner.invoke(app, ["calibrate", "ground", str(folder), "-o", str(tmp_path / "g.yaml"),

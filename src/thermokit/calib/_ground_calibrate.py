@@ -222,7 +222,9 @@ def calibrate_camera_ground(
         if len(pairs) < 4 or g is None:
             problems[name] = (
                 f"no consistent match of its {len(det_idx)} detections to its {len(site_idx)} "
-                f"surveyed points (best: {len(pairs)} pairs)"
+                f"surveyed points (best: {len(pairs)} pairs): check the plane and kind columns "
+                "of points.csv and that x_m / y_m are east / north, or start from a rough "
+                "camera pose (rough_site_from_cam=, --rough-pose CAMERA=FILE)"
             )
             continue
         d_i, s_i = det_idx[pairs[:, 0]], site_idx[pairs[:, 1]]

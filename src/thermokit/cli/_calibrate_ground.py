@@ -53,12 +53,20 @@ def ground(
     ransac_threshold: Annotated[
         float, typer.Option("--ransac-threshold", help="inlier gate, pixels")
     ] = 2.0,
+    rough_pose: Annotated[
+        list[str] | None,
+        typer.Option(
+            "--rough-pose",
+            help="CAMERA=FILE: a rough site_from_cam transform YAML to start matching from",
+        ),
+    ] = None,
     skip_bad_planes: Annotated[
         bool, typer.Option("--skip-bad-planes", help="leave out planes that cannot be calibrated")
     ] = False,
 ) -> None:
     """Ground-plane calibration: find buckets / marks, match the survey, fit each plane."""
     from thermokit.calib import TargetModel, calibrate_ground, read_planes
+    from thermokit.camera import load_transform
 
     console = Console()
     if survey.is_file() and not camera:
@@ -75,11 +83,18 @@ def ground(
             raise InvalidInputError(f"{name} must be > 0, got {v}")
     if not 0 < range_m[0] < range_m[1]:
         raise InvalidInputError(f"--range needs 0 < nearest < farthest metres, got {range_m}")
+    priors = {}
+    for item in rough_pose or []:
+        cid, sep, path = item.partition("=")
+        if not sep or not cid or not path:
+            raise InvalidInputError(f"--rough-pose takes CAMERA=FILE, got {item!r}")
+        priors[cid] = load_transform(path)
     gc = calibrate_ground(
         survey, cams, points=points, planes=planes, calibration_dir=calibration_dir, kind=kind,
         targets=TargetModel(bucket_diameter / 2, bucket_height, mark_size), range_m=range_m,
         polarity="dark" if dark else "bright", min_contrast=min_contrast,
         ransac_threshold_px=ransac_threshold, skip_bad_planes=skip_bad_planes,
+        rough_site_from_cam=priors or None,
         picture_stem=output.with_suffix(""),
     )  # fmt: skip
     gc.save(output)
