@@ -131,4 +131,5 @@ MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame s
 GROUND_LOO_MEDIAN_M = 0.1  # leave-one-out median per plane: the target
 GROUND_TRUTH_M = 0.1  # true ground point's pixel mapped by the fitted homography vs surveyed
 GROUND_CENTROID_PX = 0.05  # sub-pixel centroid of a blurred, anti-aliased 8 px disc
+GROUND_POSE_PX = 1.0  # a point 1.7 m above a target projected by the estimated pose, 320 px
 GROUND_WGS84_M = 2e-3  # lat/lon written with 10 decimals (~1e-5 m) and back through pymap3d

@@ -7,11 +7,14 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tests.calib._ground_drawn import DrawnSurvey, mast, write_survey
 from tests.tolerances import (
     GROUND_CENTROID_PX,
     GROUND_LOO_MEDIAN_M,
+    GROUND_POSE_PX,
     GROUND_TRUTH_M,
     GROUND_WGS84_M,
 )
@@ -114,6 +117,29 @@ def test_image_to_site_and_back(thermal_gc: GroundCalibration):
         gc.image_to_site("thermal", np.zeros(2))
     with pytest.raises(InvalidInputError, match="no ground calibration for camera 'hdr'"):
         gc.planes("hdr")
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(0.05, 0.95), st.floats(0.05, 0.95))
+def test_image_to_site_round_trip(thermal_gc: GroundCalibration, a: float, b: float):
+    p = thermal_gc.plane("thermal", "lot")
+    lo, hi = p.polygon_uv.min(axis=0), p.polygon_uv.max(axis=0)
+    uv = (lo + np.array([a, b]) * (hi - lo))[None]
+    xyz, names = thermal_gc.image_to_site("thermal", uv)
+    if names[0] == "":
+        assert np.isnan(xyz).all()
+        return
+    np.testing.assert_allclose(thermal_gc.site_to_image("thermal", xyz), uv, atol=1e-6)
+    assert abs(xyz[0, 2] - thermal_gc.plane("thermal", names[0]).z_at(xyz[:, :2])[0]) < 1e-9
+
+
+def test_site_to_image_above_the_ground_uses_the_pose(
+    survey: DrawnSurvey, thermal_gc: GroundCalibration
+):
+    p = thermal_gc.plane("thermal", "lot")
+    heads = p.xyz_m + np.array([0.0, 0.0, 1.7])  # a person's head above each lot bucket
+    uv = thermal_gc.site_to_image("thermal", heads)
+    np.testing.assert_allclose(uv, _true_ground_uv(survey, "thermal", heads), atol=GROUND_POSE_PX)
 
 
 def test_wgs84_points_are_site_metres(survey: DrawnSurvey, tmp_path: Path):

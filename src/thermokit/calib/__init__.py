@@ -22,7 +22,13 @@ from thermokit.calib._ground import CameraGround, GroundCalibration, PlaneCalibr
 from thermokit.calib._ground_calibrate import TargetModel, calibrate_camera_ground, undistort
 from thermokit.calib._ground_detect import TargetDetections, TargetRejection, find_targets
 from thermokit.calib._ground_folder import calibrate_ground
-from thermokit.calib._ground_survey import SitePoints, read_planes, read_points
+from thermokit.calib._ground_survey import (
+    SitePoints,
+    read_planes,
+    read_points,
+    site_from_wgs84,
+    wgs84_from_site,
+)
 from thermokit.calib._intrinsics import (
     MODELS,
     IntrinsicsPrior,
@@ -139,5 +145,7 @@ __all__ += [  # ground-plane calibration of a sensor node (issue #19)
     "find_targets",
     "read_planes",
     "read_points",
+    "site_from_wgs84",
     "undistort",
+    "wgs84_from_site",
 ]

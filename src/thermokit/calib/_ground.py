@@ -175,6 +175,10 @@ class GroundCalibration:
         #: camera id → picture of its fit, when :func:`calibrate_ground` drew one
         self.pictures: dict[str, Path] = {}
 
+    def __repr__(self) -> str:
+        planes = "; ".join(f"{c}: {', '.join(g.planes)}" for c, g in self._cams.items())
+        return f"GroundCalibration({planes})"
+
     # -- queries ---------------------------------------------------------------------------
     @property
     def cameras(self) -> tuple[str, ...]:
@@ -244,9 +248,9 @@ class GroundCalibration:
         """Site points → undistorted pixels (e.g. an object's ROI in a camera that missed it).
 
         A point within :data:`ON_PLANE_M` of a calibrated plane's surface whose image falls in
-        that plane's outline is mapped by that plane's inverse homography (the exact inverse
-        of :meth:`image_to_site`); any other point (above the ground, off every outline) by the
-        camera pose estimated from all targets.
+        that plane's outline is mapped by that plane's inverse homography (the nearest surface
+        first: the exact inverse of :meth:`image_to_site`); any other point (above the ground,
+        off every outline) by the camera pose estimated from all targets.
 
         Parameters
         ----------
@@ -260,15 +264,22 @@ class GroundCalibration:
         cam = self.camera(camera)
         uv = project_points(cam.K, cam.cam_from_site, xyz)
         done = np.zeros(len(xyz), bool)
-        for p in cam.planes.values():
-            on = ~done & (np.abs(xyz[:, 2] - p.z_at(xyz[:, :2])) <= ON_PLANE_M)
-            if not on.any():
-                continue
-            q = project_h(np.linalg.inv(p.site_from_px), xyz[on, :2])
-            ok = np.isfinite(q).all(axis=1) & _inside(p.polygon_uv, np.nan_to_num(q, nan=-1e9))
-            idx = np.flatnonzero(on)[ok]
-            uv[idx] = q[ok]
-            done[idx] = True
+        planes = list(cam.planes.values())
+        if not planes or not len(xyz):
+            return uv
+        dz = np.abs(np.stack([xyz[:, 2] - p.z_at(xyz[:, :2]) for p in planes], axis=1))
+        rank = np.argsort(dz, axis=1, kind="stable")  # the nearest surface first
+        for r in range(len(planes)):
+            for j, p in enumerate(planes):
+                on = ~done & (rank[:, r] == j) & (dz[:, j] <= ON_PLANE_M)
+                if not on.any():
+                    continue
+                q = project_h(np.linalg.inv(p.site_from_px), xyz[on, :2])
+                ok = np.isfinite(q).all(axis=1)
+                ok &= _inside(p.polygon_uv, np.nan_to_num(q, nan=-1e9))
+                idx = np.flatnonzero(on)[ok]
+                uv[idx] = q[ok]
+                done[idx] = True
         return uv
 
     # -- combine, files --------------------------------------------------------------------
