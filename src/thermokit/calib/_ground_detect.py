@@ -31,7 +31,8 @@ Detection:
 5. gates: equivalent diameter within the expected range (± 30 %), second-moment axis ratio
    ≥ ``min_axis_ratio`` and fill (area over the moment ellipse's) 0.6 … 1.3 (compact, not a
    line or a ring; blobs under 6 px across are mostly blur and skip the fill gate),
-   contrast ≥ ``min_contrast``, not touching the image border or the undistortion's empty
+   contrast ≥ ``min_contrast``, separated from its surroundings (its half-contrast region no
+   more than 3 × the seed across), not touching the image border or the undistortion's empty
    corners. Everything rejected is returned with the reason.
 """
 
@@ -196,7 +197,12 @@ def _grow(
                 bg = float(np.median(patch[ring]))
                 c = float(np.percentile(patch[blob.astype(bool)], 90)) - bg
                 return u0, v0, patch, blob, bg, c
-        if 2 * pad + max(sh, sw) > limit_px:
+        rows, cols = np.flatnonzero(blob.any(axis=1)), np.flatnonzero(blob.any(axis=0))
+        extent = max(rows[-1] - rows[0], cols[-1] - cols[0]) + 1
+        if extent > max(3 * max(sh, sw), 12):
+            # its half-contrast region runs on into the texture or a larger object
+            return TargetRejection(centre, "not separated from its surroundings")
+        if extent > limit_px / 2 or 2 * pad + max(sh, sw) > limit_px:
             return TargetRejection(centre, "too large (no background around it)")
         pad *= 2
 
@@ -296,7 +302,7 @@ def find_targets(
             (max(round(bw * sx), 1), max(round(bh * sy), 1)),
             interpolation=cv2.INTER_NEAREST,
         )
-        got = _grow(img, invalid_full, su0, sv0, seed, 3.0 * hi_d + 12)
+        got = _grow(img, invalid_full, su0, sv0, seed, 2.0 * hi_d + 12)
         if isinstance(got, TargetRejection):
             rejected.append(got)
             continue
