@@ -77,7 +77,12 @@ def test_bucket_height_is_corrected(survey: DrawnSurvey, thermal_gc: GroundCalib
 
 
 def test_hdr_marks_in_sun_and_shade(survey: DrawnSurvey):
-    gc = calibrate_ground(survey.folder, "hdr", skip_bad_planes=True)
+    # one image file and explicit files (the folder path is the thermal tests')
+    f = survey.folder
+    gc = calibrate_ground(
+        f / "frames" / "hdr" / "000000.png", "hdr", f / "calibration" / "hdr.yaml",
+        points=f / "points.csv", planes=f / "planes.yaml", kind="hdr", skip_bad_planes=True,
+    )  # fmt: skip
     p = gc.plane("hdr", "lot")
     uv = _true_ground_uv(survey, "hdr", p.xyz_m)
     xyz, names = gc.image_to_site("hdr", uv)
