@@ -43,7 +43,9 @@ def test_sar_errors(tmp_path, workcell_recording) -> None:
 
 def test_sim_workcell_cli(tmp_path) -> None:
     out = tmp_path / "wc"
-    result = runner.invoke(app, ["sim", "workcell", "--out", str(out), "--duration", "0.1"])
+    result = runner.invoke(
+        app, ["sim", "workcell", "--out", str(out), "--duration", "0.1", "--projector-poses", "0"]
+    )
     assert result.exit_code == 0, result.output
     assert "bulbs.csv" in result.output and "1 render process" in result.output
     rec = Recording.open(out)

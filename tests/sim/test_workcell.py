@@ -87,7 +87,7 @@ def test_hot_spot_moves_and_motor_heats(cell: Workcell) -> None:
 
 def test_recording_round_trip(tmp_path) -> None:
     out = tmp_path / "wc"
-    rec = simulate("workcell", out, seed=2, duration_s=0.25)
+    rec = simulate_workcell(out, seed=2, duration_s=0.25, projector_poses=0)
     rec = Recording.open(out)
     assert rec.camera_ids == ["thermal", "depth", "rgb"]
     assert rec.kind("depth") == "depth" and rec.kind("rgb") == "color"
@@ -110,7 +110,7 @@ def test_recording_round_trip(tmp_path) -> None:
     cap = rec.groundtruth.table("capture_times")
     assert cap is not None
     # the same seed gives the same recording
-    again = simulate_workcell(tmp_path / "again", seed=2, duration_s=0.25)
+    again = simulate_workcell(tmp_path / "again", seed=2, duration_s=0.25, projector_poses=0)
     d2 = next(Recording.open(again.folder).images("depth")).image
     assert np.array_equal(d2, depth[0].image, equal_nan=True)
 
@@ -163,7 +163,7 @@ def test_gray_code_captures_decode_to_the_true_projector_pixel(tmp_path) -> None
     import cv2
 
     out = simulate_workcell(tmp_path / "gc", seed=1, duration_s=0.05, rgb_scale=0.1,
-                            gray_code=True).folder  # fmt: skip
+                            gray_code=True, projector_poses=0).folder  # fmt: skip
     rec = Recording.open(out)
     table = rec.groundtruth.table("gray_code")
     assert table is not None and list(table["pattern"][-2:]) == ["white", "black"]

@@ -33,6 +33,13 @@ from thermokit.calib._lines import (
 from thermokit.calib._lines_detect import depth_lines, ransac_planes, thermal_lines
 from thermokit.calib._orient import board_symmetries, canonical_order
 from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
+from thermokit.calib._projector import (  # projector calibration (Gray code, 2D/3D pairs)
+    ProjectorCalibration,
+    calibrate_projector,
+    save_projector_calibration,
+)
+from thermokit.calib._projector_pairs import PairsCalibration, calibrate_from_pairs, read_pairs
+from thermokit.calib._projector_session import ProjectorSession, open_session
 from thermokit.calib._registration import (  # rig ↔ vehicle registration
     HoodMarker,
     MarkerObservation,
@@ -118,4 +125,14 @@ __all__ += [  # temporal calibration, de-jitter, thermal ↔ depth extrinsics fr
     "ransac_planes",
     "thermal_lines",
     "track_blob",
+]
+__all__ += [  # projector calibration: Gray-code session (Moreno–Taubin), 2D/3D pairs
+    "PairsCalibration",
+    "ProjectorCalibration",
+    "ProjectorSession",
+    "calibrate_from_pairs",
+    "calibrate_projector",
+    "open_session",
+    "read_pairs",
+    "save_projector_calibration",
 ]

@@ -31,6 +31,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._register",
     "thermokit.cli._calibrate",
     "thermokit.cli._calibrate_time",  # adds time / thermal-depth to the calibrate group
+    "thermokit.cli._calibrate_projector",  # adds projector to the calibrate group
     "thermokit.cli._run",
     "thermokit.cli._keys",
     "thermokit.cli._central",

@@ -11,7 +11,13 @@ from rich.console import Console
 from rich.progress import BarColumn, MofNCompleteColumn, Progress, TimeRemainingColumn
 from rich.table import Table
 
-from thermokit.sim import MULTI_KIND_SCENARIOS, ROOM_VARIANTS, SCENARIOS, simulate
+from thermokit.sim import (
+    MULTI_KIND_SCENARIOS,
+    ROOM_VARIANTS,
+    SCENARIOS,
+    simulate,
+    simulate_workcell,
+)
 
 
 def sim(
@@ -45,6 +51,11 @@ def sim(
     drive: str | None = typer.Option(
         None, help="blindspot: straight (default) or turns (90° left and right turns)"
     ),
+    projector_poses: int = typer.Option(
+        8,
+        help="workcell only: chessboard poses of the projector-calibration session written to "
+        "OUT/projector_calibration (Gray code per pose; 0 = none)",
+    ),
     overwrite: bool = typer.Option(False, help="replace an existing non-empty output folder"),
     workers: int = typer.Option(
         min(os.cpu_count() or 1, 4),
@@ -63,11 +74,16 @@ def sim(
         def progress(done: int, total: int) -> None:
             bar.update(task, completed=done, total=total)
 
-        rec = simulate(
-            scenario, out, seed=seed, duration_s=duration, board=board, views=views,
-            placement=placement, overwrite=overwrite, progress=progress,
-            workers=workers, variant=variant, dark=dark, drive=drive,
-        )  # fmt: skip
+        others = (board, views, placement, variant, drive)
+        if scenario == "workcell" and others == (None,) * 5 and not dark:
+            rec = simulate_workcell(out, seed=seed, duration_s=duration, overwrite=overwrite,
+                                    progress=progress, projector_poses=projector_poses)  # fmt: skip
+        else:
+            rec = simulate(
+                scenario, out, seed=seed, duration_s=duration, board=board, views=views,
+                placement=placement, overwrite=overwrite, progress=progress,
+                workers=workers, variant=variant, dark=dark, drive=drive,
+            )  # fmt: skip
     elapsed = time.perf_counter() - start
     if scenario == "workcell":
         workers = 1  # rendered in this process
@@ -80,6 +96,9 @@ def sim(
             table.add_row(key, str(rec.metadata[key]))
     gt = sorted(p.name for p in (Path(out) / "groundtruth").iterdir())
     table.add_row("ground truth", ", ".join(gt))
+    session = Path(out) / "projector_calibration"
+    if scenario == "workcell" and session.is_dir():
+        table.add_row("projector calibration", f"{session} ({projector_poses} board poses)")
     table.add_row(
         "time",
         f"{elapsed:.1f} s ({len(rec) / max(elapsed, 1e-9):.1f} camera frames/s, "

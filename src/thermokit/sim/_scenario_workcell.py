@@ -23,7 +23,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import cv2
 import numpy as np
 
 from thermokit._errors import InvalidInputError
@@ -33,6 +32,12 @@ from thermokit.io import Recording
 from thermokit.sim._render import RENDER_MODEL_VERSION, Renderer
 from thermokit.sim._scenarios import check_duration
 from thermokit.sim._sensor import SensorParams, ThermalSensor
+from thermokit.sim._workcell_calibration import (
+    DEFAULT_PROJECTOR_POSES,
+    SESSION_FOLDER,
+    gray_code_sequence,
+    write_projector_calibration,
+)
 from thermokit.sim._workcell_scene import (
     SPOT_PEAK_C,
     TINTS,
@@ -274,13 +279,7 @@ def gray_code_patterns(projector: PinholeCamera) -> list[tuple[str, np.ndarray]]
     Returns ``(name, (H, W) uint8)`` pairs: ``gray00`` … (pattern and inverse pairs, the
     order ``GrayCodePattern.generate`` gives), then ``white`` and ``black`` (shadow masks).
     """
-    w, h = projector.resolution_wh
-    gc = cv2.structured_light.GrayCodePattern.create(w, h)
-    _, patterns = gc.generate()
-    black, white = gc.getImagesForShadowMasks(np.zeros((h, w), np.uint8),
-                                              np.zeros((h, w), np.uint8))  # fmt: skip
-    out = [(f"gray{k:02d}", np.asarray(p)) for k, p in enumerate(patterns)]
-    return [*out, ("white", np.asarray(white)), ("black", np.asarray(black))]
+    return gray_code_sequence(projector.resolution_wh)
 
 
 def simulate_workcell(
@@ -292,12 +291,19 @@ def simulate_workcell(
     overwrite: bool = False,
     progress: Callable[[int, int], None] | None = None,
     gray_code: bool = False,
+    projector_poses: int = DEFAULT_PROJECTOR_POSES,
 ) -> Recording:
     """Simulate the workcell and write it (cameras ``thermal``, ``depth``, ``rgb``) to ``out``.
 
     With ``gray_code`` the colour camera also captures the projector's Gray-code sequence
     (:func:`gray_code_patterns`) as camera ``rgb_gray`` (kind color, frame index = pattern
-    index; table ``gray_code`` names each frame's pattern), for projector calibration.
+    index; table ``gray_code`` names each frame's pattern) for the scene's one board pose.
+
+    With ``projector_poses`` > 0 (default 8) ``out/projector_calibration/`` holds the projector
+    calibration session: a chessboard at that many poses, each under the full Gray-code
+    sequence plus white and black, captured by the colour camera, and one depth frame per
+    pose (:func:`~thermokit.sim._workcell_calibration.write_projector_calibration`; layout in
+    ``docs/sar.md``). ``progress`` counts the session's frames too.
 
     Ground truth in ``out/groundtruth``: ``cameras/{thermal,depth,rgb,projector}.yaml``,
     ``rig.yaml`` (world = depth camera frame), ``cell.yaml`` (``cell_from_depth``), and the
@@ -306,6 +312,13 @@ def simulate_workcell(
     ``chessboard`` (corners). ``recording.yaml`` metadata carries the true ``latency_s``.
     """
     duration = check_duration(DEFAULT_DURATION_S if duration_s is None else duration_s)
+    if not isinstance(projector_poses, int) or isinstance(projector_poses, bool) or (
+        projector_poses < 0
+    ):
+        raise InvalidInputError(
+            f"projector_poses must be an int >= 0 (0: no projector-calibration session; a "
+            f"calibration needs >= 6 board poses), got {projector_poses!r}"
+        )
     cell = Workcell(seed, rgb_scale)
     sensor = cell.thermal_sensor
     thermal_sched = [t for t in sensor.schedule(0.0, duration) if not t.dropped]
@@ -336,6 +349,7 @@ def simulate_workcell(
                                                   "temperature_c")}  # fmt: skip
     motor: dict[str, list[Any]] = {"time_s": [], "frame_index": [], "temperature_c": []}
     bulb_pts = cell.bulb_points_depth()
+    n_session = projector_poses * len(gray_code_patterns(cell.cameras["projector"]))
 
     with rec:
         rec.write_calibration_truth(cell.rig)
@@ -367,7 +381,7 @@ def simulate_workcell(
                 for key, value in zip(cap, row, strict=True):
                     cap[key].append(value)
             if progress is not None:
-                progress(done, len(events))
+                progress(done, len(events) + n_session)
         if gray_code:
             names = []
             for k, (name, pattern) in enumerate(gray_code_patterns(cell.cameras["projector"])):
@@ -385,4 +399,13 @@ def simulate_workcell(
         rec.write_table("chessboard", {"point_index": list(range(len(corners))),
                                        "x_m": corners[:, 0], "y_m": corners[:, 1],
                                        "z_m": corners[:, 2]})  # fmt: skip
+    if projector_poses:
+        offset = len(events)
+
+        def session_progress(done: int, total: int) -> None:
+            if progress is not None:
+                progress(offset + done, offset + total)
+
+        write_projector_calibration(cell, Path(out) / SESSION_FOLDER, projector_poses,
+                                    progress=session_progress)  # fmt: skip
     return rec

@@ -12,7 +12,7 @@ from thermokit.sim import simulate_workcell
 @pytest.fixture(scope="session")
 def workcell_recording(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("sar") / "workcell"
-    simulate_workcell(out, seed=4, duration_s=0.3, rgb_scale=0.1)
+    simulate_workcell(out, seed=4, duration_s=0.3, rgb_scale=0.1, projector_poses=0)
     return out
 
 
