@@ -126,3 +126,14 @@ MAP_TEMPERATURE_P95_K = 0.5
 MAP_ODOMETRY_ATE_M = 0.02  # 10 frames of the synthetic room (≈ 10 cm path), 320×240
 MAP_TRAJECTORY_IO_M = 1e-6  # TUM trajectory written (6 decimals) and read back
 MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame sample (2.0 mm)
+
+# --- projector calibration (thermokit.calib projector, tests/calib/test_projector*.py) --------
+PROJECTOR_CORNER_MEDIAN_PX = 0.3  # local-homography corner vs truth, true camera corners, 25 % RGB
+PROJECTOR_CAMERA_CORNER_MEDIAN_PX = 0.5  # detected vs true chessboard corner, 320 × 256, ~8 px squares
+PROJECTOR_CAMERA_CORNER_MAX_PX = 1.2
+PROJECTOR_SMALL_FOCAL_REL = 0.04  # 4 poses at 25 % RGB (320 × 256): full size is the benchmark's
+PROJECTOR_SMALL_ROTATION_DEG = 1.5  # same small session, projector_from_depth rotation
+PROJECTOR_SMALL_TRANSLATION_M = 0.04  # same, translation
+PROJECTOR_PAIRS_FOCAL_REL = 0.005  # 40 noisy pairs (σ 0.3 px), 0.9–1.9 m
+PROJECTOR_PAIRS_ROTATION_DEG = 0.1
+PROJECTOR_PAIRS_TRANSLATION_M = 0.003

@@ -76,20 +76,34 @@ def read_pairs(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     return data[:, :2], data[:, 2:]
 
 
+def _normaliser(x: np.ndarray) -> np.ndarray:
+    """Hartley normalisation: centroid to 0, mean distance to sqrt(dim)."""
+    c = x.mean(0)
+    scale = np.sqrt(x.shape[1]) / max(float(np.linalg.norm(x - c, axis=1).mean()), 1e-12)
+    m = np.eye(x.shape[1] + 1)
+    m[:-1, :-1] *= scale
+    m[:-1, -1] = -scale * c
+    return m
+
+
 def _dlt(uv: np.ndarray, xyz: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """K, R, t from the DLT projection matrix of the pairs."""
+    """K, R, t from the (normalised) DLT projection matrix of the pairs."""
     n = len(uv)
+    tu, tx = _normaliser(uv), _normaliser(xyz)
+    un = (np.column_stack([uv, np.ones(n)]) @ tu.T)[:, :2]
+    xh = np.column_stack([xyz, np.ones(n)]) @ tx.T
     a = np.zeros((2 * n, 12))
-    xh = np.column_stack([xyz, np.ones(n)])
     a[0::2, 0:4] = xh
-    a[0::2, 8:12] = -uv[:, :1] * xh
+    a[0::2, 8:12] = -un[:, :1] * xh
     a[1::2, 4:8] = xh
-    a[1::2, 8:12] = -uv[:, 1:] * xh
-    pm = np.linalg.svd(a)[2][-1].reshape(3, 4)
+    a[1::2, 8:12] = -un[:, 1:] * xh
+    pm = np.linalg.inv(tu) @ np.linalg.svd(a)[2][-1].reshape(3, 4) @ tx
+    if np.median(np.column_stack([xyz, np.ones(n)]) @ pm[2]) < 0:
+        pm = -pm  # the points in front of the projector
     k, r, c = cv2.decomposeProjectionMatrix(pm)[:3]
+    sign = np.diag(np.sign(np.diag(k)))
+    k, r = k @ sign, sign @ r
     k = k / k[2, 2]
-    if np.linalg.det(r) < 0:
-        r = -r
     c = (c[:3] / c[3]).ravel()
     return k, r, -r @ c
 

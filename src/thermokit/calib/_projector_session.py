@@ -150,12 +150,17 @@ def open_session(
         the projector's resolution; the colour camera is missing.
     """
     folder = Path(path)
-    if not (folder / "recording.yaml").is_file():
-        raise ThermokitIOError(f"{folder} is not a recording (no recording.yaml)")
+    inner = folder / SESSION_FOLDER
+    if not (folder / "recording.yaml").is_file() and not (inner / "recording.yaml").is_file():
+        raise ThermokitIOError(
+            f"{folder} is not a recording (no recording.yaml, nor {SESSION_FOLDER}/recording.yaml)"
+        )
+    if (inner / "recording.yaml").is_file() and (
+        not (folder / "recording.yaml").is_file()
+        or "patterns" not in Recording.open(folder).metadata
+    ):
+        folder = inner
     rec = Recording.open(folder)
-    if "patterns" not in rec.metadata and (folder / SESSION_FOLDER / "recording.yaml").is_file():
-        folder = folder / SESSION_FOLDER
-        rec = Recording.open(folder)
     md = rec.metadata
     if "patterns" not in md:
         raise InvalidInputError(
