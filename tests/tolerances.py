@@ -129,7 +129,7 @@ MAP_REDWOOD_SAMPLE_M = 0.0025  # livingroom trajectory.log vs Open3D's 5-frame s
 
 # --- projector calibration (thermokit.calib projector, tests/calib/test_projector*.py) --------
 PROJECTOR_CORNER_MEDIAN_PX = 0.3  # local-homography corner vs truth, true camera corners, 25 % RGB
-PROJECTOR_CAMERA_CORNER_MEDIAN_PX = 0.5  # detected vs true chessboard corner, 320 × 256, ~8 px squares
+PROJECTOR_CAMERA_CORNER_MEDIAN_PX = 0.5  # detected vs true chess corner, 320 × 256, 8 px squares
 PROJECTOR_CAMERA_CORNER_MAX_PX = 1.2
 PROJECTOR_SMALL_FOCAL_REL = 0.04  # 4 poses at 25 % RGB (320 × 256): full size is the benchmark's
 PROJECTOR_SMALL_ROTATION_DEG = 1.5  # same small session, projector_from_depth rotation

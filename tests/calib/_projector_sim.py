@@ -15,7 +15,7 @@ from thermokit.sim._workcell_calibration import write_projector_calibration
 SEED, RGB_SCALE, POSES = 11, 0.25, 4
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def session_root(seed: int = SEED, rgb_scale: float = RGB_SCALE, poses: int = POSES) -> Path:
     """A folder holding ``projector_calibration/`` (as ``thermokit sim workcell`` writes it).
 

@@ -54,7 +54,8 @@ def test_calibration_small_session_against_truth(tmp_path) -> None:
     truth = cell.cameras["projector"]
     p_from_d = invert_transform(cell.rig.rig_from_cam["projector"])
     assert result.projector.resolution_wh == (1920, 1200)
-    assert result.projector.K[0, 0] == pytest.approx(truth.K[0, 0], rel=tol.PROJECTOR_SMALL_FOCAL_REL)
+    focal = result.projector.K[0, 0]
+    assert focal == pytest.approx(truth.K[0, 0], rel=tol.PROJECTOR_SMALL_FOCAL_REL)
     assert result.projector_from_depth is not None
     err = result.projector_from_depth @ invert_transform(p_from_d)
     assert _angle_deg(err) < tol.PROJECTOR_SMALL_ROTATION_DEG

@@ -34,7 +34,8 @@ def test_pairs_recover_the_projector(rng, tmp_path) -> None:
     uv, xyz, truth, p_from_d = _pairs(40, rng)
     csv = tmp_path / "pairs.csv"
     rows = ["u_px,v_px,x_m,y_m,z_m,sensor"] + [
-        f"{float(u)!r},{float(v)!r},{float(x)!r},{float(y)!r},{float(z)!r},s{k}" for k, ((u, v), (x, y, z)) in enumerate(zip(uv, xyz))
+        ",".join(repr(float(a)) for a in (*p, *q)) + f",s{k}"
+        for k, (p, q) in enumerate(zip(uv, xyz, strict=True))
     ]
     csv.write_text("\n".join(rows) + "\n")
     uv2, xyz2 = read_pairs(csv)

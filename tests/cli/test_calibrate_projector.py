@@ -15,6 +15,7 @@ from thermokit.geometry import invert_transform
 runner = CliRunner()
 
 
+@pytest.mark.slow  # the same calibration runs small in tests/calib/test_projector.py
 def test_calibrate_projector_session(tmp_path) -> None:
     out = tmp_path / "projector.yaml"
     rgb = tmp_path / "rgb.yaml"

@@ -85,7 +85,7 @@ def test_poses_are_varied(session: Recording) -> None:
         tilts.append(np.degrees(np.arccos(abs(m[:3, 2] @ view))))
         dists.append(np.linalg.norm(centre - eye))
     assert min(tilts) > 15 and max(tilts) < 60 and np.ptp(tilts) > 8
-    assert np.ptp(dists) > 0.3 and 0.8 < min(dists) and max(dists) < 1.9
+    assert np.ptp(dists) > 0.3 and min(dists) > 0.8 and max(dists) < 1.9
     # the corners cover much of the projector's image
     t = session.groundtruth.table("corners")
     assert t is not None

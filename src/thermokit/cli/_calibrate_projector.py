@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Annotated
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -166,3 +166,70 @@ def register(app: typer.Typer) -> None:
     from thermokit.cli._calibrate import calibrate_app
 
     calibrate_app.command("projector")(projector)
+
+
+def thermal_depth_board(
+    rec: Any,
+    thermal: str,
+    depth: str,
+    cam_t: PinholeCamera,
+    cam_d: PinholeCamera,
+    output: Path,
+    *,
+    board: str,
+    bbox: str | None,
+    frames: int,
+    max_skew: float,
+    plane_threshold: float,
+    console: Console,
+) -> None:
+    """``thermokit calibrate thermal-depth --method board``: the bulb board (plane, ICP, PnP)."""
+    from thermokit.boards import BoardSpec
+    from thermokit.calib._bulb_extrinsics import calibrate_bulb_extrinsics
+    from thermokit.camera import save_transform
+
+    spec = BoardSpec.parse(board)
+    box = None
+    if bbox is not None:
+        try:
+            v = [float(x) for x in bbox.split(",")]
+        except ValueError as exc:
+            raise InvalidInputError(
+                f"--bbox must be x0,y0,z0,x1,y1,z1 metres, got {bbox!r}"
+            ) from exc
+        if len(v) != 6:
+            raise InvalidInputError(f"--bbox must be x0,y0,z0,x1,y1,z1 metres, got {bbox!r}")
+        box = ((v[0], v[1], v[2]), (v[3], v[4], v[5]))
+    if frames < 1:
+        raise InvalidInputError(f"--frames must be ≥ 1, got {frames}")
+    idx_t, ts_t, nuc_t = rec.index(thermal)
+    idx_d, ts_d, _ = rec.index(depth)
+    if len(ts_t) == 0 or len(ts_d) == 0:
+        raise InvalidInputError("a camera has no frames: check --thermal / --depth")
+    j = np.clip(np.searchsorted(ts_d, ts_t), 0, len(ts_d) - 1)
+    j0 = np.clip(j - 1, 0, len(ts_d) - 1)
+    j = np.where(np.abs(ts_d[j0] - ts_t) < np.abs(ts_d[j] - ts_t), j0, j)
+    good = np.flatnonzero((np.abs(ts_d[j] - ts_t) <= max_skew) & ~nuc_t)
+    if len(good) == 0:
+        raise InvalidInputError(f"no thermal frame has a depth frame within {max_skew} s: "
+                                "raise --max-skew")  # fmt: skip
+    chosen = good[np.linspace(0, len(good) - 1, min(frames, len(good))).round().astype(int)]
+    want_t = {int(idx_t[i]): int(idx_d[j[i]]) for i in chosen}
+    th = {f.frame_index: f.image for f in rec.images(thermal) if f.frame_index in want_t}
+    dd = {f.frame_index: f.image for f in rec.images(depth) if f.frame_index in want_t.values()}
+    pairs = [(ti, th[ti], dd[di]) for ti, di in want_t.items() if ti in th and di in dd]
+    res = calibrate_bulb_extrinsics(pairs, cam_t, cam_d, spec, bbox_m=box,
+                                    plane_threshold_m=plane_threshold)  # fmt: skip
+    save_transform(output, "thermal_from_depth", res.thermal_from_depth, metadata=res.metadata())
+    t = res.thermal_from_depth
+    console.print(
+        f"thermal_from_depth (board): rotation {_angle_deg(t):.3f}°, translation "
+        f"{np.round(t[:3, 3] * 1e3, 1)} mm; {res.frames} frames, bulb RMS {res.rms_px:.3f} px "
+        f"(max {res.residuals_px.max():.3f}), {res.outliers} outliers"
+    )
+    for b in res.boards[:3]:
+        console.print(f"  board in depth: {b.inliers} points, ICP RMSE {b.fit_rmse_m * 1e3:.2f} mm,"
+                      f" model covered {100 * b.model_coverage:.1f} %")  # fmt: skip
+    for k, reason in res.skipped:
+        console.print(f"[yellow]skipped frame {k}:[/] {reason}")
+    console.print(f"{len(res.skipped)} frames skipped; wrote {output}")

@@ -225,7 +225,16 @@ def _camera(
 def thermal_depth(
     recording: Annotated[Path, typer.Argument(help="recording folder")],
     output: Annotated[Path, typer.Option("-o", "--output", help="extrinsics YAML to write")],
-    method: Annotated[str, typer.Option("--method", help="lines (natural edges)")] = "lines",
+    method: Annotated[
+        str, typer.Option("--method", help="lines (natural edges) or board (the bulb board)")
+    ] = "lines",
+    board: Annotated[
+        str, typer.Option("--board", help="board method: the bulb board KIND:COLSxROWS:PITCH")
+    ] = "circles:5x6:50mm",
+    bbox: Annotated[
+        str | None,
+        typer.Option("--bbox", help="board method: x0,y0,z0,x1,y1,z1 box (depth frame, m)"),
+    ] = None,
     thermal: Annotated[str, typer.Option("--thermal", help="thermal camera id")] = "thermal",
     depth: Annotated[str, typer.Option("--depth", help="depth camera id")] = "depth",
     thermal_camera: Annotated[
@@ -264,8 +273,17 @@ def thermal_depth(
     import cv2
 
     console = Console()
+    if method == "board":
+        from thermokit.cli._calibrate_projector import thermal_depth_board
+
+        cams = (_camera(thermal_camera, rec := Recording.open(recording), thermal,
+                        "--thermal-camera", console),
+                _camera(depth_camera, rec, depth, "--depth-camera", console))  # fmt: skip
+        return thermal_depth_board(rec, thermal, depth, *cams, output, board=board, bbox=bbox,
+                                   frames=frames, max_skew=max_skew,
+                                   plane_threshold=plane_threshold, console=console)  # fmt: skip
     if method != "lines":
-        raise InvalidInputError(f"--method {method!r}: this build offers 'lines'")
+        raise InvalidInputError(f"--method {method!r}: this build offers 'lines' and 'board'")
     if not plane_threshold > 0:
         raise InvalidInputError(f"--plane-threshold must be > 0 m, got {plane_threshold}")
     if frames < 1:

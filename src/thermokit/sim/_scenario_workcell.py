@@ -312,8 +312,10 @@ def simulate_workcell(
     ``chessboard`` (corners). ``recording.yaml`` metadata carries the true ``latency_s``.
     """
     duration = check_duration(DEFAULT_DURATION_S if duration_s is None else duration_s)
-    if not isinstance(projector_poses, int) or isinstance(projector_poses, bool) or (
-        projector_poses < 0
+    if (
+        not isinstance(projector_poses, int)
+        or isinstance(projector_poses, bool)
+        or (projector_poses < 0)
     ):
         raise InvalidInputError(
             f"projector_poses must be an int >= 0 (0: no projector-calibration session; a "
