@@ -142,7 +142,7 @@ def test_calibrate_thermal_depth_bad_input(lines_recording, tmp_path: Path) -> N
     )
     assert isinstance(r.exception, InvalidInputError) and "--depth" in str(r.exception)
     r = runner.invoke(
-        app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--method", "board"]
+        app, ["calibrate", "thermal-depth", str(folder), "-o", str(out), "--method", "nope"]
     )
     assert isinstance(r.exception, InvalidInputError) and "lines" in str(r.exception)
     cams = [

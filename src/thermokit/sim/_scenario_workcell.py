@@ -176,8 +176,12 @@ class Workcell:
 
     def depth_m(self, t_s: float) -> np.ndarray:
         """The depth camera's measurement: noise, dropouts, 1 mm steps (NaN = no data)."""
-        z = self.true_depth_m(t_s).astype(np.float64)
-        rng = self.depth_rng
+        return self.measure_depth(self.true_depth_m(t_s), self.depth_rng)
+
+    @staticmethod
+    def measure_depth(z_m: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """True z (metres, NaN = nothing) → the depth camera's float32 measurement."""
+        z = np.asarray(z_m, np.float64)
         z = z + rng.normal(0.0, 1.0, z.shape) * DEPTH_NOISE_PER_M2 * np.nan_to_num(z) ** 2
         z[rng.random(z.shape) < DEPTH_DROPOUT] = np.nan
         return (np.round(z * DEPTH_SCALE) / DEPTH_SCALE).astype(np.float32)

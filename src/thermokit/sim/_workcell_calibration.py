@@ -27,7 +27,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import cv2
 import numpy as np
@@ -42,8 +42,8 @@ from thermokit.sim._scene import Cylinder, Material, Part, Rect
 from thermokit.sim._targets import BoardTexture
 from thermokit.sim._workcell_scene import TINTS, workcell_albedo_scene, workcell_scene
 
-if TYPE_CHECKING:
-    from thermokit.sim._scenario_workcell import Workcell
+#: a :class:`~thermokit.sim.Workcell` (not imported: ``_scenario_workcell`` imports this module)
+Workcell = Any
 
 #: The printed calibration chessboard (9 × 6 inner corners, 40 mm squares) on card.
 CALIB_BOARD = BoardSpec("chess", 9, 6, 0.04)
@@ -366,15 +366,11 @@ def write_projector_calibration(
 def _depth_frame(
     cell: Workcell, geo: Scene, rays: np.ndarray, rng: np.random.Generator
 ) -> np.ndarray:
-    from thermokit.sim._scenario_workcell import DEPTH_DROPOUT, DEPTH_NOISE_PER_M2, DEPTH_SCALE
-
     dist, _ = cell.renderer("depth").cast(geo, cell.cell_from_depth, rays, 0.0)
     z = dist.astype(np.float64) * rays[:, 2]
     z[~np.isfinite(z)] = np.nan
-    z = z + rng.normal(0.0, 1.0, z.shape) * DEPTH_NOISE_PER_M2 * np.nan_to_num(z) ** 2
-    z[rng.random(z.shape) < DEPTH_DROPOUT] = np.nan
     w, h = cell.cameras["depth"].resolution_wh
-    return (np.round(z * DEPTH_SCALE) / DEPTH_SCALE).reshape(h, w).astype(np.float32)
+    return cell.measure_depth(z.reshape(h, w), rng)
 
 
 def _corner_truth(
