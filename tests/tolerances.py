@@ -133,3 +133,14 @@ GROUND_TRUTH_M = 0.1  # true ground point's pixel mapped by the fitted homograph
 GROUND_CENTROID_PX = 0.05  # sub-pixel centroid of a blurred, anti-aliased 8 px disc
 GROUND_POSE_PX = 1.0  # a point 1.7 m above a target projected by the estimated pose, 320 px
 GROUND_WGS84_M = 2e-3  # lat/lon written with 10 decimals (~1e-5 m) and back through pymap3d
+
+# --- projector calibration (thermokit.calib projector, tests/calib/test_projector*.py) --------
+PROJECTOR_CORNER_MEDIAN_PX = 0.3  # local-homography corner vs truth, true camera corners, 25 % RGB
+PROJECTOR_CAMERA_CORNER_MEDIAN_PX = 0.5  # detected vs true chess corner, 320 × 256, 8 px squares
+PROJECTOR_CAMERA_CORNER_MAX_PX = 1.2
+PROJECTOR_SMALL_FOCAL_REL = 0.04  # 4 poses at 25 % RGB (320 × 256): full size is the benchmark's
+PROJECTOR_SMALL_ROTATION_DEG = 1.5  # same small session, projector_from_depth rotation
+PROJECTOR_SMALL_TRANSLATION_M = 0.04  # same, translation
+PROJECTOR_PAIRS_FOCAL_REL = 0.005  # 40 noisy pairs (σ 0.3 px), 0.9–1.9 m
+PROJECTOR_PAIRS_ROTATION_DEG = 0.1
+PROJECTOR_PAIRS_TRANSLATION_M = 0.003

@@ -46,6 +46,13 @@ from thermokit.calib._lines import (
 from thermokit.calib._lines_detect import depth_lines, ransac_planes, thermal_lines
 from thermokit.calib._orient import board_symmetries, canonical_order
 from thermokit.calib._preprocess import PREPROCESSING, frame_problem, preprocess
+from thermokit.calib._projector import (  # projector calibration (Gray code, 2D/3D pairs)
+    ProjectorCalibration,
+    calibrate_projector,
+    save_projector_calibration,
+)
+from thermokit.calib._projector_pairs import PairsCalibration, calibrate_from_pairs, read_pairs
+from thermokit.calib._projector_session import ProjectorSession, open_session
 from thermokit.calib._registration import (  # rig ↔ vehicle registration
     HoodMarker,
     MarkerObservation,
@@ -148,4 +155,14 @@ __all__ += [  # ground-plane calibration of a sensor node (issue #19)
     "site_from_wgs84",
     "undistort",
     "wgs84_from_site",
+]
+__all__ += [  # projector calibration: Gray-code session (Moreno–Taubin), 2D/3D pairs
+    "PairsCalibration",
+    "ProjectorCalibration",
+    "ProjectorSession",
+    "calibrate_from_pairs",
+    "calibrate_projector",
+    "open_session",
+    "read_pairs",
+    "save_projector_calibration",
 ]
