@@ -36,6 +36,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._central",
     "thermokit.cli._sar",
     "thermokit.cli._map",
+    "thermokit.cli._node",  # the node group (replay; node run adds to it)
 ]
 
 for _name in _COMMAND_MODULES:

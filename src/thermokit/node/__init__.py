@@ -1,9 +1,41 @@
 """The sensor node: per-camera chains → fused, tracked objects of interest → rule events.
 
-Currencies: :class:`Observation` (one object in one camera's frame, site metres) and
-:class:`Ooi` (a fused, tracked object). See ``docs/node.md``.
+- :class:`NodeConfig` — the node YAML (``NodeConfig.load(path)``; unknown keys are errors).
+- :func:`build_chain` → :class:`CameraChain` — one camera's steps (undistort → stabilise →
+  foreground → blobs → reference point → ground → temperature → WGS84), ``process(frame)
+  -> list[Observation]``, bad frames skipped and counted in ``stats``; the steps are in
+  :data:`STEPS` (a registry by name, :func:`register_step`).
+- :func:`build_fusion` → :class:`Fusion` — ``update(t, observations) -> (oois, events)``
+  (:mod:`thermokit.fusion`).
+- :func:`replay` — a recording through the whole node, in process, deterministic, writing
+  ``oois.jsonl``, ``events.jsonl`` and ``summary.json`` (``thermokit node replay``).
+- Currencies: :class:`Observation` (one object in one camera's frame, site metres) and
+  :class:`Ooi` (a fused, tracked object). See ``docs/node.md``.
 """
 
+from thermokit.fusion import Fusion
+from thermokit.node._build import build_fusion
+from thermokit.node._chain import SKIP_REASONS, CameraChain, build_chain
+from thermokit.node._config import ConfigError, NodeConfig
+from thermokit.node._replay import ReplaySummary, ooi_record, replay
+from thermokit.node._steps import STEPS, ChainContext, register_step
 from thermokit.node._types import OOI_CLASSES, Observation, Ooi
 
-__all__ = ["OOI_CLASSES", "Observation", "Ooi"]
+__all__ = [
+    "OOI_CLASSES",
+    "SKIP_REASONS",
+    "STEPS",
+    "CameraChain",
+    "ChainContext",
+    "ConfigError",
+    "Fusion",
+    "NodeConfig",
+    "Observation",
+    "Ooi",
+    "ReplaySummary",
+    "build_chain",
+    "build_fusion",
+    "ooi_record",
+    "register_step",
+    "replay",
+]

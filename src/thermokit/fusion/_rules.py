@@ -1,0 +1,286 @@
+"""The node's rule set: zones and GPS positions → ``arrive`` / ``leave`` / ``at`` / … events.
+
+:class:`RuleSet` wraps :class:`thermokit.rules.ZoneMonitor` (enter / leave with hysteresis,
+dwell, count) for the node's tracked objects and renames its events into the node's output
+vocabulary (node_contract.md):
+
+- ``arrive`` (monitor ``enter`` on a zone): an object's footprint entered the zone, or the
+  object was first seen inside it — except objects present at start-up (first seen before
+  ``startup_s``), which produce no arrive. The time is back-dated to the first of the
+  ``enter_frames`` updates inside.
+- ``leave`` (monitor ``leave``): the object was seen outside for ``leave_frames`` updates
+  (time back-dated to the first of them), or its track ended inside the zone (the tracker's
+  coast time ran out; the time is when it was last seen).
+- ``at`` / ``gone`` (enter / leave on a *position*: a circle of ``radius_m`` round a WGS84
+  point): an object reached / left a position.
+- ``dwell``, ``count``: as the monitor defines them, when ``dwell_s`` / ``count_threshold`` are
+  set.
+
+The events stay :class:`thermokit.rules.Event` s (``kind`` the monitor's, ``rule`` the zone,
+``frame`` ``"site"``); the node's vocabulary is in ``attributes``: ``type`` (one of
+:data:`NODE_EVENT_TYPES`) and ``class`` (the object's class at the event); the fusion stage adds
+``lat`` / ``lon`` / ``alt_m``. :func:`event_record` makes the JSON line of ``events.jsonl``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from thermokit._errors import InvalidInputError
+from thermokit.fusion._geo import SiteAnchor
+from thermokit.rules import Event, Zone, ZoneMonitor
+from thermokit.thermal import FrameInfo
+from thermokit.track import Tracks
+
+#: Event types the node writes (``type`` in events.jsonl).
+NODE_EVENT_TYPES = ("arrive", "leave", "at", "gone", "dwell", "count")
+SITE_FRAME = "site"
+_CIRCLE_SIDES = 32
+
+
+def _number(doc: Mapping[str, Any], key: str, where: str) -> float:
+    try:
+        v = float(doc[key])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InvalidInputError(f"{where} needs a number {key!r}, got {dict(doc)!r}") from exc
+    if not math.isfinite(v):
+        raise InvalidInputError(f"{where}.{key} must be finite, got {v}")
+    return v
+
+
+def circle_polygon(centre_xy_m: Sequence[float], radius_m: float) -> np.ndarray:
+    """A regular 32-gon (N, 2) of ``radius_m`` round ``centre_xy_m`` (site metres)."""
+    a = np.linspace(0.0, 2 * np.pi, _CIRCLE_SIDES, endpoint=False)
+    return np.stack(
+        [centre_xy_m[0] + radius_m * np.cos(a), centre_xy_m[1] + radius_m * np.sin(a)], 1
+    )
+
+
+class RuleSet:
+    """Zones and positions in site metres with their monitors (see the module docstring).
+
+    Parameters
+    ----------
+    zones : sequence of Zone (frame ``"site"``)
+    positions : sequence of Zone (frame ``"site"``): the circles of the GPS positions
+    enter_frames, leave_frames : hysteresis of the monitor, updates
+    dwell_s, count_threshold : optional dwell / count rules on the zones
+    startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
+        present at start-up and produce no arrive
+    frame_dt_s : the update period, to back-date arrive / leave (default 0.1 s)
+    """
+
+    def __init__(
+        self,
+        zones: Sequence[Zone] = (),
+        positions: Sequence[Zone] = (),
+        *,
+        enter_frames: int = 3,
+        leave_frames: int = 3,
+        dwell_s: float | None = None,
+        count_threshold: int | None = None,
+        startup_s: float = 0.5,
+        frame_dt_s: float = 0.1,
+    ) -> None:
+        if not math.isfinite(startup_s) or startup_s < 0:
+            raise InvalidInputError(f"rules.startup_s must be >= 0 seconds, got {startup_s!r}")
+        self.zones = tuple(zones)
+        self.positions = tuple(positions)
+        self.zone_monitor = ZoneMonitor(
+            self.zones,
+            frame=SITE_FRAME,
+            enter_frames=enter_frames,
+            leave_frames=leave_frames,
+            dwell_s=dwell_s,
+            count_threshold=count_threshold,
+        )
+        self.position_monitor = ZoneMonitor(
+            self.positions, frame=SITE_FRAME, enter_frames=enter_frames, leave_frames=leave_frames
+        )
+        self.startup_s = float(startup_s)
+        self.frame_dt_s = float(frame_dt_s)
+        self._t0: float | None = None
+        self._first_seen: dict[int, float] = {}
+        self._last_xy: dict[int, tuple[float, float]] = {}
+
+    @classmethod
+    def from_dict(cls, doc: Mapping[str, Any], anchor: SiteAnchor | None) -> RuleSet:
+        """From the config's ``rules`` section.
+
+        Zones: ``[{name, polygon: [[x, y], …]}]`` in site metres. Positions:
+        ``[{name, lat_deg, lon_deg, radius_m}]`` (WGS84; converted through ``anchor``) or
+        ``[{name, x_m, y_m, radius_m}]``. With ``anchor`` None the GPS positions are only
+        checked, not built (a config is checked before the recording's anchor is known).
+        """
+        zones = []
+        for i, z in enumerate(doc.get("zones", []) or []):
+            where = f"rules.zones[{i}]"
+            if not isinstance(z, Mapping) or set(z) - {"name", "polygon"}:
+                raise InvalidInputError(
+                    f"{where} must be {{name, polygon: [[x, y], …]}}, got {z!r}"
+                )
+            try:
+                zones.append(
+                    Zone(str(z.get("name")), np.asarray(z.get("polygon"), float), SITE_FRAME)
+                )
+            except (TypeError, ValueError) as exc:
+                raise InvalidInputError(f"{where}: {exc}") from exc
+        positions = []
+        for i, p in enumerate(doc.get("positions", []) or []):
+            where = f"rules.positions[{i}]"
+            allowed = {"name", "lat_deg", "lon_deg", "alt_m", "x_m", "y_m", "radius_m"}
+            if not isinstance(p, Mapping) or set(p) - allowed or "name" not in p:
+                raise InvalidInputError(
+                    f"{where} must be {{name, lat_deg, lon_deg, radius_m}} or "
+                    f"{{name, x_m, y_m, radius_m}}, got {p!r}"
+                )
+            radius = _number(p, "radius_m", where)
+            if radius <= 0:
+                raise InvalidInputError(f"{where}.radius_m must be > 0, got {radius}")
+            if "lat_deg" in p:
+                lat, lon = _number(p, "lat_deg", where), _number(p, "lon_deg", where)
+                if anchor is None:
+                    continue
+                centre = anchor.from_wgs84(lat, lon, anchor.alt_m)[0, :2]
+            else:
+                centre = np.array([_number(p, "x_m", where), _number(p, "y_m", where)])
+            positions.append(Zone(str(p["name"]), circle_polygon(centre, radius), SITE_FRAME))
+        names = [z.name for z in zones] + [p.name for p in positions]
+        dupes = sorted({n for n in names if names.count(n) > 1})
+        if dupes:
+            raise InvalidInputError(
+                f"rules: zone / position names must be unique, repeated {dupes}"
+            )
+
+        def opt_int(key: str, default: int | None) -> int | None:
+            v = doc.get(key, default)
+            if v is None:
+                return None
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise InvalidInputError(f"rules.{key} must be an int >= 1, got {v!r}")
+            return v
+
+        dwell = doc.get("dwell_s")
+        try:
+            startup = float(doc.get("startup_s", 0.5))
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"rules.startup_s must be a number, got {doc.get('startup_s')!r}"
+            ) from exc
+        return cls(
+            zones,
+            positions,
+            enter_frames=opt_int("enter_frames", 3) or 3,
+            leave_frames=opt_int("leave_frames", 3) or 3,
+            dwell_s=None if dwell is None else float(dwell),
+            count_threshold=opt_int("count_threshold", None),
+            startup_s=startup,
+        )
+
+    def update(
+        self,
+        tracks: Tracks,
+        t: float,
+        frame_index: int,
+        classes: Mapping[int, str],
+        last_seen: Mapping[int, float],
+        alive: set[int],
+    ) -> list[Event]:
+        """Advance the monitors by one update.
+
+        ``tracks``: the objects to judge (confirmed; coasting ones at their last observed
+        position); ``classes``: class per id; ``last_seen``: time each id was last detected;
+        ``alive``: ids the tracker still holds (a leave of an id not alive is a track that
+        ended, dated when last seen).
+        """
+        if self._t0 is None:
+            self._t0 = t
+        for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m.tolist(), strict=True):
+            self._first_seen.setdefault(int(tid), t)
+            self._last_xy[int(tid)] = (float(xy[0]), float(xy[1]))
+        frame = FrameInfo(frame_index, t)
+        out: list[Event] = []
+        for ev in self.zone_monitor.update(tracks, frame):
+            out += self._convert(ev, ("arrive", "leave"), classes, last_seen, alive)
+        if self.positions:
+            for ev in self.position_monitor.update(tracks, frame):
+                out += self._convert(ev, ("at", "gone"), classes, last_seen, alive)
+        return out
+
+    def _convert(
+        self,
+        ev: Event,
+        names: tuple[str, str],
+        classes: Mapping[int, str],
+        last_seen: Mapping[int, float],
+        alive: set[int],
+    ) -> list[Event]:
+        tid = ev.track_id
+        cls = classes.get(tid, "unknown")
+        if ev.kind == "enter":
+            if self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s:
+                return []  # present at start-up: no arrive (node_contract.md)
+            t = ev.time_s - (self.zone_monitor.enter_frames - 1) * self.frame_dt_s
+            attrs: dict[str, object] = {"type": names[0], "class": cls}
+        elif ev.kind == "leave":
+            if tid in alive:
+                t = ev.time_s - (self.zone_monitor.leave_frames - 1) * self.frame_dt_s
+            else:
+                t = last_seen.get(tid, ev.time_s)
+            attrs = {"type": names[1], "class": cls}
+        elif ev.kind in ("dwell", "count"):
+            t = ev.time_s
+            attrs = {**dict(ev.attributes), "type": ev.kind, "class": cls}
+            if "track_ids" in attrs:
+                attrs["track_ids"] = [int(i) for i in attrs["track_ids"]]  # type: ignore[attr-defined]
+        else:
+            return []
+        if ev.position_xy_m is None and ev.kind == "leave":
+            pos = self._last_xy.get(tid)
+        else:
+            pos = ev.position_xy_m
+        return [Event(ev.kind, t, tid, ev.rule, pos, SITE_FRAME, attrs)]
+
+    def with_frame_dt(self, frame_dt_s: float) -> RuleSet:
+        """The same rules back-dating with another update period."""
+        out = replace_ruleset(self)
+        out.frame_dt_s = float(frame_dt_s)
+        return out
+
+
+def replace_ruleset(rules: RuleSet) -> RuleSet:
+    """A fresh copy of ``rules`` (same zones and options, no state)."""
+    return RuleSet(
+        rules.zones,
+        rules.positions,
+        enter_frames=rules.zone_monitor.enter_frames,
+        leave_frames=rules.zone_monitor.leave_frames,
+        dwell_s=rules.zone_monitor.dwell_s,
+        count_threshold=rules.zone_monitor.count_threshold,
+        startup_s=rules.startup_s,
+        frame_dt_s=rules.frame_dt_s,
+    )
+
+
+def event_record(ev: Event) -> dict[str, Any]:
+    """The JSON object of one node event (a line of ``events.jsonl``, docs/node.md)."""
+    a = dict(ev.attributes)
+    xy = ev.position_xy_m
+    rec: dict[str, Any] = {
+        "t": round(float(ev.time_s), 4),
+        "type": str(a.pop("type", ev.kind)),
+        "class": str(a.pop("class", "unknown")),
+        "zone": ev.rule,
+        "id": int(ev.track_id),
+        "lat": a.pop("lat", None),
+        "lon": a.pop("lon", None),
+        "x_m": None if xy is None else round(float(xy[0]), 3),
+        "y_m": None if xy is None else round(float(xy[1]), 3),
+    }
+    for k, v in a.items():
+        rec[k] = v
+    return rec
