@@ -5,8 +5,8 @@ dwell, count) for the node's tracked objects and renames its events into the nod
 vocabulary (node_contract.md):
 
 - ``arrive`` (monitor ``enter`` on a zone): an object's footprint entered the zone, or the
-  object was first seen inside it — except objects present at start-up (first seen before
-  ``startup_s``), which produce no arrive. The time is back-dated to the first of the
+  object was first seen inside it — except objects inside the zone from start-up on (first
+  seen before ``startup_s`` and never outside it), which produce no arrive. The time is back-dated to the first of the
   ``enter_frames`` updates inside.
 - ``leave`` (monitor ``leave``): the object was seen outside for ``leave_frames`` updates
   (time back-dated to the first of them), or its track ended inside the zone (the tracker's
@@ -70,7 +70,7 @@ class RuleSet:
     enter_frames, leave_frames : hysteresis of the monitor, updates
     dwell_s, count_threshold : optional dwell / count rules on the zones
     startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
-        present at start-up and produce no arrive
+        present at start-up: inside a zone from then on, they produce no arrive there
     frame_dt_s : the update period, to back-date arrive / leave (default 0.1 s)
     """
 
@@ -106,6 +106,7 @@ class RuleSet:
         self._t0: float | None = None
         self._first_seen: dict[int, float] = {}
         self._last_xy: dict[int, tuple[float, float]] = {}
+        self._was_outside: set[tuple[int, str]] = set()  # (id, zone) seen outside the zone
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], anchor: SiteAnchor | None) -> RuleSet:
@@ -202,6 +203,11 @@ class RuleSet:
         for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m.tolist(), strict=True):
             self._first_seen.setdefault(int(tid), t)
             self._last_xy[int(tid)] = (float(xy[0]), float(xy[1]))
+        if len(tracks):
+            for zone in (*self.zones, *self.positions):
+                inside = zone.contains(tracks.position_xy_m)
+                for tid in tracks.track_id[~inside].tolist():
+                    self._was_outside.add((int(tid), zone.name))
         frame = FrameInfo(frame_index, t)
         out: list[Event] = []
         for ev in self.zone_monitor.update(tracks, frame):
@@ -222,8 +228,9 @@ class RuleSet:
         tid = ev.track_id
         cls = classes.get(tid, "unknown")
         if ev.kind == "enter":
-            if self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s:
-                return []  # present at start-up: no arrive (node_contract.md)
+            startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
+            if startup and (tid, ev.rule) not in self._was_outside:
+                return []  # inside the zone since start-up: no arrive (node_contract.md)
             t = ev.time_s - (self.zone_monitor.enter_frames - 1) * self.frame_dt_s
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
