@@ -24,10 +24,17 @@ LOT = {"zones": [{"name": "lot", "polygon": [[10, -5], [20, -5], [20, 5], [10, 5
        "enter_frames": 2, "leave_frames": 2, "startup_s": 0.3}  # fmt: skip
 
 
-def obs(cam: str, k: int, x: float, y: float, sigma: float = 0.1, area: float = 1.2,
-        temp: float = float("nan"), box: tuple = (100.0, 80.0, 110.0, 120.0)) -> Observation:  # fmt: skip
-    return Observation(cam, k, 0.1 * k, box, (105.0, 120.0), (x, y, 0.0), "lot", sigma,
-                       area_m2=area, temp_mean_c=temp, temp_min_c=temp - 2, temp_max_c=temp + 2)  # fmt: skip
+BOX = (100.0, 80.0, 110.0, 120.0)
+
+
+def obs(
+    cam: str, k: int, x: float, y: float, sigma: float = 0.1, area: float = 1.2,
+    temp: float = float("nan"), box: tuple = BOX,
+) -> Observation:  # fmt: skip
+    return Observation(
+        cam, k, 0.1 * k, box, (105.0, 120.0), (x, y, 0.0), "lot", sigma,
+        area_m2=area, temp_mean_c=temp, temp_min_c=temp - 2, temp_max_c=temp + 2,
+    )  # fmt: skip
 
 
 def walk(fusion: Fusion, n: int, start: tuple[float, float], v: tuple[float, float],
@@ -64,7 +71,7 @@ def test_two_cameras_one_object_one_stable_id_and_an_arrive() -> None:
 
 def test_far_apart_observations_are_two_objects_and_gating_uses_sigma() -> None:
     f = Fusion(["thermal", "hdr"])
-    oois, _ = f.update(0.0, {"thermal": [obs("thermal", 0, 12, 0)], "hdr": [obs("hdr", 0, 12, 4)]})
+    f.update(0.0, {"thermal": [obs("thermal", 0, 12, 0)], "hdr": [obs("hdr", 0, 12, 4)]})
     assert f.stats["observations"] == 2
     objs = f._associate({"thermal": [obs("thermal", 0, 12, 0)], "hdr": [obs("hdr", 0, 12, 4)]})
     assert len(objs) == 2
@@ -104,8 +111,8 @@ def test_a_parked_car_stays_when_its_detections_stop_and_keeps_its_id() -> None:
 def test_startup_objects_produce_no_arrive_and_positions_fire_at() -> None:
     anchor = SiteAnchor(48.0, 11.0, 500.0)
     lat, lon, _ = anchor.to_wgs84([[15.0, 2.0, 0.0]])
-    rules = dict(LOT, positions=[{"name": "gate", "lat_deg": float(lat[0]), "lon_deg": float(lon[0]),
-                                  "radius_m": 1.0}])  # fmt: skip
+    gate = {"name": "gate", "lat_deg": float(lat[0]), "lon_deg": float(lon[0]), "radius_m": 1.0}
+    rules = dict(LOT, positions=[gate])
     f = Fusion(["thermal"], FusionConfig(), RuleSet.from_dict(rules, anchor), anchor)
     out = walk(f, 45, (12.0, 2.0), (1.2, 0.0), cams=("thermal",), temp=31.0)
     types = [(e.attributes["type"], e.rule) for _, evs in out for e in evs]

@@ -2,12 +2,12 @@
 
 :class:`RuleSet` wraps :class:`thermokit.rules.ZoneMonitor` (enter / leave with hysteresis,
 dwell, count) for the node's tracked objects and renames its events into the node's output
-vocabulary (node_contract.md):
+vocabulary (docs/node.md):
 
 - ``arrive`` (monitor ``enter`` on a zone): an object's footprint entered the zone, or the
   object was first seen inside it — except objects inside the zone from start-up on (first
-  seen before ``startup_s`` and never outside it), which produce no arrive. The time is back-dated to the first of the
-  ``enter_frames`` updates inside.
+  seen before ``startup_s`` and never outside it), which produce no arrive. The time is
+  back-dated to the first of the ``enter_frames`` updates inside.
 - ``leave`` (monitor ``leave``): the object was seen outside for ``leave_frames`` updates
   (time back-dated to the first of them), or its track ended inside the zone (the tracker's
   coast time ran out; the time is when it was last seen).
@@ -230,7 +230,7 @@ class RuleSet:
         if ev.kind == "enter":
             startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
             if startup and (tid, ev.rule) not in self._was_outside:
-                return []  # inside the zone since start-up: no arrive (node_contract.md)
+                return []  # inside the zone since start-up: no arrive (docs/node.md)
             t = ev.time_s - (self.zone_monitor.enter_frames - 1) * self.frame_dt_s
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
