@@ -31,7 +31,7 @@ import math
 from collections import deque
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Protocol
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
@@ -53,6 +53,13 @@ class SiteToImage(Protocol):
     """What the fusion needs of a ground calibration (``thermokit.calib.GroundCalibration``)."""
 
     def site_to_image(self, camera: str, xyz_m: np.ndarray) -> np.ndarray: ...
+
+
+@runtime_checkable
+class ImageToSite(Protocol):
+    """A ground calibration that also maps pixels to site metres."""
+
+    def image_to_site(self, camera: str, pts_px: np.ndarray) -> tuple[np.ndarray, np.ndarray]: ...
 
 
 def classify(area_m2: float, speed_mps: float, temp_mean_c: float, cfg: FusionConfig) -> str:
@@ -378,10 +385,10 @@ class Fusion:
         """The box of ``src``'s object in ``cam``: its bottom corners through the ground."""
         src_ground = self.ground.get(src.camera)
         x0, y0, x1, y1 = src.box_px
-        if src_ground is None or not hasattr(src_ground, "image_to_site"):
+        if src_ground is None or not isinstance(src_ground, ImageToSite):
             return None
         try:
-            xyz, _ = src_ground.image_to_site(src.camera, np.array([[x0, y1], [x1, y1]]))  # type: ignore[attr-defined]
+            xyz, _ = src_ground.image_to_site(src.camera, np.array([[x0, y1], [x1, y1]]))
             uv = np.asarray(self.ground[cam].site_to_image(cam, np.asarray(xyz, float)), float)
         except Exception:
             return None

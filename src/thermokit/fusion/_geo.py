@@ -9,7 +9,17 @@ from typing import Any
 
 import numpy as np
 
-from thermokit._errors import InvalidInputError
+from thermokit._errors import InvalidInputError, ThermokitError
+
+
+def _pymap3d() -> Any:
+    try:
+        import pymap3d
+    except ImportError as exc:  # pragma: no cover - pymap3d is in the node extra
+        raise ThermokitError(
+            "WGS84 conversions need pymap3d: pip install 'thermokit[node]' (or pymap3d)"
+        ) from exc
+    return pymap3d
 
 
 @dataclass(frozen=True)
@@ -54,8 +64,7 @@ class SiteAnchor:
 
     def to_wgs84(self, xyz_m: object) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Site metres (N, 3) → latitude, longitude (degrees), altitude (m), each (N,)."""
-        import pymap3d
-
+        pymap3d = _pymap3d()
         p = np.asarray(xyz_m, np.float64).reshape(-1, 3)
         lat, lon, alt = pymap3d.enu2geodetic(
             p[:, 0], p[:, 1], p[:, 2], self.lat_deg, self.lon_deg, self.alt_m
@@ -64,8 +73,7 @@ class SiteAnchor:
 
     def from_wgs84(self, lat_deg: object, lon_deg: object, alt_m: object = 0.0) -> np.ndarray:
         """WGS84 → site metres (N, 3)."""
-        import pymap3d
-
+        pymap3d = _pymap3d()
         lat = np.atleast_1d(np.asarray(lat_deg, float))
         lon = np.atleast_1d(np.asarray(lon_deg, float))
         alt = np.broadcast_to(np.asarray(alt_m, float), lat.shape)

@@ -52,7 +52,7 @@ def _number(doc: Mapping[str, Any], key: str, where: str) -> float:
     return v
 
 
-def circle_polygon(centre_xy_m: Sequence[float], radius_m: float) -> np.ndarray:
+def circle_polygon(centre_xy_m: Sequence[float] | np.ndarray, radius_m: float) -> np.ndarray:
     """A regular 32-gon (N, 2) of ``radius_m`` round ``centre_xy_m`` (site metres)."""
     a = np.linspace(0.0, 2 * np.pi, _CIRCLE_SIDES, endpoint=False)
     return np.stack(

@@ -156,9 +156,11 @@ class Undistort:
                 sc = float(ctx.tca_scale.get(ch, 1.0))
                 mx = np.where(map_x >= 0, cx + sc * (map_x - cx), -1).astype(np.float32)
                 my = np.where(map_y >= 0, cy + sc * (map_y - cy), -1).astype(np.float32)
-                self.maps.append(cv2.convertMaps(mx, my, cv2.CV_16SC2)[:2])  # type: ignore[arg-type]
+                m1, m2 = cv2.convertMaps(mx, my, cv2.CV_16SC2)
+                self.maps.append((m1, m2))
         else:
-            self.maps.append(cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)[:2])  # type: ignore[arg-type]
+            m1, m2 = cv2.convertMaps(map_x, map_y, cv2.CV_16SC2)
+            self.maps.append((m1, m2))
 
     def __call__(self, state: FrameState) -> FrameState:
         img = state.image
@@ -235,6 +237,7 @@ class Foreground:
             history = _opt(o, "history", 300, int, where)
             thr = _opt(o, "threshold", 16.0 if self.method == "mog2" else 400.0, float, where)
             self.shadows = _opt(o, "shadows", not self.thermal, bool, where)
+            self.model: Any
             if self.method == "mog2":
                 self.model = cv2.createBackgroundSubtractorMOG2(history, thr, self.shadows)
             else:
@@ -339,11 +342,11 @@ class Blobs:
         n, labels, stats, _ = cv2.connectedComponentsWithStats(m, connectivity=8)
         state.labels = labels
         h, w = m.shape
-        parts = []
+        parts: list[tuple[int, int, int, int, int, list[int]]] = []
         for i in range(1, n):
             x, y, bw, bh, area = (int(v) for v in stats[i])
             if area >= max(2, 0.3 * self.min_area):
-                parts.append([x, y, x + bw, y + bh, area, [i]])
+                parts.append((x, y, x + bw, y + bh, area, [i]))
         merged = True
         while merged and len(parts) > 1:
             merged = False
@@ -354,8 +357,8 @@ class Blobs:
                     narrow = min(pa[2] - pa[0], pb[2] - pb[0])
                     gap = max(pa[1], pb[1]) - min(pa[3], pb[3])
                     if ov >= 0.5 * narrow and gap <= self.merge_gap:
-                        parts[a] = [min(pa[0], pb[0]), min(pa[1], pb[1]), max(pa[2], pb[2]),
-                                    max(pa[3], pb[3]), pa[4] + pb[4], pa[5] + pb[5]]  # fmt: skip
+                        parts[a] = (min(pa[0], pb[0]), min(pa[1], pb[1]), max(pa[2], pb[2]),
+                                    max(pa[3], pb[3]), pa[4] + pb[4], pa[5] + pb[5])  # fmt: skip
                         del parts[b]
                         merged = True
                         break
