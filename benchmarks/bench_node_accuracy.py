@@ -49,7 +49,7 @@ def _render(seed: int, duration_s: float, cache: Path) -> Path:
     from thermokit.sim import simulate
 
     print(f"rendering parking seed {seed} ({duration_s} s) into {out} …")
-    simulate("parking", out, seed=seed, duration_s=duration_s, overwrite=True)
+    simulate("parking", out, seed=seed, duration_s=duration_s, overwrite=True, color_scale=0.125)
     return out
 
 

@@ -13,30 +13,30 @@ cameras:
       - undistort
       - stabilize: {mode: homography}
       - foreground: {method: gaussian, k_sigma: 4.0, min_delta: 1.5}
-      - blobs: {min_area_px: 12, merge_gap_px: 6}
+      - blobs: {min_area_px: 25, merge_gap_px: 6}
       - refpoint
       - ground: {sigma_px: 0.7}
       - temperature
       - wgs84
   hdr:
-    scale: 0.5                 # 1280x800 processed at 640x400
+    max_width_px: 640          # 1280x800 processed at 640x400
     chain:
       - undistort
       - stabilize: {mode: homography}
       - foreground: {method: gaussian, k_sigma: 4.0, min_delta: 10.0, shadows: true}
-      - blobs: {min_area_px: 40, merge_gap_px: 12}
+      - blobs: {min_area_px: 200, close_px: 15, merge_gap_px: 16}
       - refpoint
-      - ground: {sigma_px: 1.0}
+      - ground: {sigma_px: 3.0}      # shadows and low contrast: thermal leads for people
       - wgs84
   color:
-    scale: 0.25                # 6 MP processed at 768x512 (TCA undone in the same remap)
+    max_width_px: 768          # 6 MP processed at 768x512 (TCA undone in the same remap)
     chain:
       - undistort
       - stabilize: {mode: homography}
       - foreground: {method: gaussian, k_sigma: 4.0, min_delta: 12.0, shadows: true}
-      - blobs: {min_area_px: 160, merge_gap_px: 24}
+      - blobs: {min_area_px: 1200, close_px: 36, merge_gap_px: 40}
       - refpoint
-      - ground: {sigma_px: 2.0}
+      - ground: {sigma_px: 6.0}
       - wgs84
 fusion:
   gate_m: 3.0
@@ -45,10 +45,13 @@ rules:
   # the parking rule set: arrive / leave per zone (site metres, = groundtruth/zones.yaml)
   zones:
     - name: lot
-      polygon: [[2.0, -12.0], [16.0, -12.0], [16.0, 12.0], [2.0, 12.0]]
+      polygon: [[10.0, -8.0], [34.0, -8.0], [34.0, 8.0], [10.0, 8.0]]
+    - name: pavement
+      polygon: [[8.0, -11.0], [42.0, -11.0], [42.0, -8.0], [8.0, -8.0]]
   enter_frames: 3
   leave_frames: 3
-  startup_s: 0.5
+  startup_s: 0.35
+  min_age_s: 1.0               # tracks younger than this make no events (yet)
   # dwell_s: 60                # a dwell event per stay longer than this
   # count_threshold: 10        # the lot is full / has room again
   # positions:                 # "object at GPS position"

@@ -67,3 +67,43 @@ class PoseGround:
         pc = p @ cfw[:3, :3].T + cfw[:3, 3]
         uv = pc @ k.T
         return uv[:, :2] / uv[:, 2:3]
+
+
+def parking_truth_ground(folder: object) -> PoseGround:
+    """The simulated parking head's true ground mapping (nominal pose = the survey's).
+
+    Cameras from ``calibration/<cam>.yaml`` (ideal K), poses from the simulator's head
+    geometry, planes: pavement (z = 0.15 m in its box), ramp (sloping up to the road), lot
+    (z = 0 elsewhere).
+    """
+    from pathlib import Path
+
+    from thermokit.camera import load
+    from thermokit.sim._parking_scene import (
+        PAVEMENT_XY,
+        PAVEMENT_Z_M,
+        RAMP_HALF_WIDTH_M,
+        RAMP_RISE_M,
+        RAMP_X,
+        head_from_cam,
+        world_from_head_nominal,
+    )
+
+    root = Path(str(folder))
+    cams = {}
+    for cid in ("thermal", "hdr", "color"):
+        p = root / "calibration" / f"{cid}.yaml"
+        if p.is_file():
+            cam = load(p)
+            cams[cid] = (cam.K, world_from_head_nominal() @ head_from_cam(cid))  # type: ignore[union-attr]
+    slope = RAMP_RISE_M / (RAMP_X[1] - RAMP_X[0])
+    planes = [
+        ("pavement", (0.0, 0.0, PAVEMENT_Z_M), PAVEMENT_XY),
+        (
+            "ramp",
+            (slope, 0.0, -slope * RAMP_X[0]),
+            (RAMP_X[0], -RAMP_HALF_WIDTH_M, RAMP_X[1], RAMP_HALF_WIDTH_M),
+        ),
+        ("lot", (0.0, 0.0, 0.0), None),
+    ]
+    return PoseGround(cams, planes)

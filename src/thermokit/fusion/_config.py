@@ -40,6 +40,8 @@ class FusionConfig:
     car_length_m, car_width_m, car_ref_offset_m : a car's footprint centre lies beyond the
         box's bottom-centre by ``L/2·|cos θ| + W/2·|sin θ| − car_ref_offset_m`` along the
         viewing direction (θ: heading vs view); ``car_footprint`` false switches it off
+    person_ref_offset_m : the footprint centre of any other object lies this far beyond the
+        bottom-centre along the viewing direction (half a standing person's depth)
     """
 
     gate_m: float = 3.0
@@ -60,6 +62,7 @@ class FusionConfig:
     car_length_m: float = 4.4
     car_width_m: float = 1.8
     car_ref_offset_m: float = 0.0
+    person_ref_offset_m: float = 0.15
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -18,9 +18,10 @@ Per frame set (:meth:`Fusion.update`):
    get a box estimated through the ground frame (``site_to_image`` of the detected box's
    bottom corners, height scaled from the detecting camera) — and the class by
    :func:`classify` on the track's running medians.
-4. **Car footprint.** The bottom-centre of a car's box is its near edge; its footprint centre
-   lies half the car's depth further along the viewing direction (see
-   :class:`FusionConfig`), applied before tracking for objects of tracks classified car.
+4. **Footprint.** The bottom-centre of a box is the object's near edge; its footprint centre
+   lies half the object's depth further along the viewing direction: for objects at a track
+   classified car ``L/2·|cos θ| + W/2·|sin θ|``, for others ``person_ref_offset_m`` (see
+   :class:`FusionConfig`), applied before tracking.
 5. **Rules.** :class:`thermokit.fusion.RuleSet` on the tracks (coasting ones at their last
    observed position) → events with WGS84.
 """
@@ -292,22 +293,22 @@ class Fusion:
 
     def _car_footprints(self, objects: list[_Object]) -> None:
         c = self.config
-        if not c.car_footprint or not objects:
+        if not objects:
             return
-        cars = [(tid, info) for tid, info in self._info.items() if info.cls == "car"]
-        if not cars:
-            return
+        known = list(self._info.values())
         for ob in objects:
             views = [o for o in ob.obs if o.view_xy is not None and np.all(np.isfinite(o.view_xy))]
             if not views:
                 continue
-            d = [float(np.hypot(*(ob.xy - info.xyz[:2]))) for _, info in cars]
-            k = int(np.argmin(d))
-            if d[k] > c.gate_m + c.car_length_m:
-                continue
-            info = cars[k][1]
             view = np.asarray(views[0].view_xy, float)
             view = view / max(float(np.hypot(*view)), 1e-9)
+            # the object is the track nearest to it (its footprint centre lies beyond it)
+            d = [float(np.hypot(*(ob.xy - info.xyz[:2]))) for info in known]
+            k = int(np.argmin(d)) if d else -1
+            if not c.car_footprint or k < 0 or d[k] > c.gate_m or known[k].cls != "car":
+                ob.xy = ob.xy + c.person_ref_offset_m * view
+                continue
+            info = known[k]
             if info.heading is None:
                 depth = 0.25 * (c.car_length_m + c.car_width_m)
             else:
@@ -407,9 +408,14 @@ class Fusion:
             if tid in alive or tid in self._parked:
                 continue
             speed = float(np.hypot(*info.velocity))
-            if info.cls == "car" and speed <= c.park_speed_mps:
+            near_other = any(
+                float(np.hypot(*(self._info[o].xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in (alive | set(self._parked))
+                if o != tid and o in self._info
+            )
+            if info.cls == "car" and speed <= c.park_speed_mps and not near_other:
                 self._parked[tid] = _Parked(info, t)
-            else:
+            else:  # gone (or a fragment of an object that is still there)
                 del self._info[tid]
         for pid, p in list(self._parked.items()):
             if t - p.since_t > c.park_s:

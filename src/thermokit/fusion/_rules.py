@@ -7,10 +7,14 @@ vocabulary (docs/node.md):
 - ``arrive`` (monitor ``enter`` on a zone): an object's footprint entered the zone, or the
   object was first seen inside it — except objects inside the zone from start-up on (first
   seen before ``startup_s`` and never outside it), which produce no arrive. The time is
-  back-dated to the first of the ``enter_frames`` updates inside.
+  when its current run of updates inside began (its first report, for one first seen
+  inside).
 - ``leave`` (monitor ``leave``): the object was seen outside for ``leave_frames`` updates
-  (time back-dated to the first of them), or its track ended inside the zone (the tracker's
-  coast time ran out; the time is when it was last seen).
+  (the time: when that run outside began), or its track ended inside the zone (the
+  tracker's coast time ran out; the time is when it was last seen).
+
+Tracks younger than ``min_age_s`` are not judged (a short-lived false track makes no
+events); they are judged, and dated as above, once they are old enough.
 - ``at`` / ``gone`` (enter / leave on a *position*: a circle of ``radius_m`` round a WGS84
   point): an object reached / left a position.
 - ``dwell``, ``count``: as the monitor defines them, when ``dwell_s`` / ``count_threshold`` are
@@ -71,7 +75,10 @@ class RuleSet:
     dwell_s, count_threshold : optional dwell / count rules on the zones
     startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
         present at start-up: inside a zone from then on, they produce no arrive there
-    frame_dt_s : the update period, to back-date arrive / leave (default 0.1 s)
+    frame_dt_s : the update period (kept for callers; events are dated by the runs)
+    min_age_s : a track is judged once it is this old (seconds since first reported): a
+        short-lived false track makes no events; its events are then dated by where its run
+        inside / outside began
     """
 
     def __init__(
@@ -85,6 +92,7 @@ class RuleSet:
         count_threshold: int | None = None,
         startup_s: float = 0.5,
         frame_dt_s: float = 0.1,
+        min_age_s: float = 1.0,
     ) -> None:
         if not math.isfinite(startup_s) or startup_s < 0:
             raise InvalidInputError(f"rules.startup_s must be >= 0 seconds, got {startup_s!r}")
@@ -102,11 +110,16 @@ class RuleSet:
             self.positions, frame=SITE_FRAME, enter_frames=enter_frames, leave_frames=leave_frames
         )
         self.startup_s = float(startup_s)
+        if not math.isfinite(min_age_s) or min_age_s < 0:
+            raise InvalidInputError(f"rules.min_age_s must be >= 0 seconds, got {min_age_s!r}")
+        self.min_age_s = float(min_age_s)
         self.frame_dt_s = float(frame_dt_s)
         self._t0: float | None = None
         self._first_seen: dict[int, float] = {}
         self._last_xy: dict[int, tuple[float, float]] = {}
         self._was_outside: set[tuple[int, str]] = set()  # (id, zone) seen outside the zone
+        self._state: dict[tuple[int, str], bool] = {}  # (id, zone) → inside at the last update
+        self._run_start: dict[tuple[int, str], float] = {}  # … since when
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], anchor: SiteAnchor | None) -> RuleSet:
@@ -168,6 +181,7 @@ class RuleSet:
         dwell = doc.get("dwell_s")
         try:
             startup = float(doc.get("startup_s", 0.5))
+            min_age = float(doc.get("min_age_s", 1.0))
         except (TypeError, ValueError) as exc:
             raise InvalidInputError(
                 f"rules.startup_s must be a number, got {doc.get('startup_s')!r}"
@@ -180,6 +194,7 @@ class RuleSet:
             dwell_s=None if dwell is None else float(dwell),
             count_threshold=opt_int("count_threshold", None),
             startup_s=startup,
+            min_age_s=min_age,
         )
 
     def update(
@@ -206,8 +221,17 @@ class RuleSet:
         if len(tracks):
             for zone in (*self.zones, *self.positions):
                 inside = zone.contains(tracks.position_xy_m)
-                for tid in tracks.track_id[~inside].tolist():
-                    self._was_outside.add((int(tid), zone.name))
+                for tid, ins in zip(tracks.track_id.tolist(), inside.tolist(), strict=True):
+                    key = (int(tid), zone.name)
+                    if not ins:
+                        self._was_outside.add(key)
+                    if self._state.get(key) is not ins:  # a new run inside / outside starts
+                        self._state[key] = ins
+                        self._run_start[key] = t
+        # young tracks are not judged yet (a short-lived false track makes no events); their
+        # events, once judged, are dated by where their run inside / outside started
+        age = np.array([t - self._first_seen[int(i)] for i in tracks.track_id.tolist()])
+        tracks = tracks[age >= self.min_age_s - 1e-9] if len(tracks) else tracks
         frame = FrameInfo(frame_index, t)
         out: list[Event] = []
         for ev in self.zone_monitor.update(tracks, frame):
@@ -231,11 +255,11 @@ class RuleSet:
             startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
             if startup and (tid, ev.rule) not in self._was_outside:
                 return []  # inside the zone since start-up: no arrive (docs/node.md)
-            t = ev.time_s - (self.zone_monitor.enter_frames - 1) * self.frame_dt_s
+            t = self._run_start.get((tid, ev.rule), ev.time_s)
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
             if tid in alive:
-                t = ev.time_s - (self.zone_monitor.leave_frames - 1) * self.frame_dt_s
+                t = self._run_start.get((tid, ev.rule), ev.time_s)
             else:
                 t = last_seen.get(tid, ev.time_s)
             attrs = {"type": names[1], "class": cls}
@@ -270,6 +294,7 @@ def replace_ruleset(rules: RuleSet) -> RuleSet:
         count_threshold=rules.zone_monitor.count_threshold,
         startup_s=rules.startup_s,
         frame_dt_s=rules.frame_dt_s,
+        min_age_s=rules.min_age_s,
     )
 
 

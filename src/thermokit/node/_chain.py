@@ -24,7 +24,15 @@ from thermokit.node._resources import (
     site_anchor,
     survey_frame,
 )
-from thermokit.node._steps import STEPS, ChainContext, FrameState, GroundMapping, Stabilize, Step
+from thermokit.node._steps import (
+    STEPS,
+    ChainContext,
+    Foreground,
+    FrameState,
+    GroundMapping,
+    Stabilize,
+    Step,
+)
 
 #: Why a frame was skipped (``stats["skipped_<reason>"]``).
 SKIP_REASONS = ("type", "camera", "size", "dtype", "nonfinite", "error")
@@ -57,7 +65,7 @@ class CameraChain:
         self.steps = list(steps)
         self.stats: dict[str, int] = {"frames": 0, "processed": 0, "skipped": 0}
         self.stats.update({f"skipped_{r}": 0 for r in SKIP_REASONS})
-        self.stats.update({"observations": 0, "unlocated": 0, "stabilize_failed": 0})
+        self.stats.update({"observations": 0, "unlocated": 0, "stabilize_failed": 0, "ghosts": 0})
         self.last_skip = ""
 
     def _skip(self, reason: str, message: str) -> list[Observation]:
@@ -89,14 +97,18 @@ class CameraChain:
     def prime(self, frame: ImageFrame) -> bool:
         """Make ``frame`` (the survey's) the stabiliser's reference and the initial background.
 
+        The survey shows the empty site: objects present when the node starts (parked cars)
+        are foreground from the first frame, and nothing they reveal when they leave is.
         Returns False (and changes nothing) when the frame does not fit the chain.
         """
         if self._check(frame) is not None:
             return False
-        state = FrameState(np.asarray(frame.image), self.kind, priming=True)
+        img = np.asarray(frame.image)
+        state = FrameState(img.astype(np.float32) if self.kind == "thermal" else img, self.kind,
+                           priming=True)  # fmt: skip
         for _, step in self.steps:
             state = step(state)
-            if isinstance(step, Stabilize):
+            if isinstance(step, Foreground):
                 break
         return True
 
@@ -119,6 +131,7 @@ class CameraChain:
                 state = step(state)
         except (cv2.error, ValueError, FloatingPointError, ThermokitError) as exc:
             return self._skip("error", f"error in frame {frame.frame_index}: {exc}")
+        self.stats["ghosts"] += state.ghosts
         if not state.stabilized_ok:
             self.stats["stabilize_failed"] += 1
         self.stats["processed"] += 1
@@ -209,7 +222,7 @@ def build_chain(
         camera=camera_id,
         kind=kind,
         model=model,
-        scale=float(entry["scale"]),
+        scale=min(float(entry["scale"]), (entry.get("max_width_px") or 1e9) / model.width),
         tca_scale=tca,
         ground=mapping,
         anchor=site_anchor(cfg, folder),
@@ -228,7 +241,7 @@ def build_chain(
     if cfg.output.get("thumbnails", False) and "thumbnail" not in names:
         steps.append(("thumbnail", STEPS["thumbnail"](ctx)))
     chain = CameraChain(ctx, steps)
-    if prime and any(isinstance(s, Stabilize) for _, s in steps):
+    if prime and any(isinstance(s, Stabilize | Foreground) for _, s in steps):
         ref = survey_frame(cfg, camera_id, folder)
         if ref is not None:
             chain.prime(ref)

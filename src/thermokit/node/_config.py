@@ -13,6 +13,7 @@ unnoticed)::
       thermal:
         calibration: calibration/thermal.yaml   # default: <recording>/calibration/<cam>.yaml
         scale: 1.0              # process at this fraction of the camera's resolution
+        max_width_px: null      # … and at most this wide (e.g. 768 for a 6 MP camera)
         chain:                  # steps in order: a name, or {name: {options}}
           - undistort
           - stabilize: {mode: homography}
@@ -46,7 +47,7 @@ import yaml
 from thermokit._errors import InvalidInputError, ThermokitIOError
 
 TOP_KEYS = ("node", "site", "ground", "cameras", "fusion", "rules", "output")
-CAMERA_KEYS = ("calibration", "scale", "chain", "kind")
+CAMERA_KEYS = ("calibration", "scale", "max_width_px", "chain", "kind")
 RULE_KEYS = (
     "zones",
     "positions",
@@ -55,6 +56,7 @@ RULE_KEYS = (
     "dwell_s",
     "count_threshold",
     "startup_s",
+    "min_age_s",
 )
 OUTPUT_KEYS = ("thumbnails", "thumbnail_px")
 GROUND_KEYS = ("survey", "file")
@@ -201,6 +203,9 @@ class NodeConfig:
                 scale = float("nan")
             if not 0.0 < scale <= 1.0:
                 raise ConfigError(f"cameras.{cam}.scale must be in (0, 1], got {e.get('scale')!r}")
+            mw = e.get("max_width_px")
+            if mw is not None and (isinstance(mw, bool) or not isinstance(mw, int) or mw < 16):
+                raise ConfigError(f"cameras.{cam}.max_width_px must be an int >= 16, got {mw!r}")
             steps = parse_steps(e.get("chain"), f"cameras.{cam}.chain")
             from thermokit.node._steps import STEPS  # the registry (lazy: _steps imports cv2)
 
@@ -213,6 +218,7 @@ class NodeConfig:
             cameras[cam] = {
                 "calibration": None if e.get("calibration") is None else str(e["calibration"]),
                 "scale": scale,
+                "max_width_px": mw,
                 "chain": steps,
                 "kind": None if e.get("kind") is None else str(e["kind"]),
             }

@@ -111,6 +111,10 @@ class FrameState:
     blobs: list[Blob] = field(default_factory=list)
     stabilized_ok: bool = True
     priming: bool = False  # the survey frame that primes the stabiliser: no detection
+    grey: np.ndarray | None = None  # the image the foreground model compared (float32)
+    background: np.ndarray | None = None  # its background model (float32), if it has one
+    absorb: Callable[[np.ndarray, tuple[int, int, int, int]], None] | None = None
+    ghosts: int = 0  # blobs found to be ghosts (dropped, taken into the background)
 
 
 class Step(Protocol):
@@ -192,13 +196,13 @@ class Stabilize:
         )
         self.stabilizer = Stabilizer(
             mode=mode, camera=cam, mask=ctx.plane_mask, max_corners=max_corners,
-            min_inliers=min_inliers,
+            min_inliers=min_inliers, warp=False,
         )  # fmt: skip
 
     def __call__(self, state: FrameState) -> FrameState:
         src = state.image
         grey = src if src.ndim == 2 else cv2.cvtColor(src, cv2.COLOR_RGB2GRAY)
-        out = self.stabilizer.update(grey)
+        out = self.stabilizer.update(grey)  # the map only: the frame itself is warped here
         state.stabilized_ok = out.ok
         hmat = out.ref_from_frame
         if not np.allclose(hmat, np.eye(3), atol=1e-9):
@@ -215,7 +219,13 @@ class Foreground:
     difference: °C on thermal, grey levels 0–255 on visible), ``alpha`` (learning rate of
     background pixels), ``alpha_foreground`` (of foreground pixels: how fast a parked object
     fades in), ``shadows`` (visible: drop pixels darker by a constant factor with the
-    background's texture); mog2 / knn: ``history``, ``threshold``, ``shadows``.
+    background's texture), ``polarity`` (``warm``: only pixels above the background — the
+    thermal default: people and engines are warm, and ground revealed behind a cold object
+    is no object; ``cold``; ``both``: the visible default), ``border_px`` (6: the image
+    border the stabiliser's warp fills is never foreground), ``warmup_frames`` (1),
+    ``reset_fraction`` (0.3: more of the image foreground than this is a change of light,
+    the model starts over from the frame);
+    mog2 / knn: ``history``, ``threshold``, ``shadows``.
     """
 
     def __init__(self, ctx: ChainContext, **opts: Any) -> None:
@@ -230,7 +240,14 @@ class Foreground:
             self.alpha_fg = _opt(o, "alpha_foreground", 0.0005, float, where)
             self.shadows = _opt(o, "shadows", not self.thermal, bool, where)
             self.warmup = _opt(o, "warmup_frames", 1, int, where)
+            self.polarity = _opt(o, "polarity", "warm" if self.thermal else "both", str, where)
+            if self.polarity not in ("warm", "cold", "both"):
+                raise InvalidInputError(f"{where}.polarity must be warm, cold or both")
+            self.border = round(_opt(o, "border_px", 6.0, float, where) * ctx.scale)
+            self.reset_fraction = _opt(o, "reset_fraction", 0.3, float, where)
+            self.resets = 0
             self._mean: np.ndarray | None = None
+            self._last: np.ndarray | None = None
             self._var: np.ndarray | None = None
             self._n = 0
         elif self.method in ("mog2", "knn"):
@@ -260,6 +277,8 @@ class Foreground:
 
     def __call__(self, state: FrameState) -> FrameState:
         if self.method != "gaussian":
+            if state.priming:
+                return state
             img = state.image
             if img.dtype == np.uint16:
                 img = np.clip(self._grey(state), 0, 255).astype(np.uint8)
@@ -267,6 +286,7 @@ class Foreground:
             state.mask = np.where(mask == 255, 255, 0).astype(np.uint8)  # 127 = shadow
             return state
         x = self._grey(state)
+        self._last = x
         if self.thermal:
             state.celsius = x
         if self._mean is None or self._mean.shape != x.shape:
@@ -277,16 +297,36 @@ class Foreground:
         d = x - self._mean
         thr2 = np.maximum(self.k * self.k * self._var, self.min_delta * self.min_delta)
         fg = d * d > thr2
+        if self.polarity == "warm":
+            fg &= d > 0
+        elif self.polarity == "cold":
+            fg &= d < 0
+        if self.border > 0:  # the warp's replicated edges are no objects
+            b = self.border
+            fg[:b], fg[-b:], fg[:, :b], fg[:, -b:] = False, False, False, False
         if self.shadows and not self.thermal:
             fg &= ~self._shadow(x, d)
         self._n += 1
         if state.priming or self._n <= self.warmup:
             fg[:] = False
+        elif fg.mean() > self.reset_fraction:  # the light changed (night, clouds): start over
+            self._mean, self._var = x.copy(), np.full_like(x, (self.min_delta / self.k) ** 2)
+            self.resets += 1
+            fg[:] = False
+        state.grey, state.background = x, self._mean.copy()
+        state.absorb = self._absorb
         a = np.where(fg, np.float32(self.alpha_fg), np.float32(self.alpha))
         self._mean += a * d
         self._var += a * (d * d - self._var)
         state.mask = fg.astype(np.uint8) * 255
         return state
+
+    def _absorb(self, region: np.ndarray, box: tuple[int, int, int, int]) -> None:
+        """Take ``region`` (bool, the box's size) of the last frame into the background."""
+        if self._mean is None or self._last is None:
+            return
+        x0, y0, x1, y1 = box
+        self._mean[y0:y1, x0:x1][region] = self._last[y0:y1, x0:x1][region]
 
     def _shadow(self, x: np.ndarray, d: np.ndarray) -> np.ndarray:
         """Shadow pixels: darker than the background by a locally constant factor.
@@ -300,14 +340,6 @@ class Foreground:
         var_r = cv2.blur(ratio * ratio, (5, 5)) - mean_r * mean_r
         return (d < 0) & (ratio > 0.3) & (ratio < 0.95) & (var_r < 0.004)
 
-    def absorb(self, state: FrameState, blob: Blob) -> None:
-        """Take a blob into the background (a ghost: what was there has left)."""
-        if self.method != "gaussian" or self._mean is None or state.labels is None:
-            return
-        x0, y0, x1, y1 = blob.box
-        sub = np.isin(state.labels[y0:y1, x0:x1], blob.labels)
-        self._mean[y0:y1, x0:x1][sub] = self._grey(state)[y0:y1, x0:x1][sub]
-
 
 class Blobs:
     """Connected components of the mask → blobs (size gates, split blobs merged).
@@ -315,7 +347,14 @@ class Blobs:
     Options: ``open_px`` / ``close_px`` (morphology kernel sizes at full resolution),
     ``min_area_px`` / ``max_area_fraction`` (size gates, full-resolution pixels / fraction of
     the image), ``merge_gap_px`` (split parts of one object: boxes overlapping in columns by
-    half the narrower and at most this far apart in rows).
+    half the narrower and at most this far apart in rows), ``ghost_ratio`` (0.5; 0 = off).
+
+    Ghosts: an object that was in the background model and has left (a car parked at start
+    that drives away, a person who walked on) leaves a blob where the *background* differs
+    from its surroundings but the frame does not. A blob whose contrast to the ring around it
+    is below ``ghost_ratio`` × that contrast in the background model is a ghost: it is
+    dropped and taken into the background at once (foreground models that keep their
+    background, i.e. ``gaussian``).
     """
 
     def __init__(self, ctx: ChainContext, **opts: Any) -> None:
@@ -327,6 +366,7 @@ class Blobs:
         self.min_area = max(1.0, _opt(o, "min_area_px", 20.0, float, where) * s * s)
         self.max_fraction = _opt(o, "max_area_fraction", 0.25, float, where)
         self.merge_gap = _opt(o, "merge_gap_px", 12.0, float, where) * s
+        self.ghost_ratio = _opt(o, "ghost_ratio", 0.5, float, where)
         _done(o, where)
 
     def __call__(self, state: FrameState) -> FrameState:
@@ -364,12 +404,43 @@ class Blobs:
                         break
                 if merged:
                     break
-        state.blobs = [
+        blobs = [
             Blob((p[0], p[1], p[2], p[3]), tuple(p[5]), p[4])
             for p in parts
             if self.min_area <= p[4] <= self.max_fraction * h * w
         ]
+        if self.ghost_ratio > 0 and state.background is not None and state.grey is not None:
+            kept = []
+            for b in blobs:
+                if self._ghost(state, b, labels):
+                    state.ghosts += 1
+                else:
+                    kept.append(b)
+            blobs = kept
+        state.blobs = blobs
         return state
+
+    def _ghost(self, state: FrameState, b: Blob, labels: np.ndarray) -> bool:
+        assert state.grey is not None and state.background is not None
+        h, w = labels.shape
+        pad = 3
+        x0, y0 = max(b.box[0] - pad, 0), max(b.box[1] - pad, 0)
+        x1, y1 = min(b.box[2] + pad, w), min(b.box[3] + pad, h)
+        inside = np.isin(labels[y0:y1, x0:x1], b.labels)
+        ring = (
+            cv2.dilate(inside.astype(np.uint8), np.ones((2 * pad + 1, 2 * pad + 1), np.uint8)) > 0
+        )
+        ring &= ~inside & (labels[y0:y1, x0:x1] == 0)
+        if not ring.any() or not inside.any():
+            return False
+        cur, bg = state.grey[y0:y1, x0:x1], state.background[y0:y1, x0:x1]
+        c_now = abs(float(cur[inside].mean()) - float(cur[ring].mean()))
+        c_bg = abs(float(bg[inside].mean()) - float(bg[ring].mean()))
+        if c_now < self.ghost_ratio * c_bg:
+            if state.absorb is not None:
+                state.absorb(inside, (x0, y0, x1, y1))
+            return True
+        return False
 
 
 class RefPoint:
