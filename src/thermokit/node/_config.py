@@ -9,6 +9,7 @@ unnoticed)::
     ground:                     # the ground calibration (pixels -> site metres)
       survey: survey            # calibrate from <recording>/<survey> (default), or
       file: ground.yaml         # a saved GroundCalibration (relative: to the recording)
+      skip_bad_planes: true     # a plane the survey cannot calibrate is left out (default)
     cameras:                    # one entry per camera chain; the order is kept
       thermal:
         calibration: calibration/thermal.yaml   # default: <recording>/calibration/<cam>.yaml
@@ -59,7 +60,7 @@ RULE_KEYS = (
     "min_age_s",
 )
 OUTPUT_KEYS = ("thumbnails", "thumbnail_px")
-GROUND_KEYS = ("survey", "file")
+GROUND_KEYS = ("survey", "file", "skip_bad_planes")
 SITE_KEYS = ("anchor",)
 NODE_KEYS = ("id",)
 
@@ -112,6 +113,10 @@ class NodeConfig:
     node_id : str
     anchor : ``"recording"`` or a dict ``{lat_deg, lon_deg, alt_m}``
     ground : ``{"survey": folder}`` or ``{"file": path}``
+    skip_bad_planes : calibrating from the survey, a plane that cannot be calibrated (too
+        few targets found or matched) is left out — its pixels map to no position, counted
+        as ``unlocated`` — instead of stopping the node (``ground.skip_bad_planes``, default
+        true)
     cameras : camera id → ``{"calibration": path or None, "scale": float, "chain": [(step,
         options), …], "kind": str or None}``
     fusion : options of :class:`thermokit.fusion.FusionConfig`
@@ -129,6 +134,7 @@ class NodeConfig:
     rules: dict[str, Any] = field(default_factory=dict)
     output: dict[str, Any] = field(default_factory=lambda: {"thumbnails": False})
     path: Path | None = None
+    skip_bad_planes: bool = True
 
     @classmethod
     def load(cls, path: str | Path) -> NodeConfig:
@@ -184,12 +190,16 @@ class NodeConfig:
             )
         ground = _mapping(doc.get("ground", {"survey": "survey"}), "ground")
         _unknown("ground", ground, GROUND_KEYS)
+        skip = ground.pop("skip_bad_planes", True)
+        if not isinstance(skip, bool):
+            raise ConfigError(f"ground.skip_bad_planes must be true or false, got {skip!r}")
         if len(ground) != 1:
             raise ConfigError(
                 "ground must name exactly one source: {survey: <folder in the recording>} or "
                 f"{{file: <ground calibration YAML>}}, got {ground!r}"
             )
         ground = {k: str(v) for k, v in ground.items()}
+        self_skip = skip
         cams_doc = _mapping(doc.get("cameras"), "cameras")
         if not cams_doc:
             raise ConfigError("cameras is empty: configure at least one camera chain")
@@ -249,5 +259,6 @@ class NodeConfig:
             fusion=fusion,
             rules=rules,
             output=output,
+            skip_bad_planes=self_skip,
         )
         return cfg

@@ -154,7 +154,7 @@ def load_ground(
         What ``thermokit.calib.calibrate_ground`` raises (a plane with too few points …).
     """
     try:
-        from thermokit.calib import GroundCalibration, calibrate_ground  # type: ignore[attr-defined]
+        from thermokit.calib import GroundCalibration, calibrate_ground
     except ImportError as exc:  # pragma: no cover - until the ground calibration lands
         raise ThermokitIOError(
             "this thermokit has no ground calibration (thermokit.calib.calibrate_ground): "
@@ -183,11 +183,11 @@ def load_ground(
             "session (<recording>/survey/); record one, or set ground: {file: ground.yaml} "
             "to a saved ground calibration"
         )
-    out: dict[str, GroundMapping] = {}
-    for cam in cameras:
-        model, _, _path = camera_model(cfg, cam, folder)
-        out[cam] = calibrate_ground(survey, camera=cam, calibration=model)
-    return out
+    models = {cam: camera_model(cfg, cam, folder)[0] for cam in cameras}
+    gc = calibrate_ground(
+        survey, camera=list(cameras), calibration=models, skip_bad_planes=cfg.skip_bad_planes
+    )
+    return {cam: gc for cam in cameras}
 
 
 def check_ground(ground: Mapping[str, Any], cameras: list[str]) -> None:
