@@ -66,3 +66,53 @@ def texture(cam: PinholeCamera, rng: np.random.Generator, ground_c: float = 10.0
     w, h = cam.resolution_wh
     t = cv2.GaussianBlur(rng.normal(0, 1.0, (h, w)).astype(np.float32), (0, 0), 2.0)
     return (ground_c + 0.6 * t / t.std()).astype(np.float32)
+
+
+def write_recording(
+    folder, frames: int = 30, *, anchor: dict | None = None, bad_frame: int | None = 12
+):  # type: ignore[no-untyped-def]
+    """A thermal recording of the synthetic mast; returns (camera, world_from_cam).
+
+    A person walks from x = 7.5 m along +x at 1.5 m/s from frame 4 on;
+    ``calibration/thermal.yaml`` is written; one frame has the wrong size (``bad_frame``).
+    """
+    from pathlib import Path
+
+    from thermokit.camera import save
+    from thermokit.io import Recording
+    from thermokit.thermal import LinearRadiometry, ThermalFrame
+
+    cam, wfc = mast()
+    folder = Path(folder)
+    rad = LinearRadiometry(gain_c_per_count=0.01, offset_c=-40.0)
+    rng = np.random.default_rng(5)
+    tex = texture(cam, rng)
+    meta = {"site_anchor": anchor or {"lat_deg": 48.137, "lon_deg": 11.576, "alt_m": 519.0}}
+    with Recording.create(folder, {"thermal": cam}, radiometry=rad, metadata=meta) as rec:
+        for k in range(frames):
+            boxes = [] if k < 4 else [Box(7.5 + 0.15 * (k - 4), 1.0, (0.4, 0.4, 1.75))]
+            c = render(cam, wfc, boxes, rng, texture=tex)
+            counts = np.clip((c + 40.0) / 0.01, 0, 65535).astype(np.uint16)
+            if k == bad_frame:
+                counts = counts[:120]
+            rec.append(ThermalFrame(counts, rad, "thermal", k, 0.1 * k))
+    (folder / "calibration").mkdir()
+    save(cam, folder / "calibration" / "thermal.yaml")
+    return cam, wfc
+
+
+def ground_calibration(cam: PinholeCamera, world_from_cam: np.ndarray):  # type: ignore[no-untyped-def]
+    """A ``thermokit.calib.GroundCalibration`` of the flat lot z = 0 from the true pose."""
+    from thermokit.calib import GroundCalibration
+    from thermokit.calib._ground import CameraGround, PlaneCalibration
+
+    cam_from_site = np.linalg.inv(world_from_cam)
+    px_from_site = np.asarray(cam.K) @ cam_from_site[:3][:, [0, 1, 3]]
+    w, h = cam.resolution_wh
+    poly = np.array([[0, 0], [w - 1, 0], [w - 1, h - 1], [0, h - 1]], float)
+    e2, e3, e0 = np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0)
+    plane = PlaneCalibration("lot", poly, np.linalg.inv(px_from_site), np.zeros(3),
+                             np.zeros(0, str), e3, e2, e2, e0.astype(bool), e0, e0)  # fmt: skip
+    return GroundCalibration(
+        [CameraGround("thermal", np.asarray(cam.K), (w, h), {"lot": plane}, cam_from_site)]
+    )

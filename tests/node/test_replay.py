@@ -9,12 +9,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from tests.node.synth import Box, mast, render, texture
+from tests.node.synth import write_recording
 from tests.node.truth import PoseGround
-from thermokit.camera import save
-from thermokit.io import Recording
 from thermokit.node import NodeConfig, replay
-from thermokit.thermal import LinearRadiometry, ThermalFrame
 
 ANCHOR = {"lat_deg": 48.137, "lon_deg": 11.576, "alt_m": 519.0}
 ZONE = [[10.0, -5.0], [20.0, -5.0], [20.0, 5.0], [10.0, 5.0]]
@@ -23,23 +20,8 @@ N = 30
 
 @pytest.fixture(scope="module")
 def recording(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, PoseGround]:
-    cam, wfc = mast()
     folder = tmp_path_factory.mktemp("rec") / "R"
-    rad = LinearRadiometry(gain_c_per_count=0.01, offset_c=-40.0)
-    rng = np.random.default_rng(5)
-    tex = texture(cam, rng)
-    with Recording.create(
-        folder, {"thermal": cam}, radiometry=rad, metadata={"site_anchor": ANCHOR}
-    ) as rec:
-        for k in range(N):
-            boxes = [] if k < 4 else [Box(7.5 + 0.15 * (k - 4), 1.0, (0.4, 0.4, 1.75))]
-            c = render(cam, wfc, boxes, rng, texture=tex)
-            counts = np.clip((c + 40.0) / 0.01, 0, 65535).astype(np.uint16)
-            if k == 12:  # a frame of the wrong size: the recording skips it, the node counts it
-                counts = counts[:120]
-            rec.append(ThermalFrame(counts, rad, "thermal", k, 0.1 * k))
-    (folder / "calibration").mkdir()
-    save(cam, folder / "calibration" / "thermal.yaml")
+    cam, wfc = write_recording(folder, N, anchor=ANCHOR)
     return folder, PoseGround({"thermal": (cam.K, wfc)})
 
 
