@@ -157,3 +157,16 @@ def test_classify_rule_and_errors() -> None:
         f.update(float("nan"), {})
     with pytest.raises(ThermokitError, match="at least one camera"):
         Fusion([])
+
+
+def test_a_person_may_appear_inside_a_car_may_not() -> None:
+    f = Fusion(["thermal"], FusionConfig(), RuleSet.from_dict(LOT, None))
+    for k in range(10):  # an empty lot first: nothing present at start-up
+        f.update(0.1 * k, {"thermal": []})
+    out = walk(f, 25, (15.0, 0.0), (0.0, 0.0), cams=("thermal",), k0=10, area=9.0)  # a car
+    out += walk(f, 25, (12.0, 2.0), (0.0, 0.5), cams=("thermal",), k0=35, temp=31.0)  # a person
+    types = [(e.attributes["type"], e.attributes["class"]) for _, evs in out for e in evs]
+    assert ("arrive", "person") in types and ("arrive", "car") not in types
+    person = [e for _, evs in out for e in evs if e.attributes["class"] == "person"]
+    assert person[0].time_s == pytest.approx(3.5, abs=0.05)  # dated by its first report…
+    # … once it is min_age_s old (judged at ~3.5 + confirm + 1 s)

@@ -52,3 +52,16 @@ def test_missing_or_broken_file(tmp_path: Path) -> None:
     with pytest.raises(ThermokitError, match="not valid YAML"):
         NodeConfig.load(bad)
     assert issubclass(ConfigError, ThermokitError)
+
+
+def test_example_zones_equal_the_simulators() -> None:
+    """The parking rule set's zones are the ones ``groundtruth/zones.yaml`` is written from."""
+    import numpy as np
+
+    from thermokit.sim._parking_scene import ZONES
+
+    cfg = NodeConfig.load(EXAMPLE)
+    mine = {z["name"]: np.asarray(z["polygon"], float) for z in cfg.rules["zones"]}
+    assert sorted(mine) == sorted(ZONES)
+    for name, poly in ZONES.items():
+        np.testing.assert_array_equal(mine[name], np.asarray(poly, float))

@@ -29,6 +29,9 @@ class FusionConfig:
     park_speed_mps, park_s : a car slower than this whose detections stop (it was absorbed
         into the background) is kept, parked at its last position, for ``park_s`` seconds;
         a new track starting within ``park_gate_m`` of it takes its id back
+    fragment_max_travel_m : a track that ends within ``park_gate_m`` of a car that is still
+        there, having moved less than this (or being a car itself), was a fragment or a
+        duplicate of that car: its end is no ``leave``
 
     Classification (per track, from the running medians of its attributes; see
     :func:`thermokit.fusion.classify`):
@@ -54,6 +57,7 @@ class FusionConfig:
     park_speed_mps: float = 0.5
     park_s: float = 3600.0
     park_gate_m: float = 3.0
+    fragment_max_travel_m: float = 1.5
     car_min_area_m2: float = 5.0
     car_min_speed_mps: float = 3.0
     person_min_area_m2: float = 0.15

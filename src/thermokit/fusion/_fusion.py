@@ -115,6 +115,7 @@ class _TrackInfo:
     first_t: float
     last_seen_t: float
     xyz: np.ndarray
+    start_xy: np.ndarray
     area: deque[float] = field(default_factory=lambda: deque(maxlen=_HISTORY))
     temp: deque[float] = field(default_factory=lambda: deque(maxlen=_HISTORY))
     tmin: float = math.nan
@@ -182,6 +183,7 @@ class Fusion:
         self._info: dict[int, _TrackInfo] = {}  # output id → info
         self._alias: dict[int, int] = {}  # tracker id → output id
         self._parked: dict[int, _Parked] = {}
+        self._silent: set[int] = set()  # ended tracks whose end is no leave (fragments)
         self._prev_t: float | None = None
         self._frames = 0
         self._reported: set[int] = set()
@@ -254,6 +256,7 @@ class Fusion:
         self.stats["unlocated"] += n_obs - sum(len(o.obs) for o in objects)
         if self._prev_t is not None and t > self._prev_t:
             self.rules.frame_dt_s = min(max(t - self._prev_t, 1e-3), 1.0)
+            self.rules.confirm_delay_s = (self.config.confirm_hits - 1) * self.rules.frame_dt_s
         self._prev_t = t
         self._frames += 1
 
@@ -309,13 +312,34 @@ class Fusion:
                 ob.xy = ob.xy + c.person_ref_offset_m * view
                 continue
             info = known[k]
-            if info.heading is None:
+            lateral = self._lateral_extent(views[0])
+            if info.heading is None and math.isfinite(lateral):
+                # a standing car: its orientation from its width across the view,
+                # L·|sin θ| + W·|cos θ| = lateral (θ: heading vs view)
+                th = np.linspace(0.0, 0.5 * np.pi, 46)
+                fit = np.abs(c.car_length_m * np.sin(th) + c.car_width_m * np.cos(th) - lateral)
+                a = float(th[int(np.argmin(fit))])
+                depth = 0.5 * c.car_length_m * math.cos(a) + 0.5 * c.car_width_m * math.sin(a)
+            elif info.heading is None:
                 depth = 0.25 * (c.car_length_m + c.car_width_m)
             else:
                 cos = abs(float(view @ info.heading))
                 sin = math.sqrt(max(0.0, 1 - cos * cos))
                 depth = 0.5 * c.car_length_m * cos + 0.5 * c.car_width_m * sin
             ob.xy = ob.xy + (depth - c.car_ref_offset_m) * view
+
+    def _lateral_extent(self, o: Observation) -> float:
+        """Metres between the box's bottom corners on the ground (NaN without a mapping)."""
+        g = self.ground.get(o.camera)
+        if g is None or not isinstance(g, ImageToSite):
+            return math.nan
+        x0, _, x1, y1 = o.box_px
+        try:
+            xyz, _ = g.image_to_site(o.camera, np.array([[x0, y1], [x1, y1]], float))
+        except Exception:  # noqa: BLE001 — an estimate; without it the default depth is used
+            return math.nan
+        xyz = np.asarray(xyz, float)
+        return float(np.hypot(*(xyz[1, :2] - xyz[0, :2]))) if np.all(np.isfinite(xyz)) else math.nan
 
     def _match(self, tracks: Tracks, objects: list[_Object]) -> dict[int, _Object]:
         """Track row → the object it was corrected with (tracks updated at this time)."""
@@ -346,7 +370,7 @@ class Fusion:
             del self._parked[best]
         else:
             out = self._fresh_id(tracker_id)
-            self._info[out] = _TrackInfo(t, t, np.array([xy[0], xy[1], 0.0]))
+            self._info[out] = _TrackInfo(t, t, np.array([xy[0], xy[1], 0.0]), np.array(xy[:2]))
         self._alias[tracker_id] = out
         return out
 
@@ -415,8 +439,19 @@ class Fusion:
             )
             if info.cls == "car" and speed <= c.park_speed_mps and not near_other:
                 self._parked[tid] = _Parked(info, t)
-            else:  # gone (or a fragment of an object that is still there)
-                del self._info[tid]
+                continue
+            moved = float(np.hypot(*(info.xyz[:2] - info.start_xy)))
+            near_car = any(
+                self._info[o].cls == "car"
+                and float(np.hypot(*(self._info[o].xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in (alive | set(self._parked))
+                if o != tid and o in self._info
+            )
+            if near_car and (info.cls == "car" or moved < c.fragment_max_travel_m):
+                # a fragment or duplicate of a car that is still there: the object did not
+                # leave (a person who walked to the car and vanished did)
+                self._silent.add(tid)
+            del self._info[tid]
         for pid, p in list(self._parked.items()):
             if t - p.since_t > c.park_s:
                 del self._parked[pid]
@@ -472,7 +507,8 @@ class Fusion:
             classes.setdefault(tid, info.cls)
         last_seen = {tid: info.last_seen_t for tid, info in self._info.items()}
         events = self.rules.update(tracks, t, self._frames, {**self._gone_classes, **classes},
-                                   {**self._gone_seen, **last_seen}, alive)  # fmt: skip
+                                   {**self._gone_seen, **last_seen}, alive,
+                                   silent=self._silent)  # fmt: skip
         self._gone_classes.update(classes)
         self._gone_seen.update(last_seen)
         out = []

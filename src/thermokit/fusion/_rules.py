@@ -76,6 +76,9 @@ class RuleSet:
     startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
         present at start-up: inside a zone from then on, they produce no arrive there
     frame_dt_s : the update period (kept for callers; events are dated by the runs)
+    appear_classes : classes that may appear inside a zone (a person getting out of a car);
+        an object of another class first seen inside (a car: it was there, hidden) makes no
+        arrive
     min_age_s : a track is judged once it is this old (seconds since first reported): a
         short-lived false track makes no events; its events are then dated by where its run
         inside / outside began
@@ -93,6 +96,7 @@ class RuleSet:
         startup_s: float = 0.5,
         frame_dt_s: float = 0.1,
         min_age_s: float = 1.0,
+        appear_classes: Sequence[str] = ("person",),
     ) -> None:
         if not math.isfinite(startup_s) or startup_s < 0:
             raise InvalidInputError(f"rules.startup_s must be >= 0 seconds, got {startup_s!r}")
@@ -110,6 +114,11 @@ class RuleSet:
             self.positions, frame=SITE_FRAME, enter_frames=enter_frames, leave_frames=leave_frames
         )
         self.startup_s = float(startup_s)
+        self.appear_classes = tuple(appear_classes)
+        #: how long a tracker takes to confirm a track (set by the fusion stage): a track's
+        #: first report is this much after its first detection
+        self.confirm_delay_s = 0.0
+        self._silent: set[int] = set()
         if not math.isfinite(min_age_s) or min_age_s < 0:
             raise InvalidInputError(f"rules.min_age_s must be >= 0 seconds, got {min_age_s!r}")
         self.min_age_s = float(min_age_s)
@@ -195,6 +204,7 @@ class RuleSet:
             count_threshold=opt_int("count_threshold", None),
             startup_s=startup,
             min_age_s=min_age,
+            appear_classes=tuple(str(c) for c in doc.get("appear_classes", ["person"])),
         )
 
     def update(
@@ -205,17 +215,23 @@ class RuleSet:
         classes: Mapping[int, str],
         last_seen: Mapping[int, float],
         alive: set[int],
+        silent: set[int] | None = None,
     ) -> list[Event]:
         """Advance the monitors by one update.
 
         ``tracks``: the objects to judge (confirmed; coasting ones at their last observed
         position); ``classes``: class per id; ``last_seen``: time each id was last detected;
         ``alive``: ids the tracker still holds (a leave of an id not alive is a track that
-        ended, dated when last seen).
+        ended, dated when last seen); ``silent``: ended ids whose end is no leave (fragments of
+        an object that is still there).
         """
+        self._silent = silent or set()
         if self._t0 is None:
             self._t0 = t
+        new: set[int] = set()
         for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m.tolist(), strict=True):
+            if int(tid) not in self._first_seen:
+                new.add(int(tid))
             self._first_seen.setdefault(int(tid), t)
             self._last_xy[int(tid)] = (float(xy[0]), float(xy[1]))
         if len(tracks):
@@ -227,7 +243,9 @@ class RuleSet:
                         self._was_outside.add(key)
                     if self._state.get(key) is not ins:  # a new run inside / outside starts
                         self._state[key] = ins
-                        self._run_start[key] = t
+                        # a new track was there since its first detection, before it was
+                        # confirmed (confirm_delay_s)
+                        self._run_start[key] = t - (self.confirm_delay_s if tid in new else 0.0)
         # young tracks are not judged yet (a short-lived false track makes no events); their
         # events, once judged, are dated by where their run inside / outside started
         age = np.array([t - self._first_seen[int(i)] for i in tracks.track_id.tolist()])
@@ -253,11 +271,16 @@ class RuleSet:
         cls = classes.get(tid, "unknown")
         if ev.kind == "enter":
             startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
-            if startup and (tid, ev.rule) not in self._was_outside:
-                return []  # inside the zone since start-up: no arrive (docs/node.md)
+            appeared = (tid, ev.rule) not in self._was_outside
+            if appeared and (startup or cls not in self.appear_classes):
+                # inside since start-up, or a class that cannot appear out of nothing (a car
+                # first seen inside a zone was there before, hidden): no arrive
+                return []
             t = self._run_start.get((tid, ev.rule), ev.time_s)
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
+            if tid not in alive and tid in self._silent:
+                return []
             if tid in alive:
                 t = self._run_start.get((tid, ev.rule), ev.time_s)
             else:
@@ -295,6 +318,7 @@ def replace_ruleset(rules: RuleSet) -> RuleSet:
         startup_s=rules.startup_s,
         frame_dt_s=rules.frame_dt_s,
         min_age_s=rules.min_age_s,
+        appear_classes=rules.appear_classes,
     )
 
 

@@ -58,6 +58,7 @@ RULE_KEYS = (
     "count_threshold",
     "startup_s",
     "min_age_s",
+    "appear_classes",
 )
 OUTPUT_KEYS = ("thumbnails", "thumbnail_px")
 GROUND_KEYS = ("survey", "file", "skip_bad_planes")
