@@ -336,7 +336,7 @@ class Fusion:
         x0, _, x1, y1 = o.box_px
         try:
             xyz, _ = g.image_to_site(o.camera, np.array([[x0, y1], [x1, y1]], float))
-        except Exception:  # noqa: BLE001 — an estimate; without it the default depth is used
+        except Exception:
             return math.nan
         xyz = np.asarray(xyz, float)
         return float(np.hypot(*(xyz[1, :2] - xyz[0, :2]))) if np.all(np.isfinite(xyz)) else math.nan
