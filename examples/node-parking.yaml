@@ -50,7 +50,9 @@ rules:
       polygon: [[8.0, -11.0], [42.0, -11.0], [42.0, -8.0], [8.0, -8.0]]
   enter_frames: 3
   leave_frames: 3
-  startup_s: 0.35
+  startup_s: 1.0               # objects first reported in the first second were there at start
+  host_classes: [car]          # people appear / vanish only at cars (getting out / in)
+  host_gate_m: 3.5
   min_age_s: 1.0               # tracks younger than this make no events (yet)
   # dwell_s: 60                # a dwell event per stay longer than this
   # count_threshold: 10        # the lot is full / has room again

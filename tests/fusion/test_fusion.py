@@ -87,7 +87,7 @@ def test_a_track_that_ends_inside_leaves_dated_when_last_seen() -> None:
     f = Fusion(["thermal"], FusionConfig(max_misses=5), RuleSet.from_dict(LOT, None))
     out = walk(f, 50, (8.0, 0.0), (1.0, 0.0), cams=("thermal",), temp=31.0)
     # the person vanishes at k = 50 (t = 4.9 s last seen) inside the lot
-    for k in range(50, 70):
+    for k in range(50, 90):  # coast 0.5 s + 2 s waiting to be re-acquired + leave_frames
         out.append(f.update(0.1 * k, {"thermal": []}))
     kinds = [(e.attributes["type"], round(e.time_s, 2)) for _, evs in out for e in evs]
     assert kinds[0][0] == "arrive" and kinds[-1] == ("leave", 4.9)
@@ -146,7 +146,7 @@ def test_classify_rule_and_errors() -> None:
     assert classify(9.0, 0.0, float("nan"), c) == "car"
     assert classify(1.0, 4.0, 30.0, c) == "car"  # too fast for a person
     assert classify(1.0, 1.0, 31.0, c) == "person"
-    assert classify(1.0, 1.0, float("nan"), c) == "person"  # visible cameras only
+    assert classify(1.0, 1.0, float("nan"), c) == "unknown"  # no thermal camera saw it
     assert classify(1.0, 0.0, 12.0, c) == "debris"  # ambient, small
     assert classify(0.05, 0.0, 31.0, c) == "debris"
     assert classify(float("nan"), 0.0, 31.0, c) == "unknown"
@@ -170,3 +170,25 @@ def test_a_person_may_appear_inside_a_car_may_not() -> None:
     person = [e for _, evs in out for e in evs if e.attributes["class"] == "person"]
     assert person[0].time_s == pytest.approx(3.5, abs=0.05)  # dated by its first report…
     # … once it is min_age_s old (judged at ~3.5 + confirm + 1 s)
+
+
+def test_with_host_classes_people_appear_only_at_cars() -> None:
+    rules = dict(LOT, host_classes=["car"], host_gate_m=3.0)
+    f = Fusion(["thermal"], FusionConfig(), RuleSet.from_dict(rules, None))
+    for k in range(10):
+        f.update(0.1 * k, {"thermal": []})
+
+    def frame(k: int, people: list[tuple[float, float]]) -> list:
+        car = obs("thermal", k, 15.0, 0.0, area=9.0)
+        return [car] + [obs("thermal", k, x, y, temp=31.0) for x, y in people]
+
+    out = [f.update(0.1 * k, {"thermal": frame(k, [])}) for k in range(10, 30)]
+    # a person in the open (> 3.5 m from the car) and one getting out of it (1.5 m away),
+    # both walking off
+    out += [f.update(0.1 * k, {"thermal": frame(k, [(15.0, -3.5 - 0.1 * (k - 30)),
+                                                    (15.0, 1.5 + 0.12 * (k - 30))])})
+            for k in range(30, 60)]  # fmt: skip
+    arrivals = [e for _, evs in out for e in evs if e.attributes["type"] == "arrive"]
+    assert len(arrivals) == 1 and arrivals[0].attributes["class"] == "person"
+    assert arrivals[0].time_s == pytest.approx(3.0, abs=0.05)  # dated by its first detection
+    assert 1.0 < arrivals[0].position_xy_m[1] < 4.0

@@ -29,9 +29,14 @@ class FusionConfig:
     park_speed_mps, park_s : a car slower than this whose detections stop (it was absorbed
         into the background) is kept, parked at its last position, for ``park_s`` seconds;
         a new track starting within ``park_gate_m`` of it takes its id back
-    fragment_max_travel_m : a track that ends within ``park_gate_m`` of a car that is still
-        there, having moved less than this (or being a car itself), was a fragment or a
-        duplicate of that car: its end is no ``leave``
+    reacquire_s, reacquire_gate_m : a track that ends (not a parked car) stays, at its last
+        position, for ``reacquire_s``; a new track starting within ``reacquire_gate_m`` of
+        where it would be now takes its id back (0 s: off). Its ``leave``, if it is not
+        re-acquired, is still dated when it was last seen.
+    fragment_max_travel_m : a track within ``park_gate_m`` of a car that has moved less than
+        this is a part of that car (class car: the warm bonnet a thermal camera sees); one
+        that ends there so (or being a car itself) was a fragment or a duplicate of that car:
+        its end is no ``leave``
 
     Classification (per track, from the running medians of its attributes; see
     :func:`thermokit.fusion.classify`):
@@ -57,11 +62,13 @@ class FusionConfig:
     park_speed_mps: float = 0.5
     park_s: float = 3600.0
     park_gate_m: float = 3.0
-    fragment_max_travel_m: float = 1.5
+    fragment_max_travel_m: float = 1.0
+    reacquire_s: float = 2.0
+    reacquire_gate_m: float = 2.0
     car_min_area_m2: float = 5.0
     car_min_speed_mps: float = 3.0
-    person_min_area_m2: float = 0.15
-    warm_c: float = 24.0
+    person_min_area_m2: float = 0.5
+    warm_c: float = 18.0
     car_footprint: bool = True
     car_length_m: float = 4.4
     car_width_m: float = 1.8

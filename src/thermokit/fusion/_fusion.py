@@ -70,15 +70,19 @@ def classify(area_m2: float, speed_mps: float, temp_mean_c: float, cfg: FusionCo
        ``car_min_speed_mps`` (people walk below it);
     2. ``unknown`` if the area is unknown (NaN);
     3. ``debris`` if the area < ``person_min_area_m2`` (too small for a person);
-    4. ``person`` if a thermal camera saw it at ≥ ``warm_c`` (a body), or no thermal
-       camera saw it (NaN temperature: the visible cameras' size decides);
-    5. ``debris`` otherwise (a small object at ambient temperature).
+    4. ``person`` if a thermal camera saw it at ≥ ``warm_c`` (a body);
+    5. ``unknown`` if no thermal camera saw it (NaN temperature: a person is warm, and a
+       thermal camera sees people wherever the visible ones do — a small blob only the
+       visible cameras see is a shadow, a reflection, a part of a car);
+    6. ``debris`` otherwise (a small object at ambient temperature).
 
     Examples
     --------
     >>> cfg = FusionConfig()
     >>> classify(9.0, 0.0, 12.0, cfg), classify(1.2, 1.3, 31.0, cfg), classify(1.0, 0.0, 9.0, cfg)
     ('car', 'person', 'debris')
+    >>> classify(1.2, 1.3, float("nan"), cfg)
+    'unknown'
     """
     if (math.isfinite(area_m2) and area_m2 >= cfg.car_min_area_m2) or (
         math.isfinite(speed_mps) and speed_mps >= cfg.car_min_speed_mps
@@ -88,7 +92,9 @@ def classify(area_m2: float, speed_mps: float, temp_mean_c: float, cfg: FusionCo
         return "unknown"
     if area_m2 < cfg.person_min_area_m2:
         return "debris"
-    if not math.isfinite(temp_mean_c) or temp_mean_c >= cfg.warm_c:
+    if not math.isfinite(temp_mean_c):
+        return "unknown"
+    if temp_mean_c >= cfg.warm_c:
         return "person"
     return "debris"
 
@@ -134,6 +140,7 @@ class _TrackInfo:
 class _Parked:
     info: _TrackInfo
     since_t: float
+    limbo: bool = False  # a lost object waiting to be re-acquired, not a parked car
 
 
 class Fusion:
@@ -286,6 +293,7 @@ class Fusion:
             else:
                 info.cameras = ()
             info.cls = classify(_median(info.area), speed, _median(info.temp), self.config)
+        self._car_parts(alive)
         self._park(alive, t)
         oois = [self._ooi(tid, t) for tid in sorted(alive | set(self._parked))]
         self._reported.update(o.id for o in oois)
@@ -328,6 +336,28 @@ class Fusion:
                 depth = 0.5 * c.car_length_m * cos + 0.5 * c.car_width_m * sin
             ob.xy = ob.xy + (depth - c.car_ref_offset_m) * view
 
+    def _car_parts(self, alive: set[int]) -> None:
+        """Small objects that stay next to a car are parts of it (class car).
+
+        Not having travelled ``fragment_max_travel_m``, within ``park_gate_m`` of a car: the
+        warm bonnet a thermal camera sees, a window — not a person.
+        """
+        c = self.config
+        cars = [self._info[o] for o in alive | set(self._parked) if self._info[o].cls == "car"]
+        if not cars:
+            return
+        for tid in alive:
+            info = self._info[tid]
+            if info.cls == "car" or float(np.hypot(*(info.xyz[:2] - info.start_xy))) >= (
+                c.fragment_max_travel_m
+            ):
+                continue
+            if any(
+                o is not info and float(np.hypot(*(o.xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in cars
+            ):
+                info.cls = "car"
+
     def _lateral_extent(self, o: Observation) -> float:
         """Metres between the box's bottom corners on the ground (NaN without a mapping)."""
         g = self.ground.get(o.camera)
@@ -360,10 +390,15 @@ class Fusion:
             return self._alias[tracker_id]
         out = tracker_id
         # a new track where a car is parked takes the parked car's id back
-        best, best_d = None, self.config.park_gate_m
+        # … and a new track where a lost object would be now takes the lost one's id back
+        c = self.config
+        best, best_d = None, math.inf
         for pid, p in self._parked.items():
-            d = float(np.hypot(*(p.info.xyz[:2] - xy)))
-            if d <= best_d:
+            at = p.info.xyz[:2]
+            if p.limbo:
+                at = at + p.info.velocity * min(t - p.info.last_seen_t, c.reacquire_s)
+            d = float(np.hypot(*(at - xy)))
+            if d <= (c.reacquire_gate_m if p.limbo else c.park_gate_m) and d < best_d:
                 best, best_d = pid, d
         if best is not None:
             out = best
@@ -451,9 +486,13 @@ class Fusion:
                 # a fragment or duplicate of a car that is still there: the object did not
                 # leave (a person who walked to the car and vanished did)
                 self._silent.add(tid)
-            del self._info[tid]
+                del self._info[tid]
+            elif c.reacquire_s > 0:
+                self._parked[tid] = _Parked(info, t, limbo=True)  # may be re-acquired
+            else:
+                del self._info[tid]
         for pid, p in list(self._parked.items()):
-            if t - p.since_t > c.park_s:
+            if t - p.since_t > (c.reacquire_s if p.limbo else c.park_s):
                 del self._parked[pid]
                 self._info.pop(pid, None)
 

@@ -76,6 +76,13 @@ class RuleSet:
     startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
         present at start-up: inside a zone from then on, they produce no arrive there
     frame_dt_s : the update period (kept for callers; events are dated by the runs)
+    host_classes, host_gate_m : where objects can appear and vanish (a person gets out of /
+        into a car): with ``host_classes`` set (the parking rule set: ``[car]``), an object
+        first seen inside a zone makes an arrive only within ``host_gate_m`` of an object of
+        these classes, and a track that ends makes a leave only there — elsewhere it was a
+        lost track found again (default: none, every appearance counts)
+    classes : the classes whose arrive / leave / at / gone / dwell events are reported
+        (default person, car; ``count`` counts every class)
     appear_classes : classes that may appear inside a zone (a person getting out of a car);
         an object of another class first seen inside (a car: it was there, hidden) makes no
         arrive
@@ -97,6 +104,9 @@ class RuleSet:
         frame_dt_s: float = 0.1,
         min_age_s: float = 1.0,
         appear_classes: Sequence[str] = ("person",),
+        classes: Sequence[str] = ("person", "car"),
+        host_classes: Sequence[str] = (),
+        host_gate_m: float = 3.0,
     ) -> None:
         if not math.isfinite(startup_s) or startup_s < 0:
             raise InvalidInputError(f"rules.startup_s must be >= 0 seconds, got {startup_s!r}")
@@ -115,6 +125,11 @@ class RuleSet:
         )
         self.startup_s = float(startup_s)
         self.appear_classes = tuple(appear_classes)
+        self.host_classes = tuple(host_classes)
+        self.host_gate_m = float(host_gate_m)
+        self._born_at_host: dict[int, bool] = {}
+        self._hosts_now = np.zeros((0, 2))
+        self.classes = tuple(classes)
         #: how long a tracker takes to confirm a track (set by the fusion stage): a track's
         #: first report is this much after its first detection
         self.confirm_delay_s = 0.0
@@ -205,6 +220,9 @@ class RuleSet:
             startup_s=startup,
             min_age_s=min_age,
             appear_classes=tuple(str(c) for c in doc.get("appear_classes", ["person"])),
+            classes=tuple(str(c) for c in doc.get("classes", ["person", "car"])),
+            host_classes=tuple(str(c) for c in doc.get("host_classes", [])),
+            host_gate_m=float(doc.get("host_gate_m", 3.0)),
         )
 
     def update(
@@ -226,13 +244,20 @@ class RuleSet:
         an object that is still there).
         """
         self._silent = silent or set()
+        is_host = np.array([classes.get(int(i)) in self.host_classes for i in tracks.track_id],
+                           bool).reshape(-1)  # fmt: skip
+        hosts = tracks.position_xy_m[is_host] if len(tracks) else np.zeros((0, 2))
+        self._hosts_now = hosts
         if self._t0 is None:
             self._t0 = t
         new: set[int] = set()
-        for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m.tolist(), strict=True):
+        for tid in tracks.track_id.tolist():
             if int(tid) not in self._first_seen:
                 new.add(int(tid))
             self._first_seen.setdefault(int(tid), t)
+        for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m, strict=True):
+            if int(tid) in new:
+                self._born_at_host[int(tid)] = self._near(hosts, xy, exclude_self=True)
             self._last_xy[int(tid)] = (float(xy[0]), float(xy[1]))
         if len(tracks):
             for zone in (*self.zones, *self.positions):
@@ -259,6 +284,14 @@ class RuleSet:
                 out += self._convert(ev, ("at", "gone"), classes, last_seen, alive)
         return out
 
+    def _near(self, hosts: np.ndarray, xy: np.ndarray, *, exclude_self: bool) -> bool:
+        if not len(hosts):
+            return False
+        d = np.hypot(*(hosts - np.asarray(xy)[None]).T)
+        if exclude_self:
+            d = d[d > 1e-9]
+        return bool(np.any(d <= self.host_gate_m))
+
     def _convert(
         self,
         ev: Event,
@@ -269,6 +302,8 @@ class RuleSet:
     ) -> list[Event]:
         tid = ev.track_id
         cls = classes.get(tid, "unknown")
+        if ev.kind != "count" and cls not in self.classes:
+            return []
         if ev.kind == "enter":
             startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
             appeared = (tid, ev.rule) not in self._was_outside
@@ -276,11 +311,21 @@ class RuleSet:
                 # inside since start-up, or a class that cannot appear out of nothing (a car
                 # first seen inside a zone was there before, hidden): no arrive
                 return []
+            if appeared and self.host_classes and not self._born_at_host.get(tid, True):
+                return []  # appeared in the open, not at a car: a lost track found again
             t = self._run_start.get((tid, ev.rule), ev.time_s)
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
             if tid not in alive and tid in self._silent:
                 return []
+            last = self._last_xy.get(tid)
+            if (
+                tid not in alive
+                and self.host_classes
+                and last is not None
+                and not self._near(self._hosts_now, np.asarray(last), exclude_self=False)
+            ):
+                return []  # vanished in the open, not at a car: a lost track, not a leave
             if tid in alive:
                 t = self._run_start.get((tid, ev.rule), ev.time_s)
             else:
@@ -319,6 +364,9 @@ def replace_ruleset(rules: RuleSet) -> RuleSet:
         frame_dt_s=rules.frame_dt_s,
         min_age_s=rules.min_age_s,
         appear_classes=rules.appear_classes,
+        classes=rules.classes,
+        host_classes=rules.host_classes,
+        host_gate_m=rules.host_gate_m,
     )
 
 

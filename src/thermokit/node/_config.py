@@ -59,6 +59,9 @@ RULE_KEYS = (
     "startup_s",
     "min_age_s",
     "appear_classes",
+    "classes",
+    "host_classes",
+    "host_gate_m",
 )
 OUTPUT_KEYS = ("thumbnails", "thumbnail_px")
 GROUND_KEYS = ("survey", "file", "skip_bad_planes")

@@ -410,12 +410,12 @@ class Blobs:
             if self.min_area <= p[4] <= self.max_fraction * h * w
         ]
         if self.ghost_ratio > 0 and state.background is not None and state.grey is not None:
-            kept = []
-            for b in blobs:
-                if self._ghost(state, b, labels):
+            kept: list[Blob] = []
+            for blob in blobs:
+                if self._ghost(state, blob, labels):
                     state.ghosts += 1
                 else:
-                    kept.append(b)
+                    kept.append(blob)
             blobs = kept
         state.blobs = blobs
         return state
