@@ -26,7 +26,7 @@ import cv2
 import numpy as np
 
 from benchmarks._common import write_result
-from thermokit.io import Recording
+from thermokit.io import ImageFrame, Recording
 from thermokit.node import NodeConfig, build_chain
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "node-parking.yaml"
@@ -51,7 +51,8 @@ class Mog2Contours:
         self.mog = cv2.createBackgroundSubtractorMOG2(300, 16.0, False)
         self.thermal = thermal
 
-    def __call__(self, image: np.ndarray) -> list[tuple[int, int, int, int]]:
+    def __call__(self, frame: ImageFrame) -> list[tuple[int, int, int, int]]:
+        image = frame.image
         if self.thermal:
             g = np.clip((image + 20.0) * 4.0, 0, 255).astype(np.uint8)  # fixed −20 … 44 °C
         else:

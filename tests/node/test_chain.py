@@ -153,3 +153,14 @@ def test_mog2_and_knn_foreground_find_the_person(scene: dict) -> None:
         ch = build_chain(_cfg(scene["calib"], chain), "thermal", None)
         out = [ch.process(f) for f in scene["frames"]]
         assert sum(len(o) for o in out[5:]) >= 3, method
+
+
+def test_a_point_on_no_calibrated_plane_is_unlocated(scene: dict) -> None:
+    # the lot calibrated only beyond x = 20 m: the person (x ≈ 12–13 m) is on no plane
+    far = PoseGround({"thermal": (scene["cam"].K, scene["wfc"])},
+                     [("lot", (0.0, 0.0, 0.0), (20.0, -50.0, 80.0, 50.0))])  # fmt: skip
+    chain = build_chain(_cfg(scene["calib"]), "thermal", None, ground=far)
+    out = [chain.process(f) for f in scene["frames"]]
+    located = [o for obs in out for o in obs if np.all(np.isfinite(o.xyz_m))]
+    assert located == [] and chain.stats["unlocated"] == chain.stats["observations"] > 0
+    assert all(o.plane == "" and np.isnan(o.sigma_m) for obs in out for o in obs)
