@@ -121,6 +121,13 @@ class Step(Protocol):
     def __call__(self, state: FrameState) -> FrameState: ...
 
 
+def _member(labels: np.ndarray, wanted: tuple[int, ...]) -> np.ndarray:
+    """``labels`` ∈ ``wanted`` (bool), without ``np.isin``'s sort for the usual single label."""
+    if len(wanted) == 1:
+        return labels == wanted[0]
+    return np.isin(labels, wanted)
+
+
 def _opt(opts: dict[str, Any], key: str, default: Any, kind: type, where: str) -> Any:
     v = opts.pop(key, default)
     if v is None:
@@ -426,7 +433,7 @@ class Blobs:
         pad = 3
         x0, y0 = max(b.box[0] - pad, 0), max(b.box[1] - pad, 0)
         x1, y1 = min(b.box[2] + pad, w), min(b.box[3] + pad, h)
-        inside = np.isin(labels[y0:y1, x0:x1], b.labels)
+        inside = _member(labels[y0:y1, x0:x1], b.labels)
         ring = (
             cv2.dilate(inside.astype(np.uint8), np.ones((2 * pad + 1, 2 * pad + 1), np.uint8)) > 0
         )
@@ -517,7 +524,7 @@ class Temperature:
             return state
         for b in state.blobs:
             x0, y0, x1, y1 = b.box
-            sel = np.isin(state.labels[y0:y1, x0:x1], b.labels)
+            sel = _member(state.labels[y0:y1, x0:x1], b.labels)
             v = img[y0:y1, x0:x1][sel]
             if v.size:
                 b.temps_c = (float(v.mean()), float(v.min()), float(v.max()))
@@ -560,7 +567,7 @@ class Thumbnail:
             img = np.clip((f - lo) * (255.0 / max(hi - lo, 1e-6)), 0, 255).astype(np.uint8)
         for b in state.blobs:
             x0, y0, x1, y1 = b.box
-            sel = np.isin(state.labels[y0:y1, x0:x1], b.labels)
+            sel = _member(state.labels[y0:y1, x0:x1], b.labels)
             crop = img[y0:y1, x0:x1].copy()
             crop[~sel] = 0
             s = self.px / max(x1 - x0, y1 - y0)
