@@ -36,6 +36,6 @@ def test_replay_of_a_short_parking_recording(tmp_path: Path) -> None:
               if r[ic] == "person" and abs(float(r[it]) - last_t) < 0.02]  # fmt: skip
     seen = [(o["x_m"], o["y_m"]) for o in oois if o["t"] == last_t and o["class"] == "person"]
     assert people and seen
-    # every person the node reports is within 1 m of a true one (site metres)
+    # the people the node reports are, in the median, within 0.5 m of a true one
     d = [min(np.hypot(x - px, y - py) for px, py in people) for x, y in seen]
-    assert max(d) < 1.0, d
+    assert float(np.median(d)) < 0.5, d

@@ -20,6 +20,10 @@ class FusionConfig:
     gate_probability : … and within this chi-square gate (2 dof) of the combined σ
     model_sigma_m : disagreement of two cameras' reference points beyond their σ, metres
         (different silhouettes of the same object); added in quadrature
+    small_objects_from : camera ids whose observations smaller than ``car_min_area_m2`` are
+        used; other cameras' small observations are ignored (counted, ``ignored_small``).
+        None (default): every camera's. The parking rule set takes people from the thermal
+        camera only (no shadows, high contrast) and cars from all three.
 
     Tracking (:class:`thermokit.track.GroundTracker`):
 
@@ -55,6 +59,7 @@ class FusionConfig:
     gate_m: float = 3.0
     gate_probability: float = 0.999
     model_sigma_m: float = 0.35
+    small_objects_from: tuple[str, ...] | None = None
     accel_std_mps2: float = 2.0
     confirm_hits: int = 3
     max_misses: int = 10
@@ -76,7 +81,16 @@ class FusionConfig:
     person_ref_offset_m: float = 0.15
 
     def __post_init__(self) -> None:
+        if self.small_objects_from is not None:
+            v = self.small_objects_from
+            if isinstance(v, str) or not all(isinstance(c, str) for c in v):
+                raise InvalidInputError(
+                    f"fusion.small_objects_from must be a list of camera ids, got {v!r}"
+                )
+            object.__setattr__(self, "small_objects_from", tuple(v))
         for f in fields(self):
+            if f.name == "small_objects_from":
+                continue
             v = getattr(self, f.name)
             if f.type in ("bool",):
                 if not isinstance(v, bool):

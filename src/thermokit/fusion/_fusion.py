@@ -6,8 +6,9 @@ Per frame set (:meth:`Fusion.update`):
    objects camera by camera (in the order the cameras are configured): each camera's
    observations are assigned to the objects built so far (``scipy`` Hungarian) on the
    squared distance over the combined variance ``σ_a² + σ_b² + model_sigma_m²``, gated at the
-   chi-square quantile ``gate_probability`` and at ``gate_m`` metres; unassigned ones start
-   objects. An object's position is the inverse-variance mean of its observations.
+   chi-square quantile ``gate_probability`` and at ``gate_m`` metres, car-sized only with
+   car-sized (area ≥ ``car_min_area_m2``); unassigned ones start objects. An object's
+   position is the inverse-variance mean of its observations.
 2. **Tracking.** :class:`thermokit.track.GroundTracker` (constant velocity, gated Mahalanobis
    assignment with each object's σ) gives every object a stable id; each track is joined
    back to the object it was corrected with. A car whose detections stop while it stands
@@ -199,14 +200,20 @@ class Fusion:
         self._gone_classes: dict[int, str] = {}
         self._gone_seen: dict[int, float] = {}
         self._gone_z: dict[int, float] = {}
-        self.stats = {"frame_sets": 0, "observations": 0, "unlocated": 0, "objects": 0, "events": 0}
+        self.stats = {"frame_sets": 0, "observations": 0, "unlocated": 0, "ignored_small": 0,
+                      "objects": 0, "events": 0}  # fmt: skip
 
     # -- association ------------------------------------------------------------------
     def _associate(self, observations: Mapping[str, Sequence[Observation]]) -> list[_Object]:
         objects: list[_Object] = []
         m2 = self.config.model_sigma_m**2
+        small_from = self.config.small_objects_from
         for cam in self.cameras:
             obs = [o for o in observations.get(cam, ()) if np.all(np.isfinite(o.xyz_m))]
+            if small_from is not None and cam not in small_from:
+                large = [o for o in obs if o.area_m2 >= self.config.car_min_area_m2]
+                self.stats["ignored_small"] += len(obs) - len(large)
+                obs = large
             if not obs:
                 continue
             if not objects:
@@ -220,6 +227,12 @@ class Fusion:
             var = csig[:, None] ** 2 + osig[None] ** 2 + m2
             cost = d2 / var
             ok = (cost <= self._gate_d2) & (d2 <= self.config.gate_m**2)
+            # a car-sized blob and a person-sized one are not the same object (a person
+            # walking past a car must not vanish into it)
+            amin = self.config.car_min_area_m2
+            o_big = np.array([o.area_m2 >= amin for o in obs])
+            c_big = np.array([max(x.area_m2 for x in ob.obs) >= amin for ob in objects])
+            ok &= c_big[:, None] == o_big[None, :]
             big = 1e9
             rows, cols = linear_sum_assignment(np.where(ok, cost, big))
             used = set()
@@ -258,9 +271,12 @@ class Fusion:
             )
         self.stats["frame_sets"] += 1
         n_obs = sum(len(v) for v in observations.values())
+        ignored0 = self.stats["ignored_small"]
         self.stats["observations"] += n_obs
         objects = self._associate(observations)
-        self.stats["unlocated"] += n_obs - sum(len(o.obs) for o in objects)
+        self.stats["unlocated"] += (
+            n_obs - sum(len(o.obs) for o in objects) - (self.stats["ignored_small"] - ignored0)
+        )
         if self._prev_t is not None and t > self._prev_t:
             self.rules.frame_dt_s = min(max(t - self._prev_t, 1e-3), 1.0)
             self.rules.confirm_delay_s = (self.config.confirm_hits - 1) * self.rules.frame_dt_s

@@ -34,8 +34,8 @@ class SiteAnchor:
     >>> lat, lon, alt = a.to_wgs84([[0.0, 111.2, 0.0]])
     >>> round(float(lat[0]) - 48.0, 4), round(float(lon[0]), 6)
     (0.001, 11.0)
-    >>> np.round(a.from_wgs84(lat, lon, alt), 3).tolist()
-    [[0.0, 111.2, 0.0]]
+    >>> bool(np.allclose(a.from_wgs84(lat, lon, alt), [[0.0, 111.2, 0.0]], atol=1e-6))
+    True
     """
 
     lat_deg: float
