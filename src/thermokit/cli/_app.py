@@ -38,6 +38,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._central_bus",  # adds gateway / worker to the central group
     "thermokit.cli._sar",
     "thermokit.cli._map",
+    "thermokit.cli._node",  # the node group (replay; node run adds to it)
 ]
 
 for _name in _COMMAND_MODULES:
