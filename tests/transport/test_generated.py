@@ -32,7 +32,7 @@ def test_regenerating_changes_nothing(tmp_path: Path) -> None:
     generate = _generate_module()
     written = generate.generate(tmp_path)
     names = sorted(p.name for p in written)
-    assert names == ["node_pb2.py", "node_pb2.pyi"]
+    assert names == ["internal_pb2.py", "internal_pb2.pyi", "node_pb2.py", "node_pb2.pyi"]
     checked_in = sorted(p.name for p in CHECKED_IN.glob("*_pb2.py*"))
     assert checked_in == names, (
         "generated files were added or removed: run python proto/generate.py"
@@ -103,9 +103,38 @@ def test_field_numbers_are_the_published_ones() -> None:
     }
 
 
-def test_every_field_is_commented_and_named_with_a_unit() -> None:
+def test_internal_field_numbers_are_the_published_ones() -> None:
+    """The node's processes may run code of one release only, but a renumbering still breaks
+    a rolling restart of the chains: these numbers never change either."""
+    from thermokit.transport._pb import internal_pb2 as ipb
+
+    assert ipb.DESCRIPTOR.name == "thermokit/node/v1/internal.proto"
+    assert ipb.DESCRIPTOR.package == "thermokit.node.v1"
+    assert {f.name: f.number for f in ipb.CameraObservations.DESCRIPTOR.fields} == {
+        "schema_version": 1,
+        "camera_id": 2,
+        "frame_index": 3,
+        "time_s": 4,
+        "capture_monotonic_s": 5,
+        "process_s": 6,
+        "incarnation": 7,
+        "observations": 10,
+    }
+    assert [f.name for f in ipb.Report.DESCRIPTOR.oneofs_by_name["body"].fields] == [
+        "chain",
+        "fusion",
+    ]
+    assert {f.name: f.number for f in ipb.Control.DESCRIPTOR.fields} == {
+        "schema_version": 1,
+        "stop": 10,
+        "status": 11,
+    }
+
+
+@pytest.mark.parametrize("proto", ["node.proto", "internal.proto"])
+def test_every_field_is_commented_and_named_with_a_unit(proto: str) -> None:
     """Each field of the .proto has a comment; floating-point fields carry a unit suffix."""
-    text = (ROOT / "proto" / "thermokit" / "node" / "v1" / "node.proto").read_text()
+    text = (ROOT / "proto" / "thermokit" / "node" / "v1" / proto).read_text()
     lines = text.splitlines()
     field = re.compile(r"^\s+(?:optional |repeated )?([\w.<>, ]+?) (\w+) = \d+;")
     uncommented, unitless, seen = [], [], 0
@@ -124,6 +153,6 @@ def test_every_field_is_commented_and_named_with_a_unit() -> None:
             and not re.search(r"_(m|s|c|m2|px|deg|m_per_s)$", name)
         ):
             unitless.append(name)
-    assert seen > 80  # the pattern finds the fields (the schema has ~100)
+    assert seen > {"node.proto": 80, "internal.proto": 50}[proto]  # the pattern finds them
     assert uncommented == []
     assert unitless == []
