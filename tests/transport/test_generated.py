@@ -104,8 +104,7 @@ def test_field_numbers_are_the_published_ones() -> None:
 
 
 def test_internal_field_numbers_are_the_published_ones() -> None:
-    """The node's processes may run code of one release only, but a renumbering still breaks
-    a rolling restart of the chains: these numbers never change either."""
+    """Renumbering breaks a node whose processes restart one by one: fixed numbers too."""
     from thermokit.transport._pb import internal_pb2 as ipb
 
     assert ipb.DESCRIPTOR.name == "thermokit/node/v1/internal.proto"

@@ -1,0 +1,162 @@
+"""``run_node``: a node config → supervised chain and fusion processes on live sources.
+
+The processing comes from the config through :class:`thermokit.node.NodeConfig`
+(``build_chain`` per camera, ``build_fusion``), built inside each child process; the
+frames from the config's ``sources:`` section (or a recording replayed at its own pace);
+the runtime behaviour from its ``runtime:`` and ``central:`` sections
+(:mod:`thermokit.node._runtime_config`, ``docs/node-runtime.md``).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from thermokit._errors import InvalidInputError
+from thermokit.node._runtime_config import RuntimeConfig, load_runtime_config
+from thermokit.node._runtime_sources import (
+    FrameStream,
+    Pacing,
+    RecordingFrames,
+    SimulatorFrames,
+    UvcFrames,
+    recording_start_s,
+)
+from thermokit.node._supervisor import RunSummary, Supervisor
+
+
+@dataclass(frozen=True)
+class NodeChainFactory:
+    """Builds one camera's chain from the node config, in the chain process."""
+
+    config: Path
+    camera_id: str
+    recording: Path | None = None
+
+    def __call__(self) -> Any:
+        from thermokit.node import NodeConfig, build_chain  # type: ignore[attr-defined]
+
+        return build_chain(NodeConfig.load(self.config), self.camera_id, self.recording)
+
+
+@dataclass(frozen=True)
+class NodeFusionFactory:
+    """Builds the fusion stage from the node config, in the fusion process."""
+
+    config: Path
+    recording: Path | None = None
+
+    def __call__(self) -> Any:
+        from thermokit.node import NodeConfig, build_fusion  # type: ignore[attr-defined]
+
+        return build_fusion(NodeConfig.load(self.config), self.recording)
+
+
+def source_factories(
+    cfg: RuntimeConfig, *, start_monotonic_s: float | None = None
+) -> dict[str, Callable[[], FrameStream]]:
+    """One frame-source factory per camera from the config's ``sources:`` section.
+
+    Paced sources share ``start_monotonic_s`` (default: now + 1 s, the processes' start-up).
+
+    Raises
+    ------
+    InvalidInputError
+        No ``sources:`` section, or no cameras.
+    """
+    src = cfg.sources
+    if src is None:
+        raise InvalidInputError(
+            f"{cfg.path} has no `sources:` section: add one (kind: recording | simulator | "
+            "uvc) or pass --recording R to replay a recording at its own pace"
+        )
+    start = time.monotonic() + 1.0 if start_monotonic_s is None else start_monotonic_s
+    if src.kind == "recording":
+        assert src.recording is not None
+        from thermokit.io import Recording
+
+        cameras = src.cameras or tuple(Recording.open(src.recording).camera_ids)
+        pacing = Pacing(recording_start_s(src.recording, cameras), start, src.speed)
+        return {c: RecordingFrames(src.recording, c, pacing) for c in cameras}
+    if src.kind == "simulator":
+        from thermokit.sim import build_scenario
+
+        cameras = src.cameras or tuple(
+            build_scenario(src.scenario, seed=src.seed, duration_s=src.duration_s).rig.names
+        )
+        pacing = Pacing(0.0, start, src.speed)
+        return {
+            c: SimulatorFrames(src.scenario, c, src.seed, src.duration_s, pacing) for c in cameras
+        }
+    out: dict[str, Callable[[], FrameStream]] = {}
+    for cam in src.cameras:
+        dev = dict(src.devices.get(cam) or {})
+        if "device" not in dev:
+            raise InvalidInputError(f"{cfg.path}: sources.devices.{cam} needs `device:`")
+        device = dev.pop("device")
+        out[cam] = UvcFrames(cam, device, tuple(sorted(dev.items())))
+    return out
+
+
+def run_node(
+    config: str | Path,
+    *,
+    out: str | Path,
+    duration_s: float | None = None,
+    recording: str | Path | None = None,
+    chains: Mapping[str, Callable[[], Any]] | None = None,
+    fusion: Callable[[], Any] | None = None,
+    sources: Mapping[str, Callable[[], FrameStream]] | None = None,
+    supervisor_hook: Callable[[Supervisor], None] | None = None,
+) -> RunSummary:
+    """Run a sensor node: a supervised process per camera chain plus a fusion process.
+
+    Parameters
+    ----------
+    config : path
+        The node config (``NodeConfig`` sections plus ``sources:``, ``runtime:``,
+        ``central:``).
+    out : path
+        Output folder: ``oois.jsonl``, ``events.jsonl`` (appended), the outbox.
+    duration_s : float, optional
+        Stop after this many seconds (default: at SIGTERM / SIGINT or when the sources end).
+    recording : path, optional
+        Replay this recording at its own pace instead of the config's ``sources:``.
+    chains, fusion, sources : optional
+        Picklable factories replacing the config's chains (camera → factory), fusion and
+        sources (camera → factory); for tests and benchmarks.
+    supervisor_hook : callable, optional
+        Called with the :class:`Supervisor` before it runs (e.g. to keep a handle for
+        :meth:`Supervisor.request_stop` from another thread).
+
+    Returns
+    -------
+    RunSummary
+        Frames, drops, restarts, CPU per process, latency quantiles.
+    """
+    cfg = load_runtime_config(config, out=out, recording=recording)
+    config = Path(config).resolve()
+    if sources is None:
+        sources = source_factories(cfg)
+    rec = cfg.sources.recording if cfg.sources is not None else None
+    chain_factories = {
+        cam: (chains[cam] if chains is not None else NodeChainFactory(config, cam, rec))
+        for cam in sources
+    }
+    missing = sorted(set(sources) - set(chain_factories))
+    if missing:  # pragma: no cover - built from the same keys
+        raise InvalidInputError(f"no chain for cameras {missing}")
+    sup = Supervisor(
+        {cam: (sources[cam], chain_factories[cam]) for cam in sources},
+        fusion if fusion is not None else NodeFusionFactory(config, rec),
+        out=Path(out),
+        options=cfg.runtime,
+        node_id=cfg.node_id,
+        central=cfg.central,
+    )
+    if supervisor_hook is not None:
+        supervisor_hook(sup)
+    return sup.run(duration_s)

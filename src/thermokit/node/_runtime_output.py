@@ -1,0 +1,211 @@
+"""Where a running node's results go: JSON lines, the local PUB socket, the central link.
+
+Per fused frame set the fusion process writes its OOIs to ``oois.jsonl`` and its events to
+``events.jsonl`` (the format of ``thermokit node replay``, ``docs/node.md``), publishes an
+``OoiBatch`` envelope (and an ``EventBatch`` when there are events) on the node's ZeroMQ PUB
+socket, and — when the config has a ``central:`` section — hands the same payloads to
+:class:`thermokit.transport.NodeLink` (on-disk outbox, CurveZMQ). Nothing here carries
+pixels of an image: boxes are geometry (``node.proto``), thumbnails are never made.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any
+
+from thermokit.node._types import Ooi
+from thermokit.rules import Event
+from thermokit.transport import OBJECT_CLASS_TO_PROTO, encode_envelope, event_to_proto, pb
+
+#: ``thermokit.rules`` event kind → ``type`` in ``events.jsonl`` (``docs/node.md``).
+EVENT_TYPES = {"enter": "arrive", "leave": "leave"}
+
+
+def _num(v: float) -> float | None:
+    return float(v) if math.isfinite(v) else None
+
+
+def ooi_record(ooi: Ooi) -> dict[str, Any]:
+    """One ``oois.jsonl`` line (``t``, ``id``, ``class``, ``x_m``, ``y_m``, ``lat``, ``lon``, …)."""
+    x, y, z = ooi.xyz_m
+    return {
+        "t": ooi.t, "id": ooi.id, "class": ooi.cls,
+        "x_m": _num(x), "y_m": _num(y), "z_m": _num(z),
+        "lat": _num(ooi.lat_deg), "lon": _num(ooi.lon_deg), "alt_m": _num(ooi.alt_m),
+        "vx_mps": _num(ooi.velocity_mps[0]), "vy_mps": _num(ooi.velocity_mps[1]),
+        "sigma_m": _num(ooi.sigma_m), "area_m2": _num(ooi.area_m2),
+        "height_m": _num(ooi.height_m), "temp_mean_c": _num(ooi.temp_mean_c),
+        "temp_min_c": _num(ooi.temp_min_c), "temp_max_c": _num(ooi.temp_max_c),
+        "boxes_px": {k: [float(v) for v in b] for k, b in ooi.boxes_px.items()},
+        "estimated": list(ooi.estimated),
+    }  # fmt: skip
+
+
+def event_record(event: Event, oois: Mapping[int, Ooi]) -> dict[str, Any]:
+    """One ``events.jsonl`` line: ``t``, ``type``, ``class``, ``zone``, ``id``, ``lat``, ``lon``.
+
+    The class and WGS84 come from the event's track's newest OOI (``oois``: id → OOI).
+    """
+    ooi = oois.get(event.track_id)
+    x, y = event.position_xy_m if event.position_xy_m is not None else (math.nan, math.nan)
+    return {
+        "t": event.time_s,
+        "type": EVENT_TYPES.get(event.kind, event.kind),
+        "class": event.attributes.get("class", ooi.cls if ooi is not None else None),
+        "zone": event.rule,
+        "id": event.track_id,
+        "x_m": _num(x),
+        "y_m": _num(y),
+        "lat": _num(ooi.lat_deg) if ooi is not None else None,
+        "lon": _num(ooi.lon_deg) if ooi is not None else None,
+        "attributes": {
+            k: v if not isinstance(v, tuple) else list(v) for k, v in event.attributes.items()
+        },
+    }
+
+
+def ooi_to_proto(ooi: Ooi, observation_id: int) -> pb.Ooi:
+    """The ``Ooi`` message of a fused OOI (``track_id`` = the OOI's stable id)."""
+    msg = pb.Ooi(id=observation_id, track_id=ooi.id)
+    msg.object_class = OBJECT_CLASS_TO_PROTO.get(ooi.cls, pb.OBJECT_CLASS_UNKNOWN)  # type: ignore[assignment]
+    msg.position.x_m, msg.position.y_m, msg.position.z_m = (float(v) for v in ooi.xyz_m)
+    if math.isfinite(ooi.lat_deg) and math.isfinite(ooi.lon_deg):
+        alt = ooi.alt_m if math.isfinite(ooi.alt_m) else 0.0
+        msg.wgs84.lat_deg, msg.wgs84.lon_deg, msg.wgs84.alt_m = ooi.lat_deg, ooi.lon_deg, alt
+    vx, vy = ooi.velocity_mps
+    if math.isfinite(vx) and math.isfinite(vy):
+        msg.velocity.vx_m_per_s, msg.velocity.vy_m_per_s = vx, vy
+    if math.isfinite(ooi.sigma_m) and ooi.sigma_m >= 0:
+        var = float(ooi.sigma_m) ** 2
+        msg.covariance.xx_m2, msg.covariance.yy_m2 = var, var
+    if math.isfinite(ooi.area_m2) and ooi.area_m2 >= 0:
+        msg.area_m2 = ooi.area_m2
+    temps = (ooi.temp_mean_c, ooi.temp_min_c, ooi.temp_max_c)
+    if all(math.isfinite(v) for v in temps):
+        msg.temperature.mean_c, msg.temperature.min_c, msg.temperature.max_c = temps
+    for cam, box in ooi.boxes_px.items():
+        x1, y1, x2, y2 = (float(v) for v in box)
+        msg.boxes.add(
+            camera_id=cam, x1_px=x1, y1_px=y1, x2_px=x2, y2_px=y2, estimated=cam in ooi.estimated
+        )
+    return msg
+
+
+class NodeOutputs:
+    """The fusion process's sinks: two JSON-lines files, the PUB socket, the central link.
+
+    Parameters
+    ----------
+    out : Path
+        Folder of ``oois.jsonl`` and ``events.jsonl`` (appended to: a restarted fusion
+        process goes on writing the same files).
+    node_id : str
+    boot_epoch : int
+        Numbers the published envelopes (with ``seq``); the outbox's epoch with a central.
+    publish : zmq socket or None
+        A bound PUB socket.
+    link : thermokit.transport.NodeLink or None
+    frame : str
+        Name of the site frame in the messages.
+    """
+
+    def __init__(
+        self,
+        out: Path,
+        node_id: str,
+        boot_epoch: int,
+        *,
+        publish: Any = None,
+        link: Any = None,
+        frame: str = "site",
+    ) -> None:
+        out.mkdir(parents=True, exist_ok=True)
+        self._oois: IO[str] = (out / "oois.jsonl").open("a")
+        self._events: IO[str] = (out / "events.jsonl").open("a")
+        self.node_id, self.boot_epoch = node_id, boot_epoch
+        self._pub, self._link, self.frame = publish, link, frame
+        self._seq = 0
+        self._ooi_id = 0
+        self._last: dict[int, Ooi] = {}
+        self.counts = dict.fromkeys(("oois", "events", "published", "publish_errors"), 0)
+
+    def _publish(self, payload: Any, t: float) -> None:
+        if self._link is not None and not isinstance(payload, pb.LivePositions):
+            self._link.send(payload, t)
+        if self._pub is None:
+            return
+        import zmq
+
+        self._seq += 1
+        data = encode_envelope(
+            payload, node_id=self.node_id, boot_epoch=self.boot_epoch, seq=self._seq,
+            sensor_time_s=t,
+        )  # fmt: skip
+        try:
+            self._pub.send(data, zmq.NOBLOCK)
+            self.counts["published"] += 1
+        except zmq.Again:  # PUB never blocks; a full pipe drops (ZeroMQ semantics)
+            self.counts["publish_errors"] += 1
+
+    def write(
+        self, t: float, frame_index: int, oois: Sequence[Ooi], events: Sequence[Event]
+    ) -> None:
+        """Write and send the results of one fused frame set."""
+        for ooi in oois:
+            self._last[ooi.id] = ooi
+            self._oois.write(json.dumps(ooi_record(ooi)) + "\n")
+        for ev in events:
+            self._events.write(json.dumps(event_record(ev, self._last)) + "\n")
+        self._oois.flush()
+        if events:
+            self._events.flush()
+        batch = pb.OoiBatch(time_s=t, frame_index=frame_index, frame=self.frame)
+        for ooi in oois:
+            self._ooi_id += 1
+            batch.oois.append(ooi_to_proto(ooi, self._ooi_id))
+        self._publish(batch, t)
+        if events:
+            eb = pb.EventBatch()
+            for ev in events:
+                last = self._last.get(ev.track_id)
+                wgs = None
+                if (
+                    last is not None
+                    and ev.position_xy_m is not None
+                    and math.isfinite(last.lat_deg)
+                ):
+                    alt = last.alt_m if math.isfinite(last.alt_m) else 0.0
+                    wgs = (last.lat_deg, last.lon_deg, alt)
+                cls = last.cls if last is not None and last.cls in OBJECT_CLASS_TO_PROTO else None
+                eb.events.append(event_to_proto(ev, wgs84=wgs, object_class=cls))
+            self._publish(eb, t)
+        if self._link is not None and oois:
+            live = pb.LivePositions(time_s=t, frame=self.frame)
+            for ooi in oois:
+                p = ooi_to_proto(ooi, 0)
+                lp = live.positions.add(track_id=ooi.id, object_class=p.object_class)
+                lp.position.CopyFrom(p.position)
+                if p.HasField("wgs84"):
+                    lp.wgs84.CopyFrom(p.wgs84)
+                if p.HasField("velocity"):
+                    lp.velocity.CopyFrom(p.velocity)
+            self._link.send_live(live, t)
+        # drop OOIs of tracks not seen for a while (the map only serves events' class / WGS84)
+        if len(self._last) > 10_000:
+            newest = sorted(self._last.values(), key=lambda o: o.t)[-5_000:]
+            self._last = {o.id: o for o in newest}
+        self.counts["oois"] += len(oois)
+        self.counts["events"] += len(events)
+
+    def health(self, health: pb.Health, t: float) -> None:
+        """Send one ``Health`` report (PUB and the central link)."""
+        self._publish(health, t)
+
+    def close(self) -> None:
+        """Flush and close the files."""
+        for f in (self._oois, self._events):
+            f.flush()
+            f.close()
