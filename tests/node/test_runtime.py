@@ -148,9 +148,11 @@ class TinyFusionStage:
         )  # fmt: skip
         events = []
         inside = xyz[0] > self.x_event_m
-        if inside != self.inside:
+        if inside != self.inside:  # as thermokit.fusion.RuleSet writes them
             pos = (float(xyz[0]), float(xyz[1]))
-            events.append(Event("enter" if inside else "leave", t, 1, "right", pos, frame="site"))
+            attrs = {"type": "arrive" if inside else "leave", "class": "person",
+                     "lat": ooi.lat_deg, "lon": ooi.lon_deg}  # fmt: skip
+            events.append(Event("enter" if inside else "leave", t, 1, "right", pos, "site", attrs))
             self.inside = inside
         return [ooi], events
 
@@ -167,7 +169,7 @@ def write_config(path: Path, **runtime: object) -> Path:
     import yaml
 
     opts = {"heartbeat_s": 0.2, "restart_backoff_s": 0.2, "stop_timeout_s": 3.0, **runtime}
-    path.write_text(yaml.safe_dump({"node_id": "test-node", "runtime": opts}))
+    path.write_text(yaml.safe_dump({"node": {"id": "test-node"}, "runtime": opts}))
     return path
 
 
@@ -322,12 +324,12 @@ def test_a_chain_killed_with_sigkill_is_restarted_and_the_node_goes_on(run_kill_
     assert s.stop_reason == "sources ended"
     oois = read_jsonl(run_kill_slow["out"] / "oois.jsonl")
     # camera a's boxes appear again after the restart, at the generator's blob position
-    late_a = [o for o in oois if "a" in o["boxes_px"] and o["t"] > 2.0]
+    late_a = [o for o in oois if "a" in o["boxes"] and o["t"] > 2.0]
     assert late_a
     for o in late_a[-3:]:
         i = round(o["t"] * 20)
         u, v = blob_uv(i, "a")
-        assert o["boxes_px"]["a"] == [u, v, u + BLOB - 1, v + BLOB - 1]
+        assert o["boxes"]["a"] == [u, v, u + BLOB - 1, v + BLOB - 1]
 
 
 def test_a_slow_chain_drops_the_oldest_frames_and_counts_them(run_kill_slow) -> None:

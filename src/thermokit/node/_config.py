@@ -31,6 +31,8 @@ unnoticed)::
       count_threshold: null
       startup_s: 0.5            # objects first seen before this are "present at t = 0"
     output: {thumbnails: false, thumbnail_px: 32}
+    sources: / runtime: / central:   # the node runtime's (thermokit node run), see
+                                     # docs/node-runtime.md
 """
 
 from __future__ import annotations
@@ -46,6 +48,9 @@ import yaml
 from thermokit._errors import InvalidInputError, ThermokitIOError
 
 TOP_KEYS = ("node", "site", "ground", "cameras", "fusion", "rules", "output")
+#: Sections of the same file that the node runtime reads (``thermokit node run``,
+#: ``thermokit.node._runtime_config``, docs/node-runtime.md); accepted and ignored here.
+RUNTIME_KEYS = ("sources", "runtime", "central")
 CAMERA_KEYS = ("calibration", "scale", "chain", "kind")
 RULE_KEYS = (
     "zones",
@@ -157,7 +162,7 @@ class NodeConfig:
     def from_dict(cls, doc: Mapping[str, Any]) -> NodeConfig:
         """Build from the parsed YAML (see :meth:`load`)."""
         doc = copy.deepcopy(dict(doc))
-        _unknown("the node config", doc, TOP_KEYS)
+        _unknown("the node config", doc, TOP_KEYS + RUNTIME_KEYS)
         node = _mapping(doc.get("node"), "node")
         _unknown("node", node, NODE_KEYS)
         site = _mapping(doc.get("site"), "site")

@@ -14,9 +14,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 from google.protobuf.message import DecodeError, Message
 
-from thermokit.node._types import Observation
+from thermokit.fusion import Observation
 from thermokit.transport import MessageError
 from thermokit.transport._pb import internal_pb2 as ipb
 
@@ -26,6 +27,8 @@ INTERNAL_SCHEMA_VERSION = 1
 MAX_INTERNAL_BYTES = 1 << 20
 #: Most observations in one :class:`CameraObservations`.
 MAX_OBSERVATIONS = 4096
+#: Largest thumbnail in an observation, bytes.
+MAX_THUMBNAIL_BYTES = 65_536
 _MAX_NAME = 128
 _MAX_TEXT = 512
 
@@ -177,6 +180,18 @@ def encode_observations(
             _set_opt(o, "temp_mean_c", float(obs.temp_mean_c))
             _set_opt(o, "temp_max_c", float(obs.temp_max_c))
             _set_opt(o, "temp_min_c", float(obs.temp_min_c))
+            if math.isfinite(obs.lat_deg) and math.isfinite(obs.lon_deg):
+                o.lat_deg, o.lon_deg = float(obs.lat_deg), float(obs.lon_deg)
+                o.alt_m = float(obs.alt_m) if math.isfinite(obs.alt_m) else 0.0
+            if obs.view_xy is not None:
+                o.view.east_m, o.view.north_m = (float(v) for v in obs.view_xy)
+            if obs.thumbnail is not None:
+                img = np.ascontiguousarray(obs.thumbnail, dtype=np.uint8)
+                if img.ndim not in (2, 3) or (img.ndim == 3 and img.shape[2] != 3):
+                    raise _invalid(f"a thumbnail is (h, w) or (h, w, 3) uint8, got {img.shape}")
+                o.thumbnail.height_px, o.thumbnail.width_px = img.shape[:2]
+                o.thumbnail.channels = 1 if img.ndim == 2 else 3
+                o.thumbnail.pixels = img.tobytes()
     except (TypeError, ValueError) as exc:
         raise _invalid(f"an observation field is out of range or of the wrong type: {exc}") from exc
     _check_observations(msg)
@@ -212,6 +227,31 @@ def _check_observations(msg: ipb.CameraObservations) -> None:
         for f in ("temp_mean_c", "temp_max_c", "temp_min_c"):
             if o.HasField(f) and getattr(o, f) < -273.15:
                 raise _invalid(f"{f} is below absolute zero: {getattr(o, f)}")
+        if o.HasField("lat_deg") != o.HasField("lon_deg"):
+            raise _invalid("lat_deg and lon_deg come together")
+        if o.HasField("lat_deg") and not (
+            -90 <= o.lat_deg <= 90 and -180 <= o.lon_deg <= 180 and math.isfinite(o.alt_m)
+        ):
+            raise _invalid(f"WGS84 ({o.lat_deg}, {o.lon_deg}, {o.alt_m}) is out of range")
+        if o.HasField("view"):
+            _finite(o.view.east_m, "view.east_m")
+            _finite(o.view.north_m, "view.north_m")
+        if o.HasField("thumbnail"):
+            p = o.thumbnail
+            if not (p.width_px >= 1 and p.height_px >= 1 and p.channels in (1, 3)):
+                raise _invalid(f"thumbnail {p.width_px}x{p.height_px}x{p.channels} is not valid")
+            if len(p.pixels) > MAX_THUMBNAIL_BYTES or len(p.pixels) != (
+                p.width_px * p.height_px * p.channels
+            ):
+                raise _invalid(
+                    f"thumbnail has {len(p.pixels)} bytes for {p.width_px}x{p.height_px}x"
+                    f"{p.channels} (at most {MAX_THUMBNAIL_BYTES})"
+                )
+
+
+def _patch(p: ipb.Patch) -> np.ndarray:
+    shape = (p.height_px, p.width_px) if p.channels == 1 else (p.height_px, p.width_px, 3)
+    return np.frombuffer(p.pixels, np.uint8).reshape(shape).copy()
 
 
 def decode_observations(
@@ -247,6 +287,11 @@ def decode_observations(
             temp_mean_c=_opt(o, "temp_mean_c"),
             temp_max_c=_opt(o, "temp_max_c"),
             temp_min_c=_opt(o, "temp_min_c"),
+            lat_deg=_opt(o, "lat_deg"),
+            lon_deg=_opt(o, "lon_deg"),
+            alt_m=_opt(o, "alt_m"),
+            view_xy=(o.view.east_m, o.view.north_m) if o.HasField("view") else None,
+            thumbnail=_patch(o.thumbnail) if o.HasField("thumbnail") else None,
         )
         for o in msg.observations
     )

@@ -37,7 +37,7 @@ class NodeChainFactory:
     recording: Path | None = None
 
     def __call__(self) -> Any:
-        from thermokit.node import NodeConfig, build_chain  # type: ignore[attr-defined]
+        from thermokit.node import NodeConfig, build_chain
 
         return build_chain(NodeConfig.load(self.config), self.camera_id, self.recording)
 
@@ -50,7 +50,7 @@ class NodeFusionFactory:
     recording: Path | None = None
 
     def __call__(self) -> Any:
-        from thermokit.node import NodeConfig, build_fusion  # type: ignore[attr-defined]
+        from thermokit.node import NodeConfig, build_fusion
 
         return build_fusion(NodeConfig.load(self.config), self.recording)
 

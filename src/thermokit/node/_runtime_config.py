@@ -1,10 +1,10 @@
-"""The runtime's part of a node config: ``node_id``, ``sources:``, ``runtime:``, ``central:``.
+"""The runtime's part of a node config: ``node.id``, ``sources:``, ``runtime:``, ``central:``.
 
 The processing (chains, fusion, zones) is configured by :class:`thermokit.node.NodeConfig`;
 this module reads only the sections the runtime adds to the same YAML file
 (``docs/node-runtime.md``)::
 
-    node_id: parking-01            # the node's name (its key's name when it has a central)
+    node: {id: parking-01}         # the node's name (= its key's name with a central)
     sources:                       # what `thermokit node run` reads (live)
       kind: recording              # recording | simulator | uvc
       recording: path/to/R         # kind recording: replayed at its own pace
@@ -222,7 +222,8 @@ def load_runtime_config(
         sources_raw = {"kind": "recording", "recording": str(Path(recording).resolve())}
     sources = _sources(sources_raw, path)
     central_raw = _section(raw, "central", path)
-    node_id = str(raw.get("node_id") or "node")
+    node = raw.get("node") or {}
+    node_id = str(node.get("id") or "node") if isinstance(node, Mapping) else "node"
     central = None
     if central_raw:
         missing = [k for k in ("endpoint", "key", "server_key") if k not in central_raw]
@@ -238,5 +239,11 @@ def load_runtime_config(
             server_key=(path.parent / str(central_raw["server_key"])).resolve(),
             outbox=out_dir / str(central_raw.get("outbox", "outbox.sqlite")),
         )
-        node_id = Path(central.key).name.removesuffix(".key_secret").removesuffix(".key")
+        key_name = Path(central.key).name.removesuffix(".key_secret").removesuffix(".key")
+        if isinstance(node, Mapping) and node.get("id") and node_id != key_name:
+            raise InvalidInputError(
+                f"{path}: node.id is {node_id!r} but central.key is the key of {key_name!r}: "
+                "the central knows a node by its key's name; make them equal"
+            )
+        node_id = key_name
     return RuntimeConfig(path, node_id, runtime, sources, central)

@@ -1,7 +1,8 @@
 """Where a running node's results go: JSON lines, the local PUB socket, the central link.
 
 Per fused frame set the fusion process writes its OOIs to ``oois.jsonl`` and its events to
-``events.jsonl`` (the format of ``thermokit node replay``, ``docs/node.md``), publishes an
+``events.jsonl`` (the records of ``thermokit node replay``: :func:`thermokit.node.ooi_record`,
+:func:`thermokit.fusion.event_record`; ``docs/node.md``), publishes an
 ``OoiBatch`` envelope (and an ``EventBatch`` when there are events) on the node's ZeroMQ PUB
 socket, and — when the config has a ``central:`` section — hands the same payloads to
 :class:`thermokit.transport.NodeLink` (on-disk outbox, CurveZMQ). Nothing here carries
@@ -12,59 +13,21 @@ from __future__ import annotations
 
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import IO, Any
 
-from thermokit.node._types import Ooi
+from thermokit.fusion import Ooi, event_record
+from thermokit.node._replay import ooi_record
 from thermokit.rules import Event
 from thermokit.transport import OBJECT_CLASS_TO_PROTO, encode_envelope, event_to_proto, pb
 
-#: ``thermokit.rules`` event kind → ``type`` in ``events.jsonl`` (``docs/node.md``).
-EVENT_TYPES = {"enter": "arrive", "leave": "leave"}
 
-
-def _num(v: float) -> float | None:
-    return float(v) if math.isfinite(v) else None
-
-
-def ooi_record(ooi: Ooi) -> dict[str, Any]:
-    """One ``oois.jsonl`` line (``t``, ``id``, ``class``, ``x_m``, ``y_m``, ``lat``, ``lon``, …)."""
-    x, y, z = ooi.xyz_m
-    return {
-        "t": ooi.t, "id": ooi.id, "class": ooi.cls,
-        "x_m": _num(x), "y_m": _num(y), "z_m": _num(z),
-        "lat": _num(ooi.lat_deg), "lon": _num(ooi.lon_deg), "alt_m": _num(ooi.alt_m),
-        "vx_mps": _num(ooi.velocity_mps[0]), "vy_mps": _num(ooi.velocity_mps[1]),
-        "sigma_m": _num(ooi.sigma_m), "area_m2": _num(ooi.area_m2),
-        "height_m": _num(ooi.height_m), "temp_mean_c": _num(ooi.temp_mean_c),
-        "temp_min_c": _num(ooi.temp_min_c), "temp_max_c": _num(ooi.temp_max_c),
-        "boxes_px": {k: [float(v) for v in b] for k, b in ooi.boxes_px.items()},
-        "estimated": list(ooi.estimated),
-    }  # fmt: skip
-
-
-def event_record(event: Event, oois: Mapping[int, Ooi]) -> dict[str, Any]:
-    """One ``events.jsonl`` line: ``t``, ``type``, ``class``, ``zone``, ``id``, ``lat``, ``lon``.
-
-    The class and WGS84 come from the event's track's newest OOI (``oois``: id → OOI).
-    """
-    ooi = oois.get(event.track_id)
-    x, y = event.position_xy_m if event.position_xy_m is not None else (math.nan, math.nan)
-    return {
-        "t": event.time_s,
-        "type": EVENT_TYPES.get(event.kind, event.kind),
-        "class": event.attributes.get("class", ooi.cls if ooi is not None else None),
-        "zone": event.rule,
-        "id": event.track_id,
-        "x_m": _num(x),
-        "y_m": _num(y),
-        "lat": _num(ooi.lat_deg) if ooi is not None else None,
-        "lon": _num(ooi.lon_deg) if ooi is not None else None,
-        "attributes": {
-            k: v if not isinstance(v, tuple) else list(v) for k, v in event.attributes.items()
-        },
-    }
+def _sendable(event: Event) -> Event:
+    """The event without attributes that have no value (the protocol has no null)."""
+    attrs = {k: v for k, v in event.attributes.items() if v is not None}
+    return event if len(attrs) == len(event.attributes) else replace(event, attributes=attrs)
 
 
 def ooi_to_proto(ooi: Ooi, observation_id: int) -> pb.Ooi:
@@ -158,7 +121,7 @@ class NodeOutputs:
             self._last[ooi.id] = ooi
             self._oois.write(json.dumps(ooi_record(ooi)) + "\n")
         for ev in events:
-            self._events.write(json.dumps(event_record(ev, self._last)) + "\n")
+            self._events.write(json.dumps(event_record(ev)) + "\n")
         self._oois.flush()
         if events:
             self._events.flush()
@@ -170,17 +133,16 @@ class NodeOutputs:
         if events:
             eb = pb.EventBatch()
             for ev in events:
-                last = self._last.get(ev.track_id)
+                a = ev.attributes
+                lat, lon = a.get("lat"), a.get("lon")
                 wgs = None
-                if (
-                    last is not None
-                    and ev.position_xy_m is not None
-                    and math.isfinite(last.lat_deg)
-                ):
-                    alt = last.alt_m if math.isfinite(last.alt_m) else 0.0
-                    wgs = (last.lat_deg, last.lon_deg, alt)
-                cls = last.cls if last is not None and last.cls in OBJECT_CLASS_TO_PROTO else None
-                eb.events.append(event_to_proto(ev, wgs84=wgs, object_class=cls))
+                if ev.position_xy_m is not None and lat is not None and lon is not None:
+                    last = self._last.get(ev.track_id)
+                    alt = last.alt_m if last is not None and math.isfinite(last.alt_m) else 0.0
+                    wgs = (float(lat), float(lon), alt)  # type: ignore[arg-type]
+                cls = a.get("class")
+                cls = cls if cls in OBJECT_CLASS_TO_PROTO else None
+                eb.events.append(event_to_proto(_sendable(ev), wgs84=wgs, object_class=cls))
             self._publish(eb, t)
         if self._link is not None and oois:
             live = pb.LivePositions(time_s=t, frame=self.frame)

@@ -27,7 +27,7 @@ class CameraObservations(_message.Message):
     def __init__(self, schema_version: _Optional[int] = ..., camera_id: _Optional[str] = ..., frame_index: _Optional[int] = ..., time_s: _Optional[float] = ..., capture_monotonic_s: _Optional[float] = ..., process_s: _Optional[float] = ..., incarnation: _Optional[int] = ..., observations: _Optional[_Iterable[_Union[ObservationMsg, _Mapping]]] = ...) -> None: ...
 
 class ObservationMsg(_message.Message):
-    __slots__ = ("x0_px", "y0_px", "x1_px", "y1_px", "ref_u_px", "ref_v_px", "position", "plane", "sigma_m", "area_m2", "height_m", "temp_mean_c", "temp_max_c", "temp_min_c")
+    __slots__ = ("x0_px", "y0_px", "x1_px", "y1_px", "ref_u_px", "ref_v_px", "position", "plane", "sigma_m", "area_m2", "height_m", "temp_mean_c", "temp_max_c", "temp_min_c", "lat_deg", "lon_deg", "alt_m", "view", "thumbnail")
     X0_PX_FIELD_NUMBER: _ClassVar[int]
     Y0_PX_FIELD_NUMBER: _ClassVar[int]
     X1_PX_FIELD_NUMBER: _ClassVar[int]
@@ -42,6 +42,11 @@ class ObservationMsg(_message.Message):
     TEMP_MEAN_C_FIELD_NUMBER: _ClassVar[int]
     TEMP_MAX_C_FIELD_NUMBER: _ClassVar[int]
     TEMP_MIN_C_FIELD_NUMBER: _ClassVar[int]
+    LAT_DEG_FIELD_NUMBER: _ClassVar[int]
+    LON_DEG_FIELD_NUMBER: _ClassVar[int]
+    ALT_M_FIELD_NUMBER: _ClassVar[int]
+    VIEW_FIELD_NUMBER: _ClassVar[int]
+    THUMBNAIL_FIELD_NUMBER: _ClassVar[int]
     x0_px: float
     y0_px: float
     x1_px: float
@@ -56,7 +61,32 @@ class ObservationMsg(_message.Message):
     temp_mean_c: float
     temp_max_c: float
     temp_min_c: float
-    def __init__(self, x0_px: _Optional[float] = ..., y0_px: _Optional[float] = ..., x1_px: _Optional[float] = ..., y1_px: _Optional[float] = ..., ref_u_px: _Optional[float] = ..., ref_v_px: _Optional[float] = ..., position: _Optional[_Union[SitePoint, _Mapping]] = ..., plane: _Optional[str] = ..., sigma_m: _Optional[float] = ..., area_m2: _Optional[float] = ..., height_m: _Optional[float] = ..., temp_mean_c: _Optional[float] = ..., temp_max_c: _Optional[float] = ..., temp_min_c: _Optional[float] = ...) -> None: ...
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    view: GroundDirection
+    thumbnail: Patch
+    def __init__(self, x0_px: _Optional[float] = ..., y0_px: _Optional[float] = ..., x1_px: _Optional[float] = ..., y1_px: _Optional[float] = ..., ref_u_px: _Optional[float] = ..., ref_v_px: _Optional[float] = ..., position: _Optional[_Union[SitePoint, _Mapping]] = ..., plane: _Optional[str] = ..., sigma_m: _Optional[float] = ..., area_m2: _Optional[float] = ..., height_m: _Optional[float] = ..., temp_mean_c: _Optional[float] = ..., temp_max_c: _Optional[float] = ..., temp_min_c: _Optional[float] = ..., lat_deg: _Optional[float] = ..., lon_deg: _Optional[float] = ..., alt_m: _Optional[float] = ..., view: _Optional[_Union[GroundDirection, _Mapping]] = ..., thumbnail: _Optional[_Union[Patch, _Mapping]] = ...) -> None: ...
+
+class GroundDirection(_message.Message):
+    __slots__ = ("east_m", "north_m")
+    EAST_M_FIELD_NUMBER: _ClassVar[int]
+    NORTH_M_FIELD_NUMBER: _ClassVar[int]
+    east_m: float
+    north_m: float
+    def __init__(self, east_m: _Optional[float] = ..., north_m: _Optional[float] = ...) -> None: ...
+
+class Patch(_message.Message):
+    __slots__ = ("width_px", "height_px", "channels", "pixels")
+    WIDTH_PX_FIELD_NUMBER: _ClassVar[int]
+    HEIGHT_PX_FIELD_NUMBER: _ClassVar[int]
+    CHANNELS_FIELD_NUMBER: _ClassVar[int]
+    PIXELS_FIELD_NUMBER: _ClassVar[int]
+    width_px: int
+    height_px: int
+    channels: int
+    pixels: bytes
+    def __init__(self, width_px: _Optional[int] = ..., height_px: _Optional[int] = ..., channels: _Optional[int] = ..., pixels: _Optional[bytes] = ...) -> None: ...
 
 class SitePoint(_message.Message):
     __slots__ = ("x_m", "y_m", "z_m")
