@@ -376,6 +376,25 @@ def test_events_and_oois_are_written_as_json_lines(run_kill_slow) -> None:
     assert [o["t"] for o in oois] == sorted(o["t"] for o in oois)
 
 
+@dataclass(frozen=True)
+class BrokenChain:
+    """A chain whose construction fails (a config error): restarting cannot help."""
+
+    def __call__(self) -> TinyChain:
+        raise FileNotFoundError("calibration/a.yaml is missing")
+
+
+def test_a_chain_that_cannot_start_is_given_up_and_the_node_says_why(tmp_path: Path) -> None:
+    from thermokit.node._runtime import NodeRunError, run_node
+
+    cfg = write_config(tmp_path / "node.yaml", publish="none", max_startup_failures=2)
+    with pytest.raises(NodeRunError, match=r"every chain failed.*calibration/a\.yaml"):
+        run_node(
+            cfg, out=tmp_path / "out", sources={"a": TinyFrames("a", 5, str(tmp_path / "c"))},
+            chains={"a": BrokenChain()}, fusion=TinyFusion(), duration_s=60,
+        )  # fmt: skip
+
+
 _SIGTERM_SCRIPT = """
 import sys, time
 sys.path[:0] = {paths!r}

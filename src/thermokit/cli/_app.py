@@ -37,6 +37,7 @@ _COMMAND_MODULES = [
     "thermokit.cli._sar",
     "thermokit.cli._map",
     "thermokit.cli._node",  # the node group (replay; node run adds to it)
+    "thermokit.cli._node_run",  # adds run to the node group
 ]
 
 for _name in _COMMAND_MODULES:

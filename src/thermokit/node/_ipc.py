@@ -163,9 +163,10 @@ def encode_observations(
         for obs in observations:
             if not isinstance(obs, Observation):
                 raise _invalid(f"observations must be Observation, got {type(obs).__name__}")
-            if obs.camera != camera_id:
+            if obs.camera != camera_id or obs.frame_index != frame_index:
                 raise _invalid(
-                    f"an observation of camera {obs.camera!r} in the message of {camera_id!r}"
+                    f"an observation of camera {obs.camera!r}, frame {obs.frame_index} in the "
+                    f"message of {camera_id!r}, frame {frame_index}"
                 )
             o = msg.observations.add()
             o.x0_px, o.y0_px, o.x1_px, o.y1_px = (float(v) for v in obs.box_px)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from thermokit._errors import InvalidInputError
+from thermokit._errors import InvalidInputError, ThermokitError
 from thermokit.node._runtime_config import RuntimeConfig, load_runtime_config
 from thermokit.node._runtime_sources import (
     FrameStream,
@@ -26,6 +26,15 @@ from thermokit.node._runtime_sources import (
     recording_start_s,
 )
 from thermokit.node._supervisor import RunSummary, Supervisor
+
+
+class NodeRunError(ThermokitError):
+    """The node could not run: every camera chain (or the fusion) failed to start."""
+
+
+def _last_line(text: str) -> str:
+    lines = [line.strip() for line in text.strip().splitlines() if line.strip()]
+    return lines[-1] if lines else "no error message"
 
 
 @dataclass(frozen=True)
@@ -136,6 +145,14 @@ def run_node(
     -------
     RunSummary
         Frames, drops, restarts, CPU per process, latency quantiles.
+
+    Raises
+    ------
+    NodeRunError
+        Every chain, or the fusion, crashed ``runtime.max_startup_failures`` times before
+        it ran (the message has each one's last error).
+    InvalidInputError
+        A bad runtime section, no sources.
     """
     cfg = load_runtime_config(config, out=out, recording=recording)
     config = Path(config).resolve()
@@ -159,4 +176,15 @@ def run_node(
     )
     if supervisor_hook is not None:
         supervisor_hook(sup)
-    return sup.run(duration_s)
+    summary = sup.run(duration_s)
+    if summary.stop_reason in ("every chain failed", "the fusion process failed"):
+        failed = "; ".join(
+            f"{name}: {_last_line(p.last_error)}" for name, p in summary.processes.items()
+            if p.failed
+        )  # fmt: skip
+        raise NodeRunError(
+            f"the node stopped: {summary.stop_reason} to start ({failed}); fix the config's "
+            "cameras / sources (or the device), the outputs so far are in "
+            f"{Path(out)}"
+        )
+    return summary

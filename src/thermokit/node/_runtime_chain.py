@@ -144,13 +144,14 @@ def chain_main(spec: ChainSpec) -> None:
     queue: DropOldestQueue[tuple[Any, float]] = DropOldestQueue(spec.options.queue_frames)
     reader_error: list[BaseException] = []
 
-    def report(finished: bool = False) -> None:
+    def report(finished: bool = False, failed: bool = False) -> None:
         r = ipb.Report(
             pid=os.getpid(),
             incarnation=spec.incarnation,
             cpu_s=time.process_time(),
             uptime_s=time.monotonic() - started,
             finished=finished,
+            failed=failed,
             last_error=last_error[-512:],
         )
         c = r.chain
@@ -230,7 +231,7 @@ def chain_main(spec: ChainSpec) -> None:
         report(finished=True)
     except BaseException:
         last_error = traceback.format_exc(limit=3)
-        report()
+        report(failed=True)
         raise
     finally:
         for sock in (push, rep, ctl):

@@ -17,6 +17,7 @@ import os
 import shutil
 import threading
 import time
+import traceback
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -209,11 +210,11 @@ def fusion_main(spec: FusionSpec) -> None:
     status: dict[str, Any] = {}
     last_error = ""
 
-    def report(finished: bool = False) -> None:
+    def report(finished: bool = False, failed: bool = False) -> None:
         r = ipb.Report(
             pid=os.getpid(), incarnation=spec.incarnation,
             cpu_s=time.process_time(), uptime_s=time.monotonic() - started,
-            finished=finished, last_error=last_error[-512:],
+            finished=finished, failed=failed, last_error=last_error[-512:],
         )  # fmt: skip
         f = r.fusion
         f.frame_sets, f.partial_sets, f.dropped_sets = (
@@ -252,7 +253,13 @@ def fusion_main(spec: FusionSpec) -> None:
             )
         outputs.health(h, t)
 
-    fusion = spec.fusion()
+    try:
+        fusion = spec.fusion()
+    except BaseException:
+        last_error = traceback.format_exc(limit=3)
+        report(failed=True)
+        outputs.close()
+        raise
     report()
     poller = zmq.Poller()
     poller.register(pull, zmq.POLLIN)

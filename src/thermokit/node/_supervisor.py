@@ -11,6 +11,9 @@ PUB for commands (``Control``) — and then:
   it ran for ten back-offs), counting it; the other processes go on;
 - kills (SIGKILL) and restarts a process whose heartbeats stop for ``hang_timeout_s``
   (``startup_timeout_s`` before its first), counting it as a hang;
+- gives a process up after ``max_startup_failures`` crashes in a row before its first
+  heartbeat (a config or device error: restarting cannot help), and stops the node when
+  every chain (or the fusion) is given up;
 - tells the fusion which chains run (``NodeStatus``), for the node's Health;
 - stops on SIGTERM / SIGINT, at ``duration_s``, or when every chain's source has ended:
   the chains first (so that the fusion receives their last observations), then the fusion
@@ -72,6 +75,9 @@ class ProcessSummary:
     exit_codes : list of int
         Exit code of every incarnation that ended (negative: killed by that signal).
     last_error : str
+    failed : bool
+        Given up: it crashed ``max_startup_failures`` times in a row before its first
+        heartbeat (a config or device error, not a passing fault); not restarted again.
     """
 
     name: str
@@ -82,6 +88,7 @@ class ProcessSummary:
     counters: dict[str, float] = field(default_factory=dict)
     exit_codes: list[int] = field(default_factory=list)
     last_error: str = ""
+    failed: bool = False
 
 
 @dataclass
@@ -159,7 +166,7 @@ class _Child:
     prev_cpu: float = 0.0
     prev_counts: dict[str, float] = field(default_factory=dict)
     killed_for_hang: bool = False
-    stop_sent_at: float | None = None
+    startup_failures: int = 0
 
 
 class Supervisor:
@@ -363,8 +370,12 @@ class Supervisor:
                 self._drain_reports(rep, by_name, decode_report, MessageError)
                 for child in [fusion, *chains]:
                     self._watch(child, now)
+                if fusion.finished:  # the fusion failed to start
+                    self.request_stop("the fusion process failed")
+                    break
                 if all(ch.finished for ch in chains):
-                    self.request_stop("sources ended")
+                    failed = all(ch.summary.failed for ch in chains)
+                    self.request_stop("every chain failed" if failed else "sources ended")
                     break
                 if now >= next_status:
                     with contextlib.suppress(zmq.Again):
@@ -424,7 +435,8 @@ class Supervisor:
             if child is None or r.incarnation != child.incarnation:
                 continue  # a report of an incarnation already retired
             child.last = r
-            child.last_beat = time.monotonic()
+            if not r.failed:  # a failure report is no heartbeat
+                child.last_beat = time.monotonic()
 
     def _watch(self, child: _Child, now: float) -> None:
         opts = self.options
@@ -450,10 +462,17 @@ class Supervisor:
         child.summary.exit_codes.append(code)
         ran = now - child.started_at
         hang = child.killed_for_hang
+        never_started = child.last_beat is None
         self._retire(child)
         child.proc = None
         if code == 0 and not hang:
             child.finished = True
+            return
+        child.startup_failures = child.startup_failures + 1 if never_started else 0
+        if child.startup_failures >= opts.max_startup_failures:
+            child.finished = child.summary.failed = True
+            if not child.summary.last_error:
+                child.summary.last_error = f"exit code {code} before its first heartbeat"
             return
         child.summary.restarts += 1
         child.summary.hangs += int(hang)

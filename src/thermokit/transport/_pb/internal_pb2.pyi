@@ -99,7 +99,7 @@ class SitePoint(_message.Message):
     def __init__(self, x_m: _Optional[float] = ..., y_m: _Optional[float] = ..., z_m: _Optional[float] = ...) -> None: ...
 
 class Report(_message.Message):
-    __slots__ = ("schema_version", "pid", "incarnation", "cpu_s", "uptime_s", "finished", "last_error", "chain", "fusion")
+    __slots__ = ("schema_version", "pid", "incarnation", "cpu_s", "uptime_s", "finished", "last_error", "failed", "chain", "fusion")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     PID_FIELD_NUMBER: _ClassVar[int]
     INCARNATION_FIELD_NUMBER: _ClassVar[int]
@@ -107,6 +107,7 @@ class Report(_message.Message):
     UPTIME_S_FIELD_NUMBER: _ClassVar[int]
     FINISHED_FIELD_NUMBER: _ClassVar[int]
     LAST_ERROR_FIELD_NUMBER: _ClassVar[int]
+    FAILED_FIELD_NUMBER: _ClassVar[int]
     CHAIN_FIELD_NUMBER: _ClassVar[int]
     FUSION_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
@@ -116,9 +117,10 @@ class Report(_message.Message):
     uptime_s: float
     finished: bool
     last_error: str
+    failed: bool
     chain: ChainStats
     fusion: FusionStats
-    def __init__(self, schema_version: _Optional[int] = ..., pid: _Optional[int] = ..., incarnation: _Optional[int] = ..., cpu_s: _Optional[float] = ..., uptime_s: _Optional[float] = ..., finished: _Optional[bool] = ..., last_error: _Optional[str] = ..., chain: _Optional[_Union[ChainStats, _Mapping]] = ..., fusion: _Optional[_Union[FusionStats, _Mapping]] = ...) -> None: ...
+    def __init__(self, schema_version: _Optional[int] = ..., pid: _Optional[int] = ..., incarnation: _Optional[int] = ..., cpu_s: _Optional[float] = ..., uptime_s: _Optional[float] = ..., finished: _Optional[bool] = ..., last_error: _Optional[str] = ..., failed: _Optional[bool] = ..., chain: _Optional[_Union[ChainStats, _Mapping]] = ..., fusion: _Optional[_Union[FusionStats, _Mapping]] = ...) -> None: ...
 
 class ChainStats(_message.Message):
     __slots__ = ("camera_id", "frames_read", "frames_processed", "frames_dropped", "frames_bad", "send_dropped", "queue_depth", "mean_process_s")
