@@ -66,7 +66,7 @@ class TinyFrames:
     clock_file: str
     fps: float = 20.0
 
-    def __call__(self):
+    def __call__(self, start_monotonic_s: float):  # a live camera: its own clock
         path = Path(self.clock_file)
         try:
             origin = float(path.read_text())

@@ -360,11 +360,21 @@ def encode_status(status: ipb.NodeStatus) -> bytes:
     return msg.SerializeToString()
 
 
+def encode_start(start_monotonic_s: float) -> bytes:
+    """A ``Control`` that lets the chains read their sources (paced from ``start_monotonic_s``)."""
+    msg = ipb.Control(schema_version=INTERNAL_SCHEMA_VERSION)
+    msg.start.start_monotonic_s = start_monotonic_s
+    _check_control(msg)
+    return msg.SerializeToString()
+
+
 def _check_control(msg: ipb.Control) -> None:
     which = msg.WhichOneof("command")
     if which is None:
         raise MessageError("a Control without a command", reason="no_payload")
-    if which == "stop":
+    if which == "start":
+        _finite(msg.start.start_monotonic_s, "start_monotonic_s", low=0.0)
+    elif which == "stop":
         _name(msg.stop.reason, "reason", empty_ok=True, limit=_MAX_TEXT)
     else:
         for c in msg.status.chains:

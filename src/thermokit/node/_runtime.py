@@ -9,7 +9,6 @@ the runtime behaviour from its ``runtime:`` and ``central:`` sections
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -44,11 +43,13 @@ class NodeChainFactory:
     config: Path
     camera_id: str
     recording: Path | None = None
+    ground: Any = None  # the ground calibration, made once by run_node (None: the chain's own)
 
     def __call__(self) -> Any:
         from thermokit.node import NodeConfig, build_chain
 
-        return build_chain(NodeConfig.load(self.config), self.camera_id, self.recording)
+        cfg = NodeConfig.load(self.config)
+        return build_chain(cfg, self.camera_id, self.recording, ground=self.ground)
 
 
 @dataclass(frozen=True)
@@ -57,19 +58,38 @@ class NodeFusionFactory:
 
     config: Path
     recording: Path | None = None
+    ground: Any = None
 
     def __call__(self) -> Any:
         from thermokit.node import NodeConfig, build_fusion
 
-        return build_fusion(NodeConfig.load(self.config), self.recording)
+        return build_fusion(NodeConfig.load(self.config), self.recording, ground=self.ground)
 
 
-def source_factories(
-    cfg: RuntimeConfig, *, start_monotonic_s: float | None = None
-) -> dict[str, Callable[[], FrameStream]]:
+def _ground_once(config: Path, recording: Path | None, cameras: list[str]) -> Any:
+    """The ground calibration of every camera, made once here instead of in each process.
+
+    (Calibrating from a survey takes seconds; the chains and the fusion get the result.)
+    None when no chain maps to the ground.
+    """
+    from thermokit.node import NodeConfig
+    from thermokit.node._resources import load_ground
+
+    cfg = NodeConfig.load(config)
+    unknown = [c for c in cameras if c not in cfg.cameras]
+    if unknown:
+        raise InvalidInputError(
+            f"{config}: the sources have cameras {unknown} that the config's cameras: section "
+            f"does not ({', '.join(cfg.cameras)}): add a chain for them or list only "
+            "configured cameras in sources.cameras"
+        )
+    if not any(name == "ground" for c in cameras for name, _ in cfg.cameras[c]["chain"]):
+        return None
+    return load_ground(cfg, recording, cameras)
+
+
+def source_factories(cfg: RuntimeConfig) -> dict[str, Callable[[float], FrameStream]]:
     """One frame-source factory per camera from the config's ``sources:`` section.
-
-    Paced sources share ``start_monotonic_s`` (default: now + 1 s, the processes' start-up).
 
     Raises
     ------
@@ -82,13 +102,12 @@ def source_factories(
             f"{cfg.path} has no `sources:` section: add one (kind: recording | simulator | "
             "uvc) or pass --recording R to replay a recording at its own pace"
         )
-    start = time.monotonic() + 1.0 if start_monotonic_s is None else start_monotonic_s
     if src.kind == "recording":
         assert src.recording is not None
         from thermokit.io import Recording
 
         cameras = src.cameras or tuple(Recording.open(src.recording).camera_ids)
-        pacing = Pacing(recording_start_s(src.recording, cameras), start, src.speed)
+        pacing = Pacing(recording_start_s(src.recording, cameras), src.speed)
         return {c: RecordingFrames(src.recording, c, pacing) for c in cameras}
     if src.kind == "simulator":
         from thermokit.sim import build_scenario
@@ -96,11 +115,11 @@ def source_factories(
         cameras = src.cameras or tuple(
             build_scenario(src.scenario, seed=src.seed, duration_s=src.duration_s).rig.names
         )
-        pacing = Pacing(0.0, start, src.speed)
+        pacing = Pacing(0.0, src.speed)
         return {
             c: SimulatorFrames(src.scenario, c, src.seed, src.duration_s, pacing) for c in cameras
         }
-    out: dict[str, Callable[[], FrameStream]] = {}
+    out: dict[str, Callable[[float], FrameStream]] = {}
     for cam in src.cameras:
         dev = dict(src.devices.get(cam) or {})
         if "device" not in dev:
@@ -118,7 +137,7 @@ def run_node(
     recording: str | Path | None = None,
     chains: Mapping[str, Callable[[], Any]] | None = None,
     fusion: Callable[[], Any] | None = None,
-    sources: Mapping[str, Callable[[], FrameStream]] | None = None,
+    sources: Mapping[str, Callable[[float], FrameStream]] | None = None,
     supervisor_hook: Callable[[Supervisor], None] | None = None,
 ) -> RunSummary:
     """Run a sensor node: a supervised process per camera chain plus a fusion process.
@@ -159,8 +178,11 @@ def run_node(
     if sources is None:
         sources = source_factories(cfg)
     rec = cfg.sources.recording if cfg.sources is not None else None
+    ground = None
+    if chains is None or fusion is None:
+        ground = _ground_once(config, rec, list(sources))
     chain_factories = {
-        cam: (chains[cam] if chains is not None else NodeChainFactory(config, cam, rec))
+        cam: (chains[cam] if chains is not None else NodeChainFactory(config, cam, rec, ground))
         for cam in sources
     }
     missing = sorted(set(sources) - set(chain_factories))
@@ -168,7 +190,7 @@ def run_node(
         raise InvalidInputError(f"no chain for cameras {missing}")
     sup = Supervisor(
         {cam: (sources[cam], chain_factories[cam]) for cam in sources},
-        fusion if fusion is not None else NodeFusionFactory(config, rec),
+        fusion if fusion is not None else NodeFusionFactory(config, rec, ground),
         out=Path(out),
         options=cfg.runtime,
         node_id=cfg.node_id,

@@ -90,12 +90,14 @@ class Endpoints:
 class ChainSpec:
     """Everything a chain process needs (pickled into the ``spawn``-ed child).
 
-    ``source()`` and ``chain()`` are called in the child: the source returns the frame
-    stream, the chain an object with ``process(ImageFrame) -> list[Observation]``.
+    ``chain()`` and ``source(start_monotonic_s)`` are called in the child: the chain
+    returns an object with ``process(ImageFrame) -> list[Observation]``; the source, once
+    every chain is ready, the frame stream (a paced replay plays its first frame at
+    ``start_monotonic_s``; a live source ignores it).
     """
 
     camera_id: str
-    source: Callable[[], FrameStream]
+    source: Callable[[float], FrameStream]
     chain: Callable[[], Any]
     endpoints: Endpoints
     options: RuntimeOptions
@@ -167,13 +169,35 @@ def chain_main(spec: ChainSpec) -> None:
         with contextlib.suppress(zmq.Again):
             rep.send(encode_report(r), zmq.NOBLOCK)
 
+    start_at: list[float] = []
+
+    def control() -> None:
+        nonlocal last_error
+        while ctl.poll(0):
+            parts = ctl.recv_multipart(zmq.NOBLOCK)
+            try:
+                msg = decode_control(parts[-1])
+            except MessageError as exc:
+                last_error = f"control message refused: {exc}"
+                continue
+            which = msg.WhichOneof("command")
+            if which == "stop":
+                stop.set()
+            elif which == "start" and not start_at:
+                start_at.append(msg.start.start_monotonic_s)
+
     try:
         chain = spec.chain()
         report()
+        # wait until every chain is ready (the supervisor's Start), heartbeating meanwhile
+        while not start_at and not stop.is_set():
+            if ctl.poll(int(spec.options.heartbeat_s * 1000)):
+                control()
+            report()
 
         def read() -> None:
             try:
-                for item in spec.source():
+                for item in spec.source(start_at[0] if start_at else time.monotonic()):
                     if stop.is_set():
                         break
                     counts["read"] += 1
@@ -209,15 +233,7 @@ def chain_main(spec: ChainSpec) -> None:
                         push.send(data, zmq.NOBLOCK)
                     except zmq.Again:
                         counts["send_dropped"] += 1
-            while ctl.poll(0):
-                parts = ctl.recv_multipart(zmq.NOBLOCK)
-                try:
-                    msg = decode_control(parts[-1])
-                except MessageError as exc:
-                    last_error = f"control message refused: {exc}"
-                    continue
-                if msg.WhichOneof("command") == "stop":
-                    stop.set()
+            control()
             if time.monotonic() >= next_beat:
                 report()
                 next_beat = time.monotonic() + spec.options.heartbeat_s

@@ -317,9 +317,10 @@ def fusion_main(spec: FusionSpec) -> None:
                         counts["rejected"] += 1
                         last_error = f"control message refused: {exc}"
                         continue
-                    if cmsg.WhichOneof("command") == "stop":
+                    which = cmsg.WhichOneof("command")
+                    if which == "stop":
                         stop.set()
-                    else:
+                    elif which == "status":
                         status = {c.camera_id: c for c in cmsg.status.chains}
                         collector.down = {c.camera_id for c in cmsg.status.chains if not c.running}
             if stop.is_set() and stopping_since is None:

@@ -7,10 +7,10 @@ in the chain process, returns an iterator of ``(ImageFrame, capture_monotonic_s)
 time the frame was captured on the node's monotonic clock (a live source: when it arrived;
 a paced replay: when it was due — so replay latency includes reading the file).
 
-Paced replays of several processes share one origin: the supervisor fixes the wall
-(monotonic) start and the recording's first timestamp before it starts the chains, so a
-restarted chain resumes at the recording's "now" (the frames it missed are skipped and
-counted by the chain's bounded queue).
+Paced replays of several processes share one origin: the supervisor fixes the monotonic
+start once every chain is ready (``Start``), and the recording's first timestamp before it
+starts the chains, so a restarted chain resumes at the recording's "now" (the frames it
+missed come at once and are dropped, counted, by the chain's bounded queue).
 """
 
 from __future__ import annotations
@@ -32,36 +32,37 @@ FrameStream = Iterator[tuple[ImageFrame, float]]
 
 @dataclass(frozen=True)
 class Pacing:
-    """Shared real-time pacing: recorded ``t`` is due at ``start + (t - t0_s) / speed``.
+    """Real-time pacing of a replay: recorded ``t`` is due at ``start + (t - t0_s) / speed``.
 
-    ``start_monotonic_s`` (``start``) is the node's ``time.monotonic()``, shared by its
-    processes.
+    ``start`` is a time of the node's ``time.monotonic()`` (shared by its processes), given
+    when the stream starts (the supervisor's ``Start``, once every chain is ready).
     """
 
     t0_s: float
-    start_monotonic_s: float
     speed: float = 1.0
 
-    def due(self, t: float) -> float:
+    def due(self, t: float, start: float) -> float:
         """Monotonic time at which the frame of recorded time ``t`` is due, seconds."""
-        return self.start_monotonic_s + (t - self.t0_s) / self.speed
-
-    def wait(self, t: float) -> float:
-        """Sleep until ``t`` is due (at once if late); returns its due time."""
-        due = self.due(t)
-        delay = due - time.monotonic()
-        if delay > 0:
-            time.sleep(delay)
-        return due
+        return start + (t - self.t0_s) / self.speed
 
 
-def paced(frames: Iterable[ImageFrame], pacing: Pacing | None) -> FrameStream:
-    """Yield ``(frame, capture time)``: paced at the frames' timestamps, or as they come."""
+def paced(
+    frames: Iterable[ImageFrame], pacing: Pacing | None, start: float, *, key: Any = None
+) -> FrameStream:
+    """Yield ``(frame, capture time)``: paced at the frames' timestamps, or as they come.
+
+    A paced frame is yielded at its due time (at once when late) with the due time as its
+    capture time; ``key`` gives the recorded time of a frame (default its ``timestamp_s``).
+    """
     for frame in frames:
         if pacing is None:
             yield frame, time.monotonic()
-        else:
-            yield frame, pacing.wait(frame.timestamp_s)
+            continue
+        due = pacing.due(frame.timestamp_s if key is None else key(frame), start)
+        delay = due - time.monotonic()
+        if delay > 0:
+            time.sleep(delay)
+        yield frame, due
 
 
 def image_from_thermal(frame: ThermalFrame) -> ImageFrame:
@@ -80,7 +81,7 @@ class RecordingFrames:
     camera_id: str
     pacing: Pacing | None = None
 
-    def __call__(self) -> FrameStream:
+    def __call__(self, start_monotonic_s: float) -> FrameStream:
         from thermokit.io import Recording
 
         rec = Recording.open(self.folder)
@@ -89,7 +90,7 @@ class RecordingFrames:
                 f"recording {self.folder} has no camera {self.camera_id!r} (it has "
                 f"{', '.join(rec.camera_ids)}): fix sources.cameras"
             )
-        return paced(rec.images(self.camera_id), self.pacing)
+        return paced(rec.images(self.camera_id), self.pacing, start_monotonic_s)
 
 
 def recording_start_s(folder: Path, cameras: Iterable[str]) -> float:
@@ -118,7 +119,7 @@ class SimulatorFrames:
     duration_s: float | None = None
     pacing: Pacing | None = None
 
-    def __call__(self) -> FrameStream:
+    def __call__(self, start_monotonic_s: float) -> FrameStream:
         from thermokit.sim import build_scenario
         from thermokit.sim import frames as sim_frames
 
@@ -136,8 +137,12 @@ class SimulatorFrames:
                 frame = image_from_thermal(item.output.frame)
                 if self.pacing is None:
                     yield frame, time.monotonic()
-                else:
-                    yield frame, self.pacing.wait(item.timing.capture_s)
+                    continue
+                due = self.pacing.due(item.timing.capture_s, start_monotonic_s)
+                delay = due - time.monotonic()
+                if delay > 0:
+                    time.sleep(delay)
+                yield frame, due
 
         return gen()
 
@@ -150,7 +155,7 @@ class UvcFrames:
     device: int | str
     options: tuple[tuple[str, Any], ...] = ()
 
-    def __call__(self) -> FrameStream:
+    def __call__(self, start_monotonic_s: float) -> FrameStream:
         from thermokit.sources import UvcSource
 
         opts = dict(self.options)

@@ -14,6 +14,9 @@ PUB for commands (``Control``) — and then:
 - gives a process up after ``max_startup_failures`` crashes in a row before its first
   heartbeat (a config or device error: restarting cannot help), and stops the node when
   every chain (or the fusion) is given up;
+- starts the sources (``Start``, with the monotonic origin of paced replays) once every
+  chain has built its processing and sent its first heartbeat, so that no frame is lost
+  to a slow start-up; repeated every heartbeat period for restarted chains;
 - tells the fusion which chains run (``NodeStatus``), for the node's Health;
 - stops on SIGTERM / SIGINT, at ``duration_s``, or when every chain's source has ended:
   the chains first (so that the fusion receives their last observations), then the fusion
@@ -193,7 +196,7 @@ class Supervisor:
 
     def __init__(
         self,
-        chains: Mapping[str, tuple[Callable[[], Any], Callable[[], Any]]],
+        chains: Mapping[str, tuple[Callable[[float], Any], Callable[[], Any]]],
         fusion: Callable[[], Any],
         *,
         out: Path,
@@ -315,7 +318,7 @@ class Supervisor:
         """
         import zmq
 
-        from thermokit.node._ipc import decode_report, encode_stop
+        from thermokit.node._ipc import decode_report, encode_start, encode_stop
         from thermokit.transport import MessageError
 
         opts = self.options
@@ -357,6 +360,7 @@ class Supervisor:
         ]
         by_name = {c.name: c for c in [fusion, *chains]}
         next_status = 0.0
+        origin: float | None = None  # when the sources start (every chain ready)
         try:
             self._start(fusion)
             for ch in chains:
@@ -377,9 +381,18 @@ class Supervisor:
                     failed = all(ch.summary.failed for ch in chains)
                     self.request_stop("every chain failed" if failed else "sources ended")
                     break
+                if origin is None and (
+                    all(ch.finished or ch.last_beat is not None for ch in chains)
+                    or now - t_start > opts.startup_timeout_s
+                ):
+                    origin = time.monotonic() + 2 * opts.heartbeat_s
+                    next_status = 0.0
                 if now >= next_status:
                     with contextlib.suppress(zmq.Again):
                         ctl.send_multipart([topic("fusion"), self._status(chains)], zmq.NOBLOCK)
+                        if origin is not None:
+                            for ch in chains:
+                                ctl.send_multipart([topic(ch.name), encode_start(origin)])
                     next_status = now + opts.heartbeat_s
                 self._stop.wait(0.05)
             # -- shutdown: chains, then the fusion -----------------------------------------

@@ -175,14 +175,22 @@ class FusionStats(_message.Message):
     def __init__(self, frame_sets: _Optional[int] = ..., partial_sets: _Optional[int] = ..., dropped_sets: _Optional[int] = ..., late_messages: _Optional[int] = ..., rejected_messages: _Optional[int] = ..., oois: _Optional[int] = ..., events: _Optional[int] = ..., published: _Optional[int] = ..., queue_depth: _Optional[int] = ..., latency_p50_s: _Optional[float] = ..., latency_p99_s: _Optional[float] = ..., event_latency_p50_s: _Optional[float] = ..., event_latency_p99_s: _Optional[float] = ..., event_sets: _Optional[int] = ...) -> None: ...
 
 class Control(_message.Message):
-    __slots__ = ("schema_version", "stop", "status")
+    __slots__ = ("schema_version", "stop", "status", "start")
     SCHEMA_VERSION_FIELD_NUMBER: _ClassVar[int]
     STOP_FIELD_NUMBER: _ClassVar[int]
     STATUS_FIELD_NUMBER: _ClassVar[int]
+    START_FIELD_NUMBER: _ClassVar[int]
     schema_version: int
     stop: Stop
     status: NodeStatus
-    def __init__(self, schema_version: _Optional[int] = ..., stop: _Optional[_Union[Stop, _Mapping]] = ..., status: _Optional[_Union[NodeStatus, _Mapping]] = ...) -> None: ...
+    start: Start
+    def __init__(self, schema_version: _Optional[int] = ..., stop: _Optional[_Union[Stop, _Mapping]] = ..., status: _Optional[_Union[NodeStatus, _Mapping]] = ..., start: _Optional[_Union[Start, _Mapping]] = ...) -> None: ...
+
+class Start(_message.Message):
+    __slots__ = ("start_monotonic_s",)
+    START_MONOTONIC_S_FIELD_NUMBER: _ClassVar[int]
+    start_monotonic_s: float
+    def __init__(self, start_monotonic_s: _Optional[float] = ...) -> None: ...
 
 class Stop(_message.Message):
     __slots__ = ("reason",)
