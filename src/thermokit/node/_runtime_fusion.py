@@ -214,7 +214,8 @@ def fusion_main(spec: FusionSpec) -> None:
         r = ipb.Report(
             pid=os.getpid(), incarnation=spec.incarnation,
             cpu_s=time.process_time(), uptime_s=time.monotonic() - started,
-            finished=finished, failed=failed, last_error=last_error[-512:],
+            finished=finished, failed=failed,
+            last_error=(last_error or outputs.last_error)[-512:],
         )  # fmt: skip
         f = r.fusion
         f.frame_sets, f.partial_sets, f.dropped_sets = (

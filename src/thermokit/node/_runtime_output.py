@@ -21,7 +21,13 @@ from typing import IO, Any
 from thermokit.fusion import Ooi, event_record
 from thermokit.node._replay import ooi_record
 from thermokit.rules import Event
-from thermokit.transport import OBJECT_CLASS_TO_PROTO, encode_envelope, event_to_proto, pb
+from thermokit.transport import (
+    OBJECT_CLASS_TO_PROTO,
+    MessageError,
+    encode_envelope,
+    event_to_proto,
+    pb,
+)
 
 
 def _sendable(event: Event) -> Event:
@@ -46,9 +52,10 @@ def ooi_to_proto(ooi: Ooi, observation_id: int) -> pb.Ooi:
         msg.covariance.xx_m2, msg.covariance.yy_m2 = var, var
     if math.isfinite(ooi.area_m2) and ooi.area_m2 >= 0:
         msg.area_m2 = ooi.area_m2
-    temps = (ooi.temp_mean_c, ooi.temp_min_c, ooi.temp_max_c)
-    if all(math.isfinite(v) for v in temps):
-        msg.temperature.mean_c, msg.temperature.min_c, msg.temperature.max_c = temps
+    mean, lo, hi = ooi.temp_mean_c, ooi.temp_min_c, ooi.temp_max_c
+    if all(math.isfinite(v) for v in (mean, lo, hi)) and -273.15 <= lo <= mean <= hi:
+        msg.temperature.mean_c, msg.temperature.min_c, msg.temperature.max_c = mean, lo, hi
+    # (inconsistent statistics are left out rather than refused by the central)
     for cam, box in ooi.boxes_px.items():
         x1, y1, x2, y2 = (float(v) for v in box)
         msg.boxes.add(
@@ -93,20 +100,28 @@ class NodeOutputs:
         self._seq = 0
         self._ooi_id = 0
         self._last: dict[int, Ooi] = {}
-        self.counts = dict.fromkeys(("oois", "events", "published", "publish_errors"), 0)
+        self.counts = dict.fromkeys(
+            ("oois", "events", "published", "publish_errors", "unsendable"), 0
+        )
+        self.last_error = ""
 
     def _publish(self, payload: Any, t: float) -> None:
-        if self._link is not None and not isinstance(payload, pb.LivePositions):
-            self._link.send(payload, t)
-        if self._pub is None:
+        try:
+            if self._link is not None and not isinstance(payload, pb.LivePositions):
+                self._link.send(payload, t)
+            if self._pub is None:
+                return
+            data = encode_envelope(
+                payload, node_id=self.node_id, boot_epoch=self.boot_epoch, seq=self._seq + 1,
+                sensor_time_s=t,
+            )  # fmt: skip
+        except MessageError as exc:  # a value the protocol refuses: count, never crash
+            self.counts["unsendable"] += 1
+            self.last_error = f"a {type(payload).__name__} could not be sent: {exc}"
             return
         import zmq
 
         self._seq += 1
-        data = encode_envelope(
-            payload, node_id=self.node_id, boot_epoch=self.boot_epoch, seq=self._seq,
-            sensor_time_s=t,
-        )  # fmt: skip
         try:
             self._pub.send(data, zmq.NOBLOCK)
             self.counts["published"] += 1
@@ -132,35 +147,50 @@ class NodeOutputs:
         self._publish(batch, t)
         if events:
             eb = pb.EventBatch()
-            for ev in events:
-                a = ev.attributes
-                lat, lon = a.get("lat"), a.get("lon")
-                wgs = None
-                if ev.position_xy_m is not None and lat is not None and lon is not None:
-                    last = self._last.get(ev.track_id)
-                    alt = last.alt_m if last is not None and math.isfinite(last.alt_m) else 0.0
-                    wgs = (float(lat), float(lon), alt)  # type: ignore[arg-type]
-                cls = a.get("class")
-                cls = cls if cls in OBJECT_CLASS_TO_PROTO else None
-                eb.events.append(event_to_proto(_sendable(ev), wgs84=wgs, object_class=cls))
-            self._publish(eb, t)
+            self._events_to_proto(eb, events)
+            if eb.events:
+                self._publish(eb, t)
         if self._link is not None and oois:
-            live = pb.LivePositions(time_s=t, frame=self.frame)
-            for ooi in oois:
-                p = ooi_to_proto(ooi, 0)
-                lp = live.positions.add(track_id=ooi.id, object_class=p.object_class)
-                lp.position.CopyFrom(p.position)
-                if p.HasField("wgs84"):
-                    lp.wgs84.CopyFrom(p.wgs84)
-                if p.HasField("velocity"):
-                    lp.velocity.CopyFrom(p.velocity)
-            self._link.send_live(live, t)
-        # drop OOIs of tracks not seen for a while (the map only serves events' class / WGS84)
+            self._live(t, oois)
+        # drop OOIs of tracks not seen for a while (the map only serves events' altitude)
         if len(self._last) > 10_000:
             newest = sorted(self._last.values(), key=lambda o: o.t)[-5_000:]
             self._last = {o.id: o for o in newest}
         self.counts["oois"] += len(oois)
         self.counts["events"] += len(events)
+
+    def _events_to_proto(self, eb: pb.EventBatch, events: Sequence[Event]) -> None:
+        for ev in events:
+            a = ev.attributes
+            lat, lon = a.get("lat"), a.get("lon")
+            wgs = None
+            if ev.position_xy_m is not None and lat is not None and lon is not None:
+                last = self._last.get(ev.track_id)
+                alt = last.alt_m if last is not None and math.isfinite(last.alt_m) else 0.0
+                wgs = (float(lat), float(lon), alt)  # type: ignore[arg-type]
+            cls = a.get("class")
+            try:
+                known = cls if cls in OBJECT_CLASS_TO_PROTO else None
+                eb.events.append(event_to_proto(_sendable(ev), wgs84=wgs, object_class=known))
+            except MessageError as exc:  # counted, never a crash
+                self.counts["unsendable"] += 1
+                self.last_error = f"an event could not be sent: {exc}"
+
+    def _live(self, t: float, oois: Sequence[Ooi]) -> None:
+        live = pb.LivePositions(time_s=t, frame=self.frame)
+        for ooi in oois:
+            p = ooi_to_proto(ooi, 0)
+            lp = live.positions.add(track_id=ooi.id, object_class=p.object_class)
+            lp.position.CopyFrom(p.position)
+            if p.HasField("wgs84"):
+                lp.wgs84.CopyFrom(p.wgs84)
+            if p.HasField("velocity"):
+                lp.velocity.CopyFrom(p.velocity)
+        try:
+            self._link.send_live(live, t)
+        except MessageError as exc:
+            self.counts["unsendable"] += 1
+            self.last_error = f"live positions could not be sent: {exc}"
 
     def health(self, health: pb.Health, t: float) -> None:
         """Send one ``Health`` report (PUB and the central link)."""
