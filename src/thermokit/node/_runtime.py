@@ -106,7 +106,14 @@ def source_factories(cfg: RuntimeConfig) -> dict[str, Callable[[float], FrameStr
         assert src.recording is not None
         from thermokit.io import Recording
 
-        cameras = src.cameras or tuple(Recording.open(src.recording).camera_ids)
+        have = Recording.open(src.recording).camera_ids
+        cameras = src.cameras or tuple(have)
+        missing = [c for c in cameras if c not in have]
+        if missing:
+            raise InvalidInputError(
+                f"{cfg.path}: recording {src.recording} has no camera {missing} (it has "
+                f"{', '.join(have)}): fix sources.cameras"
+            )
         pacing = Pacing(recording_start_s(src.recording, cameras), src.speed)
         return {c: RecordingFrames(src.recording, c, pacing) for c in cameras}
     if src.kind == "simulator":

@@ -93,6 +93,7 @@ class NodeOutputs:
         frame: str = "site",
     ) -> None:
         out.mkdir(parents=True, exist_ok=True)
+        self.out = out
         self._oois: IO[str] = (out / "oois.jsonl").open("a")
         self._events: IO[str] = (out / "events.jsonl").open("a")
         self.node_id, self.boot_epoch = node_id, boot_epoch
@@ -134,7 +135,7 @@ class NodeOutputs:
         """Write and send the results of one fused frame set."""
         for ooi in oois:
             self._last[ooi.id] = ooi
-            self._oois.write(json.dumps(ooi_record(ooi)) + "\n")
+            self._oois.write(json.dumps(ooi_record(ooi, self._thumbnails(ooi, frame_index))) + "\n")
         for ev in events:
             self._events.write(json.dumps(event_record(ev)) + "\n")
         self._oois.flush()
@@ -158,6 +159,22 @@ class NodeOutputs:
             self._last = {o.id: o for o in newest}
         self.counts["oois"] += len(oois)
         self.counts["events"] += len(events)
+
+    def _thumbnails(self, ooi: Ooi, frame_index: int) -> dict[str, str]:
+        """Write the OOI's masked thumbnails (only present when the operator enabled them)."""
+        names: dict[str, str] = {}
+        if not ooi.thumbnails:
+            return names
+        import numpy as np
+
+        from thermokit.io import write_image
+
+        (self.out / "thumbnails").mkdir(exist_ok=True)
+        for cam, img in ooi.thumbnails.items():
+            name = f"thumbnails/{ooi.id}_{frame_index:06d}_{cam}.png"
+            write_image(self.out / name, np.ascontiguousarray(img))
+            names[cam] = name
+        return names
 
     def _events_to_proto(self, eb: pb.EventBatch, events: Sequence[Event]) -> None:
         for ev in events:
