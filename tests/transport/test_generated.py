@@ -127,6 +127,7 @@ def test_internal_field_numbers_are_the_published_ones() -> None:
         "schema_version": 1,
         "stop": 10,
         "status": 11,
+        "start": 12,
     }
 
 

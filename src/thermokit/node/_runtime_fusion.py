@@ -22,13 +22,15 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from thermokit.node._ipc import CameraObservations
 from thermokit.node._runtime_chain import Endpoints, install_child_signals, topic
 from thermokit.node._runtime_config import CentralOptions, RuntimeOptions
+
+if TYPE_CHECKING:
+    from thermokit.node._ipc import CameraObservations
 
 
 @dataclass(frozen=True)
