@@ -89,18 +89,26 @@ class TinyFrames:
 
 @dataclass(frozen=True)
 class TinyChain:
-    """Threshold blobs → Observations; ``delay_s`` per frame makes it slow; writes its pid."""
+    """Threshold blobs → Observations; ``delay_s`` per frame makes it slow; writes its pid.
+
+    With ``hang_at``, the first process to reach that frame hangs (forever) in ``process``.
+    """
 
     camera: str
     pid_dir: str
     delay_s: float = 0.0
     threshold_c: float = 30.0
+    hang_at: int | None = None
 
     def process(self, frame: ImageFrame) -> list[Observation]:
         import cv2
 
         if self.delay_s:
             time.sleep(self.delay_s)
+        marker = Path(self.pid_dir, f"{self.camera}-hung")
+        if self.hang_at is not None and frame.frame_index >= self.hang_at and not marker.exists():
+            marker.touch()
+            time.sleep(3600)
         if frame.image.shape != (SIZE_WH[1], SIZE_WH[0]):
             raise ValueError(f"frame of size {frame.image.shape}, want {SIZE_WH[::-1]}")
         mask = (frame.image > self.threshold_c).astype(np.uint8)
@@ -250,7 +258,7 @@ def test_collector_fuses_in_order_when_every_camera_moved_past() -> None:
 
 @pytest.fixture(scope="module")
 def run_kill_slow(tmp_path_factory: pytest.TempPathFactory) -> dict:
-    """One run: camera a (fast, SIGKILLed once), camera b (slower than its source)."""
+    """One run: camera a (SIGKILLed once), b (slower than its source), c (hangs once)."""
     import zmq
 
     from thermokit.node._runtime import run_node
@@ -263,7 +271,10 @@ def run_kill_slow(tmp_path_factory: pytest.TempPathFactory) -> dict:
     port = port_sock.bind_to_random_port("tcp://127.0.0.1")
     port_sock.close()
     endpoint = f"tcp://127.0.0.1:{port}"
-    cfg = write_config(tmp / "node.yaml", publish=endpoint, queue_frames=1, health_period_s=0.5)
+    cfg = write_config(
+        tmp / "node.yaml", publish=endpoint, queue_frames=1, health_period_s=0.5,
+        hang_timeout_s=1.0,
+    )  # fmt: skip
     n = 60
     clock = str(tmp / "camera-clock")
     received: list[bytes] = []
@@ -298,8 +309,12 @@ def run_kill_slow(tmp_path_factory: pytest.TempPathFactory) -> dict:
     summary = run_node(
         cfg,
         out=tmp / "out",
-        sources={"a": TinyFrames("a", n, clock), "b": TinyFrames("b", n, clock)},
-        chains={"a": TinyChain("a", str(pid_dir)), "b": TinyChain("b", str(pid_dir), 0.12)},
+        sources={c: TinyFrames(c, n, clock) for c in "abc"},
+        chains={
+            "a": TinyChain("a", str(pid_dir)),
+            "b": TinyChain("b", str(pid_dir), 0.12),
+            "c": TinyChain("c", str(pid_dir), hang_at=10),
+        },
         fusion=TinyFusion(),
         duration_s=60,
     )
@@ -322,6 +337,7 @@ def test_a_chain_killed_with_sigkill_is_restarted_and_the_node_goes_on(run_kill_
     assert len([p for p in run_kill_slow["pids"] if p.name.startswith("a-")]) == 2
     assert s.chain("b").restarts == 0
     assert s.stop_reason == "sources ended"
+    assert s.fusion["frame_sets"] > 0  # the node went on
     oois = read_jsonl(run_kill_slow["out"] / "oois.jsonl")
     # camera a's boxes appear again after the restart, at the generator's blob position
     late_a = [o for o in oois if "a" in o["boxes"] and o["t"] > 2.0]
@@ -330,6 +346,16 @@ def test_a_chain_killed_with_sigkill_is_restarted_and_the_node_goes_on(run_kill_
         i = round(o["t"] * 20)
         u, v = blob_uv(i, "a")
         assert o["boxes"]["a"] == [u, v, u + BLOB - 1, v + BLOB - 1]
+
+
+def test_a_hung_chain_is_killed_and_restarted(run_kill_slow) -> None:
+    c = run_kill_slow["summary"].chain("c")
+    assert c.hangs == 1 and c.restarts == 1 and c.starts == 2
+    assert -signal.SIGKILL in c.exit_codes
+    # it hung at frame 10 (0.5 s), was killed after 1 s of silence: it processes again after
+    oois = read_jsonl(run_kill_slow["out"] / "oois.jsonl")
+    assert any("c" in o["boxes"] for o in oois if o["t"] > 1.6)
+    assert Path(run_kill_slow["pids"][0].parent, "c-hung").exists()
 
 
 def test_a_slow_chain_drops_the_oldest_frames_and_counts_them(run_kill_slow) -> None:

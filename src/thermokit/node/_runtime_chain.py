@@ -109,10 +109,17 @@ def topic(name: str) -> bytes:
     return name.encode()
 
 
-def install_child_signals(stop: threading.Event) -> None:
-    """SIGINT is the supervisor's (ignored here); SIGTERM asks for a clean finish."""
+def install_child_signals(stop: threading.Event, options: RuntimeOptions) -> None:
+    """Set up a child process: its signals and OpenCV's threads.
+
+    SIGINT is the supervisor's (ignored here), SIGTERM asks for a clean finish; OpenCV gets
+    ``options.opencv_threads`` threads (the node's processes share the cores).
+    """
+    import cv2
+
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    cv2.setNumThreads(options.opencv_threads)
 
 
 def chain_main(spec: ChainSpec) -> None:
@@ -124,7 +131,7 @@ def chain_main(spec: ChainSpec) -> None:
     from thermokit.transport._pb import internal_pb2 as ipb
 
     stop = threading.Event()
-    install_child_signals(stop)
+    install_child_signals(stop, spec.options)
     started = time.monotonic()
     ctx = zmq.Context()
     push = ctx.socket(zmq.PUSH)

@@ -19,6 +19,7 @@ this module reads only the sections the runtime adds to the same YAML file
       restart_backoff_s: 0.5       # first restart delay, doubled per crash in a row
       restart_backoff_max_s: 10.0
       max_startup_failures: 3      # give a chain up after crashing this often before it ran
+      opencv_threads: 1            # cv2.setNumThreads per process (the processes share the cores)
       publish: tcp://127.0.0.1:5560   # the node's PUB socket ("none" = off)
       health_period_s: 5.0
     central:                       # optional: hand OOIs and events to thermokit.transport
@@ -60,6 +61,7 @@ class RuntimeOptions:
     health_period_s: float = 5.0
     stale_camera_s: float = 1.0
     max_startup_failures: int = 3
+    opencv_threads: int = 1
 
     def __post_init__(self) -> None:
         for f in fields(self):

@@ -166,7 +166,7 @@ def fusion_main(spec: FusionSpec) -> None:
     from thermokit.transport._pb import internal_pb2 as ipb
 
     stop = threading.Event()
-    install_child_signals(stop)
+    install_child_signals(stop, spec.options)
     started = time.monotonic()
     opts = spec.options
     ctx = zmq.Context()
