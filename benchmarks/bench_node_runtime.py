@@ -8,7 +8,8 @@ and colour at 0.25 of the recorded size) replayed at its recorded pace (10 Hz) b
 ``run_node(..., recording=R)`` with ``examples/node-parking.yaml``.
 
 Baseline, same recording, same run: the in-process ``thermokit.node.replay`` (no processes,
-no sockets, as fast as possible): its CPU per camera frame. The runtime's CPU per camera
+no sockets, as fast as possible, one OpenCV thread like each of the node's processes): its
+CPU per camera frame. The runtime's CPU per camera
 frame it processed over it is the price of the processes, protobuf and ZeroMQ (both read
 the PNGs; per camera frame, because a chain that falls behind drops frames).
 
@@ -80,8 +81,12 @@ def _recording(path: Path | None, seed: int, duration_s: float, color_scale: flo
 
 
 def _baseline(folder: Path) -> dict[str, Any]:
-    """The in-process replay: CPU seconds per frame set."""
+    """The in-process replay: CPU seconds per frame set (one OpenCV thread, as the node's)."""
+    import cv2
+
     from thermokit.node import NodeConfig, replay
+
+    cv2.setNumThreads(1)
 
     out = Path(tempfile.mkdtemp(prefix="bench_node_replay_"))
     cfg = NodeConfig.load(EXAMPLE)
