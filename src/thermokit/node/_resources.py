@@ -154,7 +154,7 @@ def load_ground(
         What ``thermokit.calib.calibrate_ground`` raises (a plane with too few points …).
     """
     try:
-        from thermokit.calib import GroundCalibration, calibrate_ground  # type: ignore[attr-defined]
+        from thermokit.calib import GroundCalibration, calibrate_ground
     except ImportError as exc:  # pragma: no cover - until the ground calibration lands
         raise ThermokitIOError(
             "this thermokit has no ground calibration (thermokit.calib.calibrate_ground): "
