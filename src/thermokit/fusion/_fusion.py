@@ -18,9 +18,10 @@ Per frame set (:meth:`Fusion.update`):
    get a box estimated through the ground frame (``site_to_image`` of the detected box's
    bottom corners, height scaled from the detecting camera) — and the class by
    :func:`classify` on the track's running medians.
-4. **Car footprint.** The bottom-centre of a car's box is its near edge; its footprint centre
-   lies half the car's depth further along the viewing direction (see
-   :class:`FusionConfig`), applied before tracking for objects of tracks classified car.
+4. **Footprint.** The bottom-centre of a box is the object's near edge; its footprint centre
+   lies half the object's depth further along the viewing direction: for objects at a track
+   classified car ``L/2·|cos θ| + W/2·|sin θ|``, for others ``person_ref_offset_m`` (see
+   :class:`FusionConfig`), applied before tracking.
 5. **Rules.** :class:`thermokit.fusion.RuleSet` on the tracks (coasting ones at their last
    observed position) → events with WGS84.
 """
@@ -69,15 +70,19 @@ def classify(area_m2: float, speed_mps: float, temp_mean_c: float, cfg: FusionCo
        ``car_min_speed_mps`` (people walk below it);
     2. ``unknown`` if the area is unknown (NaN);
     3. ``debris`` if the area < ``person_min_area_m2`` (too small for a person);
-    4. ``person`` if a thermal camera saw it at ≥ ``warm_c`` (a body), or no thermal
-       camera saw it (NaN temperature: the visible cameras' size decides);
-    5. ``debris`` otherwise (a small object at ambient temperature).
+    4. ``person`` if a thermal camera saw it at ≥ ``warm_c`` (a body);
+    5. ``unknown`` if no thermal camera saw it (NaN temperature: a person is warm, and a
+       thermal camera sees people wherever the visible ones do — a small blob only the
+       visible cameras see is a shadow, a reflection, a part of a car);
+    6. ``debris`` otherwise (a small object at ambient temperature).
 
     Examples
     --------
     >>> cfg = FusionConfig()
     >>> classify(9.0, 0.0, 12.0, cfg), classify(1.2, 1.3, 31.0, cfg), classify(1.0, 0.0, 9.0, cfg)
     ('car', 'person', 'debris')
+    >>> classify(1.2, 1.3, float("nan"), cfg)
+    'unknown'
     """
     if (math.isfinite(area_m2) and area_m2 >= cfg.car_min_area_m2) or (
         math.isfinite(speed_mps) and speed_mps >= cfg.car_min_speed_mps
@@ -87,7 +92,9 @@ def classify(area_m2: float, speed_mps: float, temp_mean_c: float, cfg: FusionCo
         return "unknown"
     if area_m2 < cfg.person_min_area_m2:
         return "debris"
-    if not math.isfinite(temp_mean_c) or temp_mean_c >= cfg.warm_c:
+    if not math.isfinite(temp_mean_c):
+        return "unknown"
+    if temp_mean_c >= cfg.warm_c:
         return "person"
     return "debris"
 
@@ -114,6 +121,7 @@ class _TrackInfo:
     first_t: float
     last_seen_t: float
     xyz: np.ndarray
+    start_xy: np.ndarray
     area: deque[float] = field(default_factory=lambda: deque(maxlen=_HISTORY))
     temp: deque[float] = field(default_factory=lambda: deque(maxlen=_HISTORY))
     tmin: float = math.nan
@@ -132,6 +140,7 @@ class _TrackInfo:
 class _Parked:
     info: _TrackInfo
     since_t: float
+    limbo: bool = False  # a lost object waiting to be re-acquired, not a parked car
 
 
 class Fusion:
@@ -181,6 +190,7 @@ class Fusion:
         self._info: dict[int, _TrackInfo] = {}  # output id → info
         self._alias: dict[int, int] = {}  # tracker id → output id
         self._parked: dict[int, _Parked] = {}
+        self._silent: set[int] = set()  # ended tracks whose end is no leave (fragments)
         self._prev_t: float | None = None
         self._frames = 0
         self._reported: set[int] = set()
@@ -253,6 +263,7 @@ class Fusion:
         self.stats["unlocated"] += n_obs - sum(len(o.obs) for o in objects)
         if self._prev_t is not None and t > self._prev_t:
             self.rules.frame_dt_s = min(max(t - self._prev_t, 1e-3), 1.0)
+            self.rules.confirm_delay_s = (self.config.confirm_hits - 1) * self.rules.frame_dt_s
         self._prev_t = t
         self._frames += 1
 
@@ -282,6 +293,7 @@ class Fusion:
             else:
                 info.cameras = ()
             info.cls = classify(_median(info.area), speed, _median(info.temp), self.config)
+        self._car_parts(alive)
         self._park(alive, t)
         oois = [self._ooi(tid, t) for tid in sorted(alive | set(self._parked))]
         self._reported.update(o.id for o in oois)
@@ -292,29 +304,72 @@ class Fusion:
 
     def _car_footprints(self, objects: list[_Object]) -> None:
         c = self.config
-        if not c.car_footprint or not objects:
+        if not objects:
             return
-        cars = [(tid, info) for tid, info in self._info.items() if info.cls == "car"]
-        if not cars:
-            return
+        known = list(self._info.values())
         for ob in objects:
             views = [o for o in ob.obs if o.view_xy is not None and np.all(np.isfinite(o.view_xy))]
             if not views:
                 continue
-            d = [float(np.hypot(*(ob.xy - info.xyz[:2]))) for _, info in cars]
-            k = int(np.argmin(d))
-            if d[k] > c.gate_m + c.car_length_m:
-                continue
-            info = cars[k][1]
             view = np.asarray(views[0].view_xy, float)
             view = view / max(float(np.hypot(*view)), 1e-9)
-            if info.heading is None:
+            # the object is the track nearest to it (its footprint centre lies beyond it)
+            d = [float(np.hypot(*(ob.xy - info.xyz[:2]))) for info in known]
+            k = int(np.argmin(d)) if d else -1
+            if not c.car_footprint or k < 0 or d[k] > c.gate_m or known[k].cls != "car":
+                ob.xy = ob.xy + c.person_ref_offset_m * view
+                continue
+            info = known[k]
+            lateral = self._lateral_extent(views[0])
+            if info.heading is None and math.isfinite(lateral):
+                # a standing car: its orientation from its width across the view,
+                # L·|sin θ| + W·|cos θ| = lateral (θ: heading vs view)
+                th = np.linspace(0.0, 0.5 * np.pi, 46)
+                fit = np.abs(c.car_length_m * np.sin(th) + c.car_width_m * np.cos(th) - lateral)
+                a = float(th[int(np.argmin(fit))])
+                depth = 0.5 * c.car_length_m * math.cos(a) + 0.5 * c.car_width_m * math.sin(a)
+            elif info.heading is None:
                 depth = 0.25 * (c.car_length_m + c.car_width_m)
             else:
                 cos = abs(float(view @ info.heading))
                 sin = math.sqrt(max(0.0, 1 - cos * cos))
                 depth = 0.5 * c.car_length_m * cos + 0.5 * c.car_width_m * sin
             ob.xy = ob.xy + (depth - c.car_ref_offset_m) * view
+
+    def _car_parts(self, alive: set[int]) -> None:
+        """Small objects that stay next to a car are parts of it (class car).
+
+        Not having travelled ``fragment_max_travel_m``, within ``park_gate_m`` of a car: the
+        warm bonnet a thermal camera sees, a window — not a person.
+        """
+        c = self.config
+        cars = [self._info[o] for o in alive | set(self._parked) if self._info[o].cls == "car"]
+        if not cars:
+            return
+        for tid in alive:
+            info = self._info[tid]
+            if info.cls == "car" or float(np.hypot(*(info.xyz[:2] - info.start_xy))) >= (
+                c.fragment_max_travel_m
+            ):
+                continue
+            if any(
+                o is not info and float(np.hypot(*(o.xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in cars
+            ):
+                info.cls = "car"
+
+    def _lateral_extent(self, o: Observation) -> float:
+        """Metres between the box's bottom corners on the ground (NaN without a mapping)."""
+        g = self.ground.get(o.camera)
+        if g is None or not isinstance(g, ImageToSite):
+            return math.nan
+        x0, _, x1, y1 = o.box_px
+        try:
+            xyz, _ = g.image_to_site(o.camera, np.array([[x0, y1], [x1, y1]], float))
+        except Exception:
+            return math.nan
+        xyz = np.asarray(xyz, float)
+        return float(np.hypot(*(xyz[1, :2] - xyz[0, :2]))) if np.all(np.isfinite(xyz)) else math.nan
 
     def _match(self, tracks: Tracks, objects: list[_Object]) -> dict[int, _Object]:
         """Track row → the object it was corrected with (tracks updated at this time)."""
@@ -335,17 +390,22 @@ class Fusion:
             return self._alias[tracker_id]
         out = tracker_id
         # a new track where a car is parked takes the parked car's id back
-        best, best_d = None, self.config.park_gate_m
+        # … and a new track where a lost object would be now takes the lost one's id back
+        c = self.config
+        best, best_d = None, math.inf
         for pid, p in self._parked.items():
-            d = float(np.hypot(*(p.info.xyz[:2] - xy)))
-            if d <= best_d:
+            at = p.info.xyz[:2]
+            if p.limbo:
+                at = at + p.info.velocity * min(t - p.info.last_seen_t, c.reacquire_s)
+            d = float(np.hypot(*(at - xy)))
+            if d <= (c.reacquire_gate_m if p.limbo else c.park_gate_m) and d < best_d:
                 best, best_d = pid, d
         if best is not None:
             out = best
             del self._parked[best]
         else:
             out = self._fresh_id(tracker_id)
-            self._info[out] = _TrackInfo(t, t, np.array([xy[0], xy[1], 0.0]))
+            self._info[out] = _TrackInfo(t, t, np.array([xy[0], xy[1], 0.0]), np.array(xy[:2]))
         self._alias[tracker_id] = out
         return out
 
@@ -407,12 +467,32 @@ class Fusion:
             if tid in alive or tid in self._parked:
                 continue
             speed = float(np.hypot(*info.velocity))
-            if info.cls == "car" and speed <= c.park_speed_mps:
+            near_other = any(
+                float(np.hypot(*(self._info[o].xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in (alive | set(self._parked))
+                if o != tid and o in self._info
+            )
+            if info.cls == "car" and speed <= c.park_speed_mps and not near_other:
                 self._parked[tid] = _Parked(info, t)
+                continue
+            moved = float(np.hypot(*(info.xyz[:2] - info.start_xy)))
+            near_car = any(
+                self._info[o].cls == "car"
+                and float(np.hypot(*(self._info[o].xyz[:2] - info.xyz[:2]))) < c.park_gate_m
+                for o in (alive | set(self._parked))
+                if o != tid and o in self._info
+            )
+            if near_car and (info.cls == "car" or moved < c.fragment_max_travel_m):
+                # a fragment or duplicate of a car that is still there: the object did not
+                # leave (a person who walked to the car and vanished did)
+                self._silent.add(tid)
+                del self._info[tid]
+            elif c.reacquire_s > 0:
+                self._parked[tid] = _Parked(info, t, limbo=True)  # may be re-acquired
             else:
                 del self._info[tid]
         for pid, p in list(self._parked.items()):
-            if t - p.since_t > c.park_s:
+            if t - p.since_t > (c.reacquire_s if p.limbo else c.park_s):
                 del self._parked[pid]
                 self._info.pop(pid, None)
 
@@ -466,7 +546,8 @@ class Fusion:
             classes.setdefault(tid, info.cls)
         last_seen = {tid: info.last_seen_t for tid, info in self._info.items()}
         events = self.rules.update(tracks, t, self._frames, {**self._gone_classes, **classes},
-                                   {**self._gone_seen, **last_seen}, alive)  # fmt: skip
+                                   {**self._gone_seen, **last_seen}, alive,
+                                   silent=self._silent)  # fmt: skip
         self._gone_classes.update(classes)
         self._gone_seen.update(last_seen)
         out = []

@@ -7,10 +7,14 @@ vocabulary (docs/node.md):
 - ``arrive`` (monitor ``enter`` on a zone): an object's footprint entered the zone, or the
   object was first seen inside it — except objects inside the zone from start-up on (first
   seen before ``startup_s`` and never outside it), which produce no arrive. The time is
-  back-dated to the first of the ``enter_frames`` updates inside.
+  when its current run of updates inside began (its first report, for one first seen
+  inside).
 - ``leave`` (monitor ``leave``): the object was seen outside for ``leave_frames`` updates
-  (time back-dated to the first of them), or its track ended inside the zone (the tracker's
-  coast time ran out; the time is when it was last seen).
+  (the time: when that run outside began), or its track ended inside the zone (the
+  tracker's coast time ran out; the time is when it was last seen).
+
+Tracks younger than ``min_age_s`` are not judged (a short-lived false track makes no
+events); they are judged, and dated as above, once they are old enough.
 - ``at`` / ``gone`` (enter / leave on a *position*: a circle of ``radius_m`` round a WGS84
   point): an object reached / left a position.
 - ``dwell``, ``count``: as the monitor defines them, when ``dwell_s`` / ``count_threshold`` are
@@ -71,7 +75,20 @@ class RuleSet:
     dwell_s, count_threshold : optional dwell / count rules on the zones
     startup_s : objects first seen before ``t0 + startup_s`` (t0: the first update) are
         present at start-up: inside a zone from then on, they produce no arrive there
-    frame_dt_s : the update period, to back-date arrive / leave (default 0.1 s)
+    frame_dt_s : the update period (kept for callers; events are dated by the runs)
+    host_classes, host_gate_m : where objects can appear and vanish (a person gets out of /
+        into a car): with ``host_classes`` set (the parking rule set: ``[car]``), an object
+        first seen inside a zone makes an arrive only within ``host_gate_m`` of an object of
+        these classes, and a track that ends makes a leave only there — elsewhere it was a
+        lost track found again (default: none, every appearance counts)
+    classes : the classes whose arrive / leave / at / gone / dwell events are reported
+        (default person, car; ``count`` counts every class)
+    appear_classes : classes that may appear inside a zone (a person getting out of a car);
+        an object of another class first seen inside (a car: it was there, hidden) makes no
+        arrive
+    min_age_s : a track is judged once it is this old (seconds since first reported): a
+        short-lived false track makes no events; its events are then dated by where its run
+        inside / outside began
     """
 
     def __init__(
@@ -85,6 +102,11 @@ class RuleSet:
         count_threshold: int | None = None,
         startup_s: float = 0.5,
         frame_dt_s: float = 0.1,
+        min_age_s: float = 1.0,
+        appear_classes: Sequence[str] = ("person",),
+        classes: Sequence[str] = ("person", "car"),
+        host_classes: Sequence[str] = (),
+        host_gate_m: float = 3.0,
     ) -> None:
         if not math.isfinite(startup_s) or startup_s < 0:
             raise InvalidInputError(f"rules.startup_s must be >= 0 seconds, got {startup_s!r}")
@@ -102,11 +124,26 @@ class RuleSet:
             self.positions, frame=SITE_FRAME, enter_frames=enter_frames, leave_frames=leave_frames
         )
         self.startup_s = float(startup_s)
+        self.appear_classes = tuple(appear_classes)
+        self.host_classes = tuple(host_classes)
+        self.host_gate_m = float(host_gate_m)
+        self._born_at_host: dict[int, bool] = {}
+        self._hosts_now = np.zeros((0, 2))
+        self.classes = tuple(classes)
+        #: how long a tracker takes to confirm a track (set by the fusion stage): a track's
+        #: first report is this much after its first detection
+        self.confirm_delay_s = 0.0
+        self._silent: set[int] = set()
+        if not math.isfinite(min_age_s) or min_age_s < 0:
+            raise InvalidInputError(f"rules.min_age_s must be >= 0 seconds, got {min_age_s!r}")
+        self.min_age_s = float(min_age_s)
         self.frame_dt_s = float(frame_dt_s)
         self._t0: float | None = None
         self._first_seen: dict[int, float] = {}
         self._last_xy: dict[int, tuple[float, float]] = {}
         self._was_outside: set[tuple[int, str]] = set()  # (id, zone) seen outside the zone
+        self._state: dict[tuple[int, str], bool] = {}  # (id, zone) → inside at the last update
+        self._run_start: dict[tuple[int, str], float] = {}  # … since when
 
     @classmethod
     def from_dict(cls, doc: Mapping[str, Any], anchor: SiteAnchor | None) -> RuleSet:
@@ -168,6 +205,7 @@ class RuleSet:
         dwell = doc.get("dwell_s")
         try:
             startup = float(doc.get("startup_s", 0.5))
+            min_age = float(doc.get("min_age_s", 1.0))
         except (TypeError, ValueError) as exc:
             raise InvalidInputError(
                 f"rules.startup_s must be a number, got {doc.get('startup_s')!r}"
@@ -180,6 +218,11 @@ class RuleSet:
             dwell_s=None if dwell is None else float(dwell),
             count_threshold=opt_int("count_threshold", None),
             startup_s=startup,
+            min_age_s=min_age,
+            appear_classes=tuple(str(c) for c in doc.get("appear_classes", ["person"])),
+            classes=tuple(str(c) for c in doc.get("classes", ["person", "car"])),
+            host_classes=tuple(str(c) for c in doc.get("host_classes", [])),
+            host_gate_m=float(doc.get("host_gate_m", 3.0)),
         )
 
     def update(
@@ -190,24 +233,48 @@ class RuleSet:
         classes: Mapping[int, str],
         last_seen: Mapping[int, float],
         alive: set[int],
+        silent: set[int] | None = None,
     ) -> list[Event]:
         """Advance the monitors by one update.
 
         ``tracks``: the objects to judge (confirmed; coasting ones at their last observed
         position); ``classes``: class per id; ``last_seen``: time each id was last detected;
         ``alive``: ids the tracker still holds (a leave of an id not alive is a track that
-        ended, dated when last seen).
+        ended, dated when last seen); ``silent``: ended ids whose end is no leave (fragments of
+        an object that is still there).
         """
+        self._silent = silent or set()
+        is_host = np.array([classes.get(int(i)) in self.host_classes for i in tracks.track_id],
+                           bool).reshape(-1)  # fmt: skip
+        hosts = tracks.position_xy_m[is_host] if len(tracks) else np.zeros((0, 2))
+        self._hosts_now = hosts
         if self._t0 is None:
             self._t0 = t
-        for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m.tolist(), strict=True):
+        new: set[int] = set()
+        for tid in tracks.track_id.tolist():
+            if int(tid) not in self._first_seen:
+                new.add(int(tid))
             self._first_seen.setdefault(int(tid), t)
+        for tid, xy in zip(tracks.track_id.tolist(), tracks.position_xy_m, strict=True):
+            if int(tid) in new:
+                self._born_at_host[int(tid)] = self._near(hosts, xy, exclude_self=True)
             self._last_xy[int(tid)] = (float(xy[0]), float(xy[1]))
         if len(tracks):
             for zone in (*self.zones, *self.positions):
                 inside = zone.contains(tracks.position_xy_m)
-                for tid in tracks.track_id[~inside].tolist():
-                    self._was_outside.add((int(tid), zone.name))
+                for tid, ins in zip(tracks.track_id.tolist(), inside.tolist(), strict=True):
+                    key = (int(tid), zone.name)
+                    if not ins:
+                        self._was_outside.add(key)
+                    if self._state.get(key) is not ins:  # a new run inside / outside starts
+                        self._state[key] = ins
+                        # a new track was there since its first detection, before it was
+                        # confirmed (confirm_delay_s)
+                        self._run_start[key] = t - (self.confirm_delay_s if tid in new else 0.0)
+        # young tracks are not judged yet (a short-lived false track makes no events); their
+        # events, once judged, are dated by where their run inside / outside started
+        age = np.array([t - self._first_seen[int(i)] for i in tracks.track_id.tolist()])
+        tracks = tracks[age >= self.min_age_s - 1e-9] if len(tracks) else tracks
         frame = FrameInfo(frame_index, t)
         out: list[Event] = []
         for ev in self.zone_monitor.update(tracks, frame):
@@ -216,6 +283,14 @@ class RuleSet:
             for ev in self.position_monitor.update(tracks, frame):
                 out += self._convert(ev, ("at", "gone"), classes, last_seen, alive)
         return out
+
+    def _near(self, hosts: np.ndarray, xy: np.ndarray, *, exclude_self: bool) -> bool:
+        if not len(hosts):
+            return False
+        d = np.hypot(*(hosts - np.asarray(xy)[None]).T)
+        if exclude_self:
+            d = d[d > 1e-9]
+        return bool(np.any(d <= self.host_gate_m))
 
     def _convert(
         self,
@@ -227,15 +302,32 @@ class RuleSet:
     ) -> list[Event]:
         tid = ev.track_id
         cls = classes.get(tid, "unknown")
+        if ev.kind != "count" and cls not in self.classes:
+            return []
         if ev.kind == "enter":
             startup = self._first_seen.get(tid, ev.time_s) < (self._t0 or 0.0) + self.startup_s
-            if startup and (tid, ev.rule) not in self._was_outside:
-                return []  # inside the zone since start-up: no arrive (docs/node.md)
-            t = ev.time_s - (self.zone_monitor.enter_frames - 1) * self.frame_dt_s
+            appeared = (tid, ev.rule) not in self._was_outside
+            if appeared and (startup or cls not in self.appear_classes):
+                # inside since start-up, or a class that cannot appear out of nothing (a car
+                # first seen inside a zone was there before, hidden): no arrive
+                return []
+            if appeared and self.host_classes and not self._born_at_host.get(tid, True):
+                return []  # appeared in the open, not at a car: a lost track found again
+            t = self._run_start.get((tid, ev.rule), ev.time_s)
             attrs: dict[str, object] = {"type": names[0], "class": cls}
         elif ev.kind == "leave":
+            if tid not in alive and tid in self._silent:
+                return []
+            last = self._last_xy.get(tid)
+            if (
+                tid not in alive
+                and self.host_classes
+                and last is not None
+                and not self._near(self._hosts_now, np.asarray(last), exclude_self=False)
+            ):
+                return []  # vanished in the open, not at a car: a lost track, not a leave
             if tid in alive:
-                t = ev.time_s - (self.zone_monitor.leave_frames - 1) * self.frame_dt_s
+                t = self._run_start.get((tid, ev.rule), ev.time_s)
             else:
                 t = last_seen.get(tid, ev.time_s)
             attrs = {"type": names[1], "class": cls}
@@ -270,6 +362,11 @@ def replace_ruleset(rules: RuleSet) -> RuleSet:
         count_threshold=rules.zone_monitor.count_threshold,
         startup_s=rules.startup_s,
         frame_dt_s=rules.frame_dt_s,
+        min_age_s=rules.min_age_s,
+        appear_classes=rules.appear_classes,
+        classes=rules.classes,
+        host_classes=rules.host_classes,
+        host_gate_m=rules.host_gate_m,
     )
 
 

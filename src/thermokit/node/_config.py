@@ -9,10 +9,12 @@ unnoticed)::
     ground:                     # the ground calibration (pixels -> site metres)
       survey: survey            # calibrate from <recording>/<survey> (default), or
       file: ground.yaml         # a saved GroundCalibration (relative: to the recording)
+      skip_bad_planes: true     # a plane the survey cannot calibrate is left out (default)
     cameras:                    # one entry per camera chain; the order is kept
       thermal:
         calibration: calibration/thermal.yaml   # default: <recording>/calibration/<cam>.yaml
         scale: 1.0              # process at this fraction of the camera's resolution
+        max_width_px: null      # … and at most this wide (e.g. 768 for a 6 MP camera)
         chain:                  # steps in order: a name, or {name: {options}}
           - undistort
           - stabilize: {mode: homography}
@@ -51,7 +53,7 @@ TOP_KEYS = ("node", "site", "ground", "cameras", "fusion", "rules", "output")
 #: Sections of the same file that the node runtime reads (``thermokit node run``,
 #: ``thermokit.node._runtime_config``, docs/node-runtime.md); accepted and ignored here.
 RUNTIME_KEYS = ("sources", "runtime", "central")
-CAMERA_KEYS = ("calibration", "scale", "chain", "kind")
+CAMERA_KEYS = ("calibration", "scale", "max_width_px", "chain", "kind")
 RULE_KEYS = (
     "zones",
     "positions",
@@ -60,9 +62,14 @@ RULE_KEYS = (
     "dwell_s",
     "count_threshold",
     "startup_s",
+    "min_age_s",
+    "appear_classes",
+    "classes",
+    "host_classes",
+    "host_gate_m",
 )
 OUTPUT_KEYS = ("thumbnails", "thumbnail_px")
-GROUND_KEYS = ("survey", "file")
+GROUND_KEYS = ("survey", "file", "skip_bad_planes")
 SITE_KEYS = ("anchor",)
 NODE_KEYS = ("id",)
 
@@ -115,6 +122,10 @@ class NodeConfig:
     node_id : str
     anchor : ``"recording"`` or a dict ``{lat_deg, lon_deg, alt_m}``
     ground : ``{"survey": folder}`` or ``{"file": path}``
+    skip_bad_planes : calibrating from the survey, a plane that cannot be calibrated (too
+        few targets found or matched) is left out — its pixels map to no position, counted
+        as ``unlocated`` — instead of stopping the node (``ground.skip_bad_planes``, default
+        true)
     cameras : camera id → ``{"calibration": path or None, "scale": float, "chain": [(step,
         options), …], "kind": str or None}``
     fusion : options of :class:`thermokit.fusion.FusionConfig`
@@ -132,6 +143,7 @@ class NodeConfig:
     rules: dict[str, Any] = field(default_factory=dict)
     output: dict[str, Any] = field(default_factory=lambda: {"thumbnails": False})
     path: Path | None = None
+    skip_bad_planes: bool = True
 
     @classmethod
     def load(cls, path: str | Path) -> NodeConfig:
@@ -187,12 +199,16 @@ class NodeConfig:
             )
         ground = _mapping(doc.get("ground", {"survey": "survey"}), "ground")
         _unknown("ground", ground, GROUND_KEYS)
+        skip = ground.pop("skip_bad_planes", True)
+        if not isinstance(skip, bool):
+            raise ConfigError(f"ground.skip_bad_planes must be true or false, got {skip!r}")
         if len(ground) != 1:
             raise ConfigError(
                 "ground must name exactly one source: {survey: <folder in the recording>} or "
                 f"{{file: <ground calibration YAML>}}, got {ground!r}"
             )
         ground = {k: str(v) for k, v in ground.items()}
+        self_skip = skip
         cams_doc = _mapping(doc.get("cameras"), "cameras")
         if not cams_doc:
             raise ConfigError("cameras is empty: configure at least one camera chain")
@@ -206,6 +222,9 @@ class NodeConfig:
                 scale = float("nan")
             if not 0.0 < scale <= 1.0:
                 raise ConfigError(f"cameras.{cam}.scale must be in (0, 1], got {e.get('scale')!r}")
+            mw = e.get("max_width_px")
+            if mw is not None and (isinstance(mw, bool) or not isinstance(mw, int) or mw < 16):
+                raise ConfigError(f"cameras.{cam}.max_width_px must be an int >= 16, got {mw!r}")
             steps = parse_steps(e.get("chain"), f"cameras.{cam}.chain")
             from thermokit.node._steps import STEPS  # the registry (lazy: _steps imports cv2)
 
@@ -218,6 +237,7 @@ class NodeConfig:
             cameras[cam] = {
                 "calibration": None if e.get("calibration") is None else str(e["calibration"]),
                 "scale": scale,
+                "max_width_px": mw,
                 "chain": steps,
                 "kind": None if e.get("kind") is None else str(e["kind"]),
             }
@@ -248,5 +268,6 @@ class NodeConfig:
             fusion=fusion,
             rules=rules,
             output=output,
+            skip_bad_planes=self_skip,
         )
         return cfg
