@@ -243,14 +243,19 @@ def test_collector_fuses_in_order_when_every_camera_moved_past() -> None:
     c.add(msg("b", 0), 0.0)  # too late
     assert c.late == 1
     for k in (2, 3, 4, 5):
-        c.add(msg("a", k), 0.0)  # b silent: sets 1 (b only) … 5 pile up beyond max_sets
-    assert c.dropped == 2 and sorted(c.pending) == [3, 4, 5]
-    assert c.ready(5.0) == []  # b may still come within wait_s
+        c.add(msg("a", k), 0.0)  # b lags: sets 1 (b only) … 5 pile up beyond max_sets
+    assert sorted(c.pending) == [1, 2, 3, 4, 5]
+    assert [k for k, _ in c.ready(5.0)] == [1, 2]  # the oldest two wait no more
+    assert c.ready(5.0) == []  # 3 … 5: b may still come within wait_s
     assert [k for k, _ in c.ready(20.0)] == [3, 4, 5]  # waited long enough: fused partial
-    assert c.partial == 4 and c.pending == {}  # 0 (b skipped it), 3, 4, 5
+    assert c.partial == 6 and c.pending == {} and c.dropped == 0  # 0 (b skipped it), 1 … 5
     c.down = {"b"}  # the supervisor reports b down: a alone completes a set at once
     c.add(msg("a", 6), 20.0)
     assert [k for k, _ in c.ready(20.0)] == [6]
+    for k in range(7, 17):  # ten complete sets before the fusion looks: it fell behind
+        c.add(msg("a", k), 21.0)
+    assert [k for k, _ in c.ready(21.0)] == [14, 15, 16]  # the newest max_sets, in order
+    assert c.dropped == 7 and c.done_until == 16
 
 
 # -- real processes ------------------------------------------------------------------------

@@ -13,7 +13,7 @@ this module reads only the sections the runtime adds to the same YAML file
     runtime:
       queue_frames: 2              # bounded input queue per chain (the oldest frame drops)
       fusion_wait_s: 0.25          # longest wait for a frame set's missing cameras
-      fusion_queue_sets: 8         # most frame sets waiting in the fusion (the oldest drops)
+      fusion_queue_sets: 8         # frame sets waiting / ready at once in the fusion (bounded)
       heartbeat_s: 0.5
       hang_timeout_s: 10.0         # a chain silent for this long is killed and restarted
       restart_backoff_s: 0.5       # first restart delay, doubled per crash in a row

@@ -7,7 +7,9 @@ has delivered it *or moved past it* (a camera's frames come in order: one that s
 frame dropped this one), or when it has waited ``fusion_wait_s`` — a camera that stops does
 not stop the node. Cameras the supervisor reports down, and cameras silent for
 ``stale_camera_s``, are not awaited. When more than ``fusion_queue_sets`` sets wait, the
-oldest is dropped unfused and counted. Messages for a set already fused count as late.
+oldest are fused with what they have; when more than that many are ready at once (the
+fusion fell behind), the oldest are dropped unfused and counted. Messages for a set already
+fused count as late.
 """
 
 from __future__ import annotations
@@ -72,7 +74,10 @@ class FrameSetCollector:
     wait_s : float
         Longest wait for a set's missing cameras, seconds (from its first arrival).
     max_sets : int
-        Most pending sets; beyond, the oldest is dropped (counted in ``dropped``).
+        Most sets waiting: beyond, the oldest are fused at once with what they have (a
+        camera that lags this far is not waited for); and when more than this many sets
+        are ready at once (the fusion fell behind), the oldest are dropped unfused
+        (counted in ``dropped``).
     stale_s : float
         A camera that delivered nothing for this long (since ``t0`` if never) is not awaited.
     t0 : float, optional
@@ -95,6 +100,7 @@ class FrameSetCollector:
         self.last_seen: dict[str, float] = {}
         self.down: set[str] = set()
         self.done_until = -1  # every set with index <= it is fused or dropped
+        self.forced_until = -1  # every pending set with index <= it is fused without waiting
         self.dropped = self.late = self.partial = 0
 
     def add(self, msg: CameraObservations, now: float) -> None:
@@ -107,11 +113,9 @@ class FrameSetCollector:
             return
         s = self.pending.setdefault(msg.frame_index, _Set(now))
         s.parts[msg.camera_id] = msg
-        while len(self.pending) > self.max_sets:
-            oldest = min(self.pending)
-            del self.pending[oldest]
-            self.done_until = max(self.done_until, oldest)
-            self.dropped += 1
+        if len(self.pending) > self.max_sets:  # too many waiting: the oldest wait no more
+            keys = sorted(self.pending)
+            self.forced_until = max(self.forced_until, keys[len(keys) - self.max_sets - 1])
 
     def _awaited(self, now: float) -> list[str]:
         return [
@@ -128,13 +132,17 @@ class FrameSetCollector:
             k = min(self.pending)
             s = self.pending[k]
             complete = all(c in s.parts or self.last_index.get(c, -1) > k for c in awaited)
-            if not (flush or complete or now - s.first_arrival >= self.wait_s):
+            waited = now - s.first_arrival >= self.wait_s
+            if not (flush or complete or waited or k <= self.forced_until):
                 break
             if any(c not in s.parts for c in self.cameras if c not in self.down):
                 self.partial += 1
             del self.pending[k]
             self.done_until = k
             out.append((k, s))
+        if len(out) > self.max_sets and not flush:  # the fusion fell behind: keep the newest
+            self.dropped += len(out) - self.max_sets
+            out = out[-self.max_sets :]
         return out
 
 
