@@ -55,6 +55,7 @@ class FusionSpec:
 class _Set:
     first_arrival: float
     parts: dict[str, CameraObservations] = field(default_factory=dict)
+    partial: bool = False
 
 
 def _quantiles(values: deque[float]) -> tuple[float, float]:
@@ -135,14 +136,14 @@ class FrameSetCollector:
             waited = now - s.first_arrival >= self.wait_s
             if not (flush or complete or waited or k <= self.forced_until):
                 break
-            if any(c not in s.parts for c in self.cameras if c not in self.down):
-                self.partial += 1
+            s.partial = any(c not in s.parts for c in self.cameras if c not in self.down)
             del self.pending[k]
             self.done_until = k
             out.append((k, s))
         if len(out) > self.max_sets and not flush:  # the fusion fell behind: keep the newest
             self.dropped += len(out) - self.max_sets
             out = out[-self.max_sets :]
+        self.partial += sum(s.partial for _, s in out)
         return out
 
 
