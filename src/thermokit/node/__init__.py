@@ -9,6 +9,9 @@
   (:mod:`thermokit.fusion`).
 - :func:`replay` — a recording through the whole node, in process, deterministic, writing
   ``oois.jsonl``, ``events.jsonl`` and ``summary.json`` (``thermokit node replay``).
+- :func:`run_node` / :class:`Supervisor` — the live node (``thermokit node run``): a process
+  per camera chain plus a fusion process, protobuf over ZeroMQ, drop-oldest queues, restarts
+  (``docs/node-runtime.md``).
 - Currencies: :class:`Observation` (one object in one camera's frame, site metres) and
   :class:`Ooi` (a fused, tracked object). See ``docs/node.md``.
 """
@@ -18,7 +21,10 @@ from thermokit.node._build import build_fusion
 from thermokit.node._chain import SKIP_REASONS, CameraChain, build_chain
 from thermokit.node._config import ConfigError, NodeConfig
 from thermokit.node._replay import ReplaySummary, ooi_record, replay
+from thermokit.node._runtime import NodeRunError, run_node
+from thermokit.node._runtime_config import RuntimeOptions, load_runtime_config
 from thermokit.node._steps import STEPS, ChainContext, register_step
+from thermokit.node._supervisor import ProcessSummary, RunSummary, Supervisor
 from thermokit.node._types import OOI_CLASSES, Observation, Ooi
 
 __all__ = [
@@ -30,12 +36,19 @@ __all__ = [
     "ConfigError",
     "Fusion",
     "NodeConfig",
+    "NodeRunError",
     "Observation",
     "Ooi",
+    "ProcessSummary",
     "ReplaySummary",
+    "RunSummary",
+    "RuntimeOptions",
+    "Supervisor",
     "build_chain",
     "build_fusion",
+    "load_runtime_config",
     "ooi_record",
     "register_step",
     "replay",
+    "run_node",
 ]
