@@ -31,6 +31,7 @@ _OTHER_TOOLS = (
     "python -m benchmarks",
     "ruff ",
     "mypy ",
+    "swiftshader",  # Chromium's own switches (the map viewer's browser test)
 )
 
 
@@ -44,7 +45,7 @@ def _cli_options() -> set[str]:
             walk(sub)
 
     walk(typer.main.get_command(app))
-    return found
+    return found | {"--help"}  # click adds it to every command outside ``params``
 
 
 def _named(text: str) -> list[str]:

@@ -11,24 +11,14 @@ from __future__ import annotations
 import sys
 from typing import Any
 
+from thermokit.cli._run_app import run_app
+
 #: First argument → the command modules that define it (everything else: the whole app).
 _GROUP_MODULES: dict[str, tuple[str, ...]] = {
     "central": ("thermokit.cli._central", "thermokit.cli._central_bus"),
     "keys": ("thermokit.cli._keys",),
+    "node": ("thermokit.cli._node", "thermokit.cli._node_run"),
 }
-
-
-def run_app(application: Any) -> None:
-    """Run a typer app: a :class:`ThermokitError` becomes a one-line message and exit code 2."""
-    from rich.console import Console
-
-    from thermokit import ThermokitError
-
-    try:
-        application()
-    except ThermokitError as exc:
-        Console(stderr=True).print(f"[bold red]error:[/] {exc}", highlight=False, soft_wrap=True)
-        raise SystemExit(2) from None
 
 
 def main() -> None:
@@ -59,4 +49,4 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'thermokit.cli' has no attribute {name!r}")
 
 
-__all__ = ["app", "main"]
+__all__ = ["app", "main", "run_app"]

@@ -63,6 +63,6 @@ def version() -> None:
 
 def main() -> None:
     """Entry point with the whole app (``thermokit.cli.main`` may build a smaller one)."""
-    from thermokit.cli import run_app
+    from thermokit.cli._run_app import run_app
 
     run_app(app)

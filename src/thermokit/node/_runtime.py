@@ -46,7 +46,8 @@ class NodeChainFactory:
     ground: Any = None  # the ground calibration, made once by run_node (None: the chain's own)
 
     def __call__(self) -> Any:
-        from thermokit.node import NodeConfig, build_chain
+        from thermokit.node._chain import build_chain
+        from thermokit.node._config import NodeConfig
 
         cfg = NodeConfig.load(self.config)
         return build_chain(cfg, self.camera_id, self.recording, ground=self.ground)
@@ -61,7 +62,8 @@ class NodeFusionFactory:
     ground: Any = None
 
     def __call__(self) -> Any:
-        from thermokit.node import NodeConfig, build_fusion
+        from thermokit.node._build import build_fusion
+        from thermokit.node._config import NodeConfig
 
         return build_fusion(NodeConfig.load(self.config), self.recording, ground=self.ground)
 
@@ -72,7 +74,7 @@ def _ground_once(config: Path, recording: Path | None, cameras: list[str]) -> An
     (Calibrating from a survey takes seconds; the chains and the fusion get the result.)
     None when no chain maps to the ground.
     """
-    from thermokit.node import NodeConfig
+    from thermokit.node._config import NodeConfig
     from thermokit.node._resources import load_ground
 
     cfg = NodeConfig.load(config)
