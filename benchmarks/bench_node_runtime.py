@@ -125,7 +125,10 @@ def _runtime(folder: Path) -> dict[str, Any]:
                 lines = oois.read_text().count("\n") if size else 0
                 mark = (time.monotonic(), _tree_cpu_s(me), lines)
                 marks.setdefault("first", mark)
-                marks["last"] = mark
+                # a write after the chains exited (the final flush) sees less CPU in the
+                # live tree: the window ends at the last mark of the live node
+                if mark[1] >= marks.get("last", mark)[1]:
+                    marks["last"] = mark
                 last_size = size
             time.sleep(0.25)
 
