@@ -122,6 +122,22 @@ def install_child_signals(stop: threading.Event, options: RuntimeOptions) -> Non
     cv2.setNumThreads(options.opencv_threads)
 
 
+def report_and_control(ctx: Any, endpoints: Endpoints, name: str) -> tuple[Any, Any]:
+    """A child's two supervisor sockets: PUSH for its reports, SUB for its control topic."""
+    import zmq
+
+    rep = ctx.socket(zmq.PUSH)
+    rep.setsockopt(zmq.SNDHWM, 64)
+    rep.setsockopt(zmq.LINGER, 1000)
+    rep.connect(endpoints.reports)
+    ctl = ctx.socket(zmq.SUB)
+    ctl.setsockopt(zmq.LINGER, 0)
+    for t in (topic(name), b"all"):
+        ctl.setsockopt(zmq.SUBSCRIBE, t)
+    ctl.connect(endpoints.control)
+    return rep, ctl
+
+
 def chain_main(spec: ChainSpec) -> None:
     """Run one camera chain until its source ends or it is told to stop (child entry point)."""
     import zmq
@@ -138,15 +154,7 @@ def chain_main(spec: ChainSpec) -> None:
     push.setsockopt(zmq.SNDHWM, 16)
     push.setsockopt(zmq.LINGER, 2000)
     push.connect(spec.endpoints.observations)
-    rep = ctx.socket(zmq.PUSH)
-    rep.setsockopt(zmq.SNDHWM, 64)
-    rep.setsockopt(zmq.LINGER, 1000)
-    rep.connect(spec.endpoints.reports)
-    ctl = ctx.socket(zmq.SUB)
-    ctl.setsockopt(zmq.LINGER, 0)
-    for t in (topic(f"chain/{spec.camera_id}"), b"all"):
-        ctl.setsockopt(zmq.SUBSCRIBE, t)
-    ctl.connect(spec.endpoints.control)
+    rep, ctl = report_and_control(ctx, spec.endpoints, f"chain/{spec.camera_id}")
     counts = dict.fromkeys(("read", "processed", "bad", "send_dropped"), 0)
     process_total = 0.0
     last_error = ""

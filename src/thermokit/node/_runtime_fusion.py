@@ -28,7 +28,11 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from thermokit.node._runtime_chain import Endpoints, install_child_signals, topic
+from thermokit.node._runtime_chain import (
+    Endpoints,
+    install_child_signals,
+    report_and_control,
+)
 from thermokit.node._runtime_config import CentralOptions, RuntimeOptions
 
 if TYPE_CHECKING:
@@ -183,15 +187,7 @@ def fusion_main(spec: FusionSpec) -> None:
     pull.setsockopt(zmq.RCVHWM, 64)
     pull.setsockopt(zmq.LINGER, 0)
     pull.bind(spec.endpoints.observations)
-    rep = ctx.socket(zmq.PUSH)
-    rep.setsockopt(zmq.SNDHWM, 64)
-    rep.setsockopt(zmq.LINGER, 1000)
-    rep.connect(spec.endpoints.reports)
-    ctl = ctx.socket(zmq.SUB)
-    ctl.setsockopt(zmq.LINGER, 0)
-    for t in (topic("fusion"), b"all"):
-        ctl.setsockopt(zmq.SUBSCRIBE, t)
-    ctl.connect(spec.endpoints.control)
+    rep, ctl = report_and_control(ctx, spec.endpoints, "fusion")
     pub = None
     if opts.publish != "none":
         pub = ctx.socket(zmq.PUB)
