@@ -342,10 +342,13 @@ class Foreground:
         5 × 5 px and in [0.3, 0.95]; a dark object over textured ground is not.
         """
         assert self._mean is not None
-        ratio = (x + 1.0) / (self._mean + 1.0)
-        mean_r = cv2.blur(ratio, (5, 5))
-        var_r = cv2.blur(ratio * ratio, (5, 5)) - mean_r * mean_r
-        return (d < 0) & (ratio > 0.3) & (ratio < 0.95) & (var_r < 0.004)
+        # a background of -1 (a dark pixel the model has pushed below zero) divides by zero:
+        # its inf / NaN ratio is no shadow by the comparisons below, without a warning
+        with np.errstate(divide="ignore", invalid="ignore"):
+            ratio = (x + 1.0) / (self._mean + 1.0)
+            mean_r = cv2.blur(ratio, (5, 5))
+            var_r = cv2.blur(ratio * ratio, (5, 5)) - mean_r * mean_r
+            return (d < 0) & (ratio > 0.3) & (ratio < 0.95) & (var_r < 0.004)
 
 
 class Blobs:
